@@ -1,0 +1,52 @@
+"""synth: certified robust gain synthesis for ZMP balance control on compliant soles.
+
+The public names are re-exported here explicitly and imported lazily, so that ``synth --help``
+does not pay for numpy, CasADi or cvxpy.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+__version__ = "0.1.0"
+
+_EXPORTS = {
+    "Robot": "synth.model.parameters",
+    "StiffnessInterval": "synth.model.parameters",
+    "Gains": "synth.model.parameters",
+    "Problem": "synth.problem",
+    "GainBounds": "synth.problem",
+    "SolverOptions": "synth.problem",
+    "load_problem": "synth.problem",
+    "synthesize": "synth.synthesis",
+    "synthesize_limited": "synth.synthesis",
+    "SynthesisResult": "synth.synthesis",
+    "certify_interval": "synth.analysis.certificate",
+    "IntervalCertificate": "synth.analysis.certificate",
+    "check_zero_dynamics": "synth.analysis.conditions",
+    "SolverStatus": "synth.status",
+}
+
+__all__ = [*sorted(_EXPORTS), "__version__"]
+
+if TYPE_CHECKING:
+    from synth.analysis.certificate import IntervalCertificate, certify_interval
+    from synth.analysis.conditions import check_zero_dynamics
+    from synth.model.parameters import Gains, Robot, StiffnessInterval
+    from synth.problem import GainBounds, Problem, SolverOptions, load_problem
+    from synth.status import SolverStatus
+    from synth.synthesis import SynthesisResult, synthesize, synthesize_limited
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'synth' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return __all__

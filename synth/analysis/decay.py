@@ -1,0 +1,108 @@
+"""Decay rates at one stiffness, the foot-mode bound and its closed-form optimum (model-facts §3).
+
+The decay rate of a stable loop is ``-max Re(closed-loop roots)``, 1/s. At one stiffness K no gains
+exceed the foot-mode frequency ``w = sqrt((K - Mgl)/J)``; it is reached only by a quadruple root at
+``-w``, with the gains of :func:`nominal_optimum`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from synth.model.parameters import Gains, Robot, StiffnessInterval
+from synth.model.plant import closed_loop_matrix
+
+__all__ = ["decay_rate_at", "decay_rates", "nominal_optimum", "upper_bound"]
+
+
+def decay_rate_at(robot: Robot, gains: Gains, K: float) -> float:
+    """Decay rate ``-max Re(eig(A - k B C))`` at one stiffness, 1/s (negative if unstable).
+
+    Parameters
+    ----------
+    robot : Robot
+        Robot parameters.
+    gains : Gains
+        Controller gains.
+    K : float
+        Sole stiffness, N m/rad.
+
+    Returns
+    -------
+    float
+        From the eigenvalues of the closed-loop state matrix.
+    """
+    return float(-np.max(np.linalg.eigvals(closed_loop_matrix(robot, gains, K)).real))
+
+
+def decay_rates(robot: Robot, gains: Gains, K: np.ndarray) -> np.ndarray:
+    """Vectorised :func:`decay_rate_at` over an array of stiffness values.
+
+    Parameters
+    ----------
+    robot : Robot
+        Robot parameters.
+    gains : Gains
+        Controller gains.
+    K : array_like
+        Sole stiffness values, N m/rad.
+
+    Returns
+    -------
+    numpy.ndarray
+        Decay rate at each K, 1/s.
+    """
+    K = np.atleast_1d(np.asarray(K, dtype=float))
+    J, Mgl, k = robot.J, robot.Mgl, gains.k
+    n = K.size
+    A = np.zeros((n, 4, 4))
+    A[:, 0, 1] = 1.0
+    A[:, 2, 3] = 1.0
+    A[:, 3, 0] = -K * Mgl / J
+    A[:, 3, 2] = (Mgl - K) / J
+    b = np.zeros((n, 4))
+    b[:, 1] = 1.0
+    b[:, 3] = K * robot.J1 / J
+    c = np.array([gains.f1, gains.f2, 1.0, 0.0])
+    A -= k * b[:, :, None] * c[None, None, :]
+    return -np.max(np.linalg.eigvals(A).real, axis=1)
+
+
+def upper_bound(robot: Robot, interval: StiffnessInterval) -> float:
+    """Largest robust decay rate any gains could reach on the interval: ``w(K_min)``, 1/s.
+
+    Parameters
+    ----------
+    robot : Robot
+        Robot parameters.
+    interval : StiffnessInterval
+        Stiffness interval; must have ``K_min > Mgl``.
+
+    Returns
+    -------
+    float
+        ``sqrt((K_min - Mgl) / J)``.
+    """
+    interval.check_feasible(robot)
+    return robot.foot_mode(interval.K_min)
+
+
+def nominal_optimum(robot: Robot, K: float) -> Gains:
+    """Gains that place a quadruple closed-loop root at ``-w(K)``: the best decay at one K.
+
+    Parameters
+    ----------
+    robot : Robot
+        Robot parameters.
+    K : float
+        Sole stiffness, N m/rad; must exceed Mgl.
+
+    Returns
+    -------
+    Gains
+        ``k = 4 w^4 J / (K (J1 w^2 + Mgl))``, ``f2 = 4 w / k``, ``f1 = (5 w^2 - k J1 K / J) / k``.
+    """
+    w = robot.foot_mode(K)
+    J = robot.J
+    k = 4.0 * w**4 * J / (K * (robot.J1 * w**2 + robot.Mgl))
+    return Gains(f1=(5.0 * w**2 - k * robot.J1 * K / J) / k, f2=4.0 * w / k, k=k)

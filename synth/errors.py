@@ -1,0 +1,57 @@
+"""Every exception synth raises on purpose.
+
+Input errors subclass :class:`ValueError`; failures of a numerical method subclass
+:class:`RuntimeError`. Each message says what was expected, what arrived and how to fix it.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "CertificateError",
+    "InfeasibleIntervalError",
+    "ParameterError",
+    "ProblemFileError",
+    "SolverError",
+    "SynthError",
+    "SynthInputError",
+]
+
+
+class SynthError(Exception):
+    """Base class of every error synth raises on purpose."""
+
+
+class SynthInputError(SynthError, ValueError):
+    """Bad input: a parameter, option or file that synth cannot use as given."""
+
+
+class ParameterError(SynthInputError):
+    """A robot parameter, gain, interval or option has a value synth cannot use."""
+
+
+class InfeasibleIntervalError(ParameterError):
+    """A stiffness interval reaches down to M*g*l or below, where no gains stabilise the loop."""
+
+
+class ProblemFileError(SynthInputError):
+    """A problem or study file is missing, unreadable or has the wrong shape."""
+
+
+class SolverError(SynthError, RuntimeError):
+    """A numerical solver did not produce a usable answer.
+
+    Parameters
+    ----------
+    message : str
+        What failed and what to try.
+    status : object, optional
+        The :class:`synth.status.SolverStatus` (or other status) that caused the failure.
+    """
+
+    def __init__(self, message: str, *, status: object = None) -> None:
+        super().__init__(message)
+        self.status = status
+
+
+class CertificateError(SynthError, RuntimeError):
+    """An exact or convex certificate could not be established for numbers synth meant to report."""

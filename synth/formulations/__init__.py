@@ -1,0 +1,1 @@
+"""Formulations: the CasADi nonlinear programs (and, later, the cvxpy convex programs)."""

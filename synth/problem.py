@@ -1,0 +1,294 @@
+"""Synthesis problems: a robot, a stiffness interval, gain bounds and solver options.
+
+Problems are frozen dataclasses, validated on construction, and can be read from TOML files::
+
+    [robot]
+    M = 50.0     # kg
+    g = 9.8      # m/s^2
+    l = 1.0      # m
+    J1 = 50.0    # kg m^2
+    J2 = 0.3     # kg m^2
+    [stiffness]
+    K_min = 1000.0   # N m/rad
+    K_max = 10000.0
+    [bounds]         # optional
+    k_max = 0.05
+    [solver]         # optional
+    starts = 3
+
+Unknown tables and keys are refused with an error that names them.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+from synth.errors import ParameterError, ProblemFileError
+from synth.model.parameters import Robot, StiffnessInterval, as_real
+
+__all__ = ["GainBounds", "Problem", "SolverOptions", "load_problem", "problem_from_dict"]
+
+
+def _range(name: str, lo: float, hi: float) -> None:
+    if math.isnan(lo) or math.isnan(hi):
+        raise ParameterError(f"bounds on {name} must be numbers, got [{lo!r}, {hi!r}].")
+    if lo >= hi:
+        raise ParameterError(
+            f"the bounds on {name} are empty: {name}_min = {lo!r} is not below "
+            f"{name}_max = {hi!r}. Give {name}_min < {name}_max, or leave one out."
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class GainBounds:
+    """Optional ranges for the gains. Omitted ends are unbounded (k and f2 stay positive).
+
+    Parameters
+    ----------
+    f1_min, f1_max : float, optional
+        Range of f1, N m/rad.
+    f2_min, f2_max : float, optional
+        Range of f2, N m s/rad.
+    k_min, k_max : float, optional
+        Range of k, rad/(N m s^2).
+    """
+
+    f1_min: float = -math.inf
+    f1_max: float = math.inf
+    f2_min: float = 0.0
+    f2_max: float = math.inf
+    k_min: float = 0.0
+    k_max: float = math.inf
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise ParameterError(
+                    f"bound {f.name} must be a number, got {v!r} ({type(v).__name__})."
+                )
+            object.__setattr__(self, f.name, float(v))
+        for name in ("f1", "f2", "k"):
+            _range(name, getattr(self, f"{name}_min"), getattr(self, f"{name}_max"))
+        if self.k_max <= 0.0 or self.f2_max <= 0.0:
+            raise ParameterError(
+                "k_max and f2_max must be positive: k > 0 and f2 > 0 are needed for stability "
+                f"(Eq. 20), got k_max = {self.k_max!r}, f2_max = {self.f2_max!r}."
+            )
+
+    @property
+    def active(self) -> bool:
+        """Whether any bound differs from the default."""
+        return self != GainBounds()
+
+
+@dataclass(frozen=True, slots=True)
+class SolverOptions:
+    """Options of the synthesis NLP.
+
+    Parameters
+    ----------
+    starts : int, optional
+        Number of built starting points (1 to 8, default 3).
+    max_iter : int, optional
+        IPOPT iteration limit per solve (default 300).
+    tol : float, optional
+        IPOPT tolerance (default 1e-10).
+    exchange_rounds : int, optional
+        Rounds of the exchange loop that add the certificate's worst stiffness as a node
+        (default 8).
+    """
+
+    starts: int = 3
+    max_iter: int = 300
+    tol: float = 1e-10
+    exchange_rounds: int = 8
+
+    def __post_init__(self) -> None:
+        for name, lo, hi in (("starts", 1, 8), ("max_iter", 1, 100_000),
+                             ("exchange_rounds", 0, 50)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+                raise ParameterError(
+                    f"solver option {name} must be an integer in [{lo}, {hi}], got {v!r}."
+                )
+        tol = as_real("tol", self.tol)
+        if not 0.0 < tol < 1.0:
+            raise ParameterError(f"solver option tol must be in (0, 1), got {tol!r}.")
+        object.__setattr__(self, "tol", tol)
+
+
+@dataclass(frozen=True, slots=True)
+class Problem:
+    """A robust gain-synthesis problem.
+
+    Parameters
+    ----------
+    robot : Robot
+        Robot parameters.
+    interval : StiffnessInterval
+        Sole-stiffness interval; ``K_min`` must exceed the robot's Mgl.
+    bounds : GainBounds, optional
+        Gain ranges.
+    solver : SolverOptions, optional
+        Options of the NLP.
+    name : str, optional
+        A label for reports.
+    """
+
+    robot: Robot
+    interval: StiffnessInterval
+    bounds: GainBounds = field(default_factory=GainBounds)
+    solver: SolverOptions = field(default_factory=SolverOptions)
+    name: str = "problem"
+
+    def __post_init__(self) -> None:
+        for attr, cls in (("robot", Robot), ("interval", StiffnessInterval),
+                          ("bounds", GainBounds), ("solver", SolverOptions)):
+            if not isinstance(getattr(self, attr), cls):
+                raise ParameterError(
+                    f"Problem.{attr} must be a {cls.__name__}, got "
+                    f"{type(getattr(self, attr)).__name__}."
+                )
+        self.interval.check_feasible(self.robot)
+
+    @classmethod
+    def paper(cls) -> Problem:
+        """The seed paper's robot (Table 1) on K in [1000, 10000] N m/rad."""
+        return cls(Robot.paper(), StiffnessInterval(1000.0, 10000.0), name="paper_table1")
+
+    def with_interval(self, K_min: float, K_max: float) -> Problem:
+        """Copy of the problem on another stiffness interval.
+
+        Parameters
+        ----------
+        K_min, K_max : float
+            New interval, N m/rad.
+
+        Returns
+        -------
+        Problem
+            The copy.
+        """
+        return replace(self, interval=StiffnessInterval(K_min, K_max))
+
+
+_TABLES: dict[str, tuple[str, ...]] = {
+    "robot": ("M", "g", "l", "J1", "J2"),
+    "stiffness": ("K_min", "K_max"),
+    "bounds": tuple(f.name for f in fields(GainBounds)),
+    "solver": tuple(f.name for f in fields(SolverOptions)),
+}
+_REQUIRED = ("robot", "stiffness")
+_TOP_KEYS = ("name",)
+
+
+def _table(data: dict[str, Any], name: str, where: str) -> dict[str, Any]:
+    table = data.get(name, {})
+    if not isinstance(table, dict):
+        raise ProblemFileError(f"{where}: [{name}] must be a table, got {table!r}.")
+    allowed = _TABLES[name]
+    unknown = sorted(set(table) - set(allowed))
+    if unknown:
+        raise ProblemFileError(
+            f"{where}: unknown key {unknown[0]!r} in [{name}]. Allowed keys: "
+            f"{', '.join(allowed)}."
+        )
+    return table
+
+
+def _numbers(table: dict[str, Any], keys: tuple[str, ...], name: str, where: str,
+             *, required: bool) -> dict[str, float]:
+    out = {}
+    for key in keys:
+        if key not in table:
+            if required:
+                raise ProblemFileError(
+                    f"{where}: missing key {key!r} in [{name}]. Add it, for example "
+                    f"{key} = 1.0."
+                )
+            continue
+        out[key] = as_real(key, table[key], where=f"{where} [{name}]")
+    return out
+
+
+def problem_from_dict(data: dict[str, Any], *, where: str = "problem") -> Problem:
+    """Build a :class:`Problem` from the parsed contents of a problem file.
+
+    Parameters
+    ----------
+    data : dict
+        Tables ``robot`` and ``stiffness``; optional ``bounds``, ``solver`` and key ``name``.
+    where : str, optional
+        Source named in error messages.
+
+    Returns
+    -------
+    Problem
+        The validated problem.
+
+    Raises
+    ------
+    ProblemFileError
+        For a missing, unknown or mistyped key.
+    ParameterError
+        For values out of range, including ``K_min <= Mgl``.
+    """
+    unknown = sorted(set(data) - set(_TABLES) - set(_TOP_KEYS))
+    if unknown:
+        raise ProblemFileError(
+            f"{where}: unknown table or key {unknown[0]!r}. Allowed: "
+            f"{', '.join((*_TABLES, *_TOP_KEYS))}."
+        )
+    for name in _REQUIRED:
+        if name not in data:
+            raise ProblemFileError(f"{where}: missing table [{name}].")
+    robot = Robot(**_numbers(_table(data, "robot", where), _TABLES["robot"], "robot", where,
+                             required=True))
+    interval = StiffnessInterval(**_numbers(_table(data, "stiffness", where),
+                                            _TABLES["stiffness"], "stiffness", where,
+                                            required=True))
+    bounds = GainBounds(**_numbers(_table(data, "bounds", where), _TABLES["bounds"], "bounds",
+                                   where, required=False))
+    solver_table = _table(data, "solver", where)
+    solver = SolverOptions(**solver_table)
+    name = data.get("name", Path(where).stem if where != "problem" else "problem")
+    if not isinstance(name, str):
+        raise ProblemFileError(f"{where}: name must be a string, got {name!r}.")
+    return Problem(robot=robot, interval=interval, bounds=bounds, solver=solver, name=name)
+
+
+def load_problem(path: str | Path) -> Problem:
+    """Read a problem file (TOML).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file.
+
+    Returns
+    -------
+    Problem
+        The validated problem.
+
+    Raises
+    ------
+    ProblemFileError
+        If the file is missing, is not valid TOML, or has a missing or unknown key.
+    ParameterError
+        If a value is out of range.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ProblemFileError(f"cannot read problem file {str(p)!r}: {exc.strerror}.") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ProblemFileError(f"{p}: not valid TOML ({exc}).") from None
+    return problem_from_dict(data, where=str(p))

@@ -1,0 +1,1 @@
+"""Reports: readable summaries, machine-readable output, figures and documents."""

@@ -1,0 +1,58 @@
+"""Solver status as a closed set with named groups (the cvxpy habit).
+
+IPOPT's return strings are read into one of four outcomes: ``SOLVED``, ``ACCEPTABLE``, ``LIMITED``
+(an iteration or time limit stopped it) and ``FAILED``. The groups :data:`CONVERGED` and
+:data:`USABLE` say which outcomes a caller may rely on.
+"""
+
+from __future__ import annotations
+
+import enum
+
+__all__ = ["CONVERGED", "USABLE", "SolverStatus", "from_ipopt"]
+
+
+class SolverStatus(enum.Enum):
+    """Outcome of one nonlinear solve."""
+
+    SOLVED = "solved"
+    ACCEPTABLE = "acceptable"
+    LIMITED = "limited"
+    FAILED = "failed"
+
+    @property
+    def converged(self) -> bool:
+        """Whether the solver met its optimality tolerances (strict or acceptable)."""
+        return self in CONVERGED
+
+
+CONVERGED = frozenset({SolverStatus.SOLVED, SolverStatus.ACCEPTABLE})
+"""Statuses where IPOPT met its (strict or acceptable) tolerances."""
+
+USABLE = frozenset({SolverStatus.SOLVED, SolverStatus.ACCEPTABLE, SolverStatus.LIMITED})
+"""Statuses whose iterate is worth certifying. A LIMITED iterate is never called converged."""
+
+_IPOPT = {
+    "Solve_Succeeded": SolverStatus.SOLVED,
+    "Solved_To_Acceptable_Level": SolverStatus.ACCEPTABLE,
+    "Feasible_Point_Found": SolverStatus.ACCEPTABLE,
+    "Maximum_Iterations_Exceeded": SolverStatus.LIMITED,
+    "Maximum_CpuTime_Exceeded": SolverStatus.LIMITED,
+    "Maximum_WallTime_Exceeded": SolverStatus.LIMITED,
+}
+
+
+def from_ipopt(return_status: str) -> SolverStatus:
+    """Map an IPOPT ``return_status`` string to a :class:`SolverStatus`.
+
+    Parameters
+    ----------
+    return_status : str
+        The string CasADi reports in ``solver.stats()["return_status"]``.
+
+    Returns
+    -------
+    SolverStatus
+        ``FAILED`` for every string not known to mean success or a limit.
+    """
+    return _IPOPT.get(return_status, SolverStatus.FAILED)

@@ -1,0 +1,256 @@
+"""Certified robust gain synthesis: the NLP, its starts, the exchange loop and the certificate.
+
+Failure policy (the rockit habit): :func:`synthesize` raises :class:`SolverError` unless a
+solve converged and its gains are certified robustly stable; :func:`synthesize_limited`
+returns the best certified gains even from a solve that hit a limit, marked
+``converged=False``. The decay rate a result reports is always the exact certificate of the
+exact gains it holds, never the solver's value.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+from synth.analysis.certificate import IntervalCertificate, certify_interval
+from synth.analysis.conditions import ZeroDynamicsCheck, check_zero_dynamics
+from synth.analysis.decay import nominal_optimum
+from synth.errors import SolverError
+from synth.formulations.robust_nlp import NLPSolution, robust_decay_nlp
+from synth.model.parameters import Gains
+from synth.problem import Problem
+from synth.status import CONVERGED, USABLE, SolverStatus
+
+__all__ = ["SynthesisResult", "synthesize", "synthesize_limited"]
+
+_START_FRACTIONS = (0.0, 0.1, 0.4, 0.02, 0.25, 0.7, 1.0, 0.05)
+"""Starts: closed-form single-K optima at K = K_min (K_max/K_min)^t for these t."""
+
+_EXCHANGE_RTOL = 1e-9
+_NODE_MERGE = 0.02
+
+
+@dataclass(frozen=True, slots=True)
+class SynthesisResult:
+    """Certified result of a robust synthesis.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem solved.
+    gains : Gains
+        Synthesized gains, full precision; these exact floats are what was certified.
+    certificate : IntervalCertificate
+        Exact certificate of ``gains`` over the interval.
+    zero_dynamics : ZeroDynamicsCheck
+        Eq. 20 and Eq. 30 evaluated for ``gains``.
+    status : SolverStatus
+        Status of the solve that produced ``gains``.
+    return_status : str
+        IPOPT's return string for that solve.
+    solver_decay_rate : float
+        The NLP's own value of the decay rate, 1/s (for comparison only).
+    nodes : tuple of float
+        Stiffness nodes of the final NLP, N m/rad.
+    solves : int
+        IPOPT solves run in total.
+    iterations : int
+        IPOPT iterations in total.
+    wall_time : float
+        Wall-clock time of the synthesis, s.
+    """
+
+    problem: Problem
+    gains: Gains
+    certificate: IntervalCertificate
+    zero_dynamics: ZeroDynamicsCheck
+    status: SolverStatus
+    return_status: str
+    solver_decay_rate: float
+    nodes: tuple[float, ...]
+    solves: int
+    iterations: int
+    wall_time: float
+
+    @property
+    def certified_decay_rate(self) -> float:
+        """Certified worst-case decay rate over the interval, 1/s."""
+        return self.certificate.decay_rate
+
+    @property
+    def worst_case_K(self) -> float:
+        """Stiffness with the slowest closed-loop root, N m/rad."""
+        return self.certificate.worst_case_K
+
+    @property
+    def upper_bound(self) -> float:
+        """``w(K_min)``: no gains exceed it, 1/s."""
+        return self.certificate.upper_bound
+
+    @property
+    def gap(self) -> float:
+        """``upper_bound - certified_decay_rate``, 1/s."""
+        return self.certificate.gap
+
+    @property
+    def converged(self) -> bool:
+        """Whether the producing solve met IPOPT's tolerances."""
+        return self.status in CONVERGED
+
+
+@dataclass(frozen=True, slots=True)
+class _Candidate:
+    solution: NLPSolution
+    certificate: IntervalCertificate
+    nodes: tuple[float, ...]
+
+
+def _starts(problem: Problem, count: int) -> list[Gains]:
+    iv = problem.interval
+    rho = iv.K_max / iv.K_min
+    return [nominal_optimum(problem.robot, iv.K_min * rho**t) for t in _START_FRACTIONS[:count]]
+
+
+def _solve(problem: Problem, nodes: tuple[float, ...], gains: Gains, a: float) -> NLPSolution:
+    opts = problem.solver
+    nlp = robust_decay_nlp(len(nodes), max_iter=opts.max_iter, tol=opts.tol)
+    b = problem.bounds
+    x0 = nlp.start(problem.robot, problem.interval, nodes, gains, a)
+    return nlp.solve(
+        problem.robot, problem.interval, nodes, x0,
+        f1_range=(b.f1_min, b.f1_max), f2_range=(b.f2_min, b.f2_max),
+        k_range=(b.k_min, b.k_max),
+    )
+
+
+def _certify(problem: Problem, gains: Gains) -> IntervalCertificate | None:
+    if not all(math.isfinite(v) for v in gains.as_tuple()):
+        return None
+    return certify_interval(problem.robot, gains, problem.interval)
+
+
+def _within_bounds(problem: Problem, gains: Gains) -> bool:
+    b = problem.bounds
+    return (b.f1_min <= gains.f1 <= b.f1_max and b.f2_min <= gains.f2 <= b.f2_max
+            and b.k_min <= gains.k <= b.k_max)
+
+
+def _start_rate(cert: IntervalCertificate) -> float:
+    return cert.decay_rate - 0.05 * abs(cert.decay_rate) - 1e-9 * cert.upper_bound
+
+
+def _exchange(problem: Problem, start: Gains, counter: list[int]) -> _Candidate | None:
+    """Solve from ``start``; add the certificate's worst stiffness as a node until they agree."""
+    iv = problem.interval
+    nodes: tuple[float, ...] = (0.0,) if iv.nominal else (0.0, 1.0)
+    cert0 = _certify(problem, start)
+    if cert0 is None:
+        return None
+    gains, a = start, _start_rate(cert0)
+    best: _Candidate | None = None
+    for _ in range(problem.solver.exchange_rounds + 1):
+        sol = _solve(problem, nodes, gains, a)
+        counter[0] += 1
+        counter[1] += max(sol.iterations, 0)
+        cert = _certify(problem, sol.gains) if sol.status in USABLE else None
+        if cert is None:
+            break
+        cand = _Candidate(sol, cert, tuple(iv.K_min + t * (iv.K_max - iv.K_min) for t in nodes))
+        if best is None or cert.decay_rate > best.certificate.decay_rate:
+            best = cand
+        short = sol.decay_rate - cert.decay_rate
+        if short <= _EXCHANGE_RTOL * cert.upper_bound or iv.nominal:
+            break
+        t_new = (cert.worst_case_K - iv.K_min) / (iv.K_max - iv.K_min)
+        interior = [t for t in nodes if 0.0 < t < 1.0]
+        near = [t for t in interior if abs(t - t_new) < _NODE_MERGE]
+        if cert.binding != "D3" or not 0.0 < t_new < 1.0:
+            break
+        if near:
+            nodes = tuple(sorted(t_new if t == near[0] else t for t in nodes))
+        elif len(nodes) < 10:
+            nodes = tuple(sorted((*nodes, t_new)))
+        else:
+            break
+        gains, a = sol.gains, _start_rate(cert)
+    return best
+
+
+def _run(problem: Problem, *, strict: bool) -> SynthesisResult:
+    if not isinstance(problem, Problem):
+        raise TypeError(f"synthesize expects a synth.Problem, got {type(problem).__name__}.")
+    t0 = time.perf_counter()
+    counter = [0, 0]
+    candidates = []
+    for start in _starts(problem, problem.solver.starts):
+        cand = _exchange(problem, start, counter)
+        if cand is not None and _within_bounds(problem, cand.solution.gains):
+            candidates.append(cand)
+    stable = [c for c in candidates if c.certificate.robustly_stable]
+    converged = [c for c in stable if c.solution.status in CONVERGED]
+    pool = converged if (strict or converged) else stable
+    if not pool:
+        statuses = sorted({c.solution.status.value for c in candidates}) or ["failed"]
+        raise SolverError(
+            f"synthesis found no certified robustly stabilising gains for {problem.name!r} "
+            f"(solver outcomes: {', '.join(statuses)}). Widen the gain bounds, narrow the "
+            "stiffness interval, or raise [solver] max_iter / starts.",
+            status=SolverStatus.FAILED,
+        )
+    best = max(pool, key=lambda c: c.certificate.decay_rate)
+    return SynthesisResult(
+        problem=problem,
+        gains=best.solution.gains,
+        certificate=best.certificate,
+        zero_dynamics=check_zero_dynamics(problem.robot, best.solution.gains, problem.interval),
+        status=best.solution.status,
+        return_status=best.solution.return_status,
+        solver_decay_rate=best.solution.decay_rate,
+        nodes=best.nodes,
+        solves=counter[0],
+        iterations=counter[1],
+        wall_time=time.perf_counter() - t0,
+    )
+
+
+def synthesize(problem: Problem) -> SynthesisResult:
+    """Synthesize gains that maximise the certified worst-case decay rate over the interval.
+
+    Parameters
+    ----------
+    problem : Problem
+        Robot, stiffness interval, gain bounds and solver options.
+
+    Returns
+    -------
+    SynthesisResult
+        Gains from a converged solve, with their exact certificate.
+
+    Raises
+    ------
+    SolverError
+        If no converged solve gives certified robustly stabilising gains.
+    """
+    return _run(problem, strict=True)
+
+
+def synthesize_limited(problem: Problem) -> SynthesisResult:
+    """Like :func:`synthesize`, but accept gains from a solve that hit an iteration limit.
+
+    Parameters
+    ----------
+    problem : Problem
+        Robot, stiffness interval, gain bounds and solver options.
+
+    Returns
+    -------
+    SynthesisResult
+        The best certified gains; ``result.converged`` says whether the solve converged.
+
+    Raises
+    ------
+    SolverError
+        If no solve gives certified robustly stabilising gains at all.
+    """
+    return _run(problem, strict=False)

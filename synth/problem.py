@@ -29,6 +29,7 @@ from typing import Any
 
 from synth.errors import ParameterError, ProblemFileError
 from synth.model.parameters import Robot, StiffnessInterval, as_real
+from synth.uncertainty import UncertaintyBox, box_from_tables
 
 __all__ = ["GainBounds", "Problem", "SolverOptions", "load_problem", "problem_from_dict"]
 
@@ -138,6 +139,10 @@ class Problem:
         Options of the NLP.
     name : str, optional
         A label for reports.
+    uncertainty : UncertaintyBox or None, optional
+        Box of uncertain robot parameters (the ``[uncertainty]`` table). When given, ``robot``
+        is a nominal robot inside it (from a file: the box centre) and ``K_min`` must exceed
+        the largest Mgl of the box.
     """
 
     robot: Robot
@@ -145,6 +150,7 @@ class Problem:
     bounds: GainBounds = field(default_factory=GainBounds)
     solver: SolverOptions = field(default_factory=SolverOptions)
     name: str = "problem"
+    uncertainty: UncertaintyBox | None = None
 
     def __post_init__(self) -> None:
         for attr, cls in (("robot", Robot), ("interval", StiffnessInterval),
@@ -155,6 +161,18 @@ class Problem:
                     f"{type(getattr(self, attr)).__name__}."
                 )
         self.interval.check_feasible(self.robot)
+        if self.uncertainty is not None:
+            if not isinstance(self.uncertainty, UncertaintyBox):
+                raise ParameterError(
+                    "Problem.uncertainty must be an UncertaintyBox or None, got "
+                    f"{type(self.uncertainty).__name__}."
+                )
+            if not self.uncertainty.contains(self.robot):
+                raise ParameterError(
+                    f"Problem.robot {self.robot!r} lies outside its uncertainty box "
+                    f"{self.uncertainty!r}. Use the box centre, uncertainty.nominal()."
+                )
+            self.uncertainty.check_feasible(self.interval)
 
     @classmethod
     def paper(cls) -> Problem:
@@ -182,6 +200,7 @@ _TABLES: dict[str, tuple[str, ...]] = {
     "stiffness": ("K_min", "K_max"),
     "bounds": tuple(f.name for f in fields(GainBounds)),
     "solver": tuple(f.name for f in fields(SolverOptions)),
+    "uncertainty": ("M", "g", "l", "J1", "J2"),
 }
 _REQUIRED = ("robot", "stiffness")
 _TOP_KEYS = ("name",)
@@ -222,7 +241,8 @@ def problem_from_dict(data: dict[str, Any], *, where: str = "problem") -> Proble
     Parameters
     ----------
     data : dict
-        Tables ``robot`` and ``stiffness``; optional ``bounds``, ``solver`` and key ``name``.
+        Tables ``robot`` and ``stiffness``; optional ``bounds``, ``solver``, ``uncertainty``
+        and key ``name``. With ``uncertainty``, ``robot`` may omit the uncertain parameters.
     where : str, optional
         Source named in error messages.
 
@@ -247,8 +267,13 @@ def problem_from_dict(data: dict[str, Any], *, where: str = "problem") -> Proble
     for name in _REQUIRED:
         if name not in data:
             raise ProblemFileError(f"{where}: missing table [{name}].")
-    robot = Robot(**_numbers(_table(data, "robot", where), _TABLES["robot"], "robot", where,
-                             required=True))
+    uncertainty = None
+    if "uncertainty" in data:
+        robot, uncertainty = box_from_tables(_table(data, "robot", where),
+                                             _table(data, "uncertainty", where), where=where)
+    else:
+        robot = Robot(**_numbers(_table(data, "robot", where), _TABLES["robot"], "robot", where,
+                                 required=True))
     interval = StiffnessInterval(**_numbers(_table(data, "stiffness", where),
                                             _TABLES["stiffness"], "stiffness", where,
                                             required=True))
@@ -259,7 +284,8 @@ def problem_from_dict(data: dict[str, Any], *, where: str = "problem") -> Proble
     name = data.get("name", Path(where).stem if where != "problem" else "problem")
     if not isinstance(name, str):
         raise ProblemFileError(f"{where}: name must be a string, got {name!r}.")
-    return Problem(robot=robot, interval=interval, bounds=bounds, solver=solver, name=name)
+    return Problem(robot=robot, interval=interval, bounds=bounds, solver=solver, name=name,
+                   uncertainty=uncertainty)
 
 
 def load_problem(path: str | Path) -> Problem:

@@ -30,7 +30,6 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -73,7 +72,7 @@ class NLPSolution:
 
 
 def quadratic_factors(q: tuple[float, float, float, float]) -> list[float]:
-    """Split a monic quartic into two monic quadratics ``s^2 + b s + e``; return ``[b1, e1, b2, e2]``.
+    """Split a monic quartic into quadratics ``s^2 + b s + e``; return ``[b1, e1, b2, e2]``.
 
     Complex roots are paired with their conjugates, real roots with their neighbours. Used only
     to build starting points; the result is clipped to be nonnegative.

@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from synth.analysis.certificate import IntervalCertificate, certify_interval
 from synth.analysis.conditions import ZeroDynamicsCheck, check_zero_dynamics
-from synth.analysis.decay import nominal_optimum
+from synth.analysis.decay import declustered_optimum, nominal_optimum
 from synth.errors import SolverError
 from synth.formulations.robust_nlp import NLPSolution, robust_decay_nlp
 from synth.model.parameters import Gains
@@ -26,6 +26,10 @@ __all__ = ["SynthesisResult", "synthesize", "synthesize_limited"]
 
 _START_FRACTIONS = (0.0, 0.1, 0.4, 0.02, 0.25, 0.7, 1.0, 0.05)
 """Starts: closed-form single-K optima at K = K_min (K_max/K_min)^t for these t."""
+
+_SHORTFALLS = (1e-6, 3e-7, 1e-7, 3e-8, 1e-8)
+_SPLITS = (1.5, 3.0, 6.0, 20.0)
+"""Nominal designs: the declustered closed-form family tried beside the NLP's answer."""
 
 _EXCHANGE_RTOL = 1e-9
 _NODE_MERGE = 0.02
@@ -53,6 +57,9 @@ class SynthesisResult:
         The NLP's own value of the decay rate, 1/s (for comparison only).
     nodes : tuple of float
         Stiffness nodes of the final NLP, N m/rad.
+    source : str
+        ``"nlp"``, or ``"closed-form"`` when a nominal design's declustered closed form
+        (:func:`synth.analysis.decay.declustered_optimum`) certified higher than the NLP.
     solves : int
         IPOPT solves run in total.
     iterations : int
@@ -69,6 +76,7 @@ class SynthesisResult:
     return_status: str
     solver_decay_rate: float
     nodes: tuple[float, ...]
+    source: str
     solves: int
     iterations: int
     wall_time: float
@@ -104,12 +112,14 @@ class _Candidate:
     solution: NLPSolution
     certificate: IntervalCertificate
     nodes: tuple[float, ...]
+    source: str = "nlp"
 
 
 def _starts(problem: Problem, count: int) -> list[Gains]:
     iv = problem.interval
     rho = iv.K_max / iv.K_min
-    return [nominal_optimum(problem.robot, iv.K_min * rho**t) for t in _START_FRACTIONS[:count]]
+    fractions = (0.0,) if iv.nominal else _START_FRACTIONS[:count]
+    return [nominal_optimum(problem.robot, iv.K_min * rho**t) for t in fractions]
 
 
 def _solve(problem: Problem, nodes: tuple[float, ...], gains: Gains, a: float) -> NLPSolution:
@@ -177,6 +187,23 @@ def _exchange(problem: Problem, start: Gains, counter: list[int]) -> _Candidate 
     return best
 
 
+def _closed_form(problem: Problem, nlp: _Candidate) -> list[_Candidate]:
+    """Nominal designs: declustered closed-form gains, which survive rounding far better than
+    the quadruple root the NLP converges to. They carry the NLP's status, which vouches that
+    the optimum is the closed-form limit (the gains are then within the bounds checked here)."""
+    K = problem.interval.K_min
+    out = []
+    for shortfall in _SHORTFALLS:
+        for split in _SPLITS:
+            gains = declustered_optimum(problem.robot, K, shortfall=shortfall, split=split)
+            if not _within_bounds(problem, gains):
+                continue
+            cert = certify_interval(problem.robot, gains, problem.interval)
+            sol = replace(nlp.solution, gains=gains)
+            out.append(_Candidate(sol, cert, nlp.nodes, source="closed-form"))
+    return out
+
+
 def _run(problem: Problem, *, strict: bool) -> SynthesisResult:
     if not isinstance(problem, Problem):
         raise TypeError(f"synthesize expects a synth.Problem, got {type(problem).__name__}.")
@@ -187,6 +214,8 @@ def _run(problem: Problem, *, strict: bool) -> SynthesisResult:
         cand = _exchange(problem, start, counter)
         if cand is not None and _within_bounds(problem, cand.solution.gains):
             candidates.append(cand)
+    if problem.interval.nominal and candidates:
+        candidates += _closed_form(problem, min(candidates, key=lambda c: c.certificate.gap))
     stable = [c for c in candidates if c.certificate.robustly_stable]
     converged = [c for c in stable if c.solution.status in CONVERGED]
     pool = converged if (strict or converged) else stable
@@ -208,6 +237,7 @@ def _run(problem: Problem, *, strict: bool) -> SynthesisResult:
         return_status=best.solution.return_status,
         solver_decay_rate=best.solution.decay_rate,
         nodes=best.nodes,
+        source=best.source,
         solves=counter[0],
         iterations=counter[1],
         wall_time=time.perf_counter() - t0,

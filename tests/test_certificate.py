@@ -17,7 +17,13 @@ from synth.analysis.certificate import (
     d3_quadratic,
     shifted_hurwitz_on_interval,
 )
-from synth.analysis.decay import decay_rate_at, decay_rates, nominal_optimum, upper_bound
+from synth.analysis.decay import (
+    decay_rate_at,
+    decay_rates,
+    declustered_optimum,
+    nominal_optimum,
+    upper_bound,
+)
 from synth.errors import InfeasibleIntervalError
 from synth.model import Gains, Robot, StiffnessInterval, closed_loop_polynomial
 from synth.model.polynomials import hurwitz_minor, shift_coefficients
@@ -35,6 +41,21 @@ def test_nominal_optimum_places_a_quadruple_root(paper_robot, K):
     )
     # a quadruple root is ill-conditioned: eigenvalues move by about eps^(1/4)
     assert decay_rate_at(paper_robot, g, K) == pytest.approx(w, rel=1e-3)
+
+
+@pytest.mark.parametrize("shortfall", [1e-3, 1e-5, 1e-7])
+def test_declustered_optimum_known_answer(paper_robot, shortfall):
+    K = 3000.0
+    w = paper_robot.foot_mode(K)
+    g = declustered_optimum(paper_robot, K, shortfall=shortfall, split=3.0)
+    a = w * (1 - shortfall)
+    # the designed polynomial, coefficient by coefficient
+    b1sq = 2 * (w * w - a * a) * 3.0 / 4.0
+    b2sq = 2 * (w * w - a * a) / 4.0
+    designed = np.polymul([1.0, 2 * a, a * a + b1sq], [1.0, 2 * a, a * a + b2sq])
+    np.testing.assert_allclose(closed_loop_polynomial(paper_robot, g, K), designed, rtol=1e-11)
+    cert = certify_interval(paper_robot, g, StiffnessInterval(K, K))
+    assert cert.decay_rate == pytest.approx(a, rel=1e-7)
 
 
 def test_paper_foot_mode_value(paper_robot):

@@ -81,9 +81,11 @@ def test_paper_case_reaches_the_reference(paper_problem):
 def test_nominal_mode_reaches_the_closed_form_limit(paper_robot, K):
     res = synth.synthesize(Problem(paper_robot, StiffnessInterval(K, K)))
     w = paper_robot.foot_mode(K)
-    # the optimum is a quadruple root: float gains lose about eps^(1/4) of it
-    assert res.certified_decay_rate == pytest.approx(w, rel=5e-4)
+    # the optimum is a quadruple root that float gains cannot hold (it moves by eps^(1/4));
+    # the declustered closed form certifies within 1e-6 of the limit
+    assert res.certified_decay_rate == pytest.approx(w, rel=1e-6)
     assert res.certified_decay_rate < w
+    assert res.source == "closed-form"
     _check_certified(res)
 
 

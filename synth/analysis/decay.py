@@ -12,7 +12,13 @@ import numpy as np
 from synth.model.parameters import Gains, Robot, StiffnessInterval
 from synth.model.plant import closed_loop_matrix
 
-__all__ = ["decay_rate_at", "decay_rates", "nominal_optimum", "upper_bound"]
+__all__ = [
+    "decay_rate_at",
+    "decay_rates",
+    "declustered_optimum",
+    "nominal_optimum",
+    "upper_bound",
+]
 
 
 def decay_rate_at(robot: Robot, gains: Gains, K: float) -> float:
@@ -106,3 +112,46 @@ def nominal_optimum(robot: Robot, K: float) -> Gains:
     J = robot.J
     k = 4.0 * w**4 * J / (K * (robot.J1 * w**2 + robot.Mgl))
     return Gains(f1=(5.0 * w**2 - k * robot.J1 * K / J) / k, f2=4.0 * w / k, k=k)
+
+
+def declustered_optimum(
+    robot: Robot, K: float, *, shortfall: float, split: float = 3.0
+) -> Gains:
+    """Gains with distinct root pairs ``-a +- i b1``, ``-a +- i b2``, ``a = w (1 - shortfall)``.
+
+    The quadruple root of :func:`nominal_optimum` is the exact optimum but the worst possible
+    place for rounding: float gains move it by about ``eps^(1/4)`` (2e-4 relative). Spreading
+    the roots by about ``sqrt(shortfall) w`` gives up ``shortfall`` of the rate and makes the
+    roots' sensitivity to rounding ``eps / shortfall^1.5``, so a shortfall near 1e-7 certifies
+    within about 1e-7 of ``w``. Since ``c1 = c3 w^2`` for all gains,
+    ``b1^2 + b2^2 = 2 (w^2 - a^2)``; ``split`` is ``b1^2 / b2^2``.
+
+    Parameters
+    ----------
+    robot : Robot
+        Robot parameters.
+    K : float
+        Sole stiffness, N m/rad; must exceed Mgl.
+    shortfall : float
+        Relative decay rate given up, in (0, 1).
+    split : float, optional
+        Ratio ``b1^2 / b2^2`` of the squared imaginary parts (default 3).
+
+    Returns
+    -------
+    Gains
+        Gains whose closed loop at K is ``(s^2 + 2 a s + a^2 + b1^2)(s^2 + 2 a s + a^2 + b2^2)``.
+    """
+    w = robot.foot_mode(K)
+    J = robot.J
+    a = w * (1.0 - shortfall)
+    total = 2.0 * (w * w - a * a)
+    b1sq, b2sq = total * split / (1.0 + split), total / (1.0 + split)
+    c3 = 4.0 * a
+    c2 = 6.0 * a * a + b1sq + b2sq
+    c0 = (a * a + b1sq) * (a * a + b2sq)
+    # c2 = w^2 + k f1 + k J1 K / J and c0 = w^2 k f1 - k Mgl K / J: linear in (k f1, k)
+    w2, A, B = w * w, robot.J1 * K / J, robot.Mgl * K / J
+    k = (w2 * (c2 - w2) - c0) / (w2 * A + B)
+    kf1 = c2 - w2 - A * k
+    return Gains(f1=kf1 / k, f2=c3 / k, k=k)

@@ -69,6 +69,7 @@ def synthesis_record(result: SynthesisResult) -> dict[str, Any]:
     rec["mode"] = "synthesize"
     rec["solver"] = {
         "status": result.status.value,
+        "source": result.source,
         "return_status": result.return_status,
         "converged": result.converged,
         "solver_decay_rate": result.solver_decay_rate,
@@ -155,6 +156,11 @@ def format_record(rec: dict[str, Any]) -> str:
             f"  solver: {sv['status']} ({sv['return_status']}), {sv['solves']} IPOPT solves,"
             f" {sv['iterations']} iterations, {len(sv['nodes_K'])} stiffness nodes"
         )
+        if sv["source"] == "closed-form":
+            lines.append(
+                "  gains from the declustered closed form: it certifies higher than the NLP's"
+                " quadruple root, which rounding to floats degrades"
+            )
     lines.append(f"  time: {1e3 * rec['wall_time_s']:.1f} ms")
     return "\n".join(lines)
 

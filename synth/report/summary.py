@@ -142,7 +142,7 @@ def format_record(rec: dict[str, Any]) -> str:
         f" binding condition {rec['binding_condition']}",
         f"  worst-case K: {rec['worst_case_K']!r} N m/rad",
         f"  upper bound w(K_min): {rec['upper_bound']!r} 1/s;"
-        f" gap {rec['gap']:.6g} 1/s ({100 * rec['relative_gap']:.4f} %)",
+        f" gap {rec['gap']:.6g} 1/s ({100 * rec['relative_gap']:.4g} %)",
         f"  Eq. 20: f1 > {zd['eq20_f1_bound']:.10g} and f2 > 0: {_yes(zd['eq20_holds'])}"
         f" (f1 margin {zd['eq20_f1_margin']:.6g} N m/rad)",
         f"  Eq. 30: zero dynamics unstable below K = {zd['eq30_K_boundary']:.10g} N m/rad:"

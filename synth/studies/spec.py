@@ -1,0 +1,729 @@
+"""Study files: what to vary, how, and the cases that come out.
+
+A study file is TOML. It names a base problem, a mode, and either a grid or a Monte Carlo
+draw over some of the parameters ``M, g, l, J1, J2, K_min, K_max`` -- or ``K_centre`` and
+``K_width``, which set ``K_min = K_centre - K_width/2`` and ``K_max = K_centre + K_width/2``::
+
+    name = "paper_width_tradeoff"
+    mode = "synthesize"              # or "evaluate" (then a [gains] table is required)
+    base = "../paper_table1.toml"    # relative to this file; optional if inline tables suffice
+
+    [stiffness]                      # optional inline tables override the base problem
+    K_min = 1000.0                   # ([robot], [stiffness], [bounds], [solver])
+
+    [grid]                           # Cartesian product, in file order
+    K_centre = 5500.0                                   # one value
+    K_width = { start = 0.0, stop = 9000.0, num = 31 }  # or step = ..., spacing = "log"
+    M = [45.0, 50.0, 55.0]                              # or a list
+
+    # ... or, instead of [grid]:
+    [monte_carlo]
+    samples = 1000
+    seed = 20261213
+    M = { distribution = "normal", mean = 50.0, std = 5.0, low = 35.0, high = 65.0 }
+    l = { distribution = "uniform", low = 0.85, high = 1.15 }
+
+Distributions: ``uniform(low, high)``, ``loguniform(low, high)``, ``normal(mean, std)`` and
+``lognormal(median, sigma)``; the last two accept optional truncation bounds ``low`` and
+``high`` (resampled, not clipped). Each parameter draws from its own stream, seeded from
+``(seed, crc32(name))``, so the same seed gives the same cases and adding a parameter does not
+change the draws of the others.
+
+Every error in a study file -- an unknown key or parameter, an empty range, a non-positive
+value, an unknown distribution, a sampled value that is not positive -- is raised by
+:func:`load_study` as :class:`~synth.errors.ProblemFileError` or
+:class:`~synth.errors.ParameterError`, before any work starts. A case whose interval has no
+stabilising gains (``K_min <= M g l``) is not an error: the runner records it as
+``infeasible``.
+
+Units: M in kg, g in m/s^2, l in m, J1 and J2 in kg m^2, K in N m/rad.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import tomllib
+import zlib
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from synth.errors import ParameterError, ProblemFileError
+from synth.model.parameters import Gains, Robot, as_real
+from synth.problem import GainBounds, Problem, SolverOptions, problem_from_dict
+
+__all__ = [
+    "DISTRIBUTIONS",
+    "MODES",
+    "PARAMETERS",
+    "Case",
+    "Distribution",
+    "GridAxis",
+    "StudySpec",
+    "grid_cases",
+    "load_study",
+    "monte_carlo_cases",
+    "study_from_dict",
+]
+
+PARAMETERS: tuple[str, ...] = ("M", "g", "l", "J1", "J2", "K_min", "K_max", "K_centre", "K_width")
+"""Names a study may vary."""
+
+MODES: tuple[str, ...] = ("synthesize", "evaluate")
+"""``synthesize`` runs a synthesis per case; ``evaluate`` certifies fixed gains per case."""
+
+DISTRIBUTIONS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    "uniform": (("low", "high"), ()),
+    "loguniform": (("low", "high"), ()),
+    "normal": (("mean", "std"), ("low", "high")),
+    "lognormal": (("median", "sigma"), ("low", "high")),
+}
+"""Named distributions: required and optional keys of each."""
+
+_ROBOT_KEYS = ("M", "g", "l", "J1", "J2")
+_UNITS = {"M": "kg", "g": "m/s^2", "l": "m", "J1": "kg m^2", "J2": "kg m^2",
+          "K_min": "N m/rad", "K_max": "N m/rad", "K_centre": "N m/rad", "K_width": "N m/rad"}
+_TOP_KEYS = ("name", "description", "mode", "base", "allow_limited", "robot", "stiffness",
+             "bounds", "solver", "gains", "grid", "monte_carlo")
+_PROBLEM_TABLES = ("robot", "stiffness", "bounds", "solver")
+_MAX_CASES = 10_000_000
+
+
+@dataclass(frozen=True, slots=True)
+class Case:
+    """One fully resolved case of a study.
+
+    Parameters
+    ----------
+    index : int
+        Position of the case in the study (0-based); the key used for resuming.
+    M, g, l, J1, J2 : float
+        Robot parameters (kg, m/s^2, m, kg m^2, kg m^2).
+    K_min, K_max : float
+        Stiffness interval, N m/rad. Not validated here: a case with ``K_min <= M g l`` or
+        ``K_min > K_max`` is recorded by the runner with its reason.
+    """
+
+    index: int
+    M: float
+    g: float
+    l: float
+    J1: float
+    J2: float
+    K_min: float
+    K_max: float
+
+    def as_tuple(self) -> tuple[int, float, float, float, float, float, float, float]:
+        """Return ``(index, M, g, l, J1, J2, K_min, K_max)``, the form sent to workers."""
+        return (self.index, self.M, self.g, self.l, self.J1, self.J2, self.K_min, self.K_max)
+
+
+@dataclass(frozen=True, slots=True)
+class GridAxis:
+    """Values of one parameter on a grid.
+
+    Parameters
+    ----------
+    name : str
+        Parameter name, one of :data:`PARAMETERS`.
+    values : tuple of float
+        The values, in the unit of the parameter; at least one.
+    """
+
+    name: str
+    values: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        _check_name(self.name, "grid")
+        vals = tuple(_check_value(self.name, v, "grid") for v in self.values)
+        if not vals:
+            raise ProblemFileError(f"[grid] {self.name}: the list of values is empty. Give at "
+                                   "least one value.")
+        object.__setattr__(self, "values", vals)
+
+
+@dataclass(frozen=True, slots=True)
+class Distribution:
+    """A named distribution of one parameter for Monte Carlo studies.
+
+    Parameters
+    ----------
+    name : str
+        Parameter name, one of :data:`PARAMETERS`.
+    kind : str
+        One of :data:`DISTRIBUTIONS`.
+    args : tuple of (str, float)
+        The distribution's parameters, in the unit of the parameter (``sigma`` of ``lognormal``
+        is in log units). Optional truncation bounds ``low``/``high`` of ``normal`` and
+        ``lognormal`` may be omitted.
+    """
+
+    name: str
+    kind: str
+    args: tuple[tuple[str, float], ...]
+
+    def __post_init__(self) -> None:
+        where = f"[monte_carlo] {self.name}"
+        _check_name(self.name, "monte_carlo")
+        if self.kind not in DISTRIBUTIONS:
+            raise ProblemFileError(
+                f"{where}: unknown distribution {self.kind!r}. Known: "
+                f"{', '.join(DISTRIBUTIONS)}."
+            )
+        required, optional = DISTRIBUTIONS[self.kind]
+        args = dict(self.args)
+        unknown = sorted(set(args) - set(required) - set(optional))
+        if unknown:
+            raise ProblemFileError(
+                f"{where}: unknown key {unknown[0]!r} for distribution {self.kind!r}. Allowed: "
+                f"{', '.join((*required, *optional))}."
+            )
+        missing = [k for k in required if k not in args]
+        if missing:
+            raise ProblemFileError(
+                f"{where}: distribution {self.kind!r} needs {missing[0]!r} "
+                f"(keys: {', '.join(required)})."
+            )
+        args = {k: as_real(k, v, where=where) for k, v in args.items()}
+        self._validate(where, args)
+        object.__setattr__(self, "args", tuple(args.items()))
+
+    def _validate(self, where: str, a: dict[str, float]) -> None:
+        lo, hi = a.get("low", -math.inf), a.get("high", math.inf)
+        if self.kind in ("uniform", "loguniform") and not lo < hi:
+            raise ProblemFileError(
+                f"{where}: empty range, low = {lo!r} is not below high = {hi!r}."
+            )
+        if self.kind == "normal" and a["std"] <= 0.0:
+            raise ParameterError(f"{where}: std must be positive, got {a['std']!r}.")
+        if self.kind == "lognormal" and (a["median"] <= 0.0 or a["sigma"] <= 0.0):
+            raise ParameterError(
+                f"{where}: lognormal needs median > 0 and sigma > 0, got median = "
+                f"{a['median']!r}, sigma = {a['sigma']!r}."
+            )
+        if not lo < hi:
+            raise ProblemFileError(
+                f"{where}: empty truncation range, low = {lo!r} is not below high = {hi!r}."
+            )
+        floor = 0.0 if self.name == "K_width" else None
+        for key in ("low", "high"):
+            if key in a and (a[key] < 0.0 if floor is not None else a[key] <= 0.0):
+                raise ParameterError(
+                    f"{where}: {key} = {a[key]!r} is not {'>= 0' if floor is not None else '> 0'}"
+                    f"; {self.name} ({_UNITS[self.name]}) cannot be negative."
+                )
+        if self.kind == "loguniform" and lo <= 0.0:
+            raise ParameterError(f"{where}: loguniform needs low > 0, got {lo!r}.")
+        if self.kind in ("normal", "lognormal") and self._kept(a) < 1e-3:
+            raise ParameterError(
+                f"{where}: the truncation [{lo!r}, {hi!r}] keeps less than 0.1 % of the "
+                f"{self.kind} distribution. Move the bounds or the centre."
+            )
+
+    def _kept(self, a: dict[str, float]) -> float:
+        lo, hi = a.get("low", -math.inf), a.get("high", math.inf)
+        if self.kind == "normal":
+            mu, sd = a["mean"], a["std"]
+        else:
+            mu, sd = math.log(a["median"]), a["sigma"]
+            lo = math.log(lo) if lo > 0.0 else -math.inf
+            hi = math.log(hi) if hi < math.inf else math.inf
+
+        def cdf(x: float) -> float:
+            return 0.5 * (1.0 + math.erf((x - mu) / (sd * math.sqrt(2.0))))
+
+        return cdf(hi) - cdf(lo)
+
+    def sample(self, seed: int, n: int) -> np.ndarray:
+        """Draw ``n`` values from this parameter's own stream.
+
+        Parameters
+        ----------
+        seed : int
+            The study's seed; combined with ``crc32(name)`` to seed the stream.
+        n : int
+            Number of samples.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``n`` float64 values, in the unit of the parameter.
+        """
+        rng = np.random.default_rng(np.random.SeedSequence([seed, zlib.crc32(self.name.encode())]))
+        a = dict(self.args)
+        lo, hi = a.get("low", -math.inf), a.get("high", math.inf)
+
+        def draw(m: int) -> np.ndarray:
+            if self.kind == "uniform":
+                return rng.uniform(a["low"], a["high"], m)
+            if self.kind == "loguniform":
+                return np.exp(rng.uniform(math.log(a["low"]), math.log(a["high"]), m))
+            if self.kind == "normal":
+                return rng.normal(a["mean"], a["std"], m)
+            return np.exp(rng.normal(math.log(a["median"]), a["sigma"], m))
+
+        if self.kind in ("uniform", "loguniform"):
+            return draw(n)
+        out = np.empty(0)
+        while out.size < n:
+            x = draw(max(2 * (n - out.size), 16))
+            out = np.concatenate([out, x[(x >= lo) & (x <= hi)]])
+        return out[:n]
+
+
+@dataclass(frozen=True, slots=True)
+class StudySpec:
+    """A parsed, validated study with its cases.
+
+    Parameters
+    ----------
+    name : str
+        Study name.
+    mode : str
+        ``"synthesize"`` or ``"evaluate"``.
+    base : Problem
+        The base problem; varied parameters replace its values case by case.
+    method : str
+        ``"grid"`` or ``"monte_carlo"``.
+    varied : tuple of str
+        Parameters the study varies, in file order.
+    cases : tuple of Case
+        Every case, indexed 0..n-1.
+    gains : Gains or None, optional
+        Fixed gains for ``evaluate`` mode; ``None`` for ``synthesize``.
+    seed : int or None, optional
+        Monte Carlo seed.
+    allow_limited : bool, optional
+        In ``synthesize`` mode, accept gains from a solve that hit its iteration limit
+        (recorded with status ``limited``). Default ``False``.
+    description : str, optional
+        Free text.
+    source : str, optional
+        The file the study came from.
+    """
+
+    name: str
+    mode: str
+    base: Problem
+    method: str
+    varied: tuple[str, ...]
+    cases: tuple[Case, ...]
+    gains: Gains | None = None
+    seed: int | None = None
+    allow_limited: bool = False
+    description: str = ""
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ProblemFileError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}.")
+        if self.method not in ("grid", "monte_carlo"):
+            raise ProblemFileError(f"method must be grid or monte_carlo, got {self.method!r}.")
+        if (self.mode == "evaluate") != (self.gains is not None):
+            raise ProblemFileError(
+                "evaluate mode needs fixed gains ([gains] f1, f2, k); synthesize mode takes none."
+            )
+        if not self.cases:
+            raise ProblemFileError(f"study {self.name!r} has no cases.")
+
+    @property
+    def n_cases(self) -> int:
+        """Number of cases."""
+        return len(self.cases)
+
+    def fingerprint(self) -> str:
+        """SHA-256 of everything that determines the rows: mode, options, gains and cases.
+
+        Returns
+        -------
+        str
+            Hex digest. Two specs with the same fingerprint produce the same rows, so a results
+            directory written by one can be resumed by the other (comments or names may differ).
+        """
+        b = self.base
+        payload = {
+            "mode": self.mode,
+            "allow_limited": self.allow_limited,
+            "gains": None if self.gains is None else [x.hex() for x in self.gains.as_tuple()],
+            "bounds": [getattr(b.bounds, f.name).hex() for f in fields(GainBounds)],
+            "solver": [repr(getattr(b.solver, f.name)) for f in fields(SolverOptions)],
+            "cases": [[float(x).hex() for x in c.as_tuple()[1:]] for c in self.cases],
+        }
+        return hashlib.sha256(json.dumps(payload).encode()).hexdigest()
+
+
+def _check_name(name: str, table: str) -> None:
+    if name not in PARAMETERS:
+        raise ProblemFileError(
+            f"[{table}]: unknown parameter {name!r}. A study can vary: {', '.join(PARAMETERS)}."
+        )
+
+
+def _check_value(name: str, value: object, table: str) -> float:
+    x = as_real(name, value, where=f"[{table}]")
+    if name == "K_width":
+        if x < 0.0:
+            raise ParameterError(
+                f"[{table}] K_width = {x!r} is negative; an interval width (N m/rad) is >= 0."
+            )
+    elif x <= 0.0:
+        raise ParameterError(
+            f"[{table}] {name} = {x!r} is not positive; {name} ({_UNITS[name]}) must be > 0."
+        )
+    return x
+
+
+def _range_values(name: str, spec: dict[str, Any]) -> tuple[float, ...]:
+    where = f"[grid] {name}"
+    allowed = ("start", "stop", "num", "step", "spacing")
+    unknown = sorted(set(spec) - set(allowed))
+    if unknown:
+        raise ProblemFileError(f"{where}: unknown key {unknown[0]!r}. Allowed: "
+                               f"{', '.join(allowed)}.")
+    for key in ("start", "stop"):
+        if key not in spec:
+            raise ProblemFileError(f"{where}: a range needs start and stop (missing {key!r}).")
+    start = _check_value(name, spec["start"], "grid")
+    stop = _check_value(name, spec["stop"], "grid")
+    spacing = spec.get("spacing", "linear")
+    if spacing not in ("linear", "log"):
+        raise ProblemFileError(f"{where}: spacing must be 'linear' or 'log', got {spacing!r}.")
+    if ("num" in spec) == ("step" in spec):
+        raise ProblemFileError(f"{where}: give exactly one of num (a count) or step.")
+    if "num" in spec:
+        num = spec["num"]
+        if isinstance(num, bool) or not isinstance(num, int):
+            raise ProblemFileError(f"{where}: num must be an integer, got {num!r}.")
+        if num < 1:
+            raise ProblemFileError(f"{where}: empty range (num = {num}). Give num >= 1.")
+        if num > 1 and start == stop:
+            raise ProblemFileError(
+                f"{where}: empty range, start = stop = {start!r} with num = {num}. Give "
+                "start < stop, or a single value."
+            )
+        if spacing == "log":
+            if start <= 0.0:
+                raise ParameterError(f"{where}: log spacing needs start > 0, got {start!r}.")
+            vals = np.geomspace(start, stop, num)
+        else:
+            vals = np.linspace(start, stop, num)
+        vals[0] = start  # exact ends, whatever the rounding of linspace/geomspace
+        if num > 1:
+            vals[-1] = stop
+        return tuple(float(v) for v in vals)
+    if spacing != "linear":
+        raise ProblemFileError(f"{where}: step works with linear spacing only; use num for log.")
+    step = as_real("step", spec["step"], where=where)
+    if step <= 0.0:
+        raise ProblemFileError(f"{where}: step must be positive, got {step!r}.")
+    if stop < start:
+        raise ProblemFileError(
+            f"{where}: empty range, stop = {stop!r} is below start = {start!r}."
+        )
+    n = math.floor((stop - start) / step * (1 + 1e-12)) + 1
+    return tuple(start + i * step for i in range(n))
+
+
+def _axis(name: str, value: object) -> GridAxis:
+    _check_name(name, "grid")
+    if isinstance(value, dict):
+        return GridAxis(name, _range_values(name, value))
+    if isinstance(value, list):
+        if not value:
+            raise ProblemFileError(f"[grid] {name}: empty list of values. Give at least one.")
+        return GridAxis(name, tuple(value))
+    return GridAxis(name, (value,))
+
+
+def _check_varied(names: list[str], table: str) -> None:
+    centre = {"K_centre", "K_width"} & set(names)
+    ends = {"K_min", "K_max"} & set(names)
+    if centre and ends:
+        raise ProblemFileError(
+            f"[{table}] varies {sorted(ends)[0]} and {sorted(centre)[0]} together. Describe the "
+            "interval either by K_min/K_max or by K_centre/K_width, not both."
+        )
+    if not names:
+        raise ProblemFileError(f"[{table}] varies no parameter. Add at least one of "
+                               f"{', '.join(PARAMETERS)}.")
+
+
+def _resolve(base: Problem, index: int, values: dict[str, float]) -> Case:
+    r, iv = base.robot, base.interval
+    d = {"M": r.M, "g": r.g, "l": r.l, "J1": r.J1, "J2": r.J2,
+         "K_min": iv.K_min, "K_max": iv.K_max}
+    for key in ("M", "g", "l", "J1", "J2", "K_min", "K_max"):
+        if key in values:
+            d[key] = float(values[key])
+    if "K_centre" in values or "K_width" in values:
+        c = float(values.get("K_centre", 0.5 * (iv.K_min + iv.K_max)))
+        w = float(values.get("K_width", iv.K_max - iv.K_min))
+        d["K_min"], d["K_max"] = c - 0.5 * w, c + 0.5 * w
+    return Case(index=index, **d)
+
+
+def grid_cases(base: Problem, axes: tuple[GridAxis, ...]) -> tuple[Case, ...]:
+    """Cartesian product of the axes, the last axis varying fastest.
+
+    Parameters
+    ----------
+    base : Problem
+        Base problem whose values fill every parameter the grid does not vary.
+    axes : tuple of GridAxis
+        The varied parameters and their values.
+
+    Returns
+    -------
+    tuple of Case
+        ``prod(len(axis.values))`` cases, indexed in product order.
+    """
+    names = [a.name for a in axes]
+    _check_varied(names, "grid")
+    if len(set(names)) != len(names):
+        raise ProblemFileError("[grid] names a parameter twice.")
+    n = math.prod(len(a.values) for a in axes)
+    if n > _MAX_CASES:
+        raise ProblemFileError(f"[grid] has {n} cases; the limit is {_MAX_CASES}.")
+    combos = itertools.product(*(a.values for a in axes))
+    return tuple(_resolve(base, i, dict(zip(names, c, strict=True)))
+                 for i, c in enumerate(combos))
+
+
+def monte_carlo_cases(base: Problem, distributions: tuple[Distribution, ...], *, samples: int,
+                      seed: int) -> tuple[Case, ...]:
+    """Draw ``samples`` cases.
+
+    Parameters
+    ----------
+    base : Problem
+        Base problem whose values fill every parameter not drawn.
+    distributions : tuple of Distribution
+        The drawn parameters.
+    samples : int
+        Number of cases, >= 1.
+    seed : int
+        Seed, >= 0. The same seed gives the same cases.
+
+    Returns
+    -------
+    tuple of Case
+        The cases, indexed 0..samples-1.
+
+    Raises
+    ------
+    ParameterError
+        If a drawn value is not positive (``K_width``: negative); truncate the distribution.
+    """
+    names = [d.name for d in distributions]
+    _check_varied(names, "monte_carlo")
+    if len(set(names)) != len(names):
+        raise ProblemFileError("[monte_carlo] names a parameter twice.")
+    draws = {d.name: d.sample(seed, samples) for d in distributions}
+    for name, x in draws.items():
+        bad = np.flatnonzero(x < 0.0 if name == "K_width" else x <= 0.0)
+        if bad.size:
+            raise ParameterError(
+                f"[monte_carlo] {name}: case {int(bad[0])} drew {float(x[bad[0]])!r}, which is "
+                f"not a valid {name} ({_UNITS[name]}); {bad.size} of {samples} draws are. "
+                "Truncate the distribution with low = ... (and high = ...)."
+            )
+    return tuple(_resolve(base, i, {n: float(draws[n][i]) for n in names})
+                 for i in range(samples))
+
+
+def _table(data: dict[str, Any], key: str, where: str) -> dict[str, Any]:
+    t = data[key]
+    if not isinstance(t, dict):
+        raise ProblemFileError(f"{where}: [{key}] must be a table, got {t!r}.")
+    return t
+
+
+def _read_toml(path: Path, what: str) -> dict[str, Any]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ProblemFileError(f"cannot read {what} {str(path)!r}: {exc.strerror}.") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ProblemFileError(f"{path}: not valid TOML ({exc}).") from None
+
+
+def _base_problem(data: dict[str, Any], where: str, root: Path) -> Problem:
+    merged: dict[str, Any] = {}
+    if "base" in data:
+        ref = data["base"]
+        if not isinstance(ref, str):
+            raise ProblemFileError(f"{where}: base must be a path to a problem file, got {ref!r}.")
+        path = (root / ref) if not Path(ref).is_absolute() else Path(ref)
+        merged = _read_toml(path, "base problem file")
+        where_base = f"{where} (base {path})"
+    else:
+        where_base = where
+    for key in _PROBLEM_TABLES:
+        if key in data:
+            inline = _table(data, key, where)
+            sub = merged.get(key, {})
+            merged[key] = {**(sub if isinstance(sub, dict) else {}), **inline}
+    if "robot" not in merged or "stiffness" not in merged:
+        raise ProblemFileError(
+            f"{where}: no base problem. Give base = \"problem.toml\" (relative to the study "
+            "file), or inline [robot] and [stiffness] tables."
+        )
+    merged["name"] = str(data.get("name", "study"))
+    return problem_from_dict(merged, where=where_base)
+
+
+def _gains(data: dict[str, Any], mode: str, where: str) -> Gains | None:
+    if mode == "synthesize":
+        if "gains" in data:
+            raise ProblemFileError(
+                f"{where}: [gains] is only used with mode = \"evaluate\"; synthesize chooses "
+                "the gains. Remove [gains] or set mode = \"evaluate\"."
+            )
+        return None
+    if "gains" not in data:
+        raise ProblemFileError(f"{where}: mode = \"evaluate\" needs a [gains] table with f1, f2, "
+                               "k.")
+    t = _table(data, "gains", where)
+    unknown = sorted(set(t) - {"f1", "f2", "k"})
+    if unknown:
+        raise ProblemFileError(f"{where}: unknown key {unknown[0]!r} in [gains]. Allowed: "
+                               "f1, f2, k.")
+    for key in ("f1", "f2", "k"):
+        if key not in t:
+            raise ProblemFileError(f"{where}: missing key {key!r} in [gains].")
+    return Gains(f1=as_real("f1", t["f1"], where=f"{where} [gains]"),
+                 f2=as_real("f2", t["f2"], where=f"{where} [gains]"),
+                 k=as_real("k", t["k"], where=f"{where} [gains]"))
+
+
+def _check_cases(cases: tuple[Case, ...], where: str) -> None:
+    seen: set[tuple[float, ...]] = set()
+    for c in cases:
+        key = (c.M, c.g, c.l, c.J1, c.J2)
+        if key in seen:
+            continue
+        try:
+            Robot(*key)
+        except ParameterError as exc:
+            raise ParameterError(f"{where}: case {c.index}: {exc}") from None
+        seen.add(key)
+
+
+def study_from_dict(data: dict[str, Any], *, where: str = "study",
+                    root: str | Path = ".") -> StudySpec:
+    """Build a :class:`StudySpec` from the parsed contents of a study file.
+
+    Parameters
+    ----------
+    data : dict
+        Parsed TOML (see the module docstring for the layout).
+    where : str, optional
+        Source named in error messages.
+    root : str or pathlib.Path, optional
+        Directory that a relative ``base`` path is resolved against (the study file's folder).
+
+    Returns
+    -------
+    StudySpec
+        The validated study with all its cases.
+
+    Raises
+    ------
+    ProblemFileError
+        For an unknown, missing or mistyped key, an unknown parameter or distribution, or an
+        empty range.
+    ParameterError
+        For a value out of range (for example a negative mass or width).
+    """
+    unknown = sorted(set(data) - set(_TOP_KEYS))
+    if unknown:
+        raise ProblemFileError(f"{where}: unknown key or table {unknown[0]!r}. Allowed: "
+                               f"{', '.join(_TOP_KEYS)}.")
+    mode = data.get("mode", "synthesize")
+    if mode not in MODES:
+        raise ProblemFileError(f"{where}: mode must be one of {', '.join(MODES)}, got {mode!r}.")
+    allow_limited = data.get("allow_limited", False)
+    if not isinstance(allow_limited, bool):
+        raise ProblemFileError(f"{where}: allow_limited must be true or false.")
+    name = data.get("name", Path(where).stem if where != "study" else "study")
+    description = data.get("description", "")
+    if not isinstance(name, str) or not isinstance(description, str):
+        raise ProblemFileError(f"{where}: name and description must be strings.")
+    has_grid, has_mc = "grid" in data, "monte_carlo" in data
+    if has_grid == has_mc:
+        raise ProblemFileError(
+            f"{where}: give exactly one of [grid] or [monte_carlo] "
+            f"({'both' if has_grid else 'neither'} found)."
+        )
+    gains = _gains(data, mode, where)
+    # Parse the variation before touching the base file, so typos are reported first.
+    if has_grid:
+        grid = _table(data, "grid", where)
+        axes = tuple(_axis(k, v) for k, v in grid.items())
+        _check_varied([a.name for a in axes], "grid")
+        base = _base_problem(data, where, Path(root))
+        cases = grid_cases(base, axes)
+        varied, seed, method = tuple(a.name for a in axes), None, "grid"
+    else:
+        mc = dict(_table(data, "monte_carlo", where))
+        samples, seed = mc.pop("samples", None), mc.pop("seed", None)
+        for key, val in (("samples", samples), ("seed", seed)):
+            if isinstance(val, bool) or not isinstance(val, int):
+                raise ProblemFileError(
+                    f"{where}: [monte_carlo] needs an integer {key} (got {val!r})."
+                )
+        if samples < 1 or samples > _MAX_CASES:
+            raise ProblemFileError(f"{where}: [monte_carlo] samples must be in [1, "
+                                   f"{_MAX_CASES}], got {samples}.")
+        if seed < 0:
+            raise ProblemFileError(f"{where}: [monte_carlo] seed must be >= 0, got {seed}.")
+        dists = []
+        for key, val in mc.items():
+            _check_name(key, "monte_carlo")
+            if not isinstance(val, dict) or "distribution" not in val:
+                raise ProblemFileError(
+                    f"{where}: [monte_carlo] {key} must be a table with a distribution, for "
+                    f"example {key} = {{ distribution = \"uniform\", low = 1.0, high = 2.0 }}."
+                )
+            args = {k: v for k, v in val.items() if k != "distribution"}
+            dists.append(Distribution(key, str(val["distribution"]), tuple(args.items())))
+        _check_varied([d.name for d in dists], "monte_carlo")
+        base = _base_problem(data, where, Path(root))
+        cases = monte_carlo_cases(base, tuple(dists), samples=samples, seed=seed)
+        varied, method = tuple(d.name for d in dists), "monte_carlo"
+    _check_cases(cases, where)
+    return StudySpec(name=name, mode=mode, base=base, method=method, varied=varied,
+                     cases=cases, gains=gains, seed=seed, allow_limited=allow_limited,
+                     description=description, source=where)
+
+
+def load_study(path: str | Path) -> StudySpec:
+    """Read and validate a study file (TOML), generating all its cases.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The study file. A relative ``base`` inside it is resolved against its folder.
+
+    Returns
+    -------
+    StudySpec
+        The validated study.
+
+    Raises
+    ------
+    ProblemFileError
+        If the file or its base problem is missing, not TOML, or has a wrong key or shape.
+    ParameterError
+        If a value is out of range.
+    """
+    p = Path(path)
+    data = _read_toml(p, "study file")
+    return study_from_dict(data, where=str(p), root=p.parent)

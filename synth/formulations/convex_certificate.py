@@ -631,7 +631,7 @@ def _check(box: UncertaintyBox, interval: StiffnessInterval, gains: Gains, a: fl
         ok = bool(d3.get((), 0) > 0)
         return (ok, "" if ok else "D3 is not positive", float(d3.get((), 0)), 0.0, 0)
     d3f = d3 if not exact else {e: float(c) for e, c in d3.items()}
-    status, proof, reason = _solve_sos(d3f, n, order)
+    _status, proof, reason = _solve_sos(d3f, n, order)
     if proof is None:
         return (False, reason, math.nan, math.nan, 1)
     ok, bound, r1 = _verify(d3, proof, n, order, exact=exact)

@@ -13,7 +13,7 @@ import math
 import time
 from dataclasses import dataclass, replace
 
-from synth.analysis.certificate import IntervalCertificate, certify_interval
+from synth.analysis.certificate import IntervalCertificate, certify_interval, float_decay_rate
 from synth.analysis.conditions import ZeroDynamicsCheck, check_zero_dynamics
 from synth.analysis.decay import declustered_optimum, nominal_optimum
 from synth.errors import SolverError
@@ -32,6 +32,7 @@ _SPLITS = (1.5, 3.0, 6.0, 20.0)
 """Nominal designs: the declustered closed-form family tried beside the NLP's answer."""
 
 _EXCHANGE_RTOL = 1e-9
+_POLISH_EVALUATIONS = 300
 _NODE_MERGE = 0.02
 
 
@@ -58,7 +59,9 @@ class SynthesisResult:
     nodes : tuple of float
         Stiffness nodes of the final NLP, N m/rad.
     source : str
-        ``"nlp"``, or ``"closed-form"`` when a nominal design's declustered closed form
+        ``"nlp"``; ``"nlp+polish"`` when a Nelder-Mead polish of the certified rate improved
+        the NLP's gains (done only when the certificate fell short of the solver's value);
+        ``"closed-form"`` when a nominal design's declustered closed form
         (:func:`synth.analysis.decay.declustered_optimum`) certified higher than the NLP.
     solves : int
         IPOPT solves run in total.
@@ -204,6 +207,44 @@ def _closed_form(problem: Problem, nlp: _Candidate) -> list[_Candidate]:
     return out
 
 
+def _polish(problem: Problem, cand: _Candidate) -> _Candidate:
+    """Nelder-Mead on the log-gains, maximising the float-bisection rate near the optimum.
+
+    Needed only where the certificate of the NLP's gains falls short of the NLP's own value:
+    at an optimum with a double root, the solver's residual of ~1e-14 costs ~1e-7 of the rate
+    (square-root sensitivity), and a tiny derivative-free move recovers most of it.
+    """
+    import numpy as np
+    from scipy.optimize import minimize
+
+    cert, sol = cand.certificate, cand.solution
+    if sol.decay_rate - cert.decay_rate <= _EXCHANGE_RTOL * cert.upper_bound:
+        return cand
+    robot, iv = problem.robot, problem.interval
+    lower = cert.decay_rate - 1e-5 * abs(cert.decay_rate)
+    upper = max(sol.decay_rate, cert.refuted_rate) + 1e-6 * abs(cert.decay_rate)
+
+    def objective(x: np.ndarray) -> float:
+        gains = Gains(*np.exp(x))
+        if not _within_bounds(problem, gains):
+            return -lower + abs(lower)
+        return -float_decay_rate(robot, gains, iv, lower=lower, upper=upper)
+
+    x0 = np.log(cand.solution.gains.as_tuple())
+    simplex = np.vstack([x0, *(x0 + 1e-7 * e for e in np.eye(3))])
+    res = minimize(objective, x0, method="Nelder-Mead", options={
+        "initial_simplex": simplex, "xatol": 1e-14, "fatol": 1e-16 * abs(cert.decay_rate),
+        "maxfev": _POLISH_EVALUATIONS,
+    })
+    gains = Gains(*(float(v) for v in np.exp(res.x)))
+    if not _within_bounds(problem, gains):
+        return cand
+    polished = certify_interval(robot, gains, iv)
+    if polished.decay_rate <= cert.decay_rate:
+        return cand
+    return _Candidate(replace(sol, gains=gains), polished, cand.nodes, source="nlp+polish")
+
+
 def _run(problem: Problem, *, strict: bool) -> SynthesisResult:
     if not isinstance(problem, Problem):
         raise TypeError(f"synthesize expects a synth.Problem, got {type(problem).__name__}.")
@@ -228,6 +269,8 @@ def _run(problem: Problem, *, strict: bool) -> SynthesisResult:
             status=SolverStatus.FAILED,
         )
     best = max(pool, key=lambda c: c.certificate.decay_rate)
+    if best.source == "nlp":
+        best = _polish(problem, best)
     return SynthesisResult(
         problem=problem,
         gains=best.solution.gains,

@@ -192,3 +192,15 @@ def test_decay_profile_is_flat_at_the_optimum(paper_problem):
     assert d.min() >= res.certified_decay_rate * (1 - 1e-9)
     assert d[0] == pytest.approx(res.certified_decay_rate, rel=1e-6)
     assert d[-1] == pytest.approx(res.certified_decay_rate, rel=1e-6)
+
+
+def test_polish_recovers_a_double_root_optimum():
+    """A tiny robot whose optimum has a double root at K_min: the NLP's gains certify ~2e-7
+    below its own value (square-root sensitivity to the solver's residual); the polish of the
+    certified rate closes the gap to what differential evolution + Nelder-Mead reach
+    (0.0594964442 1/s, from bench-style runs)."""
+    robot = Robot(M=1e-3, g=9.8, l=1e-3, J1=1e-6, J2=1e-7)
+    res = synth.synthesize(Problem(robot, StiffnessInterval(1e-5, 1e-3)))
+    assert res.source == "nlp+polish"
+    assert res.certified_decay_rate >= 0.0594964442 * (1 - 1e-6)
+    _check_certified(res, n=100)

@@ -27,6 +27,7 @@ __all__ = [
     "IntervalCertificate",
     "certify_interval",
     "d3_quadratic",
+    "float_decay_rate",
     "shifted_hurwitz_on_interval",
 ]
 
@@ -110,6 +111,48 @@ def shifted_hurwitz_on_interval(
     """
     lo, hi = _data(robot, gains, interval, exact)
     return _failure(lo, hi, Fraction(a) if exact else float(a)) is None
+
+
+def float_decay_rate(
+    robot: Robot,
+    gains: Gains,
+    interval: StiffnessInterval,
+    *,
+    lower: float,
+    upper: float,
+    iterations: int = 45,
+) -> float:
+    """Worst-case decay rate by floating-point bisection inside ``[lower, upper]``: fast, *not*
+    a certificate (use :func:`certify_interval` for the numbers you report).
+
+    Parameters
+    ----------
+    robot : Robot
+        Robot parameters.
+    gains : Gains
+        Controller gains.
+    interval : StiffnessInterval
+        Stiffness interval, N m/rad.
+    lower, upper : float
+        Bracket, 1/s. If the test fails at ``lower``, ``lower - |lower|`` is returned.
+    iterations : int, optional
+        Bisection steps (default 45).
+
+    Returns
+    -------
+    float
+        The lower end of the final bracket, 1/s.
+    """
+    lo, hi = _data(robot, gains, interval, exact=False)
+    if _failure(lo, hi, lower) is not None:
+        return lower - abs(lower)
+    for _ in range(iterations):
+        mid = 0.5 * (lower + upper)
+        if _failure(lo, hi, mid) is None:
+            lower = mid
+        else:
+            upper = mid
+    return lower
 
 
 @dataclass(frozen=True, slots=True)

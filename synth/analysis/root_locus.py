@@ -1,0 +1,282 @@
+"""Root loci of the seed paper as data: the zero dynamics over K (Eq. 21) and the closed loop
+over k (Eq. 31).
+
+Both are loci of ``D(s) + g N(s) = 0`` for a scalar gain ``g`` running from 0 to infinity, that
+is, of ``1 + g N(s)/D(s)``. They are computed with python-control (``tf`` and
+``root_locus_map``, whose branches are sorted for continuity). Plotting is a separate step
+(:mod:`synth.report.figures`).
+
+* Zero dynamics, gain K (N m/rad): ``D = (f2 s + f1)(J s^2 - Mgl)``, ``N = J1 s^2 + f2 s + f1 - Mgl``.
+  K -> 0 ends: Eq. 22; K -> infinity ends: Eq. 23 and one branch to ``-infinity``.
+  Mark: the Eq. 30 stiffness, where a root crosses ``s = 0`` (the paper's triangle).
+* Closed loop at one K, gain k (rad/(N m s^2)): ``D = s^4 + w2 s^2`` with
+  ``w2 = (K - Mgl)/J``, ``N = zero-dynamics cubic (Eq. 19) / J``. k -> 0 ends: Eq. 32;
+  k -> infinity ends: the zero-dynamics roots at this K and one branch to ``-infinity``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from synth.analysis.conditions import eq30_K_boundary
+from synth.analysis.decay import nominal_optimum
+from synth.errors import ParameterError
+from synth.model.parameters import Robot, as_real
+from synth.model.plant import open_loop_poles
+
+__all__ = ["LocusMark", "RootLocus", "closed_loop_locus", "zero_dynamics_locus"]
+
+
+def _frozen(a: np.ndarray, dtype: type) -> np.ndarray:
+    out = np.array(a, dtype=dtype)
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True, slots=True)
+class LocusMark:
+    """A marked point of a locus: the roots at one gain.
+
+    Parameters
+    ----------
+    name : str
+        ``"eq30"`` (the Eq. 30 stiffness) or ``"design"`` (the chosen gain).
+    label : str
+        Text for legends.
+    gain : float
+        The gain value (K in N m/rad, or k in rad/(N m s^2)).
+    roots : numpy.ndarray
+        Roots of ``D + gain N`` there, 1/s.
+    """
+
+    name: str
+    label: str
+    gain: float
+    roots: np.ndarray
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "roots", _frozen(self.roots, complex))
+
+
+@dataclass(frozen=True, slots=True)
+class RootLocus:
+    """Root locus of ``D(s) + g N(s) = 0`` over ``g >= 0``.
+
+    Parameters
+    ----------
+    gain_name : str
+        ``"K"`` (zero dynamics, Eq. 21) or ``"k"`` (closed loop, Eq. 31).
+    numerator : numpy.ndarray
+        Coefficients of N, highest power first.
+    denominator : numpy.ndarray
+        Coefficients of D, highest power first.
+    gains : numpy.ndarray
+        Increasing gains, shape (n,), from near 0 to very large.
+    loci : numpy.ndarray
+        Roots at each gain, shape (n, deg D), 1/s; column j is one continuous branch.
+    poles : numpy.ndarray
+        Roots of D, the gain -> 0 ends (Eq. 22 or Eq. 32), 1/s.
+    zeros : numpy.ndarray
+        Roots of N, the finite gain -> infinity ends (Eq. 23, or the zero dynamics), 1/s.
+    marks : tuple of LocusMark
+        Marked gains.
+    title : str
+        Short description for figures.
+    """
+
+    gain_name: str
+    numerator: np.ndarray
+    denominator: np.ndarray
+    gains: np.ndarray
+    loci: np.ndarray
+    poles: np.ndarray
+    zeros: np.ndarray
+    marks: tuple[LocusMark, ...]
+    title: str
+
+    def __post_init__(self) -> None:
+        if self.gain_name not in ("K", "k"):
+            raise ParameterError(f"gain_name must be 'K' or 'k', got {self.gain_name!r}.")
+        for name, dt in (("numerator", float), ("denominator", float), ("gains", float),
+                         ("loci", complex), ("poles", complex), ("zeros", complex)):
+            object.__setattr__(self, name, _frozen(getattr(self, name), dt))
+        n_deg = self.denominator.size - 1
+        if self.loci.shape != (self.gains.size, n_deg):
+            raise ParameterError(
+                f"loci must have shape (n_gains, deg D) = ({self.gains.size}, {n_deg}), got "
+                f"{self.loci.shape}."
+            )
+        if np.any(np.diff(self.gains) <= 0):
+            raise ParameterError("gains must be strictly increasing.")
+
+    @property
+    def n_branches(self) -> int:
+        """Number of branches, ``deg D``."""
+        return self.denominator.size - 1
+
+    @property
+    def n_asymptotes(self) -> int:
+        """Branches that go to infinity, ``deg D - deg N``."""
+        return self.n_branches - (self.numerator.size - 1)
+
+    def roots_at(self, gain: float) -> np.ndarray:
+        """Roots of ``D + gain N`` at one gain.
+
+        Parameters
+        ----------
+        gain : float
+            The gain, in the units of ``gain_name``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Complex roots, 1/s.
+        """
+        g = as_real("gain", gain)
+        num = np.concatenate([np.zeros(self.denominator.size - self.numerator.size),
+                              self.numerator])
+        return np.roots(self.denominator + g * num)
+
+    def mark(self, name: str) -> LocusMark | None:
+        """The mark with this name, or None.
+
+        Parameters
+        ----------
+        name : str
+            ``"eq30"`` or ``"design"``.
+
+        Returns
+        -------
+        LocusMark or None
+            The mark.
+        """
+        for m in self.marks:
+            if m.name == name:
+                return m
+        return None
+
+
+_MAX_DEFAULT = 400
+"""At most this many of python-control's default gains are kept (it can pick thousands)."""
+
+
+def _trace(numerator: np.ndarray, denominator: np.ndarray, extra: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """python-control's default gains merged with ``extra``, and the sorted loci."""
+    import control
+
+    sys = control.tf(numerator, denominator)
+    default = np.asarray(control.root_locus_map(sys).gains, float)
+    if default.size > _MAX_DEFAULT:
+        default = default[np.linspace(0, default.size - 1, _MAX_DEFAULT).astype(int)]
+    gains = np.unique(np.concatenate([default, extra]))
+    gains = gains[gains > 0.0]
+    data = control.root_locus_map(sys, gains=gains)
+    return np.asarray(data.gains, float), np.asarray(data.loci, complex)
+
+
+def _positive_int(name: str, n: int) -> int:
+    if isinstance(n, bool) or not isinstance(n, int) or n < 10:
+        raise ParameterError(f"{name} must be an integer >= 10, got {n!r}.")
+    return n
+
+
+def zero_dynamics_locus(robot: Robot, f1: float, f2: float, *, n: int = 400) -> RootLocus:
+    """Locus of the zero-dynamics roots (Eq. 21) as the sole stiffness K runs from 0 to infinity.
+
+    Parameters
+    ----------
+    robot : Robot
+        Robot parameters.
+    f1 : float
+        Angle gain, N m/rad.
+    f2 : float
+        Rate gain, N m s/rad; must be positive (else D loses its degree).
+    n : int, optional
+        Log-spaced stiffness values added to python-control's own choice, over
+        ``Mgl [1e-8, 1e10]`` (default 400).
+
+    Returns
+    -------
+    RootLocus
+        ``gain_name="K"``; poles Eq. 22, zeros Eq. 23; mark ``"eq30"`` at the Eq. 30 stiffness
+        when ``f1 > Mgl``.
+    """
+    f1 = as_real("f1", f1)
+    f2 = as_real("f2", f2)
+    n = _positive_int("n", n)
+    if f2 <= 0.0:
+        raise ParameterError(f"the zero-dynamics locus needs f2 > 0 N m s/rad, got {f2!r}.")
+    J, J1, Mgl = robot.J, robot.J1, robot.Mgl
+    num = np.array([J1, f2, f1 - Mgl])
+    den = np.array([f2 * J, f1 * J, -f2 * Mgl, -f1 * Mgl])
+    K_b = eq30_K_boundary(robot, f1)
+    extra = Mgl * np.logspace(-8.0, 10.0, n)
+    if math.isfinite(K_b):
+        extra = np.append(extra, K_b)
+    gains, loci = _trace(num, den, extra)
+    r = math.sqrt(Mgl / J)
+    poles = np.array([r, -r, -f1 / f2], complex)
+    disc = complex(f2 * f2 - 4.0 * J1 * (f1 - Mgl))
+    zeros = np.array([(-f2 + np.sqrt(disc)) / (2 * J1), (-f2 - np.sqrt(disc)) / (2 * J1)])
+    marks = []
+    if math.isfinite(K_b):
+        marks.append(LocusMark("eq30", f"Eq. 30: K = {K_b:.6g} N m/rad", K_b,
+                               np.roots(den + K_b * np.concatenate([[0.0], num]))))
+    return RootLocus("K", num, den, gains, loci, poles, zeros, tuple(marks),
+                     f"zero dynamics, f1 = {f1:.6g}, f2 = {f2:.6g}")
+
+
+def closed_loop_locus(
+    robot: Robot, f1: float, f2: float, K: float, *, k: float | None = None, n: int = 400
+) -> RootLocus:
+    """Locus of the closed-loop roots (Eq. 31) at stiffness K as the ZMP gain k runs over [0, inf).
+
+    Parameters
+    ----------
+    robot : Robot
+        Robot parameters.
+    f1 : float
+        Angle gain, N m/rad.
+    f2 : float
+        Rate gain, N m s/rad.
+    K : float
+        Sole stiffness, N m/rad; positive.
+    k : float, optional
+        A gain to mark (``"design"``), rad/(N m s^2); it is also added to the traced gains.
+    n : int, optional
+        Log-spaced gains added to python-control's choice, over ``k_ref [1e-8, 1e8]`` with
+        ``k_ref`` the single-K optimum of :func:`synth.analysis.decay.nominal_optimum`
+        (``1 / Mgl`` when ``K <= Mgl``) (default 400).
+
+    Returns
+    -------
+    RootLocus
+        ``gain_name="k"``; poles Eq. 32; zeros the zero-dynamics roots at K (Eq. 19).
+    """
+    f1 = as_real("f1", f1)
+    f2 = as_real("f2", f2)
+    K = as_real("K", K)
+    n = _positive_int("n", n)
+    if K <= 0.0:
+        raise ParameterError(f"K must be positive (N m/rad), got {K!r}.")
+    J, J1, Mgl = robot.J, robot.J1, robot.Mgl
+    w2 = (K - Mgl) / J
+    den = np.array([1.0, 0.0, w2, 0.0, 0.0])
+    num = np.array([f2 * J, f1 * J + J1 * K, f2 * (K - Mgl), f1 * (K - Mgl) - Mgl * K]) / J
+    if num[0] == 0.0:
+        raise ParameterError("closed_loop_locus needs f2 != 0 (the zero dynamics are cubic).")
+    k_ref = nominal_optimum(robot, K).k if K > Mgl else 1.0 / Mgl
+    extra = k_ref * np.logspace(-8.0, 8.0, n)
+    marks = []
+    if k is not None:
+        k = as_real("k", k)
+        extra = np.append(extra, k)
+        marks.append(LocusMark("design", f"k = {k:.6g}", k,
+                               np.roots(den + k * np.concatenate([[0.0], num]))))
+    gains, loci = _trace(num, den, extra)
+    return RootLocus("k", num, den, gains, loci, open_loop_poles(robot, K), np.roots(num),
+                     tuple(marks), f"closed loop at K = {K:.6g} N m/rad")

@@ -23,6 +23,7 @@ Units: f1 in N m/rad, f2 in N m s/rad, K in N m/rad, poles and zeros in 1/s, ang
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -38,11 +39,11 @@ from synth.problem import Problem
 
 __all__ = [
     "AREAS",
+    "GUIDELINE_RTOL",
     "LETTER_NOTE",
     "REAL_ORDERINGS",
     "RECOMMENDED",
     "AreaMap",
-    "GUIDELINE_RTOL",
     "AreaPoint",
     "BoundaryCurve",
     "GuidelinePoint",
@@ -275,7 +276,7 @@ def classify_area(robot: Robot, f1: float, f2: float) -> AreaPoint:
     order = tuple(sorted(values, key=lambda n: (values[n], n)))
     sorted_v = sorted(values.values())
     scale = max(abs(v) for v in sorted_v)
-    tie = any(b - a <= 1e-12 * scale for a, b in zip(sorted_v, sorted_v[1:], strict=False))
+    tie = any(b - a <= 1e-12 * scale for a, b in itertools.pairwise(sorted_v))
     area = _ORDER_LETTER.get(order, "unlisted")
     return AreaPoint(f1, f2, area, z1, z2, p1, p2, p3, angles, order, tie)
 
@@ -669,8 +670,8 @@ def area_map(
         ``f2* [10^-2.5, 10^1.5]``, with ``f2*`` from :func:`meeting_point`.
     y : array_like, optional
         Grid rows (see :class:`AreaMap`). Default for ``kind="f1"``: f1 log-spaced over
-        ``Mgl [1 + 1e-4, 2000]``; for ``kind="sheared"``: a window around the meeting point wide enough to
-        show the areas C, E and F.
+        ``Mgl [1 + 1e-4, 2000]``; for ``kind="sheared"``: a window around the meeting point
+        wide enough to show the areas C, E and F.
     kind : str, optional
         ``"f1"`` (default) or ``"sheared"``.
     n : int, optional
@@ -890,11 +891,11 @@ def guideline_gains(
     The rules: (f1, f2) in the area, with stable zero dynamics on the whole interval (Eq. 20
     at ``K_min``) and inside the problem's gain bounds; k as big as possible. The text does
     not pick one point of an area, so among the grid points of the area (grids of
-    :func:`area_map` and a fine grid near :func:`meeting_point`, ``n`` per axis) we take the one with the best sampled robust decay rate:
-    the most favourable reading of the rules. Then k: ``k_max`` when the problem bounds k;
-    otherwise the smallest k of :func:`k_sweep_values` whose certified rate is within
-    :data:`GUIDELINE_RTOL` of the best certified rate on the sweep (beyond it, a larger k does
-    not pay).
+    :func:`area_map` and a fine grid near :func:`meeting_point`, ``n`` per axis) we take the
+    one with the best sampled robust decay rate: the most favourable reading of the rules.
+    Then k: ``k_max`` when the problem bounds k; otherwise the smallest k of
+    :func:`k_sweep_values` whose certified rate is within :data:`GUIDELINE_RTOL` of the best
+    certified rate on the sweep (beyond it, a larger k does not pay).
 
     Parameters
     ----------

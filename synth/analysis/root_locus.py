@@ -6,7 +6,8 @@ is, of ``1 + g N(s)/D(s)``. They are computed with python-control (``tf`` and
 ``root_locus_map``, whose branches are sorted for continuity). Plotting is a separate step
 (:mod:`synth.report.figures`).
 
-* Zero dynamics, gain K (N m/rad): ``D = (f2 s + f1)(J s^2 - Mgl)``, ``N = J1 s^2 + f2 s + f1 - Mgl``.
+* Zero dynamics, gain K (N m/rad): ``D = (f2 s + f1)(J s^2 - Mgl)``,
+  ``N = J1 s^2 + f2 s + f1 - Mgl``.
   K -> 0 ends: Eq. 22; K -> infinity ends: Eq. 23 and one branch to ``-infinity``.
   Mark: the Eq. 30 stiffness, where a root crosses ``s = 0`` (the paper's triangle).
 * Closed loop at one K, gain k (rad/(N m s^2)): ``D = s^4 + w2 s^2`` with

@@ -279,14 +279,17 @@ def _local(tasks: list[ChunkTask], workers: int) -> Generator[list[dict[str, Any
     import multiprocessing
 
     ctx = multiprocessing.get_context("spawn")
+    before = set(multiprocessing.active_children())
     pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx,
                                initializer=_ignore_sigint)
+    finished_all = False
     try:
         pending = {pool.submit(run_chunk, t) for t in tasks}
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in finished:
                 yield fut.result()
+        finished_all = True
     except BrokenProcessPool as exc:
         raise SolverError(
             f"a worker process died ({exc}). Finished chunks are saved; run the same command "
@@ -294,7 +297,12 @@ def _local(tasks: list[ChunkTask], workers: int) -> Generator[list[dict[str, Any
             "study must guard it with if __name__ == '__main__':.)"
         ) from None
     finally:
-        pool.shutdown(wait=False, cancel_futures=True)
+        if not finished_all:
+            # Interrupted or failed: stop the workers now instead of letting them finish the
+            # queued chunks (their rows would be thrown away anyway).
+            for proc in set(multiprocessing.active_children()) - before:
+                proc.terminate()
+        pool.shutdown(wait=finished_all, cancel_futures=True)
 
 
 def _connect(scheduler: Any) -> tuple[Any, bool]:

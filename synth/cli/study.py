@@ -1,0 +1,125 @@
+"""``synth study STUDY.toml --out DIR [--workers N | --scheduler ADDRESS]``: run a batch study.
+
+Runs every case of a study file on all local cores (or ``N`` processes, or an existing Dask
+cluster), streams one row per case to ``DIR``, and ends with a summary table and figures.
+Re-running the same command resumes an interrupted study.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+HELP = "run a batch study (grid or Monte Carlo) locally or on a Dask cluster, resumably"
+
+
+def _count(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {n}")
+    return n
+
+
+def _positive(text: str) -> int:
+    n = _count(text)
+    if n == 0:
+        raise argparse.ArgumentTypeError("expected a number >= 1, got 0")
+    return n
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Declare the arguments of ``synth study``.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser.
+    """
+    parser.add_argument("study", help="study file (TOML), e.g. problems/studies/*.toml")
+    parser.add_argument("--out", metavar="DIR", required=True,
+                        help="results directory (re-use it to resume an interrupted study)")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--workers", metavar="N", type=_count, default=None,
+                       help="local worker processes (default: all cores; 0 = in this process)")
+    where.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                       help="run on an existing Dask cluster, e.g. tcp://127.0.0.1:8786")
+    parser.add_argument("--chunk-size", metavar="N", type=_positive, default=None,
+                        help="cases per task (default: chosen so that no task is tiny)")
+    parser.add_argument("--no-figures", action="store_true", help="skip the summary figures")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``synth study``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments.
+
+    Returns
+    -------
+    int
+        0 once every case has a row (failed cases included); 130 if interrupted.
+    """
+    import signal
+
+    from tqdm import tqdm
+
+    from synth.errors import SynthInputError
+    from synth.studies.figures import write_figures
+    from synth.studies.runner import run_study
+    from synth.studies.spec import load_study
+    from synth.studies.summary import format_summary, summarize_dir, write_summary
+
+    spec = load_study(args.study)  # every study-file error is raised here, before any work
+    bar: list[tqdm] = []
+
+    def on_start(n_pending: int, n_done: int) -> None:
+        if n_done:
+            print(f"resuming {spec.name!r}: {n_done} of {spec.n_cases} cases already in "
+                  f"{args.out}", file=sys.stderr)
+        bar.append(tqdm(total=n_pending, unit="case", desc=spec.name, dynamic_ncols=True,
+                        disable=args.no_progress or n_pending == 0, file=sys.stderr,
+                        smoothing=0.1))
+
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        result = run_study(spec, args.out, workers=args.workers, scheduler=args.scheduler,
+                           chunk_size=args.chunk_size, on_start=on_start,
+                           progress=lambda n: bar[0].update(n))
+    except KeyboardInterrupt:
+        for b in bar:
+            b.close()
+        try:
+            done = summarize_dir(args.out).n_rows
+        except SynthInputError:
+            done = 0
+        print(f"synth: interrupted; {done} of {spec.n_cases} cases are saved in {args.out}. "
+              "Run the same command again to resume.", file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    for b in bar:
+        b.close()
+    figures = () if args.no_figures else write_figures(args.out)
+    md, js = write_summary(args.out, figures=tuple(f"figures/{p.name}" for p in figures))
+    print(format_summary(summarize_dir(args.out)))
+    print()
+    ran = (f"ran {result.n_run} cases in {result.wall_time:.1f} s ({result.rate:.1f} cases/s) on "
+           f"{result.executor}, {result.n_tasks} tasks of <= {result.chunk_size}")
+    if result.n_skipped:
+        ran += f"; {result.n_skipped} were already done"
+    print(ran)
+    print(f"results: {args.out}/results.parquet; summary: {md}, {js}")
+    for p in figures:
+        print(f"figure: {p}")
+    sys.stdout.flush()
+    return 0

@@ -324,7 +324,7 @@ def _dask(tasks: list[ChunkTask], client: Any) -> Generator[list[dict[str, Any]]
 
     futures = client.map(run_chunk, tasks, pure=False)
     try:
-        for fut in as_completed(futures):
+        for fut in as_completed(futures, loop=client.loop):
             yield fut.result()
     finally:
         client.cancel(futures)

@@ -1,0 +1,375 @@
+"""Batch studies: study files, case generation, runners (inline, local pool, Dask), resume,
+failure recording, summaries and figures."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from synth.cli import main
+from synth.errors import ParameterError, ProblemFileError
+from synth.studies.results import SCHEMA, ResultStore, read_metadata, read_results
+from synth.studies.runner import make_tasks, run_chunk, run_study
+from synth.studies.spec import load_study, study_from_dict
+from synth.studies.summary import study_report_section, summarize_dir
+from synth.studies.verify import recertify
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = str(ROOT / "problems" / "paper_table1.toml")
+STUDIES = ROOT / "problems" / "studies"
+VOLATILE = ("wall_time", "worker")
+GAINS = {"f1": 1458.4923666407617, "f2": 619.5665561197425, "k": 0.020371711791149338}
+
+
+def _study(**parts: object) -> dict:
+    return {"name": "t", "base": PAPER, **parts}
+
+
+def _rows(out: Path) -> list[dict]:
+    return [{k: v for k, v in r.items() if k not in VOLATILE}
+            for r in read_results(out).to_pylist()]
+
+
+def _same(a: list[dict], b: list[dict]) -> bool:
+    """Rows equal, NaN == NaN."""
+    def norm(rows: list[dict]) -> list[dict]:
+        return [{k: ("nan" if isinstance(v, float) and math.isnan(v) else v)
+                 for k, v in r.items()} for r in rows]
+    return norm(a) == norm(b)
+
+
+# ---------------------------------------------------------------- case generation
+
+
+def test_grid_counts_order_and_centre_width() -> None:
+    spec = study_from_dict(_study(grid={
+        "M": [45.0, 50.0, 55.0],
+        "K_centre": 5500.0,
+        "K_width": {"start": 0.0, "stop": 9000.0, "num": 4},
+    }))
+    assert spec.n_cases == 3 * 1 * 4
+    assert spec.varied == ("M", "K_centre", "K_width")
+    assert [c.index for c in spec.cases] == list(range(12))
+    # product order: the last axis varies fastest
+    assert [c.M for c in spec.cases[:5]] == [45.0] * 4 + [50.0]
+    widths = [c.K_max - c.K_min for c in spec.cases[:4]]
+    assert widths == [0.0, 3000.0, 6000.0, 9000.0]
+    last = spec.cases[-1]
+    assert (last.K_min, last.K_max) == (1000.0, 10000.0)
+    assert all(c.J1 == 50.0 and c.g == 9.8 for c in spec.cases)
+
+
+def test_grid_step_and_log_ranges() -> None:
+    spec = study_from_dict(_study(grid={
+        "K_max": {"start": 2000.0, "stop": 4000.0, "step": 500.0},
+        "l": {"start": 0.5, "stop": 2.0, "num": 3, "spacing": "log"},
+    }))
+    assert spec.n_cases == 5 * 3
+    assert sorted({c.K_max for c in spec.cases}) == [2000.0, 2500.0, 3000.0, 3500.0, 4000.0]
+    ls = sorted({c.l for c in spec.cases})
+    assert ls[0] == 0.5 and ls[-1] == 2.0 and ls[1] == pytest.approx(1.0)
+
+
+def test_monte_carlo_counts_seed_and_truncation() -> None:
+    mc = {"samples": 300, "seed": 7,
+          "M": {"distribution": "normal", "mean": 50.0, "std": 10.0, "low": 40.0, "high": 60.0},
+          "l": {"distribution": "uniform", "low": 0.9, "high": 1.1},
+          "J2": {"distribution": "lognormal", "median": 0.3, "sigma": 0.2}}
+    a = study_from_dict(_study(monte_carlo=mc))
+    b = study_from_dict(_study(monte_carlo=mc))
+    c = study_from_dict(_study(monte_carlo={**mc, "seed": 8}))
+    assert a.n_cases == 300 and a.method == "monte_carlo"
+    assert a.cases == b.cases and a.fingerprint() == b.fingerprint()
+    assert a.cases != c.cases and a.fingerprint() != c.fingerprint()
+    assert all(40.0 <= x.M <= 60.0 and 0.9 <= x.l <= 1.1 and x.J2 > 0 for x in a.cases)
+    assert len({x.M for x in a.cases}) == 300
+    # each parameter has its own stream: dropping one does not change the others
+    d = study_from_dict(_study(monte_carlo={k: v for k, v in mc.items() if k != "J2"}))
+    assert [x.M for x in d.cases] == [x.M for x in a.cases]
+
+
+def test_shipped_study_files_load() -> None:
+    files = sorted(STUDIES.glob("*.toml"))
+    specs = {f.stem: load_study(f) for f in files}
+    assert {"paper_width_tradeoff", "fleet_monte_carlo", "fleet_fixed_gains"} <= set(specs)
+    trade = specs["paper_width_tradeoff"]
+    assert trade.mode == "synthesize" and "K_width" in trade.varied
+    assert trade.cases[-1].K_min == 1000.0 and trade.cases[-1].K_max == 10000.0
+    fleet, fixed = specs["fleet_monte_carlo"], specs["fleet_fixed_gains"]
+    assert fleet.n_cases == 1000 and fleet.mode == "synthesize"
+    assert fixed.mode == "evaluate" and fixed.gains is not None
+    assert [c.as_tuple() for c in fixed.cases] == [c.as_tuple() for c in fleet.cases]
+
+
+# ---------------------------------------------------------------- bad study files
+
+BAD = [
+    ("unknown parameter", _study(grid={"mass": [1.0]}), ProblemFileError, "unknown parameter"),
+    ("unknown mc parameter", _study(monte_carlo={
+        "samples": 3, "seed": 1, "Kmin": {"distribution": "uniform", "low": 1, "high": 2}}),
+     ProblemFileError, "unknown parameter 'Kmin'"),
+    ("empty list", _study(grid={"M": []}), ProblemFileError, "empty"),
+    ("empty num", _study(grid={"M": {"start": 40.0, "stop": 60.0, "num": 0}}),
+     ProblemFileError, "empty range"),
+    ("empty step range", _study(grid={"M": {"start": 60.0, "stop": 40.0, "step": 5.0}}),
+     ProblemFileError, "empty range"),
+    ("degenerate range", _study(grid={"M": {"start": 50.0, "stop": 50.0, "num": 3}}),
+     ProblemFileError, "empty range"),
+    ("empty uniform", _study(monte_carlo={
+        "samples": 3, "seed": 1, "M": {"distribution": "uniform", "low": 5.0, "high": 5.0}}),
+     ProblemFileError, "empty range"),
+    ("negative value", _study(grid={"M": [50.0, -1.0]}), ParameterError, "not positive"),
+    ("negative range", _study(grid={"J2": {"start": -0.1, "stop": 0.3, "num": 3}}),
+     ParameterError, "not positive"),
+    ("negative width", _study(grid={"K_width": [-10.0]}), ParameterError, "negative"),
+    ("negative truncation", _study(monte_carlo={
+        "samples": 3, "seed": 1,
+        "l": {"distribution": "normal", "mean": 1.0, "std": 0.1, "low": -1.0}}),
+     ParameterError, "cannot be negative"),
+    ("negative draws", _study(monte_carlo={
+        "samples": 200, "seed": 1, "J2": {"distribution": "normal", "mean": 0.3, "std": 0.3}}),
+     ParameterError, "Truncate"),
+    ("unknown distribution", _study(monte_carlo={
+        "samples": 3, "seed": 1, "M": {"distribution": "gaussian", "mean": 1.0}}),
+     ProblemFileError, "unknown distribution 'gaussian'"),
+    ("missing distribution key", _study(monte_carlo={
+        "samples": 3, "seed": 1, "M": {"distribution": "normal", "mean": 50.0}}),
+     ProblemFileError, "needs 'std'"),
+    ("no seed", _study(monte_carlo={
+        "samples": 3, "M": {"distribution": "uniform", "low": 1.0, "high": 2.0}}),
+     ProblemFileError, "seed"),
+    ("grid and mc", _study(grid={"M": [50.0]}, monte_carlo={"samples": 1, "seed": 1}),
+     ProblemFileError, "exactly one"),
+    ("nothing varied", _study(grid={}), ProblemFileError, "varies no parameter"),
+    ("centre and ends", _study(grid={"K_min": [1000.0], "K_width": [10.0]}),
+     ProblemFileError, "not both"),
+    ("evaluate without gains", _study(mode="evaluate", grid={"M": [50.0]}),
+     ProblemFileError, "[gains]"),
+    ("gains in synthesize", _study(gains=GAINS, grid={"M": [50.0]}),
+     ProblemFileError, "only used with mode"),
+    ("unknown mode", _study(mode="optimise", grid={"M": [50.0]}), ProblemFileError, "mode"),
+    ("unknown top key", _study(sweep={"M": [1.0]}), ProblemFileError, "unknown key"),
+    ("missing base", {"name": "t", "base": "/nonexistent/p.toml", "grid": {"M": [50.0]}},
+     ProblemFileError, "cannot read base problem"),
+    ("no base at all", {"name": "t", "grid": {"M": [50.0]}}, ProblemFileError, "no base"),
+    ("bad inline key", _study(robot={"mass": 3.0}, grid={"M": [50.0]}),
+     ProblemFileError, "unknown key 'mass'"),
+]
+
+
+@pytest.mark.parametrize(("data", "exc", "text"), [b[1:] for b in BAD], ids=[b[0] for b in BAD])
+def test_bad_study_files_are_refused(data: dict, exc: type, text: str) -> None:
+    with pytest.raises(exc, match=None) as info:
+        study_from_dict(data)
+    assert text in str(info.value)
+
+
+def test_cli_bad_study_exits_2_before_any_work(tmp_path: Path,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text(f'base = "{PAPER}"\n[grid]\nM = [50.0, -3.0]\n', encoding="utf-8")
+    out = tmp_path / "out"
+    assert main(["study", str(bad), "--out", str(out)]) == 2
+    assert "not positive" in capsys.readouterr().err
+    assert not out.exists()
+    bad.write_text('base = "nope.toml"\n[grid]\nM = [50.0]\n', encoding="utf-8")
+    assert main(["study", str(bad), "--out", str(out)]) == 2
+    assert "nope.toml" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_relative_base_resolves_against_study_file(tmp_path: Path) -> None:
+    (tmp_path / "p").mkdir()
+    (tmp_path / "p" / "robot.toml").write_text(Path(PAPER).read_text(encoding="utf-8"),
+                                               encoding="utf-8")
+    f = tmp_path / "s.toml"
+    f.write_text('base = "p/robot.toml"\n[stiffness]\nK_max = 5000.0\n[grid]\nM = [40.0]\n',
+                 encoding="utf-8")
+    spec = load_study(f)
+    assert spec.cases[0].K_max == 5000.0 and spec.cases[0].M == 40.0
+
+
+# ---------------------------------------------------------------- running
+
+
+def _small_synth() -> dict:
+    return _study(grid={"K_centre": 4000.0,
+                        "K_width": {"start": 0.0, "stop": 5000.0, "num": 6}})
+
+
+def test_local_pool_and_dask_give_identical_rows(tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    spec = study_from_dict(_small_synth())
+    inline = run_study(spec, tmp_path / "inline", workers=0, chunk_size=2)
+    local = run_study(spec, tmp_path / "local", workers=2, chunk_size=2)
+    assert inline.complete and local.complete and local.executor == "local:2"
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as cluster:
+        dask = run_study(spec, tmp_path / "dask", scheduler=cluster.scheduler_address,
+                         chunk_size=2)
+    assert dask.complete and dask.executor.startswith("dask:") and dask.n_tasks == 3
+    rows = _rows(tmp_path / "local")
+    assert len(rows) == 6 and [r["case"] for r in rows] == list(range(6))
+    assert all(r["status"] == "certified" for r in rows)
+    assert _same(rows, _rows(tmp_path / "dask"))
+    assert _same(rows, _rows(tmp_path / "inline"))
+    assert recertify(read_results(tmp_path / "dask")).ok
+
+
+def test_failed_cases_are_recorded_and_the_study_goes_on(tmp_path: Path) -> None:
+    spec = study_from_dict(_study(bounds={"f1_max": 1500.0},
+                                  solver={"max_iter": 100, "starts": 1},
+                                  grid={"K_min": [300.0, 600.0, 1000.0, 20000.0]}))
+    run = run_study(spec, tmp_path / "o", workers=0)
+    assert run.complete
+    rows = read_results(tmp_path / "o").to_pylist()
+    status = [r["status"] for r in rows]
+    assert status == ["infeasible", "failed", "certified", "invalid"]
+    assert "Mgl" in rows[0]["error"] and "490" in rows[0]["error"]
+    assert "no certified" in rows[1]["error"] and math.isnan(rows[1]["f1"])
+    assert math.isfinite(rows[1]["upper_bound"])
+    assert rows[2]["certified_decay_rate"] > 3.0 and rows[2]["error"] == ""
+    assert "K_min <= K_max" in rows[3]["error"]
+    s = summarize_dir(tmp_path / "o")
+    assert dict(s.counts) == {"certified": 1, "failed": 1, "infeasible": 1, "invalid": 1}
+
+
+def test_chunk_worker_catches_everything() -> None:
+    spec = study_from_dict(_study(mode="evaluate", gains=GAINS, grid={"M": [50.0, 80.0]}))
+    (task,) = make_tasks(spec, chunk_size=10)
+    rows = run_chunk(task)
+    assert [r["status"] for r in rows] == ["certified", "unstable"]
+    assert rows[1]["certified_decay_rate"] <= 0.0
+
+
+def _wait_for_parts(out: Path, n: int, proc: subprocess.Popen, timeout: float) -> None:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if len(list((out / "parts").glob("part-*.parquet"))) >= n:
+            return
+        if proc.poll() is not None:
+            pytest.fail(f"the study ended before it could be killed (rc {proc.returncode})")
+        time.sleep(0.05)
+    pytest.fail("no parts appeared in time")
+
+
+def test_resume_after_kill_loses_and_duplicates_nothing(tmp_path: Path) -> None:
+    study = tmp_path / "s.toml"
+    study.write_text(
+        f'name = "resume"\nbase = "{PAPER}"\n[grid]\nK_centre = 6000.0\n'
+        'K_width = { start = 0.0, stop = 8000.0, num = 40 }\n', encoding="utf-8")
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "synth.cli", "study", str(study), "--out", str(out),
+           "--workers", "1", "--chunk-size", "2", "--no-progress", "--no-figures"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    try:
+        _wait_for_parts(out, 3, proc, timeout=60)
+        os.killpg(proc.pid, signal.SIGKILL)  # kill -9 the runner and its workers
+    finally:
+        proc.wait(timeout=30)
+    assert proc.returncode == -signal.SIGKILL
+    # Everything left behind is readable, and nothing is complete yet.
+    parts = sorted((out / "parts").glob("part-*.parquet"))
+    before = {r["case"]: r for r in read_results(out).to_pylist()}
+    assert 0 < len(before) < 40 and not (out / "results.parquet").exists()
+    for p in parts:
+        pq.read_table(p)
+    # Simulate a writer interrupted mid-file too: a stray temporary and a truncated part.
+    (out / "parts" / ".part-x.parquet.dead.tmp").write_bytes(b"PAR1 half")
+    victim = parts[0]
+    lost = set(pq.read_table(victim).column("case").to_pylist())
+    victim.write_bytes(victim.read_bytes()[:100])
+    spec = load_study(study)
+    run = run_study(spec, out, workers=0)
+    assert run.complete and run.n_skipped == len(before) - len(lost)
+    rows = read_results(out).to_pylist()
+    cases = [r["case"] for r in rows]
+    assert cases == list(range(40))  # none lost, none duplicated
+    for r in rows:  # rows that survived the kill are kept as they were
+        if r["case"] in before and r["case"] not in lost:
+            assert r["wall_time"] == before[r["case"]]["wall_time"]
+    assert all(r["status"] == "certified" for r in rows)
+    assert not list((out / "parts").glob("*.tmp"))
+    # A further re-run has nothing to do.
+    again = run_study(spec, out, workers=0)
+    assert again.n_run == 0 and again.n_skipped == 40 and again.complete
+
+
+def test_results_dir_of_another_study_is_refused(tmp_path: Path) -> None:
+    a = study_from_dict(_study(mode="evaluate", gains=GAINS, grid={"M": [50.0]}))
+    b = study_from_dict(_study(mode="evaluate", gains=GAINS, grid={"M": [51.0]}))
+    run_study(a, tmp_path, workers=0)
+    with pytest.raises(ProblemFileError, match="different study"):
+        run_study(b, tmp_path, workers=0)
+    meta = read_metadata(tmp_path)
+    assert meta["fingerprint"] == a.fingerprint() and meta["n_cases"] == 1
+
+
+def test_store_lock_and_duplicate_guard(tmp_path: Path) -> None:
+    meta = {"fingerprint": "x", "n_cases": 2, "name": "t"}
+    row = dict.fromkeys(SCHEMA.names, 0.0) | {"case": 0, "status": "certified", "binding": "",
+                                               "solver_status": "", "error": "", "worker": ""}
+    with ResultStore(tmp_path, meta) as store:
+        with pytest.raises(ProblemFileError, match="another synth study"):
+            ResultStore(tmp_path, meta).open()
+        store.write([row])
+        with pytest.raises(ProblemFileError, match="duplicate"):
+            store.write([row])
+        assert not store.finalize()
+    with ResultStore(tmp_path, meta) as store:
+        assert store.done == frozenset({0})
+
+
+# ---------------------------------------------------------------- CLI, summary, figures
+
+
+def test_cli_evaluate_study_summary_figures_and_report(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    f = tmp_path / "fleet.toml"
+    f.write_text(
+        f'name = "fleet"\nmode = "evaluate"\nbase = "{PAPER}"\n'
+        f'[gains]\nf1 = {GAINS["f1"]!r}\nf2 = {GAINS["f2"]!r}\nk = {GAINS["k"]!r}\n'
+        '[monte_carlo]\nsamples = 60\nseed = 3\n'
+        'M = { distribution = "uniform", low = 40.0, high = 75.0 }\n'
+        'K_width = { distribution = "uniform", low = 1000.0, high = 9000.0 }\n',
+        encoding="utf-8")
+    out = tmp_path / "out"
+    assert main(["study", str(f), "--out", str(out), "--workers", "0", "--no-progress"]) == 0
+    text = capsys.readouterr().out
+    assert "certified" in text and "certified decay rate" in text and "cases/s" in text
+    figs = {p.name for p in (out / "figures").glob("*.png")}
+    assert figs == {"decay_histogram.png", "decay_vs_M.png", "decay_vs_K_width.png",
+                    "tradeoff_width.png"}
+    assert (out / "summary.md").exists() and (out / "summary.json").exists()
+    table = read_results(out)
+    assert table.num_rows == 60
+    assert set(table.column("status").to_pylist()) <= {"certified", "unstable", "infeasible"}
+    report = recertify(table)
+    assert report.ok and report.checked == 60 - table.column("status").to_pylist().count(
+        "infeasible")
+    md, html, paths = study_report_section(out, relative_to=tmp_path)
+    assert md.startswith("## Study: fleet") and "| certified |" in md
+    assert "<table>" in html and "<img" in html
+    assert len(paths) == 4 and all(p.exists() for p in paths)
+    assert "out/figures/decay_histogram.png" in md
+    # re-running a finished study only re-summarizes
+    assert main(["study", str(f), "--out", str(out), "--workers", "0", "--no-progress"]) == 0
+    assert "ran 0 cases" in capsys.readouterr().out
+
+
+def test_cli_module_imports_nothing_heavy() -> None:
+    code = ("import sys, synth.cli.study, synth.cli; "
+            "heavy = {'numpy', 'dask', 'distributed', 'pyarrow', 'casadi', 'tqdm'} "
+            "& set(sys.modules); print(sorted(heavy)); sys.exit(1 if heavy else 0)")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=False)
+    assert res.returncode == 0, res.stdout + res.stderr

@@ -69,9 +69,12 @@ from synth.uncertainty import COORDINATES, UncertaintyBox
 __all__ = [
     "METHOD",
     "BoxCertificate",
+    "box_points",
     "box_polynomials",
     "certify_box",
+    "point_decay_rates",
     "sampled_box_decay",
+    "unit_vertices",
 ]
 
 METHOD = "sos-box-lienard-chipart"
@@ -201,7 +204,19 @@ def _scale_frequency(box: UncertaintyBox, interval: StiffnessInterval) -> float:
     return box.foot_mode_bound(interval)
 
 
-def _vertices(n: int) -> list[tuple[int, ...]]:
+def unit_vertices(n: int) -> list[tuple[int, ...]]:
+    """Vertices of the unit box ``[0, 1]^n`` as 0/1 tuples.
+
+    Parameters
+    ----------
+    n : int
+        Dimension.
+
+    Returns
+    -------
+    list of tuple of int
+        ``2**n`` vertices.
+    """
     return list(itertools.product((0, 1), repeat=n))
 
 
@@ -217,7 +232,7 @@ def _coefficients_positive(qs: list[Poly], n: int) -> bool:
     for q in qs:
         if any(ei > 1 for e in q for ei in e):  # pragma: no cover - structural guarantee
             raise AssertionError("a Hurwitz coefficient is not multi-affine; vertex test invalid")
-        for v in _vertices(n):
+        for v in unit_vertices(n):
             if not _peval_vertex(q, v) > 0:
                 return False
     return True
@@ -457,9 +472,26 @@ def _verify(d3: Poly, proof: _Proof, n: int, order: int, *, exact: bool) -> tupl
 
 
 # ----------------------------------------------------------------------------- sampling
-def _points(box: UncertaintyBox, interval: StiffnessInterval, t: np.ndarray,
-            coords: tuple[str, ...]) -> np.ndarray:
-    """Map normalised points ``t`` (N, n) to physical (K, Mgl, J1, J2) rows (N, 4)."""
+def box_points(box: UncertaintyBox, interval: StiffnessInterval, t: np.ndarray,
+               coords: tuple[str, ...]) -> np.ndarray:
+    """Map normalised points of ``[0, 1]^n`` to physical parameter points.
+
+    Parameters
+    ----------
+    box : UncertaintyBox
+        Robot-parameter box.
+    interval : StiffnessInterval
+        Stiffness interval, N m/rad.
+    t : numpy.ndarray
+        Shape (N, n), normalised coordinates in the order of ``coords``.
+    coords : tuple of str
+        Uncertain coordinates (from :meth:`UncertaintyBox.coordinates`).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (N, 4): K (N m/rad), Mgl (N m/rad), J1 and J2 (kg m^2).
+    """
     ranges = box.coordinate_ranges(interval)
     out = np.empty((t.shape[0], 4))
     for j, name in enumerate(COORDINATES):
@@ -533,13 +565,13 @@ def sampled_box_decay(
     """
     coords = box.coordinates(interval)
     n = len(coords)
-    parts = [np.array(_vertices(n), dtype=float).reshape(-1, n), np.full((1, n), 0.5)]
+    parts = [np.array(unit_vertices(n), dtype=float).reshape(-1, n), np.full((1, n), 0.5)]
     if grid > 1:
         axis = np.linspace(0.0, 1.0, grid)
         parts.append(np.array(list(itertools.product(axis, repeat=n))).reshape(-1, n))
     if samples > 0:
         parts.append(np.random.default_rng(seed).random((samples, n)))
-    pts = _points(box, interval, np.vstack(parts), coords)
+    pts = box_points(box, interval, np.vstack(parts), coords)
     rates = point_decay_rates(gains, pts)
     i = int(np.argmin(rates))
     return float(rates[i]), pts[i]

@@ -53,6 +53,16 @@ def run(args: argparse.Namespace) -> int:
     problem = load_problem(args.problem)
     gains = Gains(f1=args.f1, f2=args.f2, k=args.k)
     t0 = time.perf_counter()
+    if problem.uncertainty is not None:
+        from synth.formulations.convex_certificate import certify_box
+        from synth.report.summary import box_analysis_record
+
+        box_cert = certify_box(problem.uncertainty, problem.interval, gains)
+        rec = box_analysis_record(problem, box_cert, time.perf_counter() - t0)
+        print(format_record(rec))
+        if args.json:
+            write_json(rec, args.json)
+        return 0
     cert = certify_interval(problem.robot, gains, problem.interval)
     zd = check_zero_dynamics(problem.robot, gains, problem.interval)
     rec = analysis_record(problem, cert, zd, time.perf_counter() - t0)

@@ -339,9 +339,14 @@ _CLARABEL_OPTIONS = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-
 
 def _run_solver(problem: Any) -> str:
     """Solve with Clarabel (explicitly) and return the cvxpy status string."""
+    import warnings
+
     import cvxpy as cp
 
-    problem.solve(solver=cp.CLARABEL, **_CLARABEL_OPTIONS)
+    with warnings.catch_warnings():
+        # cvxpy warns on inaccurate solutions; the status is handled (never a certificate).
+        warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+        problem.solve(solver=cp.CLARABEL, **_CLARABEL_OPTIONS)
     return str(problem.status)
 
 
@@ -565,7 +570,7 @@ def sampled_box_decay(
     """
     coords = box.coordinates(interval)
     n = len(coords)
-    parts = [np.array(unit_vertices(n), dtype=float).reshape(-1, n), np.full((1, n), 0.5)]
+    parts = [np.array(unit_vertices(n), dtype=float).reshape(2 ** n, n), np.full((1, n), 0.5)]
     if grid > 1:
         axis = np.linspace(0.0, 1.0, grid)
         parts.append(np.array(list(itertools.product(axis, repeat=n))).reshape(-1, n))
@@ -722,7 +727,7 @@ def certify_box(
     sampled, _ = sampled_box_decay(box, interval, gains)
     coords = box.coordinates(interval)
     solves = 0
-    last_reason = ""
+    reasons: list[str] = []
     a_fail = min(sampled, w_bound)
     span = max(0.05 * abs(a_fail), 1e-3 * w_bound)
     a_ok = None
@@ -734,7 +739,7 @@ def certify_box(
         if ok:
             a_ok, best = a_try, (margin, resid)
             break
-        last_reason = reason
+        reasons.append(reason)
         a_fail = a_try
         span *= 4.0
     if a_ok is not None:
@@ -745,7 +750,7 @@ def certify_box(
             if ok:
                 a_ok, best = mid, (margin, resid)
             else:
-                a_fail, last_reason = mid, reason
+                a_fail = mid
         # The proof of record: exact rational re-check, stepping down if rounding bites.
         step = max(a_fail - a_ok, rtol * w_bound)
         proven = None
@@ -755,7 +760,7 @@ def certify_box(
             if ok:
                 proven, best = a_ok, (margin, resid)
                 break
-            last_reason = f"exact re-check: {reason}"
+            reasons.append(f"exact re-check: {reason}")
             a_ok -= step
             step *= 4.0
         a_ok = proven
@@ -773,6 +778,6 @@ def certify_box(
         margin=best[0] if certified else math.nan,
         residual=best[1] if certified else math.nan,
         solves=solves,
-        reason="" if certified else (last_reason or "no rate proven"),
+        reason="" if certified else ("; ".join(dict.fromkeys(reasons)) or "no rate proven"),
         wall_time=time.perf_counter() - t0,
     )

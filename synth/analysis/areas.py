@@ -89,9 +89,9 @@ J2/J1 = 0.006 and no H.
 """
 
 LETTER_NOTE = (
-    "The text gives the arrival-angle pairs (z2, z1) of the six real-zero areas: (180, 180) "
-    "for E, (0, 0) for F and (180, 0) for B, C, D and G, but not which of the four "
-    "(180, 0) orderings is B, C, D or G. We letter B, C and D in the order in which a "
+    "The text gives the arrival-angle pairs (at z1, z2) of the six real-zero areas: "
+    "(180, 180) for E, (0, 0) for F and (0, 180) for B, C, D and G, but not which of the four "
+    "(0, 180) orderings is B, C, D or G. We letter B, C and D in the order in which a "
     "horizontal line just above f1 = Mgl crosses them from small to large f2 "
     "(B: p3 < p2 < z2 < z1, C: z2 < p3 < p2 < z1, D: z2 < p2 < p3 < z1), and G is the fourth "
     "(z2 < z1 < p3 < p2), met only right of the point where lines b, d and e touch. The "
@@ -101,7 +101,7 @@ LETTER_NOTE = (
     "in G the unstable root from p1 pairs with p2 into a complex pair, and C is a sliver "
     "between lines c and e, Mgl J2/J wide in f1, that has D's shape with p2 and p3 swapped."
 )
-"""Why the (180, 0) orderings carry the letters B, C, D and G (also in ``docs/areas.md``)."""
+"""Why the (0, 180) orderings carry the letters B, C, D and G (also in ``docs/areas.md``)."""
 
 _ORDER_LETTER = {v: k for k, v in REAL_ORDERINGS.items()}
 _CODES: tuple[str, ...] = (*AREAS, "H")
@@ -696,7 +696,7 @@ def area_map(
         f2 = np.linspace(0.45, 1.6, n) * f2_star if f2 is None else _f2_array(f2)
         h_e = Mgl * robot.J2 / robot.J
         top = max(3.0 * h_e, 3.0 * (s - r) * float(f2.max()))
-        y = np.linspace(-1.5 * top, 1.5 * top, n) if y is None else np.asarray(y, float)
+        y = np.linspace(-top, 1.5 * top, n) if y is None else np.asarray(y, float)
         f1 = y[:, None] + r * f2[None, :]
     else:
         raise ParameterError(f"kind must be 'f1' or 'sheared', got {kind!r}.")

@@ -8,7 +8,7 @@ import random
 import numpy as np
 import pytest
 
-from synth.analysis import areas as A
+from synth.analysis import areas
 from synth.analysis.certificate import certify_interval
 from synth.analysis.conditions import eq20_f1_bound
 from synth.errors import ParameterError
@@ -27,26 +27,26 @@ def plain_robot(rng: random.Random) -> Robot:
 
 
 @pytest.fixture(scope="module")
-def reps() -> dict[str, A.AreaPoint]:
-    return A.representative_points(PAPER)
+def reps() -> dict[str, areas.AreaPoint]:
+    return areas.representative_points(PAPER)
 
 
 def test_paper_robot_has_exactly_ten_areas():
-    assert A.scan_areas(PAPER) == frozenset(A.AREAS)
+    assert areas.scan_areas(PAPER) == frozenset(areas.AREAS)
 
 
-@pytest.mark.parametrize("name", A.AREAS)
+@pytest.mark.parametrize("name", areas.AREAS)
 def test_representative_point_lies_in_its_own_area(reps, name):
     p = reps[name]
     assert p.area == name
     assert not p.on_boundary
-    again = A.classify_area(PAPER, p.f1, p.f2)
+    again = areas.classify_area(PAPER, p.f1, p.f2)
     assert again.area == name
-    code = A.classify_grid(PAPER, np.array([p.f1]), np.array([p.f2]))[0]
-    assert A.AREAS[code] == name
+    code = areas.classify_grid(PAPER, np.array([p.f1]), np.array([p.f2]))[0]
+    assert areas.AREAS[code] == name
 
 
-@pytest.mark.parametrize("name", A.AREAS)
+@pytest.mark.parametrize("name", areas.AREAS)
 def test_area_data_matches_paper_definitions(reps, name):
     p = reps[name]
     Mgl, J = PAPER.Mgl, PAPER.J
@@ -63,7 +63,7 @@ def test_area_data_matches_paper_definitions(reps, name):
                             abs_tol=1e-9) or math.isclose(
             (p.arrival_angles[0] + p.arrival_angles[1]) % 360.0, 360.0, abs_tol=1e-9)
     else:
-        assert p.ordering == A.REAL_ORDERINGS[name]
+        assert p.ordering == areas.REAL_ORDERINGS[name]
         values = {"z1": p.z1.real, "z2": p.z2.real, "p2": p.p2, "p3": p.p3}
         assert [values[n] for n in p.ordering] == sorted(values.values())
 
@@ -79,33 +79,33 @@ def test_letters_carry_the_papers_angle_pairs(reps, names, pair):
 
 
 def test_recommended_areas():
-    assert frozenset({"A4", "B", "D", "F"}) == A.RECOMMENDED
+    assert frozenset({"A4", "B", "D", "F"}) == areas.RECOMMENDED
 
 
 def test_vectorised_classification_agrees_with_scalar():
     rng = np.random.default_rng(7)
     f2 = 10 ** rng.uniform(0.0, 4.0, 1500)
     f1 = PAPER.Mgl + 10 ** rng.uniform(-3.0, 6.0, 1500)
-    codes = A.classify_grid(PAPER, f1, f2)
-    names = (*A.AREAS, "H")
+    codes = areas.classify_grid(PAPER, f1, f2)
+    names = (*areas.AREAS, "H")
     for a, b, c in zip(f1, f2, codes, strict=True):
-        assert A.classify_area(PAPER, float(a), float(b)).area == names[c]
+        assert areas.classify_area(PAPER, float(a), float(b)).area == names[c]
 
 
 def test_outside_the_map_is_refused():
     with pytest.raises(ParameterError, match="f2 > 0"):
-        A.classify_area(PAPER, 1000.0, 0.0)
+        areas.classify_area(PAPER, 1000.0, 0.0)
     with pytest.raises(ParameterError, match="Mgl"):
-        A.classify_area(PAPER, PAPER.Mgl, 100.0)
-    assert A.classify_grid(PAPER, np.array([400.0, 1000.0]), np.array([100.0, -1.0])).tolist() \
-        == [A.OUTSIDE, A.OUTSIDE]
+        areas.classify_area(PAPER, PAPER.Mgl, 100.0)
+    assert areas.classify_grid(PAPER, np.array([400.0, 1000.0]), np.array([100.0, -1.0])).tolist() \
+        == [areas.OUTSIDE, areas.OUTSIDE]
 
 
 F2 = np.geomspace(160.0, 5000.0, 60)
 
 
 def test_line_boundaries_are_the_coincidences_they_name():
-    curves = {c.name: c for c in A.line_boundaries(PAPER, F2, K=(math.inf, 1000.0))}
+    curves = {c.name: c for c in areas.line_boundaries(PAPER, F2, K=(math.inf, 1000.0))}
     assert set(curves) == {"a", "a(K=1000)", "b", "c", "d", "e"}
     Mgl, J, J1 = PAPER.Mgl, PAPER.J, PAPER.J1
     r = math.sqrt(Mgl / J)
@@ -125,17 +125,17 @@ def test_line_boundaries_are_the_coincidences_they_name():
 
 
 def test_lines_d_and_e_touch_b_at_the_meeting_point():
-    f2_star, f1_star = A.meeting_point(PAPER)
-    assert A.boundary_d(PAPER, [f2_star])[0] == pytest.approx(f1_star, rel=1e-13)
-    assert A.boundary_b(PAPER, [f2_star])[0] == pytest.approx(f1_star, rel=1e-13)
+    f2_star, f1_star = areas.meeting_point(PAPER)
+    assert areas.boundary_d(PAPER, [f2_star])[0] == pytest.approx(f1_star, rel=1e-13)
+    assert areas.boundary_b(PAPER, [f2_star])[0] == pytest.approx(f1_star, rel=1e-13)
     f2_e = 2.0 * PAPER.J1 * math.sqrt(PAPER.Mgl / PAPER.J)
-    assert A.boundary_e(PAPER, [f2_e])[0] == pytest.approx(A.boundary_b(PAPER, [f2_e])[0],
+    assert areas.boundary_e(PAPER, [f2_e])[0] == pytest.approx(areas.boundary_b(PAPER, [f2_e])[0],
                                                            rel=1e-13)
-    assert np.all(A.boundary_c(PAPER, F2) < A.boundary_b(PAPER, F2))
+    assert np.all(areas.boundary_c(PAPER, F2) < areas.boundary_b(PAPER, F2))
 
 
 def test_angle_boundaries_hold_their_angle_and_separate_their_areas():
-    curves = A.angle_boundaries(PAPER, np.geomspace(200.0, 9000.0, 80))
+    curves = areas.angle_boundaries(PAPER, np.geomspace(200.0, 9000.0, 80))
     names = {c.name.split("#")[0] for c in curves}
     assert names == {"A1|A2", "A2|A3", "A3|A4"}
     target = {"A1|A2": 0.0, "A2|A3": 90.0, "A3|A4": 180.0}
@@ -145,10 +145,10 @@ def test_angle_boundaries_hold_their_angle_and_separate_their_areas():
         assert ok.size >= 5
         for i in ok[:: max(1, ok.size // 6)]:
             f1, f2 = float(c.f1[i]), float(c.f2[i])
-            alpha = A.arrival_angles(PAPER, f1, f2)[0]
+            alpha = areas.arrival_angles(PAPER, f1, f2)[0]
             assert alpha == pytest.approx(target[base], abs=1e-5)
-            sides = {A.classify_area(PAPER, f1 * (1 - 1e-7), f2).area,
-                     A.classify_area(PAPER, f1 * (1 + 1e-7), f2).area}
+            sides = {areas.classify_area(PAPER, f1 * (1 - 1e-7), f2).area,
+                     areas.classify_area(PAPER, f1 * (1 + 1e-7), f2).area}
             assert sides == set(base.split("|"))
 
 
@@ -156,8 +156,8 @@ def test_angle_boundaries_match_a_brute_force_scan():
     """Each sign change of the grid classification along f1 sits on a computed curve."""
     f2 = np.geomspace(400.0, 8000.0, 12)
     f1 = np.geomspace(1000.0, 5e5, 4000)
-    codes = A.classify_grid(PAPER, f1[:, None], f2[None, :])
-    curves = A.angle_boundaries(PAPER, f2)
+    codes = areas.classify_grid(PAPER, f1[:, None], f2[None, :])
+    curves = areas.angle_boundaries(PAPER, f2)
     for j in range(f2.size):
         col = codes[:, j]
         change = np.nonzero((col[1:] != col[:-1]) & (col[1:] < 4) & (col[:-1] < 4)
@@ -170,23 +170,23 @@ def test_angle_boundaries_match_a_brute_force_scan():
 @pytest.mark.parametrize("seed", range(4))
 def test_random_light_footed_robots_show_the_ten_areas(seed):
     robot = plain_robot(random.Random(seed))
-    assert A.scan_areas(robot, n=300) >= frozenset(A.AREAS)
-    for name, p in A.representative_points(robot, n=200).items():
-        assert A.classify_area(robot, p.f1, p.f2).area == name
+    assert areas.scan_areas(robot, n=300) >= frozenset(areas.AREAS)
+    for name, p in areas.representative_points(robot, n=200).items():
+        assert areas.classify_area(robot, p.f1, p.f2).area == name
 
 
 def test_boundary_a_needs_K_above_Mgl():
     with pytest.raises(ParameterError, match="K > Mgl"):
-        A.boundary_a(PAPER, F2, K=400.0)
+        areas.boundary_a(PAPER, F2, K=400.0)
 
 
 def test_guideline_gains_follow_the_rules(paper_problem):
-    rows = A.guideline_gains(paper_problem)
+    rows = areas.guideline_gains(paper_problem)
     assert [g.area for g in rows] == ["A4", "B", "D", "F"]
     bound = eq20_f1_bound(PAPER, paper_problem.interval.K_min)
     for g in rows:
         assert g.gains is not None, g.note
-        assert A.classify_area(PAPER, g.gains.f1, g.gains.f2).area == g.area
+        assert areas.classify_area(PAPER, g.gains.f1, g.gains.f2).area == g.area
         assert g.gains.f1 > bound
         assert g.zero_dynamics.f1_margin > 0.0
         cert = certify_interval(PAPER, g.gains, paper_problem.interval)
@@ -194,13 +194,13 @@ def test_guideline_gains_follow_the_rules(paper_problem):
         assert g.certificate.robustly_stable
         # The k rule: within GUIDELINE_RTOL of the best certified rate on the sweep.
         top = float(np.max(g.k_rates))
-        assert g.certificate.decay_rate >= top - A.GUIDELINE_RTOL * abs(top) - 1e-12
+        assert g.certificate.decay_rate >= top - areas.GUIDELINE_RTOL * abs(top) - 1e-12
         assert g.gains.k in g.k_sweep
 
 
 def test_guideline_gains_use_k_max_when_bounded():
     problem = load_problem("problems/paper_bounded.toml")
-    for g in A.guideline_gains(problem):
+    for g in areas.guideline_gains(problem):
         if g.gains is not None:
             assert g.gains.k == problem.bounds.k_max
             assert g.gains.f1 <= problem.bounds.f1_max
@@ -208,6 +208,6 @@ def test_guideline_gains_use_k_max_when_bounded():
 
 def test_guideline_row_is_empty_when_bounds_exclude_the_area():
     problem = Problem(PAPER, Problem.paper().interval, bounds=GainBounds(f1_max=970.0))
-    rows = {g.area: g for g in A.guideline_gains(problem, areas=("A4",))}
+    rows = {g.area: g for g in areas.guideline_gains(problem, areas=("A4",))}
     assert rows["A4"].gains is None
     assert "Eq. 20" in rows["A4"].note

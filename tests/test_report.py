@@ -84,7 +84,7 @@ def test_report_holds_the_comparison_with_numbers(report):
         assert repr(g.gains.f1) in md
     assert "What the comparison shows" in md
     assert f"{data.result.certified_decay_rate:.7g}" in md
-    assert "Regenerate this report with one command: `synth report x --out y`" in md
+    assert "one command (from the repository root): `synth report x --out y`" in md
     for letter, order in areas.REAL_ORDERINGS.items():
         if letter != "H":
             assert " < ".join(order) in md

@@ -287,7 +287,8 @@ def report_markdown(data: ReportData, *, extra_sections: Sequence[ReportSection]
     a = data.area
     parts = [f"# synth report: {pr.name}", ""]
     if data.command:
-        parts += [f"Regenerate this report with one command: `{data.command}`", ""]
+        parts += [f"Regenerate this report with one command (from the repository root): "
+                  f"`{data.command}`", ""]
     parts += [
         "## Problem", "",
         "| M [kg] | g [m/s^2] | l [m] | J1 [kg m^2] | J2 [kg m^2] | Mgl [N m/rad] | "

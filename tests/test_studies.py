@@ -25,7 +25,7 @@ from synth.studies.verify import recertify
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = str(ROOT / "problems" / "paper_table1.toml")
 STUDIES = ROOT / "problems" / "studies"
-VOLATILE = ("wall_time", "worker")
+VOLATILE = ("wall_time", "cpu_time", "worker")
 GAINS = {"f1": 1458.4923666407617, "f2": 619.5665561197425, "k": 0.020371711791149338}
 
 
@@ -302,6 +302,29 @@ def test_resume_after_kill_loses_and_duplicates_nothing(tmp_path: Path) -> None:
     # A further re-run has nothing to do.
     again = run_study(spec, out, workers=0)
     assert again.n_run == 0 and again.n_skipped == 40 and again.complete
+
+
+def test_sigterm_stops_cleanly_with_a_readable_file(tmp_path: Path) -> None:
+    study = tmp_path / "s.toml"
+    study.write_text(
+        f'name = "term"\nbase = "{PAPER}"\n[grid]\nK_centre = 6000.0\n'
+        'K_width = { start = 0.0, stop = 8000.0, num = 60 }\n', encoding="utf-8")
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "synth.cli", "study", str(study), "--out", str(out),
+           "--workers", "1", "--chunk-size", "2", "--no-progress", "--no-figures"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        _wait_for_parts(out, 2, proc, timeout=60)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, err
+    assert "Run the same command again to resume" in err
+    n = read_results(out).num_rows
+    assert 0 < n < 60 and f"{n} of 60 cases are saved" in err
 
 
 def test_results_dir_of_another_study_is_refused(tmp_path: Path) -> None:

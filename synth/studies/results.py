@@ -98,13 +98,15 @@ SCHEMA = pa.schema([
     pa.field("solver_status", pa.string()),
     pa.field("error", pa.string()),
     pa.field("wall_time", pa.float64()),
+    pa.field("cpu_time", pa.float64()),
     pa.field("worker", pa.string()),
 ])
 """Columns of a results file.
 
 Units: M kg, g m/s^2, l m, J1 and J2 kg m^2, K_* and Mgl and worst_case_K N m/rad, f1 N m/rad,
 f2 N m s/rad, k rad/(N m s^2), rates and upper_bound 1/s (``upper_bound = w(K_min)``, NaN when
-``K_min <= Mgl``), wall_time s. Gains and rates are NaN when the case produced none.
+``K_min <= Mgl``), wall_time and cpu_time (CPU time of the worker thread) s. Gains and rates
+are NaN when the case produced none.
 """
 
 _RESULTS = "results.parquet"

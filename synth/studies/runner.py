@@ -22,8 +22,9 @@ Chunking
 --------
 A synthesis takes 20-80 ms and a certificate about 1 ms, while a task costs milliseconds to
 schedule (more through Dask). Chunks therefore hold at least ``8`` syntheses or ``200``
-certifications, and otherwise about ``1/8`` of a worker's share, so that the work still
-balances and the progress bar moves.
+certifications, and otherwise about ``1/16`` of a worker's share (at most 32 syntheses or
+5000 certifications), so that the work still balances, the progress bar moves and an
+interrupted run loses little.
 
 Rows are written by the calling process only, one Parquet part per finished chunk
 (:class:`~synth.studies.results.ResultStore`), so an interrupted run leaves every finished
@@ -57,8 +58,8 @@ from synth.studies.spec import StudySpec
 __all__ = ["ChunkTask", "StudyRun", "default_workers", "make_tasks", "run_chunk", "run_study"]
 
 _MIN_CHUNK = {"synthesize": 8, "evaluate": 200}
-_MAX_CHUNK = {"synthesize": 64, "evaluate": 5000}
-_CHUNKS_PER_WORKER = 8
+_MAX_CHUNK = {"synthesize": 32, "evaluate": 5000}
+_CHUNKS_PER_WORKER = 16
 _SOLVE_LOCK = threading.Lock()
 """Serialises solves within one process: a Dask worker may run tasks in several threads, and
 the cached CasADi solver objects are shared by them."""
@@ -157,7 +158,7 @@ def _nan_row(case: tuple[Any, ...]) -> dict[str, Any]:
         "K_min": K_min, "K_max": K_max, "Mgl": M * g * l, "K_centre": 0.5 * (K_min + K_max),
         "K_width": K_max - K_min, "f1": nan, "f2": nan, "k": nan, "certified_decay_rate": nan,
         "refuted_decay_rate": nan, "worst_case_K": nan, "upper_bound": nan, "gap": nan,
-        "binding": "", "solver_status": "", "error": "", "wall_time": nan,
+        "binding": "", "solver_status": "", "error": "", "wall_time": nan, "cpu_time": nan,
         "worker": f"{socket.gethostname()}:{os.getpid()}",
     }
 
@@ -176,7 +177,7 @@ def _run_case(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
     from synth.synthesis import synthesize, synthesize_limited
 
     row = _nan_row(case)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.thread_time()
     _, M, g, l, J1, J2, K_min, K_max = case
     try:
         robot = Robot(M=M, g=g, l=l, J1=J1, J2=J2)
@@ -212,6 +213,7 @@ def _run_case(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
     except Exception as exc:  # a study records any failure of one case and goes on
         row.update(status="error", error=f"{type(exc).__name__}: {exc}")
     row["wall_time"] = time.perf_counter() - t0
+    row["cpu_time"] = time.thread_time() - c0
     return row
 
 

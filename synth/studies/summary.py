@@ -259,7 +259,7 @@ def format_summary(summary: StudySummary) -> str:
 
 
 def summary_markdown(summary: StudySummary, *, figures: tuple[str, ...] = (),
-                     level: int = 2) -> str:
+                     level: int = 2, heading: bool = True) -> str:
     """Markdown section of a summary.
 
     Parameters
@@ -270,6 +270,8 @@ def summary_markdown(summary: StudySummary, *, figures: tuple[str, ...] = (),
         Figure paths (as they should appear in links) to embed.
     level : int, optional
         Heading level of the section (default 2).
+    heading : bool, optional
+        Start with a ``Study: name`` heading (default True).
 
     Returns
     -------
@@ -278,8 +280,8 @@ def summary_markdown(summary: StudySummary, *, figures: tuple[str, ...] = (),
     """
     counts, dist = _rows(summary)
     h = "#" * level
-    out = [f"{h} Study: {summary.name}", "", _header(summary), "",
-           "| status | cases | share |", "|---|---:|---:|"]
+    out = [f"{h} Study: {summary.name}", ""] if heading else []
+    out += [_header(summary), "", "| status | cases | share |", "|---|---:|---:|"]
     out += [f"| {a} | {b} | {c} |" for a, b, c in counts]
     if dist:
         out += ["", "| quantity | unit | n | " + " | ".join(h for h, _ in _STATS) + " |",
@@ -298,7 +300,7 @@ def _html_table(head: list[str], rows: list[list[str]]) -> str:
 
 
 def summary_html(summary: StudySummary, *, figures: tuple[str, ...] = (),
-                 level: int = 2) -> str:
+                 level: int = 2, heading: bool = True) -> str:
     """HTML fragment of a summary (a ``<section>``; no page wrapper).
 
     Parameters
@@ -309,6 +311,8 @@ def summary_html(summary: StudySummary, *, figures: tuple[str, ...] = (),
         Figure paths (as they should appear in ``src``) to embed.
     level : int, optional
         Heading level (default 2).
+    heading : bool, optional
+        Start with a ``Study: name`` heading (default True).
 
     Returns
     -------
@@ -316,7 +320,8 @@ def summary_html(summary: StudySummary, *, figures: tuple[str, ...] = (),
         HTML.
     """
     counts, dist = _rows(summary)
-    parts = [f"<section class=\"study\"><h{level}>Study: {_html.escape(summary.name)}</h{level}>",
+    title = f"<h{level}>Study: {_html.escape(summary.name)}</h{level}>" if heading else ""
+    parts = [f"<section class=\"study\">{title}",
              f"<p>{_html.escape(_header(summary))}</p>",
              _html_table(["status", "cases", "share"], counts)]
     if dist:
@@ -352,7 +357,7 @@ def write_summary(out_dir: str | Path, *, figures: tuple[str, ...] = ()) -> tupl
 
 
 def study_report_section(out_dir: str | Path, *, relative_to: str | Path | None = None,
-                         figures: bool = True,
+                         figures: bool = True, embed: bool = True, heading: bool = True,
                          level: int = 2) -> tuple[str, str, tuple[Path, ...]]:
     """A study's section for ``synth report``: Markdown, HTML and figure files.
 
@@ -364,7 +369,12 @@ def study_report_section(out_dir: str | Path, *, relative_to: str | Path | None 
         Directory the report is written to; figure links are made relative to it. By default
         links are absolute paths.
     figures : bool, optional
-        Draw the figures (into ``out_dir/figures``) and embed them (default True).
+        Draw the figures (into ``out_dir/figures``) and return their paths (default True).
+    embed : bool, optional
+        Link the figures from the Markdown and HTML (default True). ``False`` leaves them out,
+        for a caller that places the returned files itself.
+    heading : bool, optional
+        Start the section with a ``Study: name`` heading (default True).
     level : int, optional
         Heading level of the section (default 2).
 
@@ -387,6 +397,7 @@ def study_report_section(out_dir: str | Path, *, relative_to: str | Path | None 
         links = tuple(os.path.relpath(p.resolve(), base) for p in paths)
     else:
         links = tuple(str(p.resolve()) for p in paths)
-    return (summary_markdown(summary, figures=links, level=level),
-            summary_html(summary, figures=links, level=level), tuple(paths))
+    links = links if embed else ()
+    return (summary_markdown(summary, figures=links, level=level, heading=heading),
+            summary_html(summary, figures=links, level=level, heading=heading), tuple(paths))
 

@@ -1,0 +1,157 @@
+"""Benchmark of batch studies: cases per second in-process, on the local pool and through Dask.
+
+Runs the 1,000-robot Monte Carlo synthesis study (problems/studies/fleet_monte_carlo.toml)
+
+1. in this process (``workers=0``) on its first ``--inline-cases`` cases: the cost of the
+   work itself on one core;
+2. on the local process pool (all cores, the default of ``synth study``): the target is the
+   whole study in <= 120 s on a 2-core machine;
+3. through a Dask ``LocalCluster`` started here (one single-threaded worker process per core,
+   statistical profiler off), the same study unchanged;
+
+and the fixed-gains fleet check (``evaluate`` mode) inline and on the local pool. Every row of
+every run is re-certified with the exact test (synth.studies.verify.recertify), and the rows of
+the three executors are compared (ignoring wall time and worker name).
+
+Usage::
+
+    .venv/bin/python bench/bench_studies.py [--cases N] [--inline-cases N] [--no-dask]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+TARGET_S = 120.0
+
+
+def _rows(out: Path) -> dict[int, tuple]:
+    from synth.studies.results import read_results
+
+    volatile = ("wall_time", "cpu_time", "worker")
+    keep = [n for n in read_results(out).column_names if n not in volatile]
+    out_rows = {}
+    for r in read_results(out).select(keep).to_pylist():
+        out_rows[r["case"]] = tuple("nan" if isinstance(v, float) and math.isnan(v) else v
+                                    for v in r.values())
+    return out_rows
+
+
+def _run(label: str, spec, out: Path, **kw) -> dict:
+    from synth.studies.results import read_results
+    from synth.studies.runner import run_study
+    from synth.studies.verify import recertify
+
+    t0 = time.perf_counter()
+    run = run_study(spec, out, **kw)
+    wall = time.perf_counter() - t0
+    table = read_results(out)
+    check = recertify(table)
+    status = table.column("status").to_pylist()
+    res = {"label": label, "executor": run.executor, "cases": run.n_run, "wall": wall,
+           "rate": run.n_run / wall, "tasks": run.n_tasks, "chunk": run.chunk_size,
+           "certified": status.count("certified"), "checked": check.checked,
+           "recertify_failures": len(check.failures), "complete": run.complete}
+    print(f"{label:<34}{run.executor:<28}{run.n_run:>6}{wall:>9.2f}{res['rate']:>10.1f}"
+          f"{run.n_tasks:>7}{run.chunk_size:>7}{res['certified']:>7}"
+          f"{check.checked:>6}/{len(check.failures)}", flush=True)
+    for case, why in check.failures[:5]:
+        print(f"    NOT BACKED: case {case}: {why}")
+    return res
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments.
+
+    Returns
+    -------
+    int
+        0 if every row is backed by the exact test, executors agree and the target is met.
+    """
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", type=int, default=None, help="limit the fleet to N cases")
+    ap.add_argument("--inline-cases", type=int, default=200,
+                    help="cases for the in-process run (default 200)")
+    ap.add_argument("--no-dask", action="store_true", help="skip the Dask run")
+    args = ap.parse_args(argv)
+
+    from synth.studies.runner import default_workers
+    from synth.studies.spec import load_study
+
+    fleet = load_study(ROOT / "problems" / "studies" / "fleet_monte_carlo.toml")
+    fixed = load_study(ROOT / "problems" / "studies" / "fleet_fixed_gains.toml")
+    if args.cases is not None:
+        fleet = dataclasses.replace(fleet, cases=fleet.cases[:args.cases])
+        fixed = dataclasses.replace(fixed, cases=fixed.cases[:args.cases])
+    n_inline = min(args.inline_cases, fleet.n_cases)
+    head = dataclasses.replace(fleet, cases=fleet.cases[:n_inline])
+    cores = default_workers()
+    print(f"synth study benchmark: {fleet.n_cases}-robot fleet, {cores} cores, "
+          f"python {sys.version.split()[0]}")
+    print(f"{'run':<34}{'executor':<28}{'cases':>6}{'wall s':>9}{'cases/s':>10}"
+          f"{'tasks':>7}{'chunk':>7}{'cert':>7}{'exact/bad':>10}")
+    ok = True
+    with tempfile.TemporaryDirectory(prefix="bench_studies_") as tmp:
+        d = Path(tmp)
+        results = [
+            _run("synthesize, in-process", head, d / "inline", workers=0),
+            _run("synthesize, local pool (default)", fleet, d / "local"),
+        ]
+        local = results[-1]
+        if not args.no_dask:
+            import dask
+            from distributed import LocalCluster
+
+            t0 = time.perf_counter()
+            # The statistical profiler samples worker threads every 10 ms; off, as
+            # docs/studies.md recommends for study clusters.
+            with dask.config.set({"distributed.worker.profile.enabled": False}), \
+                    LocalCluster(n_workers=cores, threads_per_worker=1, processes=True,
+                                 dashboard_address=None) as cluster:
+                start = time.perf_counter() - t0
+                results.append(_run("synthesize, Dask LocalCluster", fleet, d / "dask",
+                                    scheduler=cluster.scheduler_address))
+            print(f"    (cluster start-up {start:.1f} s, not counted above)")
+        results.append(_run("evaluate, in-process", fixed, d / "eval_inline", workers=0))
+        results.append(_run("evaluate, local pool (default)", fixed, d / "eval_local"))
+
+        a, b = _rows(d / "local"), _rows(d / "inline")
+        same_inline = all(a[c] == b[c] for c in b)
+        same_dask = args.no_dask or _rows(d / "dask") == a
+        same_eval = _rows(d / "eval_inline") == _rows(d / "eval_local")
+    print()
+    inline_rate = results[0]["rate"]
+    print(f"in-process synthesis: {inline_rate:.1f} cases/s on one core "
+          f"({1000.0 / inline_rate:.0f} ms per case)")
+    print(f"local pool: {local['rate']:.1f} cases/s = {local['rate'] / inline_rate:.2f}x "
+          f"in-process on {cores} cores")
+    if not args.no_dask:
+        dask = results[2]
+        print(f"Dask:       {dask['rate']:.1f} cases/s = {dask['rate'] / local['rate']:.2f}x the "
+              "local pool")
+    print(f"rows identical: local vs in-process {same_inline}, local vs Dask {same_dask}, "
+          f"evaluate inline vs pool {same_eval}")
+    backed = all(r["recertify_failures"] == 0 for r in results)
+    print(f"every row's certified rate backed by the exact test: {backed} "
+          f"({sum(r['checked'] for r in results)} rows re-certified)")
+    met = local["wall"] <= TARGET_S
+    print(f"{fleet.n_cases}-robot synthesis study on the local pool: {local['wall']:.1f} s "
+          f"(target <= {TARGET_S:.0f} s): {'met' if met else 'MISSED'}")
+    ok = backed and same_inline and same_dask and same_eval and met
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

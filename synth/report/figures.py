@@ -377,7 +377,8 @@ def _view(points: np.ndarray, pad: float = 0.35) -> tuple[tuple[float, float],
     span = max(re.max() - re.min(), 2.0 * np.abs(im).max(), 1e-3)
     cx = 0.5 * (re.max() + re.min())
     half = 0.5 * span * (1.0 + 2.0 * pad)
-    return (cx - half, cx + half), (-0.6 * half, 0.6 * half)
+    y_half = max(0.6 * half, 1.15 * float(np.abs(im).max()))
+    return (cx - half, cx + half), (-y_half, y_half)
 
 
 def _draw_locus(ax: Axes, locus: RootLocus, *, pole_label: str, zero_label: str,

@@ -71,6 +71,7 @@ def _random_case(rng: random.Random, *, inertia: bool) -> tuple[UncertaintyBox, 
 def soundness(cases: int, seed: int, inertia_cases: int) -> None:
     rng = random.Random(seed)
     false, certified, stable, worst_margin, times = 0, 0, 0, math.inf, []
+    gaps: list[float] = []
     total = cases + inertia_cases
     for i in range(total):
         box, iv, gains = _random_case(rng, inertia=i >= cases)
@@ -87,6 +88,8 @@ def soundness(cases: int, seed: int, inertia_cases: int) -> None:
             stable += cert.robustly_stable
             slack = dense - cert.decay_rate
             worst_margin = min(worst_margin, slack / cert.upper_bound)
+            if cert.robustly_stable:
+                gaps.append(slack / dense)
             if cert.decay_rate > dense + 1e-12 * cert.upper_bound:
                 false += 1
                 print(f"  FALSE CERTIFICATE case {i}: certified {cert.decay_rate!r} > sampled "
@@ -94,6 +97,8 @@ def soundness(cases: int, seed: int, inertia_cases: int) -> None:
     print(f"soundness: {total} random boxes+gains ({inertia_cases} with an uncertain inertia), "
           f"{certified} certified ({stable} robustly stable), {false} false certificates")
     print(f"  smallest (sampled - certified)/w over certified cases: {worst_margin:.3e}")
+    print(f"  conservatism (sampled - certified)/sampled, robustly stable cases: median "
+          f"{100 * statistics.median(gaps):.2e} %, max {100 * max(gaps):.2e} %")
     print(f"  certificate time: median {1e3 * statistics.median(times):.1f} ms, "
           f"max {1e3 * max(times):.1f} ms")
 
@@ -158,7 +163,7 @@ def inner(seed: int, n_random: int) -> None:
             math.log(1.5), math.log(20.0)))), name="random"))
     worse = 0
     print(f"  {'case':>8} {'inner (best)':>14} {'inner LMI':>14} {'NLP':>14} {'NLP-inner':>11}"
-          f" {'t_inner':>8}")
+          f" {'NLP-LMI':>11} {'segs':>5} {'t_inner':>8}")
     for i, p in enumerate(probs):
         try:
             inn = inner_synthesis(p.robot, p.interval)
@@ -167,11 +172,13 @@ def inner(seed: int, n_random: int) -> None:
             continue
         nlp = synthesize(p)
         lmi = inn.lmi_certificate.decay_rate if inn.lmi_certificate is not None else math.nan
+        d_lmi = nlp.certified_decay_rate - lmi
         d = nlp.certified_decay_rate - inn.decay_rate
-        worse += d < -1e-12 * inn.certificate.upper_bound
+        worse += min(d, d_lmi) < -1e-12 * inn.certificate.upper_bound
         tag = "paper" if i == 0 else str(i)
         print(f"  {tag:>8} {inn.decay_rate:14.9f} {lmi:14.9f} {nlp.certified_decay_rate:14.9f}"
-              f" {d:11.3e} {inn.wall_time:7.2f}s" + ("  <-- NLP BELOW INNER" if d < 0 else ""))
+              f" {d:11.3e} {d_lmi:11.3e} {inn.segments:5d} {inn.wall_time:7.2f}s"
+              + ("  <-- NLP BELOW INNER" if min(d, d_lmi) < 0 else ""))
     print(f"  cases where the NLP is below the inner approximation: {worse}")
 
 

@@ -309,8 +309,19 @@ def test_inner_approximation_certified_and_below_nlp():
     assert inner.decay_rate > 0.0
     assert inner.lmi_certificate is not None
     assert inner.lmi_decay_rate <= inner.lmi_certificate.refuted_rate
+    # With segment splitting the LMI gains alone come within 0.1 % of the NLP here.
+    assert inner.lmi_certificate.decay_rate > 3.12
     nlp = synthesize(prob)
     assert nlp.certified_decay_rate >= inner.decay_rate - 1e-12
+
+
+def test_inner_single_segment_is_too_tight_but_still_returns_certified_gains():
+    from synth.formulations.convex_inner import inner_synthesis
+
+    prob = Problem.paper()
+    inner = inner_synthesis(prob.robot, prob.interval, segments=1, max_segments=1)
+    assert inner.lmi_certificate is None  # one central polynomial cannot serve [1000, 10000]
+    assert inner.certificate.robustly_stable  # the closed-form start, certified exactly
 
 
 def test_spr_polynomial_is_real_part():

@@ -52,8 +52,12 @@ METHOD = "spr-central-polynomial"
 """Name of the method, as reported in records."""
 
 _START_FRACTIONS = (0.0, 0.1, 0.25, 0.4, 0.7, 1.0)
-_NODE_POWER = 2.0
+_NODE_POWER = 1.0
 _CENTRE_BACKOFF = 0.9
+_PROBE = 0.01
+_SIZES = (1, 8, 16, 24, 32, 48, 64)
+"""Program sizes (segments) built; a smaller problem is padded with always-feasible segments
+so that each size is compiled by cvxpy once per process."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -74,6 +78,8 @@ class InnerResult:
         lower bound for the LMI gains, at most their exact certificate.
     rounds : int
         Central-polynomial updates.
+    segments : int
+        Stiffness segments at the end (after splitting).
     solves : int
         Conic solves.
     wall_time : float
@@ -87,6 +93,7 @@ class InnerResult:
     lmi_certificate: IntervalCertificate | None
     lmi_decay_rate: float
     rounds: int
+    segments: int
     solves: int
     wall_time: float
     method: str = METHOD
@@ -237,13 +244,17 @@ def _run_solver(problem: Any) -> str:
     return str(problem.status)
 
 
-def _feasible(sc: _Scaling, centres: list[np.ndarray], a: float,
+def _feasible(sc: _Scaling, nodes: list[float], centres: list[np.ndarray], a: float,
               rows: tuple[np.ndarray, np.ndarray], eps_min: float) -> np.ndarray | None:
     """Solve the LMIs at shift ``a``: gains ``y`` or None (any status but optimal is None)."""
     import cvxpy as cp
 
-    prog = _program(len(centres))
-    nodes = sc.nodes(len(centres))
+    n_seg = len(centres)
+    prog = _program(next((b for b in _SIZES if b >= n_seg), n_seg))
+    for j in range(n_seg, prog.n_seg):  # padding: p(u) = (1 + u^2)^2, always feasible
+        for e in range(2):
+            prog.c[2 * j + e].value = np.array([1.0, 0.0, 2.0, 0.0, 1.0])
+            prog.P[2 * j + e].value = np.zeros((5, 3))
     for j, d in enumerate(centres):
         L = _spr_matrix(d / np.max(np.abs(d)))
         for e, K in enumerate((nodes[j], nodes[j + 1])):
@@ -261,12 +272,11 @@ def _feasible(sc: _Scaling, centres: list[np.ndarray], a: float,
     return y if np.all(np.isfinite(y)) and y[2] > 0 else None
 
 
-def _centrals(sc: _Scaling, y: np.ndarray, a: float, n_seg: int) -> list[np.ndarray] | None:
+def _centrals(sc: _Scaling, y: np.ndarray, a: float, nodes: list[float]) -> list[np.ndarray] | None:
     """Central polynomials ``(d4, .., d0)``: ``Q`` of gains ``y`` at shift ``a`` at the
     geometric midpoint of each segment; None unless all are Hurwitz."""
-    nodes = sc.nodes(n_seg)
     out = []
-    for j in range(n_seg):
+    for j in range(len(nodes) - 1):
         d = np.concatenate([[1.0], sc.q(y, math.sqrt(nodes[j] * nodes[j + 1]), a)])
         if not np.all(np.roots(d).real < 0):
             return None
@@ -274,12 +284,30 @@ def _centrals(sc: _Scaling, y: np.ndarray, a: float, n_seg: int) -> list[np.ndar
     return out
 
 
-def _bisect(sc: _Scaling, centres: list[np.ndarray], lo: float, hi: float, rows: tuple,
-            eps_min: float, tol: float) -> tuple[tuple[np.ndarray, float] | None, int]:
+_U = np.concatenate([[0.0], np.logspace(-6, 6, 2000)])
+
+
+def _binding(sc: _Scaling, nodes: list[float], centres: list[np.ndarray], y: np.ndarray,
+             a: float) -> list[int]:
+    """Segments whose SPR condition fails for the fixed gains ``y`` at shift ``a`` (sampled in
+    u; used only to decide where to refine, never as a proof)."""
+    out = []
+    for j, d in enumerate(centres):
+        for K in (nodes[j], nodes[j + 1]):
+            p = spr_polynomial(tuple(sc.q(y, K, a)), tuple(d / np.max(np.abs(d))))
+            if np.min(np.polyval(p[::-1], _U) / (1.0 + _U ** 4)) <= 0.0:
+                out.append(j)
+                break
+    return out
+
+
+def _bisect(sc: _Scaling, nodes: list[float], centres: list[np.ndarray], lo: float, hi: float,
+            rows: tuple, eps_min: float, tol: float
+            ) -> tuple[tuple[np.ndarray, float] | None, int]:
     found, solves = None, 0
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)
-        y = _feasible(sc, centres, mid, rows, eps_min)
+        y = _feasible(sc, nodes, centres, mid, rows, eps_min)
         solves += 1
         if y is None:
             hi = mid
@@ -293,7 +321,8 @@ def inner_synthesis(
     interval: StiffnessInterval,
     *,
     bounds: Any = None,
-    segments: int = 16,
+    segments: int = 8,
+    max_segments: int = 48,
     max_rounds: int = 30,
     rtol: float = 1e-5,
     eps_min: float = 1e-9,
@@ -309,8 +338,10 @@ def inner_synthesis(
     bounds : GainBounds, optional
         Gain ranges (:class:`synth.problem.GainBounds`); default unbounded.
     segments : int, optional
-        Number of stiffness segments, each with its own central polynomial (default 16;
-        1 is the plain two-endpoint condition).
+        Initial number of stiffness segments, each with its own central polynomial (default 8;
+        1 is the plain two-endpoint condition). Segments whose condition binds are split.
+    max_segments : int, optional
+        Most segments after splitting (default 48).
     max_rounds : int, optional
         Central-polynomial updates at most (default 30).
     rtol : float, optional
@@ -352,10 +383,11 @@ def inner_synthesis(
         y, a = sc.y(best_cert.gains), best_cert.decay_rate - 0.25 * w0
     else:
         y, a = sc.y(nominal_optimum(robot, interval.K_min)), -w0
-    centres = _centrals(sc, y, a, n_seg)
+    nodes = sc.nodes(n_seg)
+    centres = _centrals(sc, y, a, nodes)
     while centres is not None and rounds < max_rounds:
         rounds += 1
-        found, ns = _bisect(sc, centres, a - 0.1 * w0, w0, rows, eps_min, rtol * w0)
+        found, ns = _bisect(sc, nodes, centres, a - 0.1 * w0, w0, rows, eps_min, rtol * w0)
         solves += ns
         if found is None:
             break
@@ -363,11 +395,18 @@ def inner_synthesis(
         cert = certify_interval(robot, sc.gains(y), interval)
         if best_cert is None or cert.decay_rate > best_cert.decay_rate:
             best_cert = cert
-        if lmi_cert is not None and cert.decay_rate <= lmi_cert.decay_rate + rtol * w0:
-            break
+        improved = lmi_cert is None or cert.decay_rate > lmi_cert.decay_rate + rtol * w0
         if lmi_cert is None or cert.decay_rate > lmi_cert.decay_rate:
             lmi_rate, lmi_cert = a, cert
-        centres = _centrals(sc, y, _CENTRE_BACKOFF * cert.decay_rate, n_seg)
+        # Refine the segments that bind just above the rate reached (segment exchange).
+        split = _binding(sc, nodes, centres, y, a + _PROBE * w0)
+        if len(nodes) - 1 + len(split) > max_segments:
+            split = []
+        if not improved and not split:
+            break
+        for j in sorted(split, reverse=True):
+            nodes.insert(j + 1, math.sqrt(nodes[j] * nodes[j + 1]))
+        centres = _centrals(sc, y, _CENTRE_BACKOFF * cert.decay_rate, nodes)
     if best_cert is None or not best_cert.robustly_stable:
         raise SolverError(
             "the SPR inner approximation found no robustly stabilising gains on "
@@ -381,6 +420,7 @@ def inner_synthesis(
         lmi_certificate=lmi_cert,
         lmi_decay_rate=lmi_rate,
         rounds=rounds,
+        segments=len(nodes) - 1,
         solves=solves,
         wall_time=time.perf_counter() - t0,
     )

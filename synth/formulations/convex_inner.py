@@ -17,16 +17,21 @@ a quartic in u whose coefficients are affine in y. Positivity on ``u >= 0`` is e
 ``p = s0 + u s1`` with SOS ``s0`` (degree 4) and ``s1`` (degree 2): two small LMIs.
 
 The set of ``Q`` that pass for one ``d`` is convex. ``Q_K`` is affine in K, so imposing the
-condition at K_min and K_max, with the *same* ``d``, makes ``Q_K`` Hurwitz for every K in
-between: every root lies left of ``-a`` on the whole interval. That is a convex inner
-approximation of the set of gains with robust decay rate ``a``.
+condition at both ends of a stiffness segment, with the *same* ``d``, makes ``Q_K`` Hurwitz for
+every K of the segment. With one segment ``[K_min, K_max]`` this is the textbook condition; for
+this plant it is infeasible at every useful rate (for good gains ``Q_{K_min}`` has nearly
+coincident roots and ``Q_{K_max}`` a lightly damped pair, and no quartic stays within 90 degrees
+of both). So the interval is covered by segments, each with its own central polynomial: still a
+sound convex inner approximation of the gains with robust decay rate ``a``.
 
-Bisection on ``a`` gives the best rate for a given ``d``; ``d`` is then replaced by the
-midpoint polynomial ``Q_{K_mid}`` of the new gains (Hurwitz, since they pass), and the
-bisection repeats until the rate stops improving. The starting gains are the closed-form
-single-K optima (model-facts §3), so no NLP is involved. Every gains vector it returns is
-re-certified with the exact interval test :func:`synth.analysis.certificate.certify_interval`,
-and the rate it reports is that exact certificate.
+Algorithm: bisection on ``a`` gives the best rate for the current centres; the centres become
+the new gains' polynomials at the segments' geometric midpoints (at 0.9 of their certified
+rate, so they are Hurwitz); segments whose condition binds just above the rate reached are
+split in two (a segment exchange); repeat while the rate improves or segments are split. The
+starting gains are the closed-form single-K optima (model-facts §3), so no NLP is involved.
+Every gains vector is re-certified with the exact interval test
+:func:`synth.analysis.certificate.certify_interval`, and the rates reported are those exact
+certificates.
 """
 
 from __future__ import annotations

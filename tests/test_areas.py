@@ -211,3 +211,13 @@ def test_guideline_row_is_empty_when_bounds_exclude_the_area():
     rows = {g.area: g for g in areas.guideline_gains(problem, areas=("A4",))}
     assert rows["A4"].gains is None
     assert "Eq. 20" in rows["A4"].note
+
+
+def test_heavy_foot_robot_has_the_extra_ordering_H():
+    robot = Robot(M=50.0, g=9.8, l=1.0, J1=50.0, J2=15.0)
+    found = areas.scan_areas(robot, n=300)
+    assert "H" in found and found >= frozenset(areas.AREAS)
+    p = areas.representative_points(robot, n=200)["H"]
+    assert p.ordering == areas.REAL_ORDERINGS["H"]
+    assert not p.recommended
+    assert p.arrival_angles == pytest.approx((180.0, 0.0), abs=1e-12)

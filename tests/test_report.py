@@ -251,3 +251,14 @@ def test_synth_report_bad_problem_exits_2(tmp_path, capsys):
     bad.write_text("[robot]\nM = 1\n", encoding="utf-8")
     assert main(["report", str(bad), "--out", str(tmp_path / "x")]) == 2
     assert "error" in capsys.readouterr().err
+
+
+def test_decay_vs_k_figure_marks_the_k_bound():
+    sweep = figures.KSweep("s", np.array([1e-3, 1e-2, 1e-1]), np.array([0.1, 0.3, 0.2]),
+                           1e-2, 0.3)
+    fig = figures.plot_decay_vs_k([sweep], upper_bound=1.0, k_max=0.015)
+    try:
+        gids = {ln.get_gid() for ln in fig.axes[0].get_lines()}
+        assert {"sweep:s", "k_max"} <= gids
+    finally:
+        fig.clear()

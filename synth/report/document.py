@@ -28,9 +28,9 @@ from synth.analysis.areas import (
     certified_k_sweep,
     classify_area,
     guideline_gains,
-    k_sweep_values,
     representative_points,
 )
+from synth.analysis.decay import nominal_optimum
 from synth.errors import ParameterError
 from synth.model.parameters import Gains
 from synth.problem import Problem
@@ -108,7 +108,8 @@ class ReportData:
     guidelines : tuple of GuidelinePoint
         Gains built by the paper's rules in A4, B, D and figs.
     k_sweep : numpy.ndarray
-        k values of the synthesized (f1, f2) sweep, rad/(N m s^2).
+        k values of the synthesized (f1, f2) sweep, rad/(N m s^2); it ignores the k bounds,
+        to show where a larger k stops paying.
     k_rates : numpy.ndarray
         Certified robust decay rate at each, 1/s.
     command : str
@@ -153,10 +154,11 @@ def compute_report(
         area = classify_area(robot, g.f1, g.f2)
     except ParameterError:
         area = None
-    ks = k_sweep_values(problem)
-    fine = g.k * np.logspace(-0.4, 0.4, 41)
-    fine = fine[(fine >= problem.bounds.k_min) & (fine <= problem.bounds.k_max)]
-    ks = np.unique(np.concatenate([ks, fine, [g.k]]))
+    # The sweep ignores the k bounds on purpose: it shows where a larger k stops paying.
+    k_ref = nominal_optimum(robot, problem.interval.K_min).k
+    extra = [g.k] + ([problem.bounds.k_max] if math.isfinite(problem.bounds.k_max) else [])
+    ks = np.unique(np.concatenate([k_ref * np.logspace(-2.0, 3.0, 31),
+                                   g.k * np.logspace(-0.4, 0.4, 41), extra]))
     rates = certified_k_sweep(problem, g.f1, g.f2, ks)
     return ReportData(problem, result, area, representative_points(robot),
                       guideline_gains(problem), ks, rates, command)
@@ -224,14 +226,26 @@ def _comparison(data: ReportData) -> str:
         lines.append(f"- Area {g.area}: {g.note}.")
     ks, kr = data.k_sweep, data.k_rates
     i_best = int(np.argmax(kr))
-    k_syn = res.gains.k
-    lines.append(
-        f"- \"k as big as possible\" stops paying: for the synthesized (f1, f2) the certified "
-        f"rate peaks at k = {_f(float(ks[i_best]), 6)} ({_f(float(kr[i_best]), 7)} 1/s; the "
-        f"synthesized k is {_f(k_syn, 6)}) and falls to {_f(float(kr[-1]), 4)} 1/s at "
-        f"k = {_f(float(ks[-1]), 4)}, the largest k swept. The loop then approaches its zero "
-        "dynamics, which are slower than the best closed loop."
-    )
+    k_syn, k_max = res.gains.k, data.problem.bounds.k_max
+    k_peak, r_peak = float(ks[i_best]), float(kr[i_best])
+    if math.isfinite(k_max) and k_peak > k_max * (1.0 + 1e-9):
+        lines.append(
+            f"- \"k as big as possible\" is cut short by the bound k <= {_f(k_max, 6)}: the "
+            f"synthesized k is {_f(k_syn, 6)}. With the same (f1, f2) and no bound the certified "
+            f"rate would peak at k = {_f(k_peak, 6)} ({_f(r_peak, 7)} 1/s) and fall to "
+            f"{_f(float(kr[-1]), 4)} 1/s at k = {_f(float(ks[-1]), 4)}."
+        )
+    else:
+        lines.append(
+            f"- \"k as big as possible\" stops paying: for the synthesized (f1, f2) the "
+            f"certified rate peaks at k = {_f(k_peak, 6)} ({_f(r_peak, 7)} 1/s; the synthesized "
+            f"k is {_f(k_syn, 6)}) and falls to {_f(float(kr[-1]), 4)} 1/s at "
+            f"k = {_f(float(ks[-1]), 4)}, the largest k swept. As k grows the closed loop "
+            "approaches its zero dynamics, which are slower than the best closed loop."
+            + (f" The bound k <= {_f(k_max, 6)} is active, but with these f1, f2 a larger k "
+               "would not pay either." if math.isfinite(k_max) and k_syn >= k_max * (1 - 1e-9)
+               else "")
+        )
     lines.append(
         "- The guideline rows take the best grid point of each area and k by the rule in the "
         "table note, so they are the most favourable reading of the paper's rules. The "
@@ -552,8 +566,8 @@ def write_report(
         if gl.gains is not None:
             sweeps.append(figs.KSweep(f"guideline {gl.area} (f1, f2)", gl.k_sweep, gl.k_rates,
                                       gl.gains.k, gl.certificate.decay_rate))
-    figs.save_figure(figs.plot_decay_vs_k(sweeps, upper_bound=res.upper_bound),
-                     out / "decay_vs_k.png")
+    figs.save_figure(figs.plot_decay_vs_k(sweeps, upper_bound=res.upper_bound,
+                                          k_max=pr.bounds.k_max), out / "decay_vs_k.png")
     md = report_markdown(data, extra_sections=extra_sections)
     (out / "report.md").write_text(md, encoding="utf-8")
     names = list(REPORT_FILES[2:]) + [n for s in extra_sections for n, _ in s.images]

@@ -688,7 +688,8 @@ class KSweep:
     chosen_rate: float
 
 
-def plot_decay_vs_k(sweeps: Sequence[KSweep], *, upper_bound: float) -> Figure:
+def plot_decay_vs_k(sweeps: Sequence[KSweep], *, upper_bound: float,
+                    k_max: float = math.inf) -> Figure:
     """Certified robust decay rate against k: where "k as big as possible" stops paying.
 
     Parameters
@@ -697,6 +698,8 @@ def plot_decay_vs_k(sweeps: Sequence[KSweep], *, upper_bound: float) -> Figure:
         One curve each (the synthesized (f1, f2) first).
     upper_bound : float
         ``w(K_min)``, 1/s, drawn as a line.
+    k_max : float, optional
+        The problem's bound on k, rad/(N m s^2), drawn as a vertical line when finite.
 
     Returns
     -------
@@ -714,6 +717,9 @@ def plot_decay_vs_k(sweeps: Sequence[KSweep], *, upper_bound: float) -> Figure:
     ax.axhline(upper_bound, color="#7f7f7f", ls="--", lw=1.0,
                label=f"upper bound w(K_min) = {upper_bound:.6g} 1/s")
     ax.axhline(0.0, color="#999999", lw=0.6)
+    if math.isfinite(k_max):
+        ax.axvline(k_max, color="#d62728", ls=":", lw=1.2, label=f"k_max = {k_max:.4g} (bound)",
+                   gid="k_max")
     ax.set_xscale("log")
     rates = np.concatenate([s.rate for s in sweeps])
     lo = max(float(np.nanmin(rates)), -0.5 * upper_bound)

@@ -7,7 +7,7 @@ Runs the 1,000-robot Monte Carlo synthesis study (problems/studies/fleet_monte_c
 2. on the local process pool (all cores, the default of ``synth study``): the target is the
    whole study in <= 120 s on a 2-core machine;
 3. through a Dask ``LocalCluster`` started here (one single-threaded worker process per core,
-   statistical profiler off), the same study unchanged;
+   with the worker settings of docs/studies.md), the same study unchanged;
 
 and the fixed-gains fleet check (``evaluate`` mode) inline and on the local pool. Every row of
 every run is re-certified with the exact test (synth.studies.verify.recertify), and the rows of
@@ -115,9 +115,14 @@ def main(argv: list[str] | None = None) -> int:
             from distributed import LocalCluster
 
             t0 = time.perf_counter()
-            # The statistical profiler samples worker threads every 10 ms; off, as
-            # docs/studies.md recommends for study clusters.
-            with dask.config.set({"distributed.worker.profile.enabled": False}), \
+            # Worker settings recommended in docs/studies.md: Dask's nanny sets
+            # MALLOC_TRIM_THRESHOLD_=65536 in its workers, which costs synthesis ~40 % more CPU
+            # (glibc hands memory back on nearly every free); the profiler samples every 10 ms.
+            cfg = {"distributed.worker.profile.enabled": False,
+                   "distributed.nanny.pre-spawn-environ": {
+                       "MALLOC_TRIM_THRESHOLD_": 128 * 2**20, "OMP_NUM_THREADS": 1,
+                       "MKL_NUM_THREADS": 1, "OPENBLAS_NUM_THREADS": 1}}
+            with dask.config.set(cfg), \
                     LocalCluster(n_workers=cores, threads_per_worker=1, processes=True,
                                  dashboard_address=None) as cluster:
                 start = time.perf_counter() - t0

@@ -327,7 +327,15 @@ def _dask(tasks: list[ChunkTask], client: Any) -> Generator[list[dict[str, Any]]
     futures = client.map(run_chunk, tasks, pure=False)
     try:
         for fut in as_completed(futures, loop=client.loop):
-            yield fut.result()
+            try:
+                rows = fut.result()
+            except Exception as exc:  # raised on the worker, e.g. synth missing there
+                raise SolverError(
+                    f"a Dask task failed on the cluster ({type(exc).__name__}: {exc}). Finished "
+                    "chunks are saved; check that the workers have synth installed, then run "
+                    "the same command again to resume."
+                ) from exc
+            yield rows
     finally:
         client.cancel(futures)
 

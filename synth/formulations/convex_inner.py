@@ -37,6 +37,7 @@ certificates.
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 import time
 from dataclasses import dataclass
@@ -57,7 +58,7 @@ METHOD = "spr-central-polynomial"
 """Name of the method, as reported in records."""
 
 _START_FRACTIONS = (0.0, 0.1, 0.25, 0.4, 0.7, 1.0)
-_NODE_POWER = 1.0
+_NODE_POWER = 2.0
 _CENTRE_BACKOFF = 0.9
 _PROBE = 0.01
 _SIZES = (1, 8, 16, 24, 32, 48, 64)
@@ -306,6 +307,13 @@ def _binding(sc: _Scaling, nodes: list[float], centres: list[np.ndarray], y: np.
     return out
 
 
+def _halve(nodes: list[float]) -> list[float]:
+    out = [nodes[0]]
+    for lo, hi in itertools.pairwise(nodes):
+        out += [math.sqrt(lo * hi), hi]
+    return out
+
+
 def _bisect(sc: _Scaling, nodes: list[float], centres: list[np.ndarray], lo: float, hi: float,
             rows: tuple, eps_min: float, tol: float
             ) -> tuple[tuple[np.ndarray, float] | None, int]:
@@ -389,13 +397,19 @@ def inner_synthesis(
     else:
         y, a = sc.y(nominal_optimum(robot, interval.K_min)), -w0
     nodes = sc.nodes(n_seg)
+    refined = False
     centres = _centrals(sc, y, a, nodes)
     while centres is not None and rounds < max_rounds:
         rounds += 1
         found, ns = _bisect(sc, nodes, centres, a - 0.1 * w0, w0, rows, eps_min, rtol * w0)
         solves += ns
         if found is None:
-            break
+            # Infeasible everywhere: halve every segment and try again, while allowed.
+            if 2 * (len(nodes) - 1) > max_segments:
+                break
+            nodes = _halve(nodes)
+            centres = _centrals(sc, y, a, nodes)
+            continue
         y, a = found
         cert = certify_interval(robot, sc.gains(y), interval)
         if best_cert is None or cert.decay_rate > best_cert.decay_rate:
@@ -405,10 +419,15 @@ def inner_synthesis(
             lmi_rate, lmi_cert = a, cert
         # Refine the segments that bind just above the rate reached (segment exchange).
         split = _binding(sc, nodes, centres, y, a + _PROBE * w0)
-        if len(nodes) - 1 + len(split) > max_segments:
-            split = []
         if not improved and not split:
-            break
+            if refined:
+                break
+            # Nothing binds visibly: refine everywhere once.
+            split, refined = list(range(len(nodes) - 1)), True
+        if len(nodes) - 1 + len(split) > max_segments:
+            if not improved:
+                break
+            split = []
         for j in sorted(split, reverse=True):
             nodes.insert(j + 1, math.sqrt(nodes[j] * nodes[j + 1]))
         centres = _centrals(sc, y, _CENTRE_BACKOFF * cert.decay_rate, nodes)

@@ -384,6 +384,8 @@ def test_cli_evaluate_study_summary_figures_and_report(
     assert "<table>" in html and "<img" in html
     assert len(paths) == 4 and all(p.exists() for p in paths)
     assert "out/figures/decay_histogram.png" in md
+    bare, _, same = study_report_section(out, embed=False, heading=False)
+    assert "![" not in bare and not bare.startswith("#") and same == paths
     # re-running a finished study only re-summarizes
     assert main(["study", str(f), "--out", str(out), "--workers", "0", "--no-progress"]) == 0
     assert "ran 0 cases" in capsys.readouterr().out

@@ -67,7 +67,8 @@ def run(args: argparse.Namespace) -> int:
     Returns
     -------
     int
-        0 once every case has a row (failed cases included); 130 if interrupted.
+        0 once every case has a row (failed cases included); 1 if some case still has no row;
+        130 if interrupted.
     """
     import signal
 
@@ -122,4 +123,8 @@ def run(args: argparse.Namespace) -> int:
     for p in figures:
         print(f"figure: {p}")
     sys.stdout.flush()
+    if not result.complete:
+        print(f"synth: {spec.n_cases - result.n_skipped - result.n_run} cases have no row yet; "
+              "run the same command again to finish.", file=sys.stderr)
+        return 1
     return 0

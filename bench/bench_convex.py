@@ -72,6 +72,7 @@ def soundness(cases: int, seed: int, inertia_cases: int) -> None:
     rng = random.Random(seed)
     false, certified, stable, worst_margin, times = 0, 0, 0, math.inf, []
     gaps: list[float] = []
+    gaps_w: list[float] = []
     total = cases + inertia_cases
     for i in range(total):
         box, iv, gains = _random_case(rng, inertia=i >= cases)
@@ -88,7 +89,8 @@ def soundness(cases: int, seed: int, inertia_cases: int) -> None:
             stable += cert.robustly_stable
             slack = dense - cert.decay_rate
             worst_margin = min(worst_margin, slack / cert.upper_bound)
-            if cert.robustly_stable:
+            gaps_w.append(slack / cert.upper_bound)
+            if cert.robustly_stable and dense > 0.01 * cert.upper_bound:
                 gaps.append(slack / dense)
             if cert.decay_rate > dense + 1e-12 * cert.upper_bound:
                 false += 1
@@ -97,8 +99,11 @@ def soundness(cases: int, seed: int, inertia_cases: int) -> None:
     print(f"soundness: {total} random boxes+gains ({inertia_cases} with an uncertain inertia), "
           f"{certified} certified ({stable} robustly stable), {false} false certificates")
     print(f"  smallest (sampled - certified)/w over certified cases: {worst_margin:.3e}")
-    print(f"  conservatism (sampled - certified)/sampled, robustly stable cases: median "
-          f"{100 * statistics.median(gaps):.2e} %, max {100 * max(gaps):.2e} %")
+    print(f"  conservatism (sampled - certified)/w, all certified cases: median "
+          f"{statistics.median(gaps_w):.2e}, max {max(gaps_w):.2e}")
+    print(f"  conservatism (sampled - certified)/sampled, {len(gaps)} cases with sampled rate "
+          f"> 1 % of w: median {100 * statistics.median(gaps):.2e} %, max "
+          f"{100 * max(gaps):.2e} %")
     print(f"  certificate time: median {1e3 * statistics.median(times):.1f} ms, "
           f"max {1e3 * max(times):.1f} ms")
 

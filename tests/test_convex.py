@@ -380,3 +380,24 @@ def test_inertia_box_certificate():
     assert cert.certified and cert.order == 3
     assert cert.decay_rate <= dense
     assert cert.decay_rate >= dense * (1 - 1e-3)
+
+
+def test_box_synthesis_needs_a_box():
+    from synth.box_synthesis import synthesize_box
+
+    with pytest.raises(ParameterError, match="uncertainty"):
+        synthesize_box(Problem.paper())
+
+
+def test_cli_run_with_uncertainty_prints_both_rates(tmp_path, capsys):
+    from synth.cli import main
+
+    out = tmp_path / "r.json"
+    assert main(["run", "problems/paper_uncertain.toml", "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "certified decay rate over the box" in text
+    assert "sampled worst-case decay rate" in text
+    rec = json.loads(out.read_text())
+    assert rec["certified_decay_rate"] <= rec["sampled_decay_rate"]
+    assert rec["gap"] == pytest.approx(rec["sampled_decay_rate"] - rec["certified_decay_rate"],
+                                       rel=1e-12, abs=1e-15)

@@ -45,6 +45,8 @@ def _rows(out: Path) -> dict[int, tuple]:
 
 
 def _run(label: str, spec, out: Path, **kw) -> dict:
+    import numpy as np
+
     from synth.studies.results import read_results
     from synth.studies.runner import run_study
     from synth.studies.verify import recertify
@@ -55,12 +57,14 @@ def _run(label: str, spec, out: Path, **kw) -> dict:
     table = read_results(out)
     check = recertify(table)
     status = table.column("status").to_pylist()
-    res = {"label": label, "executor": run.executor, "cases": run.n_run, "wall": wall,
-           "rate": run.n_run / wall, "tasks": run.n_tasks, "chunk": run.chunk_size,
+    cpu = table.column("cpu_time").to_numpy(zero_copy_only=False)
+    cpu_ms = 1000.0 * float(cpu[~np.isnan(cpu)].mean())
+    res = {"cpu_ms": cpu_ms, "label": label, "executor": run.executor, "cases": run.n_run,
+           "wall": wall, "rate": run.n_run / wall, "tasks": run.n_tasks, "chunk": run.chunk_size,
            "certified": status.count("certified"), "checked": check.checked,
            "recertify_failures": len(check.failures), "complete": run.complete}
     print(f"{label:<34}{run.executor:<28}{run.n_run:>6}{wall:>9.2f}{res['rate']:>10.1f}"
-          f"{run.n_tasks:>7}{run.chunk_size:>7}{res['certified']:>7}"
+          f"{cpu_ms:>9.2f}{run.n_tasks:>7}{run.chunk_size:>7}{res['certified']:>7}"
           f"{check.checked:>6}/{len(check.failures)}", flush=True)
     for case, why in check.failures[:5]:
         print(f"    NOT BACKED: case {case}: {why}")
@@ -101,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"synth study benchmark: {fleet.n_cases}-robot fleet, {cores} cores, "
           f"python {sys.version.split()[0]}")
     print(f"{'run':<34}{'executor':<28}{'cases':>6}{'wall s':>9}{'cases/s':>10}"
-          f"{'tasks':>7}{'chunk':>7}{'cert':>7}{'exact/bad':>10}")
+          f"{'cpu ms':>9}{'tasks':>7}{'chunk':>7}{'cert':>7}{'exact/bad':>10}")
     ok = True
     with tempfile.TemporaryDirectory(prefix="bench_studies_") as tmp:
         d = Path(tmp)
@@ -115,12 +119,13 @@ def main(argv: list[str] | None = None) -> int:
             from distributed import LocalCluster
 
             t0 = time.perf_counter()
-            # Worker settings recommended in docs/studies.md: Dask's nanny sets
-            # MALLOC_TRIM_THRESHOLD_=65536 in its workers, which costs synthesis ~40 % more CPU
-            # (glibc hands memory back on nearly every free); the profiler samples every 10 ms.
+            # Worker settings recommended in docs/studies.md. Dask's nanny sets
+            # MALLOC_TRIM_THRESHOLD_=65536 in its workers; setting it at all (to any value)
+            # also turns off glibc's dynamic mmap threshold, and synthesis then costs ~45 %
+            # more CPU. None leaves it unset. The profiler samples threads every 10 ms.
             cfg = {"distributed.worker.profile.enabled": False,
                    "distributed.nanny.pre-spawn-environ": {
-                       "MALLOC_TRIM_THRESHOLD_": 128 * 2**20, "OMP_NUM_THREADS": 1,
+                       "MALLOC_TRIM_THRESHOLD_": None, "OMP_NUM_THREADS": 1,
                        "MKL_NUM_THREADS": 1, "OPENBLAS_NUM_THREADS": 1}}
             with dask.config.set(cfg), \
                     LocalCluster(n_workers=cores, threads_per_worker=1, processes=True,
@@ -139,7 +144,8 @@ def main(argv: list[str] | None = None) -> int:
     print()
     inline_rate = results[0]["rate"]
     print(f"in-process synthesis: {inline_rate:.1f} cases/s on one core "
-          f"({1000.0 / inline_rate:.0f} ms per case)")
+          f"({1000.0 / inline_rate:.0f} ms per case; 'cpu ms' is the mean CPU time per case "
+          "in the worker thread, which load from other processes inflates less than wall time)")
     print(f"local pool: {local['rate']:.1f} cases/s = {local['rate'] / inline_rate:.2f}x "
           f"in-process on {cores} cores")
     if not args.no_dask:

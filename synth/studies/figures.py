@@ -202,15 +202,16 @@ def plot_against(data: FigureData, name: str, path: str | Path) -> Path:
     ax = fig.add_subplot()
     has = np.isfinite(data.decay)
     line = _curve(data, name)
+    dot = 3 if data.n > 100 else 6
     style: dict[str, Any] = ({"marker": "o", "markersize": 3, "linestyle": "-"} if line
-                             else {"marker": ".", "markersize": 3, "linestyle": "none"})
+                             else {"marker": ".", "markersize": dot, "linestyle": "none"})
     order = np.argsort(x, kind="stable")
     xs, ys = x[order], data.decay[order]
     keep = has[order]
     ax.plot(xs[keep], ys[keep], color="tab:blue", label="certified decay rate", **style)
     bound_ok = np.isfinite(data.bound[order])
     ax.plot(xs[bound_ok], data.bound[order][bound_ok], color="tab:red", alpha=0.6,
-            label="bound w(K_min)", **{**style, "marker": ".", "markersize": 2})
+            label="bound w(K_min)", **{**style, "marker": ".", "markersize": dot - 1})
     bad = ~has
     if bad.any():
         ax.plot(x[bad], np.zeros(int(bad.sum())), "x", color="k",
@@ -240,11 +241,13 @@ def plot_tradeoff(data: FigureData, path: str | Path) -> Path | None:
         ``path``, or None (nothing written) if the study has a single interval width.
     """
     w = data.params["K_width"]
-    if np.unique(w[np.isfinite(w)]).size < 2:
+    valid = np.isfinite(w) & (w >= 0.0)  # K_min > K_max rows have no interval to plot
+    if np.unique(w[valid]).size < 2:
         return None
     fig = _figure()
     ax = fig.add_subplot()
     order = np.argsort(w, kind="stable")
+    order = order[valid[order]]
     ws, ds, bs = w[order], data.decay[order], data.bound[order]
     line = _curve(data, "K_width")
     style: dict[str, Any] = ({"marker": "o", "markersize": 3, "linestyle": "-"} if line

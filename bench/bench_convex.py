@@ -30,6 +30,7 @@ import numpy as np
 from synth.analysis.certificate import certify_interval
 from synth.analysis.decay import nominal_optimum
 from synth.box_synthesis import synthesize_box, worst_point_search
+from synth.errors import SolverError
 from synth.formulations.convex_certificate import certify_box, sampled_box_decay
 from synth.formulations.convex_inner import inner_synthesis
 from synth.model.parameters import Gains, Robot, StiffnessInterval

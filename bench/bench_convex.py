@@ -173,7 +173,7 @@ def inner(seed: int, n_random: int) -> None:
     for i, p in enumerate(probs):
         try:
             inn = inner_synthesis(p.robot, p.interval)
-        except Exception as exc:
+        except SolverError as exc:
             print(f"  {i:>8} inner failed: {exc}")
             continue
         nlp = synthesize(p)

@@ -398,3 +398,15 @@ def test_cli_module_imports_nothing_heavy() -> None:
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=False)
     assert res.returncode == 0, res.stdout + res.stderr
+
+
+def test_benchmark_script_smoke(capsys: pytest.CaptureFixture[str]) -> None:
+    import importlib.util
+
+    path = ROOT / "bench" / "bench_studies.py"
+    spec = importlib.util.spec_from_file_location("bench_studies", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.main(["--cases", "12", "--inline-cases", "4", "--no-dask"]) == 0
+    out = capsys.readouterr().out
+    assert "cases/s" in out and "backed by the exact test: True" in out

@@ -186,6 +186,20 @@ def test_cli_bad_study_exits_2_before_any_work(tmp_path: Path,
     assert not out.exists()
 
 
+def test_base_problem_with_uncertainty_box_is_refused(tmp_path: Path) -> None:
+    p = tmp_path / "box.toml"
+    p.write_text('[robot]\ng = 9.8\nl = 1.0\nJ1 = 50.0\nJ2 = 0.3\n[stiffness]\nK_min = 1000.0\n'
+                 'K_max = 10000.0\n[uncertainty]\nM = [45.0, 55.0]\n', encoding="utf-8")
+    from synth.problem import load_problem
+
+    try:
+        load_problem(p)
+    except ProblemFileError:
+        pytest.skip("this synth has no [uncertainty] table")
+    with pytest.raises(ProblemFileError, match="uncertainty"):
+        study_from_dict({"base": str(p), "grid": {"l": [1.0]}})
+
+
 def test_relative_base_resolves_against_study_file(tmp_path: Path) -> None:
     (tmp_path / "p").mkdir()
     (tmp_path / "p" / "robot.toml").write_text(Path(PAPER).read_text(encoding="utf-8"),

@@ -576,7 +576,14 @@ def _base_problem(data: dict[str, Any], where: str, root: Path) -> Problem:
             "file), or inline [robot] and [stiffness] tables."
         )
     merged["name"] = str(data.get("name", "study"))
-    return problem_from_dict(merged, where=where_base)
+    base = problem_from_dict(merged, where=where_base)
+    if getattr(base, "uncertainty", None) is not None:
+        raise ProblemFileError(
+            f"{where_base}: the base problem has an [uncertainty] box. A study gives each case "
+            "one robot (the runner would silently drop the box), so remove [uncertainty] from "
+            "the base problem, or run box problems one by one with synth run."
+        )
+    return base
 
 
 def _gains(data: dict[str, Any], mode: str, where: str) -> Gains | None:

@@ -206,8 +206,8 @@ def box_case() -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=2000, help="soundness cases (K, Mgl boxes)")
-    ap.add_argument("--inertia-cases", type=int, default=20,
-                    help="extra soundness cases with an uncertain inertia (slow: order-3 SOS)")
+    ap.add_argument("--inertia-cases", type=int, default=100,
+                    help="extra soundness cases with an uncertain inertia (order-3 SOS)")
     ap.add_argument("--quick", action="store_true", help="a short run")
     ap.add_argument("--seed", type=int, default=2026)
     args = ap.parse_args()

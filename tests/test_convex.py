@@ -372,7 +372,6 @@ def test_cli_analyze_json_with_uncertainty(tmp_path):
     assert rec["certificate"]["parameters"] == ["K", "Mgl"]
 
 
-@pytest.mark.slow
 def test_inertia_box_certificate():
     box = UncertaintyBox.from_robot(Robot.paper(), M=(45.0, 55.0), J1=(45.0, 55.0))
     cert = cc.certify_box(box, PAPER_IV, PAPER_GAINS)
@@ -401,3 +400,13 @@ def test_cli_run_with_uncertainty_prints_both_rates(tmp_path, capsys):
     assert rec["certified_decay_rate"] <= rec["sampled_decay_rate"]
     assert rec["gap"] == pytest.approx(rec["sampled_decay_rate"] - rec["certified_decay_rate"],
                                        rel=1e-12, abs=1e-15)
+
+
+@pytest.mark.slow
+def test_four_coordinate_box_certificate():
+    box = UncertaintyBox.from_robot(Robot.paper(), M=(45.0, 55.0), J1=(45.0, 55.0),
+                                    J2=(0.2, 0.4))
+    cert = cc.certify_box(box, PAPER_IV, PAPER_GAINS)
+    dense = _dense_min(box, PAPER_IV, PAPER_GAINS)
+    assert cert.certified and cert.coordinates == ("K", "Mgl", "J1", "J2")
+    assert dense * (1 - 1e-3) <= cert.decay_rate <= dense

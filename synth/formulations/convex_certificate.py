@@ -278,17 +278,28 @@ class _Block:
 class _SOSProgram:
     """The parametrised cvxpy program for a given number of coordinates and SOS order."""
 
-    def __init__(self, n: int, order: int) -> None:
+    def __init__(self, n: int, order: int, caps: tuple[int, ...]) -> None:
         import cvxpy as cp
         import scipy.sparse as sp
 
         self.n, self.order = n, order
-        self.monos = _monomials(n, 2 * order)
-        self.index = {e: i for i, e in enumerate(self.monos)}
-        blocks = [_Block(_const(1, n), tuple(_monomials(n, order)))]
-        sub = tuple(_monomials(n, order - 1))
+
+        def capped(deg: int) -> tuple[tuple[int, ...], ...]:
+            return tuple(e for e in _monomials(n, deg)
+                         if all(x <= c for x, c in zip(e, caps, strict=True)))
+
+        blocks = [_Block(_const(1, n), capped(order))]
+        sub = capped(order - 1)
         blocks += [_Block(h, sub) for h in _generators(n, order)]
         self.blocks = blocks
+        support = {(0,) * n}
+        for blk in blocks:
+            for zi in blk.basis:
+                for zj in blk.basis:
+                    for eh in blk.h:
+                        support.add(tuple(x + y + z for x, y, z in zip(zi, zj, eh, strict=True)))
+        self.monos = sorted(support, key=lambda e: (sum(e), tuple(-x for x in e)))
+        self.index = {e: i for i, e in enumerate(self.monos)}
         m = len(self.monos)
         self.fpar = cp.Parameter(m, name="d3")
         self.gamma = cp.Variable(name="gamma")
@@ -329,8 +340,16 @@ class _SOSProgram:
 
 
 @functools.lru_cache(maxsize=16)
-def _program(n: int, order: int) -> _SOSProgram:
-    return _SOSProgram(n, order)
+def _program(n: int, order: int, caps: tuple[int, ...] | None = None) -> _SOSProgram:
+    """The SOS program; ``caps`` bounds each coordinate's degree in the Gram bases."""
+    return _SOSProgram(n, order, caps if caps is not None else (order,) * n)
+
+
+def _caps(d3: Poly, n: int, order: int) -> tuple[int, ...]:
+    """Per-coordinate degree caps of the Gram bases from D3's degree in each coordinate:
+    ``ceil(deg_i / 2)``, at most ``order``. (Any basis gives a valid proof; a smaller one a
+    smaller program.)"""
+    return tuple(min(order, -(-max((e[i] for e in d3), default=0) // 2)) for i in range(n))
 
 
 _CLARABEL_OPTIONS = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10,
@@ -356,18 +375,21 @@ class _Proof:
     grams: tuple[np.ndarray, ...]
     lam: np.ndarray
     scale: float
+    caps: tuple[int, ...] | None = None
 
 
 def _solve_sos(d3: Poly, n: int, order: int) -> tuple[str, _Proof | None, str]:
     """Solve the SOS program for ``d3``; return (status, proof or None, reason)."""
     import cvxpy as cp
 
-    prog = _program(n, order)
+    caps = _caps(d3, n, order)
+    prog = _program(n, order, caps)
     vec = np.zeros(len(prog.monos))
     for e, c in d3.items():
         i = prog.index.get(e)
         if i is None:
-            return ("degree", None, f"D3 has degree {_degree(d3)} > 2*order = {2 * order}")
+            return ("degree", None, f"D3 (degree {_degree(d3)}) has a monomial {e} outside "
+                    f"the order-{order} SOS program; raise order")
         vec[i] = float(c)
     big = float(np.max(np.abs(vec))) if vec.size else 0.0
     if big == 0.0:
@@ -386,7 +408,7 @@ def _solve_sos(d3: Poly, n: int, order: int) -> tuple[str, _Proof | None, str]:
     if not (math.isfinite(gamma) and all(np.all(np.isfinite(G)) for G in grams)
             and np.all(np.isfinite(lam))):
         return ("error", None, "solver returned non-finite values")
-    return (status, _Proof(gamma, grams, lam, scale), "")
+    return (status, _Proof(gamma, grams, lam, scale, caps), "")
 
 
 def _ldl_positive(G: list[list[Fraction]]) -> bool:
@@ -432,11 +454,13 @@ def _eig_lower_bound(G: np.ndarray, *, exact: bool) -> Any:
 def _verify(d3: Poly, proof: _Proof, n: int, order: int, *, exact: bool) -> tuple[bool, float,
                                                                                   float]:
     """Check the SOS identity; return (holds, proven lower bound of scaled D3, ||r||_1)."""
-    prog = _program(n, order)
+    prog = _program(n, order, proof.caps)
     conv = Fraction if exact else float
     scale = conv(proof.scale)
     resid: dict[int, Any] = {}
     for e, c in d3.items():
+        if e not in prog.index:
+            return (False, -math.inf, math.inf)
         resid[prog.index[e]] = (c if exact else float(c)) * scale
     i0 = prog.index[(0,) * n]
     resid[i0] = resid.get(i0, 0) - conv(proof.gamma)

@@ -24,8 +24,11 @@ left of ``-a``) iff ``q4, q3, q2, q1, q0 > 0`` and ``D3 = q3 q2 q1 - q4 q1^2 - q
       D3(t) - gamma = s0(t) + sum_h s_h(t) h(t),   h in {t_i, 1 - t_i} and their pairwise products
 
   where ``s0`` and ``s_h`` are SOS (Gram matrices ``G >= 0``); maximising ``gamma`` gives the
-  SOS lower bound of ``D3`` on the box. With K alone, ``D3`` is a quadratic in ``t`` and this is
-  Lukacs' theorem: the certificate is then exact, up to the bisection tolerance and margins.
+  SOS lower bound of ``D3`` on the box. The Gram bases are the monomials of total degree up to
+  the order whose degree in coordinate ``i`` is at most ``ceil(deg_i(D3) / 2)``; any basis gives
+  a valid proof, and this one keeps the program small when the inertias vary. With K alone,
+  ``D3`` is a quadratic in ``t`` and this is Lukacs' theorem: the certificate is then exact, up
+  to the bisection tolerance and margins.
 
 Bisection on the shift ``a`` gives the largest rate this method proves.
 

@@ -1,10 +1,17 @@
-"""``synth report PROBLEM.toml --out DIR``: write the HTML + Markdown report with figures."""
+"""``synth report PROBLEM.toml --out DIR [--study STUDY_DIR ...]``: write the HTML + Markdown
+report with figures, optionally with a section for each finished (or interrupted) study."""
 
 from __future__ import annotations
 
 import argparse
 import shlex
+import shutil
 import sys
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from synth.report.document import ReportSection
 
 HELP = "write an HTML + Markdown report: synthesized gains against the paper's root-locus areas"
 
@@ -20,6 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("problem", help="problem file (TOML)")
     parser.add_argument("--out", required=True, metavar="DIR",
                         help="output folder (created if missing); files in it are overwritten")
+    parser.add_argument("--study", action="append", default=None, metavar="STUDY_DIR",
+                        help="results folder of a `synth study` run to include (repeatable)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -39,9 +48,54 @@ def run(args: argparse.Namespace) -> int:
     from synth.report.document import build_report
 
     problem = load_problem(args.problem)
-    command = "synth report " + shlex.join([args.problem, "--out", args.out])
-    files = build_report(problem, args.out, command=command)
+    studies = args.study or []
+    argv = [args.problem, "--out", args.out]
+    for d in studies:
+        argv += ["--study", d]
+    sections = tuple(study_section(Path(d), Path(args.out)) for d in studies)
+    files = build_report(problem, args.out, command="synth report " + shlex.join(argv),
+                         extra_sections=sections)
     sys.stdout.write(f"synth report: {problem.name}: wrote {len(files)} files to {args.out}\n")
     for f in files:
         sys.stdout.write(f"  {f}\n")
     return 0
+
+
+def study_section(study_dir: Path, out_dir: Path) -> ReportSection:
+    """A report section for a study's results folder; its figures are copied into ``out_dir``.
+
+    Parameters
+    ----------
+    study_dir : pathlib.Path
+        Results folder written by ``synth study``.
+    out_dir : pathlib.Path
+        The report's output folder.
+
+    Returns
+    -------
+    ReportSection
+        Summary tables and figures of the study.
+
+    Raises
+    ------
+    ProblemFileError
+        If ``study_dir`` holds no study results.
+    """
+    from synth.errors import ProblemFileError
+    from synth.report.document import ReportSection
+    from synth.studies.summary import study_report_section, summarize_dir
+
+    if not (study_dir / "study.json").is_file() and not (study_dir / "parts").is_dir():
+        raise ProblemFileError(
+            f"--study {str(study_dir)!r} is not a study results folder (no study.json or "
+            "parts/). Give the --out folder of a `synth study` run."
+        )
+    name = summarize_dir(study_dir).name
+    markdown, _, figures = study_report_section(study_dir, embed=False, heading=False)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    images = []
+    for fig in figures:
+        target = f"study_{name}_{fig.name}"
+        shutil.copyfile(fig, out_dir / target)
+        images.append((target, f"Study {name}: {fig.stem.replace('_', ' ')}"))
+    return ReportSection(title=f"Study: {name}", markdown=markdown, images=tuple(images))

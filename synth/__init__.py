@@ -26,6 +26,14 @@ _EXPORTS = {
     "IntervalCertificate": "synth.analysis.certificate",
     "check_zero_dynamics": "synth.analysis.conditions",
     "SolverStatus": "synth.status",
+    "UncertaintyBox": "synth.uncertainty",
+    "synthesize_box": "synth.box_synthesis",
+    "BoxSynthesisResult": "synth.box_synthesis",
+    "certify_box": "synth.formulations.convex_certificate",
+    "BoxCertificate": "synth.formulations.convex_certificate",
+    "inner_synthesis": "synth.formulations.convex_inner",
+    "load_study": "synth.studies.spec",
+    "run_study": "synth.studies.runner",
 }
 
 __all__ = [*sorted(_EXPORTS), "__version__"]
@@ -33,10 +41,16 @@ __all__ = [*sorted(_EXPORTS), "__version__"]
 if TYPE_CHECKING:
     from synth.analysis.certificate import IntervalCertificate, certify_interval
     from synth.analysis.conditions import check_zero_dynamics
+    from synth.box_synthesis import BoxSynthesisResult, synthesize_box
+    from synth.formulations.convex_certificate import BoxCertificate, certify_box
+    from synth.formulations.convex_inner import inner_synthesis
     from synth.model.parameters import Gains, Robot, StiffnessInterval
     from synth.problem import GainBounds, Problem, SolverOptions, load_problem
     from synth.status import SolverStatus
+    from synth.studies.runner import run_study
+    from synth.studies.spec import load_study
     from synth.synthesis import SynthesisResult, synthesize, synthesize_limited
+    from synth.uncertainty import UncertaintyBox
 
 
 def __getattr__(name: str) -> Any:

@@ -39,3 +39,10 @@ def test_report_refuses_a_folder_without_a_study(tmp_path, capsys):
     code = main(["report", str(PAPER), "--out", str(tmp_path / "r"), "--study", str(tmp_path)])
     assert code == 2
     assert "not a study results folder" in capsys.readouterr().err
+
+
+def test_report_refuses_an_uncertain_problem(tmp_path, capsys):
+    code = main(["report", str(ROOT / "problems" / "paper_uncertain.toml"), "--out",
+                 str(tmp_path / "r")])
+    assert code == 2
+    assert "[uncertainty]" in capsys.readouterr().err

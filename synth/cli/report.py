@@ -48,6 +48,15 @@ def run(args: argparse.Namespace) -> int:
     from synth.report.document import build_report
 
     problem = load_problem(args.problem)
+    if problem.uncertainty is not None:
+        from synth.errors import ParameterError
+
+        raise ParameterError(
+            f"{args.problem}: the report analyses the stiffness interval of one robot, but this "
+            "problem has an [uncertainty] table, and a report would silently show only the box "
+            "centre. Use `synth run` for the box synthesis and its certificate, or remove "
+            "[uncertainty] to report on the nominal robot."
+        )
     studies = args.study or []
     argv = [args.problem, "--out", args.out]
     for d in studies:

@@ -138,11 +138,11 @@ def test_certificate_agrees_with_dense_sampling(seed):
     assert decay_rate_at(r, g, cert.worst_case_K) == pytest.approx(cert.decay_rate, abs=1e-5)
 
 
-def test_certificate_finds_interior_worst_case():
-    """A case whose worst K is strictly inside: sampling's argmin is there too."""
-    rng = random.Random(11)
-    found = 0
-    for _ in range(300):
+def _interior_worst_cases(seed: int, count: int, tries: int = 300):
+    """Random robots and perturbed gains whose certified worst K lies strictly inside."""
+    rng = random.Random(seed)
+    found = []
+    for _ in range(tries):
         prob = random_problem(rng)
         r, iv = prob.robot, prob.interval
         base = nominal_optimum(r, math.sqrt(iv.K_min * iv.K_max))
@@ -150,32 +150,28 @@ def test_certificate_finds_interior_worst_case():
                   base.k * rng.uniform(0.5, 2))
         cert = certify_interval(r, g, iv)
         if cert.binding == "D3" and iv.K_min < cert.worst_case_K < iv.K_max:
-            d, K = _sampled(r, g, iv)
-            assert cert.decay_rate <= d.min() + 1e-7 * max(1.0, abs(d.min()))
-            assert K[np.argmin(d)] == pytest.approx(cert.worst_case_K,
-                                                    abs=5 * (K[1] - K[0]) + 1e-3 * K[-1])
-            found += 1
-            if found == 3:
+            found.append((r, g, iv, cert))
+            if len(found) == count:
                 break
-    assert found >= 1
+    assert found, "no gains with an interior worst case were found"
+    return found
+
+
+def test_certificate_finds_interior_worst_case():
+    """A case whose worst K is strictly inside: sampling's argmin is there too."""
+    for r, g, iv, cert in _interior_worst_cases(11, 3):
+        d, K = _sampled(r, g, iv)
+        assert cert.decay_rate <= d.min() + 1e-7 * max(1.0, abs(d.min()))
+        assert K[np.argmin(d)] == pytest.approx(cert.worst_case_K,
+                                                abs=5 * (K[1] - K[0]) + 1e-3 * K[-1])
 
 
 def test_sampling_alone_overclaims():
     """model-facts §5: a grid is not evidence. Where the worst K lies between grid points, a
     20-point grid reports a higher worst-case decay rate than the exact test proves."""
-    rng = random.Random(11)
-    for _ in range(300):
-        prob = random_problem(rng)
-        r, iv = prob.robot, prob.interval
-        base = nominal_optimum(r, math.sqrt(iv.K_min * iv.K_max))
-        g = Gains(base.f1 * rng.uniform(0.5, 2), base.f2 * rng.uniform(0.5, 2),
-                  base.k * rng.uniform(0.5, 2))
-        cert = certify_interval(r, g, iv)
-        if cert.binding == "D3" and iv.K_min < cert.worst_case_K < iv.K_max:
-            coarse = decay_rates(r, g, np.linspace(iv.K_min, iv.K_max, 20)).min()
-            assert coarse > cert.refuted_rate
-            return
-    pytest.fail("no gains with an interior worst case were found")
+    for r, g, iv, cert in _interior_worst_cases(11, 1):
+        coarse = decay_rates(r, g, np.linspace(iv.K_min, iv.K_max, 20)).min()
+        assert coarse > cert.refuted_rate
 
 
 def test_unstable_gains_get_a_negative_rate(paper_robot):

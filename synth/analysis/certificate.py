@@ -146,13 +146,21 @@ def float_decay_rate(
     lo, hi = _data(robot, gains, interval, exact=False)
     if _failure(lo, hi, lower) is not None:
         return lower - abs(lower)
-    for _ in range(iterations):
-        mid = 0.5 * (lower + upper)
+    return _bisect(lo, hi, lower, upper, rtol=0.0, max_iter=iterations)[0]
+
+
+def _bisect(lo: tuple, hi: tuple, a_lo: float, a_hi: float, *, rtol: float,
+            max_iter: int) -> tuple[float, float]:
+    """Float bisection of the shift: the test passes at ``a_lo`` and fails at ``a_hi``."""
+    for _ in range(max_iter):
+        if a_hi - a_lo <= rtol * max(abs(a_lo), abs(a_hi), 1e-300):
+            break
+        mid = 0.5 * (a_lo + a_hi)
         if _failure(lo, hi, mid) is None:
-            lower = mid
+            a_lo = mid
         else:
-            upper = mid
-    return lower
+            a_hi = mid
+    return a_lo, a_hi
 
 
 @dataclass(frozen=True, slots=True)
@@ -253,16 +261,7 @@ def certify_interval(
     interval.check_feasible(robot)
     w = robot.foot_mode(interval.K_min)
     lo_f, hi_f = _data(robot, gains, interval, exact=False)
-    a_lo = -_root_radius(lo_f, hi_f)
-    a_hi = w
-    for _ in range(max_iter):
-        if a_hi - a_lo <= rtol * max(abs(a_lo), abs(a_hi), 1e-300):
-            break
-        mid = 0.5 * (a_lo + a_hi)
-        if _failure(lo_f, hi_f, mid) is None:
-            a_lo = mid
-        else:
-            a_hi = mid
+    a_lo, a_hi = _bisect(lo_f, hi_f, -_root_radius(lo_f, hi_f), w, rtol=rtol, max_iter=max_iter)
     lo_x, hi_x = _data(robot, gains, interval, exact=True)
     width = max(a_hi - a_lo, rtol * max(abs(a_lo), 1e-300))
     for _ in range(60):

@@ -16,8 +16,9 @@ certified bound (a proven lower bound) side by side, and the gap between them.
 
 from __future__ import annotations
 
+import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -171,12 +172,6 @@ def _heavy_robot(box: UncertaintyBox) -> Robot:
     return Robot(M=box.M[1], g=box.g[1], l=box.l[1], J1=box.J1[1], J2=box.J2[1])
 
 
-def _within(problem: Problem, g: Gains) -> bool:
-    b = problem.bounds
-    return (b.f1_min <= g.f1 <= b.f1_max and b.f2_min <= g.f2 <= b.f2_max
-            and b.k_min <= g.k <= b.k_max)
-
-
 @dataclass(frozen=True, slots=True)
 class _Candidate:
     solution: ScenarioSolution
@@ -237,8 +232,9 @@ def synthesize_box(problem: Problem, *, samples: int = 2000, seed: int = 0) -> B
                             f1_range=(b.f1_min, b.f1_max), f2_range=(b.f2_min, b.f2_max),
                             k_range=(b.k_min, b.k_max))
             solves += 1
-            if sol.status not in USABLE or not _within(problem, sol.gains):
+            if sol.status not in USABLE or not all(map(math.isfinite, sol.gains.as_tuple())):
                 break
+            sol = replace(sol, gains=b.clip(sol.gains))  # exactly within the bounds
             rate, point = worst_point_search(box, iv, sol.gains, samples=samples, seed=seed)
             candidates.append(_Candidate(sol, rate, point, tuple(scen)))
             if rate >= sol.decay_rate - 1e-9 * w0 or len(scen) >= _MAX_SCENARIOS:

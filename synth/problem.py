@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from synth.errors import ParameterError, ProblemFileError
-from synth.model.parameters import Robot, StiffnessInterval, as_real
+from synth.model.parameters import Gains, Robot, StiffnessInterval, as_real
 from synth.uncertainty import UncertaintyBox, box_from_tables
 
 __all__ = ["GainBounds", "Problem", "SolverOptions", "load_problem", "problem_from_dict"]
@@ -85,6 +85,46 @@ class GainBounds:
     def active(self) -> bool:
         """Whether any bound differs from the default."""
         return self != GainBounds()
+
+    def contains(self, gains: Gains) -> bool:
+        """Whether ``gains`` lie within every range (ends included).
+
+        Parameters
+        ----------
+        gains : Gains
+            Gains to test.
+
+        Returns
+        -------
+        bool
+            True iff ``f1_min <= f1 <= f1_max``, and likewise for f2 and k.
+        """
+        return (self.f1_min <= gains.f1 <= self.f1_max and self.f2_min <= gains.f2 <= self.f2_max
+                and self.k_min <= gains.k <= self.k_max)
+
+    def clip(self, gains: Gains) -> Gains:
+        """The nearest gains within the ranges: each gain clipped to its own range.
+
+        A solver meets a bound only up to its tolerance; clipping makes the gains that are then
+        certified lie exactly within the bounds.
+
+        Parameters
+        ----------
+        gains : Gains
+            Gains to clip.
+
+        Returns
+        -------
+        Gains
+            ``gains`` itself when already within the ranges.
+        """
+        if self.contains(gains):
+            return gains
+        return Gains(
+            f1=min(max(gains.f1, self.f1_min), self.f1_max),
+            f2=min(max(gains.f2, self.f2_min), self.f2_max),
+            k=min(max(gains.k, self.k_min), self.k_max),
+        )
 
 
 @dataclass(frozen=True, slots=True)

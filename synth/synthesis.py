@@ -130,23 +130,20 @@ def _solve(problem: Problem, nodes: tuple[float, ...], gains: Gains, a: float) -
     nlp = robust_decay_nlp(len(nodes), max_iter=opts.max_iter, tol=opts.tol)
     b = problem.bounds
     x0 = nlp.start(problem.robot, problem.interval, nodes, gains, a)
-    return nlp.solve(
+    sol = nlp.solve(
         problem.robot, problem.interval, nodes, x0,
         f1_range=(b.f1_min, b.f1_max), f2_range=(b.f2_min, b.f2_max),
         k_range=(b.k_min, b.k_max),
     )
+    # IPOPT meets a bound only to its tolerance: certify gains that lie exactly within bounds
+    return sol if not all(map(math.isfinite, sol.gains.as_tuple())) else replace(
+        sol, gains=b.clip(sol.gains))
 
 
 def _certify(problem: Problem, gains: Gains) -> IntervalCertificate | None:
     if not all(math.isfinite(v) for v in gains.as_tuple()):
         return None
     return certify_interval(problem.robot, gains, problem.interval)
-
-
-def _within_bounds(problem: Problem, gains: Gains) -> bool:
-    b = problem.bounds
-    return (b.f1_min <= gains.f1 <= b.f1_max and b.f2_min <= gains.f2 <= b.f2_max
-            and b.k_min <= gains.k <= b.k_max)
 
 
 def _start_rate(cert: IntervalCertificate) -> float:
@@ -199,7 +196,7 @@ def _closed_form(problem: Problem, nlp: _Candidate) -> list[_Candidate]:
     for shortfall in _SHORTFALLS:
         for split in _SPLITS:
             gains = declustered_optimum(problem.robot, K, shortfall=shortfall, split=split)
-            if not _within_bounds(problem, gains):
+            if not problem.bounds.contains(gains):
                 continue
             cert = certify_interval(problem.robot, gains, problem.interval)
             sol = replace(nlp.solution, gains=gains)
@@ -226,7 +223,7 @@ def _polish(problem: Problem, cand: _Candidate) -> _Candidate:
 
     def objective(x: np.ndarray) -> float:
         gains = Gains(*np.exp(x))
-        if not _within_bounds(problem, gains):
+        if not problem.bounds.contains(gains):
             return -lower + abs(lower)
         return -float_decay_rate(robot, gains, iv, lower=lower, upper=upper)
 
@@ -237,7 +234,7 @@ def _polish(problem: Problem, cand: _Candidate) -> _Candidate:
         "maxfev": _POLISH_EVALUATIONS,
     })
     gains = Gains(*(float(v) for v in np.exp(res.x)))
-    if not _within_bounds(problem, gains):
+    if not problem.bounds.contains(gains):
         return cand
     polished = certify_interval(robot, gains, iv)
     if polished.decay_rate <= cert.decay_rate:
@@ -253,7 +250,7 @@ def _run(problem: Problem, *, strict: bool) -> SynthesisResult:
     candidates = []
     for start in _starts(problem, problem.solver.starts):
         cand = _exchange(problem, start, counter)
-        if cand is not None and _within_bounds(problem, cand.solution.gains):
+        if cand is not None and problem.bounds.contains(cand.solution.gains):
             candidates.append(cand)
     if problem.interval.nominal and candidates:
         candidates += _closed_form(problem, min(candidates, key=lambda c: c.certificate.gap))

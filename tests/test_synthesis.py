@@ -195,12 +195,55 @@ def test_decay_profile_is_flat_at_the_optimum(paper_problem):
 
 
 def test_polish_recovers_a_double_root_optimum():
-    """A tiny robot whose optimum has a double root at K_min: the NLP's gains certify ~2e-7
-    below its own value (square-root sensitivity to the solver's residual); the polish of the
-    certified rate closes the gap to what differential evolution + Nelder-Mead reach
-    (0.0594964442 1/s, from bench-style runs)."""
+    """A tiny robot whose optimum has a double root at K_min. Synthesis reaches what
+    differential evolution + Nelder-Mead reach (0.0594964442 1/s). Perturbing its gains by 1e-8
+    costs ~1e-7 of the certified rate (square-root sensitivity), as a solver's residual can;
+    the polish of the certified rate then recovers it."""
+    from synth.formulations.robust_nlp import NLPSolution
+    from synth.synthesis import _Candidate, _polish
+
     robot = Robot(M=1e-3, g=9.8, l=1e-3, J1=1e-6, J2=1e-7)
-    res = synth.synthesize(Problem(robot, StiffnessInterval(1e-5, 1e-3)))
-    assert res.source == "nlp+polish"
+    problem = Problem(robot, StiffnessInterval(1e-5, 1e-3))
+    res = synth.synthesize(problem)
     assert res.certified_decay_rate >= 0.0594964442 * (1 - 1e-6)
+    g = res.gains
+    shaken = synth.Gains(g.f1 * (1 + 1e-8), g.f2, g.k)
+    cert = certify_interval(robot, shaken, problem.interval)
+    assert res.certified_decay_rate - cert.decay_rate > 1e-9 * cert.upper_bound
+    sol = NLPSolution(gains=shaken, decay_rate=res.solver_decay_rate, status=res.status,
+                      return_status=res.return_status, iterations=0, x=())
+    polished = _polish(problem, _Candidate(sol, cert, res.nodes))
+    assert polished.source == "nlp+polish"
+    assert polished.certificate.decay_rate >= res.certified_decay_rate * (1 - 1e-8)
+    assert polished.certificate.decay_rate > cert.decay_rate
+
+
+@pytest.mark.parametrize(
+    "bounds",
+    [
+        GainBounds(f1_max=1400.0),
+        GainBounds(f1_min=1500.0),
+        GainBounds(f2_max=600.0),
+        GainBounds(f2_min=650.0),
+        GainBounds(k_max=0.019),
+        GainBounds(k_min=0.021),
+        GainBounds(f1_max=1400.0, f2_max=600.0, k_max=0.019),
+    ],
+)
+def test_active_bounds_are_met_exactly_and_beat_the_clipped_optimum(paper_problem, bounds):
+    """Each range, when it cuts the free optimum, is met exactly (not up to the solver's
+    tolerance), and the answer beats the naive feasible point: the free optimum clipped."""
+    free = synth.synthesize(paper_problem)
+    res = synth.synthesize(replace(paper_problem, bounds=bounds))
+    assert bounds.contains(res.gains)
+    clipped = bounds.clip(free.gains)
+    assert clipped != free.gains  # the bound is active
+    naive = certify_interval(paper_problem.robot, clipped, paper_problem.interval).decay_rate
+    assert res.certified_decay_rate >= naive
+    assert res.certified_decay_rate <= free.certified_decay_rate * (1 + 1e-9)
+    moved = [name for name in ("f1", "f2", "k")
+             if getattr(clipped, name) != getattr(free.gains, name)]
+    if len(moved) == 1:  # one range cut the free optimum: the answer sits on it
+        name = moved[0]
+        assert getattr(res.gains, name) == pytest.approx(getattr(clipped, name), rel=1e-6)
     _check_certified(res, n=100)

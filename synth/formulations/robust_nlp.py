@@ -143,7 +143,7 @@ class RobustDecayNLP:
                 q[3] - e1 * e2,
             ]
         c0_lo = (kf1 * (K_lo - Mgl) - k * Mgl * K_lo) / (J * w0sq * w0sq)
-        g += [c0_lo, (kf1 / k) / Mgl, (kf2 / k) * w0 / Mgl]
+        g += [c0_lo, (kf1 / k) / Mgl, (kf2 / k) / Mgl]  # f1/Mgl, f2/Mgl: ranges as bounds
         self.n_equalities = 4 * n
         opts = {
             "ipopt.print_level": 0,

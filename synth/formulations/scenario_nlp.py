@@ -89,7 +89,7 @@ class ScenarioNLP:
             b1, e1, b2, e2 = (x[_N_GAIN + 4 * j + i] for i in range(4))
             g += [q[0] - (b1 + b2), q[1] - (e1 + e2 + b1 * b2), q[2] - (b1 * e2 + b2 * e1),
                   q[3] - e1 * e2]
-        g += [(kf1 / k) / Mref, (kf2 / k) * w0 / Mref]
+        g += [(kf1 / k) / Mref, (kf2 / k) / Mref]  # f1/Mgl_ref, f2/Mgl_ref: ranges as bounds
         opts = {
             "ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
             "ipopt.max_iter": int(max_iter), "ipopt.tol": float(tol),

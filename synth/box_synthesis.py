@@ -29,6 +29,7 @@ from synth.formulations.convex_certificate import (
     box_points,
     certify_box,
     point_decay_rates,
+    unit_samples,
     unit_vertices,
 )
 from synth.formulations.scenario_nlp import ScenarioSolution, scenario_nlp
@@ -149,8 +150,7 @@ def worst_point_search(
 
     coords = box.coordinates(interval)
     n = len(coords)
-    t = np.vstack([np.array(unit_vertices(n), dtype=float).reshape(-1, n), np.full((1, n), 0.5),
-                   np.random.default_rng(seed).random((samples, n))])
+    t = unit_samples(n, samples=samples, seed=seed)
     rates = point_decay_rates(gains, box_points(box, interval, t, coords))
     order = np.argsort(rates)
     best_t, best_rate = t[order[0]], float(rates[order[0]])

@@ -77,6 +77,7 @@ __all__ = [
     "certify_box",
     "point_decay_rates",
     "sampled_box_decay",
+    "unit_samples",
     "unit_vertices",
 ]
 
@@ -562,6 +563,35 @@ def point_decay_rates(gains: Gains, points: np.ndarray) -> np.ndarray:
     return -np.max(np.linalg.eigvals(C).real, axis=1)
 
 
+def unit_samples(n: int, *, samples: int = 0, grid: int = 0, seed: int = 0) -> np.ndarray:
+    """Points of the unit cube ``[0, 1]^n``: its vertices, its centre, an optional full grid and
+    ``samples`` seeded uniform points, in that order.
+
+    Parameters
+    ----------
+    n : int
+        Dimension.
+    samples : int, optional
+        Number of uniform random points (default 0).
+    grid : int, optional
+        Points per coordinate of a full grid (default 0: none).
+    seed : int, optional
+        Seed of the random points.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(m, n)``.
+    """
+    parts = [np.array(unit_vertices(n), dtype=float).reshape(2 ** n, n), np.full((1, n), 0.5)]
+    if grid > 1:
+        axis = np.linspace(0.0, 1.0, grid)
+        parts.append(np.array(list(itertools.product(axis, repeat=n))).reshape(-1, n))
+    if samples > 0:
+        parts.append(np.random.default_rng(seed).random((samples, n)))
+    return np.vstack(parts)
+
+
 def sampled_box_decay(
     box: UncertaintyBox,
     interval: StiffnessInterval,
@@ -596,14 +626,8 @@ def sampled_box_decay(
         Where it occurs: (K, Mgl, J1, J2).
     """
     coords = box.coordinates(interval)
-    n = len(coords)
-    parts = [np.array(unit_vertices(n), dtype=float).reshape(2 ** n, n), np.full((1, n), 0.5)]
-    if grid > 1:
-        axis = np.linspace(0.0, 1.0, grid)
-        parts.append(np.array(list(itertools.product(axis, repeat=n))).reshape(-1, n))
-    if samples > 0:
-        parts.append(np.random.default_rng(seed).random((samples, n)))
-    pts = box_points(box, interval, np.vstack(parts), coords)
+    t = unit_samples(len(coords), samples=samples, grid=grid, seed=seed)
+    pts = box_points(box, interval, t, coords)
     rates = point_decay_rates(gains, pts)
     i = int(np.argmin(rates))
     return float(rates[i]), pts[i]

@@ -30,6 +30,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -37,7 +38,17 @@ from synth.model.parameters import Gains, Robot, StiffnessInterval
 from synth.model.polynomials import closed_loop_coefficients, shift_coefficients
 from synth.status import SolverStatus, from_ipopt
 
-__all__ = ["NLPSolution", "RobustDecayNLP", "quadratic_factors", "robust_decay_nlp"]
+__all__ = [
+    "NLPSolution",
+    "RobustDecayNLP",
+    "factor_residuals",
+    "ipopt_options",
+    "quadratic_factors",
+    "range_bounds",
+    "range_constraints",
+    "robust_decay_nlp",
+    "variable_bounds",
+]
 
 _N_GAIN = 4  # y1, y3, yk, alpha
 _N_PAR = 5  # Mgl, J, J1, K_min, K_max
@@ -100,6 +111,120 @@ def quadratic_factors(q: tuple[float, float, float, float]) -> list[float]:
     return out
 
 
+def factor_residuals(q: list[Any], factors: list[Any]) -> list[Any]:
+    """Equalities ``q = (z^2 + b1 z + e1)(z^2 + b2 z + e2)`` for scaled ``q = [q3, q2, q1, q0]``.
+
+    Parameters
+    ----------
+    q : list
+        Scaled shifted coefficients (CasADi expressions).
+    factors : list
+        ``[b1, e1, b2, e2]`` (CasADi variables, bounded below by 0).
+
+    Returns
+    -------
+    list
+        Four residuals, zero at a feasible point.
+    """
+    b1, e1, b2, e2 = factors
+    return [q[0] - (b1 + b2), q[1] - (e1 + e2 + b1 * b2), q[2] - (b1 * e2 + b2 * e1),
+            q[3] - e1 * e2]
+
+
+def range_constraints(kf1: Any, kf2: Any, k: Any, Mgl_ref: Any) -> list[Any]:
+    """Constraint expressions ``[f1 / Mgl_ref, f2 / Mgl_ref]`` whose bounds are the gain ranges
+    (see :func:`range_bounds`).
+
+    Parameters
+    ----------
+    kf1, kf2, k : CasADi expression
+        ``k f1`` (1/s^2), ``k f2`` (1/s) and ``k`` (rad/(N m s^2)).
+    Mgl_ref : CasADi expression or float
+        Scale, N m/rad.
+
+    Returns
+    -------
+    list
+        Two expressions.
+    """
+    return [(kf1 / k) / Mgl_ref, (kf2 / k) / Mgl_ref]
+
+
+def range_bounds(
+    f1_range: tuple[float, float], f2_range: tuple[float, float], Mgl_ref: float
+) -> tuple[list[float], list[float]]:
+    """Lower and upper bounds of :func:`range_constraints` (the f2 lower end raised to 0).
+
+    Parameters
+    ----------
+    f1_range : tuple of float
+        Allowed f1, N m/rad.
+    f2_range : tuple of float
+        Allowed f2, N m s/rad.
+    Mgl_ref : float
+        The scale used in :func:`range_constraints`, N m/rad.
+
+    Returns
+    -------
+    lbg, ubg : list of float
+        Two entries each.
+    """
+    return ([f1_range[0] / Mgl_ref, max(f2_range[0], 0.0) / Mgl_ref],
+            [f1_range[1] / Mgl_ref, f2_range[1] / Mgl_ref])
+
+
+def variable_bounds(
+    n_factors: int, k_range: tuple[float, float], k_scale: float
+) -> tuple[list[float], list[float]]:
+    """Bounds on ``[y1, y3, yk, alpha]`` and the factor variables (k and f2 positive).
+
+    Parameters
+    ----------
+    n_factors : int
+        Number of factor variables (four per node or scenario).
+    k_range : tuple of float
+        Allowed k, rad/(N m s^2); the lower end is raised to 0.
+    k_scale : float
+        ``k = yk * k_scale``, rad/(N m s^2).
+
+    Returns
+    -------
+    lbx, ubx : list of float
+        The bounds.
+    """
+    inf = math.inf
+    return ([-inf, 0.0, max(k_range[0], 0.0) / k_scale, -inf] + [0.0] * n_factors,
+            [inf, inf, k_range[1] / k_scale, inf] + [inf] * n_factors)
+
+
+def ipopt_options(max_iter: int, tol: float) -> dict[str, Any]:
+    """IPOPT options shared by the NLPs: silent, strict bounds, acceptable level 1e-8.
+
+    Parameters
+    ----------
+    max_iter : int
+        Iteration limit.
+    tol : float
+        Tolerance.
+
+    Returns
+    -------
+    dict
+        Options for ``casadi.nlpsol``.
+    """
+    return {
+        "ipopt.print_level": 0,
+        "ipopt.sb": "yes",
+        "print_time": False,
+        "ipopt.max_iter": int(max_iter),
+        "ipopt.tol": float(tol),
+        "ipopt.acceptable_tol": 1e-8,
+        "ipopt.acceptable_iter": 10,
+        "ipopt.bound_relax_factor": 0.0,
+        "error_on_fail": False,
+    }
+
+
 class RobustDecayNLP:
     """The robust decay-rate NLP with ``n_nodes`` stiffness nodes, built once, solved often.
 
@@ -135,29 +260,13 @@ class RobustDecayNLP:
             K = K_lo + p[_N_PAR + j] * (K_hi - K_lo)
             c = closed_loop_coefficients(Mgl, J, J1, kf1, kf2, k, K)
             q = [qi / si for qi, si in zip(shift_coefficients(*c, a), scale, strict=True)]
-            b1, e1, b2, e2 = (x[_N_GAIN + 4 * j + i] for i in range(4))
-            g += [
-                q[0] - (b1 + b2),
-                q[1] - (e1 + e2 + b1 * b2),
-                q[2] - (b1 * e2 + b2 * e1),
-                q[3] - e1 * e2,
-            ]
+            g += factor_residuals(q, [x[_N_GAIN + 4 * j + i] for i in range(4)])
         c0_lo = (kf1 * (K_lo - Mgl) - k * Mgl * K_lo) / (J * w0sq * w0sq)
-        g += [c0_lo, (kf1 / k) / Mgl, (kf2 / k) / Mgl]  # f1/Mgl, f2/Mgl: ranges as bounds
+        g += [c0_lo, *range_constraints(kf1, kf2, k, Mgl)]
         self.n_equalities = 4 * n
-        opts = {
-            "ipopt.print_level": 0,
-            "ipopt.sb": "yes",
-            "print_time": False,
-            "ipopt.max_iter": self.max_iter,
-            "ipopt.tol": self.tol,
-            "ipopt.acceptable_tol": 1e-8,
-            "ipopt.acceptable_iter": 10,
-            "ipopt.bound_relax_factor": 0.0,
-            "error_on_fail": False,
-        }
         nlp = {"x": x, "p": p, "f": -alpha, "g": ca.vertcat(*g)}
-        self._solver = ca.nlpsol(f"robust_decay_{n}", "ipopt", nlp, opts)
+        self._solver = ca.nlpsol(f"robust_decay_{n}", "ipopt", nlp,
+                                 ipopt_options(self.max_iter, self.tol))
 
     @staticmethod
     def scaling(robot: Robot, interval: StiffnessInterval) -> tuple[float, float]:
@@ -253,13 +362,11 @@ class RobustDecayNLP:
         """
         w0, ks = self.scaling(robot, interval)
         Mgl = robot.Mgl
-        inf = math.inf
-        n = self.n_nodes
-        lbx = [-inf, 0.0, max(k_range[0], 0.0) / ks, -inf] + [0.0] * (4 * n)
-        ubx = [inf, inf, k_range[1] / ks, inf] + [inf] * (4 * n)
+        lbx, ubx = variable_bounds(4 * self.n_nodes, k_range, ks)
+        lo, hi = range_bounds(f1_range, f2_range, Mgl)
         eq = [0.0] * self.n_equalities
-        lbg = [*eq, 0.0, f1_range[0] / Mgl, max(f2_range[0], 0.0) / Mgl]
-        ubg = [*eq, inf, f1_range[1] / Mgl, f2_range[1] / Mgl]
+        lbg = [*eq, 0.0, *lo]
+        ubg = [*eq, math.inf, *hi]
         p = [Mgl, robot.J, robot.J1, interval.K_min, interval.K_max, *nodes]
         sol = self._solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         stats = self._solver.stats()

@@ -21,7 +21,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from synth.formulations.robust_nlp import quadratic_factors
+from synth.formulations.robust_nlp import (
+    factor_residuals,
+    ipopt_options,
+    quadratic_factors,
+    range_bounds,
+    range_constraints,
+    variable_bounds,
+)
 from synth.model.parameters import Gains
 from synth.model.polynomials import closed_loop_coefficients, shift_coefficients
 from synth.status import SolverStatus, from_ipopt
@@ -86,16 +93,9 @@ class ScenarioNLP:
             K, Mgl, J1, J = (p[_N_REF + _N_SCEN * j + i] for i in range(_N_SCEN))
             c = closed_loop_coefficients(Mgl, J, J1, kf1, kf2, k, K)
             q = [qi / w0 ** (i + 1) for i, qi in enumerate(shift_coefficients(*c, a))]
-            b1, e1, b2, e2 = (x[_N_GAIN + 4 * j + i] for i in range(4))
-            g += [q[0] - (b1 + b2), q[1] - (e1 + e2 + b1 * b2), q[2] - (b1 * e2 + b2 * e1),
-                  q[3] - e1 * e2]
-        g += [(kf1 / k) / Mref, (kf2 / k) / Mref]  # f1/Mgl_ref, f2/Mgl_ref: ranges as bounds
-        opts = {
-            "ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
-            "ipopt.max_iter": int(max_iter), "ipopt.tol": float(tol),
-            "ipopt.acceptable_tol": 1e-8, "ipopt.acceptable_iter": 10,
-            "ipopt.bound_relax_factor": 0.0, "error_on_fail": False,
-        }
+            g += factor_residuals(q, [x[_N_GAIN + 4 * j + i] for i in range(4)])
+        g += range_constraints(kf1, kf2, k, Mref)
+        opts = ipopt_options(max_iter, tol)
         self._solver = ca.nlpsol(f"scenario_decay_{self.n}", "ipopt",
                                  {"x": x, "p": p, "f": -alpha, "g": ca.vertcat(*g)}, opts)
 
@@ -149,12 +149,10 @@ class ScenarioNLP:
             par += [K, Mgl, J1, J]
             q = shift_coefficients(*closed_loop_coefficients(Mgl, J, J1, kf1, kf2, k, K), a0)
             x0 += quadratic_factors(tuple(qi / w0 ** (i + 1) for i, qi in enumerate(q)))
-        inf = math.inf
-        lbx = [-inf, 0.0, max(k_range[0], 0.0) / k_scale, -inf] + [0.0] * (4 * self.n)
-        ubx = [inf, inf, k_range[1] / k_scale, inf] + [inf] * (4 * self.n)
+        lbx, ubx = variable_bounds(4 * self.n, k_range, k_scale)
+        lo, hi = range_bounds(f1_range, f2_range, Mgl_ref)
         eq = [0.0] * (4 * self.n)
-        lbg = [*eq, f1_range[0] / Mgl_ref, max(f2_range[0], 0.0) / Mgl_ref]
-        ubg = [*eq, f1_range[1] / Mgl_ref, f2_range[1] / Mgl_ref]
+        lbg, ubg = [*eq, *lo], [*eq, *hi]
         sol = self._solver(x0=x0, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         stats = self._solver.stats()
         x = [float(v) for v in np.asarray(sol["x"]).ravel()]

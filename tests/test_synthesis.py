@@ -211,7 +211,7 @@ def test_polish_recovers_a_double_root_optimum():
     cert = certify_interval(robot, shaken, problem.interval)
     assert res.certified_decay_rate - cert.decay_rate > 1e-9 * cert.upper_bound
     sol = NLPSolution(gains=shaken, decay_rate=res.solver_decay_rate, status=res.status,
-                      return_status=res.return_status, iterations=0, x=())
+                      return_status=res.return_status, iterations=0)
     polished = _polish(problem, _Candidate(sol, cert, res.nodes))
     assert polished.source == "nlp+polish"
     assert polished.certificate.decay_rate >= res.certified_decay_rate * (1 - 1e-8)

@@ -70,8 +70,6 @@ class NLPSolution:
         IPOPT's own return string.
     iterations : int
         IPOPT iterations.
-    x : tuple of float
-        Final iterate, for warm starts.
     """
 
     gains: Gains
@@ -79,7 +77,6 @@ class NLPSolution:
     status: SolverStatus
     return_status: str
     iterations: int
-    x: tuple[float, ...]
 
 
 def quadratic_factors(q: tuple[float, float, float, float]) -> list[float]:
@@ -385,7 +382,6 @@ class RobustDecayNLP:
             status=status,
             return_status=return_status,
             iterations=int(stats.get("iter_count", -1)),
-            x=x,
         )
 
 

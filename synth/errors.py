@@ -8,6 +8,7 @@ from __future__ import annotations
 
 __all__ = [
     "CertificateError",
+    "ExecutionError",
     "InfeasibleIntervalError",
     "ParameterError",
     "ProblemFileError",
@@ -55,3 +56,14 @@ class SolverError(SynthError, RuntimeError):
 
 class CertificateError(SynthError, RuntimeError):
     """An exact or convex certificate could not be established for numbers synth meant to report."""
+
+
+class ExecutionError(SynthError, RuntimeError):
+    """The machinery that runs the work failed, not the mathematics: a worker process died, a
+    Dask task or scheduler failed, or a results folder is locked or cannot be written.
+
+    Parameters
+    ----------
+    message : str
+        What failed and what to try.
+    """

@@ -35,8 +35,8 @@ from synth.formulations.convex_certificate import certify_box, sampled_box_decay
 from synth.formulations.convex_inner import inner_synthesis
 from synth.model.parameters import Gains, Robot, StiffnessInterval
 from synth.problem import Problem, load_problem
+from synth.problem.uncertainty import UncertaintyBox
 from synth.synthesis import synthesize
-from synth.uncertainty import UncertaintyBox
 
 
 def _robot(rng: random.Random) -> Robot:

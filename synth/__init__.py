@@ -15,10 +15,10 @@ _EXPORTS = {
     "Robot": "synth.model.parameters",
     "StiffnessInterval": "synth.model.parameters",
     "Gains": "synth.model.parameters",
-    "Problem": "synth.problem",
-    "GainBounds": "synth.problem",
-    "SolverOptions": "synth.problem",
-    "load_problem": "synth.problem",
+    "Problem": "synth.problem.problem",
+    "GainBounds": "synth.problem.problem",
+    "SolverOptions": "synth.problem.problem",
+    "load_problem": "synth.problem.problem",
     "synthesize": "synth.synthesis",
     "synthesize_limited": "synth.synthesis",
     "SynthesisResult": "synth.synthesis",
@@ -26,7 +26,7 @@ _EXPORTS = {
     "IntervalCertificate": "synth.analysis.certificate",
     "check_zero_dynamics": "synth.analysis.conditions",
     "SolverStatus": "synth.status",
-    "UncertaintyBox": "synth.uncertainty",
+    "UncertaintyBox": "synth.problem.uncertainty",
     "synthesize_box": "synth.box_synthesis",
     "BoxSynthesisResult": "synth.box_synthesis",
     "certify_box": "synth.formulations.convex_certificate",
@@ -46,11 +46,11 @@ if TYPE_CHECKING:
     from synth.formulations.convex_inner import inner_synthesis
     from synth.model.parameters import Gains, Robot, StiffnessInterval
     from synth.problem import GainBounds, Problem, SolverOptions, load_problem
+    from synth.problem.uncertainty import UncertaintyBox
     from synth.status import SolverStatus
     from synth.studies.runner import run_study
     from synth.studies.spec import load_study
     from synth.synthesis import SynthesisResult, synthesize, synthesize_limited
-    from synth.uncertainty import UncertaintyBox
 
 
 def __getattr__(name: str) -> Any:

@@ -35,8 +35,8 @@ from synth.formulations.convex_certificate import (
 from synth.formulations.scenario_nlp import ScenarioSolution, scenario_nlp
 from synth.model.parameters import Gains, Robot, StiffnessInterval
 from synth.problem import Problem
+from synth.problem.uncertainty import UncertaintyBox
 from synth.status import CONVERGED, USABLE, SolverStatus
-from synth.uncertainty import UncertaintyBox
 
 __all__ = ["BoxSynthesisResult", "synthesize_box", "worst_point_search"]
 

@@ -19,7 +19,7 @@ from synth.formulations import convex_certificate as cc
 from synth.model.parameters import Gains, Robot, StiffnessInterval
 from synth.model.polynomials import closed_loop_coefficients, hurwitz_minor, shift_coefficients
 from synth.problem import Problem, problem_from_dict
-from synth.uncertainty import UncertaintyBox
+from synth.problem.uncertainty import UncertaintyBox
 from tests.conftest import random_problem
 
 PAPER_GAINS = Gains(f1=1458.49, f2=619.567, k=0.0203717)

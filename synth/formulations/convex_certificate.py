@@ -3,7 +3,7 @@
 Method: Lienard-Chipart conditions with vertex tests and one sum-of-squares certificate
 ---------------------------------------------------------------------------------------
 The closed loop depends on the uncertain parameters through ``p = (K, Mgl, J1, J2)`` (M, g and l
-only through their product; see :mod:`synth.uncertainty`). Multiplied by ``J = J1 + J2`` the
+only through their product; see :mod:`synth.problem.uncertainty`). Multiplied by ``J = J1 + J2`` the
 closed-loop polynomial (model-facts §2) reads::
 
     J P(s) = J s^4 + J k f2 s^3 + (K - Mgl + J k f1 + k J1 K) s^2
@@ -67,7 +67,7 @@ from typing import Any
 import numpy as np
 
 from synth.model.parameters import Gains, StiffnessInterval
-from synth.uncertainty import COORDINATES, UncertaintyBox
+from synth.problem.uncertainty import COORDINATES, UncertaintyBox
 
 __all__ = [
     "METHOD",

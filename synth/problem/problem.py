@@ -29,7 +29,7 @@ from typing import Any
 
 from synth.errors import ParameterError, ProblemFileError
 from synth.model.parameters import Gains, Robot, StiffnessInterval, as_real
-from synth.uncertainty import UncertaintyBox, box_from_tables
+from synth.problem.uncertainty import UncertaintyBox, box_from_tables
 
 __all__ = ["GainBounds", "Problem", "SolverOptions", "load_problem", "problem_from_dict"]
 

@@ -27,16 +27,17 @@ import time
 
 import numpy as np
 
+from synth.analysis.box_certificate import certify_box
+from synth.analysis.box_sampling import sampled_box_decay, worst_point_search
 from synth.analysis.certificate import certify_interval
 from synth.analysis.decay import nominal_optimum
-from synth.box_synthesis import synthesize_box, worst_point_search
 from synth.errors import SolverError
-from synth.formulations.convex_certificate import certify_box, sampled_box_decay
-from synth.formulations.convex_inner import inner_synthesis
 from synth.model.parameters import Gains, Robot, StiffnessInterval
 from synth.problem import Problem, load_problem
 from synth.problem.uncertainty import UncertaintyBox
 from synth.synthesis import synthesize
+from synth.synthesis.box import synthesize_box
+from synth.synthesis.inner import inner_synthesis
 
 
 def _robot(rng: random.Random) -> Robot:
@@ -78,7 +79,7 @@ def soundness(cases: int, seed: int, inertia_cases: int) -> None:
     for i in range(total):
         box, iv, gains = _random_case(rng, inertia=i >= cases)
         t0 = time.perf_counter()
-        cert = certify_box(box, iv, gains)
+        cert = certify_box(box, gains, iv)
         times.append(time.perf_counter() - t0)
         n = len(box.coordinates(iv))
         grid = max(2, int(200 ** (1 / max(n, 1))))
@@ -113,7 +114,7 @@ def conservatism(seed: int, n_random: int) -> None:
     prob = Problem.paper()
     res = synthesize(prob)
     exact = res.certificate
-    cert = certify_box(UncertaintyBox.from_robot(prob.robot), prob.interval, res.gains)
+    cert = certify_box(UncertaintyBox.from_robot(prob.robot), res.gains, prob.interval)
     rel = (exact.decay_rate - cert.decay_rate) / exact.decay_rate
     print("conservatism, K uncertain only (paper's case, NLP gains):")
     print(f"  exact interval certificate {exact.decay_rate!r} 1/s, convex {cert.decay_rate!r} 1/s"
@@ -129,7 +130,7 @@ def conservatism(seed: int, n_random: int) -> None:
         ex = certify_interval(robot, g, iv)
         if not ex.robustly_stable:
             continue
-        cv = certify_box(UncertaintyBox.from_robot(robot), iv, g)
+        cv = certify_box(UncertaintyBox.from_robot(robot), g, iv)
         above += cv.certified and cv.decay_rate > ex.decay_rate
         if cv.certified:
             rels.append((ex.decay_rate - cv.decay_rate) / ex.decay_rate)
@@ -144,12 +145,12 @@ def speed(repeats: int) -> None:
     iv = StiffnessInterval(1000.0, 10000.0)
     gains = Gains(1458.49, 619.567, 0.0203717)
     t0 = time.perf_counter()
-    cert = certify_box(box, iv, gains)
+    cert = certify_box(box, gains, iv)
     first = time.perf_counter() - t0
     warm = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        certify_box(box, iv, gains)
+        certify_box(box, gains, iv)
         warm.append(time.perf_counter() - t0)
     print(f"speed, (K, M) certificate on the paper's robot (M in [45, 55] kg): rate "
           f"{cert.decay_rate!r} 1/s, {cert.solves} conic solves")
@@ -172,18 +173,19 @@ def inner(seed: int, n_random: int) -> None:
           f" {'NLP-LMI':>11} {'segs':>5} {'t_inner':>8}")
     for i, p in enumerate(probs):
         try:
-            inn = inner_synthesis(p.robot, p.interval)
+            inn = inner_synthesis(p)
         except SolverError as exc:
             print(f"  {i:>8} inner failed: {exc}")
             continue
         nlp = synthesize(p)
-        lmi = inn.lmi_certificate.decay_rate if inn.lmi_certificate is not None else math.nan
+        lmi = inn.certified_decay_rate if inn.source == "lmi" else math.nan
         d_lmi = nlp.certified_decay_rate - lmi
-        d = nlp.certified_decay_rate - inn.decay_rate
+        d = nlp.certified_decay_rate - inn.certified_decay_rate
         worse += min(d, d_lmi) < -1e-12 * inn.certificate.upper_bound
         tag = "paper" if i == 0 else str(i)
-        print(f"  {tag:>8} {inn.decay_rate:14.9f} {lmi:14.9f} {nlp.certified_decay_rate:14.9f}"
-              f" {d:11.3e} {d_lmi:11.3e} {inn.segments:5d} {inn.wall_time:7.2f}s"
+        print(f"  {tag:>8} {inn.certified_decay_rate:14.9f} {lmi:14.9f}"
+              f" {nlp.certified_decay_rate:14.9f} {d:11.3e} {d_lmi:11.3e}"
+              f" {len(inn.points) - 1:5d} {inn.stats.wall_time:7.2f}s"
               + ("  <-- NLP BELOW INNER" if min(d, d_lmi) < 0 else ""))
     print(f"  cases where the NLP is below the inner approximation: {worse}")
 
@@ -195,8 +197,9 @@ def box_case() -> None:
     dt = time.perf_counter() - t0
     print("box synthesis, problems/paper_uncertain.toml (M in [45, 55], l in [0.95, 1.05]):")
     print(f"  sampled worst case {res.sampled_decay_rate!r} 1/s, certified "
-          f"{res.certified_decay_rate!r} 1/s, gap {res.gap:.3e} 1/s, foot-mode bound "
-          f"{res.upper_bound!r}; {res.solves} IPOPT solves, {len(res.scenarios)} scenarios,"
+          f"{res.certified_decay_rate!r} 1/s, sampled - certified "
+          f"{res.sampled_decay_rate - res.certified_decay_rate:.3e} 1/s, foot-mode bound "
+          f"{res.upper_bound!r}; {res.stats.solves} IPOPT solves, {len(res.points)} scenarios,"
           f" {dt:.2f} s")
     dense, _ = sampled_box_decay(prob.uncertainty, prob.interval, res.gains, samples=20000,
                                  grid=60, seed=7)

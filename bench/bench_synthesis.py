@@ -537,13 +537,13 @@ def time_synth(problem: Problem, repeats: int = 7) -> SynthTiming:
     iv = problem.interval
     recert = certify_interval(problem.robot, result.gains, iv).decay_rate
     checked = certificate_holds(problem.robot, result.gains, iv,
-                                result.certified_decay_rate, result.worst_case_K)
+                                result.certified_decay_rate, result.certificate.worst_case_K)
     return SynthTiming(
         gains=result.gains,
         certified_decay_rate=result.certified_decay_rate,
         recertified_decay_rate=recert,
         certificate_checked=checked,
-        worst_case_K=result.worst_case_K,
+        worst_case_K=result.certificate.worst_case_K,
         upper_bound=result.upper_bound,
         median=statistics.median(times),
         times=tuple(times),

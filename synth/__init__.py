@@ -19,19 +19,22 @@ _EXPORTS = {
     "GainBounds": "synth.problem.problem",
     "SolverOptions": "synth.problem.problem",
     "load_problem": "synth.problem.problem",
+    "UncertaintyBox": "synth.problem.uncertainty",
     "synthesize": "synth.synthesis",
     "synthesize_limited": "synth.synthesis",
-    "SynthesisResult": "synth.synthesis",
+    "SynthesisResult": "synth.synthesis.result",
+    "synthesize_interval": "synth.synthesis.interval",
+    "synthesize_box": "synth.synthesis.box",
+    "inner_synthesis": "synth.synthesis.inner",
+    "analyze": "synth.analysis.analyze",
+    "Analysis": "synth.analysis.analyze",
     "certify_interval": "synth.analysis.certificate",
     "IntervalCertificate": "synth.analysis.certificate",
+    "certify_box": "synth.analysis.box_certificate",
+    "BoxCertificate": "synth.analysis.box_certificate",
     "check_zero_dynamics": "synth.analysis.conditions",
     "SolverStatus": "synth.status",
-    "UncertaintyBox": "synth.problem.uncertainty",
-    "synthesize_box": "synth.box_synthesis",
-    "BoxSynthesisResult": "synth.box_synthesis",
-    "certify_box": "synth.formulations.convex_certificate",
-    "BoxCertificate": "synth.formulations.convex_certificate",
-    "inner_synthesis": "synth.formulations.convex_inner",
+    "SolverStats": "synth.status",
     "load_study": "synth.studies.spec",
     "run_study": "synth.studies.runner",
 }
@@ -39,18 +42,21 @@ _EXPORTS = {
 __all__ = [*sorted(_EXPORTS), "__version__"]
 
 if TYPE_CHECKING:
+    from synth.analysis.analyze import Analysis, analyze
+    from synth.analysis.box_certificate import BoxCertificate, certify_box
     from synth.analysis.certificate import IntervalCertificate, certify_interval
     from synth.analysis.conditions import check_zero_dynamics
-    from synth.box_synthesis import BoxSynthesisResult, synthesize_box
-    from synth.formulations.convex_certificate import BoxCertificate, certify_box
-    from synth.formulations.convex_inner import inner_synthesis
     from synth.model.parameters import Gains, Robot, StiffnessInterval
     from synth.problem import GainBounds, Problem, SolverOptions, load_problem
     from synth.problem.uncertainty import UncertaintyBox
-    from synth.status import SolverStatus
+    from synth.status import SolverStats, SolverStatus
     from synth.studies.runner import run_study
     from synth.studies.spec import load_study
-    from synth.synthesis import SynthesisResult, synthesize, synthesize_limited
+    from synth.synthesis import synthesize, synthesize_limited
+    from synth.synthesis.box import synthesize_box
+    from synth.synthesis.inner import inner_synthesis
+    from synth.synthesis.interval import synthesize_interval
+    from synth.synthesis.result import SynthesisResult
 
 
 def __getattr__(name: str) -> Any:

@@ -8,8 +8,9 @@ IPOPT's return strings are read into one of four outcomes: ``SOLVED``, ``ACCEPTA
 from __future__ import annotations
 
 import enum
+from dataclasses import dataclass
 
-__all__ = ["CONVERGED", "USABLE", "SolverStatus", "from_ipopt"]
+__all__ = ["CONVERGED", "USABLE", "SolverStats", "SolverStatus", "from_ipopt"]
 
 
 class SolverStatus(enum.Enum):
@@ -56,3 +57,37 @@ def from_ipopt(return_status: str) -> SolverStatus:
         ``FAILED`` for every string not known to mean success or a limit.
     """
     return _IPOPT.get(return_status, SolverStatus.FAILED)
+
+
+@dataclass(frozen=True, slots=True)
+class SolverStats:
+    """What the numerical solvers did to produce a result: one type for every method.
+
+    Parameters
+    ----------
+    status : SolverStatus
+        Outcome of the solve that produced the result.
+    return_status : str, optional
+        The solver's own return string for that solve (IPOPT's, or a conic solver's).
+    solves : int, optional
+        Solves run in total (NLP or conic).
+    iterations : int, optional
+        Solver iterations in total (0 where a solver does not report them).
+    wall_time : float, optional
+        Wall-clock time of the whole method, s.
+    """
+
+    status: SolverStatus
+    return_status: str = ""
+    solves: int = 0
+    iterations: int = 0
+    wall_time: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.status, SolverStatus):
+            raise TypeError(f"SolverStats.status must be a SolverStatus, got {self.status!r}.")
+
+    @property
+    def converged(self) -> bool:
+        """Whether the producing solve met its tolerances (strict or acceptable)."""
+        return self.status in CONVERGED

@@ -25,7 +25,6 @@ from synth.model import (
     rigid_mode_zeros,
     zero_dynamics_polynomial,
 )
-from synth.model.polynomials import closed_loop_coefficients_affine
 from tests.conftest import random_robot
 
 robots = st.builds(
@@ -86,16 +85,6 @@ def test_corrected_sign_of_a2(paper_robot):
     assert B[3, 0] == pytest.approx(K * paper_robot.J1 / J, rel=1e-15)
     w2 = (K - Mgl) / J
     np.testing.assert_allclose(np.poly(A), [1.0, 0.0, w2, 0.0, 0.0], atol=1e-9)
-
-
-def test_affine_form_matches_direct_coefficients(paper_robot):
-    g = Gains(1400.0, 650.0, 0.021)
-    r = paper_robot
-    base, slope = closed_loop_coefficients_affine(r.Mgl, r.J, r.J1, g.k * g.f1, g.k * g.f2, g.k)
-    for K in (700.0, 5000.0, 12000.0):
-        direct = closed_loop_polynomial(r, g, K)[1:]
-        np.testing.assert_allclose([b + s * K for b, s in zip(base, slope, strict=True)],
-                                   direct, rtol=1e-13)
 
 
 def test_c1_is_c3_times_w2(paper_robot):

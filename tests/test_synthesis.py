@@ -66,11 +66,11 @@ def _check_certified(result, n=400):
 
 
 def test_paper_case_reaches_the_reference(paper_problem):
-    """model-facts §7: best known certified robust decay rate 3.126414 1/s."""
+    """The best known certified robust decay rate on the paper's case is 3.126414 1/s."""
     res = synth.synthesize(paper_problem)
     assert res.certified_decay_rate >= 3.126413
     assert res.upper_bound == pytest.approx(3.184206, abs=5e-7)
-    assert res.status in (SolverStatus.SOLVED, SolverStatus.ACCEPTABLE) and res.converged
+    assert res.stats.status in (SolverStatus.SOLVED, SolverStatus.ACCEPTABLE) and res.converged
     assert res.gains.f1 == pytest.approx(1458.49, rel=1e-4)
     assert res.gains.f2 == pytest.approx(619.567, rel=1e-4)
     assert res.gains.k == pytest.approx(0.0203717, rel=1e-4)
@@ -145,7 +145,7 @@ def test_limited_solve_policy(paper_problem):
         res = synth.synthesize_limited(p)
     except SolverError:
         return  # an iterate that is not even robustly stable is also a failure
-    assert not res.converged and res.status is SolverStatus.LIMITED
+    assert not res.converged and res.stats.status is SolverStatus.LIMITED
     assert certify_interval(p.robot, res.gains, p.interval).decay_rate == res.certified_decay_rate
 
 
@@ -167,12 +167,12 @@ def test_ipopt_status_mapping(text, status):
 
 
 def test_solver_is_built_once():
-    from synth.formulations.robust_nlp import robust_decay_nlp
+    from synth.formulations.robust_nlp import decay_nlp
 
     synth.synthesize(Problem.paper())
-    before = robust_decay_nlp.cache_info()
+    before = decay_nlp.cache_info()
     synth.synthesize(Problem.paper())
-    after = robust_decay_nlp.cache_info()
+    after = decay_nlp.cache_info()
     assert after.misses == before.misses and after.hits > before.hits
 
 
@@ -180,7 +180,7 @@ def test_result_is_frozen(paper_problem):
     res = synth.synthesize(paper_problem)
     with pytest.raises(AttributeError):
         res.gains = None  # type: ignore[misc]
-    assert math.isfinite(res.wall_time) and res.solves >= 1
+    assert math.isfinite(res.stats.wall_time) and res.stats.solves >= 1
 
 
 def test_decay_profile_is_flat_at_the_optimum(paper_problem):
@@ -200,7 +200,8 @@ def test_polish_recovers_a_double_root_optimum():
     costs ~1e-7 of the certified rate (square-root sensitivity), as a solver's residual can;
     the polish of the certified rate then recovers it."""
     from synth.formulations.robust_nlp import NLPSolution
-    from synth.synthesis import _Candidate, _polish
+    from synth.synthesis.exchange import Candidate, Evaluation
+    from synth.synthesis.interval import _polish
 
     robot = Robot(M=1e-3, g=9.8, l=1e-3, J1=1e-6, J2=1e-7)
     problem = Problem(robot, StiffnessInterval(1e-5, 1e-3))
@@ -210,12 +211,13 @@ def test_polish_recovers_a_double_root_optimum():
     shaken = synth.Gains(g.f1 * (1 + 1e-8), g.f2, g.k)
     cert = certify_interval(robot, shaken, problem.interval)
     assert res.certified_decay_rate - cert.decay_rate > 1e-9 * cert.upper_bound
-    sol = NLPSolution(gains=shaken, decay_rate=res.solver_decay_rate, status=res.status,
-                      return_status=res.return_status, iterations=0)
-    polished = _polish(problem, _Candidate(sol, cert, res.nodes))
-    assert polished.source == "nlp+polish"
-    assert polished.certificate.decay_rate >= res.certified_decay_rate * (1 - 1e-8)
-    assert polished.certificate.decay_rate > cert.decay_rate
+    sol = NLPSolution(gains=shaken, decay_rate=res.solver_decay_rate, status=res.stats.status,
+                      return_status=res.stats.return_status, iterations=0)
+    polished, source = _polish(problem, Candidate(sol, Evaluation(cert.decay_rate, None, cert),
+                                                  res.points))
+    assert source == "nlp+polish"
+    assert polished.evaluation.rate >= res.certified_decay_rate * (1 - 1e-8)
+    assert polished.evaluation.rate > cert.decay_rate
 
 
 @pytest.mark.parametrize(

@@ -1,4 +1,4 @@
-"""Exact robust-stability certificate over a stiffness interval (model-facts §5), no sampling.
+"""Exact robust-stability certificate over a stiffness interval, no sampling.
 
 For gains and a shift ``a``, the shifted polynomial ``Q_K(s) = P_K(s - a)`` has coefficients
 affine in K. It is Hurwitz iff ``q3, q2, q1, q0 > 0`` and ``D3 = q3 q2 q1 - q1^2 - q3^2 q0 > 0``
@@ -24,12 +24,17 @@ from synth.model.parameters import Gains, Robot, StiffnessInterval
 from synth.model.polynomials import closed_loop_coefficients, shift_coefficients
 
 __all__ = [
+    "METHOD",
     "IntervalCertificate",
     "certify_interval",
     "d3_quadratic",
     "float_decay_rate",
     "shifted_hurwitz_on_interval",
 ]
+
+
+METHOD = "exact-interval-lienard-chipart"
+"""Name of the method, as reported in ``certificate.method``."""
 
 
 def d3_quadratic(q_lo: tuple[Any, ...], q_hi: tuple[Any, ...]) -> tuple[Any, Any, Any]:
@@ -187,6 +192,8 @@ class IntervalCertificate:
         Hurwitz condition that fails there: ``"q3"``, ``"q2"``, ``"q1"``, ``"q0"`` or ``"D3"``.
     upper_bound : float
         ``w(K_min)``, 1/s: no gains exceed it on this interval.
+    method : str, optional
+        :data:`METHOD`.
     """
 
     robot: Robot
@@ -197,6 +204,7 @@ class IntervalCertificate:
     worst_case_K: float
     binding: str
     upper_bound: float
+    method: str = METHOD
 
     @property
     def robustly_stable(self) -> bool:

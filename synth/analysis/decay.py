@@ -1,8 +1,8 @@
-"""Decay rates at one stiffness, the foot-mode bound and its closed-form optimum (model-facts §3).
+"""Decay rates at one stiffness, the foot-mode bound and its closed-form optimum.
 
 The decay rate of a stable loop is ``-max Re(closed-loop roots)``, 1/s. At one stiffness K no gains
 exceed the foot-mode frequency ``w = sqrt((K - Mgl)/J)``; it is reached only by a quadruple root at
-``-w``, with the gains of :func:`nominal_optimum`.
+``-w``, with the gains of :func:`nominal_optimum` (proof: ``docs/bound.md``).
 """
 
 from __future__ import annotations
@@ -11,12 +11,14 @@ import numpy as np
 
 from synth.model.parameters import Gains, Robot, StiffnessInterval
 from synth.model.plant import closed_loop_matrix
+from synth.model.polynomials import closed_loop_coefficients
 
 __all__ = [
     "decay_rate_at",
     "decay_rates",
     "declustered_optimum",
     "nominal_optimum",
+    "polynomial_decay_rates",
     "upper_bound",
 ]
 
@@ -41,6 +43,27 @@ def decay_rate_at(robot: Robot, gains: Gains, K: float) -> float:
     return float(-np.max(np.linalg.eigvals(closed_loop_matrix(robot, gains, K)).real))
 
 
+def polynomial_decay_rates(c3: np.ndarray, c2: np.ndarray, c1: np.ndarray,
+                           c0: np.ndarray) -> np.ndarray:
+    """Decay rates ``-max Re(root)`` of monic quartics, vectorised, 1/s.
+
+    Parameters
+    ----------
+    c3, c2, c1, c0 : array_like
+        Coefficients of ``s^4 + c3 s^3 + c2 s^2 + c1 s + c0`` (broadcast together).
+
+    Returns
+    -------
+    numpy.ndarray
+        From the eigenvalues of the companion matrices.
+    """
+    c = np.broadcast_arrays(*(np.atleast_1d(np.asarray(x, dtype=float)) for x in (c3, c2, c1, c0)))
+    C = np.zeros((c[0].size, 4, 4))
+    C[:, 0, :] = -np.stack([x.ravel() for x in c], axis=1)
+    C[:, 1, 0] = C[:, 2, 1] = C[:, 3, 2] = 1.0
+    return -np.max(np.linalg.eigvals(C).real, axis=1)
+
+
 def decay_rates(robot: Robot, gains: Gains, K: np.ndarray) -> np.ndarray:
     """Vectorised :func:`decay_rate_at` over an array of stiffness values.
 
@@ -56,22 +79,12 @@ def decay_rates(robot: Robot, gains: Gains, K: np.ndarray) -> np.ndarray:
     Returns
     -------
     numpy.ndarray
-        Decay rate at each K, 1/s.
+        Decay rate at each K, 1/s, from the roots of Eq. 31.
     """
     K = np.atleast_1d(np.asarray(K, dtype=float))
-    J, Mgl, k = robot.J, robot.Mgl, gains.k
-    n = K.size
-    A = np.zeros((n, 4, 4))
-    A[:, 0, 1] = 1.0
-    A[:, 2, 3] = 1.0
-    A[:, 3, 0] = -K * Mgl / J
-    A[:, 3, 2] = (Mgl - K) / J
-    b = np.zeros((n, 4))
-    b[:, 1] = 1.0
-    b[:, 3] = K * robot.J1 / J
-    c = np.array([gains.f1, gains.f2, 1.0, 0.0])
-    A -= k * b[:, :, None] * c[None, None, :]
-    return -np.max(np.linalg.eigvals(A).real, axis=1)
+    c = closed_loop_coefficients(robot.Mgl, robot.J, robot.J1, gains.k * gains.f1,
+                                 gains.k * gains.f2, gains.k, K)
+    return polynomial_decay_rates(*c)
 
 
 def upper_bound(robot: Robot, interval: StiffnessInterval) -> float:

@@ -35,29 +35,20 @@ def run(args: argparse.Namespace) -> int:
     Returns
     -------
     int
-        0 when certified gains were found (with ``[uncertainty]``: 1 if the convex certificate
-        does not prove them robustly stable).
+        0 when the gains are certified for everything the problem states, 1 when the
+        certificate does not prove them robustly stable.
     """
+    from synth.cli.common import output_file
     from synth.problem import load_problem
     from synth.report.summary import format_record, synthesis_record, write_json
     from synth.synthesis import synthesize, synthesize_limited
 
     problem = load_problem(args.problem)
-    if problem.uncertainty is not None:
-        from synth.box_synthesis import synthesize_box
-        from synth.report.summary import box_synthesis_record
-
-        box_result = synthesize_box(problem)
-        rec = box_synthesis_record(box_result)
-        print(format_record(rec))
-        if args.json:
-            write_json(rec, args.json)
-        sys.stdout.flush()
-        return 0 if box_result.certificate.robustly_stable else 1
+    out = output_file(args.json) if args.json else None  # refuse a bad path before solving
     result = (synthesize_limited if args.allow_limited else synthesize)(problem)
     rec = synthesis_record(result)
     print(format_record(rec))
-    if args.json:
-        write_json(rec, args.json)
+    if out is not None:
+        write_json(rec, out)
     sys.stdout.flush()
-    return 0
+    return 0 if result.analysis.robustly_stable else 1

@@ -1,28 +1,34 @@
-"""CasADi NLP: maximise the closed-loop decay rate robustly over a stiffness interval.
+"""CasADi NLP: maximise the closed-loop decay rate robustly over a finite set of scenarios.
+
+A *scenario* is one point ``(K, Mgl, J1, J2)`` of the plant's parameters. A stiffness node of
+the K-interval problem is a scenario with the problem's fixed robot; a point of an
+``[uncertainty]`` box is a scenario with another robot. One formulation serves both.
 
 Decision variables (nondimensional, of order one at the optimum)::
 
-    y1 = k f1 / w0^2,  y3 = k f2 / w0,  yk = k K_min J1 / (J w0^2),  alpha = a / w0
+    y1 = k f1 / w0^2,  y3 = k f2 / w0,  yk = k / k_s,  alpha = a / w0
 
-with ``w0 = w(K_min) = sqrt((K_min - Mgl)/J)``, plus four factor variables per stiffness node.
-In these variables the closed-loop coefficients (Eq. 31) are affine and the shifted
-coefficients of ``Q_K(s) = P_K(s - a)`` are polynomial.
+with a reference frequency ``w0`` (the foot-mode bound ``w(K_min)`` of the problem), a gain scale
+``k_s = w0^2 J / (K_min J1)`` and a stiffness scale ``Mgl_ref`` for the f1 and f2 ranges (an
+:class:`NLPScaling`), plus four factor variables per scenario. In these variables the
+closed-loop coefficients (Eq. 31, :func:`synth.model.polynomials.closed_loop_coefficients`) are
+affine and the shifted coefficients of ``Q(s) = P(s - a)`` are polynomial.
 
-At each node ``K_j = K_min + t_j (K_max - K_min)`` the shifted polynomial is written as a product
-of two quadratics with nonnegative coefficients::
+At each scenario ``j`` the shifted polynomial is written as a product of two quadratics with
+nonnegative coefficients::
 
-    Q_{K_j}(s) / w0^4 = (s^2 + b1 s + e1)(s^2 + b2 s + e2),   b1, e1, b2, e2 >= 0
+    Q_j(w0 z) / w0^4 = (z^2 + b1 z + e1)(z^2 + b2 z + e2),   b1, e1, b2, e2 >= 0
 
 which describes exactly the closure of the Hurwitz quartics. Unlike the Lienard-Chipart
 inequalities, it stays regular where roots meet at the optimum (a double root is
-``b1 = e1 = 0``, a pair on the shifted axis is ``b1 = 0``). Between nodes nothing is assumed:
-:func:`synth.synthesis.synthesize` certifies the result exactly and adds the worst stiffness
-as a node when the certificate falls short (an exchange loop).
+``b1 = e1 = 0``, a pair on the shifted axis is ``b1 = 0``). Between scenarios nothing is
+assumed: the synthesis algorithms (:mod:`synth.synthesis`) certify the result and add the worst
+point as a scenario when the certificate falls short (an exchange loop).
 
-Further constraints: Eq. 20 at ``K_min`` (``f1 > Mgl K_min / (K_min - Mgl)``), ``f2 > 0``, and
-optional ranges on f1, f2 and k. The objective is ``-alpha``. Robot, interval, node positions and
-bounds are solver inputs, so one solver per node count serves every problem and is built once
-per process.
+Further constraints: ``c0 >= 0`` at every scenario (Eq. 20: ``f1 > Mgl K / (K - Mgl)``),
+``k > 0``, ``f2 > 0`` and optional ranges on f1, f2 and k. The objective is ``-alpha``. Scenario
+data, scales and bounds are solver inputs, so one solver per scenario count serves every problem
+and is built once per process.
 """
 
 from __future__ import annotations
@@ -39,29 +45,76 @@ from synth.model.polynomials import closed_loop_coefficients, shift_coefficients
 from synth.status import SolverStatus, from_ipopt
 
 __all__ = [
+    "DecayNLP",
+    "NLPScaling",
     "NLPSolution",
-    "RobustDecayNLP",
+    "decay_nlp",
     "factor_residuals",
     "ipopt_options",
     "quadratic_factors",
     "range_bounds",
     "range_constraints",
-    "robust_decay_nlp",
     "variable_bounds",
 ]
 
 _N_GAIN = 4  # y1, y3, yk, alpha
-_N_PAR = 5  # Mgl, J, J1, K_min, K_max
+_N_REF = 3  # w0, k_s, Mgl_ref
+_N_SCEN = 4  # K, Mgl, J1, J
+
+
+@dataclass(frozen=True, slots=True)
+class NLPScaling:
+    """Reference scales of the NLP variables.
+
+    Parameters
+    ----------
+    w0 : float
+        Reference frequency, 1/s: ``a = alpha w0``, ``k f1 = y1 w0^2``, ``k f2 = y3 w0``.
+    k_scale : float
+        Gain scale, rad/(N m s^2): ``k = yk k_scale``.
+    Mgl_ref : float
+        Scale of the f1 and f2 range constraints, N m/rad.
+    """
+
+    w0: float
+    k_scale: float
+    Mgl_ref: float
+
+    def __post_init__(self) -> None:
+        for name in ("w0", "k_scale", "Mgl_ref"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0.0):
+                raise ValueError(f"NLPScaling.{name} must be a positive finite number, got {v!r}.")
+
+    @classmethod
+    def for_robot(cls, robot: Robot, interval: StiffnessInterval) -> NLPScaling:
+        """Scales for one robot on a stiffness interval.
+
+        Parameters
+        ----------
+        robot : Robot
+            Robot parameters.
+        interval : StiffnessInterval
+            Stiffness interval; ``K_min`` must exceed Mgl.
+
+        Returns
+        -------
+        NLPScaling
+            ``w0 = w(K_min)``, ``k_scale = w0^2 J / (K_min J1)``, ``Mgl_ref = Mgl``.
+        """
+        w0 = robot.foot_mode(interval.K_min)
+        return cls(w0, w0 * w0 * robot.J / (interval.K_min * robot.J1), robot.Mgl)
 
 
 @dataclass(frozen=True, slots=True)
 class NLPSolution:
-    """One IPOPT solve of :class:`RobustDecayNLP`, mapped back to physical units.
+    """One IPOPT solve, mapped back to physical units.
 
     Parameters
     ----------
-    gains : Gains
-        Gains at the solver's final iterate.
+    gains : Gains or None
+        Gains at the solver's final iterate; None when the iterate is not finite or has
+        ``k <= 0`` (then ``status`` is FAILED).
     decay_rate : float
         The solver's value of the decay rate ``a``, 1/s. Not a certificate.
     status : SolverStatus
@@ -72,12 +125,11 @@ class NLPSolution:
         IPOPT iterations.
     """
 
-    gains: Gains
+    gains: Gains | None
     decay_rate: float
     status: SolverStatus
     return_status: str
     iterations: int
-
 
 def quadratic_factors(q: tuple[float, float, float, float]) -> list[float]:
     """Split a monic quartic into quadratics ``s^2 + b s + e``; return ``[b1, e1, b2, e2]``.
@@ -222,177 +274,117 @@ def ipopt_options(max_iter: int, tol: float) -> dict[str, Any]:
     }
 
 
-class RobustDecayNLP:
-    """The robust decay-rate NLP with ``n_nodes`` stiffness nodes, built once, solved often.
+class DecayNLP:
+    """The decay-rate NLP with ``n`` scenarios, built once, solved often.
 
     Parameters
     ----------
-    n_nodes : int
-        Number of stiffness nodes (1 for a nominal design, at least 2 for an interval).
+    n : int
+        Number of scenarios (1 for a nominal design).
     max_iter : int, optional
         IPOPT iteration limit (default 300).
     tol : float, optional
         IPOPT tolerance (default 1e-10).
     """
 
-    def __init__(self, n_nodes: int, *, max_iter: int = 300, tol: float = 1e-10) -> None:
+    def __init__(self, n: int, *, max_iter: int = 300, tol: float = 1e-10) -> None:
         import casadi as ca
 
-        n = int(n_nodes)
-        self.n_nodes = n
+        self.n = int(n)
         self.max_iter = int(max_iter)
         self.tol = float(tol)
-        x = ca.SX.sym("x", _N_GAIN + 4 * n)
-        p = ca.SX.sym("p", _N_PAR + n)
+        x = ca.SX.sym("x", _N_GAIN + 4 * self.n)
+        p = ca.SX.sym("p", _N_REF + _N_SCEN * self.n)
         y1, y3, yk, alpha = (x[i] for i in range(_N_GAIN))
-        Mgl, J, J1, K_lo, K_hi = (p[i] for i in range(_N_PAR))
-        w0sq = (K_lo - Mgl) / J
-        w0 = ca.sqrt(w0sq)
-        kf1, kf2 = y1 * w0sq, y3 * w0
-        k = yk * w0sq * J / (K_lo * J1)
+        w0, ks, Mref = p[0], p[1], p[2]
+        kf1, kf2, k = y1 * w0 * w0, y3 * w0, yk * ks
         a = alpha * w0
-        scale = (w0, w0sq, w0sq * w0, w0sq * w0sq)
         g = []
-        for j in range(n):
-            K = K_lo + p[_N_PAR + j] * (K_hi - K_lo)
+        c0s = []
+        for j in range(self.n):
+            K, Mgl, J1, J = (p[_N_REF + _N_SCEN * j + i] for i in range(_N_SCEN))
             c = closed_loop_coefficients(Mgl, J, J1, kf1, kf2, k, K)
-            q = [qi / si for qi, si in zip(shift_coefficients(*c, a), scale, strict=True)]
+            q = [qi / w0 ** (i + 1) for i, qi in enumerate(shift_coefficients(*c, a))]
             g += factor_residuals(q, [x[_N_GAIN + 4 * j + i] for i in range(4)])
-        c0_lo = (kf1 * (K_lo - Mgl) - k * Mgl * K_lo) / (J * w0sq * w0sq)
-        g += [c0_lo, *range_constraints(kf1, kf2, k, Mgl)]
-        self.n_equalities = 4 * n
-        nlp = {"x": x, "p": p, "f": -alpha, "g": ca.vertcat(*g)}
-        self._solver = ca.nlpsol(f"robust_decay_{n}", "ipopt", nlp,
+            c0s.append(c[3] / w0**4)
+        g += [*c0s, *range_constraints(kf1, kf2, k, Mref)]
+        self._solver = ca.nlpsol(f"decay_{self.n}", "ipopt",
+                                 {"x": x, "p": p, "f": -alpha, "g": ca.vertcat(*g)},
                                  ipopt_options(self.max_iter, self.tol))
-
-    @staticmethod
-    def scaling(robot: Robot, interval: StiffnessInterval) -> tuple[float, float]:
-        """Return ``(w0, k_scale)`` with ``k = yk * k_scale``.
-
-        Parameters
-        ----------
-        robot : Robot
-            Robot parameters.
-        interval : StiffnessInterval
-            Stiffness interval.
-
-        Returns
-        -------
-        tuple of float
-            ``w0 = w(K_min)`` in 1/s and ``k_scale = w0^2 J / (K_min J1)``.
-        """
-        w0 = robot.foot_mode(interval.K_min)
-        return w0, w0 * w0 * robot.J / (interval.K_min * robot.J1)
-
-    def start(
-        self,
-        robot: Robot,
-        interval: StiffnessInterval,
-        nodes: tuple[float, ...],
-        gains: Gains,
-        a: float,
-    ) -> list[float]:
-        """Starting variables for ``gains`` and decay rate ``a`` at the given nodes.
-
-        Parameters
-        ----------
-        robot : Robot
-            Robot parameters.
-        interval : StiffnessInterval
-            Stiffness interval.
-        nodes : tuple of float
-            Node positions ``t_j`` in [0, 1].
-        gains : Gains
-            Starting gains.
-        a : float
-            Starting decay rate, 1/s; best a little below the certified rate of ``gains``.
-
-        Returns
-        -------
-        list of float
-            The full variable vector.
-        """
-        w0, ks = self.scaling(robot, interval)
-        kf1, kf2, k = gains.k * gains.f1, gains.k * gains.f2, gains.k
-        x = [kf1 / w0**2, kf2 / w0, k / ks, a / w0]
-        for t in nodes:
-            K = interval.K_min + t * (interval.K_max - interval.K_min)
-            c = closed_loop_coefficients(robot.Mgl, robot.J, robot.J1, kf1, kf2, k, K)
-            q = shift_coefficients(*c, a)
-            x += quadratic_factors(tuple(qi / w0 ** (i + 1) for i, qi in enumerate(q)))
-        return x
 
     def solve(
         self,
-        robot: Robot,
-        interval: StiffnessInterval,
-        nodes: tuple[float, ...],
-        x0: list[float],
+        points: np.ndarray,
+        start: Gains,
+        a0: float,
         *,
+        scaling: NLPScaling,
         f1_range: tuple[float, float] = (-math.inf, math.inf),
         f2_range: tuple[float, float] = (0.0, math.inf),
         k_range: tuple[float, float] = (0.0, math.inf),
     ) -> NLPSolution:
-        """Solve from ``x0`` (see :meth:`start`).
+        """Solve from ``start`` at the scenarios.
 
         Parameters
         ----------
-        robot : Robot
-            Robot parameters.
-        interval : StiffnessInterval
-            Stiffness interval.
-        nodes : tuple of float
-            Node positions ``t_j`` in [0, 1]; exactly ``n_nodes`` of them.
-        x0 : list of float
-            Starting variables.
+        points : numpy.ndarray
+            Shape (n, 4): K (N m/rad), Mgl (N m/rad), J1 and J2 (kg m^2) per scenario.
+        start : Gains
+            Starting gains.
+        a0 : float
+            Starting decay rate, 1/s; best a little below the certified rate of ``start``.
+        scaling : NLPScaling
+            Reference scales.
         f1_range : tuple of float, optional
             Allowed f1, N m/rad.
         f2_range : tuple of float, optional
-            Allowed f2, N m s/rad; the lower end is raised to 0 (Eq. 20).
+            Allowed f2, N m s/rad (lower end raised to 0).
         k_range : tuple of float, optional
-            Allowed k, rad/(N m s^2); the lower end is raised to 0.
+            Allowed k, rad/(N m s^2) (lower end raised to 0).
 
         Returns
         -------
         NLPSolution
-            Gains, the solver's decay rate and its status.
+            Gains, the solver's rate and its status.
         """
-        w0, ks = self.scaling(robot, interval)
-        Mgl = robot.Mgl
-        lbx, ubx = variable_bounds(4 * self.n_nodes, k_range, ks)
-        lo, hi = range_bounds(f1_range, f2_range, Mgl)
-        eq = [0.0] * self.n_equalities
-        lbg = [*eq, 0.0, *lo]
-        ubg = [*eq, math.inf, *hi]
-        p = [Mgl, robot.J, robot.J1, interval.K_min, interval.K_max, *nodes]
-        sol = self._solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        pts = np.asarray(points, dtype=float).reshape(self.n, 4)
+        w0, k_scale = scaling.w0, scaling.k_scale
+        kf1, kf2, k = start.k * start.f1, start.k * start.f2, start.k
+        x0 = [kf1 / w0**2, kf2 / w0, k / k_scale, a0 / w0]
+        par = [w0, k_scale, scaling.Mgl_ref]
+        for K, Mgl, J1, J2 in pts:
+            J = J1 + J2
+            par += [K, Mgl, J1, J]
+            q = shift_coefficients(*closed_loop_coefficients(Mgl, J, J1, kf1, kf2, k, K), a0)
+            x0 += quadratic_factors(tuple(qi / w0 ** (i + 1) for i, qi in enumerate(q)))
+        lbx, ubx = variable_bounds(4 * self.n, k_range, k_scale)
+        lo, hi = range_bounds(f1_range, f2_range, scaling.Mgl_ref)
+        eq = [0.0] * (4 * self.n)
+        lbg = [*eq, *([0.0] * self.n), *lo]
+        ubg = [*eq, *([math.inf] * self.n), *hi]
+        sol = self._solver(x0=x0, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         stats = self._solver.stats()
-        x = tuple(float(v) for v in np.asarray(sol["x"]).ravel())
-        k = x[2] * ks
-        return_status = str(stats.get("return_status", "unknown"))
-        status = from_ipopt(return_status)
-        if not all(math.isfinite(v) for v in x) or k <= 0.0:
-            status = SolverStatus.FAILED
-            gains = Gains(f1=math.nan, f2=math.nan, k=math.nan)
-        else:
-            gains = Gains(f1=x[0] * w0**2 / k, f2=x[1] * w0 / k, k=k)
-        return NLPSolution(
-            gains=gains,
-            decay_rate=x[3] * w0,
-            status=status,
-            return_status=return_status,
-            iterations=int(stats.get("iter_count", -1)),
-        )
+        x = [float(v) for v in np.asarray(sol["x"]).ravel()]
+        rs = str(stats.get("return_status", "unknown"))
+        iterations = int(stats.get("iter_count", -1))
+        kk = x[2] * k_scale
+        f1, f2 = (x[0] * w0**2 / kk, x[1] * w0 / kk) if kk > 0.0 else (math.nan, math.nan)
+        rate = x[3] * w0
+        if not (kk > 0.0 and all(map(math.isfinite, (f1, f2, kk, rate)))):
+            # A non-finite or non-positive iterate is the solver's failure, never the user's
+            # input: no Gains are built from it.
+            return NLPSolution(None, math.nan, SolverStatus.FAILED, rs, iterations)
+        return NLPSolution(Gains(f1=f1, f2=f2, k=kk), rate, from_ipopt(rs), rs, iterations)
 
 
-@functools.lru_cache(maxsize=32)
-def robust_decay_nlp(n_nodes: int, *, max_iter: int = 300, tol: float = 1e-10) -> RobustDecayNLP:
-    """The process-wide :class:`RobustDecayNLP` for this node count and options.
+@functools.lru_cache(maxsize=64)
+def decay_nlp(n: int, *, max_iter: int = 300, tol: float = 1e-10) -> DecayNLP:
+    """The process-wide :class:`DecayNLP` for this scenario count and options.
 
     Parameters
     ----------
-    n_nodes : int
-        Number of stiffness nodes.
+    n : int
+        Number of scenarios.
     max_iter : int, optional
         IPOPT iteration limit.
     tol : float, optional
@@ -400,7 +392,7 @@ def robust_decay_nlp(n_nodes: int, *, max_iter: int = 300, tol: float = 1e-10) -
 
     Returns
     -------
-    RobustDecayNLP
+    DecayNLP
         A cached solver; building costs tens of milliseconds, a solve a few.
     """
-    return RobustDecayNLP(n_nodes, max_iter=max_iter, tol=tol)
+    return DecayNLP(n, max_iter=max_iter, tol=tol)

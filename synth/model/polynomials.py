@@ -3,7 +3,7 @@
 The functions here use only ``+ - * /`` so the same formulas serve floats, exact
 :class:`fractions.Fraction` arithmetic (the certificate) and CasADi symbols (the NLPs).
 
-Closed loop (seed Eq. 31 made monic, with the corrected sign of model-facts §1)::
+Closed loop (seed Eq. 31 made monic, with the corrected sign of Eq. 13; ``docs/derivation.md``)::
 
     P(s) = s^4 + c3 s^3 + c2 s^2 + c1 s + c0
     c3 = k f2
@@ -20,19 +20,57 @@ from typing import Any, TypeVar
 
 __all__ = [
     "closed_loop_coefficients",
-    "closed_loop_coefficients_affine",
+    "closed_loop_numerators",
     "hurwitz_minor",
     "shift_coefficients",
+    "taylor_shift",
     "zero_dynamics_coefficients",
 ]
 
 T = TypeVar("T")
 
 
+def closed_loop_numerators(
+    Mgl: Any, J: Any, J1: Any, kf1: Any, kf2: Any, k: Any, K: Any
+) -> tuple[Any, Any, Any, Any, Any]:
+    """Coefficients of ``J P(s)``, the closed-loop polynomial of Eq. 31 times ``J``.
+
+    This is the one place where Eq. 31 is written (with the corrected sign of Eq. 13, see
+    ``docs/derivation.md``). It uses no division, so it also serves polynomial arithmetic over
+    parameter boxes (:mod:`synth.model.multipoly`), where ``J`` itself varies.
+
+    Parameters
+    ----------
+    Mgl : number
+        Gravity stiffness M*g*l, N m/rad.
+    J : number
+        Total inertia J1 + J2, kg m^2.
+    J1 : number
+        Link inertia, kg m^2.
+    kf1 : number
+        Product k*f1, 1/s^2.
+    kf2 : number
+        Product k*f2, 1/s.
+    k : number
+        ZMP compensation gain, rad/(N m s^2).
+    K : number
+        Sole stiffness, N m/rad.
+
+    Returns
+    -------
+    tuple
+        ``(J, J c3, J c2, J c1, J c0)``, highest power first.
+    """
+    KmM = K - Mgl
+    return (J, J * kf2, KmM + J * kf1 + k * J1 * K, kf2 * KmM, kf1 * KmM - k * Mgl * K)
+
+
 def closed_loop_coefficients(
     Mgl: Any, J: Any, J1: Any, kf1: Any, kf2: Any, k: Any, K: Any
 ) -> tuple[Any, Any, Any, Any]:
     """Coefficients ``(c3, c2, c1, c0)`` of the monic closed-loop polynomial (Eq. 31).
+
+    :func:`closed_loop_numerators` divided by ``J``.
 
     Parameters
     ----------
@@ -56,32 +94,34 @@ def closed_loop_coefficients(
     tuple
         ``(c3, c2, c1, c0)`` in 1/s, 1/s^2, 1/s^3, 1/s^4.
     """
-    w2 = (K - Mgl) / J
-    c3 = kf2
-    c2 = w2 + kf1 + k * J1 * K / J
-    c1 = kf2 * w2
-    c0 = (kf1 * (K - Mgl) - k * Mgl * K) / J
-    return c3, c2, c1, c0
+    _, n3, n2, n1, n0 = closed_loop_numerators(Mgl, J, J1, kf1, kf2, k, K)
+    return n3 / J, n2 / J, n1 / J, n0 / J
 
 
-def closed_loop_coefficients_affine(
-    Mgl: Any, J: Any, J1: Any, kf1: Any, kf2: Any, k: Any
-) -> tuple[tuple[Any, Any, Any, Any], tuple[Any, Any, Any, Any]]:
-    """Closed-loop coefficients as affine functions of K: ``c(K) = base + slope * K``.
+def taylor_shift(coefficients: tuple[T, ...], a: T) -> tuple[T, ...]:
+    """Coefficients of ``p(s - a)`` for any polynomial ``p``, highest power first.
+
+    Repeated synthetic division (Horner's scheme), with only ``+ - *``; it serves numbers,
+    fractions and :class:`synth.model.multipoly.Poly` alike.
 
     Parameters
     ----------
-    Mgl, J, J1, kf1, kf2, k : number
-        As in :func:`closed_loop_coefficients`.
+    coefficients : tuple
+        Coefficients of ``p``, highest power first.
+    a : number
+        Shift, 1/s.
 
     Returns
     -------
-    base, slope : tuple
-        Each ``(c3, c2, c1, c0)``; ``slope`` of c3 is zero.
+    tuple
+        Coefficients of ``p(s - a)``, highest power first.
     """
-    base = (kf2, kf1 - Mgl / J, -kf2 * Mgl / J, -kf1 * Mgl / J)
-    slope = (kf2 * 0, (1 + k * J1) / J, kf2 / J, (kf1 - k * Mgl) / J)
-    return base, slope
+    c = list(coefficients)
+    n = len(c) - 1
+    for i in range(n):
+        for j in range(1, n - i + 1):
+            c[j] = c[j] - a * c[j - 1]
+    return tuple(c)
 
 
 def shift_coefficients(c3: T, c2: T, c1: T, c0: T, a: T) -> tuple[T, T, T, T]:
@@ -108,23 +148,25 @@ def shift_coefficients(c3: T, c2: T, c1: T, c0: T, a: T) -> tuple[T, T, T, T]:
     return q3, q2, q1, q0
 
 
-def hurwitz_minor(q3: T, q2: T, q1: T, q0: T) -> T:
-    """Third Hurwitz minor ``D3 = q3 q2 q1 - q1^2 - q3^2 q0`` of a monic quartic.
+def hurwitz_minor(q3: T, q2: T, q1: T, q0: T, *, q4: Any = 1) -> T:
+    """Third Hurwitz minor ``D3 = q3 q2 q1 - q4 q1^2 - q3^2 q0`` of a quartic.
 
-    With q3, q2, q1, q0 > 0, the quartic is Hurwitz exactly when ``D3 > 0``
+    With q4, q3, q2, q1, q0 > 0, the quartic is Hurwitz exactly when ``D3 > 0``
     (Lienard-Chipart).
 
     Parameters
     ----------
     q3, q2, q1, q0 : number
-        Coefficients of the monic quartic.
+        Coefficients of the quartic.
+    q4 : number, optional
+        Leading coefficient (default 1: monic).
 
     Returns
     -------
     number
         ``D3``.
     """
-    return q3 * q2 * q1 - q1 * q1 - q3 * q3 * q0
+    return q3 * q2 * q1 - q4 * q1 * q1 - q3 * q3 * q0
 
 
 def zero_dynamics_coefficients(

@@ -190,7 +190,7 @@ class Problem:
     bounds: GainBounds = field(default_factory=GainBounds)
     solver: SolverOptions = field(default_factory=SolverOptions)
     name: str = "problem"
-    uncertainty: UncertaintyBox | None = None
+    uncertainty: UncertaintyBox | None = field(default=None, metadata={"table": "uncertainty"})
 
     def __post_init__(self) -> None:
         for attr, cls in (("robot", Robot), ("interval", StiffnessInterval),
@@ -213,6 +213,16 @@ class Problem:
                     f"{self.uncertainty!r}. Use the box centre, uncertainty.nominal()."
                 )
             self.uncertainty.check_feasible(self.interval)
+
+    @property
+    def tables(self) -> tuple[str, ...]:
+        """Names of the optional tables this problem states (for example ``("uncertainty",)``).
+
+        Every synthesis method and certificate checks this against the tables it honours, so a
+        table is never silently ignored.
+        """
+        return tuple(f.metadata["table"] for f in fields(self)
+                     if "table" in f.metadata and getattr(self, f.name) is not None)
 
     @classmethod
     def paper(cls) -> Problem:
@@ -353,6 +363,11 @@ def load_problem(path: str | Path) -> Problem:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
         raise ProblemFileError(f"cannot read problem file {str(p)!r}: {exc.strerror}.") from None
+    except UnicodeDecodeError as exc:
+        raise ProblemFileError(
+            f"{p}: not a UTF-8 text file (byte {exc.start} cannot be decoded). Problem files are "
+            "TOML, which is UTF-8; save it as UTF-8 text."
+        ) from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

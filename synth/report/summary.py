@@ -1,64 +1,170 @@
-"""Readable and machine-readable summaries of a synthesis or a certification.
+"""Readable and machine-readable summaries of a synthesis or an analysis.
 
 Gains and rates are written with ``repr``, the shortest string that reads back to the same
-float, so the numbers printed are exactly the numbers certified.
+float, so the numbers printed are exactly the numbers certified. Derived quantities (Mgl,
+margins, gaps) are rounded for reading.
+
+One record builder serves every problem: :func:`analysis_record` writes the keys every
+analysis has, then the keys of its decay certificate (one writer per certificate type), then
+those of each entry of :data:`SECTIONS` (the hook later parts such as design goals use), so that
+``synth run`` and ``synth analyze`` never branch on the kind of problem.
 """
 
 from __future__ import annotations
 
 import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
+from synth.analysis.analyze import Analysis
+from synth.analysis.box_certificate import BoxCertificate
 from synth.analysis.certificate import IntervalCertificate
-from synth.analysis.conditions import ZeroDynamicsCheck
-from synth.problem import Problem
-
-if TYPE_CHECKING:
-    from synth.box_synthesis import BoxSynthesisResult
-    from synth.formulations.convex_certificate import BoxCertificate
-    from synth.synthesis import SynthesisResult
+from synth.synthesis.result import SynthesisResult
 
 __all__ = [
+    "SECTIONS",
+    "RecordSection",
     "analysis_record",
-    "box_analysis_record",
-    "box_synthesis_record",
     "format_record",
     "synthesis_record",
     "write_json",
 ]
 
 
-def _base(problem: Problem, cert: IntervalCertificate, zd: ZeroDynamicsCheck) -> dict[str, Any]:
-    r, iv = problem.robot, problem.interval
+@dataclass(frozen=True)
+class RecordSection:
+    """An optional part of a record: its keys and its lines of text.
+
+    Parameters
+    ----------
+    keys : callable
+        ``keys(analysis) -> dict``: keys to add to the record (an empty dict when the part does
+        not apply to this analysis).
+    lines : callable
+        ``lines(record) -> list of str``: lines of the readable summary (empty when the part's
+        keys are absent).
+    """
+
+    keys: Callable[[Analysis], dict[str, Any]]
+    lines: Callable[[dict[str, Any]], list[str]]
+
+
+def _interval_keys(cert: IntervalCertificate) -> dict[str, Any]:
     return {
-        "problem": problem.name,
-        "robot": {"M": r.M, "g": r.g, "l": r.l, "J1": r.J1, "J2": r.J2, "Mgl": r.Mgl},
-        "stiffness": {"K_min": iv.K_min, "K_max": iv.K_max},
-        "gains": {"f1": cert.gains.f1, "f2": cert.gains.f2, "k": cert.gains.k},
-        "certified_decay_rate": cert.decay_rate,
         "refuted_decay_rate": cert.refuted_rate,
-        "robustly_stable": cert.robustly_stable,
         "worst_case_K": cert.worst_case_K,
         "binding_condition": cert.binding,
-        "upper_bound": cert.upper_bound,
-        "gap": cert.gap,
-        "relative_gap": cert.relative_gap,
+        "certificate": {"method": cert.method, "arithmetic": "rational", "parameters": ["K"]},
+    }
+
+
+def _box_keys(cert: BoxCertificate) -> dict[str, Any]:
+    box, iv = cert.box, cert.interval
+    return {
+        "certified": cert.certified,
+        "uncertainty": {n: list(box.range(n)) for n in box.uncertain},
+        "parameter_box": {n: list(v) for n, v in box.coordinate_ranges(iv).items()},
+        "sampled_decay_rate": cert.sampled_decay_rate,
+        "sampling_gap": cert.sampling_gap,
         "certificate": {
-            "method": "exact-interval-lienard-chipart",
-            "arithmetic": "rational",
-            "parameters": ["K"],
-        },
-        "zero_dynamics": {
-            "eq20_f1_bound": zd.f1_bound,
-            "eq20_f1_margin": zd.f1_margin,
-            "eq20_f2_positive": zd.f2_positive,
-            "eq20_holds": zd.eq20,
-            "eq30_K_boundary": zd.K_boundary,
-            "eq30_K_margin": zd.K_margin,
-            "eq30_holds": zd.eq30,
+            "method": cert.method,
+            "arithmetic": "rational re-check",
+            "parameters": list(cert.coordinates),
+            "sos_order": cert.order,
+            "margin": cert.margin,
+            "residual_l1": cert.residual,
+            "solves": cert.solves,
+            "reason": cert.reason,
+            "wall_time_s": cert.wall_time,
         },
     }
+
+
+_CERTIFICATE_KEYS: dict[type, Callable[[Any], dict[str, Any]]] = {
+    IntervalCertificate: _interval_keys,
+    BoxCertificate: _box_keys,
+}
+
+
+def _interval_lines(rec: dict[str, Any]) -> list[str]:
+    return [
+        f"    exact test refutes {rec['refuted_decay_rate']!r} 1/s (some K has a root at or right"
+        f" of -{rec['refuted_decay_rate']:.10g}); binding condition"
+        f" {rec['binding_condition']}",
+        f"  worst-case K: {rec['worst_case_K']!r} N m/rad",
+    ]
+
+
+def _box_lines(rec: dict[str, Any]) -> list[str]:
+    c = rec["certificate"]
+    unc = ", ".join(f"{n} in [{lo:.6g}, {hi:.6g}]" for n, (lo, hi) in rec["uncertainty"].items())
+    mgl = rec["parameter_box"]["Mgl"]
+    out = [
+        f"  uncertain parameters: {unc}; Mgl in [{mgl[0]:.6g}, {mgl[1]:.6g}] N m/rad",
+        f"  sampled worst-case decay rate: {rec['sampled_decay_rate']!r} 1/s"
+        f" (an upper bound; sampled - certified = {rec['sampling_gap']:.3g} 1/s)",
+    ]
+    if not rec["certified"]:
+        out.append(f"  box certificate failed: {c['reason']}")
+    return out
+
+
+_CERTIFICATE_LINES: dict[str, Callable[[dict[str, Any]], list[str]]] = {
+    "exact-interval-lienard-chipart": _interval_lines,
+    "sos-box-lienard-chipart": _box_lines,
+}
+
+SECTIONS: list[RecordSection] = []
+"""Optional record parts, in order (later issues register theirs here)."""
+
+
+def analysis_record(analysis: Analysis, *, mode: str = "analyze") -> dict[str, Any]:
+    """Machine-readable record of an analysis.
+
+    Parameters
+    ----------
+    analysis : Analysis
+        The analysis (from :func:`synth.analyze`).
+    mode : str, optional
+        ``"analyze"`` (default) or ``"synthesize"``.
+
+    Returns
+    -------
+    dict
+        JSON-serialisable; floats at full precision.
+    """
+    p, r, iv, g, zd = (analysis.problem, analysis.problem.robot, analysis.problem.interval,
+                       analysis.gains, analysis.zero_dynamics)
+    rec: dict[str, Any] = {
+        "problem": p.name,
+        "mode": mode,
+        "tables": list(p.tables),
+        "robot": {"M": r.M, "g": r.g, "l": r.l, "J1": r.J1, "J2": r.J2, "Mgl": r.Mgl},
+        "stiffness": {"K_min": iv.K_min, "K_max": iv.K_max},
+        "gains": {"f1": g.f1, "f2": g.f2, "k": g.k},
+        "certified_decay_rate": analysis.certified_decay_rate,
+        "robustly_stable": analysis.robustly_stable,
+        "upper_bound": analysis.upper_bound,
+        "gap": analysis.gap,
+        "relative_gap": analysis.relative_gap,
+    }
+    rec.update(_CERTIFICATE_KEYS[type(analysis.certificate)](analysis.certificate))
+    rec["zero_dynamics"] = {
+        "eq20_f1_bound": zd.f1_bound,
+        "eq20_f1_margin": zd.f1_margin,
+        "eq20_f2_positive": zd.f2_positive,
+        "eq20_holds": zd.eq20,
+        "eq30_K_boundary": zd.K_boundary,
+        "eq30_K_margin": zd.K_margin,
+        "eq30_holds": zd.eq30,
+    }
+    for section in SECTIONS:
+        rec.update(section.keys(analysis))
+    rec["wall_time_s"] = analysis.wall_time
+    return rec
 
 
 def synthesis_record(result: SynthesisResult) -> dict[str, Any]:
@@ -72,48 +178,27 @@ def synthesis_record(result: SynthesisResult) -> dict[str, Any]:
     Returns
     -------
     dict
-        JSON-serialisable; floats at full precision.
+        :func:`analysis_record` of ``result.analysis`` plus the method and solver statistics.
     """
-    rec = _base(result.problem, result.certificate, result.zero_dynamics)
-    rec["mode"] = "synthesize"
+    rec = analysis_record(result.analysis, mode="synthesize")
+    st = result.stats
+    rec["method"] = result.method
     rec["solver"] = {
-        "status": result.status.value,
+        "status": st.status.value,
         "source": result.source,
-        "return_status": result.return_status,
+        "return_status": st.return_status,
         "converged": result.converged,
         "solver_decay_rate": result.solver_decay_rate,
-        "solves": result.solves,
-        "iterations": result.iterations,
-        "nodes_K": list(result.nodes),
+        "solves": st.solves,
+        "iterations": st.iterations,
+        "points": [list(p) for p in result.points],
+        "nodes_K": [p[0] for p in result.points],
     }
-    rec["wall_time_s"] = result.wall_time
-    return rec
-
-
-def analysis_record(
-    problem: Problem, cert: IntervalCertificate, zd: ZeroDynamicsCheck, wall_time: float
-) -> dict[str, Any]:
-    """Machine-readable record of the certification of given gains.
-
-    Parameters
-    ----------
-    problem : Problem
-        The problem the gains were certified on.
-    cert : IntervalCertificate
-        The exact certificate.
-    zd : ZeroDynamicsCheck
-        Eq. 20 and Eq. 30 for the gains.
-    wall_time : float
-        Time taken, s.
-
-    Returns
-    -------
-    dict
-        JSON-serialisable; floats at full precision.
-    """
-    rec = _base(problem, cert, zd)
-    rec["mode"] = "analyze"
-    rec["wall_time_s"] = wall_time
+    if not math.isnan(result.sampled_decay_rate):
+        rec["sampled_decay_rate"] = result.sampled_decay_rate
+        if rec.get("certified", True):
+            rec["sampling_gap"] = result.sampled_decay_rate - result.certified_decay_rate
+    rec["wall_time_s"] = st.wall_time
     return rec
 
 
@@ -135,164 +220,46 @@ def format_record(rec: dict[str, Any]) -> str:
     str
         The summary, without a trailing newline.
     """
-    if rec.get("box"):
-        return _format_box(rec)
-    g, s, zd = rec["gains"], rec["stiffness"], rec["zero_dynamics"]
-    stable = rec["robustly_stable"]
+    g, s, zd, c = rec["gains"], rec["stiffness"], rec["zero_dynamics"], rec["certificate"]
+    tables = f" [{'], ['.join(rec['tables'])}]" if rec["tables"] else ""
+    if rec.get("certified", True):
+        rate = f"{rec['certified_decay_rate']!r} 1/s" + (
+            "" if rec["robustly_stable"] else "  (NOT robustly stable)")
+    else:
+        rate = "NOT CERTIFIED"
     lines = [
-        f"synth {rec['mode']}: {rec['problem']}",
+        f"synth {rec['mode']}: {rec['problem']}{tables}",
         f"  stiffness K in [{s['K_min']!r}, {s['K_max']!r}] N m/rad"
-        f" (Mgl = {rec['robot']['Mgl']!r} N m/rad)",
+        f" (Mgl = {rec['robot']['Mgl']:.10g} N m/rad)",
         "  gains (full precision, exactly as certified):",
         f"    f1 = {g['f1']!r}  N m/rad",
         f"    f2 = {g['f2']!r}  N m s/rad",
         f"    k  = {g['k']!r}  rad/(N m s^2)",
-        f"  certified robust decay rate: {rec['certified_decay_rate']!r} 1/s"
-        + ("" if stable else "  (NOT robustly stable)"),
-        f"    exact test refutes {rec['refuted_decay_rate']!r} 1/s;"
-        f" binding condition {rec['binding_condition']}",
-        f"  worst-case K: {rec['worst_case_K']!r} N m/rad",
-        f"  upper bound w(K_min): {rec['upper_bound']!r} 1/s;"
+        f"  certified robust decay rate: {rate}",
+        *_CERTIFICATE_LINES.get(c["method"], lambda _r: [])(rec),
+        f"  upper bound (foot mode w at K_min): {rec['upper_bound']:.10g} 1/s;"
         f" gap {rec['gap']:.6g} 1/s ({100 * rec['relative_gap']:.4g} %)",
         f"  Eq. 20: f1 > {zd['eq20_f1_bound']:.10g} and f2 > 0: {_yes(zd['eq20_holds'])}"
         f" (f1 margin {zd['eq20_f1_margin']:.6g} N m/rad)",
         f"  Eq. 30: zero dynamics unstable below K = {zd['eq30_K_boundary']:.10g} N m/rad:"
         f" {_yes(zd['eq30_holds'])} (K_min margin {zd['eq30_K_margin']:.6g} N m/rad)",
-        f"  certificate: {rec['certificate']['method']} ({rec['certificate']['arithmetic']}"
-        " arithmetic, no sampling)",
+        f"  certificate: {c['method']} over ({', '.join(c['parameters'])}), {c['arithmetic']}"
+        " arithmetic, no sampling",
     ]
+    for section in SECTIONS:
+        lines += section.lines(rec)
     if "solver" in rec:
         sv = rec["solver"]
         lines.append(
-            f"  solver: {sv['status']} ({sv['return_status']}), {sv['solves']} IPOPT solves,"
-            f" {sv['iterations']} iterations, {len(sv['nodes_K'])} stiffness nodes"
+            f"  solver: {sv['status']} ({sv['return_status']}), {sv['solves']} solves,"
+            f" {sv['iterations']} iterations, {len(sv['points'])} scenario points;"
+            f" method {rec['method']}"
         )
         if sv["source"] == "closed-form":
             lines.append(
                 "  gains from the declustered closed form: it certifies higher than the NLP's"
                 " quadruple root, which rounding to floats degrades"
             )
-    lines.append(f"  time: {1e3 * rec['wall_time_s']:.1f} ms")
-    return "\n".join(lines)
-
-
-def _box_base(problem: Problem, cert: BoxCertificate) -> dict[str, Any]:
-    box, iv, g = cert.box, cert.interval, cert.gains
-    r = problem.robot
-    return {
-        "problem": problem.name,
-        "box": True,
-        "robot": {"M": r.M, "g": r.g, "l": r.l, "J1": r.J1, "J2": r.J2, "Mgl": r.Mgl,
-                  "nominal": "box centre"},
-        "uncertainty": {n: list(box.range(n)) for n in box.uncertain},
-        "parameter_box": {n: list(v) for n, v in box.coordinate_ranges(iv).items()},
-        "stiffness": {"K_min": iv.K_min, "K_max": iv.K_max},
-        "gains": {"f1": g.f1, "f2": g.f2, "k": g.k},
-        "certified": cert.certified,
-        "certified_decay_rate": cert.decay_rate,
-        "robustly_stable": cert.robustly_stable,
-        "sampled_decay_rate": cert.sampled_decay_rate,
-        "gap": cert.gap,
-        "upper_bound": cert.upper_bound,
-        "certificate": {
-            "method": cert.method,
-            "arithmetic": "rational re-check",
-            "parameters": list(cert.coordinates),
-            "sos_order": cert.order,
-            "margin": cert.margin,
-            "residual_l1": cert.residual,
-            "solves": cert.solves,
-            "reason": cert.reason,
-            "wall_time_s": cert.wall_time,
-        },
-    }
-
-
-def box_analysis_record(problem: Problem, cert: BoxCertificate, wall_time: float) -> dict[str, Any]:
-    """Machine-readable record of the convex certification of given gains over a box.
-
-    Parameters
-    ----------
-    problem : Problem
-        The problem (with ``uncertainty``).
-    cert : BoxCertificate
-        The convex certificate.
-    wall_time : float
-        Time taken, s.
-
-    Returns
-    -------
-    dict
-        JSON-serialisable; ``sampled_decay_rate`` is the vertices-and-centre value here.
-    """
-    rec = _box_base(problem, cert)
-    rec["mode"] = "analyze"
-    rec["wall_time_s"] = wall_time
-    return rec
-
-
-def box_synthesis_record(result: BoxSynthesisResult) -> dict[str, Any]:
-    """Machine-readable record of a box synthesis: sampled worst case and certified bound.
-
-    Parameters
-    ----------
-    result : BoxSynthesisResult
-        The result.
-
-    Returns
-    -------
-    dict
-        JSON-serialisable; floats at full precision.
-    """
-    rec = _box_base(result.problem, result.certificate)
-    rec["mode"] = "synthesize"
-    rec["sampled_decay_rate"] = result.sampled_decay_rate
-    rec["gap"] = result.gap
-    rec["worst_point"] = dict(zip(("K", "Mgl", "J1", "J2"), result.worst_point, strict=True))
-    rec["solver"] = {
-        "status": result.status.value,
-        "return_status": result.return_status,
-        "converged": result.converged,
-        "solver_decay_rate": result.solver_decay_rate,
-        "solves": result.solves,
-        "scenarios": [list(p) for p in result.scenarios],
-    }
-    rec["wall_time_s"] = result.wall_time
-    return rec
-
-
-def _format_box(rec: dict[str, Any]) -> str:
-    g, s, c = rec["gains"], rec["stiffness"], rec["certificate"]
-    unc = ", ".join(f"{n} in [{lo!r}, {hi!r}]" for n, (lo, hi) in rec["uncertainty"].items())
-    mgl = rec["parameter_box"]["Mgl"]
-    if rec["certified"]:
-        cert_line = f"{rec['certified_decay_rate']!r} 1/s" + (
-            "" if rec["robustly_stable"] else "  (NOT robustly stable)")
-    else:
-        cert_line = f"NOT CERTIFIED ({c['reason']})"
-    lines = [
-        f"synth {rec['mode']}: {rec['problem']} (uncertain parameters)",
-        f"  stiffness K in [{s['K_min']!r}, {s['K_max']!r}] N m/rad; {unc}",
-        f"  Mgl in [{mgl[0]!r}, {mgl[1]!r}] N m/rad",
-        "  gains (full precision, exactly as certified):",
-        f"    f1 = {g['f1']!r}  N m/rad",
-        f"    f2 = {g['f2']!r}  N m s/rad",
-        f"    k  = {g['k']!r}  rad/(N m s^2)",
-        f"  certified decay rate over the box:  {cert_line}",
-        f"  sampled worst-case decay rate:      {rec['sampled_decay_rate']!r} 1/s",
-        f"  gap (sampled - certified):          {rec['gap']:.6g} 1/s",
-        f"  upper bound min w over the box:     {rec['upper_bound']!r} 1/s",
-    ]
-    if "worst_point" in rec:
-        wp = rec["worst_point"]
-        lines.append(f"  sampled worst point: K = {wp['K']!r}, Mgl = {wp['Mgl']!r},"
-                     f" J1 = {wp['J1']!r}, J2 = {wp['J2']!r}")
-    lines.append(f"  certificate: {c['method']} over ({', '.join(c['parameters'])}),"
-                 f" SOS order {c['sos_order']}, {c['solves']} conic solves ({c['arithmetic']})")
-    if "solver" in rec:
-        sv = rec["solver"]
-        lines.append(f"  solver: {sv['status']} ({sv['return_status']}), {sv['solves']} IPOPT"
-                     f" solves, {len(sv['scenarios'])} scenario points")
     lines.append(f"  time: {1e3 * rec['wall_time_s']:.1f} ms")
     return "\n".join(lines)
 
@@ -305,6 +272,8 @@ def write_json(rec: dict[str, Any], path: str | Path) -> None:
     rec : dict
         The record.
     path : str or pathlib.Path
-        Output file; its folder must exist.
+        Output file; its folder is created if missing.
     """
-    Path(path).write_text(json.dumps(rec, indent=2, allow_nan=True) + "\n", encoding="utf-8")
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(rec, indent=2, allow_nan=True) + "\n", encoding="utf-8")

@@ -15,7 +15,7 @@ What travels
 A task is a :class:`ChunkTask`: the mode, gain bounds, solver options, fixed gains and a tuple
 of plain case tuples -- a few hundred bytes per case, never a solver. Each worker process builds
 its CasADi solvers on first use and keeps them (``functools.lru_cache`` in
-:func:`synth.formulations.robust_nlp.robust_decay_nlp`), so a solver is built once per worker
+:func:`synth.formulations.robust_nlp.decay_nlp`), so a solver is built once per worker
 and node count, not once per task.
 
 Chunking
@@ -163,15 +163,20 @@ def _nan_row(case: tuple[Any, ...]) -> dict[str, Any]:
     }
 
 
-def _fill_certificate(row: dict[str, Any], cert: Any) -> None:
-    row.update(f1=cert.gains.f1, f2=cert.gains.f2, k=cert.gains.k,
-               certified_decay_rate=cert.decay_rate, refuted_decay_rate=cert.refuted_rate,
-               worst_case_K=cert.worst_case_K, upper_bound=cert.upper_bound, gap=cert.gap,
-               binding=cert.binding)
+def _fill(row: dict[str, Any], analysis: Any) -> None:
+    from synth.report.summary import analysis_record
+
+    rec = analysis_record(analysis)
+    g = rec["gains"]
+    row.update(f1=g["f1"], f2=g["f2"], k=g["k"],
+               certified_decay_rate=rec["certified_decay_rate"],
+               refuted_decay_rate=rec.get("refuted_decay_rate", math.nan),
+               worst_case_K=rec.get("worst_case_K", math.nan), upper_bound=rec["upper_bound"],
+               gap=rec["gap"], binding=rec.get("binding_condition", ""))
 
 
 def _run_case(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
-    from synth.analysis.certificate import certify_interval
+    from synth.analysis.analyze import analyze
     from synth.model.parameters import Gains, Robot, StiffnessInterval
     from synth.problem import Problem
     from synth.synthesis import synthesize, synthesize_limited
@@ -188,21 +193,20 @@ def _run_case(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
                 "no gains stabilise a sole with K <= Mgl."
             )
         row["upper_bound"] = robot.foot_mode(K_min)
-        interval = StiffnessInterval(K_min, K_max)
+        problem = Problem(robot, StiffnessInterval(K_min, K_max), bounds=GainBounds(*task.bounds),
+                          solver=SolverOptions(*task.solver), name=f"case {case[0]}")
         if task.mode == "synthesize":
-            problem = Problem(robot, interval, bounds=GainBounds(*task.bounds),
-                              solver=SolverOptions(*task.solver), name=f"case {case[0]}")
             with _SOLVE_LOCK:
                 result = (synthesize_limited if task.allow_limited else synthesize)(problem)
-            _fill_certificate(row, result.certificate)
-            row["solver_status"] = result.status.value
+            _fill(row, result.analysis)
+            row["solver_status"] = result.stats.status.value
             row["status"] = "certified" if result.converged else "limited"
         else:
             if task.gains is None:
                 raise ParameterError("evaluate mode needs fixed gains (f1, f2, k).")
-            cert = certify_interval(robot, Gains(*task.gains), interval)
-            _fill_certificate(row, cert)
-            row["status"] = "certified" if cert.robustly_stable else "unstable"
+            analysis = analyze(problem, Gains(*task.gains))
+            _fill(row, analysis)
+            row["status"] = "certified" if analysis.robustly_stable else "unstable"
     except InfeasibleIntervalError as exc:
         row.update(status="infeasible", error=str(exc))
     except ParameterError as exc:

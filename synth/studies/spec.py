@@ -548,6 +548,11 @@ def _read_toml(path: Path, what: str) -> dict[str, Any]:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ProblemFileError(f"cannot read {what} {str(path)!r}: {exc.strerror}.") from None
+    except UnicodeDecodeError as exc:
+        raise ProblemFileError(
+            f"{path}: not a UTF-8 text file (byte {exc.start} cannot be decoded). Save the "
+            f"{what} as UTF-8 text."
+        ) from None
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

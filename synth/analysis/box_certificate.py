@@ -1,0 +1,451 @@
+"""Certificate of a decay rate over a box of uncertain parameters (vertex tests and SOS).
+
+Method: Lienard-Chipart conditions with vertex tests and one sum-of-squares certificate
+---------------------------------------------------------------------------------------
+The closed loop depends on the uncertain parameters through ``p = (K, Mgl, J1, J2)`` (M, g and l
+only through their product; see :mod:`synth.problem.uncertainty`). Multiplied by ``J = J1 + J2`` the
+closed-loop polynomial (Eq. 31, ``synth.model.polynomials.closed_loop_numerators``) reads::
+
+    J P(s) = J s^4 + J k f2 s^3 + (K - Mgl + J k f1 + k J1 K) s^2
+             + k f2 (K - Mgl) s + k f1 (K - Mgl) - k Mgl K
+
+Every coefficient is *multi-affine* in p (affine in each parameter separately), and so is every
+coefficient of the shifted polynomial ``Q(s) = J P(s - a)``, because the shift is linear in the
+coefficients. With a positive leading coefficient, the quartic ``Q`` is Hurwitz (every root of P
+left of ``-a``) iff ``q4, q3, q2, q1, q0 > 0`` and ``D3 = q3 q2 q1 - q4 q1^2 - q3^2 q0 > 0``
+(Lienard-Chipart). So, over the box:
+
+* ``q_i > 0`` on the box iff ``q_i > 0`` at its vertices: a multi-affine function takes its
+  extreme values at vertices. This part is exact and decided in rational arithmetic.
+* ``D3`` is a polynomial in the normalised coordinates ``t in [0, 1]^n`` (degree 2 in (K, Mgl),
+  up to 5 when the inertias are uncertain). Its positivity on the box is proved by a
+  sum-of-squares identity with Schmuedgen/Putinar-type multipliers (cvxpy, Clarabel)::
+
+      D3(t) - gamma = s0(t) + sum_h s_h(t) h(t),   h in {t_i, 1 - t_i} and their pairwise products
+
+  where ``s0`` and ``s_h`` are SOS (Gram matrices ``G >= 0``); maximising ``gamma`` gives the
+  SOS lower bound of ``D3`` on the box. The Gram bases are the monomials of total degree up to
+  the order whose degree in coordinate ``i`` is at most ``ceil(deg_i(D3) / 2)``; any basis gives
+  a valid proof, and this one keeps the program small when the inertias vary. With K alone,
+  ``D3`` is a quadratic in ``t`` and this is Lukacs' theorem: the certificate is then exact, up
+  to the bisection tolerance and margins.
+
+Bisection on the shift ``a`` gives the largest rate this method proves.
+
+Why this method and not vertex LMIs
+    The closed-loop state matrix is not affine in p (``K Mgl / J`` and ``K J1 / J``), and a
+    common quadratic Lyapunov function over a stiffness range of 10x cannot follow the
+    coalescing roots of an optimised loop, so vertex LMIs lose much of the decay rate. The
+    Hurwitz conditions above lose nothing in the coefficients and, for K alone, nothing in D3;
+    the only relaxation is the SOS degree for D3 when two or more parameters vary, and it can be
+    raised (``order``).
+
+Re-verification (what makes a certificate)
+    Only the ``optimal`` status of Clarabel is a candidate. The returned Gram matrices, scalar
+    multipliers and ``gamma`` are then checked in exact rational arithmetic on the exact binary
+    values of the floats: the residual ``r = D3 - gamma - sum(...)`` of the polynomial identity is
+    computed exactly; each Gram matrix ``G`` gets a proven eigenvalue lower bound ``mu`` (an exact
+    LDL^T factorisation of ``G - mu I`` with positive pivots). On ``[0, 1]^n`` every monomial and
+    every ``h`` lies in ``[0, 1]``, so::
+
+        D3(t) >= gamma + sum_G min(mu_G, 0) dim(G) + sum min(lambda, 0) - ||r||_1
+
+    and the certificate holds iff this number is positive. Together with the exact vertex tests
+    of ``q_i`` it is a proof that every root lies left of ``-a`` everywhere in the box.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Any
+
+import numpy as np
+
+from synth.analysis.box_sampling import sampled_box_decay, unit_vertices
+from synth.formulations.sos_program import SOSProof, solve_sos, sos_program
+from synth.model.multipoly import Poly
+from synth.model.parameters import Gains, StiffnessInterval
+from synth.model.polynomials import closed_loop_numerators, hurwitz_minor, taylor_shift
+from synth.problem.uncertainty import COORDINATES, UncertaintyBox
+
+__all__ = [
+    "METHOD",
+    "BoxCertificate",
+    "box_polynomials",
+    "certify_box",
+]
+
+METHOD = "sos-box-lienard-chipart"
+"""Name of the method, as reported in ``certificate.method``."""
+
+
+def box_polynomials(
+    box: UncertaintyBox,
+    interval: StiffnessInterval,
+    gains: Gains,
+    a: float,
+    *,
+    exact: bool = False,
+) -> tuple[tuple[str, ...], list[Poly], Poly]:
+    """Shifted, scaled Hurwitz data over the box as polynomials in normalised coordinates.
+
+    Coordinate ``i`` is ``x_i = lo_i + t_i (hi_i - lo_i)`` with ``t_i`` in [0, 1], for the
+    uncertain coordinates among ``(K, Mgl, J1, J2)``. The polynomial ``Q(w0 z) / (J0 w0^4)`` with
+    ``Q(s) = J P(s - a)`` is Hurwitz in z iff every root of P lies left of ``-a``; ``w0`` and
+    ``J0`` are positive scales (the box's foot-mode bound and its largest J). The model's own
+    :func:`~synth.model.polynomials.closed_loop_numerators` is evaluated on :class:`Poly`
+    coordinates, so Eq. 31 is not written again here.
+
+    Parameters
+    ----------
+    box : UncertaintyBox
+        Robot-parameter box.
+    interval : StiffnessInterval
+        Stiffness interval, N m/rad.
+    gains : Gains
+        Controller gains.
+    a : float
+        Shift (decay rate to test), 1/s.
+    exact : bool, optional
+        Rational arithmetic on the exact binary values of the inputs (default False: floats).
+
+    Returns
+    -------
+    coords : tuple of str
+        Names of the uncertain coordinates, in the order of the polynomial variables.
+    q : list of Poly
+        Scaled coefficients ``[q4, q3, q2, q1, q0]``.
+    d3 : Poly
+        ``D3 = q3 q2 q1 - q4 q1^2 - q3^2 q0``.
+    """
+    conv = Fraction if exact else float
+    ranges = box.coordinate_ranges(interval)
+    coords = box.coordinates(interval)
+    n = len(coords)
+    var: dict[str, Poly] = {}
+    for name in COORDINATES:
+        lo, hi = ranges[name]
+        if name == "Mgl":  # the exact product M g l, not its rounded float
+            lo = conv(box.M[0]) * conv(box.g[0]) * conv(box.l[0])
+            hi = conv(box.M[1]) * conv(box.g[1]) * conv(box.l[1])
+        lo, hi = conv(lo), conv(hi)
+        var[name] = Poly.affine(lo, hi, coords.index(name), n) if name in coords else (
+            Poly.constant(lo, n))
+    f1, f2, k = conv(gains.f1), conv(gains.f2), conv(gains.k)
+    J = var["J1"] + var["J2"]
+    numer = closed_loop_numerators(var["Mgl"], J, var["J1"], k * f1, k * f2, k, var["K"])
+    q = taylor_shift(numer, conv(a))
+    w0 = conv(box.foot_mode_bound(interval))
+    J0 = conv(box.J[1])
+    qs = [qi / (J0 * w0**i) for i, qi in enumerate(q)]
+    d3 = hurwitz_minor(qs[1], qs[2], qs[3], qs[4], q4=qs[0])
+    return coords, qs, d3
+
+
+def _coefficients_positive(qs: list[Poly], n: int) -> bool:
+    """Every multi-affine Hurwitz coefficient positive on the box, from its vertices."""
+    for q in qs:
+        if any(ei > 1 for e in q.terms for ei in e):  # pragma: no cover - structural guarantee
+            raise RuntimeError("a Hurwitz coefficient is not multi-affine; vertex test invalid")
+        if not all(q.at_vertex(v) > 0 for v in unit_vertices(n)):
+            return False
+    return True
+
+
+def _ldl_positive(G: list[list[Fraction]]) -> bool:
+    """Exact test that a symmetric rational matrix is positive definite (LDL^T pivots > 0)."""
+    n = len(G)
+    A = [row[:] for row in G]
+    for k in range(n):
+        piv = A[k][k]
+        if piv <= 0:
+            return False
+        for i in range(k + 1, n):
+            f = A[i][k] / piv
+            if f != 0:
+                Ai, Ak = A[i], A[k]
+                for j in range(k + 1, i + 1):
+                    Ai[j] -= f * Ak[j]
+        for i in range(k + 1, n):
+            for j in range(k + 1, i):
+                A[j][i] = A[i][j]
+    return True
+
+
+def _eig_lower_bound(G: np.ndarray, *, exact: bool) -> Any:
+    """A lower bound on the smallest eigenvalue of ``G`` (proven when ``exact``)."""
+    lam = float(np.linalg.eigvalsh(G)[0])
+    norm = float(np.linalg.norm(G))
+    margin = 1e-11 * max(norm, 1e-300) + 1e-300
+    cand = lam - margin
+    if not exact:
+        return cand - 1e3 * G.shape[0] * np.finfo(float).eps * norm
+    Gx = [[Fraction(float(x)) for x in row] for row in G]
+    for _ in range(8):
+        c = Fraction(cand)
+        shifted = [[Gx[i][j] - (c if i == j else 0) for j in range(len(Gx))]
+                   for i in range(len(Gx))]
+        if _ldl_positive(shifted):
+            return c
+        margin *= 100.0
+        cand = lam - margin
+    return None
+
+
+def _verify(d3: Poly, proof: SOSProof, n: int, order: int, *, exact: bool) -> tuple[bool, float,
+                                                                                  float]:
+    """Check the SOS identity; return (holds, proven lower bound of scaled D3, ||r||_1)."""
+    prog = sos_program(n, order, proof.caps)
+    conv = Fraction if exact else float
+    scale = conv(proof.scale)
+    resid: dict[int, Any] = {}
+    for e, c in d3.terms.items():
+        if e not in prog.index:
+            return (False, -math.inf, math.inf)
+        resid[prog.index[e]] = (c if exact else float(c)) * scale
+    i0 = prog.index[(0,) * n]
+    resid[i0] = resid.get(i0, 0) - conv(proof.gamma)
+    slack: Any = conv(0)
+    abs_terms: float = 0.0
+    for k, i in enumerate(prog.scalar):
+        lam_k = float(proof.lam[k])
+        A = prog.A[i].tocoo()
+        lam_x = conv(lam_k)
+        for r, v in zip(A.row, A.data, strict=True):
+            resid[int(r)] = resid.get(int(r), 0) - int(v) * lam_x
+            abs_terms += abs(v * lam_k)
+        if lam_k < 0:
+            slack += lam_x
+    for G, i in zip(proof.grams, prog.gram_blocks, strict=True):
+        mu = _eig_lower_bound(G, exact=exact)
+        if mu is None:
+            return (False, -math.inf, math.inf)
+        if mu < 0:
+            slack += mu * G.shape[0]
+        A = prog.A[i].tocoo()
+        gv = G.reshape(-1, order="F")
+        if exact:
+            gx = [Fraction(float(x)) for x in gv]
+            for r, c, v in zip(A.row, A.col, A.data, strict=True):
+                resid[int(r)] = resid.get(int(r), 0) - int(v) * gx[c]
+        else:
+            contrib = A @ gv
+            for r in range(len(contrib)):
+                if contrib[r] != 0:
+                    resid[r] = resid.get(r, 0) - float(contrib[r])
+            abs_terms += float(np.sum(np.abs(A) @ np.abs(gv)))
+    r1 = sum(abs(v) for v in resid.values())
+    if not exact:
+        r1 += 1e-13 * (abs_terms + sum(abs(v) for v in d3.terms.values()) * float(scale) + 1.0)
+    bound = conv(proof.gamma) + slack - r1
+    return (bool(bound > 0), float(bound), float(r1))
+
+
+@dataclass(frozen=True, slots=True)
+class BoxCertificate:
+    """Outcome of the convex certificate of fixed gains over a box of uncertain parameters.
+
+    Parameters
+    ----------
+    box : UncertaintyBox
+        Robot-parameter box.
+    interval : StiffnessInterval
+        Stiffness interval, N m/rad.
+    gains : Gains
+        The gains (their exact binary values were certified).
+    certified : bool
+        Whether some decay rate was proven over the whole box.
+    decay_rate : float
+        Proven lower bound on the decay rate over the box, 1/s (NaN if not certified).
+    sampled_decay_rate : float
+        Smallest decay rate found at the box's vertices and centre, 1/s: an upper bound on the
+        true robust rate.
+    upper_bound : float
+        ``min over the box of w = sqrt((K - Mgl)/J)``, 1/s: no gains exceed it.
+    coordinates : tuple of str
+        Uncertain box coordinates, among ``("K", "Mgl", "J1", "J2")``.
+    order : int
+        SOS relaxation order (multipliers of degree up to ``2 * order``).
+    margin : float
+        Proven lower bound of the normalised D3 over the box at ``decay_rate`` (NaN if not
+        certified).
+    residual : float
+        ``||r||_1`` of the exact polynomial-identity residual at ``decay_rate``.
+    solves : int
+        Conic solves run.
+    reason : str
+        Why the certificate failed (empty when certified).
+    wall_time : float
+        Time taken, s.
+    method : str
+        :data:`METHOD`.
+    """
+
+    box: UncertaintyBox
+    interval: StiffnessInterval
+    gains: Gains
+    certified: bool
+    decay_rate: float
+    sampled_decay_rate: float
+    upper_bound: float
+    coordinates: tuple[str, ...]
+    order: int
+    margin: float
+    residual: float
+    solves: int
+    reason: str
+    wall_time: float
+    method: str = METHOD
+
+    @property
+    def robustly_stable(self) -> bool:
+        """Whether the gains are proven to stabilise every point of the box."""
+        return self.certified and self.decay_rate > 0.0
+
+    @property
+    def gap(self) -> float:
+        """``upper_bound - decay_rate``, 1/s: how far the proven rate is from the best any gains
+        could reach (the same meaning as :attr:`IntervalCertificate.gap`)."""
+        return self.upper_bound - self.decay_rate if self.certified else math.nan
+
+    @property
+    def sampling_gap(self) -> float:
+        """``sampled_decay_rate - decay_rate``, 1/s: how much the proof may leave on the table."""
+        return self.sampled_decay_rate - self.decay_rate if self.certified else math.nan
+
+
+def _default_order(box: UncertaintyBox, interval: StiffnessInterval, gains: Gains) -> int:
+    w = box.foot_mode_bound(interval)
+    deg = max(box_polynomials(box, interval, gains, a)[2].degree for a in (0.0, 0.37 * w))
+    return max(1, math.ceil(deg / 2))
+
+
+def _check(box: UncertaintyBox, interval: StiffnessInterval, gains: Gains, a: float,
+           order: int, *, exact: bool) -> tuple[bool, str, float, float, int]:
+    """(holds, reason, margin, residual, solves) for shift ``a``."""
+    coords, qs, d3 = box_polynomials(box, interval, gains, a, exact=exact)
+    n = len(coords)
+    if not _coefficients_positive(qs, n):
+        return (False, "a Hurwitz coefficient is not positive at some vertex", math.nan,
+                math.nan, 0)
+    if n == 0:
+        value = d3.terms.get((), 0)
+        ok = bool(value > 0)
+        return (ok, "" if ok else "D3 is not positive", float(value), 0.0, 0)
+    d3f = d3 if not exact else d3.map_coefficients(float)
+    _status, proof, reason = solve_sos(d3f, order)
+    if proof is None:
+        return (False, reason, math.nan, math.nan, 1)
+    ok, bound, r1 = _verify(d3, proof, n, order, exact=exact)
+    if not ok:
+        return (False, f"re-check failed: proven bound {bound:.3g} <= 0", bound, r1, 1)
+    return (True, "", bound, r1, 1)
+
+
+def certify_box(
+    box: UncertaintyBox,
+    gains: Gains,
+    interval: StiffnessInterval,
+    *,
+    order: int | None = None,
+    rtol: float = 1e-6,
+    max_solves: int = 80,
+) -> BoxCertificate:
+    """Prove a lower bound on the decay rate of ``gains`` at every point of the box.
+
+    Bisection on the shift ``a``: each step proves (or fails to prove) that every closed-loop
+    root lies left of ``-a`` for all parameters in the box, by exact vertex tests of the shifted
+    coefficients and a re-verified SOS certificate of D3 (see the module docstring). The final
+    rate is re-proven in exact rational arithmetic.
+
+    Parameters
+    ----------
+    box : UncertaintyBox
+        Robot-parameter box.
+    gains : Gains
+        Controller gains.
+    interval : StiffnessInterval
+        Stiffness interval, N m/rad; ``K_min`` must exceed the box's largest Mgl.
+    order : int, optional
+        SOS relaxation order; default ``ceil(deg(D3) / 2)`` (1 for K and Mgl).
+    rtol : float, optional
+        Bisection tolerance, relative to the foot-mode bound (default 1e-6).
+    max_solves : int, optional
+        Cap on conic solves (default 80).
+
+    Returns
+    -------
+    BoxCertificate
+        ``certified`` is False when no rate could be proven (solver status other than
+        ``optimal``, a failed re-check, or gains unstable somewhere in the box).
+
+    Raises
+    ------
+    InfeasibleIntervalError
+        If ``K_min`` does not exceed the largest Mgl in the box.
+    """
+    t0 = time.perf_counter()
+    w_bound = box.foot_mode_bound(interval)
+    if order is None:
+        order = _default_order(box, interval, gains)
+    order = int(order)
+    sampled, _ = sampled_box_decay(box, interval, gains)
+    coords = box.coordinates(interval)
+    solves = 0
+    reasons: list[str] = []
+    a_fail = min(sampled, w_bound)
+    span = max(0.05 * abs(a_fail), 1e-3 * w_bound)
+    a_ok = None
+    best: tuple[float, float] = (math.nan, math.nan)
+    for _ in range(12):
+        a_try = a_fail - span
+        ok, reason, margin, resid, ns = _check(box, interval, gains, a_try, order, exact=False)
+        solves += ns
+        if ok:
+            a_ok, best = a_try, (margin, resid)
+            break
+        reasons.append(reason)
+        a_fail = a_try
+        span *= 4.0
+    if a_ok is not None:
+        while a_fail - a_ok > rtol * w_bound and solves < max_solves:
+            mid = 0.5 * (a_ok + a_fail)
+            ok, reason, margin, resid, ns = _check(box, interval, gains, mid, order, exact=False)
+            solves += ns
+            if ok:
+                a_ok, best = mid, (margin, resid)
+            else:
+                a_fail = mid
+        # The proof of record: exact rational re-check, stepping down if rounding bites.
+        step = max(a_fail - a_ok, rtol * w_bound)
+        proven = None
+        for _ in range(6):
+            ok, reason, margin, resid, ns = _check(box, interval, gains, a_ok, order, exact=True)
+            solves += ns
+            if ok:
+                proven, best = a_ok, (margin, resid)
+                break
+            reasons.append(f"exact re-check: {reason}")
+            a_ok -= step
+            step *= 4.0
+        a_ok = proven
+    certified = a_ok is not None
+    return BoxCertificate(
+        box=box,
+        interval=interval,
+        gains=gains,
+        certified=certified,
+        decay_rate=float(a_ok) if certified else math.nan,
+        sampled_decay_rate=sampled,
+        upper_bound=w_bound,
+        coordinates=coords,
+        order=order,
+        margin=best[0] if certified else math.nan,
+        residual=best[1] if certified else math.nan,
+        solves=solves,
+        reason="" if certified else ("; ".join(dict.fromkeys(reasons)) or "no rate proven"),
+        wall_time=time.perf_counter() - t0,
+    )

@@ -1,0 +1,175 @@
+"""Robust synthesis over a box of uncertain parameters: scenario NLP, exchange loop, convex proof.
+
+1. Scenarios start as the vertices of the box in the coordinates ``(K, Mgl, J1, J2)`` that vary.
+2. The NLP (:mod:`synth.formulations.robust_nlp`) maximises the decay rate at the scenarios,
+   from closed-form starts (the single-K optima of the heaviest, largest-inertia robot in the
+   box; :func:`synth.synthesis.exchange.start_gains`).
+3. Each solution is searched for its worst point (vertices, centre, random points, then a
+   bounded Nelder-Mead polish, :func:`synth.analysis.box_sampling.worst_point_search`). If the
+   worst point's decay rate is below the NLP's value, that point becomes a scenario and the NLP
+   is solved again (the shared exchange loop, :mod:`synth.synthesis.exchange`).
+4. The best gains (by sampled worst case) are certified by the box certificate
+   (:mod:`synth.analysis.box_certificate`).
+
+The result reports the sampled worst case (an upper bound on the true robust rate) and the
+certified bound (a proven lower bound) side by side.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from synth.analysis.analyze import analyze
+from synth.analysis.box_sampling import box_points, unit_vertices, worst_point_search
+from synth.errors import SolverError
+from synth.formulations.robust_nlp import NLPScaling, NLPSolution, decay_nlp
+from synth.model.parameters import Gains, Robot
+from synth.problem import Problem
+from synth.problem.uncertainty import UncertaintyBox
+from synth.status import CONVERGED, SolverStats, SolverStatus
+from synth.synthesis.exchange import (
+    Candidate,
+    Evaluation,
+    Exchange,
+    Point,
+    multi_start,
+    start_gains,
+)
+from synth.synthesis.interval import refuse_tables
+from synth.synthesis.result import SynthesisResult
+
+__all__ = ["METHOD", "TABLES", "synthesize_box"]
+
+METHOD = "box-scenario-nlp-exchange"
+"""Name of the method, as reported in ``result.method``."""
+
+TABLES: frozenset[str] = frozenset({"uncertainty", "foot"})
+"""Optional problem tables this method honours."""
+
+_MAX_SCENARIOS = 40
+
+
+def heavy_robot(box: UncertaintyBox) -> Robot:
+    """The robot at the top of every interval of the box (largest Mgl and inertias).
+
+    Parameters
+    ----------
+    box : UncertaintyBox
+        Robot-parameter box.
+
+    Returns
+    -------
+    Robot
+        M, g, l, J1, J2 each at its upper end.
+    """
+    return Robot(M=box.M[1], g=box.g[1], l=box.l[1], J1=box.J1[1], J2=box.J2[1])
+
+
+class _BoxExchange:
+    def __init__(self, problem: Problem, samples: int, seed: int) -> None:
+        box, iv = problem.uncertainty, problem.interval
+        assert box is not None
+        self.problem, self.box, self.samples, self.seed = problem, box, samples, seed
+        w0 = box.foot_mode_bound(iv)
+        self.scaling = NLPScaling(w0, w0 * w0 * box.J[1] / (iv.K_min * box.J1[1]), box.Mgl[1])
+        coords = box.coordinates(iv)
+        n = len(coords)
+        t = np.array(unit_vertices(n), dtype=float).reshape(-1, n)
+        self.vertices = tuple(tuple(float(v) for v in p) for p in box_points(box, iv, t, coords))
+
+    def solve(self, points: tuple[Point, ...], gains: Gains, a: float) -> NLPSolution:
+        p, b = self.problem, self.problem.bounds
+        nlp = decay_nlp(len(points), max_iter=p.solver.max_iter, tol=p.solver.tol)
+        sol = nlp.solve(np.array(points), gains, a, scaling=self.scaling,
+                        f1_range=(b.f1_min, b.f1_max), f2_range=(b.f2_min, b.f2_max),
+                        k_range=(b.k_min, b.k_max))
+        return sol if sol.gains is None else replace(sol, gains=b.clip(sol.gains))
+
+    def evaluate(self, gains: Gains) -> Evaluation:
+        rate, point = worst_point_search(self.box, self.problem.interval, gains,
+                                         samples=self.samples, seed=self.seed)
+        return Evaluation(rate, tuple(float(v) for v in point))
+
+    def add_point(self, points: tuple[Point, ...], ev: Evaluation) -> tuple[Point, ...] | None:
+        if ev.point is None or len(points) >= _MAX_SCENARIOS:
+            return None
+        return (*points, ev.point)
+
+    def start_rate(self, ev: Evaluation) -> float:
+        return ev.rate - 0.05 * abs(ev.rate) - 1e-3 * self.scaling.w0
+
+    def exchange(self) -> Exchange:
+        return Exchange(initial_points=self.vertices, solve=self.solve, evaluate=self.evaluate,
+                        add_point=self.add_point, start_rate=self.start_rate,
+                        tolerance=1e-9 * self.scaling.w0,
+                        rounds=self.problem.solver.exchange_rounds)
+
+
+def synthesize_box(problem: Problem, *, samples: int = 2000, seed: int = 0,
+                   strict: bool = True) -> SynthesisResult:
+    """Maximise the decay rate over the problem's uncertainty box and certify the result.
+
+    Parameters
+    ----------
+    problem : Problem
+        A problem with an ``[uncertainty]`` box.
+    samples : int, optional
+        Random points per worst-point search (default 2000).
+    seed : int, optional
+        Seed of the searches.
+    strict : bool, optional
+        Prefer gains from converged solves (default); with ``False`` a solve that hit a limit
+        may give the result (``result.converged`` is then False).
+
+    Returns
+    -------
+    SynthesisResult
+        The gains, their box certificate (``result.certificate``) and the sampled worst case
+        (``result.sampled_decay_rate``).
+
+    Raises
+    ------
+    ParameterError
+        If the problem has no uncertainty box, or a table this method cannot honour.
+    SolverError
+        If no NLP solve gives gains within the bounds that are stable at the sampled points.
+    """
+    refuse_tables(problem, TABLES, "synthesize_box", "synth.synthesize(problem)")
+    if problem.uncertainty is None:
+        from synth.errors import ParameterError
+
+        raise ParameterError(
+            f"synthesize_box needs a problem with an [uncertainty] table; {problem.name!r} has "
+            "none. Use synth.synthesize(problem), which picks the method from the problem."
+        )
+    t0 = time.perf_counter()
+    bx = _BoxExchange(problem, samples, seed)
+    starts = start_gains(heavy_robot(bx.box), problem.interval, problem.solver.starts)
+    run = multi_start(bx.exchange(), starts)
+    stable = [c for c in run.candidates if c.evaluation.rate > 0]
+    converged = [c for c in stable if c.solution.status in CONVERGED]
+    pool = converged if (strict or converged) else stable
+    if not pool:
+        statuses = ", ".join(sorted(set(run.statuses))) or "failed"
+        raise SolverError(
+            f"box synthesis found no gains stable at the sampled points for {problem.name!r} "
+            f"(solver outcomes: {statuses}). Narrow the uncertainty intervals or the "
+            "stiffness interval, widen the gain bounds, or raise [solver] starts.",
+            status=SolverStatus.FAILED,
+        )
+    best: Candidate = max(pool, key=lambda c: c.evaluation.rate)
+    rate, _ = worst_point_search(bx.box, problem.interval, best.gains, samples=10 * samples,
+                                 polish=5, seed=seed + 1)
+    analysis = analyze(problem, best.gains)
+    sampled = min(rate, best.evaluation.rate, analysis.certificate.sampled_decay_rate)
+    stats = SolverStats(status=best.solution.status, return_status=best.solution.return_status,
+                        solves=run.solves, iterations=run.iterations,
+                        wall_time=time.perf_counter() - t0)
+    return SynthesisResult(problem=problem, gains=best.gains, analysis=analysis, method=METHOD,
+                           stats=stats, source="nlp", solver_decay_rate=best.solution.decay_rate,
+                           points=best.points, sampled_decay_rate=sampled if math.isfinite(
+                               sampled) else math.nan)

@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 
 from synth.model.parameters import Gains, Robot, StiffnessInterval
+from synth.model.polynomials import plant_coefficients
 
 __all__ = [
     "ZeroDynamicsCheck",
@@ -39,7 +40,11 @@ def eq20_f1_bound(robot: Robot, K: float) -> float:
     Mgl = robot.Mgl
     if math.isinf(K):
         return Mgl
-    return math.inf if K <= Mgl else Mgl * K / (K - Mgl)
+    if K <= Mgl:
+        return math.inf
+    # c0 = k (a1 - a2 f1) > 0 (Eq. 31) <=> f1 > a1 / a2 = Mgl K / (K - Mgl)
+    a1, a2, _ = plant_coefficients(Mgl, robot.J, robot.J1, K)
+    return a1 / a2
 
 
 def eq30_K_boundary(robot: Robot, f1: float) -> float:

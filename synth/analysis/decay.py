@@ -11,12 +11,13 @@ import numpy as np
 
 from synth.model.parameters import Gains, Robot, StiffnessInterval
 from synth.model.plant import closed_loop_matrix
-from synth.model.polynomials import closed_loop_coefficients
+from synth.model.polynomials import closed_loop_coefficients, plant_coefficients
 
 __all__ = [
     "decay_rate_at",
     "decay_rates",
     "declustered_optimum",
+    "gains_for_coefficients",
     "nominal_optimum",
     "polynomial_decay_rates",
     "upper_bound",
@@ -122,9 +123,36 @@ def nominal_optimum(robot: Robot, K: float) -> Gains:
         ``k = 4 w^4 J / (K (J1 w^2 + Mgl))``, ``f2 = 4 w / k``, ``f1 = (5 w^2 - k J1 K / J) / k``.
     """
     w = robot.foot_mode(K)
-    J = robot.J
-    k = 4.0 * w**4 * J / (K * (robot.J1 * w**2 + robot.Mgl))
-    return Gains(f1=(5.0 * w**2 - k * robot.J1 * K / J) / k, f2=4.0 * w / k, k=k)
+    # (s + w)^4: c3 = 4 w, c2 = 6 w^2, c0 = w^4 (and c1 = 4 w^3 = c3 w^2 follows)
+    return gains_for_coefficients(robot, K, c3=4.0 * w, c2=6.0 * w**2, c0=w**4)
+
+
+def gains_for_coefficients(robot: Robot, K: float, *, c3: float, c2: float, c0: float) -> Gains:
+    """The gains whose closed loop at stiffness K has the coefficients ``c3``, ``c2``, ``c0``.
+
+    Eq. 31 gives ``c3 = k f2``, ``c2 = k f1 - a2 + k b1`` and ``c0 = k a1 - a2 k f1`` with the
+    plant coefficients ``(a1, a2, b1)`` of :func:`synth.model.polynomials.plant_coefficients`:
+    linear in ``(k f1, k)`` once ``c3`` fixes ``k f2``. (``c1 = -a2 c3`` for every choice of
+    gains, so it cannot be chosen.)
+
+    Parameters
+    ----------
+    robot : Robot
+        Robot parameters.
+    K : float
+        Sole stiffness, N m/rad.
+    c3, c2, c0 : float
+        Wanted coefficients of s^3 (1/s), s^2 (1/s^2) and s^0 (1/s^4).
+
+    Returns
+    -------
+    Gains
+        The unique gains with these coefficients.
+    """
+    a1, a2, b1 = plant_coefficients(robot.Mgl, robot.J, robot.J1, K)
+    k = (c0 + a2 * (c2 + a2)) / (a1 + a2 * b1)
+    kf1 = c2 + a2 - b1 * k
+    return Gains(f1=kf1 / k, f2=c3 / k, k=k)
 
 
 def declustered_optimum(
@@ -156,15 +184,8 @@ def declustered_optimum(
         Gains whose closed loop at K is ``(s^2 + 2 a s + a^2 + b1^2)(s^2 + 2 a s + a^2 + b2^2)``.
     """
     w = robot.foot_mode(K)
-    J = robot.J
     a = w * (1.0 - shortfall)
     total = 2.0 * (w * w - a * a)
     b1sq, b2sq = total * split / (1.0 + split), total / (1.0 + split)
-    c3 = 4.0 * a
-    c2 = 6.0 * a * a + b1sq + b2sq
-    c0 = (a * a + b1sq) * (a * a + b2sq)
-    # c2 = w^2 + k f1 + k J1 K / J and c0 = w^2 k f1 - k Mgl K / J: linear in (k f1, k)
-    w2, A, B = w * w, robot.J1 * K / J, robot.Mgl * K / J
-    k = (w2 * (c2 - w2) - c0) / (w2 * A + B)
-    kf1 = c2 - w2 - A * k
-    return Gains(f1=kf1 / k, f2=c3 / k, k=k)
+    return gains_for_coefficients(robot, K, c3=4.0 * a, c2=6.0 * a * a + b1sq + b2sq,
+                                  c0=(a * a + b1sq) * (a * a + b2sq))

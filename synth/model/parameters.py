@@ -113,7 +113,9 @@ class Robot:
             raise InfeasibleIntervalError(
                 f"K = {K!r} N m/rad is not above Mgl = {self.Mgl!r} N m/rad: no gains stabilise it."
             )
-        return math.sqrt((K - self.Mgl) / self.J)
+        from synth.model.polynomials import plant_coefficients
+
+        return math.sqrt(-plant_coefficients(self.Mgl, self.J, self.J1, K)[1])
 
 
 @dataclass(frozen=True, slots=True)

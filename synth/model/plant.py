@@ -17,7 +17,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from synth.model.parameters import Gains, Robot
-from synth.model.polynomials import closed_loop_coefficients, zero_dynamics_coefficients
+from synth.model.polynomials import (
+    closed_loop_coefficients,
+    plant_coefficients,
+    zero_dynamics_coefficients,
+)
 
 if TYPE_CHECKING:
     import control
@@ -49,18 +53,19 @@ def open_loop_matrices(robot: Robot, K: float) -> tuple[np.ndarray, np.ndarray]:
     Returns
     -------
     A, B : numpy.ndarray
-        ``a1 = -K Mgl / J``, ``a2 = (Mgl - K) / J``, ``b1 = K J1 / J``.
+        ``a1 = -K Mgl / J``, ``a2 = (Mgl - K) / J``, ``b1 = K J1 / J``
+        (:func:`synth.model.polynomials.plant_coefficients`).
     """
-    J, Mgl = robot.J, robot.Mgl
+    a1, a2, b1 = plant_coefficients(robot.Mgl, robot.J, robot.J1, K)
     A = np.array(
         [
             [0.0, 1.0, 0.0, 0.0],
             [0.0, 0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0, 1.0],
-            [-K * Mgl / J, 0.0, (Mgl - K) / J, 0.0],
+            [a1, 0.0, a2, 0.0],
         ]
     )
-    B = np.array([[0.0], [1.0], [0.0], [K * robot.J1 / J]])
+    B = np.array([[0.0], [1.0], [0.0], [b1]])
     return A, B
 
 

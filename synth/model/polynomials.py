@@ -22,6 +22,8 @@ __all__ = [
     "closed_loop_coefficients",
     "closed_loop_numerators",
     "hurwitz_minor",
+    "plant_coefficients",
+    "plant_numerators",
     "shift_coefficients",
     "taylor_shift",
     "zero_dynamics_coefficients",
@@ -30,14 +32,67 @@ __all__ = [
 T = TypeVar("T")
 
 
+def plant_numerators(Mgl: Any, J1: Any, K: Any) -> tuple[Any, Any, Any]:
+    """``J`` times the coefficients of the linearised foot dynamics (Eq. 13-14).
+
+    ``tau_ddot = a1 theta + a2 tau + b1 theta_ddot`` with ``a1 = -K Mgl / J``,
+    ``a2 = (Mgl - K) / J`` and ``b1 = K J1 / J``. This is the one place where the plant is
+    written: the state matrix (:func:`synth.model.plant.open_loop_matrices`), the closed-loop
+    polynomial (Eq. 31) and the zero dynamics (Eq. 19) all derive from it, so a change of sign
+    is a one-line edit. The sign of ``a2`` is the corrected one (the printed Eq. 13 has it
+    reversed; ``docs/derivation.md``).
+
+    Parameters
+    ----------
+    Mgl : number
+        Gravity stiffness M*g*l, N m/rad.
+    J1 : number
+        Link inertia, kg m^2.
+    K : number
+        Sole stiffness, N m/rad.
+
+    Returns
+    -------
+    tuple
+        ``(J a1, J a2, J b1)``.
+    """
+    return (-K * Mgl, Mgl - K, K * J1)
+
+
+def plant_coefficients(Mgl: Any, J: Any, J1: Any, K: Any) -> tuple[Any, Any, Any]:
+    """Coefficients ``(a1, a2, b1)`` of the linearised foot dynamics (Eq. 14).
+
+    :func:`plant_numerators` divided by ``J``.
+
+    Parameters
+    ----------
+    Mgl : number
+        Gravity stiffness M*g*l, N m/rad.
+    J : number
+        Total inertia J1 + J2, kg m^2.
+    J1 : number
+        Link inertia, kg m^2.
+    K : number
+        Sole stiffness, N m/rad.
+
+    Returns
+    -------
+    tuple
+        ``(a1, a2, b1)`` in 1/s^2, 1/s^2 and N m/rad.
+    """
+    n1, n2, nb = plant_numerators(Mgl, J1, K)
+    return n1 / J, n2 / J, nb / J
+
+
 def closed_loop_numerators(
     Mgl: Any, J: Any, J1: Any, kf1: Any, kf2: Any, k: Any, K: Any
 ) -> tuple[Any, Any, Any, Any, Any]:
     """Coefficients of ``J P(s)``, the closed-loop polynomial of Eq. 31 times ``J``.
 
-    This is the one place where Eq. 31 is written (with the corrected sign of Eq. 13, see
-    ``docs/derivation.md``). It uses no division, so it also serves polynomial arithmetic over
-    parameter boxes (:mod:`synth.model.multipoly`), where ``J`` itself varies.
+    With ``u = theta_ddot = -k (f1 theta + f2 theta_dot + tau)`` and the plant of
+    :func:`plant_numerators`, ``P(s) = (s^2 - a2)(s^2 + k f2 s + k f1) + k (a1 + b1 s^2)``. The
+    form uses no division, so it also serves polynomial arithmetic over parameter boxes
+    (:mod:`synth.model.multipoly`), where ``J`` itself varies.
 
     Parameters
     ----------
@@ -61,8 +116,8 @@ def closed_loop_numerators(
     tuple
         ``(J, J c3, J c2, J c1, J c0)``, highest power first.
     """
-    KmM = K - Mgl
-    return (J, J * kf2, KmM + J * kf1 + k * J1 * K, kf2 * KmM, kf1 * KmM - k * Mgl * K)
+    Ja1, Ja2, Jb1 = plant_numerators(Mgl, J1, K)
+    return (J, J * kf2, J * kf1 - Ja2 + k * Jb1, -Ja2 * kf2, k * Ja1 - Ja2 * kf1)
 
 
 def closed_loop_coefficients(
@@ -192,4 +247,6 @@ def zero_dynamics_coefficients(
     tuple
         Four coefficients, highest power first.
     """
-    return (f2 * J, f1 * J + J1 * K, f2 * (K - Mgl), f1 * (K - Mgl) - Mgl * K)
+    # The k -> infinity limit of P(s) / k: (s^2 - a2)(f2 s + f1) + a1 + b1 s^2, times J.
+    Ja1, Ja2, Jb1 = plant_numerators(Mgl, J1, K)
+    return (f2 * J, f1 * J + Jb1, -Ja2 * f2, Ja1 - Ja2 * f1)

@@ -24,3 +24,18 @@ def test_import_is_light():
     code = "import sys, synth; print(','.join(m for m in ('numpy', 'casadi') if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0 and out.stdout.strip() == ""
+
+
+def test_version_is_in_one_place():
+    """pyproject.toml reads the version from synth.__version__; the CLI prints the same."""
+    import tomllib
+    from importlib.metadata import version
+    from pathlib import Path
+
+    meta = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())
+    assert "version" not in meta["project"] and "version" in meta["project"]["dynamic"]
+    assert meta["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "synth.__version__"}
+    assert version("synth") == synth.__version__
+    out = subprocess.run([sys.executable, "-m", "synth.cli", "--version"], capture_output=True,
+                         text=True)
+    assert out.stdout.strip() == f"synth {synth.__version__}"

@@ -28,7 +28,9 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, object]]:
         description="Certified robust gain synthesis for ZMP balance control of humanoid robots "
         "with compliant soles.",
     )
-    parser.add_argument("--version", action="version", version="synth 0.1.0")
+    from synth import __version__
+
+    parser.add_argument("--version", action="version", version=f"synth {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     modules = {}
     for name in COMMANDS:
@@ -54,7 +56,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     parser, modules = _parser()
     args = parser.parse_args(argv)
-    from synth.errors import SolverError, SynthInputError
+    from synth.errors import CertificateError, SolverError, SynthInputError
 
     try:
         return int(modules[args.command].run(args))
@@ -63,6 +65,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INPUT
     except SolverError as exc:
         print(f"synth: solver failure: {exc}", file=sys.stderr)
+        return EXIT_SOLVER
+    except CertificateError as exc:
+        print(f"synth: certificate failure: {exc}", file=sys.stderr)
         return EXIT_SOLVER
     except KeyboardInterrupt:
         print("synth: interrupted", file=sys.stderr)

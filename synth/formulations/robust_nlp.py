@@ -348,6 +348,8 @@ class DecayNLP:
             Gains, the solver's rate and its status.
         """
         pts = np.asarray(points, dtype=float).reshape(self.n, 4)
+        if not (math.isfinite(a0) and np.all(np.isfinite(pts))):
+            return NLPSolution(None, math.nan, SolverStatus.FAILED, "non-finite start", 0)
         w0, k_scale = scaling.w0, scaling.k_scale
         kf1, kf2, k = start.k * start.f1, start.k * start.f2, start.k
         x0 = [kf1 / w0**2, kf2 / w0, k / k_scale, a0 / w0]

@@ -11,7 +11,18 @@ from dataclasses import dataclass
 
 from synth.errors import InfeasibleIntervalError, ParameterError
 
-__all__ = ["Gains", "Robot", "StiffnessInterval", "as_real"]
+__all__ = [
+    "GAIN_PARAMETERS",
+    "K_MAX_RATIO",
+    "PARAMETERS",
+    "ROBOT_PARAMETERS",
+    "STIFFNESS",
+    "Gains",
+    "ParameterSpec",
+    "Robot",
+    "StiffnessInterval",
+    "as_real",
+]
 
 
 def as_real(name: str, value: object, *, where: str = "") -> float:
@@ -43,13 +54,83 @@ def as_real(name: str, value: object, *, where: str = "") -> float:
     return x
 
 
-def _positive(name: str, value: object, unit: str) -> float:
-    x = as_real(name, value)
-    if x <= 0.0:
-        raise ParameterError(
-            f"{name} must be positive ({unit}), got {x!r}. Give a value greater than zero."
-        )
-    return x
+@dataclass(frozen=True, slots=True)
+class ParameterSpec:
+    """Name, unit and valid range of one parameter: declared once, used by every reader.
+
+    Parameters
+    ----------
+    name : str
+        The name used in problem files, studies and the API.
+    unit : str
+        SI unit, for messages.
+    description : str
+        What it is.
+    upper : float, optional
+        Largest allowed value (default: any finite number). Every parameter is positive.
+    """
+
+    name: str
+    unit: str
+    description: str
+    upper: float = math.inf
+
+    def check(self, value: object, *, label: str = "", where: str = "") -> float:
+        """Return ``value`` as a float in the valid range, or raise a :class:`ParameterError`.
+
+        Parameters
+        ----------
+        value : object
+            The value to check.
+        label : str, optional
+            Name to use in the message instead of :attr:`name` (e.g. ``"K_min"``).
+        where : str, optional
+            Where it came from, for the message.
+
+        Returns
+        -------
+        float
+            The value.
+        """
+        name = label or self.name
+        x = as_real(name, value, where=where)
+        place = f" in {where}" if where else ""
+        if not 0.0 < x <= self.upper:
+            limit = f" and at most {self.upper:g}" if math.isfinite(self.upper) else ""
+            raise ParameterError(
+                f"{name}{place} must be positive{limit} ({self.description}, {self.unit}), "
+                f"got {x!r}. Give a value in that range."
+            )
+        return x
+
+
+ROBOT_PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("M", "kg", "total mass"),
+    ParameterSpec("g", "m/s^2", "gravitational acceleration"),
+    ParameterSpec("l", "m", "height of the centre of mass above the ankle"),
+    ParameterSpec("J1", "kg m^2", "inertia of the link about the ankle"),
+    ParameterSpec("J2", "kg m^2", "inertia of the foot"),
+)
+"""The robot's parameters (seed Table 1), in the order of :class:`Robot`."""
+
+STIFFNESS = ParameterSpec("K", "N m/rad", "sole stiffness", upper=1e15)
+"""The sole stiffness. Beyond 1e15 N m/rad the sole is rigid for every gain that matters, and
+the certificates' floating-point screening would overflow."""
+
+K_MAX_RATIO = 1e9
+"""Largest ``K_max / K_min`` of a stiffness interval (a wider one is a rigid sole at its top
+end; split it into several problems)."""
+
+GAIN_PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("f1", "N m/rad", "angle gain of the desired ZMP"),
+    ParameterSpec("f2", "N m s/rad", "angular-rate gain of the desired ZMP"),
+    ParameterSpec("k", "rad/(N m s^2)", "ZMP compensation gain"),
+)
+"""The controller gains (seed Eq. 15-18)."""
+
+PARAMETERS: dict[str, ParameterSpec] = {
+    p.name: p for p in (*ROBOT_PARAMETERS, STIFFNESS, *GAIN_PARAMETERS)}
+"""Every parameter by name."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -77,9 +158,8 @@ class Robot:
     J2: float
 
     def __post_init__(self) -> None:
-        for name, unit in (("M", "kg"), ("g", "m/s^2"), ("l", "m"), ("J1", "kg m^2"),
-                           ("J2", "kg m^2")):
-            object.__setattr__(self, name, _positive(name, getattr(self, name), unit))
+        for spec in ROBOT_PARAMETERS:
+            object.__setattr__(self, spec.name, spec.check(getattr(self, spec.name)))
 
     @classmethod
     def paper(cls) -> Robot:
@@ -134,12 +214,18 @@ class StiffnessInterval:
     K_max: float
 
     def __post_init__(self) -> None:
-        lo = _positive("K_min", self.K_min, "N m/rad")
-        hi = _positive("K_max", self.K_max, "N m/rad")
+        lo = STIFFNESS.check(self.K_min, label="K_min")
+        hi = STIFFNESS.check(self.K_max, label="K_max")
         if lo > hi:
             raise ParameterError(
                 f"the stiffness interval needs K_min <= K_max, got K_min = {lo!r} and "
                 f"K_max = {hi!r} N m/rad. Swap them, or set both equal for a nominal design."
+            )
+        if hi > K_MAX_RATIO * lo:
+            raise ParameterError(
+                f"the stiffness interval [{lo!r}, {hi!r}] N m/rad spans a factor "
+                f"{hi / lo:.3g}; at most {K_MAX_RATIO:g} is supported (a sole that much stiffer "
+                "is rigid for any useful gains). Split it into narrower problems."
             )
         object.__setattr__(self, "K_min", lo)
         object.__setattr__(self, "K_max", hi)

@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from synth.errors import ParameterError, ProblemFileError
-from synth.model.parameters import Gains, Robot, StiffnessInterval, as_real
+from synth.model.parameters import ROBOT_PARAMETERS, Gains, Robot, StiffnessInterval, as_real
 from synth.problem.uncertainty import UncertaintyBox, box_from_tables
 
 __all__ = ["GainBounds", "Problem", "SolverOptions", "load_problem", "problem_from_dict"]
@@ -246,11 +246,11 @@ class Problem:
 
 
 _TABLES: dict[str, tuple[str, ...]] = {
-    "robot": ("M", "g", "l", "J1", "J2"),
+    "robot": tuple(p.name for p in ROBOT_PARAMETERS),
     "stiffness": ("K_min", "K_max"),
     "bounds": tuple(f.name for f in fields(GainBounds)),
     "solver": tuple(f.name for f in fields(SolverOptions)),
-    "uncertainty": ("M", "g", "l", "J1", "J2"),
+    "uncertainty": tuple(p.name for p in ROBOT_PARAMETERS),
 }
 _REQUIRED = ("robot", "stiffness")
 _TOP_KEYS = ("name",)

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from synth.errors import InfeasibleIntervalError, ParameterError, ProblemFileError
+from synth.model.parameters import ROBOT_PARAMETERS as _ROBOT_SPECS
 from synth.model.parameters import Robot, StiffnessInterval, as_real
 
 __all__ = [
@@ -40,13 +41,14 @@ __all__ = [
     "box_from_tables",
 ]
 
-ROBOT_PARAMETERS: tuple[str, ...] = ("M", "g", "l", "J1", "J2")
-"""Robot parameters that may be uncertain, in this order."""
+ROBOT_PARAMETERS: tuple[str, ...] = tuple(p.name for p in _ROBOT_SPECS)
+"""Robot parameters that may be uncertain, in this order (declared in
+:data:`synth.model.parameters.ROBOT_PARAMETERS`)."""
 
 COORDINATES: tuple[str, ...] = ("K", "Mgl", "J1", "J2")
 """Coordinates of the parameter box the closed loop depends on, in this order."""
 
-_UNITS = {"M": "kg", "g": "m/s^2", "l": "m", "J1": "kg m^2", "J2": "kg m^2"}
+_UNITS = {p.name: p.unit for p in _ROBOT_SPECS}
 
 
 def _interval(name: str, value: object, *, where: str = "") -> tuple[float, float]:

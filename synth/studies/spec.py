@@ -54,7 +54,7 @@ from typing import Any
 import numpy as np
 
 from synth.errors import ParameterError, ProblemFileError
-from synth.model.parameters import Gains, Robot, as_real
+from synth.model.parameters import ROBOT_PARAMETERS, STIFFNESS, Gains, Robot, as_real
 from synth.problem import GainBounds, Problem, SolverOptions, problem_from_dict
 
 __all__ = [
@@ -71,7 +71,8 @@ __all__ = [
     "study_from_dict",
 ]
 
-PARAMETERS: tuple[str, ...] = ("M", "g", "l", "J1", "J2", "K_min", "K_max", "K_centre", "K_width")
+PARAMETERS: tuple[str, ...] = (*(p.name for p in ROBOT_PARAMETERS), "K_min", "K_max",
+                                "K_centre", "K_width")
 """Names a study may vary."""
 
 MODES: tuple[str, ...] = ("synthesize", "evaluate")
@@ -85,9 +86,9 @@ DISTRIBUTIONS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
 }
 """Named distributions: required and optional keys of each."""
 
-_ROBOT_KEYS = ("M", "g", "l", "J1", "J2")
-_UNITS = {"M": "kg", "g": "m/s^2", "l": "m", "J1": "kg m^2", "J2": "kg m^2",
-          "K_min": "N m/rad", "K_max": "N m/rad", "K_centre": "N m/rad", "K_width": "N m/rad"}
+_ROBOT_KEYS = tuple(p.name for p in ROBOT_PARAMETERS)
+_UNITS = {**{p.name: p.unit for p in ROBOT_PARAMETERS},
+          **dict.fromkeys(("K_min", "K_max", "K_centre", "K_width"), STIFFNESS.unit)}
 _TOP_KEYS = ("name", "description", "mode", "base", "allow_limited", "robot", "stiffness",
              "bounds", "solver", "gains", "grid", "monte_carlo")
 _PROBLEM_TABLES = ("robot", "stiffness", "bounds", "solver")
@@ -457,7 +458,7 @@ def _resolve(base: Problem, index: int, values: dict[str, float]) -> Case:
     r, iv = base.robot, base.interval
     d = {"M": r.M, "g": r.g, "l": r.l, "J1": r.J1, "J2": r.J2,
          "K_min": iv.K_min, "K_max": iv.K_max}
-    for key in ("M", "g", "l", "J1", "J2", "K_min", "K_max"):
+    for key in (*_ROBOT_KEYS, "K_min", "K_max"):
         if key in values:
             d[key] = float(values[key])
     if "K_centre" in values or "K_width" in values:

@@ -211,7 +211,7 @@ def test_polish_recovers_a_double_root_optimum():
     shaken = synth.Gains(g.f1 * (1 + 1e-8), g.f2, g.k)
     cert = certify_interval(robot, shaken, problem.interval)
     assert res.certified_decay_rate - cert.decay_rate > 1e-9 * cert.upper_bound
-    sol = NLPSolution(gains=shaken, decay_rate=res.solver_decay_rate, status=res.stats.status,
+    sol = NLPSolution(gains=shaken, decay_rate=res.certified_decay_rate, status=res.stats.status,
                       return_status=res.stats.return_status, iterations=0)
     polished, source = _polish(problem, Candidate(sol, Evaluation(cert.decay_rate, None, cert),
                                                   res.points))

@@ -7,7 +7,7 @@ Since ``q3 = k f2 - 4a`` does not depend on K, ``D3`` is a *quadratic* in K, who
 the interval is at an end or at its vertex. So "every root left of ``-a`` for every K in the
 interval" is decided by a handful of evaluations.
 
-The final test runs in exact rational arithmetic (:class:`fractions.Fraction`) on the exact
+The final test runs in exact rational arithmetic (GMP rationals, :class:`gmpy2.mpq`) on the exact
 binary values of the floats involved, so a certified rate is proven for the printed numbers.
 Bisection on ``a`` in floating point finds the rate; the rational test confirms it.
 """
@@ -16,8 +16,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from fractions import Fraction
 from typing import Any
+
+from gmpy2 import mpq
 
 from synth.errors import CertificateError
 from synth.model.parameters import Gains, Robot, StiffnessInterval
@@ -60,7 +61,7 @@ def d3_quadratic(q_lo: tuple[Any, ...], q_hi: tuple[Any, ...]) -> tuple[Any, Any
 
 
 def _data(robot: Robot, gains: Gains, interval: StiffnessInterval, exact: bool) -> tuple:
-    conv = Fraction if exact else float
+    conv = mpq if exact else float
     M, g, l = conv(robot.M), conv(robot.g), conv(robot.l)
     J1, J2 = conv(robot.J1), conv(robot.J2)
     f1, f2, k = conv(gains.f1), conv(gains.f2), conv(gains.k)
@@ -115,7 +116,7 @@ def shifted_hurwitz_on_interval(
         True iff ``P_K(s - a)`` is Hurwitz for all K in ``[K_min, K_max]``.
     """
     lo, hi = _data(robot, gains, interval, exact)
-    return _failure(lo, hi, Fraction(a) if exact else float(a)) is None
+    return _failure(lo, hi, mpq(a) if exact else float(a)) is None
 
 
 def float_decay_rate(
@@ -273,7 +274,7 @@ def certify_interval(
     lo_x, hi_x = _data(robot, gains, interval, exact=True)
     width = max(a_hi - a_lo, rtol * max(abs(a_lo), 1e-300))
     for _ in range(60):
-        if _failure(lo_x, hi_x, Fraction(a_lo)) is None:
+        if _failure(lo_x, hi_x, mpq(a_lo)) is None:
             break
         a_lo -= width
         width *= 2.0
@@ -284,7 +285,7 @@ def certify_interval(
         )
     width = max(a_hi - a_lo, rtol * max(abs(a_hi), 1e-300))
     for _ in range(60):
-        fail = _failure(lo_x, hi_x, Fraction(a_hi))
+        fail = _failure(lo_x, hi_x, mpq(a_hi))
         if fail is not None:
             break
         a_hi += width

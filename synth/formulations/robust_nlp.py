@@ -246,7 +246,7 @@ def variable_bounds(
             [inf, inf, k_range[1] / k_scale, inf] + [inf] * n_factors)
 
 
-def ipopt_options(max_iter: int, tol: float) -> dict[str, Any]:
+def ipopt_options(max_iter: int, tol: float, *, warm: bool = False) -> dict[str, Any]:
     """IPOPT options shared by the NLPs: silent, strict bounds, acceptable level 1e-8.
 
     Parameters
@@ -255,13 +255,18 @@ def ipopt_options(max_iter: int, tol: float) -> dict[str, Any]:
         Iteration limit.
     tol : float
         Tolerance.
+    warm : bool, optional
+        For a re-solve from a nearly optimal point (an exchange round): start the barrier
+        parameter at 1e-5 instead of IPOPT's 0.1, so the solver does not first wander away
+        from the start (measured: 3-5x fewer iterations on such re-solves).
 
     Returns
     -------
     dict
         Options for ``casadi.nlpsol``.
     """
-    return {
+    extra = {"ipopt.mu_init": 1e-5} if warm else {}
+    return {**extra,
         "ipopt.print_level": 0,
         "ipopt.sb": "yes",
         "print_time": False,
@@ -285,9 +290,12 @@ class DecayNLP:
         IPOPT iteration limit (default 300).
     tol : float, optional
         IPOPT tolerance (default 1e-10).
+    warm : bool, optional
+        Options for re-solves from a nearly optimal point (see :func:`ipopt_options`).
     """
 
-    def __init__(self, n: int, *, max_iter: int = 300, tol: float = 1e-10) -> None:
+    def __init__(self, n: int, *, max_iter: int = 300, tol: float = 1e-10,
+                 warm: bool = False) -> None:
         import casadi as ca
 
         self.n = int(n)
@@ -310,7 +318,7 @@ class DecayNLP:
         g += [*c0s, *range_constraints(kf1, kf2, k, Mref)]
         self._solver = ca.nlpsol(f"decay_{self.n}", "ipopt",
                                  {"x": x, "p": p, "f": -alpha, "g": ca.vertcat(*g)},
-                                 ipopt_options(self.max_iter, self.tol))
+                                 ipopt_options(self.max_iter, self.tol, warm=warm))
 
     def solve(
         self,
@@ -379,8 +387,8 @@ class DecayNLP:
         return NLPSolution(Gains(f1=f1, f2=f2, k=kk), rate, from_ipopt(rs), rs, iterations)
 
 
-@functools.lru_cache(maxsize=64)
-def decay_nlp(n: int, *, max_iter: int = 300, tol: float = 1e-10) -> DecayNLP:
+@functools.lru_cache(maxsize=128)
+def decay_nlp(n: int, *, max_iter: int = 300, tol: float = 1e-10, warm: bool = False) -> DecayNLP:
     """The process-wide :class:`DecayNLP` for this scenario count and options.
 
     Parameters
@@ -391,10 +399,12 @@ def decay_nlp(n: int, *, max_iter: int = 300, tol: float = 1e-10) -> DecayNLP:
         IPOPT iteration limit.
     tol : float, optional
         IPOPT tolerance.
+    warm : bool, optional
+        Re-solve options (see :func:`ipopt_options`).
 
     Returns
     -------
     DecayNLP
         A cached solver; building costs tens of milliseconds, a solve a few.
     """
-    return DecayNLP(n, max_iter=max_iter, tol=tol)
+    return DecayNLP(n, max_iter=max_iter, tol=tol, warm=warm)

@@ -15,6 +15,7 @@ gains it holds.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import replace
 
@@ -51,9 +52,14 @@ _SPLITS = (1.5, 3.0, 6.0, 20.0)
 """Nominal designs: the declustered closed-form family tried beside the NLP's answer."""
 
 _EXCHANGE_RTOL = 1e-9
-_POLISH_EVALUATIONS = 300
+_POLISH_EVALUATIONS = 120
+_POLISH_STEPS = (1e-8, 1e-9, 1e-10, 1e-11, 1e-12, 1e-13, 1e-14, 1e-15)
 _NODE_MERGE = 0.02
 _MAX_NODES = 10
+_SCREEN_ITER = 60
+"""Iteration cap of the screening solve of every start after the first (the first start's
+solves take 20-60 iterations on the benchmark robots; a start heading for a poor local
+optimum runs into IPOPT's limit of 300)."""
 
 
 def refuse_tables(problem: Problem, honoured: frozenset[str], name: str, alternative: str) -> None:
@@ -88,6 +94,8 @@ class _IntervalExchange:
         r, iv = problem.robot, problem.interval
         self.scaling = NLPScaling.for_robot(r, iv)
         self.upper = self.scaling.w0
+        nodes = (iv.K_min,) if iv.nominal else (iv.K_min, iv.K_max)
+        self.initial_points = tuple(self.point(K) for K in nodes)
 
     def point(self, K: float) -> Point:
         r = self.problem.robot
@@ -97,15 +105,22 @@ class _IntervalExchange:
         iv = self.problem.interval
         return (K - iv.K_min) / (iv.K_max - iv.K_min)
 
-    def solve(self, points: tuple[Point, ...], gains: Gains, a: float) -> NLPSolution:
+    def solve(self, points: tuple[Point, ...], gains: Gains, a: float, *,
+              max_iter: int | None = None) -> NLPSolution:
         p = self.problem
-        nlp = decay_nlp(len(points), max_iter=p.solver.max_iter, tol=p.solver.tol)
+        warm = len(points) > len(self.initial_points)  # an exchange round: a near-optimal start
+        nlp = decay_nlp(len(points), max_iter=max_iter or p.solver.max_iter, tol=p.solver.tol,
+                        warm=warm)
         b = p.bounds
         sol = nlp.solve(np.array(points), gains, a, scaling=self.scaling,
                         f1_range=(b.f1_min, b.f1_max), f2_range=(b.f2_min, b.f2_max),
                         k_range=(b.k_min, b.k_max))
         # IPOPT meets a bound only to its tolerance: certify gains exactly within the bounds
         return sol if sol.gains is None else replace(sol, gains=b.clip(sol.gains))
+
+    def screen(self, points: tuple[Point, ...], gains: Gains, a: float) -> NLPSolution:
+        cap = min(_SCREEN_ITER, self.problem.solver.max_iter)
+        return self.solve(points, gains, a, max_iter=cap)
 
     def evaluate(self, gains: Gains) -> Evaluation:
         cert = certify_interval(self.problem.robot, gains, self.problem.interval)
@@ -132,13 +147,11 @@ class _IntervalExchange:
         return ev.rate - 0.05 * abs(ev.rate) - 1e-9 * self.upper
 
     def exchange(self) -> Exchange:
-        iv = self.problem.interval
-        nodes = (iv.K_min,) if iv.nominal else (iv.K_min, iv.K_max)
         return Exchange(
-            initial_points=tuple(self.point(K) for K in nodes),
-            solve=self.solve, evaluate=self.evaluate, add_point=self.add_point,
-            start_rate=self.start_rate, tolerance=_EXCHANGE_RTOL * self.upper,
-            rounds=self.problem.solver.exchange_rounds,
+            initial_points=self.initial_points, solve=self.solve, evaluate=self.evaluate,
+            add_point=self.add_point, start_rate=self.start_rate,
+            tolerance=_EXCHANGE_RTOL * self.upper, rounds=self.problem.solver.exchange_rounds,
+            screen=self.screen,
         )
 
 
@@ -165,38 +178,44 @@ def _closed_form(problem: Problem, nlp: Candidate) -> list[tuple[Candidate, str]
 
 
 def _polish(problem: Problem, cand: Candidate) -> tuple[Candidate, str]:
-    """Nelder-Mead on the log-gains, maximising the float-bisection rate near the optimum.
+    """A compass search on the gains near the NLP's optimum, maximising the certified rate.
 
     Needed only where the certificate of the NLP's gains falls short of the NLP's own value:
     at an optimum with a double root, the solver's residual of ~1e-14 costs ~1e-7 of the rate
-    (square-root sensitivity), and a tiny derivative-free move recovers most of it.
+    (square-root sensitivity: a perturbation splits the double root into two real roots or a
+    complex pair, depending on its direction). Moving each gain by a relative step of 1e-8 down
+    to 1e-15, both ways, finds floats whose roots split the harmless way; each move is judged
+    by the fast float bisection and the best gains are then certified exactly.
     """
-    from scipy.optimize import minimize
-
     cert, sol = _cert(cand), cand.solution
     if sol.decay_rate - cert.decay_rate <= _EXCHANGE_RTOL * cert.upper_bound:
         return cand, "nlp"
-    robot, iv = problem.robot, problem.interval
-    lower = cert.decay_rate - 1e-5 * abs(cert.decay_rate)
+    robot, iv, bounds = problem.robot, problem.interval, problem.bounds
+    lower = cert.decay_rate - 1e-6 * abs(cert.decay_rate)
     upper = max(sol.decay_rate, cert.refuted_rate) + 1e-6 * abs(cert.decay_rate)
 
-    def objective(x: np.ndarray) -> float:
-        gains = Gains(*np.exp(x))
-        if not problem.bounds.contains(gains):
-            return -lower + abs(lower)
-        return -float_decay_rate(robot, gains, iv, lower=lower, upper=upper)
+    def rate(g: tuple[float, float, float]) -> float:
+        gains = Gains(*g)
+        if not bounds.contains(gains):
+            return -math.inf
+        return float_decay_rate(robot, gains, iv, lower=lower, upper=upper, iterations=40)
 
-    x0 = np.log(cand.gains.as_tuple())
-    simplex = np.vstack([x0, *(x0 + 1e-7 * e for e in np.eye(3))])
-    res = minimize(objective, x0, method="Nelder-Mead", options={
-        "initial_simplex": simplex, "xatol": 1e-14, "fatol": 1e-16 * abs(cert.decay_rate),
-        "maxfev": _POLISH_EVALUATIONS,
-    })
-    if not np.all(np.isfinite(res.x)):
-        return cand, "nlp"
-    gains = Gains(*(float(v) for v in np.exp(res.x)))
-    if not problem.bounds.contains(gains):
-        return cand, "nlp"
+    best = cand.gains.as_tuple()
+    best_rate = rate(best)
+    evaluations = 1
+    for step in _POLISH_STEPS:
+        improved = True
+        while improved and evaluations < _POLISH_EVALUATIONS:
+            improved = False
+            for i in range(3):
+                for sign in (1.0, -1.0):
+                    trial = list(best)
+                    trial[i] = best[i] * (1.0 + sign * step)
+                    r = rate((trial[0], trial[1], trial[2]))
+                    evaluations += 1
+                    if r > best_rate:
+                        best, best_rate, improved = (trial[0], trial[1], trial[2]), r, True
+    gains = Gains(*best)
     polished = certify_interval(robot, gains, iv)
     if polished.decay_rate <= cert.decay_rate:
         return cand, "nlp"

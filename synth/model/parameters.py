@@ -163,7 +163,13 @@ class Robot:
 
     @classmethod
     def paper(cls) -> Robot:
-        """The robot of the seed paper's Table 1 (M=50 kg, g=9.8, l=1 m, J1=50, J2=0.3 kg m^2)."""
+        """The robot of the seed paper's Table 1.
+
+        Returns
+        -------
+        Robot
+            M = 50 kg, g = 9.8 m/s^2, l = 1 m, J1 = 50 kg m^2, J2 = 0.3 kg m^2.
+        """
         return cls(M=50.0, g=9.8, l=1.0, J1=50.0, J2=0.3)
 
     @property
@@ -275,5 +281,11 @@ class Gains:
             object.__setattr__(self, name, as_real(name, getattr(self, name)))
 
     def as_tuple(self) -> tuple[float, float, float]:
-        """Return ``(f1, f2, k)``."""
+        """The gains as a tuple.
+
+        Returns
+        -------
+        tuple of float
+            ``(f1, f2, k)``.
+        """
         return (self.f1, self.f2, self.k)

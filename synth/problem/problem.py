@@ -226,7 +226,13 @@ class Problem:
 
     @classmethod
     def paper(cls) -> Problem:
-        """The seed paper's robot (Table 1) on K in [1000, 10000] N m/rad."""
+        """The seed paper's robot (Table 1) on K in [1000, 10000] N m/rad.
+
+        Returns
+        -------
+        Problem
+            Named ``paper_table1``.
+        """
         return cls(Robot.paper(), StiffnessInterval(1000.0, 10000.0), name="paper_table1")
 
     def with_interval(self, K_min: float, K_max: float) -> Problem:

@@ -120,7 +120,13 @@ class Case:
     K_max: float
 
     def as_tuple(self) -> tuple[int, float, float, float, float, float, float, float]:
-        """Return ``(index, M, g, l, J1, J2, K_min, K_max)``, the form sent to workers."""
+        """The case as plain numbers, the form sent to workers.
+
+        Returns
+        -------
+        tuple
+            ``(index, M, g, l, J1, J2, K_min, K_max)``.
+        """
         return (self.index, self.M, self.g, self.l, self.J1, self.J2, self.K_min, self.K_max)
 
 

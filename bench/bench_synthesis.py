@@ -335,7 +335,7 @@ class BaselineResult:
 def gain_box(problem: Problem, widen: float = 10.0) -> list[tuple[float, float]]:
     """Search box in ``(log f1, log f2, log k)`` built from the closed-form nominal optima.
 
-    The single-K optima (model-facts §3) at nine stiffness values spread geometrically over the
+    The single-K optima (docs/theory.md §3) at nine stiffness values spread geometrically over the
     interval span a box; each side is then extended by the factor ``widen``.
 
     Parameters

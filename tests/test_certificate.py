@@ -59,7 +59,7 @@ def test_declustered_optimum_known_answer(paper_robot, shortfall):
 
 
 def test_paper_foot_mode_value(paper_robot):
-    """model-facts §3: w(3000) = 7.0640354 for the paper's robot; w(1000) = 3.184206."""
+    """docs/theory.md §3: w(3000) = 7.0640354 for the paper's robot; w(1000) = 3.184206."""
     assert paper_robot.foot_mode(3000.0) == pytest.approx(7.0640354, abs=5e-8)
     assert upper_bound(paper_robot, StiffnessInterval(1000.0, 10000.0)) == pytest.approx(
         3.184206, abs=5e-7
@@ -106,7 +106,7 @@ def test_d3_quadratic_matches_direct_evaluation(paper_robot):
 
 
 def test_reference_case_and_fragility(paper_robot):
-    """Rounded reference gains certify lower than the full-precision optimum (model-facts §4)."""
+    """Rounded reference gains certify lower than the full-precision optimum (docs/theory.md §4)."""
     iv = StiffnessInterval(1000.0, 10000.0)
     cert = certify_interval(paper_robot, PAPER_REFERENCE, iv)
     assert 0 < cert.decay_rate < 3.126414
@@ -167,7 +167,7 @@ def test_certificate_finds_interior_worst_case():
 
 
 def test_sampling_alone_overclaims():
-    """model-facts §5: a grid is not evidence. Where the worst K lies between grid points, a
+    """docs/theory.md §5: a grid is not evidence. Where the worst K lies between grid points, a
     20-point grid reports a higher worst-case decay rate than the exact test proves."""
     for r, g, iv, cert in _interior_worst_cases(11, 1):
         coarse = decay_rates(r, g, np.linspace(iv.K_min, iv.K_max, 20)).min()

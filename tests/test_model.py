@@ -76,7 +76,7 @@ def test_open_loop_poles_are_eq32(paper_robot):
 
 
 def test_corrected_sign_of_a2(paper_robot):
-    """a2 = (Mgl - K)/J (model-facts §1): with the printed sign Eq. 32 would not hold."""
+    """a2 = (Mgl - K)/J (docs/theory.md §1): with the printed sign Eq. 32 would not hold."""
     K = 4000.0
     A, B = open_loop_matrices(paper_robot, K)
     J, Mgl = paper_robot.J, paper_robot.Mgl

@@ -2,7 +2,7 @@
 
 The decay rate of a stable loop is ``-max Re(closed-loop roots)``, 1/s. At one stiffness K no gains
 exceed the foot-mode frequency ``w = sqrt((K - Mgl)/J)``; it is reached only by a quadruple root at
-``-w``, with the gains of :func:`nominal_optimum` (proof: ``docs/bound.md``).
+``-w``, with the gains of :func:`nominal_optimum` (proof: ``docs/theory.md``).
 """
 
 from __future__ import annotations

@@ -19,7 +19,7 @@ Why Parquet and not CSV
   parts; each case lives in exactly one part, so re-running skips exactly those and neither
   loses nor duplicates a row.
 * **Floats are stored bit for bit.** Gains and certified rates are float64 columns, so the
-  numbers read back are exactly the numbers the exact test certified (model-facts section 4:
+  numbers read back are exactly the numbers the exact test certified (docs/theory.md section 4:
   rounding gains lowers the certified rate). CSV would depend on every writer and reader
   using a shortest round-trip format.
 * **Typed, compact, fast.** Status and text columns stay strings, NaN stays NaN, and the

@@ -21,7 +21,9 @@ intervals drawn with a fixed seed) the script
 
 It then checks the targets of issue 2 and prints one PASS/FAIL line for each: quality (synth
 at least the baseline minus 1e-6 relative on every case, and >= 3.126413 on the paper's case),
-speed (paper case <= 100 ms median and >= 100 times faster than the baseline), ``synth --help``
+speed (paper case <= 25 ms median, every case <= 100 ms, and the paper case >= 100 times faster
+than the baseline), quality against the previous release (every case at least its certified rate
+minus 1e-9 relative), ``synth --help``
 <= 0.3 s, and honesty (no certified rate above the decay rate sampled densely in K).
 """
 
@@ -84,8 +86,40 @@ PAPER_TARGET = 3.126413
 QUALITY_RTOL = 1e-6
 """synth may trail the baseline's certified rate by at most this much, relative."""
 
-SPEED_LIMIT = 0.100
-"""Median in-process synthesis time allowed on the paper's case, s."""
+SPEED_LIMIT = 0.025
+"""Median in-process synthesis time allowed on the paper's case, s (issue 8)."""
+
+CASE_LIMIT = 0.100
+"""Median in-process synthesis time allowed on every case, s (issue 8)."""
+
+REFERENCE_RTOL = 1e-9
+"""synth may trail the previous release's certified rate by at most this much, relative."""
+
+REFERENCE_RATES: dict[str, float] = {
+    'paper': 3.126413805148676,
+    'r01': 1.4280844527430345,
+    'r02': 3.509039508903613,
+    'r03': 1.6193226107397232,
+    'r04': 2.4518828903647467,
+    'r05': 3.0542943515989656,
+    'r06': 4.051948272125473,
+    'r07': 4.317110625699909,
+    'r08': 4.167286676472425,
+    'r09': 3.6936931327118074,
+    'r10': 1.1046568359198454,
+    'r11': 4.312297355437036,
+    'r12': 3.8637000740449565,
+    'r13': 3.7086892076673648,
+    'r14': 2.910633003122819,
+    'r15': 3.3745375286281756,
+    'r16': 3.8938870720224426,
+    'r17': 1.3090777058475809,
+    'r18': 4.084216432686473,
+    'r19': 1.8381767229257329,
+    'r20': 4.118297623850358,
+}
+"""Certified rates of the previous release (commit 2411cf3) on the 21 cases, full precision:
+the consolidation of issue 8 must not lose quality."""
 
 SPEED_RATIO = 100.0
 """Smallest baseline/synth wall-time ratio allowed on the paper's case."""
@@ -690,6 +724,25 @@ def check_targets(rows: Sequence[CaseRow], help_time: float) -> list[TargetCheck
                         f"{p.speedup:.0f}x >= {SPEED_RATIO:.0f}x "
                         f"(baseline {p.baseline.time:.2f} s)"),
         ]
+    slow = [r.case.name for r in rows if not r.synth.median <= CASE_LIMIT]
+    slowest = max(rows, key=lambda r: r.synth.median)
+    checks.append(TargetCheck(
+        "speed, every case median", not slow,
+        f"slowest {slowest.case.name} {1e3 * slowest.synth.median:.1f} ms <= "
+        f"{1e3 * CASE_LIMIT:.0f} ms" + (f"; over on {', '.join(slow)}" if slow else "")))
+    known = [r for r in rows if r.case.name in REFERENCE_RATES]
+    behind = [r.case.name for r in known if not r.synth.certified_decay_rate >= REFERENCE_RATES[
+        r.case.name] * (1 - REFERENCE_RTOL)]
+    if known:
+        worst_ref = min(known, key=lambda r: (r.synth.certified_decay_rate - REFERENCE_RATES[
+            r.case.name]) / REFERENCE_RATES[r.case.name])
+        rel = ((worst_ref.synth.certified_decay_rate - REFERENCE_RATES[worst_ref.case.name])
+               / REFERENCE_RATES[worst_ref.case.name])
+        checks.append(TargetCheck(
+            "quality, vs previous release", not behind,
+            f"synth >= reference*(1-{REFERENCE_RTOL:g}) on {len(known) - len(behind)}/"
+            f"{len(known)} cases; smallest relative change {rel:+.3e} ({worst_ref.case.name})"
+            + (f"; behind on {', '.join(behind)}" if behind else "")))
     checks.append(TargetCheck("synth --help", help_time <= HELP_LIMIT,
                               f"{help_time:.3f} s <= {HELP_LIMIT} s"))
     dishonest = [r.case.name for r in rows if not r.honest]

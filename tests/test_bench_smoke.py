@@ -96,7 +96,8 @@ def test_rows_table_and_targets_on_paper_case(bench):
     checks = bench.check_targets([row], help_time=0.05)
     names = [c.name for c in checks]
     assert names == ["quality, every case", "quality, paper case", "speed, paper case median",
-                     "speed, paper case vs baseline", "synth --help", "honesty"]
+                     "speed, paper case vs baseline", "speed, every case median",
+                     "quality, vs previous release", "synth --help", "honesty"]
     for check in checks:
         assert check.line().startswith(("PASS ", "FAIL "))
 
@@ -109,6 +110,6 @@ def test_main_prints_table_and_verdicts(bench, capsys, tmp_path):
     text = capsys.readouterr().out
     assert code in (0, 1)
     assert "| case |" in text and "| paper |" in text
-    assert sum(line.startswith(("PASS ", "FAIL ")) for line in text.splitlines()) == 6
+    assert sum(line.startswith(("PASS ", "FAIL ")) for line in text.splitlines()) == 8
     assert "synth --help: median" in text
     assert out.exists()

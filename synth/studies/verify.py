@@ -58,7 +58,7 @@ def recertify(table: pa.Table) -> RecertifyReport:
         Rows checked and the failures (empty when all are backed).
     """
     from synth.analysis.certificate import shifted_hurwitz_on_interval
-    from synth.model.parameters import Gains, Robot, StiffnessInterval
+    from synth.model.parameters import ROBOT_PARAMETERS, Gains, Robot, StiffnessInterval
 
     failures = []
     checked = 0
@@ -66,7 +66,7 @@ def recertify(table: pa.Table) -> RecertifyReport:
         if not all(math.isfinite(r[k]) for k in ("f1", "f2", "k", "certified_decay_rate")):
             continue
         checked += 1
-        robot = Robot(M=r["M"], g=r["g"], l=r["l"], J1=r["J1"], J2=r["J2"])
+        robot = Robot(**{p.name: r[p.name] for p in ROBOT_PARAMETERS})
         interval = StiffnessInterval(r["K_min"], r["K_max"])
         gains = Gains(f1=r["f1"], f2=r["f2"], k=r["k"])
         if not shifted_hurwitz_on_interval(robot, gains, interval, r["certified_decay_rate"]):

@@ -27,7 +27,7 @@ from synth.analysis.analyze import analyze
 from synth.analysis.box_sampling import box_points, unit_vertices, worst_point_search
 from synth.errors import SolverError
 from synth.formulations.robust_nlp import NLPScaling, NLPSolution, decay_nlp
-from synth.model.parameters import Gains, Robot
+from synth.model.parameters import ROBOT_PARAMETERS, Gains, Robot
 from synth.problem import Problem
 from synth.problem.uncertainty import UncertaintyBox
 from synth.status import CONVERGED, SolverStats, SolverStatus
@@ -66,7 +66,7 @@ def heavy_robot(box: UncertaintyBox) -> Robot:
     Robot
         M, g, l, J1, J2 each at its upper end.
     """
-    return Robot(M=box.M[1], g=box.g[1], l=box.l[1], J1=box.J1[1], J2=box.J2[1])
+    return Robot(**{p.name: getattr(box, p.name)[1] for p in ROBOT_PARAMETERS})
 
 
 class _BoxExchange:

@@ -34,6 +34,12 @@ _EXPORTS = {
     "inner_synthesis": "synth.formulations.convex_inner",
     "load_study": "synth.studies.spec",
     "run_study": "synth.studies.runner",
+    "time_response": "synth.analysis.time_response",
+    "foot_limits": "synth.analysis.time_response",
+    "TimeResponse": "synth.analysis.time_response",
+    "Disturbance": "synth.analysis.time_response",
+    "FootLimits": "synth.analysis.time_response",
+    "Foot": "synth.problem.foot",
 }
 
 __all__ = [*sorted(_EXPORTS), "__version__"]
@@ -41,11 +47,19 @@ __all__ = [*sorted(_EXPORTS), "__version__"]
 if TYPE_CHECKING:
     from synth.analysis.certificate import IntervalCertificate, certify_interval
     from synth.analysis.conditions import check_zero_dynamics
+    from synth.analysis.time_response import (
+        Disturbance,
+        FootLimits,
+        TimeResponse,
+        foot_limits,
+        time_response,
+    )
     from synth.box_synthesis import BoxSynthesisResult, synthesize_box
     from synth.formulations.convex_certificate import BoxCertificate, certify_box
     from synth.formulations.convex_inner import inner_synthesis
     from synth.model.parameters import Gains, Robot, StiffnessInterval
     from synth.problem import GainBounds, Problem, SolverOptions, load_problem
+    from synth.problem.foot import Foot
     from synth.problem.uncertainty import UncertaintyBox
     from synth.status import SolverStatus
     from synth.studies.runner import run_study

@@ -1,0 +1,299 @@
+"""The nonlinear plant of seed Eq. 9-10 under the balance controller, and the plant-level maps
+that the time responses need beside the linear model of :mod:`synth.model.plant`.
+
+Equations (``theta`` the body angle relative to the foot, ``phi`` the foot's rotation on the
+compliant sole, ``tau`` the ankle torque, ``d`` an external torque on the body)::
+
+    J1 (theta_ddot + phi_ddot) = tau + Mgl sin(theta + phi) + d      (Eq. 9, plus d)
+    J2 phi_ddot = -tau - K phi                                         (Eq. 10)
+    tau_bar = -K phi                 ground reaction torque, measured  (Eq. 11)
+    p = -tau_bar / (M g)             measured ZMP, m                   (Eq. 12)
+    theta_ddot = u = -k (tau_bar + f1 theta + f2 theta_dot)            (Eq. 16-17)
+
+The input is the postural acceleration ``u = theta_ddot``; the ankle torque that realises it
+follows from Eq. 10, ``tau = -J2 phi_ddot - K phi``. Adding Eq. 9 and Eq. 10 eliminates tau::
+
+    J phi_ddot = Mgl sin(theta + phi) - K phi - J1 u + d,     J = J1 + J2
+
+Linearising (``sin x ~ x``) and writing ``tau_bar = -K phi`` gives Eq. 14 with the corrected
+``a2 = (Mgl - K)/J`` and one more input column, ``tau_bar_ddot = ... - (K/J) d``
+(:func:`torque_input_matrix`). The linear outputs are rows of :func:`output_map`; the closed
+loop matrix itself comes from :func:`synth.model.plant.closed_loop_matrix`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from synth.errors import SolverError
+from synth.model.parameters import Gains, Robot
+from synth.model.plant import closed_loop_matrix
+
+__all__ = [
+    "ATOL_SCALE",
+    "OUTPUT_NAMES",
+    "RTOL",
+    "STATE_NAMES",
+    "nonlinear_equilibrium",
+    "nonlinear_outputs",
+    "nonlinear_rhs",
+    "output_map",
+    "simulate_nonlinear",
+    "torque_input_matrix",
+]
+
+STATE_NAMES: tuple[str, ...] = ("theta", "theta_dot", "phi", "phi_dot")
+"""States of the nonlinear model: rad, rad/s, rad, rad/s."""
+
+OUTPUT_NAMES: tuple[str, ...] = ("theta", "phi", "zmp", "acceleration", "ankle_torque")
+"""Outputs of both models: rad, rad, m, rad/s^2, N m."""
+
+RTOL = 1e-10
+"""Relative tolerance of :func:`simulate_nonlinear` (DOP853). See its docstring."""
+
+ATOL_SCALE = 1e-10
+"""Absolute tolerance per state, as a fraction of that state's scale (its linear peak)."""
+
+
+def torque_input_matrix(robot: Robot, K: float) -> np.ndarray:
+    """Input column of an external torque ``d`` on the body in the linear state equation.
+
+    Parameters
+    ----------
+    robot : Robot
+        Robot parameters.
+    K : float
+        Sole stiffness, N m/rad.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (4, 1): ``[0, 0, 0, -K/J]``, so that ``x_dot = A_cl x + E d`` with
+        ``x = [theta, theta_dot, tau_bar, tau_bar_dot]`` and d in N m.
+    """
+    return np.array([[0.0], [0.0], [0.0], [-K / robot.J]])
+
+
+def output_map(robot: Robot, gains: Gains, K: float) -> tuple[np.ndarray, np.ndarray]:
+    """Outputs of the linear closed loop as ``y = C x + D d``.
+
+    Parameters
+    ----------
+    robot : Robot
+        Robot parameters.
+    gains : Gains
+        Controller gains.
+    K : float
+        Sole stiffness, N m/rad.
+
+    Returns
+    -------
+    C : numpy.ndarray
+        Shape (5, 4); rows give :data:`OUTPUT_NAMES`: ``theta``; ``phi = -tau_bar/K``;
+        ``zmp = -tau_bar/(M g)``; ``acceleration = u = -k (f1 theta + f2 theta_dot + tau_bar)``;
+        ``ankle_torque = tau_bar + (J2/K) tau_bar_ddot`` (Eq. 10 with ``phi = -tau_bar/K``).
+    D : numpy.ndarray
+        Shape (5, 1); only the ankle torque feels d directly, through ``tau_bar_ddot``.
+    """
+    A = closed_loop_matrix(robot, gains, K)
+    E = torque_input_matrix(robot, K)
+    C = np.zeros((5, 4))
+    C[0, 0] = 1.0
+    C[1, 2] = -1.0 / K
+    C[2, 2] = -1.0 / (robot.M * robot.g)
+    C[3] = -gains.k * np.array([gains.f1, gains.f2, 1.0, 0.0])
+    C[4] = (robot.J2 / K) * A[3]
+    C[4, 2] += 1.0
+    D = np.zeros((5, 1))
+    D[4, 0] = (robot.J2 / K) * E[3, 0]
+    return C, D
+
+
+def nonlinear_rhs(robot: Robot, gains: Gains, K: float, *,
+                  torque: float = 0.0) -> Callable[[float, np.ndarray], list[float]]:
+    """Right-hand side ``x_dot = f(t, x)`` of the nonlinear closed loop.
+
+    Parameters
+    ----------
+    robot : Robot
+        Robot parameters.
+    gains : Gains
+        Controller gains.
+    K : float
+        Sole stiffness, N m/rad.
+    torque : float, optional
+        Constant external torque d on the body, N m (a step at t = 0).
+
+    Returns
+    -------
+    callable
+        ``f(t, x)`` with ``x = [theta, theta_dot, phi, phi_dot]``; plain-float arithmetic so
+        that one call costs about a microsecond.
+    """
+    Mgl, J, J1 = robot.Mgl, robot.J, robot.J1
+    f1, f2, k = gains.f1, gains.f2, gains.k
+    K = float(K)
+    d = float(torque)
+    sin = math.sin
+
+    def rhs(t: float, x: np.ndarray) -> list[float]:
+        theta, theta_dot, phi, phi_dot = x
+        u = -k * (-K * phi + f1 * theta + f2 * theta_dot)
+        return [theta_dot, u, phi_dot, (Mgl * sin(theta + phi) - K * phi - J1 * u + d) / J]
+
+    return rhs
+
+
+def simulate_nonlinear(robot: Robot, gains: Gains, K: float, x0: np.ndarray, t: np.ndarray, *,
+                       torque: float = 0.0, scale: np.ndarray | None = None,
+                       rtol: float = RTOL, atol_scale: float = ATOL_SCALE) -> np.ndarray:
+    """Integrate the nonlinear closed loop with scipy's ``solve_ivp`` (DOP853).
+
+    Tolerances: the local error of each step is kept below ``rtol |x_i| + atol_i`` with
+    ``atol_i = atol_scale * scale_i``, ``scale_i`` the size of state i in this response (the
+    caller passes its linear response's peak). The error control is therefore relative to the
+    response itself, the same for a push of 1e-4 or of 1 rad/s. The defaults (1e-10) make the
+    integration error about 1e-10 of the peak on the paper's robot, far below the nonlinear
+    effects this model is there to show (the push^2 term is 1e-6 of the peak already at a
+    push of 0.01 rad/s), at 10-20 ms for a 10 s run. tests/test_time_response.py checks that
+    tightening both tolerances a hundredfold changes the response by less than 1e-8 of its peak.
+
+    Parameters
+    ----------
+    robot : Robot
+        Robot parameters.
+    gains : Gains
+        Controller gains.
+    K : float
+        Sole stiffness, N m/rad.
+    x0 : numpy.ndarray
+        Initial state ``[theta, theta_dot, phi, phi_dot]``, rad and rad/s.
+    t : numpy.ndarray
+        Increasing output times from 0, s.
+    torque : float, optional
+        Constant external torque on the body, N m.
+    scale : numpy.ndarray, optional
+        Size of each state in this response (4 positive numbers); by default the largest
+        of |x0| and 1e-3 rad (or rad/s) for every state.
+    rtol : float, optional
+        Relative tolerance.
+    atol_scale : float, optional
+        Absolute tolerance as a fraction of ``scale``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (4, len(t)): the states at ``t``.
+
+    Raises
+    ------
+    SolverError
+        If the integrator fails or returns a non-finite state.
+    """
+    from scipy.integrate import solve_ivp
+
+    t = np.asarray(t, dtype=float)
+    x0 = np.asarray(x0, dtype=float)
+    if scale is None:
+        scale = np.full(4, max(float(np.max(np.abs(x0))), 1e-3))
+    scale = np.asarray(scale, dtype=float)
+    if not np.all(np.isfinite(scale)) or np.any(scale <= 0.0):
+        raise SolverError(f"state scales for the tolerances must be positive, got {scale!r}.")
+    rhs = nonlinear_rhs(robot, gains, K, torque=torque)
+    sol = solve_ivp(rhs, (float(t[0]), float(t[-1])), x0, method="DOP853", t_eval=t,
+                    rtol=rtol, atol=atol_scale * scale)
+    if not sol.success or sol.y.shape != (4, t.size) or not np.all(np.isfinite(sol.y)):
+        raise SolverError(
+            f"solve_ivp (DOP853) failed on the nonlinear model at K = {K!r} N m/rad: "
+            f"{sol.message}. The response may diverge; check that the gains stabilise this K."
+        )
+    return sol.y
+
+
+def nonlinear_outputs(robot: Robot, gains: Gains, K: float, states: np.ndarray, *,
+                      torque: float = 0.0) -> dict[str, np.ndarray]:
+    """Outputs of the nonlinear model from its states.
+
+    Parameters
+    ----------
+    robot : Robot
+        Robot parameters.
+    gains : Gains
+        Controller gains.
+    K : float
+        Sole stiffness, N m/rad.
+    states : numpy.ndarray
+        Shape (4, n): ``theta, theta_dot, phi, phi_dot``.
+    torque : float, optional
+        External torque on the body, N m.
+
+    Returns
+    -------
+    dict of numpy.ndarray
+        Keys :data:`OUTPUT_NAMES`: theta (rad), phi (rad), zmp ``= K phi/(M g)`` (m),
+        acceleration ``u`` (rad/s^2), ankle_torque ``tau = -J2 phi_ddot - K phi`` (N m).
+    """
+    theta, theta_dot, phi, _ = states
+    tau_bar = -K * phi
+    u = -gains.k * (tau_bar + gains.f1 * theta + gains.f2 * theta_dot)
+    phi_ddot = (robot.Mgl * np.sin(theta + phi) - K * phi - robot.J1 * u + torque) / robot.J
+    return {
+        "theta": theta,
+        "phi": phi,
+        "zmp": -tau_bar / (robot.M * robot.g),
+        "acceleration": u,
+        "ankle_torque": -robot.J2 * phi_ddot + tau_bar,
+    }
+
+
+def nonlinear_equilibrium(robot: Robot, gains: Gains, K: float, *,
+                          torque: float = 0.0) -> tuple[float, float]:
+    """Equilibrium ``(theta, phi)`` of the nonlinear loop nearest the linear one.
+
+    At rest ``u = 0`` gives ``K phi = f1 theta`` and Eq. 9-10 give
+    ``Mgl sin(theta (1 + f1/K)) - f1 theta + d = 0``, solved by Newton's method from the
+    linear equilibrium ``theta = d K / (f1 (K - Mgl) - Mgl K)``.
+
+    Parameters
+    ----------
+    robot : Robot
+        Robot parameters.
+    gains : Gains
+        Controller gains.
+    K : float
+        Sole stiffness, N m/rad.
+    torque : float, optional
+        External torque on the body, N m.
+
+    Returns
+    -------
+    tuple of float
+        ``(theta, phi)``, rad; ``(0, 0)`` without torque.
+
+    Raises
+    ------
+    SolverError
+        If Newton's method does not converge (no equilibrium near the linear one).
+    """
+    if torque == 0.0:
+        return 0.0, 0.0
+    Mgl, f1 = robot.Mgl, gains.f1
+    c = 1.0 + f1 / K
+    denom = f1 * (K - Mgl) - Mgl * K
+    theta = torque * K / denom if denom != 0.0 else 0.0
+    for _ in range(50):
+        g = Mgl * math.sin(c * theta) - f1 * theta + torque
+        dg = Mgl * c * math.cos(c * theta) - f1
+        if dg == 0.0:
+            break
+        step = g / dg
+        theta -= step
+        if abs(step) <= 1e-14 * abs(theta) or abs(g) <= 1e-14 * abs(torque):
+            return theta, f1 * theta / K
+    raise SolverError(
+        f"no equilibrium of the nonlinear loop near the linear one at K = {K!r} N m/rad for an "
+        f"external torque of {torque!r} N m: the torque may be too large for these gains."
+    )

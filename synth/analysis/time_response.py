@@ -329,6 +329,19 @@ class TimeResponse:
         """
         return {"t": self.t, **{name: getattr(self, name) for name in QUANTITIES}}
 
+    def summary(self) -> dict[str, Any]:
+        """Plain record of the run: K, model, the disturbance and every metric.
+
+        Returns
+        -------
+        dict
+            Keys ``K, model, push, tilt, torque`` and the fields of :class:`ResponseMetrics`
+            (floats; a settling time that was not reached is ``inf``).
+        """
+        d = self.disturbance
+        return {"K": self.K, "model": self.model, "push": d.push, "tilt": d.tilt,
+                "torque": d.torque, **self.metrics.as_dict()}
+
     @property
     def label(self) -> str:
         """Short legend label: model and stiffness."""
@@ -336,7 +349,8 @@ class TimeResponse:
 
     def plot(self, *, ax: Any = None, quantities: tuple[str, ...] = ("theta", "zmp"),
              label: str | None = None, foot: Foot | None = None,
-             linestyle: str | None = None) -> matplotlib.figure.Figure:
+             linestyle: str | None = None, color: str | None = None
+             ) -> matplotlib.figure.Figure:
         """Draw the response, one panel per quantity, time on the horizontal axis.
 
         Parameters
@@ -352,6 +366,8 @@ class TimeResponse:
             Draw the sole's edges ``toe`` and ``-heel`` on the ZMP panel.
         linestyle : str, optional
             Matplotlib line style; solid for linear and dashed for nonlinear by default.
+        color : str, optional
+            Matplotlib colour; the axes' colour cycle by default.
 
         Returns
         -------
@@ -379,15 +395,17 @@ class TimeResponse:
             fig = axes[0].figure
         style = linestyle or ("-" if self.model == "linear" else "--")
         for a, q in zip(axes, quantities, strict=True):
-            a.plot(self.t, getattr(self, q), linestyle=style, label=label or self.label)
+            a.plot(self.t, getattr(self, q), linestyle=style, color=color,
+                   label=label or self.label)
             name, unit = QUANTITIES[q]
             a.set_ylabel(f"{name} [{unit}]")
             a.grid(True, alpha=0.3)
             if q == "zmp" and foot is not None:
                 for y, text in ((foot.toe, "toe"), (-foot.heel, "heel")):
                     a.axhline(y, color="0.3", linewidth=0.8, linestyle=":")
-                    a.annotate(text, (1.0, y), xycoords=("axes fraction", "data"),
-                               fontsize=7, ha="right", va="bottom", color="0.3")
+                    a.annotate(text, (0.995, y), xycoords=("axes fraction", "data"),
+                               fontsize=7, ha="right", va="top" if y > 0 else "bottom",
+                               color="0.3")
         axes[-1].set_xlabel("time t [s]")
         axes[0].legend(fontsize=7, loc="best")
         return fig
@@ -675,6 +693,30 @@ class FootLimits:
     def __post_init__(self) -> None:
         for name in ("scan_K", "scan_push", "scan_tilt"):
             object.__setattr__(self, name, _readonly(getattr(self, name)))
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain record: the limits, their worst K, the method and each direction's check.
+
+        Returns
+        -------
+        dict
+            Keys ``max_push`` (rad/s), ``max_push_K``, ``max_tilt`` (rad), ``max_tilt_K``
+            (N m/rad), ``foot``, ``method``, ``horizon``, ``scan_points``, ``scan_step`` and
+            ``limits`` (one dict per :class:`EdgeLimit`, with ``nonlinear_usage``).
+        """
+        limits = []
+        for e in self.limits:
+            rec = {name: getattr(e, name) for name in e.__slots__}
+            rec["nonlinear_usage"] = e.nonlinear_usage(self.foot)
+            limits.append(rec)
+        return {
+            "max_push": self.max_push, "max_push_K": self.max_push_K,
+            "max_tilt": self.max_tilt, "max_tilt_K": self.max_tilt_K,
+            "foot": {"heel": self.foot.heel, "toe": self.foot.toe},
+            "method": self.method, "horizon": self.horizon,
+            "scan_points": int(self.scan_K.size), "scan_step": self.scan_step,
+            "limits": limits,
+        }
 
     def binding(self, kind: str) -> EdgeLimit:
         """The direction that sets the limit of one kind.

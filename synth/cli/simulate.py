@@ -1,0 +1,285 @@
+"""``synth simulate PROBLEM.toml --out DIR``: push, tilt and torque responses of given or
+synthesized gains, linear and nonlinear, with the largest push kept on the sole (``[foot]``).
+
+Writes into DIR: ``trajectories.csv`` (one row per run and sample), ``responses.png`` (theta and
+the ZMP of every run) and ``summary.json`` (also to ``--json OUT``)::
+
+    {"runs": [{"K", "model", "push", "tilt", "torque", "settling_time", "overshoot",
+               "peak_zmp_front", "peak_zmp_back", "peak_acceleration", ...}, ...],
+     "max_push", "max_push_K", "max_tilt", "max_tilt_K", ...}        # the last four with [foot]
+
+Non-finite numbers (a settling time not reached within the run) are written as null.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import Any
+
+HELP = "simulate push, tilt and torque responses (linear and nonlinear) of gains for a problem"
+
+DEFAULT_PUSH = 0.1
+"""Push used when neither --push, --tilt nor --torque is given, rad/s."""
+
+
+def _number(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(x):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return x
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Declare the arguments of ``synth simulate``.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The subcommand's parser.
+    """
+    parser.add_argument("problem", help="problem file (TOML); a [foot] table adds the limits")
+    parser.add_argument("--f1", type=_number, help="angle gain f1, N m/rad (with --f2, --k)")
+    parser.add_argument("--f2", type=_number, help="rate gain f2, N m s/rad")
+    parser.add_argument("--k", type=_number, help="ZMP gain k, rad/(N m s^2)")
+    parser.add_argument("--gains", metavar="RESULT.json",
+                        help="read the gains from a `synth run --json` file instead")
+    parser.add_argument("--push", type=_number, metavar="RAD_PER_S",
+                        help=f"initial body rate, rad/s (default {DEFAULT_PUSH} if no "
+                        "disturbance is given)")
+    parser.add_argument("--tilt", type=_number, metavar="RAD", help="initial body angle, rad")
+    parser.add_argument("--torque", type=_number, metavar="N_M",
+                        help="step of external torque on the body, N m")
+    parser.add_argument("--K", type=_number, nargs="+", metavar="K",
+                        help="stiffnesses to simulate, N m/rad (default K_min and K_max)")
+    parser.add_argument("--nonlinear", action="store_true",
+                        help="add runs of the nonlinear model (Eq. 9-10) beside the linear ones")
+    parser.add_argument("--duration", type=_number, default=10.0, metavar="S",
+                        help="simulated time, s (default 10)")
+    parser.add_argument("--out", required=True, metavar="DIR",
+                        help="output folder (created if missing); files in it are overwritten")
+    parser.add_argument("--json", metavar="OUT", help="also write the summary as JSON to OUT")
+
+
+def _input_error(message: str) -> Exception:
+    from synth.errors import SynthInputError
+
+    return SynthInputError(message)
+
+
+def _prepare_out(out: str) -> Path:
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        raise _input_error(f"--out {out!r} exists and is not a folder. Give a folder path.")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise _input_error(f"cannot create the --out folder {out!r}: {exc.strerror}.") from None
+    return path
+
+
+def read_gains_file(path: str) -> Any:
+    """Read the gains from a ``synth run --json`` file (keys ``gains.f1``, ``gains.f2``,
+    ``gains.k``).
+
+    Parameters
+    ----------
+    path : str
+        The JSON file.
+
+    Returns
+    -------
+    synth.model.parameters.Gains
+        The gains, at full precision.
+
+    Raises
+    ------
+    SynthInputError
+        If the file is missing, unreadable, not JSON, or lacks numeric gains.
+    """
+    import json
+
+    from synth.errors import SynthInputError
+    from synth.model.parameters import Gains
+
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise SynthInputError(f"cannot read --gains file {path!r}: {exc.strerror}.") from None
+    except ValueError as exc:
+        raise SynthInputError(f"--gains file {path!r} is not valid JSON ({exc}).") from None
+    gains = data.get("gains") if isinstance(data, dict) else None
+    if not isinstance(gains, dict) or not all(key in gains for key in ("f1", "f2", "k")):
+        raise SynthInputError(
+            f"--gains file {path!r} has no gains.f1, gains.f2 and gains.k. Give the file "
+            "`synth run --json OUT` writes, or --f1 F1 --f2 F2 --k K."
+        )
+    try:
+        return Gains(f1=gains["f1"], f2=gains["f2"], k=gains["k"])
+    except SynthInputError as exc:
+        raise SynthInputError(f"--gains file {path!r}: {exc}") from None
+
+
+def _finite(x: Any) -> Any:
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_finite(v) for v in x]
+    return x
+
+
+def _write_csv(path: Path, responses: list[Any]) -> None:
+    import csv
+
+    names = ("t", "theta", "phi", "zmp", "acceleration", "ankle_torque")
+    with path.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(("run", "K", "model", "push", "tilt", "torque", *names))
+        for i, r in enumerate(responses):
+            cols = r.columns()
+            d = r.disturbance
+            head = (i, repr(r.K), r.model, repr(d.push), repr(d.tilt), repr(d.torque))
+            for j in range(r.t.size):
+                w.writerow((*head, *(repr(float(cols[n][j])) for n in names)))
+
+
+def _write_png(path: Path, responses: list[Any], foot: Any, title: str) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7.0, 5.2), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(2, 1, sharex=True)
+    Ks = sorted({r.K for r in responses})
+    for r in responses:
+        r.plot(ax=axes, quantities=("theta", "zmp"), foot=foot,
+               color=f"C{Ks.index(r.K) % 10}")
+    fig.suptitle(title, fontsize=9)
+    fig.savefig(path, dpi=130)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``synth simulate``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments.
+
+    Returns
+    -------
+    int
+        0 once every run is simulated and written.
+    """
+    import json
+    import sys
+
+    given = [name for name in ("f1", "f2", "k") if getattr(args, name) is not None]
+    if given and len(given) < 3:
+        missing = sorted({"f1", "f2", "k"} - set(given))
+        raise _input_error(
+            f"give all three gains or none: --{' --'.join(missing)} missing (or use --gains)."
+        )
+    if given and args.gains:
+        raise _input_error("give either --f1/--f2/--k or --gains RESULT.json, not both.")
+    if not 0.0 < args.duration <= 1e4:
+        raise _input_error(f"--duration must be in (0, 10000] s, got {args.duration!r}.")
+    if args.K is not None and any(K <= 0.0 for K in args.K):
+        raise _input_error(f"--K values must be positive stiffnesses (N m/rad), got {args.K}.")
+    if args.json:
+        parent = Path(args.json).resolve().parent
+        if not parent.is_dir():
+            raise _input_error(f"--json {args.json!r}: folder {str(parent)!r} does not exist.")
+    out = _prepare_out(args.out)
+
+    from synth.analysis.time_response import Disturbance, foot_limits, time_response
+    from synth.model.parameters import Gains
+    from synth.problem import load_problem
+
+    problem = load_problem(args.problem)
+    decay = None
+    if given:
+        gains, source = Gains(f1=args.f1, f2=args.f2, k=args.k), "command line"
+    elif args.gains:
+        gains, source = read_gains_file(args.gains), f"file {args.gains}"
+    else:
+        from synth import synthesize
+
+        result = synthesize(problem)
+        gains, source = result.gains, "synthesized"
+        decay = result.certified_decay_rate
+    if args.push is None and args.tilt is None and args.torque is None:
+        dist = Disturbance(push=DEFAULT_PUSH)
+    else:
+        dist = Disturbance(push=args.push or 0.0, tilt=args.tilt or 0.0,
+                           torque=args.torque or 0.0)
+    iv = problem.interval
+    Ks = list(dict.fromkeys(args.K if args.K else (iv.K_min, iv.K_max)))
+    models = ("linear", "nonlinear") if args.nonlinear else ("linear",)
+    responses = [time_response(problem.robot, gains, K, disturbance=dist, model=m,
+                               duration=args.duration)
+                 for K in Ks for m in models]
+    foot = problem.foot
+    runs = []
+    for r in responses:
+        rec = r.summary()
+        if foot is not None:
+            rec["inside_foot"] = bool(r.metrics.peak_zmp_front <= foot.toe
+                                      and r.metrics.peak_zmp_back <= foot.heel)
+        runs.append(rec)
+    summary: dict[str, Any] = {
+        "problem": problem.name,
+        "gains": {"f1": gains.f1, "f2": gains.f2, "k": gains.k},
+        "gains_source": source,
+        "certified_decay_rate": decay,
+        "duration": args.duration,
+        "runs": runs,
+    }
+    limits = None
+    if foot is not None:
+        limits = foot_limits(problem.robot, gains, iv, foot)
+        rec = limits.as_dict()
+        for key in ("max_push", "max_push_K", "max_tilt", "max_tilt_K"):
+            summary[key] = rec.pop(key)
+        summary["foot_limits"] = rec
+    files = {"trajectories": "trajectories.csv", "figure": "responses.png",
+             "summary": "summary.json"}
+    summary["files"] = files
+    _write_csv(out / files["trajectories"], responses)
+    title = (f"{problem.name}: f1 = {gains.f1:.6g}, f2 = {gains.f2:.6g}, k = {gains.k:.6g}; "
+             f"push {dist.push:g} rad/s, tilt {dist.tilt:g} rad, torque {dist.torque:g} N m")
+    _write_png(out / files["figure"], responses, foot, title)
+    text = json.dumps(_finite(summary), indent=2, allow_nan=False) + "\n"
+    (out / files["summary"]).write_text(text, encoding="utf-8")
+    if args.json:
+        Path(args.json).write_text(text, encoding="utf-8")
+
+    lines = [f"synth simulate: {problem.name}, gains {source}: f1 = {gains.f1!r}, "
+             f"f2 = {gains.f2!r}, k = {gains.k!r}",
+             f"  disturbance: push {dist.push:g} rad/s, tilt {dist.tilt:g} rad, "
+             f"torque {dist.torque:g} N m; {args.duration:g} s",
+             "  K [N m/rad]  model      settle [s]  overshoot  ZMP front [m]  ZMP back [m]"
+             "  |u| [rad/s^2]"]
+    for rec in runs:
+        lines.append(f"  {rec['K']:<11.6g}  {rec['model']:<9}  {rec['settling_time']:>10.4g}  "
+                     f"{rec['overshoot']:>9.3%}  {rec['peak_zmp_front']:>13.5g}  "
+                     f"{rec['peak_zmp_back']:>12.5g}  {rec['peak_acceleration']:>13.5g}")
+    if limits is not None:
+        lines.append(f"  [foot] heel {foot.heel:g} m, toe {foot.toe:g} m: largest push "
+                     f"{limits.max_push:.6g} rad/s (worst K {limits.max_push_K:.6g}), largest "
+                     f"tilt {limits.max_tilt:.6g} rad (worst K {limits.max_tilt_K:.6g})")
+        for kind in ("push", "tilt"):
+            e = limits.binding(kind)
+            use = e.nonlinear_usage(foot)
+            if use is not None:
+                lines.append(f"    nonlinear model at the {kind} limit: ZMP reaches "
+                             f"{100 * use:.4f} % of the way to the sole's edge")
+    lines.append(f"  wrote {', '.join(files.values())} to {out}")
+    sys.stdout.write("\n".join(lines) + "\n")
+    return 0

@@ -55,6 +55,7 @@ __all__ = [
     "FootLimits",
     "ResponseMetrics",
     "TimeResponse",
+    "expm_stack",
     "foot_limits",
     "linear_states",
     "response_metrics",
@@ -200,8 +201,8 @@ def response_metrics(t: np.ndarray, theta: np.ndarray, zmp: np.ndarray,
     - peak acceleration ``max |theta_ddot|``, peak ankle torque ``max |tau|``.
 
     Peaks are the largest sample, refined by the parabola through it and its two neighbours
-    when it is an interior maximum (error about ``(w dt)^4`` of the peak for a mode of
-    frequency w, against ``(w dt)^2 / 8`` for the bare samples).
+    when it is an interior maximum (error of the order of ``(w dt)^3`` of the peak for a mode
+    of frequency w, against ``(w dt)^2 / 8`` for the bare samples).
 
     Parameters
     ----------
@@ -433,13 +434,56 @@ def _linear_final_state(robot: Robot, gains: Gains, K: float, torque: float) -> 
         return np.full(4, math.nan)
 
 
+def expm_stack(M: np.ndarray) -> np.ndarray:
+    """Matrix exponentials of a stack of small matrices by scaling and squaring of a Taylor
+    polynomial, in plain numpy (no LAPACK call, so no thread start-up per matrix).
+
+    Each matrix is divided by ``2^s`` with ``s`` the least integer making its 1-norm at most
+    1/4, the exponential of that is summed to degree 16 (truncation below 1e-24 of the norm),
+    and the result squared ``s`` times.
+
+    Parameters
+    ----------
+    M : numpy.ndarray
+        Shape (..., n, n).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``expm(M)``, same shape.
+    """
+    M = np.asarray(M, dtype=float)
+    norms = np.abs(M).sum(axis=-2).max(axis=-1)
+    with np.errstate(divide="ignore"):
+        s = np.ceil(np.log2(np.maximum(norms, 1e-300) / 0.25))
+    s = np.clip(s, 0, 1000).astype(int)
+    X = M / np.ldexp(1.0, s)[..., None, None]
+    eye = np.broadcast_to(np.eye(M.shape[-1]), M.shape)
+    E = eye + X / 16.0
+    for k in range(15, 0, -1):
+        E = eye + (X @ E) / k
+    for j in range(int(s.max(initial=0))):
+        more = s > j
+        E = np.where(more[..., None, None], E @ E, E)
+    return E
+
+
+def _scaled(robot_K: np.ndarray) -> np.ndarray:
+    """Diagonal state scaling ``diag(1, 1, K, K)``: in ``z = [theta, theta_dot, tau_bar/K,
+    tau_bar_dot/K]`` every entry of the closed-loop matrix is of the order of the squared
+    closed-loop frequencies, which keeps :func:`expm_stack` short and accurate."""
+    K = np.asarray(robot_K, dtype=float)
+    return np.stack([np.ones_like(K), np.ones_like(K), K, K], axis=-1)
+
+
 def linear_states(robot: Robot, gains: Gains, K: float, disturbance: Disturbance,
                   t: np.ndarray) -> np.ndarray:
     """Linear closed-loop states by the matrix exponential at each time (no time stepping).
 
-    ``[x(t); 1] = expm(t [[A, E d], [0, 0]]) [x0; 1]``, evaluated for each t separately with
-    scipy; an independent check of the python-control path of :func:`time_response`, and the
-    evaluator of a response between samples.
+    ``[x(t); 1] = expm(t [[A, E d], [0, 0]]) [x0; 1]``, evaluated for each t separately
+    (:func:`expm_stack`, in the scaled states of ``diag(1, 1, K, K)``); an independent check of
+    the python-control path of :func:`time_response`, and the evaluator of a response between
+    samples.
 
     Parameters
     ----------
@@ -459,14 +503,14 @@ def linear_states(robot: Robot, gains: Gains, K: float, disturbance: Disturbance
     numpy.ndarray
         Shape (4, len(t)): ``theta, theta_dot, tau_bar, tau_bar_dot``.
     """
-    from scipy.linalg import expm
-
     t = np.atleast_1d(np.asarray(t, dtype=float))
+    d = np.append(_scaled(K), 1.0)
     aug = np.zeros((5, 5))
     aug[:4, :4] = closed_loop_matrix(robot, gains, K)
     aug[:4, 4] = torque_input_matrix(robot, K)[:, 0] * disturbance.torque
-    z0 = np.append(disturbance.initial_state(), 1.0)
-    return (expm(t[:, None, None] * aug) @ z0)[:, :4].T
+    aug = aug * d[None, :] / d[:, None]
+    z0 = np.append(disturbance.initial_state(), 1.0) / d
+    return ((expm_stack(t[:, None, None] * aug) @ z0) * d)[:, :4].T
 
 
 def _linear(robot: Robot, gains: Gains, K: float, disturbance: Disturbance,
@@ -801,19 +845,26 @@ class _Scanner:
 
     def zmp(self, Ks: np.ndarray) -> np.ndarray:
         """ZMP samples, shape (n, len(Ks), 2): unit push (column 0), unit tilt (column 1)."""
-        from scipy.linalg import expm
-
+        d = _scaled(Ks)
         A = np.stack([closed_loop_matrix(self.robot, self.gains, float(K)) for K in Ks])
-        step = expm(A * self.dt)
-        X = np.zeros((len(Ks), 4, 2))
-        X[:, 1, 0] = 1.0
-        X[:, 0, 1] = 1.0
-        tau = np.empty((self.n, len(Ks), 2))
-        tau[0] = X[:, 2, :]
-        for i in range(1, self.n):
-            X = step @ X
-            tau[i] = X[:, 2, :]
-        return -tau / (self.robot.M * self.robot.g)
+        step = expm_stack(A * self.dt * d[:, None, :] / d[:, :, None])
+        Z = np.zeros((len(Ks), 4, 2))
+        Z[:, 1, 0] = 1.0
+        Z[:, 0, 1] = 1.0
+        if len(Ks) * self.n <= 1_000_000:
+            # all powers step^i Z at once by doubling: log2(n) batched products
+            states, power = Z[None], step
+            while states.shape[0] < self.n:
+                states = np.concatenate([states, power[None] @ states], axis=0)
+                power = power @ power
+            tau = states[: self.n, :, 2, :]
+        else:
+            tau = np.empty((self.n, len(Ks), 2))
+            tau[0] = Z[:, 2, :]
+            for i in range(1, self.n):
+                Z = step @ Z
+                tau[i] = Z[:, 2, :]
+        return -tau * np.asarray(Ks, dtype=float)[None, :, None] / (self.robot.M * self.robot.g)
 
     def peaks(self, Ks: np.ndarray) -> np.ndarray:
         """Peaks per unit disturbance, shape (len(Ks), 4): push front, push back, tilt front,

@@ -1,0 +1,520 @@
+"""Time responses (issue 10): the linear path against independent solutions, the nonlinear model
+against its linearisation, metrics on closed forms, the [foot] table and the foot limits against
+a brute-force scan over K."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import random
+
+import numpy as np
+import pytest
+
+from synth.analysis.time_response import (
+    Disturbance,
+    FootLimits,
+    ResponseMetrics,
+    TimeResponse,
+    expm_stack,
+    foot_limits,
+    linear_states,
+    response_metrics,
+    time_response,
+)
+from synth.errors import ParameterError, ProblemFileError, SolverError
+from synth.model.nonlinear import (
+    nonlinear_equilibrium,
+    nonlinear_rhs,
+    simulate_nonlinear,
+    torque_input_matrix,
+)
+from synth.model.parameters import Gains, Robot, StiffnessInterval
+from synth.model.plant import closed_loop_matrix
+from synth.problem import Problem, load_problem, problem_from_dict
+from synth.problem.foot import Foot
+from tests.conftest import random_problem
+
+PAPER = Robot.paper()
+BEST = Gains(f1=1458.4923664146488, f2=619.5665559732105, k=0.020371711800873698)
+"""The synthesized gains of the paper's case (certified 3.126414 1/s on [1000, 10000])."""
+INTERIOR = Gains(f1=3000.0, f2=600.0, k=0.01)
+"""Gains whose worst push lies inside [1000, 1e5] (about K = 14800), not at an end."""
+FOOT = Foot(heel=0.05, toe=0.15)
+
+DISTURBANCES = [Disturbance(push=0.1), Disturbance(tilt=0.02), Disturbance(torque=10.0),
+                Disturbance(push=-0.05, tilt=0.01, torque=-5.0)]
+
+
+def _rel(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
+
+
+# --- disturbances and arguments ---------------------------------------------------------------
+
+def test_disturbance_defaults_and_validation():
+    d = Disturbance()
+    assert d.is_zero and d.push == d.tilt == d.torque == 0.0
+    assert Disturbance(push=1).push == 1.0
+    np.testing.assert_array_equal(Disturbance(push=0.2, tilt=0.1).initial_state(),
+                                  [0.1, 0.2, 0.0, 0.0])
+    assert Disturbance(push=0.1, torque=2.0).scaled(2.0) == Disturbance(push=0.2, torque=4.0)
+    with pytest.raises(ParameterError, match="push"):
+        Disturbance(push="fast")
+    with pytest.raises(ParameterError, match="finite"):
+        Disturbance(tilt=math.inf)
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"model": "exact"}, "model must be one of"),
+    ({"duration": 0.0}, "duration"),
+    ({"duration": math.nan}, "duration"),
+    ({"samples": 1}, "samples"),
+    ({"samples": 10.0}, "samples"),
+    ({"disturbance": 0.1}, "Disturbance"),
+])
+def test_time_response_rejects_bad_arguments(kwargs, match):
+    args = {"disturbance": Disturbance(push=0.1), **kwargs}
+    with pytest.raises(ParameterError, match=match):
+        time_response(PAPER, BEST, 1000.0, **args)
+
+
+def test_time_response_rejects_bad_K_and_types():
+    with pytest.raises(ParameterError, match="positive"):
+        time_response(PAPER, BEST, 0.0, disturbance=Disturbance(push=0.1))
+    with pytest.raises(ParameterError, match="Robot"):
+        time_response("paper", BEST, 1000.0, disturbance=Disturbance(push=0.1))
+    with pytest.raises(ParameterError, match="Gains"):
+        time_response(PAPER, (1.0, 2.0, 3.0), 1000.0, disturbance=Disturbance(push=0.1))
+    with pytest.raises(TypeError):
+        time_response(PAPER, BEST, 1000.0, disturbance=Disturbance(push=0.1), rtol=1e-3)
+
+
+def test_result_is_frozen_and_read_only():
+    r = time_response(PAPER, BEST, 1000.0, disturbance=Disturbance(push=0.1), samples=101)
+    assert isinstance(r, TimeResponse) and isinstance(r.metrics, ResponseMetrics)
+    with pytest.raises(ValueError, match="read-only"):
+        r.theta[0] = 1.0
+    with pytest.raises(AttributeError):
+        r.K = 2.0
+    assert r.t.shape == r.theta.shape == r.zmp.shape == (101,)
+    assert set(r.columns()) == {"t", "theta", "phi", "zmp", "acceleration", "ankle_torque"}
+    rec = r.summary()
+    assert rec["K"] == 1000.0 and rec["model"] == "linear" and rec["push"] == 0.1
+    assert rec["peak_zmp_front"] == r.metrics.peak_zmp_front
+
+
+def test_zero_disturbance_is_zero():
+    r = time_response(PAPER, BEST, 3000.0, disturbance=Disturbance(), model="nonlinear",
+                      samples=11)
+    assert not np.any(r.theta) and not np.any(r.zmp)
+    assert r.metrics.settling_time == 0.0 and r.metrics.overshoot == 0.0
+
+
+# --- the linear path ------------------------------------------------------------------------
+
+@pytest.mark.parametrize("K", [1000.0, 3000.0, 10000.0])
+@pytest.mark.parametrize("dist", DISTURBANCES, ids=["push", "tilt", "torque", "mixed"])
+def test_linear_matches_matrix_exponential_to_1e_8(K, dist):
+    """python-control's response against ``expm`` evaluated at each sample (no stepping)."""
+    r = time_response(PAPER, BEST, K, disturbance=dist, duration=10.0, samples=2001)
+    x = linear_states(PAPER, BEST, K, dist, r.t)
+    assert _rel(r.theta, x[0]) < 1e-8
+    assert _rel(r.zmp, -x[2] / (PAPER.M * PAPER.g)) < 1e-8
+    assert _rel(r.phi, -x[2] / K) < 1e-8
+    u = -BEST.k * (BEST.f1 * x[0] + BEST.f2 * x[1] + x[2])
+    assert _rel(r.acceleration, u) < 1e-8
+
+
+@pytest.mark.parametrize("dist", DISTURBANCES[:3], ids=["push", "tilt", "torque"])
+def test_linear_matches_solve_ivp_to_1e_8(dist):
+    """python-control against a Runge-Kutta integration of x' = A x + E d at rtol 1e-13."""
+    from scipy.integrate import solve_ivp
+
+    K = 10000.0
+    A = closed_loop_matrix(PAPER, BEST, K)
+    e = torque_input_matrix(PAPER, K)[:, 0] * dist.torque
+    r = time_response(PAPER, BEST, K, disturbance=dist, duration=6.0, samples=1201)
+    sol = solve_ivp(lambda t, x: A @ x + e, (0.0, 6.0), dist.initial_state(), method="DOP853",
+                    t_eval=r.t, rtol=1e-13, atol=1e-16)
+    assert _rel(r.theta, sol.y[0]) < 1e-8
+    assert _rel(r.zmp, -sol.y[2] / (PAPER.M * PAPER.g)) < 1e-8
+
+
+def test_linear_matches_on_random_robots():
+    rng = random.Random(3)
+    from synth.analysis.decay import nominal_optimum
+
+    for _ in range(4):
+        problem = random_problem(rng)
+        K = problem.interval.K_min
+        gains = nominal_optimum(problem.robot, K)
+        dist = Disturbance(push=0.1, torque=1.0)
+        r = time_response(problem.robot, gains, K, disturbance=dist, duration=5.0, samples=501)
+        x = linear_states(problem.robot, gains, K, dist, r.t)
+        assert _rel(r.theta, x[0]) < 1e-8
+
+
+def test_linear_ankle_torque_and_final_value():
+    """Ankle torque tau = tau_bar + (J2/K) tau_bar_ddot, checked by differentiating tau_bar;
+    the torque step's final theta is d K / (f1 (K - Mgl) - Mgl K)."""
+    K, d = 3000.0, 10.0
+    r = time_response(PAPER, BEST, K, disturbance=Disturbance(torque=d), duration=10.0,
+                      samples=20001)
+    tau_bar = -r.zmp * PAPER.M * PAPER.g
+    dd = np.gradient(np.gradient(tau_bar, r.t), r.t)
+    expected = tau_bar + PAPER.J2 / K * dd
+    inner = slice(10, -10)
+    assert np.max(np.abs(r.ankle_torque[inner] - expected[inner])) < 1e-4 * np.max(
+        np.abs(r.ankle_torque))
+    theta_final = d * K / (BEST.f1 * (K - PAPER.Mgl) - PAPER.Mgl * K)
+    assert r.metrics.theta_final == pytest.approx(theta_final, rel=1e-12)
+    assert r.theta[-1] == pytest.approx(theta_final, rel=1e-9)
+
+
+def test_paper_push_settles_as_reported():
+    """The issue's numbers: a 0.1 rad/s push settles to 2 % at K_min in 3.43 s."""
+    r = time_response(PAPER, BEST, 1000.0, disturbance=Disturbance(push=0.1))
+    assert r.metrics.settling_time == pytest.approx(3.434, abs=2e-3)
+    assert r.metrics.peak_acceleration == pytest.approx(BEST.k * BEST.f2 * 0.1, rel=1e-12)
+
+
+# --- the nonlinear model --------------------------------------------------------------------
+
+@pytest.mark.parametrize("K", [1000.0, 10000.0])
+def test_nonlinear_linearises_to_eq_14(K):
+    """Finite-difference Jacobian of Eq. 9-10 at rest, in coordinates (theta, theta_dot,
+    tau_bar = -K phi, tau_bar_dot), equals the closed-loop matrix of Eq. 14 (a2 corrected),
+    and the torque column equals torque_input_matrix."""
+    rhs = nonlinear_rhs(PAPER, BEST, K)
+    h = 1e-7
+    jac = np.column_stack([(np.array(rhs(0.0, h * e)) - np.array(rhs(0.0, -h * e))) / (2 * h)
+                           for e in np.eye(4)])
+    T = np.diag([1.0, 1.0, -K, -K])
+    A = closed_loop_matrix(PAPER, BEST, K)
+    np.testing.assert_allclose(T @ jac @ np.linalg.inv(T), A, rtol=1e-6,
+                               atol=1e-6 * np.abs(A).max())
+    col = (np.array(nonlinear_rhs(PAPER, BEST, K, torque=1.0)(0.0, np.zeros(4)))
+           - np.array(rhs(0.0, np.zeros(4))))
+    np.testing.assert_allclose(T @ col, torque_input_matrix(PAPER, K)[:, 0], rtol=1e-12)
+
+
+@pytest.mark.parametrize("K", [1000.0, 10000.0])
+def test_nonlinear_tolerances_are_converged(K):
+    """Default tolerances (1e-10) against a hundredfold tighter run: same response to 1e-8."""
+    dist = Disturbance(push=0.1)
+    t = np.linspace(0.0, 10.0, 2001)
+    lin = time_response(PAPER, BEST, K, disturbance=dist, model="linear")
+    scale = np.array([np.abs(lin.theta).max(), 0.1, np.abs(lin.phi).max(),
+                      np.abs(np.gradient(lin.phi, lin.t)).max()])
+    x0 = dist.initial_state()
+    default = simulate_nonlinear(PAPER, BEST, K, x0, t, scale=scale)
+    tight = simulate_nonlinear(PAPER, BEST, K, x0, t, scale=scale, rtol=1e-12,
+                               atol_scale=1e-12)
+    for i in range(4):
+        assert _rel(default[i], tight[i]) < 1e-8
+    r = time_response(PAPER, BEST, K, disturbance=dist, model="nonlinear")
+    assert _rel(r.theta, tight[0]) < 1e-8
+
+
+@pytest.mark.parametrize("K", [1000.0, 10000.0])
+@pytest.mark.parametrize("kind", ["push", "tilt"])
+def test_nonlinear_converges_to_linear_like_push_squared(K, kind):
+    """Relative gap max|nl - lin| / max|lin| at three sizes v, v/2, v/4: it shrinks, by a factor
+    4 +- 10 % per halving (the sin x - x term is cubic, so the relative error is O(v^2))."""
+    base = {"push": 0.2, "tilt": 0.06}[kind]
+    errors = []
+    for v in (base, base / 2, base / 4):
+        dist = Disturbance(**{kind: v})
+        lin = time_response(PAPER, BEST, K, disturbance=dist)
+        nl = time_response(PAPER, BEST, K, disturbance=dist, model="nonlinear")
+        errors.append(max(_rel(nl.theta, lin.theta), _rel(nl.zmp, lin.zmp)))
+    assert errors[0] > errors[1] > errors[2] > 0.0
+    for a, b in itertools.pairwise(errors):
+        assert 3.6 < a / b < 4.4
+    assert errors[0] < 0.05
+
+
+def test_nonlinear_torque_step_settles_at_its_equilibrium():
+    K, d = 3000.0, 40.0
+    r = time_response(PAPER, BEST, K, disturbance=Disturbance(torque=d), model="nonlinear",
+                      duration=15.0)
+    theta, phi = nonlinear_equilibrium(PAPER, BEST, K, torque=d)
+    assert r.metrics.theta_final == theta
+    assert r.theta[-1] == pytest.approx(theta, rel=1e-7)
+    assert PAPER.Mgl * math.sin(theta + phi) - K * phi + d == pytest.approx(0.0, abs=1e-9)
+    assert phi == pytest.approx(BEST.f1 * theta / K, rel=1e-14)
+    assert nonlinear_equilibrium(PAPER, BEST, K) == (0.0, 0.0)
+
+
+def test_nonlinear_failure_is_a_solver_error():
+    with pytest.raises(SolverError, match="scales"):
+        simulate_nonlinear(PAPER, BEST, 1000.0, np.zeros(4), np.linspace(0, 1, 3),
+                           scale=np.array([1.0, 0.0, 1.0, 1.0]))
+    unstable = Gains(f1=100.0, f2=10.0, k=0.02)
+    with pytest.raises(SolverError, match="not finite"), np.errstate(all="ignore"):
+        time_response(PAPER, unstable, 1000.0, disturbance=Disturbance(push=0.5),
+                      duration=1e4, samples=1001)
+
+
+# --- metrics on closed forms ----------------------------------------------------------------
+
+def test_first_order_settling_time():
+    """e^{-t/T} from its peak at t = 0: 2 % settling at T ln 50, no overshoot."""
+    T = 0.7
+    t = np.linspace(0.0, 10.0, 100001)
+    m = response_metrics(t, np.exp(-t / T), np.zeros_like(t), np.zeros_like(t))
+    assert m.settling_time == pytest.approx(T * math.log(50.0), abs=1e-7)
+    assert m.overshoot == 0.0
+
+
+@pytest.mark.parametrize("zeta", [0.1, 0.3, 0.7])
+def test_second_order_step_overshoot(zeta):
+    """Step response of w^2/(s^2 + 2 zeta w s + w^2): overshoot exp(-pi zeta / sqrt(1-zeta^2));
+    its 2 % settling time lies inside the envelope bound ln(50 / sqrt(1 - zeta^2)) / (zeta w)."""
+    w = 2.0
+    wd = w * math.sqrt(1 - zeta**2)
+    t = np.linspace(0.0, 60.0, 200001)
+    y = 1 - np.exp(-zeta * w * t) * (np.cos(wd * t) + zeta / math.sqrt(1 - zeta**2)
+                                     * np.sin(wd * t))
+    m = response_metrics(t, y, np.zeros_like(t), np.zeros_like(t), theta_final=1.0)
+    assert m.overshoot == pytest.approx(math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2)),
+                                        rel=1e-6)
+    bound = math.log(50.0 / math.sqrt(1 - zeta**2)) / (zeta * w)
+    assert bound - math.pi / wd < m.settling_time <= bound
+    # the response is inside the band after the settling time and outside just before
+    after = t > m.settling_time + 1e-3
+    assert np.all(np.abs(y[after] - 1.0) <= 0.02)
+
+
+def test_peaks_of_a_damped_sine():
+    """zmp = 0.1 e^{-a t} sin t: front peak at tan t = 1/a, back peak one half-period later;
+    peaks refined between coarse samples (dt = 0.05) to 1e-5, ten times
+    better than the bare samples."""
+    a = 0.3
+    t = np.linspace(0.0, 30.0, 601)
+    zmp = 0.1 * np.exp(-a * t) * np.sin(t)
+    t1 = math.atan(1 / a)
+    front = 0.1 * math.exp(-a * t1) * math.sin(t1)
+    back = 0.1 * math.exp(-a * (t1 + math.pi)) * math.sin(t1)
+    acc = -3.0 * np.exp(-t)
+    m = response_metrics(t, np.zeros_like(t), zmp, acc)
+    assert m.peak_zmp_front == pytest.approx(front, rel=1e-5)
+    assert m.peak_zmp_back == pytest.approx(back, rel=1e-5)
+    assert abs(m.peak_zmp_front - front) < 0.1 * abs(zmp.max() - front)
+    assert m.peak_acceleration == 3.0
+    assert m.settling_time == 0.0
+
+
+def test_push_like_overshoot_and_not_settled():
+    """A hump then a back-swing of a third of it; a response still outside the band at the end
+    has not settled (inf)."""
+    t = np.linspace(0.0, 20.0, 20001)
+    theta = np.exp(-0.5 * t) * np.sin(t) * (t < math.pi) + (t >= math.pi) * (
+        -np.exp(-0.5 * t) * np.sin(t - math.pi) / 3.0 * math.exp(0.5 * math.pi))
+    m = response_metrics(t, theta, np.zeros_like(t), np.zeros_like(t))
+    t1 = math.atan(2.0)
+    hump = math.exp(-0.5 * t1) * math.sin(t1)
+    swing = math.exp(-0.5 * t1) * math.sin(t1) / 3.0
+    assert m.overshoot == pytest.approx(swing / hump, rel=1e-4)
+    growing = response_metrics(t, np.exp(0.1 * t), np.zeros_like(t), np.zeros_like(t))
+    assert growing.settling_time == math.inf
+    assert ResponseMetrics(1.0, 0.0, 0.1, 0.0, 2.0).as_dict()["peak_zmp_front"] == 0.1
+
+
+# --- plotting -------------------------------------------------------------------------------
+
+def test_plot_returns_a_figure_and_overlays():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    r = time_response(PAPER, BEST, 1000.0, disturbance=Disturbance(push=0.1), samples=201)
+    fig = r.plot(foot=FOOT)
+    assert len(fig.axes) == 2
+    nl = time_response(PAPER, BEST, 1000.0, disturbance=Disturbance(push=0.1), samples=201,
+                       model="nonlinear")
+    assert nl.plot(ax=fig.axes) is fig
+    assert len(fig.axes[0].lines) == 2
+    fig3 = r.plot(quantities=("phi", "acceleration", "ankle_torque"))
+    assert len(fig3.axes) == 3
+    with pytest.raises(ParameterError, match="quantities"):
+        r.plot(quantities=("speed",))
+    with pytest.raises(ParameterError, match="one Axes per quantity"):
+        r.plot(ax=fig.axes[:1])
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+
+
+# --- the [foot] table -----------------------------------------------------------------------
+
+TABLES = {"robot": {"M": 50.0, "g": 9.8, "l": 1.0, "J1": 50.0, "J2": 0.3},
+          "stiffness": {"K_min": 1000.0, "K_max": 10000.0}}
+
+
+def test_foot_table_is_read():
+    p = problem_from_dict({**TABLES, "foot": {"heel": 0.05, "toe": 0.15}})
+    assert p.foot == FOOT
+    assert problem_from_dict(TABLES).foot is None
+    assert FOOT.length == pytest.approx(0.2)
+    assert FOOT.contains(0.15) and FOOT.contains(-0.05) and not FOOT.contains(-0.0500001)
+    paper_foot = load_problem("problems/paper_foot.toml")
+    assert paper_foot.foot == FOOT and paper_foot.interval == Problem.paper().interval
+    assert paper_foot.robot == PAPER
+
+
+@pytest.mark.parametrize(("table", "error", "match"), [
+    ({"heel": 0.05}, ProblemFileError, "missing key 'toe'"),
+    ({"toe": 0.05}, ProblemFileError, "missing key 'heel'"),
+    ({"heel": 0.05, "toe": 0.15, "width": 0.1}, ProblemFileError, "unknown key 'width'"),
+    ({"heel": 0.0, "toe": 0.15}, ParameterError, r"heel must be a distance in \(0, 5\] m"),
+    ({"heel": 0.05, "toe": -0.1}, ParameterError, r"toe must be a distance in \(0, 5\] m"),
+    ({"heel": 0.05, "toe": 15.0}, ParameterError, r"in \(0, 5\] m"),
+    ({"heel": "5 cm", "toe": 0.15}, ParameterError, "must be a number"),
+    ({"heel": True, "toe": 0.15}, ParameterError, "must be a number"),
+    ({"heel": math.nan, "toe": 0.15}, ParameterError, "finite"),
+    (0.2, ProblemFileError, r"\[foot\] must be a table"),
+])
+def test_foot_table_errors(table, error, match):
+    with pytest.raises(error, match=match):
+        problem_from_dict({**TABLES, "foot": table}, where="f.toml")
+
+
+def test_problem_foot_must_be_a_foot():
+    with pytest.raises(ParameterError, match="Foot"):
+        Problem(PAPER, StiffnessInterval(1000.0, 10000.0), foot=(0.05, 0.15))
+
+
+# --- foot limits ----------------------------------------------------------------------------
+
+def _brute_force(robot, gains, Ks, foot, horizon, dt):
+    """Per-direction limits on a dense K grid from bare samples every ``dt`` of the exact
+    one-step propagator (no refinement in t or K): at most optimistic by the sampling error."""
+    T = np.stack([np.diag([1.0, 1.0, K, K]) for K in Ks])
+    A = np.stack([closed_loop_matrix(robot, gains, K) for K in Ks])
+    step = expm_stack(np.linalg.inv(T) @ A @ T * dt)
+    Z = np.zeros((len(Ks), 4, 2))
+    Z[:, 1, 0] = 1.0   # unit push
+    Z[:, 0, 1] = 1.0   # unit tilt
+    front = np.zeros((len(Ks), 2))
+    back = np.zeros((len(Ks), 2))
+    for _ in range(math.ceil(horizon / dt)):
+        Z = step @ Z
+        zmp = -Z[:, 2, :] * Ks[:, None] / (robot.M * robot.g)
+        front = np.maximum(front, zmp)
+        back = np.maximum(back, -zmp)
+    with np.errstate(divide="ignore"):
+        cols = []
+        for c in range(2):
+            F, B = front[:, c], back[:, c]
+            cols += [np.minimum(foot.toe / F, foot.heel / B),
+                     np.minimum(foot.toe / B, foot.heel / F)]
+    return np.column_stack(cols)
+
+
+def test_expm_stack_matches_scipy():
+    from scipy.linalg import expm
+
+    rng = np.random.default_rng(5)
+    M = rng.normal(size=(6, 5, 5)) * np.array([0.01, 0.3, 1.0, 3.0, 10.0, 30.0])[:, None, None]
+    ref = np.stack([expm(m) for m in M])
+    np.testing.assert_allclose(expm_stack(M), ref, rtol=1e-11, atol=1e-13 * np.abs(ref).max())
+
+
+@pytest.fixture(scope="module")
+def paper_limits() -> FootLimits:
+    return foot_limits(PAPER, BEST, StiffnessInterval(1000.0, 10000.0), FOOT)
+
+
+@pytest.fixture(scope="module")
+def interior_limits() -> FootLimits:
+    return foot_limits(PAPER, INTERIOR, StiffnessInterval(1000.0, 100000.0), FOOT,
+                       confirm_nonlinear=False)
+
+
+@pytest.mark.parametrize("case", ["paper", "interior"])
+def test_foot_limits_match_brute_force(case, paper_limits, interior_limits):
+    """A 5x denser K grid (1001 points) with bare samples every 0.5 ms: no K of it is worse
+    than the reported limit (beyond 1e-6), and the worst of them is within 1e-4 of it (the
+    samples' own optimism is below 3e-5)."""
+    fl, gains, iv = ((paper_limits, BEST, StiffnessInterval(1000.0, 10000.0)) if case == "paper"
+                     else (interior_limits, INTERIOR, StiffnessInterval(1000.0, 100000.0)))
+    Ks = np.geomspace(iv.K_min, iv.K_max, 1001)
+    brute = _brute_force(PAPER, gains, Ks, FOOT, fl.horizon, 5e-4)
+    for col, e in enumerate(fl.limits):
+        worst = brute[:, col].min()
+        assert e.limit <= worst * (1 + 1e-6), (e, worst)
+        assert e.limit >= worst * (1 - 1e-4), (e, worst)
+        if case == "interior" and e.kind == "push" and e.direction == -1:
+            assert iv.K_min * 2 < e.K < iv.K_max / 2
+            assert e.K == pytest.approx(Ks[np.argmin(brute[:, col])], rel=0.02)
+    assert fl.max_push == min(e.limit for e in fl.limits[:2])
+    assert fl.max_tilt == min(e.limit for e in fl.limits[2:])
+
+
+def test_foot_limits_paper_case(paper_limits):
+    """The limit is exact at its K: a push of that size reaches the edge, 1 % more leaves."""
+    fl = paper_limits
+    e = fl.binding("push")
+    assert (e.kind, e.direction, e.edge, e.K) == ("push", -1, "heel", 10000.0)
+    assert fl.max_push == e.limit and fl.max_push_K == e.K
+    assert fl.max_push == pytest.approx(FOOT.heel / e.front_per_unit, rel=1e-12)
+    r = time_response(PAPER, BEST, e.K, disturbance=Disturbance(push=-e.limit),
+                      duration=fl.horizon, samples=40001)
+    assert r.metrics.peak_zmp_back == pytest.approx(FOOT.heel, rel=1e-7)
+    assert r.metrics.peak_zmp_back <= FOOT.heel * (1 + 1e-9)
+    r = time_response(PAPER, BEST, e.K, disturbance=Disturbance(push=-1.01 * e.limit),
+                      duration=fl.horizon, samples=4001)
+    assert r.metrics.peak_zmp_back > FOOT.heel
+    assert fl.max_push == pytest.approx(0.0578544, rel=1e-5)
+    assert fl.max_tilt == pytest.approx(0.0184809, rel=1e-5)
+    assert "Proven" in fl.method and "Brent" in fl.method
+    assert fl.scan_K.size == 201 and fl.scan_push.shape == (201,)
+    assert np.all(fl.scan_push >= fl.max_push * (1 - 1e-6))
+
+
+def test_foot_limits_nonlinear_confirmation(paper_limits):
+    """The nonlinear model at the linear limit keeps the ZMP within 1e-3 of the edge, and its
+    own limit at that K differs from the linear one by less than 1e-3 (the tilt towards the toe,
+    0.055 rad, is the most nonlinear: 2.3e-4)."""
+    for e in paper_limits.limits:
+        use = e.nonlinear_usage(FOOT)
+        assert use is not None and abs(use - 1.0) < 1e-3
+        assert e.nonlinear_limit == pytest.approx(e.limit, rel=1e-3)
+        f, b = (e.nonlinear_front, e.nonlinear_back)
+        r = time_response(PAPER, BEST, e.K, model="nonlinear", duration=paper_limits.horizon,
+                          disturbance=Disturbance(**{e.kind: e.direction * e.nonlinear_limit}),
+                          samples=20001)
+        assert max(r.metrics.peak_zmp_front / FOOT.toe,
+                   r.metrics.peak_zmp_back / FOOT.heel) == pytest.approx(1.0, abs=1e-6)
+        assert f >= 0.0 and b >= 0.0
+    rec = paper_limits.as_dict()
+    assert set(rec) >= {"max_push", "max_push_K", "max_tilt", "max_tilt_K", "method", "limits"}
+    assert len(rec["limits"]) == 4 and rec["limits"][0]["nonlinear_usage"] is not None
+
+
+def test_foot_limits_nominal_interval_and_unstable_gains():
+    fl = foot_limits(PAPER, BEST, StiffnessInterval(3000.0, 3000.0), FOOT,
+                     confirm_nonlinear=False)
+    assert fl.max_push_K == fl.max_tilt_K == 3000.0 and fl.scan_K.size == 1
+    assert fl.limits[0].nonlinear_front is None and fl.limits[0].nonlinear_usage(FOOT) is None
+    bad = foot_limits(PAPER, Gains(f1=100.0, f2=10.0, k=0.02), StiffnessInterval(1000.0, 2000.0),
+                      FOOT)
+    assert bad.max_push == bad.max_tilt == 0.0 and "unstable" in bad.method
+    with pytest.raises(ParameterError, match="Foot"):
+        foot_limits(PAPER, BEST, StiffnessInterval(1000.0, 2000.0), (0.05, 0.15))
+    with pytest.raises(ParameterError, match="points"):
+        foot_limits(PAPER, BEST, StiffnessInterval(1000.0, 2000.0), FOOT, points=1)
+    with pytest.raises(ParameterError, match="kind"):
+        fl.binding("torque")
+
+
+def test_foot_limits_plot(paper_limits):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    fig = paper_limits.plot()
+    assert len(fig.axes) == 2
+    import matplotlib.pyplot as plt
+
+    plt.close("all")

@@ -518,3 +518,21 @@ def test_foot_limits_plot(paper_limits):
     import matplotlib.pyplot as plt
 
     plt.close("all")
+
+
+@pytest.mark.slow
+def test_bench_runs_and_passes(capsys):
+    """The benchmark script, quick mode: every section prints a verdict and all pass."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "bench" / "bench_time_response.py"
+    spec = importlib.util.spec_from_file_location("bench_time_response", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    code = module.main(["--quick", "--repeats", "1"])
+    text = capsys.readouterr().out
+    assert sum(line.startswith(("PASS ", "FAIL ")) for line in text.splitlines()) == 10
+    assert code == 0, text

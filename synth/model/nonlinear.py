@@ -157,9 +157,10 @@ def simulate_nonlinear(robot: Robot, gains: Gains, K: float, x0: np.ndarray, t: 
     caller passes its linear response's peak). The error control is therefore relative to the
     response itself, the same for a push of 1e-4 or of 1 rad/s. The defaults (1e-10) make the
     integration error about 1e-10 of the peak on the paper's robot, far below the nonlinear
-    effects this model is there to show (the push^2 term is 1e-6 of the peak already at a
-    push of 0.01 rad/s), at 10-20 ms for a 10 s run. tests/test_time_response.py checks that
-    tightening both tolerances a hundredfold changes the response by less than 1e-8 of its peak.
+    effects this model is there to show (on the paper's robot at K = 1000 they are 2.4e-4 of
+    the peak after a 0.05 rad/s push, falling like push^2), at 10-100 ms for a 10 s run.
+    tests/test_time_response.py checks that tightening both tolerances a hundredfold changes
+    the response by less than 1e-8 of its peak (measured: 2.5e-9 at most).
 
     Parameters
     ----------

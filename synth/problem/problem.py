@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from synth.errors import ParameterError, ProblemFileError
-from synth.model.parameters import Gains, Robot, StiffnessInterval, as_real
+from synth.model.parameters import ROBOT_PARAMETERS, Gains, Robot, StiffnessInterval, as_real
 from synth.problem.foot import FOOT_KEYS, Foot
 from synth.problem.uncertainty import UncertaintyBox, box_from_tables
 
@@ -194,8 +194,8 @@ class Problem:
     bounds: GainBounds = field(default_factory=GainBounds)
     solver: SolverOptions = field(default_factory=SolverOptions)
     name: str = "problem"
-    uncertainty: UncertaintyBox | None = None
-    foot: Foot | None = None
+    uncertainty: UncertaintyBox | None = field(default=None, metadata={"table": "uncertainty"})
+    foot: Foot | None = field(default=None, metadata={"table": "foot"})
 
     def __post_init__(self) -> None:
         for attr, cls in (("robot", Robot), ("interval", StiffnessInterval),
@@ -223,6 +223,16 @@ class Problem:
                 f"Problem.foot must be a Foot or None, got {type(self.foot).__name__}."
             )
 
+    @property
+    def tables(self) -> tuple[str, ...]:
+        """Names of the optional tables this problem states (for example ``("uncertainty",)``).
+
+        Every synthesis method and certificate checks this against the tables it honours, so a
+        table is never silently ignored.
+        """
+        return tuple(f.metadata["table"] for f in fields(self)
+                     if "table" in f.metadata and getattr(self, f.name) is not None)
+
     @classmethod
     def paper(cls) -> Problem:
         """The seed paper's robot (Table 1) on K in [1000, 10000] N m/rad."""
@@ -245,11 +255,11 @@ class Problem:
 
 
 _TABLES: dict[str, tuple[str, ...]] = {
-    "robot": ("M", "g", "l", "J1", "J2"),
+    "robot": tuple(p.name for p in ROBOT_PARAMETERS),
     "stiffness": ("K_min", "K_max"),
     "bounds": tuple(f.name for f in fields(GainBounds)),
     "solver": tuple(f.name for f in fields(SolverOptions)),
-    "uncertainty": ("M", "g", "l", "J1", "J2"),
+    "uncertainty": tuple(p.name for p in ROBOT_PARAMETERS),
     "foot": FOOT_KEYS,
 }
 _REQUIRED = ("robot", "stiffness")
@@ -365,6 +375,11 @@ def load_problem(path: str | Path) -> Problem:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
         raise ProblemFileError(f"cannot read problem file {str(p)!r}: {exc.strerror}.") from None
+    except UnicodeDecodeError as exc:
+        raise ProblemFileError(
+            f"{p}: not a UTF-8 text file (byte {exc.start} cannot be decoded). Problem files are "
+            "TOML, which is UTF-8; save it as UTF-8 text."
+        ) from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

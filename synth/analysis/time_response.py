@@ -808,6 +808,7 @@ class FootLimits:
             a.plot([best_K], [best], "o", color="C3",
                    label=f"worst K = {best_K:.6g}: {best:.4g} {_UNIT[kind]}")
             a.set_xscale("log")
+            _log_ticks(a, self.scan_K)
             a.set_xlabel("sole stiffness K [N m/rad]")
             a.set_ylabel(f"largest {kind} [{_UNIT[kind]}]")
             a.grid(True, which="both", alpha=0.3)
@@ -815,6 +816,19 @@ class FootLimits:
         fig.suptitle(f"ZMP kept within heel {self.foot.heel:g} m / toe {self.foot.toe:g} m",
                      fontsize=9)
         return fig
+
+
+def _log_ticks(ax: Any, values: np.ndarray) -> None:
+    """Label a log axis at 1, 2 and 5 times the powers of ten inside the data's range."""
+    from matplotlib.ticker import NullFormatter
+
+    lo, hi = float(np.min(values)), float(np.max(values))
+    ticks = [m * 10.0**e for e in range(math.floor(math.log10(lo)), math.ceil(math.log10(hi)) + 1)
+             for m in (1.0, 2.0, 5.0) if lo * (1 - 1e-9) <= m * 10.0**e <= hi * (1 + 1e-9)]
+    if 2 <= len(ticks) <= 12:
+        ax.set_xticks(ticks)
+        ax.set_xticklabels([f"{t:g}" for t in ticks])
+        ax.xaxis.set_minor_formatter(NullFormatter())
 
 
 def _parabolic_peaks(y: np.ndarray) -> np.ndarray:

@@ -239,6 +239,7 @@ def run(args: argparse.Namespace) -> int:
         "gains_source": source,
         "certified_decay_rate": decay,
         "duration": args.duration,
+        "robot": {name: getattr(problem.robot, name) for name in ("M", "g", "l", "J1", "J2")},
         "runs": runs,
     }
     limits = None
@@ -280,6 +281,8 @@ def run(args: argparse.Namespace) -> int:
             if use is not None:
                 lines.append(f"    nonlinear model at the {kind} limit: ZMP reaches "
                              f"{100 * use:.4f} % of the way to the sole's edge")
+    if problem.uncertainty is not None:
+        lines.append("  the robot simulated is the nominal one of [uncertainty] (the box centre)")
     lines.append(f"  wrote {', '.join(files.values())} to {out}")
     sys.stdout.write("\n".join(lines) + "\n")
     return 0

@@ -181,6 +181,26 @@ def test_paper_push_settles_as_reported():
 
 # --- the nonlinear model --------------------------------------------------------------------
 
+@pytest.mark.parametrize("seed", range(4))
+def test_nonlinear_linearises_to_eq_14_on_random_robots(seed):
+    """The same check on random robots, at a random K of their interval."""
+    from synth.analysis.decay import nominal_optimum
+
+    rng = random.Random(100 + seed)
+    problem = random_problem(rng)
+    robot = problem.robot
+    K = rng.uniform(problem.interval.K_min, problem.interval.K_max)
+    gains = nominal_optimum(robot, problem.interval.K_min)
+    rhs = nonlinear_rhs(robot, gains, K)
+    h = 1e-7
+    jac = np.column_stack([(np.array(rhs(0.0, h * e)) - np.array(rhs(0.0, -h * e))) / (2 * h)
+                           for e in np.eye(4)])
+    T = np.diag([1.0, 1.0, -K, -K])
+    A = closed_loop_matrix(robot, gains, K)
+    np.testing.assert_allclose(T @ jac @ np.linalg.inv(T), A, rtol=1e-6,
+                               atol=1e-6 * np.abs(A).max())
+
+
 @pytest.mark.parametrize("K", [1000.0, 10000.0])
 def test_nonlinear_linearises_to_eq_14(K):
     """Finite-difference Jacobian of Eq. 9-10 at rest, in coordinates (theta, theta_dot,

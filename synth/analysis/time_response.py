@@ -616,6 +616,8 @@ def time_response(robot: Robot, gains: Gains, K: float, *, disturbance: Disturba
 
 
 _KINDS = ("push", "tilt")
+_SCAN_SAMPLES = 20001
+"""Most samples per scanned response (a very slow loop gets a coarser step, not more memory)."""
 _UNIT = {"push": "rad/s", "tilt": "rad"}
 
 
@@ -880,11 +882,12 @@ class _Scanner:
                 tau[i] = Z[:, 2, :]
         return -tau * np.asarray(Ks, dtype=float)[None, :, None] / (self.robot.M * self.robot.g)
 
-    def peaks(self, Ks: np.ndarray) -> np.ndarray:
-        """Peaks per unit disturbance, shape (len(Ks), 4): push front, push back, tilt front,
-        tilt back (m per rad/s, m per rad), by parabolic refinement of the samples."""
-        p = self.zmp(Ks)
-        out = np.empty((len(Ks), 4))
+    @staticmethod
+    def peaks_of(p: np.ndarray) -> np.ndarray:
+        """Peaks per unit disturbance of ZMP samples ``p`` from :meth:`zmp`, shape (m, 4): push
+        front, push back, tilt front, tilt back (m per rad/s, m per rad), by parabolic
+        refinement of the samples."""
+        out = np.empty((p.shape[1], 4))
         for c in range(2):
             out[:, 2 * c] = np.maximum(_parabolic_peaks(p[:, :, c]), 0.0)
             out[:, 2 * c + 1] = np.maximum(_parabolic_peaks(-p[:, :, c]), 0.0)
@@ -988,8 +991,8 @@ def foot_limits(robot: Robot, gains: Gains, interval: StiffnessInterval, foot: F
     direction swaps F and B. The limit over the interval is the minimum over K:
 
     1. a scan of ``points`` geometrically spaced K (ends included), each response sampled at
-       20 samples per radian of the fastest closed-loop mode and its peaks refined by a
-       parabola through the three highest samples;
+       20 samples per radian of the fastest closed-loop mode (at most 20001 samples) and its
+       peaks refined by a parabola through the three highest samples;
     2. at the scan's worst point, bounded Brent minimisation of the limit over the bracket of
        its two neighbours, each peak there refined in time on the exact matrix-exponential
        solution; the smaller of that and the refined neighbours is reported.
@@ -1050,13 +1053,14 @@ def foot_limits(robot: Robot, gains: Gains, interval: StiffnessInterval, foot: F
     horizon = max(3.0, 12.0 / float(decay.min()))
     dt = 0.05 / float(np.abs(eig).max())
     for _ in range(5):
-        scanner = _Scanner(robot, gains, horizon, min(dt, horizon / 2000.0))
+        step_dt = min(max(dt, horizon / (_SCAN_SAMPLES - 1)), horizon / 2000.0)
+        scanner = _Scanner(robot, gains, horizon, step_dt)
         zmp = scanner.zmp(Ks)
         tail = np.abs(zmp[int(0.75 * scanner.n):]).max(axis=0)
         if np.all(tail <= 1e-3 * np.abs(zmp).max(axis=0)):
             break
         horizon *= 2.0
-    peaks = scanner.peaks(Ks)
+    peaks = scanner.peaks_of(zmp)
     scan = _limits_from_peaks(peaks, foot)
 
     from scipy.optimize import minimize_scalar

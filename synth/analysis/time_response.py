@@ -585,11 +585,15 @@ def time_response(robot: Robot, gains: Gains, K: float, *, disturbance: Disturba
         out = dict.fromkeys(QUANTITIES, zeros)
         theta_final = 0.0
     else:
-        y, x = _linear(robot, gains, K, disturbance, t)
         if model == "linear":
+            y, _ = _linear(robot, gains, K, disturbance, t)
             out = dict(zip(QUANTITIES, y, strict=True))
             theta_final = float(_linear_final_state(robot, gains, K, disturbance.torque)[0])
         else:
+            # state scales for the tolerances: the linear response's peaks on a coarse grid
+            with np.errstate(over="ignore", invalid="ignore"):
+                x = linear_states(robot, gains, K, disturbance,
+                                  np.linspace(0.0, duration, min(samples, 401)))
             peaks = np.max(np.abs(x), axis=1)
             scale = np.array([peaks[0], peaks[1], peaks[2] / K, peaks[3] / K])
             floor = 1e-12 * float(np.max(scale)) if np.all(np.isfinite(scale)) else 1.0

@@ -164,3 +164,21 @@ def test_argparse_rejects_non_numbers(tmp_path):
     with pytest.raises(SystemExit) as exc:
         main(["simulate", PAPER, "--push", "fast", "--out", str(tmp_path)])
     assert exc.value.code == 2
+
+
+@pytest.mark.parametrize(("foot", "match"), [
+    ("heel = -0.05\ntoe = 0.15", r"heel must be a distance in \(0, 5\] m"),
+    ("heel = 0.05", "missing key 'toe' in \\[foot\\]"),
+    ("heel = 0.05\ntoe = 0.15\nwidth = 0.1", "unknown key 'width' in \\[foot\\]"),
+])
+def test_bad_foot_table_is_an_input_error(tmp_path, capsys, foot, match):
+    text = Path(PAPER).read_text(encoding="utf-8") + f"\n[foot]\n{foot}\n"
+    problem = tmp_path / "foot.toml"
+    problem.write_text(text, encoding="utf-8")
+    code = main(["simulate", str(problem), *GAINS, "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1
+    import re
+
+    assert re.search(match, err)

@@ -1032,9 +1032,9 @@ def foot_limits(robot: Robot, gains: Gains, interval: StiffnessInterval, foot: F
     ParameterError
         For bad arguments.
     """
-    _check(robot, gains, interval.K_min if isinstance(interval, StiffnessInterval) else 1.0)
     if not isinstance(interval, StiffnessInterval):
         raise ParameterError(f"interval must be a StiffnessInterval, got {interval!r}.")
+    _check(robot, gains, interval.K_min)
     if not isinstance(foot, Foot):
         raise ParameterError(f"foot must be a Foot, got {type(foot).__name__}.")
     points = _nonnegative_int("points", points, 2, 100_000)

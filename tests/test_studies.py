@@ -15,11 +15,11 @@ import pyarrow.parquet as pq
 import pytest
 
 from synth.cli import main
-from synth.errors import ParameterError, ProblemFileError
+from synth.errors import ExecutionError, ParameterError, ProblemFileError
 from synth.studies.results import SCHEMA, ResultStore, read_metadata, read_results
 from synth.studies.runner import make_tasks, run_chunk, run_study
 from synth.studies.spec import load_study, study_from_dict
-from synth.studies.summary import study_report_section, summarize_dir
+from synth.studies.summary import format_summary, study_report_section, summarize_dir
 from synth.studies.verify import recertify
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -356,11 +356,13 @@ def test_store_lock_and_duplicate_guard(tmp_path: Path) -> None:
     row = dict.fromkeys(SCHEMA.names, 0.0) | {"case": 0, "status": "certified", "binding": "",
                                                "solver_status": "", "error": "", "worker": ""}
     with ResultStore(tmp_path, meta) as store:
-        with pytest.raises(ProblemFileError, match="another synth study"):
+        with pytest.raises(ExecutionError, match="locked by another synth study"):
             ResultStore(tmp_path, meta).open()
         store.write([row])
-        with pytest.raises(ProblemFileError, match="duplicate"):
+        with pytest.raises(ExecutionError, match=r"duplicate rows for cases \[0\]"):
             store.write([row])
+        with pytest.raises(ExecutionError, match=r"duplicate rows for cases \[1\]"):
+            store.write([row | {"case": 1}, row | {"case": 1}])
         assert not store.finalize()
     with ResultStore(tmp_path, meta) as store:
         assert store.done == frozenset({0})
@@ -424,3 +426,290 @@ def test_benchmark_script_smoke(capsys: pytest.CaptureFixture[str]) -> None:
     assert module.main(["--cases", "12", "--inline-cases", "4", "--no-dask"]) == 0
     out = capsys.readouterr().out
     assert "cases/s" in out and "backed by the exact test: True" in out
+
+
+# ---------------------------------------------------------------- execution failures
+
+TESTS = Path(__file__).resolve().parent
+if str(TESTS) not in sys.path:  # spawned workers inherit sys.path and import the helpers
+    sys.path.insert(0, str(TESTS))
+import study_case_runners as runners  # noqa: E402
+
+
+def _eval_study(n: int) -> dict:
+    return _study(mode="evaluate", gains=GAINS, grid={"M": [40.0 + i for i in range(n)]})
+
+
+@pytest.mark.parametrize(("case_runner", "how"), [
+    (runners.exit_on_case_3, "exit code 7"),
+    (runners.segfault_on_case_3, "killed by signal SIGSEGV"),
+])
+def test_case_that_kills_its_worker_is_recorded_crashed_and_the_study_goes_on(
+        tmp_path: Path, case_runner: object, how: str) -> None:
+    spec = study_from_dict(_eval_study(10))
+    run = run_study(spec, tmp_path / "o", workers=2, chunk_size=4, case_runner=case_runner)
+    assert run.complete and run.n_run == 10 and run.n_crashed == 1
+    rows = read_results(tmp_path / "o").to_pylist()
+    assert [r["case"] for r in rows] == list(range(10))
+    crashed = rows[runners.CRASH_CASE]
+    assert crashed["status"] == "crashed" and math.isnan(crashed["f1"])
+    assert f"worker process died ({how}) twice" in crashed["error"]
+    assert crashed["M"] == 43.0 and math.isclose(crashed["Mgl"], 43.0 * 9.81 * 1.0, rel_tol=0.1)
+    # Every other case has the row an inline run gives it.
+    inline = run_study(spec, tmp_path / "inline", workers=0)
+    assert inline.complete and inline.n_crashed == 0
+    others = [r for r in _rows(tmp_path / "o") if r["case"] != runners.CRASH_CASE]
+    assert _same(others, [r for r in _rows(tmp_path / "inline")
+                          if r["case"] != runners.CRASH_CASE])
+    s = summarize_dir(tmp_path / "o")
+    assert s.count("crashed") == 1 and s.count("certified") + s.count("unstable") == 9
+    assert "crashed" in format_summary(s)
+
+
+def test_cli_records_a_crashing_case_and_exits_0(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    import synth.studies.runner as runner_module
+
+    real = runner_module.run_study
+    monkeypatch.setattr(runner_module, "run_study", lambda *a, **kw: real(
+        *a, **kw, case_runner=runners.exit_on_case_3))
+    f = tmp_path / "s.toml"
+    f.write_text(f'name = "crash"\nmode = "evaluate"\nbase = "{PAPER}"\n'
+                 f'[gains]\nf1 = {GAINS["f1"]!r}\nf2 = {GAINS["f2"]!r}\nk = {GAINS["k"]!r}\n'
+                 '[grid]\nM = [40.0, 41.0, 42.0, 43.0, 44.0]\n', encoding="utf-8")
+    code = main(["study", str(f), "--out", str(tmp_path / "o"), "--workers", "1",
+                 "--no-progress", "--no-figures"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert "1 cases killed their worker process twice" in captured.err
+    assert "crashed" in captured.out
+
+
+def test_workers_that_cannot_start_are_an_execution_failure(tmp_path: Path) -> None:
+    # A case runner the parent can import but spawned workers cannot: every worker dies
+    # while starting, which no retry can fix.
+    mod = tmp_path / "gone_after_import.py"
+    mod.write_text("import study_case_runners\n\n\ndef run(task, case):\n"
+                   "    return study_case_runners.slow(task, case)\n", encoding="utf-8")
+    sys.path.insert(0, str(tmp_path))
+    try:
+        import gone_after_import
+    finally:
+        sys.path.remove(str(tmp_path))
+    mod.unlink()
+    try:
+        spec = study_from_dict(_eval_study(4))
+        with pytest.raises(ExecutionError, match=r"die while starting .*exit code 1"):
+            run_study(spec, tmp_path / "o", workers=2, chunk_size=1,
+                      case_runner=gone_after_import.run)
+    finally:
+        sys.modules.pop("gone_after_import", None)
+    assert read_results(tmp_path / "o").num_rows == 0
+
+
+def test_case_runner_must_be_importable_for_workers(tmp_path: Path) -> None:
+    spec = study_from_dict(_eval_study(2))
+    with pytest.raises(ParameterError, match="module-level function"):
+        run_study(spec, tmp_path, workers=1, case_runner=lambda task, case: {})
+    # inline, anything callable goes
+    run = run_study(spec, tmp_path, workers=0, case_runner=lambda t, c: runners.slow(t, c))
+    assert run.complete
+
+
+def test_locked_or_unwritable_results_folder_is_an_execution_failure(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    f = tmp_path / "s.toml"
+    f.write_text(f'name = "lock"\nmode = "evaluate"\nbase = "{PAPER}"\n'
+                 f'[gains]\nf1 = {GAINS["f1"]!r}\nf2 = {GAINS["f2"]!r}\nk = {GAINS["k"]!r}\n'
+                 '[grid]\nM = [40.0]\n', encoding="utf-8")
+    out = tmp_path / "out"
+    spec = load_study(f)
+    with ResultStore(out, {"fingerprint": spec.fingerprint(), "n_cases": 1, "name": "lock"}):
+        code = main(["study", str(f), "--out", str(out), "--workers", "0", "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 3 and err.startswith("synth: execution failure: ")
+    assert "locked by another synth study" in err and "Traceback" not in err
+    blocker = tmp_path / "a_file"
+    blocker.write_text("", encoding="utf-8")
+    code = main(["study", str(f), "--out", str(blocker / "sub"), "--workers", "0",
+                 "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 3 and "cannot create the results folder" in err
+
+
+def test_part_that_cannot_be_written_is_an_execution_failure(tmp_path: Path) -> None:
+    meta = {"fingerprint": "x", "n_cases": 2, "name": "t"}
+    row = dict.fromkeys(SCHEMA.names, 0.0) | {"case": 0, "status": "certified", "binding": "",
+                                               "solver_status": "", "error": "", "worker": ""}
+    with ResultStore(tmp_path, meta) as store:
+        (tmp_path / "parts").rmdir()
+        with pytest.raises(ExecutionError, match=r"cannot write .*finished chunks are saved"):
+            store.write([row])
+
+
+def test_unreachable_scheduler_is_an_execution_failure(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("distributed")
+    import socket
+
+    import synth.studies.runner as runner_module
+
+    monkeypatch.setattr(runner_module, "_CONNECT_TIMEOUT", "1s")
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    f = tmp_path / "s.toml"
+    f.write_text(f'name = "t"\nbase = "{PAPER}"\n[grid]\nK_centre = 4000.0\n', encoding="utf-8")
+    code = main(["study", str(f), "--out", str(tmp_path / "o"), "--scheduler", address,
+                 "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 3 and err.startswith("synth: execution failure: cannot reach the Dask "
+                                        f"scheduler at '{address}'")
+    assert "dask scheduler" in err and "Traceback" not in err
+
+
+def test_failed_dask_task_is_an_execution_failure_naming_its_exception(tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    spec = study_from_dict(_eval_study(6))
+    failed = pytest.raises(ExecutionError,
+                           match=r"Dask task failed .*RuntimeError: boom in the case runner")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster, failed:
+        run_study(spec, tmp_path / "o", scheduler=cluster.scheduler_address, chunk_size=2,
+                  case_runner=runners.raise_on_case_3)
+    rows = read_results(tmp_path / "o").to_pylist()
+    assert runners.CRASH_CASE not in [r["case"] for r in rows]  # finished chunks are kept
+
+
+def test_local_case_runner_that_raises_is_an_execution_failure(tmp_path: Path) -> None:
+    spec = study_from_dict(_eval_study(6))
+    with pytest.raises(ExecutionError, match="RuntimeError: boom in the case runner"):
+        run_study(spec, tmp_path / "o", workers=1, chunk_size=2,
+                  case_runner=runners.raise_on_case_3)
+
+
+def _children(pid: int) -> list[int]:
+    """Pids of the processes whose parent is ``pid`` (psutil if installed, else /proc)."""
+    try:
+        import psutil
+    except ImportError:
+        kids = []
+        for status in Path("/proc").glob("[0-9]*/status"):
+            try:
+                text = status.read_text()
+            except OSError:
+                continue
+            if f"\nPPid:\t{pid}\n" in text:
+                kids.append(int(status.parent.name))
+        return kids
+    try:
+        return [p.pid for p in psutil.Process(pid).children()]
+    except psutil.NoSuchProcess:
+        return []
+
+
+def _alive(pid: int) -> bool:
+    try:
+        text = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    return "\nState:\tZ" not in text  # a zombie has ended
+
+
+def _wait_until(what: str, ok: object, timeout: float) -> None:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if ok():
+            return
+        time.sleep(0.05)
+    pytest.fail(f"{what} within {timeout} s")
+
+
+_ORPHAN_SCRIPT = """
+import signal, sys
+sys.path.insert(0, {tests!r})
+signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a launcher that ignores SIGTERM (inherited)
+from synth.studies.runner import run_study
+from synth.studies.spec import study_from_dict
+import study_case_runners
+
+if __name__ == "__main__":
+    spec = study_from_dict({study!r})
+    run_study(spec, {out!r}, workers=2, chunk_size=1,
+              case_runner=study_case_runners.hang_after_case_1)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_workers_end_with_their_parent_on_kill_9_and_obey_sigterm(tmp_path: Path) -> None:
+    script = tmp_path / "parent.py"
+    script.write_text(_ORPHAN_SCRIPT.format(tests=str(TESTS), study=_eval_study(20),
+                                            out=str(tmp_path / "o")), encoding="utf-8")
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, start_new_session=True)
+    kids: list[int] = []
+    try:
+        _wait_for_parts(tmp_path / "o", 2, proc, timeout=60)  # now both workers hang
+        kids = _children(proc.pid)
+        workers = [p for p in kids
+                   if "spawn_main" in Path(f"/proc/{p}/cmdline").read_text()]
+        assert len(workers) == 2, kids
+        for p in workers:  # SIGTERM is neither ignored nor blocked, whatever the parent had
+            status = Path(f"/proc/{p}/status").read_text()
+            masks = dict(line.split(":\t") for line in status.splitlines()
+                         if line.startswith(("SigIgn", "SigBlk")))
+            assert not int(masks["SigIgn"], 16) & (1 << (signal.SIGTERM - 1)), masks
+            assert not int(masks["SigBlk"], 16) & (1 << (signal.SIGTERM - 1)), masks
+        os.kill(workers[0], signal.SIGTERM)
+        _wait_until("SIGTERM ended the worker", lambda: not _alive(workers[0]), 5.0)
+        _wait_until("a new worker replaced it", lambda: len(
+            [p for p in _children(proc.pid) if p not in kids]) >= 1, 30.0)
+        kids = _children(proc.pid)
+        assert proc.poll() is None
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+        _wait_until(f"every child of the killed parent ended (left: {kids})",
+                    lambda: not any(_alive(p) for p in kids), 5.0)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=10)
+        for p in kids:
+            if _alive(p):
+                os.kill(p, signal.SIGKILL)
+
+
+_WATCH_SCRIPT = """
+import multiprocessing, os, sys, time
+sys.path.insert(0, {tests!r})
+import study_case_runners
+
+if __name__ == "__main__":
+    child = multiprocessing.get_context("spawn").Process(
+        target=study_case_runners.watch_parent_without_prctl, args=(os.getpid(),))
+    child.start()
+    print(child.pid, flush=True)
+    time.sleep(120)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_parent_watcher_alone_ends_an_orphan(tmp_path: Path) -> None:
+    script = tmp_path / "parent.py"
+    script.write_text(_WATCH_SCRIPT.format(tests=str(TESTS)), encoding="utf-8")
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    child = int(proc.stdout.readline())
+    try:
+        time.sleep(1.0)  # let the child start its watcher
+        assert _alive(child)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+        _wait_until("the watcher ended the orphan", lambda: not _alive(child), 5.0)
+    finally:
+        if _alive(child):
+            os.kill(child, signal.SIGKILL)
+        proc.stdout.close()

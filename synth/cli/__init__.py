@@ -4,7 +4,8 @@ Each subcommand lives in its own module under :mod:`synth.cli` with ``HELP``,
 ``add_arguments(parser)`` and ``run(args) -> int``. Those modules import nothing heavy at the
 top, so ``synth --help`` stays fast.
 
-Exit codes: 0 done, 1 solver failure, 2 bad input (a message, no traceback).
+Exit codes: 0 done, 1 solver failure (or a certificate that fails), 2 bad input, 3 execution
+failure (workers, Dask, results folder), 130 interrupted; always a message, no traceback.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ __all__ = ["COMMANDS", "main"]
 COMMANDS: tuple[str, ...] = ("run", "analyze", "study", "report")
 """Subcommand names; each is a module ``synth.cli.<name>``."""
 
-EXIT_OK, EXIT_SOLVER, EXIT_INPUT = 0, 1, 2
+EXIT_OK, EXIT_SOLVER, EXIT_INPUT, EXIT_EXECUTION = 0, 1, 2, 3
 
 
 def _parser() -> tuple[argparse.ArgumentParser, dict[str, object]]:
@@ -54,7 +55,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     parser, modules = _parser()
     args = parser.parse_args(argv)
-    from synth.errors import SolverError, SynthInputError
+    from synth.errors import ExecutionError, SolverError, SynthInputError
 
     try:
         return int(modules[args.command].run(args))
@@ -64,6 +65,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SolverError as exc:
         print(f"synth: solver failure: {exc}", file=sys.stderr)
         return EXIT_SOLVER
+    except ExecutionError as exc:
+        print(f"synth: execution failure: {exc}", file=sys.stderr)
+        return EXIT_EXECUTION
     except KeyboardInterrupt:
         print("synth: interrupted", file=sys.stderr)
         return 130

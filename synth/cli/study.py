@@ -67,8 +67,10 @@ def run(args: argparse.Namespace) -> int:
     Returns
     -------
     int
-        0 once every case has a row (failed cases included); 1 if some case still has no row;
-        130 if interrupted.
+        0 once every case has a row (failed and crashed cases included); 1 if some case still
+        has no row; 130 if interrupted. Execution failures (results folder locked or not
+        writable, Dask scheduler unreachable or a Dask task failed, workers that cannot start)
+        raise :class:`~synth.errors.ExecutionError`, which :func:`synth.cli.main` turns into 3.
     """
     import signal
 
@@ -108,8 +110,8 @@ def run(args: argparse.Namespace) -> int:
         return 130
     finally:
         signal.signal(signal.SIGTERM, previous)
-    for b in bar:
-        b.close()
+        for b in bar:  # before any error message
+            b.close()
     figures = () if args.no_figures else write_figures(args.out)
     md, js = write_summary(args.out, figures=tuple(f"figures/{p.name}" for p in figures))
     print(format_summary(summarize_dir(args.out)))
@@ -123,6 +125,9 @@ def run(args: argparse.Namespace) -> int:
     for p in figures:
         print(f"figure: {p}")
     sys.stdout.flush()
+    if result.n_crashed:
+        print(f"synth: {result.n_crashed} cases killed their worker process twice and are "
+              "recorded with status 'crashed' (see their error column).", file=sys.stderr)
     if not result.complete:
         print(f"synth: {spec.n_cases - result.n_skipped - result.n_run} cases have no row yet; "
               "run the same command again to finish.", file=sys.stderr)

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
+from synth.errors import ExecutionError
 from synth.studies.results import read_metadata, read_results
 
 __all__ = [
@@ -133,9 +134,15 @@ def _figure(width: float = 6.4, height: float = 4.2) -> Any:
 
 
 def _save(fig: Any, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    fig.clear()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, dpi=120)
+    except OSError as exc:
+        raise ExecutionError(f"cannot write the figure {str(path)!r}: {exc.strerror or exc}. "
+                             "Check the free space and permissions, or use --no-figures."
+                             ) from None
+    finally:
+        fig.clear()
     return path
 
 

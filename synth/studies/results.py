@@ -44,7 +44,7 @@ from typing import IO, Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from synth.errors import ProblemFileError
+from synth.errors import ExecutionError, ProblemFileError
 
 __all__ = [
     "FORMAT",
@@ -60,7 +60,7 @@ FORMAT = "synth-study-results/1"
 """Format tag written to ``study.json``."""
 
 STATUSES: tuple[str, ...] = (
-    "certified", "limited", "unstable", "failed", "infeasible", "invalid", "error",
+    "certified", "limited", "unstable", "failed", "infeasible", "invalid", "error", "crashed",
 )
 """Row statuses.
 
@@ -70,7 +70,9 @@ hit its iteration limit (only with ``allow_limited``). ``unstable``: ``evaluate`
 fixed gains are not robustly stable (the certified rate is <= 0). ``failed``: the synthesis
 found no certified gains (:class:`~synth.errors.SolverError`). ``infeasible``:
 ``K_min <= M g l``, so no gains exist. ``invalid``: other unusable inputs (e.g.
-``K_min > K_max``). ``error``: any other exception; its text is in ``error``.
+``K_min > K_max``). ``error``: any other exception; its text is in ``error``. ``crashed``: the
+case killed its worker process (a crash in native code, the out-of-memory killer) when run in a
+chunk, and again when retried alone; ``error`` says how the worker died.
 """
 
 SCHEMA = pa.schema([
@@ -124,17 +126,29 @@ def _fsync_dir(path: Path) -> None:
 
 
 def _atomic_write(path: Path, write: Any) -> None:
-    """Write through ``write(tmp_path)`` to a temporary name, fsync, and rename to ``path``."""
+    """Write through ``write(tmp_path)`` to a temporary name, fsync, and rename to ``path``.
+
+    Raises
+    ------
+    ExecutionError
+        If the file cannot be written (disk full, permissions, folder removed).
+    """
     tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
     try:
         write(tmp)
         with open(tmp, "rb+") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp, path)
+        _fsync_dir(path.parent)
+    except OSError as exc:
+        raise ExecutionError(
+            f"cannot write {str(path)!r}: {exc.strerror or exc}. Check the free space and the "
+            "permissions of the results folder; finished chunks are saved, and running the "
+            "same command again resumes."
+        ) from None
     finally:
-        with contextlib.suppress(FileNotFoundError):
+        with contextlib.suppress(OSError):
             tmp.unlink()
-    _fsync_dir(path.parent)
 
 
 def read_metadata(out_dir: str | Path) -> dict[str, Any]:
@@ -271,23 +285,27 @@ class ResultStore:
         Raises
         ------
         ProblemFileError
-            If another run holds the lock, or the directory holds a different study.
+            If the directory holds a different study.
+        ExecutionError
+            If the directory cannot be created or written, or another run holds its lock.
         """
         out = Path(self.out_dir)
         try:
             out.mkdir(parents=True, exist_ok=True)
             (out / _PARTS).mkdir(exist_ok=True)
+            lock = open(out / _LOCK, "w")  # noqa: SIM115 - held until close()
         except OSError as exc:
-            raise ProblemFileError(f"cannot create results directory {str(out)!r}: "
-                                   f"{exc.strerror}.") from None
-        lock = open(out / _LOCK, "w")  # noqa: SIM115 - held until close()
+            raise ExecutionError(
+                f"cannot create the results folder {str(out)!r}: {exc.strerror or exc}. Give "
+                "an --out in a folder you can write to."
+            ) from None
         try:
             fcntl.flock(lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             lock.close()
-            raise ProblemFileError(
-                f"another synth study is writing to {str(out)!r}. Wait for it, or use another "
-                "--out."
+            raise ExecutionError(
+                f"the results folder {str(out)!r} is locked by another synth study that is "
+                "writing to it. Wait for that run to end, or use another --out."
             ) from None
         self._lock = lock
         try:
@@ -346,13 +364,22 @@ class ResultStore:
         -------
         pathlib.Path or None
             The part written, or None for no rows.
+
+        Raises
+        ------
+        ExecutionError
+            If a case is already stored or the part cannot be written.
         """
         if not rows:
             return None
         cases = [int(r["case"]) for r in rows]
-        clash = (set(cases) & (self.done | self._new)) or (len(set(cases)) != len(cases))
+        stored, seen, clash = self.done | self._new, set(), set()
+        for c in cases:
+            if c in stored or c in seen:
+                clash.add(c)
+            seen.add(c)
         if clash:
-            raise ProblemFileError(f"refusing to write duplicate rows for cases {sorted(clash)}.")
+            raise ExecutionError(f"refusing to write duplicate rows for cases {sorted(clash)}.")
         table = pa.Table.from_pylist(rows, schema=SCHEMA)
         path = Path(self.out_dir) / _PARTS / f"part-{min(cases):09d}-{uuid.uuid4().hex[:8]}.parquet"
         _atomic_write(path, lambda p: pq.write_table(table, p))

@@ -2,9 +2,14 @@
 
 Executors
 ---------
-* **local** (default): a :class:`concurrent.futures.ProcessPoolExecutor` with ``workers``
-  processes (default: every core this process may use), started with ``spawn`` so that no
-  solver state or thread is inherited from the parent.
+* **local** (default): ``workers`` processes (default: every core this process may use),
+  started with ``spawn`` so that no solver state or thread is inherited from the parent. Each
+  runs one chunk at a time over its own pipe, so a worker that dies (a crash in native code,
+  the kernel's out-of-memory killer) names the chunk it was running: that chunk's cases are
+  run again one by one in a new worker, a case that kills its worker is retried once and then
+  recorded with status ``crashed``, and the rest of the study goes on. Workers end with the
+  process that started them, even on ``kill -9`` (``PR_SET_PDEATHSIG`` on Linux, and a thread
+  that watches the parent everywhere).
 * **dask**: ``scheduler="tcp://host:8786"`` submits the same chunks to an existing
   ``dask.distributed`` cluster and collects them with ``as_completed``. The workers need
   ``synth`` installed; nothing else changes.
@@ -33,22 +38,24 @@ chunk on disk and re-running the same call does the rest.
 
 from __future__ import annotations
 
+import collections
 import math
 import os
+import pickle
+import signal
 import socket
+import sys
 import threading
 import time
 from collections.abc import Callable, Generator
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
 from synth.errors import (
+    ExecutionError,
     InfeasibleIntervalError,
     ParameterError,
-    ProblemFileError,
     SolverError,
 )
 from synth.problem import GainBounds, SolverOptions
@@ -118,6 +125,8 @@ class StudyRun:
         Tasks submitted.
     wall_time : float
         Wall-clock time of the call, s.
+    n_crashed : int
+        Cases of this call recorded as ``crashed``: they killed their worker process twice.
     """
 
     out_dir: Path
@@ -129,6 +138,7 @@ class StudyRun:
     chunk_size: int
     n_tasks: int
     wall_time: float
+    n_crashed: int = 0
 
     @property
     def rate(self) -> float:
@@ -217,7 +227,11 @@ def _run_case(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
     return row
 
 
-def run_chunk(task: ChunkTask) -> list[dict[str, Any]]:
+CaseRunner = Callable[[ChunkTask, tuple[Any, ...]], dict[str, Any]]
+"""Signature of a case runner: ``(task, case) -> row``, see :func:`run_chunk`."""
+
+
+def run_chunk(task: ChunkTask, *, case_runner: CaseRunner | None = None) -> list[dict[str, Any]]:
     """Run every case of a chunk; one row per case, failures included.
 
     This is the function workers execute. It never raises for a failing case: the row records
@@ -227,13 +241,18 @@ def run_chunk(task: ChunkTask) -> list[dict[str, Any]]:
     ----------
     task : ChunkTask
         The chunk.
+    case_runner : callable, optional
+        ``case_runner(task, case) -> row`` runs one case; default synth's own (synthesis or
+        certification as ``task.mode`` says). For a process pool or Dask it must be an
+        importable module-level function.
 
     Returns
     -------
     list of dict
         Rows with the columns of :data:`synth.studies.results.SCHEMA`, in case order.
     """
-    return [_run_case(task, c) for c in task.cases]
+    run = _run_case if case_runner is None else case_runner
+    return [run(task, c) for c in task.cases]
 
 
 def _chunk_size(mode: str, n_pending: int, workers: int, requested: int | None) -> int:
@@ -271,40 +290,219 @@ def make_tasks(spec: StudySpec, *, skip: frozenset[int] = frozenset(),
             for i in range(0, len(pending), chunk_size)]
 
 
-def _ignore_sigint() -> None:
-    import signal
+# ---------------------------------------------------------------- local worker processes
 
+_PR_SET_PDEATHSIG = 1
+_PARENT_POLL_S = 0.5
+_STOP_TIMEOUT_S = 5.0
+_MAX_START_FAILURES = 3
+"""Workers that die before they are ready, in a row, before the pool gives up."""
+
+
+def _die_with_parent(parent_pid: int, *, pdeathsig: bool = True) -> None:
+    """Make this worker end when the process that started it ends, even on ``kill -9``.
+
+    On Linux the kernel sends SIGKILL at the parent's death (``prctl(PR_SET_PDEATHSIG)``;
+    ``pdeathsig=False`` skips it); the parent is checked right after, in case it died before
+    the call. Linux sends it when the *thread* that started the worker ends, so workers are
+    started and stopped in the thread that called :func:`run_study`. Everywhere, a daemon
+    thread also polls ``os.getppid()`` and exits once the parent is gone.
+    """
+    if pdeathsig and sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):  # no prctl: the thread below still watches
+            pass
+    if os.getppid() != parent_pid:
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(_PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="synth-parent-watch", daemon=True).start()
+
+
+def _worker_main(conn: Any, parent_pid: int, case_runner: CaseRunner | None) -> None:
+    """Body of a local worker process: run the chunks it receives until told to stop."""
+    # Ctrl-C reaches the whole process group; the parent handles it and stops the workers.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # SIG_IGN and blocked signals survive fork and exec: a parent started with SIGTERM ignored
+    # (nohup-like launchers, some job runners) would hand that on. SIGTERM must end a worker.
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
+    _die_with_parent(parent_pid)
+    conn.send(("ready", os.getpid()))
+    while True:
+        try:
+            task = conn.recv()
+        except (EOFError, OSError):  # the parent is gone
+            return
+        if task is None:
+            return
+        try:
+            reply = ("rows", run_chunk(task, case_runner=case_runner))
+        except Exception as exc:  # a case runner that raises: report, do not die silently
+            reply = ("error", f"{type(exc).__name__}: {exc}")
+        conn.send(reply)
 
 
-def _local(tasks: list[ChunkTask], workers: int) -> Generator[list[dict[str, Any]], None, None]:
+def _describe_exit(code: int | None) -> str:
+    if code is None:
+        return "exit status unknown"
+    if code < 0:
+        try:
+            return f"killed by signal {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exit code {code}"
+
+
+@dataclass(slots=True)
+class _Worker:
+    proc: Any
+    conn: Any
+    ready: bool = False
+    unit: tuple[ChunkTask, int] | None = None
+
+
+def _crashed_row(case: tuple[Any, ...], why: str, worker: str) -> dict[str, Any]:
+    row = _nan_row(case)
+    row.update(status="crashed", worker=worker,
+               error=f"worker process died ({why}) twice running this case alone")
+    return row
+
+
+def _local(tasks: list[ChunkTask], workers: int,
+           case_runner: CaseRunner | None) -> Generator[list[dict[str, Any]], None, None]:
+    """Run chunks on ``workers`` spawned processes; isolate cases that kill their worker.
+
+    A worker runs one chunk at a time, so a dead worker names the chunk it was running. That
+    chunk's cases are queued again one by one (first in line); a single case that kills its
+    worker is retried once, then yields a ``crashed`` row. A new worker replaces each dead one.
+    """
     import multiprocessing
+    from multiprocessing.connection import wait
 
     ctx = multiprocessing.get_context("spawn")
-    before = set(multiprocessing.active_children())
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx,
-                               initializer=_ignore_sigint)
-    finished_all = False
+    # (task, deaths): deaths counts workers this single-case task has killed already.
+    queue: collections.deque[tuple[ChunkTask, int]] = collections.deque((t, 0) for t in tasks)
+    pool: list[_Worker] = []
+    start_failures = 0
+
+    def spawn() -> None:
+        parent, child = ctx.Pipe(duplex=True)
+        proc = ctx.Process(target=_worker_main, args=(child, os.getpid(), case_runner),
+                           name="synth-study-worker", daemon=True)
+        proc.start()
+        child.close()
+        pool.append(_Worker(proc, parent))
+
+    def busy() -> int:
+        return sum(w.unit is not None for w in pool)
+
+    def feed(w: _Worker) -> bool:
+        """Send ``w`` the next unit; False if ``w`` is gone (the unit stays queued)."""
+        if queue:
+            unit = queue.popleft()
+            try:
+                w.conn.send(unit[0])
+            except OSError:
+                queue.appendleft(unit)
+                return False
+            w.unit = unit
+        return True
+
+    def bury(w: _Worker) -> list[dict[str, Any]]:
+        """Handle the death of ``w``; return the rows of cases it proved to crash."""
+        nonlocal start_failures
+        pool.remove(w)
+        w.proc.join(_STOP_TIMEOUT_S)
+        why = _describe_exit(w.proc.exitcode)
+        w.conn.close()
+        rows: list[dict[str, Any]] = []
+        if not w.ready:
+            start_failures += 1
+            if start_failures >= _MAX_START_FAILURES:
+                raise ExecutionError(
+                    f"worker processes die while starting ({why}, {start_failures} times). "
+                    "Check that synth imports in a fresh python; a script that starts a study "
+                    "must guard it with if __name__ == '__main__':. Finished chunks are saved; "
+                    "run again to resume, or use --workers 0."
+                )
+        elif w.unit is not None:
+            task, deaths = w.unit
+            if len(task.cases) > 1:  # find the case: run this chunk's cases one by one
+                queue.extendleft(
+                    (replace(task, cases=(c,)), 0) for c in reversed(task.cases))
+            elif deaths == 0:  # retry once
+                queue.appendleft((task, 1))
+            else:
+                rows.append(_crashed_row(task.cases[0], why,
+                                         f"{socket.gethostname()}:{w.proc.pid}"))
+        if queue and len(pool) < workers:
+            spawn()
+        return rows
+
+    finished = False
     try:
-        pending = {pool.submit(run_chunk, t) for t in tasks}
-        while pending:
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in finished:
-                yield fut.result()
-        finished_all = True
-    except BrokenProcessPool as exc:
-        raise SolverError(
-            f"a worker process died ({exc}). Finished chunks are saved; run the same command "
-            "again to resume, or use --workers 0 to find the case. (A script that starts a "
-            "study must guard it with if __name__ == '__main__':.)"
-        ) from None
+        for _ in range(min(workers, len(queue))):
+            spawn()
+        while queue or busy():
+            if not pool:
+                spawn()
+            ready = wait([w.conn for w in pool] + [w.proc.sentinel for w in pool])
+            for w in list(pool):
+                if w not in pool or (w.conn not in ready and w.proc.sentinel not in ready):
+                    continue
+                try:
+                    kind, payload = w.conn.recv()
+                except (EOFError, OSError):  # died (its pipe closed)
+                    crashed = bury(w)
+                    if crashed:
+                        yield crashed
+                    continue
+                if kind == "error":
+                    raise ExecutionError(
+                        f"a worker process failed outside any case ({payload}). Finished "
+                        "chunks are saved; run the same command again to resume.")
+                if kind == "ready":
+                    w.ready, start_failures = True, 0
+                else:
+                    w.unit = None
+                # Keep the worker busy while the rows are written.
+                alive = feed(w)
+                if kind == "rows":
+                    yield payload
+                if not alive:
+                    bury(w)
+        finished = True
     finally:
-        if not finished_all:
-            # Interrupted or failed: stop the workers now instead of letting them finish the
-            # queued chunks (their rows would be thrown away anyway).
-            for proc in set(multiprocessing.active_children()) - before:
-                proc.terminate()
-        pool.shutdown(wait=finished_all, cancel_futures=True)
+        for w in pool:
+            if finished and w.proc.is_alive():
+                try:
+                    w.conn.send(None)
+                except OSError:
+                    w.proc.terminate()
+            else:
+                # Interrupted or failed: stop now instead of finishing queued chunks (their
+                # rows would be thrown away anyway).
+                w.proc.terminate()
+        for w in pool:
+            w.proc.join(_STOP_TIMEOUT_S)
+            if w.proc.is_alive():
+                w.proc.kill()
+                w.proc.join()
+            w.conn.close()
+
+
+# ---------------------------------------------------------------- Dask
+
+_CONNECT_TIMEOUT = "10s"
 
 
 def _connect(scheduler: Any) -> tuple[Any, bool]:
@@ -313,36 +511,55 @@ def _connect(scheduler: Any) -> tuple[Any, bool]:
     if isinstance(scheduler, Client):
         return scheduler, False
     try:
-        return Client(scheduler, set_as_default=False, timeout="10s"), True
+        return Client(scheduler, set_as_default=False, timeout=_CONNECT_TIMEOUT), True
     except (OSError, TimeoutError, ValueError) as exc:
-        raise ProblemFileError(
-            f"cannot connect to the Dask scheduler at {scheduler!r}: {exc}. Check the address "
-            "(for example tcp://127.0.0.1:8786) and that the scheduler is running."
+        raise ExecutionError(
+            f"cannot reach the Dask scheduler at {scheduler!r} ({type(exc).__name__}: {exc}). "
+            "Check the address (for example tcp://127.0.0.1:8786) and that `dask scheduler` "
+            "runs there and is reachable from here, or drop --scheduler to run on local "
+            "processes."
         ) from None
 
 
-def _dask(tasks: list[ChunkTask], client: Any) -> Generator[list[dict[str, Any]], None, None]:
+def _dask(tasks: list[ChunkTask], client: Any,
+          case_runner: CaseRunner | None) -> Generator[list[dict[str, Any]], None, None]:
     from distributed import as_completed
 
-    futures = client.map(run_chunk, tasks, pure=False)
+    futures = client.map(run_chunk, tasks, case_runner=case_runner, pure=False)
     try:
         for fut in as_completed(futures, loop=client.loop):
             try:
                 rows = fut.result()
             except Exception as exc:  # raised on the worker, e.g. synth missing there
-                raise SolverError(
+                raise ExecutionError(
                     f"a Dask task failed on the cluster ({type(exc).__name__}: {exc}). Finished "
-                    "chunks are saved; check that the workers have synth installed, then run "
-                    "the same command again to resume."
-                ) from exc
+                    "chunks are saved; check that the workers have synth installed and that "
+                    "none ran out of memory, then run the same command again to resume."
+                ) from None
             yield rows
     finally:
         client.cancel(futures)
 
 
-def _inline(tasks: list[ChunkTask]) -> Generator[list[dict[str, Any]], None, None]:
+def _inline(tasks: list[ChunkTask],
+            case_runner: CaseRunner | None) -> Generator[list[dict[str, Any]], None, None]:
     for t in tasks:
-        yield run_chunk(t)
+        yield run_chunk(t, case_runner=case_runner)
+
+
+def _check_case_runner(case_runner: Any, *, portable: bool) -> None:
+    if case_runner is None:
+        return
+    if not callable(case_runner):
+        raise ParameterError(f"case_runner must be callable, got {type(case_runner).__name__}.")
+    if portable:
+        try:
+            pickle.dumps(case_runner)
+        except (pickle.PicklingError, AttributeError, TypeError) as exc:
+            raise ParameterError(
+                f"case_runner {case_runner!r} cannot be sent to worker processes ({exc}). Give "
+                "an importable module-level function, or run with workers=0."
+            ) from None
 
 
 def run_study(
@@ -354,6 +571,7 @@ def run_study(
     chunk_size: int | None = None,
     progress: Callable[[int], None] | None = None,
     on_start: Callable[[int, int], None] | None = None,
+    case_runner: CaseRunner | None = None,
 ) -> StudyRun:
     """Run the pending cases of a study and stream their rows to ``out_dir``.
 
@@ -375,6 +593,9 @@ def run_study(
         Called with the number of cases just finished, after each chunk is on disk.
     on_start : callable, optional
         Called once with ``(n_pending, n_done)`` before any work, e.g. to size a progress bar.
+    case_runner : callable, optional
+        ``case_runner(task, case) -> row`` instead of synth's own case runner (see
+        :func:`run_chunk`); an importable module-level function unless ``workers=0``.
 
     Returns
     -------
@@ -384,11 +605,14 @@ def run_study(
     Raises
     ------
     ProblemFileError
-        If ``out_dir`` holds another study or is in use, or the scheduler is unreachable.
+        If ``out_dir`` holds another study.
     ParameterError
-        For a bad ``workers`` or ``chunk_size``.
-    SolverError
-        If a worker process dies (finished chunks stay saved).
+        For a bad ``workers``, ``chunk_size`` or ``case_runner``.
+    ExecutionError
+        If ``out_dir`` is locked by another run or cannot be written, the Dask scheduler is
+        unreachable, a Dask task fails, or local workers cannot start (finished chunks stay
+        saved). A case that kills its local worker does not raise: it is retried once alone,
+        then recorded with status ``crashed``.
     KeyboardInterrupt
         Passed on after cancelling pending work; the finished chunks stay saved.
     """
@@ -401,12 +625,14 @@ def run_study(
             raise ParameterError(f"{name} must be a {kind} integer, got {val!r}.")
     t0 = time.perf_counter()
     n_workers = default_workers() if workers is None else workers
+    _check_case_runner(case_runner, portable=scheduler is not None or n_workers > 0)
     meta = {"name": spec.name, "mode": spec.mode, "method": spec.method,
             "varied": list(spec.varied), "n_cases": spec.n_cases, "seed": spec.seed,
             "fingerprint": spec.fingerprint(), "source": spec.source,
             "description": spec.description}
     out = Path(out_dir)
     client, own_client = _connect(scheduler) if scheduler is not None else (None, False)
+    n_crashed = 0
     try:
         with ResultStore(out, meta) as store:
             skip = store.done
@@ -424,14 +650,15 @@ def run_study(
                 on_start(n_pending, len(skip))
             if tasks:
                 if client is not None:
-                    stream = _dask(tasks, client)
+                    stream = _dask(tasks, client, case_runner)
                 elif n_workers == 0:
-                    stream = _inline(tasks)
+                    stream = _inline(tasks, case_runner)
                 else:
-                    stream = _local(tasks, n_workers)
+                    stream = _local(tasks, n_workers, case_runner)
                 try:
                     for rows in stream:
                         store.write(rows)
+                        n_crashed += sum(r["status"] == "crashed" for r in rows)
                         if progress is not None:
                             progress(len(rows))
                 finally:
@@ -443,4 +670,4 @@ def run_study(
             client.close()
     return StudyRun(out_dir=out, n_cases=spec.n_cases, n_skipped=len(skip), n_run=n_run,
                     complete=complete, executor=executor, chunk_size=size, n_tasks=len(tasks),
-                    wall_time=time.perf_counter() - t0)
+                    wall_time=time.perf_counter() - t0, n_crashed=n_crashed)

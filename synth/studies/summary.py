@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
+from synth.errors import ExecutionError
 from synth.studies.results import STATUSES, read_metadata, read_results, study_complete
 
 __all__ = [
@@ -346,13 +347,23 @@ def write_summary(out_dir: str | Path, *, figures: tuple[str, ...] = ()) -> tupl
     -------
     tuple of pathlib.Path
         ``(summary.md, summary.json)``.
+
+    Raises
+    ------
+    ExecutionError
+        If the files cannot be written.
     """
     out = Path(out_dir)
     s = summarize_dir(out)
     md, js = out / "summary.md", out / "summary.json"
-    md.write_text(summary_markdown(s, figures=figures, level=1), encoding="utf-8")
-    js.write_text(json.dumps({**s.as_dict(), "figures": list(figures)}, indent=2) + "\n",
-                  encoding="utf-8")
+    try:
+        md.write_text(summary_markdown(s, figures=figures, level=1), encoding="utf-8")
+        js.write_text(json.dumps({**s.as_dict(), "figures": list(figures)}, indent=2) + "\n",
+                      encoding="utf-8")
+    except OSError as exc:
+        raise ExecutionError(f"cannot write the summary into {str(out)!r}: "
+                             f"{exc.strerror or exc}. Check the free space and permissions."
+                             ) from None
     return md, js
 
 

@@ -1,0 +1,65 @@
+"""Case runners for the tests of :mod:`synth.studies.runner` (test code only).
+
+They are module-level functions of an importable module because local worker processes are
+started with ``spawn`` and import them by name; the tests put this folder on ``sys.path``,
+which spawned workers inherit.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from dataclasses import replace
+from typing import Any
+
+from synth.studies.runner import ChunkTask, run_chunk
+
+CRASH_CASE = 3
+"""The case that :func:`exit_on_case_3` and :func:`segfault_on_case_3` never survive."""
+
+
+def _real(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
+    return run_chunk(replace(task, cases=(case,)))[0]
+
+
+def exit_on_case_3(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
+    """Kill the worker with ``os._exit(7)`` on case 3, run every other case normally."""
+    if case[0] == CRASH_CASE:
+        os._exit(7)
+    return _real(task, case)
+
+
+def segfault_on_case_3(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
+    """Kill the worker with SIGSEGV on case 3, run every other case normally."""
+    if case[0] == CRASH_CASE:
+        os.kill(os.getpid(), signal.SIGSEGV)
+    return _real(task, case)
+
+
+def slow(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
+    """Each case takes at least 0.3 s, so that workers are busy when the test acts."""
+    time.sleep(0.3)
+    return _real(task, case)
+
+
+def raise_on_case_3(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
+    """Raise out of the chunk on case 3 (a broken case runner, not a failing case)."""
+    if case[0] == CRASH_CASE:
+        raise RuntimeError("boom in the case runner")
+    return _real(task, case)
+
+
+def watch_parent_without_prctl(parent_pid: int) -> None:
+    """Body of a child process kept alive only by the portable parent watcher."""
+    from synth.studies import runner
+
+    runner._die_with_parent(parent_pid, pdeathsig=False)
+    time.sleep(120.0)
+
+
+def hang_after_case_1(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
+    """Run cases 0 and 1, then hang for ten minutes on every later case (a stuck worker)."""
+    if case[0] > 1:
+        time.sleep(600.0)
+    return _real(task, case)

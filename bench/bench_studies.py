@@ -4,9 +4,12 @@ Runs the 1,000-robot Monte Carlo synthesis study (problems/studies/fleet_monte_c
 
 1. in this process (``workers=0``) on its first ``--inline-cases`` cases: the cost of the
    work itself on one core;
-2. on the local process pool (all cores, the default of ``synth study``): the target is the
-   whole study in <= 120 s on a 2-core machine;
-3. through a Dask ``LocalCluster`` started here (one single-threaded worker process per core,
+2. on the local process pool (all cores, the default of ``synth study``) on exactly those
+   cases: the runner's overhead is ``pool wall time x cores / in-process wall time`` (1.00 =
+   none: everything above 1 is process start-up, solver builds in each worker, scheduling,
+   pickling, Parquet writes and cores left idle at the end);
+3. on the local pool, the whole study: the target is <= 25 s on a 2-core machine;
+4. through a Dask ``LocalCluster`` started here (one single-threaded worker process per core,
    with the worker settings of docs/studies.md), the same study unchanged;
 
 and the fixed-gains fleet check (``evaluate`` mode) inline and on the local pool. Every row of
@@ -29,7 +32,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-TARGET_S = 120.0
+TARGET_S = 25.0
 
 
 def _rows(out: Path) -> dict[int, tuple]:
@@ -59,7 +62,9 @@ def _run(label: str, spec, out: Path, **kw) -> dict:
     status = table.column("status").to_pylist()
     cpu = table.column("cpu_time").to_numpy(zero_copy_only=False)
     cpu_ms = 1000.0 * float(cpu[~np.isnan(cpu)].mean())
-    res = {"cpu_ms": cpu_ms, "label": label, "executor": run.executor, "cases": run.n_run,
+    case_s = table.column("wall_time").to_numpy(zero_copy_only=False)
+    res = {"cpu_ms": cpu_ms, "label": label, "case_s": float(case_s[~np.isnan(case_s)].sum()),
+           "executor": run.executor, "cases": run.n_run,
            "wall": wall, "rate": run.n_run / wall, "tasks": run.n_tasks, "chunk": run.chunk_size,
            "certified": status.count("certified"), "checked": check.checked,
            "recertify_failures": len(check.failures), "complete": run.complete}
@@ -111,6 +116,7 @@ def main(argv: list[str] | None = None) -> int:
         d = Path(tmp)
         results = [
             _run("synthesize, in-process", head, d / "inline", workers=0),
+            _run("synthesize, local pool, same cases", head, d / "local_head"),
             _run("synthesize, local pool (default)", fleet, d / "local"),
         ]
         local = results[-1]
@@ -138,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
         results.append(_run("evaluate, local pool (default)", fixed, d / "eval_local"))
 
         a, b = _rows(d / "local"), _rows(d / "inline")
-        same_inline = all(a[c] == b[c] for c in b)
+        same_inline = all(a[c] == b[c] for c in b) and _rows(d / "local_head") == b
         same_dask = args.no_dask or _rows(d / "dask") == a
         same_eval = _rows(d / "eval_inline") == _rows(d / "eval_local")
     print()
@@ -148,8 +154,17 @@ def main(argv: list[str] | None = None) -> int:
           "in the worker thread, which load from other processes inflates less than wall time)")
     print(f"local pool: {local['rate']:.1f} cases/s = {local['rate'] / inline_rate:.2f}x "
           f"in-process on {cores} cores")
+    same = results[1]
+    workers = int(same["executor"].split(":")[1])
+    print(f"runner overhead on the same {same['cases']} cases: pool {same['wall']:.2f} s x "
+          f"{workers} workers / in-process {results[0]['wall']:.2f} s = "
+          f"{same['wall'] * workers / results[0]['wall']:.3f} (1 = none)")
+    busy = local["case_s"] / (local["wall"] * workers)
+    print(f"whole study on the pool: the workers spent {100.0 * busy:.1f} % of "
+          f"{workers} x {local['wall']:.1f} s inside cases (the rest is start-up, solver "
+          "builds, scheduling and the idle tail)")
     if not args.no_dask:
-        dask = results[2]
+        dask = results[3]
         print(f"Dask:       {dask['rate']:.1f} cases/s = {dask['rate'] / local['rate']:.2f}x the "
               "local pool")
     print(f"rows identical: local vs in-process {same_inline}, local vs Dask {same_dask}, "

@@ -29,7 +29,9 @@ A synthesis takes 20-80 ms and a certificate about 1 ms, while a task costs mill
 schedule (more through Dask). Chunks therefore hold at least ``8`` syntheses or ``200``
 certifications, and otherwise about ``1/16`` of a worker's share (at most 32 syntheses or
 5000 certifications), so that the work still balances, the progress bar moves and an
-interrupted run loses little.
+interrupted run loses little. Towards the end chunks shrink (none holds more than
+``1/(2 workers)`` of the cases left, down to 2 syntheses or 50 certifications), so that no
+worker idles while another finishes a long last chunk.
 
 Rows are written by the calling process only, one Parquet part per finished chunk
 (:class:`~synth.studies.results.ResultStore`), so an interrupted run leaves every finished
@@ -59,7 +61,6 @@ from synth.errors import (
     SolverError,
 )
 from synth.problem import GainBounds, SolverOptions
-from synth.studies.results import ResultStore
 from synth.studies.spec import StudySpec
 
 __all__ = ["ChunkTask", "StudyRun", "default_workers", "make_tasks", "run_chunk", "run_study"]
@@ -263,7 +264,7 @@ def _chunk_size(mode: str, n_pending: int, workers: int, requested: int | None) 
 
 
 def make_tasks(spec: StudySpec, *, skip: frozenset[int] = frozenset(),
-               chunk_size: int) -> list[ChunkTask]:
+               chunk_size: int, taper: int = 0) -> list[ChunkTask]:
     """Split the study's pending cases into tasks.
 
     Parameters
@@ -274,6 +275,11 @@ def make_tasks(spec: StudySpec, *, skip: frozenset[int] = frozenset(),
         Case indices already done.
     chunk_size : int
         Cases per task, >= 1.
+    taper : int, optional
+        Number of parallel slots; if > 0, no task holds more than ``1/(2 taper)`` of the cases
+        not yet handed out (and no fewer than a quarter of the mode's minimum chunk), so that
+        the last tasks are small and the slots finish together. 0 (default): all tasks hold
+        ``chunk_size`` cases but the last.
 
     Returns
     -------
@@ -285,9 +291,16 @@ def make_tasks(spec: StudySpec, *, skip: frozenset[int] = frozenset(),
     solver = tuple(getattr(s, f.name) for f in fields(SolverOptions))
     gains = spec.gains.as_tuple() if spec.gains is not None else None
     pending = [c.as_tuple() for c in spec.cases if c.index not in skip]
-    return [ChunkTask(spec.mode, spec.allow_limited, bounds, solver, gains,
-                      tuple(pending[i:i + chunk_size]))
-            for i in range(0, len(pending), chunk_size)]
+    tail = math.ceil(_MIN_CHUNK[spec.mode] / 4)
+    tasks, i = [], 0
+    while i < len(pending):
+        size = chunk_size
+        if taper > 0:
+            size = min(size, max(tail, math.ceil((len(pending) - i) / (2 * taper))))
+        tasks.append(ChunkTask(spec.mode, spec.allow_limited, bounds, solver, gains,
+                               tuple(pending[i:i + size])))
+        i += size
+    return tasks
 
 
 # ---------------------------------------------------------------- local worker processes
@@ -623,6 +636,8 @@ def run_study(
                                 or (name == "chunk_size" and val == 0)):
             kind = "positive" if name == "chunk_size" else "non-negative"
             raise ParameterError(f"{name} must be a {kind} integer, got {val!r}.")
+    from synth.studies.results import ResultStore  # not at the top: workers need no pyarrow
+
     t0 = time.perf_counter()
     n_workers = default_workers() if workers is None else workers
     _check_case_runner(case_runner, portable=scheduler is not None or n_workers > 0)
@@ -645,7 +660,9 @@ def run_study(
             else:
                 executor, slots = f"local:{n_workers}", n_workers
             size = _chunk_size(spec.mode, n_pending, slots, chunk_size)
-            tasks = make_tasks(spec, skip=skip, chunk_size=size)
+            # Chosen sizes taper off at the end; a size the caller gives is kept as given.
+            tasks = make_tasks(spec, skip=skip, chunk_size=size,
+                               taper=slots if chunk_size is None else 0)
             if on_start is not None:
                 on_start(n_pending, len(skip))
             if tasks:

@@ -63,3 +63,8 @@ def hang_after_case_1(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
     if case[0] > 1:
         time.sleep(600.0)
     return _real(task, case)
+
+
+def exit_always(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
+    """Kill the worker on every case (a broken worker, not a bad case)."""
+    os._exit(9)

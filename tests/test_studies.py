@@ -508,6 +508,15 @@ def test_workers_that_cannot_start_are_an_execution_failure(tmp_path: Path) -> N
     assert read_results(tmp_path / "o").num_rows == 0
 
 
+def test_workers_that_die_on_every_case_are_an_execution_failure(tmp_path: Path) -> None:
+    spec = study_from_dict(_eval_study(8))
+    with pytest.raises(ExecutionError, match=r"every case so far killed its worker.*exit code 9"):
+        run_study(spec, tmp_path / "o", workers=1, chunk_size=8,
+                  case_runner=runners.exit_always)
+    # the cases proven to crash are kept; the study stops instead of killing 3 workers per case
+    assert read_results(tmp_path / "o").column("status").to_pylist() == ["crashed"] * 3
+
+
 def test_case_runner_must_be_importable_for_workers(tmp_path: Path) -> None:
     spec = study_from_dict(_eval_study(2))
     with pytest.raises(ParameterError, match="module-level function"):

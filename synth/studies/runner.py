@@ -310,6 +310,9 @@ _PARENT_POLL_S = 0.5
 _STOP_TIMEOUT_S = 5.0
 _MAX_START_FAILURES = 3
 """Workers that die before they are ready, in a row, before the pool gives up."""
+_MAX_CRASHES_BEFORE_A_ROW = 3
+"""Cases recorded ``crashed`` before any case succeeded, before the pool gives up: then the
+workers are broken, not the cases."""
 
 
 def _die_with_parent(parent_pid: int, *, pdeathsig: bool = True) -> None:
@@ -405,7 +408,7 @@ def _local(tasks: list[ChunkTask], workers: int,
     # (task, deaths): deaths counts workers this single-case task has killed already.
     queue: collections.deque[tuple[ChunkTask, int]] = collections.deque((t, 0) for t in tasks)
     pool: list[_Worker] = []
-    start_failures = 0
+    start_failures = n_crashed = n_rows = 0
 
     def spawn() -> None:
         parent, child = ctx.Pipe(duplex=True)
@@ -432,7 +435,7 @@ def _local(tasks: list[ChunkTask], workers: int,
 
     def bury(w: _Worker) -> list[dict[str, Any]]:
         """Handle the death of ``w``; return the rows of cases it proved to crash."""
-        nonlocal start_failures
+        nonlocal start_failures, n_crashed
         pool.remove(w)
         w.proc.join(_STOP_TIMEOUT_S)
         why = _describe_exit(w.proc.exitcode)
@@ -457,6 +460,7 @@ def _local(tasks: list[ChunkTask], workers: int,
             else:
                 rows.append(_crashed_row(task.cases[0], why,
                                          f"{socket.gethostname()}:{w.proc.pid}"))
+                n_crashed += 1
         if queue and len(pool) < workers:
             spawn()
         return rows
@@ -478,6 +482,14 @@ def _local(tasks: list[ChunkTask], workers: int,
                     crashed = bury(w)
                     if crashed:
                         yield crashed
+                        if n_rows == 0 and n_crashed >= _MAX_CRASHES_BEFORE_A_ROW:
+                            raise ExecutionError(
+                                f"every case so far killed its worker process "
+                                f"({crashed[0]['error']}; {n_crashed} cases), so the workers "
+                                "are broken, not the cases. Check that synth runs in a fresh "
+                                "python (for example synth run on one case), or use "
+                                "--workers 0 to see the crash. The crashed cases are saved."
+                            ) from None
                     continue
                 if kind == "error":
                     raise ExecutionError(
@@ -490,6 +502,7 @@ def _local(tasks: list[ChunkTask], workers: int,
                 # Keep the worker busy while the rows are written.
                 alive = feed(w)
                 if kind == "rows":
+                    n_rows += len(payload)
                     yield payload
                 if not alive:
                     bury(w)

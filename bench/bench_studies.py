@@ -47,6 +47,15 @@ def _rows(out: Path) -> dict[int, tuple]:
     return out_rows
 
 
+def _cpu() -> float:
+    """CPU seconds of this process and of its finished (reaped) child processes."""
+    import resource
+
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(
+        resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def _run(label: str, spec, out: Path, **kw) -> dict:
     import numpy as np
 
@@ -54,16 +63,19 @@ def _run(label: str, spec, out: Path, **kw) -> dict:
     from synth.studies.runner import run_study
     from synth.studies.verify import recertify
 
+    c0 = _cpu()
     t0 = time.perf_counter()
     run = run_study(spec, out, **kw)
     wall = time.perf_counter() - t0
+    cpu_s = _cpu() - c0
     table = read_results(out)
     check = recertify(table)
     status = table.column("status").to_pylist()
     cpu = table.column("cpu_time").to_numpy(zero_copy_only=False)
     cpu_ms = 1000.0 * float(cpu[~np.isnan(cpu)].mean())
     case_s = table.column("wall_time").to_numpy(zero_copy_only=False)
-    res = {"cpu_ms": cpu_ms, "label": label, "case_s": float(case_s[~np.isnan(case_s)].sum()),
+    res = {"cpu_ms": cpu_ms, "cpu_s": cpu_s, "label": label,
+           "case_s": float(case_s[~np.isnan(case_s)].sum()),
            "executor": run.executor, "cases": run.n_run,
            "wall": wall, "rate": run.n_run / wall, "tasks": run.n_tasks, "chunk": run.chunk_size,
            "certified": status.count("certified"), "checked": check.checked,
@@ -158,7 +170,10 @@ def main(argv: list[str] | None = None) -> int:
     workers = int(same["executor"].split(":")[1])
     print(f"runner overhead on the same {same['cases']} cases: pool {same['wall']:.2f} s x "
           f"{workers} workers / in-process {results[0]['wall']:.2f} s = "
-          f"{same['wall'] * workers / results[0]['wall']:.3f} (1 = none)")
+          f"{same['wall'] * workers / results[0]['wall']:.3f} in wall time (1 = none; other "
+          f"load on the machine inflates it); CPU of the pool (parent and workers) "
+          f"{same['cpu_s']:.2f} s / in-process {results[0]['cpu_s']:.2f} s = "
+          f"{same['cpu_s'] / results[0]['cpu_s']:.3f}")
     busy = local["case_s"] / (local["wall"] * workers)
     print(f"whole study on the pool: the workers spent {100.0 * busy:.1f} % of "
           f"{workers} x {local['wall']:.1f} s inside cases (the rest is start-up, solver "

@@ -416,8 +416,10 @@ def _local(tasks: list[ChunkTask], workers: int,
 
     def spawn() -> None:
         parent, child = ctx.Pipe(duplex=True)
+        # Not daemonic, so that a case may start processes of its own; the finally clause
+        # below, PR_SET_PDEATHSIG and the parent watcher end every worker.
         proc = ctx.Process(target=_worker_main, args=(child, os.getpid(), case_runner),
-                           name="synth-study-worker", daemon=True)
+                           name="synth-study-worker")
         proc.start()
         child.close()
         pool.append(_Worker(proc, parent))
@@ -497,8 +499,9 @@ def _local(tasks: list[ChunkTask], workers: int,
                     continue
                 if kind == "error":
                     raise ExecutionError(
-                        f"a worker process failed outside any case ({payload}). Finished "
-                        "chunks are saved; run the same command again to resume.")
+                        f"a worker process failed running a chunk ({payload}): the case "
+                        "runner raised instead of recording the case. Finished chunks are "
+                        "saved; run the same command again to resume.")
                 if kind == "ready":
                     w.ready, start_failures = True, 0
                 else:

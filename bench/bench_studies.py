@@ -76,11 +76,12 @@ def _run(label: str, spec, out: Path, **kw) -> dict:
     case_s = table.column("wall_time").to_numpy(zero_copy_only=False)
     res = {"cpu_ms": cpu_ms, "cpu_s": cpu_s, "label": label,
            "case_s": float(case_s[~np.isnan(case_s)].sum()),
+           "case_cpu_s": float(cpu[~np.isnan(cpu)].sum()),
            "executor": run.executor, "cases": run.n_run,
            "wall": wall, "rate": run.n_run / wall, "tasks": run.n_tasks, "chunk": run.chunk_size,
            "certified": status.count("certified"), "checked": check.checked,
            "recertify_failures": len(check.failures), "complete": run.complete}
-    print(f"{label:<34}{run.executor:<28}{run.n_run:>6}{wall:>9.2f}{res['rate']:>10.1f}"
+    print(f"{label:<36}{run.executor:<26}{run.n_run:>6}{wall:>9.2f}{res['rate']:>10.1f}"
           f"{cpu_ms:>9.2f}{run.n_tasks:>7}{run.chunk_size:>7}{res['certified']:>7}"
           f"{check.checked:>6}/{len(check.failures)}", flush=True)
     for case, why in check.failures[:5]:
@@ -121,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     cores = default_workers()
     print(f"synth study benchmark: {fleet.n_cases}-robot fleet, {cores} cores, "
           f"python {sys.version.split()[0]}")
-    print(f"{'run':<34}{'executor':<28}{'cases':>6}{'wall s':>9}{'cases/s':>10}"
+    print(f"{'run':<36}{'executor':<26}{'cases':>6}{'wall s':>9}{'cases/s':>10}"
           f"{'cpu ms':>9}{'tasks':>7}{'chunk':>7}{'cert':>7}{'exact/bad':>10}")
     ok = True
     with tempfile.TemporaryDirectory(prefix="bench_studies_") as tmp:
@@ -174,6 +175,11 @@ def main(argv: list[str] | None = None) -> int:
           f"load on the machine inflates it); CPU of the pool (parent and workers) "
           f"{same['cpu_s']:.2f} s / in-process {results[0]['cpu_s']:.2f} s = "
           f"{same['cpu_s'] / results[0]['cpu_s']:.3f}")
+    for r in (same, local):
+        outside = r["cpu_s"] - r["case_cpu_s"]
+        print(f"CPU outside the cases ({r['label']}): {outside:.2f} s = "
+              f"{100.0 * outside / r['case_cpu_s']:.1f} % of the {r['case_cpu_s']:.1f} s "
+              "inside them (process start-up, imports, pickling, Parquet writes)")
     busy = local["case_s"] / (local["wall"] * workers)
     print(f"whole study on the pool: the workers spent {100.0 * busy:.1f} % of "
           f"{workers} x {local['wall']:.1f} s inside cases (the rest is start-up, solver "

@@ -68,3 +68,21 @@ def hang_after_case_1(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
 def exit_always(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
     """Kill the worker on every case (a broken worker, not a bad case)."""
     os._exit(9)
+
+
+def exit_twice_on_case_3(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
+    """Kill the worker the first two times case 3 runs, then run it normally (a flaky crash).
+
+    The count lives in the file named by the environment variable ``SYNTH_TEST_CRASH_COUNT``
+    (test code only), which spawned workers inherit.
+    """
+    if case[0] == CRASH_CASE:
+        path = os.environ["SYNTH_TEST_CRASH_COUNT"]
+        with open(path, "a+", encoding="utf-8") as fh:
+            fh.seek(0)
+            n = len(fh.read())
+            if n < 2:
+                fh.write("x")
+                fh.flush()
+                os._exit(5)
+    return _real(task, case)

@@ -466,6 +466,19 @@ def test_case_that_kills_its_worker_is_recorded_crashed_and_the_study_goes_on(
     assert "crashed" in format_summary(s)
 
 
+def test_case_that_crashes_in_its_chunk_and_once_alone_gets_its_row_on_the_retry(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    count = tmp_path / "crashes"
+    monkeypatch.setenv("SYNTH_TEST_CRASH_COUNT", str(count))
+    spec = study_from_dict(_eval_study(6))
+    run = run_study(spec, tmp_path / "o", workers=1, chunk_size=6,
+                    case_runner=runners.exit_twice_on_case_3)
+    assert count.read_text(encoding="utf-8") == "xx"  # died in the chunk, then alone once
+    assert run.complete and run.n_crashed == 0
+    inline = run_study(spec, tmp_path / "inline", workers=0)
+    assert inline.complete and _same(_rows(tmp_path / "o"), _rows(tmp_path / "inline"))
+
+
 def test_cli_records_a_crashing_case_and_exits_0(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
         capsys: pytest.CaptureFixture[str]) -> None:

@@ -186,20 +186,6 @@ def test_cli_bad_study_exits_2_before_any_work(tmp_path: Path,
     assert not out.exists()
 
 
-def test_base_problem_with_uncertainty_box_is_refused(tmp_path: Path) -> None:
-    p = tmp_path / "box.toml"
-    p.write_text('[robot]\ng = 9.8\nl = 1.0\nJ1 = 50.0\nJ2 = 0.3\n[stiffness]\nK_min = 1000.0\n'
-                 'K_max = 10000.0\n[uncertainty]\nM = [45.0, 55.0]\n', encoding="utf-8")
-    from synth.problem import load_problem
-
-    try:
-        load_problem(p)
-    except ProblemFileError:
-        pytest.skip("this synth has no [uncertainty] table")
-    with pytest.raises(ProblemFileError, match="uncertainty"):
-        study_from_dict({"base": str(p), "grid": {"l": [1.0]}})
-
-
 def test_relative_base_resolves_against_study_file(tmp_path: Path) -> None:
     (tmp_path / "p").mkdir()
     (tmp_path / "p" / "robot.toml").write_text(Path(PAPER).read_text(encoding="utf-8"),
@@ -735,3 +721,38 @@ def test_parent_watcher_alone_ends_an_orphan(tmp_path: Path) -> None:
         if _alive(child):
             os.kill(child, signal.SIGKILL)
         proc.stdout.close()
+
+
+def test_a_study_keeps_the_base_problems_tables(tmp_path):
+    """A base problem with an [uncertainty] box: every case is certified over its box (the
+    runner calls the entry points and never drops a table)."""
+    from synth.studies.results import read_results
+    from synth.studies.runner import run_study
+    from synth.studies.spec import case_problem, study_from_dict
+
+    root = Path(__file__).parents[1] / "problems"
+    spec = study_from_dict({"name": "box", "base": "paper_uncertain.toml",
+                            "grid": {"K_max": [5000.0, 10000.0]}}, root=root)
+    assert spec.base.uncertainty is not None
+    p = case_problem(spec.base, spec.cases[0].as_tuple())
+    assert p.uncertainty == spec.base.uncertainty and p.interval.K_max == 5000.0
+    run_study(spec, tmp_path / "out", workers=0)
+    rows = read_results(tmp_path / "out").to_pylist()
+    assert [r["status"] for r in rows] == ["certified", "certified"]
+    for r in rows:
+        import synth
+
+        prob = case_problem(spec.base, spec.cases[r["case"]].as_tuple())
+        again = synth.analyze(prob, synth.Gains(r["f1"], r["f2"], r["k"]))
+        assert again.certified_decay_rate == pytest.approx(r["certified_decay_rate"], rel=1e-6)
+        assert again.certificate.method == "sos-box-lienard-chipart"
+
+
+def test_a_study_may_not_vary_an_uncertain_parameter():
+    from synth.errors import ProblemFileError
+    from synth.studies.spec import study_from_dict
+
+    root = Path(__file__).parents[1] / "problems"
+    with pytest.raises(ProblemFileError, match="varies M, which the base problem's"):
+        study_from_dict({"name": "box", "base": "paper_uncertain.toml",
+                         "grid": {"M": [40.0, 60.0]}}, root=root)

@@ -233,6 +233,17 @@ class Problem:
         return tuple(f.metadata["table"] for f in fields(self)
                      if "table" in f.metadata and getattr(self, f.name) is not None)
 
+    @property
+    def decay_bound(self) -> float:
+        """The foot-mode bound: no gains reach a larger worst-case decay rate, 1/s.
+
+        ``w(K_min) = sqrt((K_min - Mgl)/J)`` for one robot; with an uncertainty box, its smallest
+        value over the box (``docs/theory.md`` section 3).
+        """
+        if self.uncertainty is not None:
+            return self.uncertainty.foot_mode_bound(self.interval)
+        return self.robot.foot_mode(self.interval.K_min)
+
     @classmethod
     def paper(cls) -> Problem:
         """The seed paper's robot (Table 1) on K in [1000, 10000] N m/rad.

@@ -50,7 +50,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Generator
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -60,7 +60,7 @@ from synth.errors import (
     ParameterError,
     SolverError,
 )
-from synth.problem import GainBounds, SolverOptions
+from synth.problem import Problem
 from synth.studies.spec import StudySpec
 
 __all__ = ["ChunkTask", "StudyRun", "default_workers", "make_tasks", "run_chunk", "run_study"]
@@ -83,10 +83,8 @@ class ChunkTask:
         ``"synthesize"`` or ``"evaluate"``.
     allow_limited : bool
         Accept gains from solves that hit the iteration limit (``synthesize`` only).
-    bounds : tuple of float
-        :class:`~synth.problem.GainBounds` field values, in field order.
-    solver : tuple
-        :class:`~synth.problem.SolverOptions` field values, in field order.
+    base : Problem
+        The study's base problem (a small frozen dataclass; every case keeps its tables).
     gains : tuple of float or None
         ``(f1, f2, k)`` for ``evaluate``; None for ``synthesize``.
     cases : tuple of tuple
@@ -96,8 +94,7 @@ class ChunkTask:
 
     mode: str
     allow_limited: bool
-    bounds: tuple[float, ...]
-    solver: tuple[Any, ...]
+    base: Problem
     gains: tuple[float, float, float] | None
     cases: tuple[tuple[Any, ...], ...]
 
@@ -188,24 +185,16 @@ def _fill(row: dict[str, Any], analysis: Any) -> None:
 
 def _run_case(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
     from synth.analysis.analyze import analyze
-    from synth.model.parameters import Gains, Robot, StiffnessInterval
-    from synth.problem import Problem
+    from synth.model.parameters import Gains
+    from synth.studies.spec import case_problem
     from synth.synthesis import synthesize, synthesize_limited
 
     row = _nan_row(case)
     t0, c0 = time.perf_counter(), time.thread_time()
-    _, M, g, l, J1, J2, K_min, K_max = case
     try:
-        robot = Robot(M=M, g=g, l=l, J1=J1, J2=J2)
-        row["Mgl"] = robot.Mgl
-        if K_min <= robot.Mgl:
-            raise InfeasibleIntervalError(
-                f"K_min = {K_min!r} N m/rad is not above Mgl = M*g*l = {robot.Mgl!r} N m/rad: "
-                "no gains stabilise a sole with K <= Mgl."
-            )
-        row["upper_bound"] = robot.foot_mode(K_min)
-        problem = Problem(robot, StiffnessInterval(K_min, K_max), bounds=GainBounds(*task.bounds),
-                          solver=SolverOptions(*task.solver), name=f"case {case[0]}")
+        problem = case_problem(task.base, case)
+        row["Mgl"] = problem.robot.Mgl
+        row["upper_bound"] = problem.decay_bound
         if task.mode == "synthesize":
             with _SOLVE_LOCK:
                 result = (synthesize_limited if task.allow_limited else synthesize)(problem)
@@ -290,9 +279,6 @@ def make_tasks(spec: StudySpec, *, skip: frozenset[int] = frozenset(),
     list of ChunkTask
         Tasks in case order.
     """
-    b, s = spec.base.bounds, spec.base.solver
-    bounds = tuple(getattr(b, f.name) for f in fields(GainBounds))
-    solver = tuple(getattr(s, f.name) for f in fields(SolverOptions))
     gains = spec.gains.as_tuple() if spec.gains is not None else None
     pending = [c.as_tuple() for c in spec.cases if c.index not in skip]
     tail = math.ceil(_MIN_CHUNK[spec.mode] / 4)
@@ -301,7 +287,7 @@ def make_tasks(spec: StudySpec, *, skip: frozenset[int] = frozenset(),
         size = chunk_size
         if taper > 0:
             size = min(size, max(tail, math.ceil((len(pending) - i) / (2 * taper))))
-        tasks.append(ChunkTask(spec.mode, spec.allow_limited, bounds, solver, gains,
+        tasks.append(ChunkTask(spec.mode, spec.allow_limited, spec.base, gains,
                                tuple(pending[i:i + size])))
         i += size
     return tasks

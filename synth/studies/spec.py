@@ -47,14 +47,21 @@ import json
 import math
 import tomllib
 import zlib
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from synth.errors import ParameterError, ProblemFileError
-from synth.model.parameters import ROBOT_PARAMETERS, STIFFNESS, Gains, Robot, as_real
+from synth.model.parameters import (
+    ROBOT_PARAMETERS,
+    STIFFNESS,
+    Gains,
+    Robot,
+    StiffnessInterval,
+    as_real,
+)
 from synth.problem import GainBounds, Problem, SolverOptions, problem_from_dict
 
 __all__ = [
@@ -65,6 +72,7 @@ __all__ = [
     "Distribution",
     "GridAxis",
     "StudySpec",
+    "case_problem",
     "grid_cases",
     "load_study",
     "monte_carlo_cases",
@@ -358,6 +366,7 @@ class StudySpec:
             "allow_limited": self.allow_limited,
             "gains": None if self.gains is None else [x.hex() for x in self.gains.as_tuple()],
             "bounds": [getattr(b.bounds, f.name).hex() for f in fields(GainBounds)],
+            "tables": {t: repr(getattr(b, t)) for t in b.tables},
             "solver": [repr(getattr(b.solver, f.name)) for f in fields(SolverOptions)],
             "cases": [[float(x).hex() for x in c.as_tuple()[1:]] for c in self.cases],
         }
@@ -588,14 +597,57 @@ def _base_problem(data: dict[str, Any], where: str, root: Path) -> Problem:
             "file), or inline [robot] and [stiffness] tables."
         )
     merged["name"] = str(data.get("name", "study"))
-    base = problem_from_dict(merged, where=where_base)
-    if getattr(base, "uncertainty", None) is not None:
+    return problem_from_dict(merged, where=where_base)
+
+
+def _check_box(base: Problem, varied: tuple[str, ...], where: str) -> None:
+    """A study may not vary a parameter the base problem's box already makes uncertain."""
+    box = base.uncertainty
+    if box is None:
+        return
+    both = [n for n in varied if n in box.uncertain]
+    if both:
         raise ProblemFileError(
-            f"{where_base}: the base problem has an [uncertainty] box. A study gives each case "
-            "one robot (the runner would silently drop the box), so remove [uncertainty] from "
-            "the base problem, or run box problems one by one with synth run."
+            f"{where}: the study varies {both[0]}, which the base problem's [uncertainty] box "
+            f"already gives as an interval {list(box.range(both[0]))!r}. Vary it in one place: "
+            f"drop it from the study, or give {both[0]} a fixed value in [robot]."
         )
-    return base
+
+
+def case_problem(base: Problem, case: tuple[Any, ...]) -> Problem:
+    """The problem of one case: the base problem with the case's robot and interval.
+
+    Every optional table of the base problem is kept (a study never drops one). With an
+    ``[uncertainty]`` box, the case's values replace the box's fixed parameters; the study file
+    reader refuses varying a parameter the box makes uncertain.
+
+    Parameters
+    ----------
+    base : Problem
+        The study's base problem.
+    case : tuple
+        ``(index, M, g, l, J1, J2, K_min, K_max)`` (:meth:`Case.as_tuple`).
+
+    Returns
+    -------
+    Problem
+        Named ``"case INDEX"``.
+
+    Raises
+    ------
+    ParameterError
+        For a robot or interval the case cannot have (e.g. ``K_min <= Mgl``, as
+        :class:`~synth.errors.InfeasibleIntervalError`).
+    """
+    index, *robot_values, K_min, K_max = case[:8]
+    values = dict(zip(_ROBOT_KEYS, robot_values, strict=True))
+    box = base.uncertainty
+    if box is not None:
+        values = {n: (getattr(base.robot, n) if n in box.uncertain else v)
+                  for n, v in values.items()}
+        box = replace(box, **{n: (v, v) for n, v in values.items() if n not in box.uncertain})
+    return replace(base, robot=Robot(**values), interval=StiffnessInterval(K_min, K_max),
+                   uncertainty=box, name=f"case {index}")
 
 
 def _gains(data: dict[str, Any], mode: str, where: str) -> Gains | None:
@@ -688,6 +740,7 @@ def study_from_dict(data: dict[str, Any], *, where: str = "study",
         axes = tuple(_axis(k, v) for k, v in grid.items())
         _check_varied([a.name for a in axes], "grid")
         base = _base_problem(data, where, Path(root))
+        _check_box(base, tuple(a.name for a in axes), where)
         cases = grid_cases(base, axes)
         varied, seed, method = tuple(a.name for a in axes), None, "grid"
     else:
@@ -715,6 +768,7 @@ def study_from_dict(data: dict[str, Any], *, where: str = "study",
             dists.append(Distribution(key, str(val["distribution"]), tuple(args.items())))
         _check_varied([d.name for d in dists], "monte_carlo")
         base = _base_problem(data, where, Path(root))
+        _check_box(base, tuple(d.name for d in dists), where)
         cases = monte_carlo_cases(base, tuple(dists), samples=samples, seed=seed)
         varied, method = tuple(d.name for d in dists), "monte_carlo"
     _check_cases(cases, where)

@@ -29,6 +29,7 @@ from typing import Any
 
 from synth.errors import ParameterError, ProblemFileError
 from synth.model.parameters import Gains, Robot, StiffnessInterval, as_real
+from synth.problem.implementation import Implementation
 from synth.problem.uncertainty import UncertaintyBox, box_from_tables
 
 __all__ = ["GainBounds", "Problem", "SolverOptions", "load_problem", "problem_from_dict"]
@@ -183,6 +184,9 @@ class Problem:
         Box of uncertain robot parameters (the ``[uncertainty]`` table). When given, ``robot``
         is a nominal robot inside it (from a file: the box centre) and ``K_min`` must exceed
         the largest Mgl of the box.
+    implementation : Implementation or None, optional
+        Sampled-data implementation (the ``[implementation]`` table): control period, delay
+        and hold. ``None`` is a continuous-time controller.
     """
 
     robot: Robot
@@ -191,6 +195,7 @@ class Problem:
     solver: SolverOptions = field(default_factory=SolverOptions)
     name: str = "problem"
     uncertainty: UncertaintyBox | None = None
+    implementation: Implementation | None = None
 
     def __post_init__(self) -> None:
         for attr, cls in (("robot", Robot), ("interval", StiffnessInterval),
@@ -213,6 +218,12 @@ class Problem:
                     f"{self.uncertainty!r}. Use the box centre, uncertainty.nominal()."
                 )
             self.uncertainty.check_feasible(self.interval)
+        if self.implementation is not None and not isinstance(self.implementation,
+                                                              Implementation):
+            raise ParameterError(
+                "Problem.implementation must be an Implementation or None, got "
+                f"{type(self.implementation).__name__}."
+            )
 
     @classmethod
     def paper(cls) -> Problem:
@@ -241,6 +252,7 @@ _TABLES: dict[str, tuple[str, ...]] = {
     "bounds": tuple(f.name for f in fields(GainBounds)),
     "solver": tuple(f.name for f in fields(SolverOptions)),
     "uncertainty": ("M", "g", "l", "J1", "J2"),
+    "implementation": ("period", "delay", "hold"),
 }
 _REQUIRED = ("robot", "stiffness")
 _TOP_KEYS = ("name",)
@@ -281,8 +293,8 @@ def problem_from_dict(data: dict[str, Any], *, where: str = "problem") -> Proble
     Parameters
     ----------
     data : dict
-        Tables ``robot`` and ``stiffness``; optional ``bounds``, ``solver``, ``uncertainty``
-        and key ``name``. With ``uncertainty``, ``robot`` may omit the uncertain parameters.
+        Tables ``robot`` and ``stiffness``; optional ``bounds``, ``solver``, ``uncertainty``,
+        ``implementation`` and key ``name``. With ``uncertainty``, ``robot`` may omit the uncertain parameters.
     where : str, optional
         Source named in error messages.
 
@@ -321,11 +333,14 @@ def problem_from_dict(data: dict[str, Any], *, where: str = "problem") -> Proble
                                    where, required=False))
     solver_table = _table(data, "solver", where)
     solver = SolverOptions(**solver_table)
+    implementation = None
+    if "implementation" in data:
+        implementation = Implementation.from_table(data["implementation"], where=where)
     name = data.get("name", Path(where).stem if where != "problem" else "problem")
     if not isinstance(name, str):
         raise ProblemFileError(f"{where}: name must be a string, got {name!r}.")
     return Problem(robot=robot, interval=interval, bounds=bounds, solver=solver, name=name,
-                   uncertainty=uncertainty)
+                   uncertainty=uncertainty, implementation=implementation)
 
 
 def load_problem(path: str | Path) -> Problem:

@@ -1,0 +1,529 @@
+"""Rigorous certificate of the sampled-data loop over a stiffness interval (ball arithmetic).
+
+Claim certified: for every K in ``[K_min, K_max]``, every eigenvalue z of the sampled closed
+loop ``Phi_cl(K)`` (:mod:`synth.model.sampled`) satisfies ``|z| < r = exp(-alpha T)``. The
+reported ``decay_rate`` is that ``alpha``; ``alpha <= 0`` means not certified stable.
+
+Method (``METHOD``):
+
+1. **Enclosure.** The K interval is split into pieces; on each piece K is an arb ball and the
+   delta-form matrix ``G = (Phi_cl - I)/T`` is enclosed with python-flint's ``arb_mat``: the
+   matrix exponential of the Van Loan block ``[[A, I], [0, 0]] t`` is rigorous (Arb's
+   exponential has guaranteed error bounds and the inclusion property: the output ball
+   contains ``exp`` of every matrix inside the input balls), and so are the products and the
+   characteristic polynomial ``g(w) = det(w I - G)``. Robot parameters, gains, T and d enter as
+   their exact binary values.
+2. **Schur test via a bilinear map.** ``|z| < r`` iff ``Re s < 0`` for ``s = (z - r)/(z + r)``.
+   With ``z = 1 + T w`` and ``sigma = 2 s / T``, the polynomial
+   ``h(sigma) = (1 - T sigma/2)^5 g(w(sigma))``, ``w = ((1 - T beta/2) sigma - beta) /
+   (1 - T sigma/2)``, ``beta = -expm1(-alpha T)/T``, has its roots left of the imaginary axis
+   iff every z lies inside the radius r (and ``h`` keeps degree 5). The map is close to the
+   shift ``sigma = w + alpha``, so no cancellation arises as T -> 0.
+3. **Lienard-Chipart on ball coefficients.** ``h`` (quintic) is Hurwitz iff all coefficients
+   have the sign of the leading one and the Hurwitz determinants ``D2, D4 > 0``. Evaluated in
+   ball arithmetic, "> 0" means the whole ball is positive, so the conclusion holds for every
+   polynomial in the coefficient enclosure, hence for every K of the piece. A piece whose test
+   is undecided is split in two (refinement where the test fails); a piece where some
+   condition is proven negative *refutes* the rate.
+4. **Bisection on alpha.** Floating-point eigenvalues on a K grid (screening) give a candidate;
+   the rigorous test confirms the lower end of the final bracket and refutes the upper end
+   (at a single K, as a point ball). Enclosures of ``g`` do not depend on alpha and are
+   cached across bisection steps.
+
+No claim rests on sampling: the grid only chooses which alpha to test.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from synth.errors import CertificateError, ParameterError
+from synth.model.parameters import Gains, Robot, StiffnessInterval
+from synth.model.sampled import _assemble, _scales, plant_entries, sampled_decay_rate
+from synth.problem.implementation import Implementation
+
+__all__ = [
+    "METHOD",
+    "PeriodBracket",
+    "SampledCertificate",
+    "certify_sampled",
+    "max_stable_period",
+    "screen_sampled",
+]
+
+METHOD = "arb-ball-expm+bilinear+lienard-chipart"
+"""Name of the method: Arb ball enclosure of the exact discretisation over K pieces, bilinear
+map of the radius-r disk to the left half plane, Lienard-Chipart on ball coefficients."""
+
+_PREC = 128
+_SCREEN = 96
+_MAX_PIECES = 6000
+_MIN_REL_WIDTH = 2.0**-36
+
+
+class _ArbOps:
+    """python-flint back end of :func:`synth.model.sampled._assemble`."""
+
+    @staticmethod
+    def num(x: float) -> Any:
+        from flint import arb
+
+        return arb(x)
+
+    @staticmethod
+    def zeros(r: int, c: int) -> Any:
+        from flint import arb_mat
+
+        return arb_mat(r, c)
+
+    @staticmethod
+    def mul(X: Any, Y: Any) -> Any:
+        return X * Y
+
+    @staticmethod
+    def expm(X: Any) -> Any:
+        return X.exp()
+
+
+def _ball(lo: float, hi: float) -> Any:
+    from flint import arb
+
+    return arb(lo) if lo == hi else arb(lo).union(arb(hi))
+
+
+class _Enclosure:
+    """Ball data of one problem: robot, gains and implementation as exact arb points."""
+
+    def __init__(self, robot: Robot, gains: Gains, interval: StiffnessInterval,
+                 implementation: Implementation) -> None:
+        from flint import arb
+
+        self.robot = robot
+        self.p = tuple(arb(x) for x in (robot.M, robot.g, robot.l, robot.J1, robot.J2))
+        self.T = arb(implementation.period)
+        self.d = arb(implementation.delay)
+        self.Tmd = self.T - self.d
+        self.zero = implementation.delay == 0.0
+        self.full = implementation.delay == implementation.period
+        f1, f2, k = (arb(x) for x in gains.as_tuple())
+        self.v = (k * f1, k * f2, k)
+        self.s = _scales(robot, math.sqrt(interval.K_min * interval.K_max))
+        self.cache: dict[tuple[float, float], list[Any]] = {}
+
+    def g(self, lo: float, hi: float) -> list[Any]:
+        """Ball coefficients (low to high) of ``det(w I - G)`` for every K in [lo, hi]."""
+        key = (lo, hi)
+        got = self.cache.get(key)
+        if got is not None:
+            return got
+        from flint import arb_mat
+
+        a = plant_entries(*self.p, _ball(lo, hi))
+        M0, gv, _, _ = _assemble(_ArbOps, a, self.s, self.T, self.d, self.Tmd, self.zero,
+                                 self.full)
+        s = self.s
+        v = arb_mat(1, 5)
+        v[0, 0] = self.v[0] * s[0]
+        v[0, 1] = self.v[1] * s[1]
+        v[0, 2] = self.v[2] * s[2]
+        coeffs = (M0 - gv * v).charpoly().coeffs()
+        self.cache[key] = coeffs
+        return coeffs
+
+
+def _transform(g: list[Any], T: Any, alpha: float) -> list[Any]:
+    """Coefficients (low to high) of ``h(sigma)`` from ``g(w)`` (see the module docstring)."""
+    from flint import arb, arb_poly
+
+    beta = -(arb(-alpha) * T).expm1() / T
+    P = arb_poly([-beta, 1 - T * beta / 2])
+    Q = arb_poly([arb(1), -T / 2])
+    n = len(g) - 1
+    Ppow = [arb_poly([1])]
+    Qpow = [arb_poly([1])]
+    for _ in range(n):
+        Ppow.append(Ppow[-1] * P)
+        Qpow.append(Qpow[-1] * Q)
+    h = arb_poly([0])
+    for j, c in enumerate(g):
+        h += c * Ppow[j] * Qpow[n - j]
+    out = h.coeffs()
+    return out + [arb(0)] * (n + 1 - len(out))
+
+
+def _lienard_chipart(a: list[Any]) -> int:
+    """+1 if the quintic ``sum a_i sigma^i`` is proven Hurwitz, -1 if proven not, 0 undecided."""
+    lead = a[5]
+    if lead > 0:
+        c = [a[5 - i] for i in range(6)]
+    elif lead < 0:
+        c = [-a[5 - i] for i in range(6)]
+    else:
+        return 0
+    d2 = c[1] * c[2] - c[0] * c[3]
+    d4 = d2 * (c[3] * c[4] - c[2] * c[5]) - (c[1] * c[4] - c[0] * c[5]) ** 2
+    conds = [*c[1:], d2, d4]
+    if all(x > 0 for x in conds):
+        return 1
+    if any(x < 0 for x in conds):
+        return -1
+    return 0
+
+
+@dataclass(frozen=True, slots=True)
+class _Outcome:
+    verdict: int  # +1 proven, -1 refuted on a piece, 0 undecided (resolution exhausted)
+    K: float  # where it failed (nan when proven)
+    pieces: int
+
+
+def _test(enc: _Enclosure, interval: StiffnessInterval, alpha: float, *,
+          n0: int = 16) -> _Outcome:
+    """Rigorous test of ``rho(Phi_cl(K)) < exp(-alpha T)`` for every K in the interval."""
+    lo, hi = interval.K_min, interval.K_max
+    if lo == hi:
+        stack = [(lo, hi)]
+    else:
+        edges = [lo + (hi - lo) * i / n0 for i in range(n0 + 1)]
+        edges[-1] = hi
+        stack = [(edges[i], edges[i + 1]) for i in range(n0)][::-1]
+    min_width = _MIN_REL_WIDTH * max(hi - lo, abs(hi))
+    pieces = 0
+    while stack:
+        a, b = stack.pop()
+        pieces += 1
+        verdict = _lienard_chipart(_transform(enc.g(a, b), enc.T, alpha))
+        if verdict == 1:
+            continue
+        mid = 0.5 * (a + b)
+        if verdict == -1:
+            return _Outcome(-1, mid, pieces)
+        if b - a <= min_width or pieces > _MAX_PIECES or not a < mid < b:
+            return _Outcome(0, mid, pieces)
+        stack += [(mid, b), (a, mid)]
+    return _Outcome(1, math.nan, pieces)
+
+
+def _point_refutes(enc: _Enclosure, K: float, alpha: float) -> bool:
+    return _lienard_chipart(_transform(enc.g(K, K), enc.T, alpha)) == -1
+
+
+@dataclass(frozen=True, slots=True)
+class SampledCertificate:
+    """Proven bracket on the worst-case decay rate of the sampled-data loop over an interval.
+
+    Parameters
+    ----------
+    robot : Robot
+        Robot parameters the proof used (their exact binary values).
+    gains : Gains
+        The gains certified (their exact binary values).
+    interval : StiffnessInterval
+        Stiffness interval, N m/rad.
+    implementation : Implementation
+        Period, delay and hold.
+    decay_rate : float
+        Certified rate alpha, 1/s: for every K, the spectral radius of ``Phi_cl(K)`` is below
+        ``exp(-alpha T)``. At most 0 when stability is not certified.
+    refuted_rate : float
+        A rate proven wrong at ``worst_case_K``, 1/s (``inf`` if no refutation was found).
+    worst_case_K : float
+        Stiffness where the screening found the slowest mode, N m/rad.
+    screened_rate : float
+        The floating-point worst case over the screening grid, 1/s (not a certificate).
+    pieces : int
+        K pieces of the final rigorous test.
+    method : str
+        :data:`METHOD`.
+    wall_time : float
+        Seconds spent.
+    """
+
+    robot: Robot
+    gains: Gains
+    interval: StiffnessInterval
+    implementation: Implementation
+    decay_rate: float
+    refuted_rate: float
+    worst_case_K: float
+    screened_rate: float
+    pieces: int
+    method: str
+    wall_time: float
+
+    @property
+    def stable(self) -> bool:
+        """Whether stability is certified for every K (``decay_rate > 0``)."""
+        return self.decay_rate > 0.0
+
+    @property
+    def spectral_radius_bound(self) -> float:
+        """``exp(-decay_rate T)``: proven bound on the spectral radius over the interval."""
+        return math.exp(-self.decay_rate * self.implementation.period)
+
+    @property
+    def upper_bound(self) -> float:
+        """The refuted rate: these gains do not reach it, 1/s."""
+        return self.refuted_rate
+
+    @property
+    def gap(self) -> float:
+        """``upper_bound - decay_rate``, 1/s: the width of the proven bracket."""
+        return self.refuted_rate - self.decay_rate
+
+
+def screen_sampled(robot: Robot, gains: Gains, interval: StiffnessInterval,
+                   implementation: Implementation, *, points: int = _SCREEN
+                   ) -> tuple[float, float]:
+    """Floating-point worst case over a K grid, refined by a bounded scalar search.
+
+    Parameters
+    ----------
+    robot : Robot
+        Robot parameters.
+    gains : Gains
+        Controller gains.
+    interval : StiffnessInterval
+        Stiffness interval, N m/rad.
+    implementation : Implementation
+        Period, delay and hold.
+    points : int, optional
+        Grid size (default 96).
+
+    Returns
+    -------
+    tuple of float
+        ``(rate, K)``: smallest decay rate found (1/s) and where (N m/rad). Not a certificate.
+    """
+    from scipy.optimize import minimize_scalar
+
+    lo, hi = interval.K_min, interval.K_max
+    if lo == hi:
+        return sampled_decay_rate(robot, gains, lo, implementation), lo
+    Ks = np.unique(np.concatenate([np.linspace(lo, hi, points // 2),
+                                   np.geomspace(lo, hi, points - points // 2)]))
+    rates = np.array([sampled_decay_rate(robot, gains, K, implementation) for K in Ks])
+    i = int(np.argmin(rates))
+    best, K_best = float(rates[i]), float(Ks[i])
+    a, b = float(Ks[max(i - 1, 0)]), float(Ks[min(i + 1, len(Ks) - 1)])
+    if b > a:
+        res = minimize_scalar(lambda K: sampled_decay_rate(robot, gains, K, implementation),
+                              bounds=(a, b), method="bounded",
+                              options={"xatol": 1e-9 * (b - a)})
+        if res.fun < best:
+            best, K_best = float(res.fun), float(res.x)
+    return best, K_best
+
+
+def _check(robot: Robot, gains: Gains, interval: StiffnessInterval,
+           implementation: Implementation) -> None:
+    for name, obj, cls in (("robot", robot, Robot), ("gains", gains, Gains),
+                           ("interval", interval, StiffnessInterval),
+                           ("implementation", implementation, Implementation)):
+        if not isinstance(obj, cls):
+            raise ParameterError(f"{name} must be a {cls.__name__}, got {type(obj).__name__}.")
+    interval.check_feasible(robot)
+
+
+def certify_sampled(robot: Robot, gains: Gains, interval: StiffnessInterval,
+                    implementation: Implementation, *, rtol: float = 1e-6,
+                    bisections: int = 6) -> SampledCertificate:
+    """Certify the worst-case decay rate of the sampled-data loop over ``interval``.
+
+    Parameters
+    ----------
+    robot : Robot
+        Robot parameters.
+    gains : Gains
+        Controller gains.
+    interval : StiffnessInterval
+        Stiffness interval; ``K_min`` must exceed Mgl.
+    implementation : Implementation
+        Period, delay and hold.
+    rtol : float, optional
+        Distance of the first rate tried below the screened worst case, relative to
+        ``max(1, |rate|)`` (default 1e-6).
+    bisections : int, optional
+        Rigorous bisection steps when the first rate tried is not proven (default 6).
+
+    Returns
+    -------
+    SampledCertificate
+        The proven bracket ``[decay_rate, refuted_rate)``.
+
+    Raises
+    ------
+    CertificateError
+        If no rate at all could be proven or refuted (it should not happen).
+    """
+    from flint import ctx
+
+    _check(robot, gains, interval, implementation)
+    t0 = time.perf_counter()
+    old = ctx.prec
+    ctx.prec = _PREC
+    try:
+        screened, K_w = screen_sampled(robot, gains, interval, implementation)
+        if not math.isfinite(screened):
+            raise CertificateError(
+                f"the sampled loop of gains {gains.as_tuple()!r} gave a non-finite decay rate "
+                "in floating point; please report this case.")
+        enc = _Enclosure(robot, gains, interval, implementation)
+        scale = max(1.0, abs(screened))
+        # refute the upper end at the screened worst K (a point ball)
+        step = 1e-9 * scale
+        refuted = math.inf
+        for _ in range(12):
+            if _point_refutes(enc, K_w, screened + step):
+                refuted = screened + step
+                break
+            step *= 8.0
+        # prove the lower end, moving down until the rigorous test passes
+        step = rtol * scale
+        fail = refuted
+        alpha = screened - step
+        for _ in range(40):
+            out = _test(enc, interval, alpha)
+            if out.verdict == 1:
+                break
+            fail = alpha
+            if out.verdict == -1 and out.K == out.K and refuted == math.inf:
+                refuted = alpha
+            step *= 4.0
+            alpha = screened - step
+        else:
+            raise CertificateError(
+                f"the ball-arithmetic test proved no decay rate for gains {gains.as_tuple()!r}; "
+                "please report this case.")
+        pieces = out.pieces
+        if fail < math.inf and fail - alpha > rtol * scale:
+            lo, hi = alpha, fail
+            for _ in range(bisections):
+                mid = 0.5 * (lo + hi)
+                out = _test(enc, interval, mid)
+                if out.verdict == 1:
+                    lo, pieces = mid, out.pieces
+                else:
+                    hi = mid
+            alpha = lo
+    finally:
+        ctx.prec = old
+    return SampledCertificate(
+        robot=robot, gains=gains, interval=interval, implementation=implementation,
+        decay_rate=float(alpha), refuted_rate=float(refuted), worst_case_K=float(K_w),
+        screened_rate=float(screened), pieces=int(pieces), method=METHOD,
+        wall_time=time.perf_counter() - t0,
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class PeriodBracket:
+    """Largest period at a fixed delay ratio at which the gains stay certified stable.
+
+    Parameters
+    ----------
+    lower : float
+        Period proven stable over the whole interval (ball-arithmetic test at alpha = 0), s;
+        0 if none was proven.
+    upper : float
+        Period proven unstable at some K (``inf`` if none was found up to the search cap), s.
+    delay_ratio : float
+        ``delay / period`` kept along the search.
+    method : str
+        :data:`METHOD`.
+    """
+
+    lower: float
+    upper: float
+    delay_ratio: float
+    method: str
+
+
+def _stable_at(robot: Robot, gains: Gains, interval: StiffnessInterval, ratio: float,
+               T: float, *, rigorous: bool) -> tuple[bool, float]:
+    imp = Implementation(period=T, delay=min(ratio * T, T))
+    rate, K = screen_sampled(robot, gains, interval, imp, points=48)
+    if not rigorous:
+        return rate > 0.0, K
+    enc = _Enclosure(robot, gains, interval, imp)
+    return _test(enc, interval, 0.0).verdict == 1, K
+
+
+def max_stable_period(robot: Robot, gains: Gains, interval: StiffnessInterval,
+                      delay_ratio: float, *, rtol: float = 1e-3, t_max: float = 10.0
+                      ) -> PeriodBracket:
+    """Largest control period, at ``delay = delay_ratio * period``, keeping the loop stable.
+
+    Periods grow from 0.1 ms by doubling until the floating-point screening finds an unstable
+    K; the crossing is then bisected (relative width ``rtol``), the lower end proven stable
+    over the whole interval and the upper end proven unstable at one K, both in ball
+    arithmetic. Stability at periods below the lower end is screened, not proven.
+
+    Parameters
+    ----------
+    robot : Robot
+        Robot parameters.
+    gains : Gains
+        Controller gains.
+    interval : StiffnessInterval
+        Stiffness interval, N m/rad.
+    delay_ratio : float
+        ``delay / period`` in [0, 1].
+    rtol : float, optional
+        Relative width of the final bracket (default 1e-3).
+    t_max : float, optional
+        Largest period searched, s (default 10).
+
+    Returns
+    -------
+    PeriodBracket
+        ``lower`` (certified stable) and ``upper`` (refuted) periods, s.
+    """
+    from flint import ctx
+
+    ratio = float(delay_ratio)
+    if not 0.0 <= ratio <= 1.0:
+        raise ParameterError(f"delay_ratio must lie in [0, 1], got {delay_ratio!r}.")
+    _check(robot, gains, interval, Implementation(period=1e-3, delay=ratio * 1e-3))
+    old = ctx.prec
+    ctx.prec = _PREC
+    try:
+        lo, hi = 0.0, 1e-4
+        while hi <= t_max and _stable_at(robot, gains, interval, ratio, hi, rigorous=False)[0]:
+            lo, hi = hi, 2.0 * hi
+        if hi > t_max:
+            proven = _stable_at(robot, gains, interval, ratio, lo, rigorous=True)[0]
+            return PeriodBracket(lower=lo if proven else 0.0, upper=math.inf,
+                                 delay_ratio=ratio, method=METHOD)
+        if lo == 0.0:
+            lo = hi / 1024.0
+        while hi - lo > rtol * hi:
+            mid = 0.5 * (lo + hi)
+            if _stable_at(robot, gains, interval, ratio, mid, rigorous=False)[0]:
+                lo = mid
+            else:
+                hi = mid
+        # rigorous ends: move down until proven, up until refuted
+        for _ in range(30):
+            if _stable_at(robot, gains, interval, ratio, lo, rigorous=True)[0]:
+                break
+            lo *= 1.0 - 4.0 * rtol
+        else:
+            lo = 0.0
+        upper = math.inf
+        T = hi
+        for _ in range(30):
+            imp = Implementation(period=T, delay=min(ratio * T, T))
+            _, K = screen_sampled(robot, gains, interval, imp, points=48)
+            if _point_refutes(_Enclosure(robot, gains, interval, imp), K, 0.0):
+                upper = T
+                break
+            T *= 1.0 + 4.0 * rtol
+    finally:
+        ctx.prec = old
+    return PeriodBracket(lower=lo, upper=upper, delay_ratio=ratio, method=METHOD)

@@ -44,8 +44,19 @@ import numpy as np
 
 from synth.errors import CertificateError, ParameterError
 from synth.model.parameters import Gains, Robot, StiffnessInterval
-from synth.model.sampled import _assemble, _scales, plant_entries, sampled_decay_rate
+from synth.model.sampled import (
+    _assemble,
+    _scales,
+    plant_entries,
+    sampled_decay_rate,
+    sampled_decay_rates,
+)
 from synth.problem.implementation import Implementation
+
+try:  # python-flint: Arb ball arithmetic (a dependency; imported here, not in hot loops)
+    from flint import arb, arb_mat, arb_poly, ctx
+except ImportError:  # pragma: no cover - reported when the certificate is used
+    arb = arb_mat = arb_poly = ctx = None
 
 __all__ = [
     "METHOD",
@@ -66,20 +77,64 @@ _MAX_PIECES = 6000
 _MIN_REL_WIDTH = 2.0**-36
 
 
+def _arb(x: Any) -> Any:
+    return x if isinstance(x, arb) else arb(x)
+
+
+def _split(X: Any, r0: int, r1: int, c0: int, c1: int) -> Any:
+    Y = arb_mat(r1 - r0, c1 - c0)
+    for i in range(r0, r1):
+        for j in range(c0, c1):
+            Y[i - r0, j - c0] = X[i, j]
+    return Y
+
+
+def _join(grid: list[list[Any]]) -> Any:
+    rows = [line[0].nrows() for line in grid]
+    cols = [blk.ncols() for blk in grid[0]]
+    Y = arb_mat(sum(rows), sum(cols))
+    r = 0
+    for i, line in enumerate(grid):
+        c = 0
+        for j, blk in enumerate(line):
+            for p in range(rows[i]):
+                for q in range(cols[j]):
+                    Y[r + p, c + q] = blk[p, q]
+            c += cols[j]
+        r += rows[i]
+    return Y
+
+
+def _eye(n: int) -> Any:
+    X = arb_mat(n, n)
+    for i in range(n):
+        X[i, i] = 1
+    return X
+
+
 class _ArbOps:
-    """python-flint back end of :func:`synth.model.sampled._assemble`."""
+    """python-flint back end of :func:`synth.model.sampled._assemble` (rigorous balls)."""
+
+    const = staticmethod(_arb)
+    eye = staticmethod(_eye)
+    block = staticmethod(_split)
+    stack = staticmethod(_join)
 
     @staticmethod
-    def num(x: float) -> Any:
-        from flint import arb
-
-        return arb(x)
+    def mat(rows: list[list[Any]]) -> Any:
+        return arb_mat([[_arb(x) for x in row] for row in rows])
 
     @staticmethod
     def zeros(r: int, c: int) -> Any:
-        from flint import arb_mat
-
         return arb_mat(r, c)
+
+    @staticmethod
+    def add(X: Any, Y: Any) -> Any:
+        return X + Y
+
+    @staticmethod
+    def scale(X: Any, t: Any) -> Any:
+        return X * t
 
     @staticmethod
     def mul(X: Any, Y: Any) -> Any:
@@ -90,10 +145,127 @@ class _ArbOps:
         return X.exp()
 
 
-def _ball(lo: float, hi: float) -> Any:
-    from flint import arb
+class _Dual:
+    """A ball and its derivative with respect to K (forward mode)."""
 
+    __slots__ = ("d", "x")
+
+    def __init__(self, x: Any, d: Any) -> None:
+        self.x, self.d = x, d
+
+    def __neg__(self) -> _Dual:
+        return _Dual(-self.x, -self.d)
+
+    def __add__(self, o: Any) -> _Dual:
+        if isinstance(o, _Dual):
+            return _Dual(self.x + o.x, self.d + o.d)
+        return _Dual(self.x + o, self.d)
+
+    __radd__ = __add__
+
+    def __sub__(self, o: Any) -> _Dual:
+        return self + (-o)
+
+    def __rsub__(self, o: Any) -> _Dual:
+        return (-self) + o
+
+    def __mul__(self, o: Any) -> _Dual:
+        if isinstance(o, _Dual):
+            return _Dual(self.x * o.x, self.x * o.d + self.d * o.x)
+        return _Dual(self.x * o, self.d * o)
+
+    __rmul__ = __mul__
+
+    def __truediv__(self, o: Any) -> _Dual:
+        if isinstance(o, _Dual):
+            raise TypeError("division by a K-dependent quantity is not needed here")
+        return _Dual(self.x / o, self.d / o)
+
+
+class _DualOps:
+    """Back end of :func:`synth.model.sampled._assemble` on (value, d/dK) pairs of ball
+    matrices; the exponential's derivative is the Van Loan block ``exp([[V, dV], [0, V]])``."""
+
+    @staticmethod
+    def const(x: Any) -> _Dual:
+        if isinstance(x, _Dual):
+            return x
+        return _Dual(_arb(x), _arb(0.0))
+
+    @staticmethod
+    def mat(rows: list[list[Any]]) -> tuple[Any, Any]:
+        rows = [[_DualOps.const(x) for x in row] for row in rows]
+        return (arb_mat([[x.x for x in row] for row in rows]),
+                arb_mat([[x.d for x in row] for row in rows]))
+
+    @staticmethod
+    def eye(n: int) -> tuple[Any, Any]:
+        return _eye(n), arb_mat(n, n)
+
+    @staticmethod
+    def zeros(r: int, c: int) -> tuple[Any, Any]:
+        return arb_mat(r, c), arb_mat(r, c)
+
+    @staticmethod
+    def add(X: tuple, Y: tuple) -> tuple[Any, Any]:
+        return X[0] + Y[0], X[1] + Y[1]
+
+    @staticmethod
+    def scale(X: tuple, t: Any) -> tuple[Any, Any]:
+        if isinstance(t, _Dual):
+            return X[0] * t.x, X[1] * t.x + X[0] * t.d
+        return X[0] * t, X[1] * t
+
+    @staticmethod
+    def mul(X: tuple, Y: tuple) -> tuple[Any, Any]:
+        return X[0] * Y[0], X[0] * Y[1] + X[1] * Y[0]
+
+    @staticmethod
+    def expm(X: tuple) -> tuple[Any, Any]:
+        n = X[0].nrows()
+        E = _join([[X[0], X[1]], [arb_mat(n, n), X[0]]]).exp()
+        return _split(E, 0, n, 0, n), _split(E, 0, n, n, 2 * n)
+
+    @staticmethod
+    def block(X: tuple, r0: int, r1: int, c0: int, c1: int) -> tuple[Any, Any]:
+        return _split(X[0], r0, r1, c0, c1), _split(X[1], r0, r1, c0, c1)
+
+    @staticmethod
+    def stack(grid: list[list[tuple]]) -> tuple[Any, Any]:
+        return (_join([[b[0] for b in line] for line in grid]),
+                _join([[b[1] for b in line] for line in grid]))
+
+
+def _ball(lo: float, hi: float) -> Any:
     return arb(lo) if lo == hi else arb(lo).union(arb(hi))
+
+
+def _balance(X: Any, dvec: tuple[float, ...]) -> Any:
+    """``D^-1 X D`` for ``D = diag(dvec)`` (powers of two: exact)."""
+    n = X.nrows()
+    Y = X * 1
+    for i in range(n):
+        for j in range(n):
+            if dvec[j] != dvec[i]:
+                Y[i, j] = X[i, j] * (dvec[j] / dvec[i])
+    return Y
+
+
+def _dual_charpoly(X: Any, dX: Any) -> tuple[list[Any], list[Any]]:
+    """Faddeev-LeVerrier on (value, derivative) ball matrices: coefficients low to high."""
+    n = X.nrows()
+    N, dN = _eye(n), X * 0
+    c, dc = [_arb(1.0)], [_arb(0.0)]
+    for k in range(1, n + 1):
+        MN = X * N
+        dMN = X * dN + dX * N
+        ck = -MN.trace() / k
+        dck = -dMN.trace() / k
+        c.append(ck)
+        dc.append(dck)
+        N = MN + _eye(n) * ck
+        dN = dMN + _eye(n) * dck
+    return c[::-1], dc[::-1]
 
 
 class _Enclosure:
@@ -101,7 +273,9 @@ class _Enclosure:
 
     def __init__(self, robot: Robot, gains: Gains, interval: StiffnessInterval,
                  implementation: Implementation) -> None:
-        from flint import arb
+        from scipy.linalg import matrix_balance
+
+        from synth.model.sampled import sampled_delta_matrix
 
         self.robot = robot
         self.p = tuple(arb(x) for x in (robot.M, robot.g, robot.l, robot.J1, robot.J2))
@@ -110,67 +284,123 @@ class _Enclosure:
         self.Tmd = self.T - self.d
         self.zero = implementation.delay == 0.0
         self.full = implementation.delay == implementation.period
+        self.n = 4 if self.zero else 5
+        K_ref = math.sqrt(interval.K_min * interval.K_max)
+        self.s = _scales(robot, K_ref)
         f1, f2, k = (arb(x) for x in gains.as_tuple())
-        self.v = (k * f1, k * f2, k)
-        self.s = _scales(robot, math.sqrt(interval.K_min * interval.K_max))
+        v = arb_mat(1, 5)
+        v[0, 0] = k * f1 * self.s[0]
+        v[0, 1] = k * f2 * self.s[1]
+        v[0, 2] = k * self.s[2]
+        self.v = v
+        G = sampled_delta_matrix(robot, gains, K_ref, implementation)
+        _, (D, _) = matrix_balance(G, permute=False, separate=True)
+        self.dvec = tuple(float(x) for x in D)
         self.cache: dict[tuple[float, float], list[Any]] = {}
 
-    def g(self, lo: float, hi: float) -> list[Any]:
-        """Ball coefficients (low to high) of ``det(w I - G)`` for every K in [lo, hi]."""
+    def _G(self, ops: Any, K: Any) -> Any:
+        a = plant_entries(*self.p, K)
+        M0, gv, _, _ = _assemble(ops, a, self.s, self.T, self.d, self.Tmd, self.zero, self.full)
+        n = 4 if self.zero else 5  # delay 0: the held input adds the exact eigenvalue z = 0
+        if ops is _ArbOps:
+            return _balance(_split(M0 - gv * self.v, 0, n, 0, n), self.dvec[:n])
+        G, dG = _DualOps.add(M0, _DualOps.scale(_DualOps.mul(gv, (self.v, self.v * 0)),
+                                                _arb(-1.0)))
+        return (_balance(_split(G, 0, n, 0, n), self.dvec[:n]),
+                _balance(_split(dG, 0, n, 0, n), self.dvec[:n]))
+
+    def piece(self, lo: float, hi: float) -> tuple[Any, ...]:
+        """``(g(m), g([lo, hi]), g'([lo, hi]), [lo, hi] - m)``: ball coefficients (low to high)
+        of ``det(w I - G)`` at the midpoint m, and value and K-derivative enclosures over the
+        piece (``None`` for a single K)."""
         key = (lo, hi)
         got = self.cache.get(key)
         if got is not None:
             return got
-        from flint import arb_mat
-
-        a = plant_entries(*self.p, _ball(lo, hi))
-        M0, gv, _, _ = _assemble(_ArbOps, a, self.s, self.T, self.d, self.Tmd, self.zero,
-                                 self.full)
-        s = self.s
-        v = arb_mat(1, 5)
-        v[0, 0] = self.v[0] * s[0]
-        v[0, 1] = self.v[1] * s[1]
-        v[0, 2] = self.v[2] * s[2]
-        coeffs = (M0 - gv * v).charpoly().coeffs()
-        self.cache[key] = coeffs
-        return coeffs
+        if lo == hi:
+            out = (self._G(_ArbOps, _arb(lo)).charpoly().coeffs(), None, None, None)
+        else:
+            m = 0.5 * (lo + hi)
+            at_m = self._G(_ArbOps, _arb(m)).charpoly().coeffs()
+            G, dG = self._G(_DualOps, _Dual(_ball(lo, hi), _arb(1.0)))
+            c, dc = _dual_charpoly(G, dG)
+            out = (at_m, c, dc, _ball(lo, hi) - m)
+        self.cache[key] = out
+        return out
 
 
-def _transform(g: list[Any], T: Any, alpha: float) -> list[Any]:
-    """Coefficients (low to high) of ``h(sigma)`` from ``g(w)`` (see the module docstring)."""
-    from flint import arb, arb_poly
-
+def _mobius(T: Any, alpha: float, n: int) -> list[list[Any]]:
+    """Matrix ``R`` with ``h_i = sum_j R[j][i] g_j`` (coefficients low to high) of
+    ``h(sigma) = (1 - T sigma/2)^n g(w(sigma))`` (see the module docstring)."""
     beta = -(arb(-alpha) * T).expm1() / T
     P = arb_poly([-beta, 1 - T * beta / 2])
     Q = arb_poly([arb(1), -T / 2])
-    n = len(g) - 1
     Ppow = [arb_poly([1])]
     Qpow = [arb_poly([1])]
     for _ in range(n):
         Ppow.append(Ppow[-1] * P)
         Qpow.append(Qpow[-1] * Q)
-    h = arb_poly([0])
-    for j, c in enumerate(g):
-        h += c * Ppow[j] * Qpow[n - j]
-    out = h.coeffs()
-    return out + [arb(0)] * (n + 1 - len(out))
+    rows = []
+    for j in range(n + 1):
+        c = (Ppow[j] * Qpow[n - j]).coeffs()
+        rows.append(c + [arb(0)] * (n + 1 - len(c)))
+    return rows
 
 
-def _lienard_chipart(a: list[Any]) -> int:
-    """+1 if the quintic ``sum a_i sigma^i`` is proven Hurwitz, -1 if proven not, 0 undecided."""
-    lead = a[5]
-    if lead > 0:
-        c = [a[5 - i] for i in range(6)]
-    elif lead < 0:
-        c = [-a[5 - i] for i in range(6)]
+def _apply(R: list[list[Any]], g: list[Any]) -> list[Any]:
+    n = len(g) - 1
+    return [sum((g[j] * R[j][i] for j in range(n + 1)), arb(0)) for i in range(n + 1)]
+
+
+def _conditions(a: list[Any]) -> list[Any]:
+    """Lienard-Chipart quantities of ``sum a_i sigma^i`` (degree 4 or 5), for any number type:
+    the polynomial is Hurwitz iff all are positive, given a positive leading coefficient."""
+    n = len(a) - 1
+    c = [a[n - i] for i in range(n + 1)]  # c0 s^n + c1 s^(n-1) + ...
+    if n == 4:
+        d3 = c[1] * c[2] * c[3] - c[1] * c[1] * c[4] - c[0] * c[3] * c[3]
+        return [*c[1:], d3]
+    d2 = c[1] * c[2] - c[0] * c[3]
+    e = c[1] * c[4] - c[0] * c[5]
+    d4 = d2 * (c[3] * c[4] - c[2] * c[5]) - e * e
+    return [*c[1:], d2, d4]
+
+
+def _verdict(piece: tuple[Any, ...], R: list[list[Any]]) -> int:
+    """+1 if proven Schur (radius r) on the whole piece, -1 if refuted, 0 undecided.
+
+    Mean-value form on each Lienard-Chipart quantity ``q``: ``q(K) in q(m) + q'([K]) (K - m)``,
+    with ``q'`` enclosed by forward-mode derivatives of ball arithmetic over the piece.
+    """
+    at_m, ball, dball, delta = piece
+    h_m = _apply(R, at_m)
+    lead = h_m[-1]
+    if ball is not None:
+        h_b = _apply(R, ball)
+        dh_b = _apply(R, dball)
+        lead_b = h_b[-1].intersection(lead + dh_b[-1] * delta) if h_b[-1].overlaps(
+            lead + dh_b[-1] * delta) else lead + dh_b[-1] * delta
+    else:
+        lead_b = lead
+    if lead_b > 0:
+        sign = 1
+    elif lead_b < 0:
+        sign = -1
     else:
         return 0
-    d2 = c[1] * c[2] - c[0] * c[3]
-    d4 = d2 * (c[3] * c[4] - c[2] * c[5]) - (c[1] * c[4] - c[0] * c[5]) ** 2
-    conds = [*c[1:], d2, d4]
-    if all(x > 0 for x in conds):
+    q_m = _conditions([sign * x for x in h_m])
+    if ball is None:
+        q = q_m
+    else:
+        duals = _conditions([_Dual(sign * x, sign * dx) for x, dx in zip(h_b, dh_b,
+                                                                          strict=True)])
+        q = []
+        for qm, qd in zip(q_m, duals, strict=True):
+            mv = qm + qd.d * delta
+            q.append(mv.intersection(qd.x) if mv.overlaps(qd.x) else mv)
+    if all(x > 0 for x in q):
         return 1
-    if any(x < 0 for x in conds):
+    if any(x < 0 for x in q):
         return -1
     return 0
 
@@ -194,10 +424,11 @@ def _test(enc: _Enclosure, interval: StiffnessInterval, alpha: float, *,
         stack = [(edges[i], edges[i + 1]) for i in range(n0)][::-1]
     min_width = _MIN_REL_WIDTH * max(hi - lo, abs(hi))
     pieces = 0
+    R = _mobius(enc.T, alpha, enc.n)
     while stack:
         a, b = stack.pop()
         pieces += 1
-        verdict = _lienard_chipart(_transform(enc.g(a, b), enc.T, alpha))
+        verdict = _verdict(enc.piece(a, b), R)
         if verdict == 1:
             continue
         mid = 0.5 * (a + b)
@@ -210,7 +441,7 @@ def _test(enc: _Enclosure, interval: StiffnessInterval, alpha: float, *,
 
 
 def _point_refutes(enc: _Enclosure, K: float, alpha: float) -> bool:
-    return _lienard_chipart(_transform(enc.g(K, K), enc.T, alpha)) == -1
+    return _verdict(enc.piece(K, K), _mobius(enc.T, alpha, enc.n)) == -1
 
 
 @dataclass(frozen=True, slots=True)
@@ -307,7 +538,7 @@ def screen_sampled(robot: Robot, gains: Gains, interval: StiffnessInterval,
         return sampled_decay_rate(robot, gains, lo, implementation), lo
     Ks = np.unique(np.concatenate([np.linspace(lo, hi, points // 2),
                                    np.geomspace(lo, hi, points - points // 2)]))
-    rates = np.array([sampled_decay_rate(robot, gains, K, implementation) for K in Ks])
+    rates = sampled_decay_rates(robot, gains, Ks, implementation)
     i = int(np.argmin(rates))
     best, K_best = float(rates[i]), float(Ks[i])
     a, b = float(Ks[max(i - 1, 0)]), float(Ks[min(i + 1, len(Ks) - 1)])
@@ -361,8 +592,6 @@ def certify_sampled(robot: Robot, gains: Gains, interval: StiffnessInterval,
     CertificateError
         If no rate at all could be proven or refuted (it should not happen).
     """
-    from flint import ctx
-
     _check(robot, gains, interval, implementation)
     t0 = time.perf_counter()
     old = ctx.prec
@@ -385,7 +614,7 @@ def certify_sampled(robot: Robot, gains: Gains, interval: StiffnessInterval,
             step *= 8.0
         # prove the lower end, moving down until the rigorous test passes
         step = rtol * scale
-        fail = refuted
+        fail = math.inf
         alpha = screened - step
         for _ in range(40):
             out = _test(enc, interval, alpha)
@@ -484,8 +713,6 @@ def max_stable_period(robot: Robot, gains: Gains, interval: StiffnessInterval,
     PeriodBracket
         ``lower`` (certified stable) and ``upper`` (refuted) periods, s.
     """
-    from flint import ctx
-
     ratio = float(delay_ratio)
     if not 0.0 <= ratio <= 1.0:
         raise ParameterError(f"delay_ratio must lie in [0, 1], got {delay_ratio!r}.")

@@ -49,6 +49,7 @@ __all__ = [
     "plant_entries",
     "sampled_closed_loop_matrix",
     "sampled_decay_rate",
+    "sampled_decay_rates",
     "sampled_delta_matrix",
     "sampled_polynomial",
     "sampled_spectral_radius",
@@ -89,15 +90,37 @@ def _scales(robot: Robot, K_ref: float) -> tuple[float, float, float, float]:
 
 
 class _FloatOps:
-    """numpy/scipy back end of :func:`_assemble`."""
+    """numpy/scipy back end of :func:`_assemble`, batched over N stiffness values: every matrix
+    has shape (N, rows, cols). (The ball-arithmetic back ends live in
+    :mod:`synth.analysis.sampled_certificate`.)"""
+
+    def __init__(self, n: int) -> None:
+        self.n = n
 
     @staticmethod
-    def num(x: float) -> float:
+    def const(x: float) -> float:
         return float(x)
 
+    def mat(self, rows: list[list[Any]]) -> np.ndarray:
+        out = np.empty((self.n, len(rows), len(rows[0])))
+        for i, row in enumerate(rows):
+            for j, x in enumerate(row):
+                out[:, i, j] = x
+        return out
+
+    def eye(self, n: int) -> np.ndarray:
+        return np.broadcast_to(np.eye(n), (self.n, n, n)).copy()
+
+    def zeros(self, r: int, c: int) -> np.ndarray:
+        return np.zeros((self.n, r, c))
+
     @staticmethod
-    def zeros(r: int, c: int) -> np.ndarray:
-        return np.zeros((r, c))
+    def add(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+        return X + Y
+
+    @staticmethod
+    def scale(X: np.ndarray, t: Any) -> np.ndarray:
+        return X * t
 
     @staticmethod
     def mul(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
@@ -109,77 +132,99 @@ class _FloatOps:
 
         return expm(X)
 
+    @staticmethod
+    def block(X: np.ndarray, r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
+        return X[:, r0:r1, c0:c1]
+
+    @staticmethod
+    def stack(grid: list[list[np.ndarray]]) -> np.ndarray:
+        return np.concatenate([np.concatenate(line, axis=2) for line in grid], axis=1)
+
 
 def _assemble(ops: Any, a: tuple[Any, Any, Any], s: tuple[float, ...], T: Any, d: Any,
               T_minus_d: Any, zero_delay: bool, full_delay: bool) -> tuple[Any, Any, Any, Any]:
-    """``(M0, gv, Phi, Gamma)``: ``G = M0 - gv v~`` and ``Phi_cl = Phi - Gamma v~`` in the
-    scaled states, with ``v~ = [k f1 s0, k f2 s1, k s2, 0, 0]``."""
+    """``(M0, gv, Phi, Gamma)`` in the scaled states, for any back end ``ops``.
+
+    ``G = M0 - gv v~`` and ``Phi_cl = Phi - Gamma v~`` with ``v~ = [k f1 s0, k f2 s1, k s2, 0,
+    0]``. ``a = (a1, a2, b1)`` are the entries of :func:`plant_entries` in the back end's
+    scalars; ``T``, ``d`` and ``T - d`` are its scalars too.
+    """
     a1, a2, b1 = a
-    A = ops.zeros(4, 4)
-    A[0, 1] = ops.num(s[1] / s[0])
-    A[2, 3] = ops.num(s[3] / s[2])
-    A[3, 0] = a1 * ops.num(s[0] / s[3])
-    A[3, 2] = a2 * ops.num(s[2] / s[3])
-    B = ops.zeros(4, 1)
-    B[1, 0] = ops.num(1.0 / s[1])
-    B[3, 0] = b1 * ops.num(1.0 / s[3])
+    z = ops.const(0.0)
+    A = ops.mat([[z, ops.const(s[1] / s[0]), z, z],
+                 [z, z, z, z],
+                 [z, z, z, ops.const(s[3] / s[2])],
+                 [a1 * (s[0] / s[3]), z, a2 * (s[2] / s[3]), z]])
+    B = ops.mat([[z], [ops.const(1.0 / s[1])], [z], [b1 * (1.0 / s[3])]])
 
     def blocks(t: Any, is_zero: bool) -> tuple[Any, Any]:
-        E = ops.zeros(4, 4)
-        W = ops.zeros(4, 4)
         if is_zero:
-            for i in range(4):
-                E[i, i] = ops.num(1.0)
-            return E, W
-        V = ops.zeros(8, 8)
-        for i in range(4):
-            for j in range(4):
-                V[i, j] = A[i, j] * t
-            V[i, 4 + i] = t
-        X = ops.expm(V)
-        for i in range(4):
-            for j in range(4):
-                E[i, j] = X[i, j]
-                W[i, j] = X[i, 4 + j]
-        return E, W
+            return ops.eye(4), ops.zeros(4, 4)
+        X = ops.expm(ops.stack([[ops.scale(A, t), ops.scale(ops.eye(4), t)],
+                                [ops.zeros(4, 4), ops.zeros(4, 4)]]))
+        return ops.block(X, 0, 4, 0, 4), ops.block(X, 0, 4, 4, 8)
 
     E1, W1 = blocks(T_minus_d, full_delay)
     E2, W2 = blocks(d, zero_delay)
-    WT = W1 + ops.mul(E1, W2)
-    Phi4 = ops.mul(E1, E2)
+    WT = ops.add(W1, ops.mul(E1, W2))
     G0 = ops.mul(W1, B)
     G1 = ops.mul(ops.mul(E1, W2), B)
-    AW = ops.mul(A, WT)
-    M0 = ops.zeros(5, 5)
-    gv = ops.zeros(5, 1)
-    Phi = ops.zeros(5, 5)
-    Gam = ops.zeros(5, 1)
-    for i in range(4):
-        for j in range(4):
-            M0[i, j] = AW[i, j] / T
-            Phi[i, j] = Phi4[i, j]
-        M0[i, 4] = G1[i, 0] / T
-        Phi[i, 4] = G1[i, 0]
-        gv[i, 0] = G0[i, 0] / T
-        Gam[i, 0] = G0[i, 0]
-    M0[4, 4] = ops.num(-1.0) / T
-    gv[4, 0] = ops.num(1.0) / T
-    Gam[4, 0] = ops.num(1.0)
+    invT = ops.const(1.0) / T
+    M0 = ops.stack([[ops.scale(ops.mul(A, WT), invT), ops.scale(G1, invT)],
+                    [ops.zeros(1, 4), ops.mat([[-invT]])]])
+    gv = ops.stack([[ops.scale(G0, invT)], [ops.mat([[invT]])]])
+    Phi = ops.stack([[ops.mul(E1, E2), G1], [ops.zeros(1, 4), ops.zeros(1, 1)]])
+    Gam = ops.stack([[G0], [ops.mat([[ops.const(1.0)]])]])
     return M0, gv, Phi, Gam
 
 
-def _float_blocks(robot: Robot, K: float, implementation: Implementation,
+def _float_blocks(robot: Robot, K: Any, implementation: Implementation,
                   K_ref: float | None = None) -> tuple[np.ndarray, ...]:
+    """Batched float ``(M0, gv, Phi, Gamma, s)`` for an array of stiffness values."""
+    Ks = np.atleast_1d(np.asarray(K, dtype=float))
     T, d = implementation.period, implementation.delay
-    s = _scales(robot, K if K_ref is None else K_ref)
-    a = plant_entries(robot.M, robot.g, robot.l, robot.J1, robot.J2, float(K))
-    M0, gv, Phi, Gam = _assemble(_FloatOps, a, s, T, d, T - d, d == 0.0, d == T)
+    s = _scales(robot, float(np.sqrt(Ks.min() * Ks.max())) if K_ref is None else K_ref)
+    a = plant_entries(robot.M, robot.g, robot.l, robot.J1, robot.J2, Ks)
+    M0, gv, Phi, Gam = _assemble(_FloatOps(len(Ks)), a, s, T, d, T - d, d == 0.0, d == T)
     return M0, gv, Phi, Gam, np.array(s)
 
 
 def _v(gains: Gains, s: np.ndarray) -> np.ndarray:
     return np.array([[gains.k * gains.f1 * s[0], gains.k * gains.f2 * s[1], gains.k * s[2],
                       0.0, 0.0]])
+
+
+def sampled_decay_rates(robot: Robot, gains: Gains, Ks: Any,
+                        implementation: Implementation) -> np.ndarray:
+    """:func:`sampled_decay_rate` for many stiffness values at once (floating point).
+
+    Parameters
+    ----------
+    robot : Robot
+        Robot parameters.
+    gains : Gains
+        Controller gains.
+    Ks : array_like
+        Sole stiffness values, N m/rad.
+    implementation : Implementation
+        Period, delay and hold.
+
+    Returns
+    -------
+    numpy.ndarray
+        Decay rates ``-ln(rho(Phi_cl(K))) / T``, 1/s, one per K. Not a certificate.
+    """
+    Ks = np.atleast_1d(np.asarray(Ks, dtype=float))
+    out = np.empty(len(Ks))
+    T = implementation.period
+    for i0 in range(0, len(Ks), 256):
+        chunk = Ks[i0:i0 + 256]
+        M0, gv, _, _, s = _float_blocks(robot, chunk, implementation)
+        w = np.linalg.eigvals(M0 - gv @ _v(gains, s))
+        # |1 + T w|^2 = 1 + t with t = 2 T Re w + T^2 |w|^2: no cancellation
+        t = 2.0 * T * w.real + T * T * np.abs(w) ** 2
+        out[i0:i0 + 256] = -np.max(np.log1p(np.maximum(t, -1.0 + 2.0**-52)), axis=1) / (2 * T)
+    return out
 
 
 def hold_matrices(robot: Robot, K: float, implementation: Implementation
@@ -203,6 +248,7 @@ def hold_matrices(robot: Robot, K: float, implementation: Implementation
         Input matrices of ``u_k`` and ``u_{k-1}``, shape (4, 1).
     """
     _, _, Phi, Gam, s = _float_blocks(robot, K, implementation)
+    Phi, Gam = Phi[0], Gam[0]
     S = np.diag(s)
     Si = np.diag(1.0 / s)
     return (S @ Phi[:4, :4] @ Si, S @ Gam[:4, :1], S @ Phi[:4, 4:5])
@@ -229,7 +275,7 @@ def sampled_closed_loop_matrix(robot: Robot, gains: Gains, K: float,
         Shape (5, 5), in the plant's own units.
     """
     _, _, Phi, Gam, s = _float_blocks(robot, K, implementation)
-    Fs = Phi - Gam @ _v(gains, s)
+    Fs = Phi[0] - Gam[0] @ _v(gains, s)
     S = np.diag([*s, 1.0])
     return S @ Fs @ np.diag(1.0 / np.array([*s, 1.0]))
 
@@ -255,7 +301,7 @@ def sampled_delta_matrix(robot: Robot, gains: Gains, K: float,
         Shape (5, 5); eigenvalues ``(z - 1)/T`` for the eigenvalues z of ``Phi_cl``, 1/s.
     """
     M0, gv, _, _, s = _float_blocks(robot, K, implementation)
-    return M0 - gv @ _v(gains, s)
+    return M0[0] - gv[0] @ _v(gains, s)
 
 
 def sampled_spectral_radius(robot: Robot, gains: Gains, K: float,
@@ -303,12 +349,7 @@ def sampled_decay_rate(robot: Robot, gains: Gains, K: float,
     float
         1/s; positive iff the loop is stable at K. Not a certificate.
     """
-    G = sampled_delta_matrix(robot, gains, K, implementation)
-    T = implementation.period
-    w = np.linalg.eigvals(G)
-    # |1 + T w|^2 = 1 + 2 T Re w + T^2 |w|^2, computed without cancellation
-    t = 2.0 * T * w.real + T * T * np.abs(w) ** 2
-    return float(-np.max(np.log1p(np.maximum(t, -1.0 + 2.0**-52))) / (2.0 * T))
+    return float(sampled_decay_rates(robot, gains, [K], implementation)[0])
 
 
 def sampled_polynomial(robot: Robot, gains: Gains, K: float,
@@ -417,6 +458,6 @@ def delta_polynomial_data(robot: Robot, K: float,
         Base polynomial and the three gain-product polynomials (floating point).
     """
     M0, gv, _, _, s = _float_blocks(robot, K, implementation)
-    c, adj = _faddeev(M0, gv[:, 0])
+    c, adj = _faddeev(M0[0], gv[0][:, 0])
     n = np.vstack([adj[0] * s[0], adj[1] * s[1], adj[2] * s[2]])
     return DeltaPolynomialData(K=float(K), implementation=implementation, base=c, n=n)

@@ -294,7 +294,8 @@ def problem_from_dict(data: dict[str, Any], *, where: str = "problem") -> Proble
     ----------
     data : dict
         Tables ``robot`` and ``stiffness``; optional ``bounds``, ``solver``, ``uncertainty``,
-        ``implementation`` and key ``name``. With ``uncertainty``, ``robot`` may omit the uncertain parameters.
+        ``implementation`` and key ``name``. With ``uncertainty``, ``robot`` may omit the
+        uncertain parameters.
     where : str, optional
         Source named in error messages.
 

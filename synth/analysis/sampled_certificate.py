@@ -71,7 +71,7 @@ METHOD = "arb-ball-expm+bilinear+lienard-chipart"
 """Name of the method: Arb ball enclosure of the exact discretisation over K pieces, bilinear
 map of the radius-r disk to the left half plane, Lienard-Chipart on ball coefficients."""
 
-_PREC = 128
+_PREC = 64
 _SCREEN = 96
 _MAX_PIECES = 6000
 _MIN_REL_WIDTH = 2.0**-36

@@ -194,8 +194,9 @@ class Problem:
     bounds: GainBounds = field(default_factory=GainBounds)
     solver: SolverOptions = field(default_factory=SolverOptions)
     name: str = "problem"
-    uncertainty: UncertaintyBox | None = None
-    implementation: Implementation | None = None
+    uncertainty: UncertaintyBox | None = field(default=None, metadata={"table": "uncertainty"})
+    implementation: Implementation | None = field(default=None,
+                                                  metadata={"table": "implementation"})
 
     def __post_init__(self) -> None:
         for attr, cls in (("robot", Robot), ("interval", StiffnessInterval),
@@ -224,6 +225,16 @@ class Problem:
                 "Problem.implementation must be an Implementation or None, got "
                 f"{type(self.implementation).__name__}."
             )
+
+    @property
+    def tables(self) -> tuple[str, ...]:
+        """Names of the optional tables this problem states (for example ``("uncertainty",)``).
+
+        Every synthesis method and certificate checks this against the tables it honours, so a
+        table is never silently ignored.
+        """
+        return tuple(f.metadata["table"] for f in fields(self)
+                     if "table" in f.metadata and getattr(self, f.name) is not None)
 
     @classmethod
     def paper(cls) -> Problem:
@@ -369,6 +380,11 @@ def load_problem(path: str | Path) -> Problem:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
         raise ProblemFileError(f"cannot read problem file {str(p)!r}: {exc.strerror}.") from None
+    except UnicodeDecodeError as exc:
+        raise ProblemFileError(
+            f"{p}: not a UTF-8 text file (byte {exc.start} cannot be decoded). Problem files are "
+            "TOML, which is UTF-8; save it as UTF-8 text."
+        ) from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -16,18 +16,19 @@ from dataclasses import dataclass
 from synth.analysis.box_certificate import BoxCertificate, certify_box
 from synth.analysis.certificate import IntervalCertificate, certify_interval
 from synth.analysis.conditions import ZeroDynamicsCheck, check_zero_dynamics
+from synth.analysis.sampled_certificate import SampledAnalysis, SampledCertificate
 from synth.errors import ParameterError
 from synth.model.parameters import Gains, Robot
 from synth.problem import Problem
 
 __all__ = ["ANALYSED_TABLES", "Analysis", "DecayCertificate", "analyze", "worst_gravity_robot"]
 
-ANALYSED_TABLES: frozenset[str] = frozenset({"uncertainty", "foot"})
+ANALYSED_TABLES: frozenset[str] = frozenset({"uncertainty", "foot", "implementation"})
 """Optional problem tables :func:`analyze` honours. ``[foot]`` is used by the time-domain
 validation (:mod:`synth.analysis.time_response`), which a certificate of the loop's roots does
 not depend on."""
 
-DecayCertificate = IntervalCertificate | BoxCertificate
+DecayCertificate = IntervalCertificate | BoxCertificate | SampledCertificate
 """The decay-rate certificates an :class:`Analysis` may hold."""
 
 
@@ -41,13 +42,18 @@ class Analysis:
         The problem.
     gains : Gains
         The gains analysed (their exact binary values were certified).
-    certificate : IntervalCertificate or BoxCertificate
-        Certificate of the worst-case decay rate over everything the problem states.
+    certificate : IntervalCertificate, BoxCertificate or SampledCertificate
+        Certificate of the worst-case decay rate over everything the problem states (with an
+        ``[implementation]`` table: of the sampled-data loop).
     zero_dynamics : ZeroDynamicsCheck
         Eq. 20 and Eq. 30 for the gains (with an uncertainty box: for its largest Mgl, where
         both bind).
     wall_time : float
         Time taken, s.
+    sampled : SampledAnalysis or None, optional
+        With an ``[implementation]`` table: the continuous-time certificate of the same gains,
+        the largest stable period and the continuous design's rate at this period
+        (:mod:`synth.analysis.sampled_certificate`).
     """
 
     problem: Problem
@@ -55,6 +61,7 @@ class Analysis:
     certificate: DecayCertificate
     zero_dynamics: ZeroDynamicsCheck
     wall_time: float
+    sampled: SampledAnalysis | None = None
 
     @property
     def method(self) -> str:
@@ -148,6 +155,8 @@ def analyze(problem: Problem, gains: Gains, *,
         raise ParameterError(f"analyze expects synth.Gains, got {type(gains).__name__}.")
     _check_tables(problem)
     t0 = time.perf_counter()
+    if problem.implementation is not None:
+        return _analyze_sampled(problem, gains, certificate, t0)
     cert: DecayCertificate
     expected = BoxCertificate if problem.uncertainty is not None else IntervalCertificate
     if certificate is not None:
@@ -168,3 +177,23 @@ def analyze(problem: Problem, gains: Gains, *,
     zd = check_zero_dynamics(worst_gravity_robot(problem), gains, problem.interval)
     return Analysis(problem=problem, gains=gains, certificate=cert, zero_dynamics=zd,
                     wall_time=time.perf_counter() - t0)
+
+
+def _analyze_sampled(problem: Problem, gains: Gains, certificate: DecayCertificate | None,
+                     t0: float) -> Analysis:
+    from synth.analysis.sampled_certificate import analyze_sampled
+
+    if problem.uncertainty is not None:
+        raise ParameterError(
+            f"{problem.name!r}: [implementation] with [uncertainty] is not supported: the "
+            "sampled-data certificate covers the stiffness interval of one robot, and its matrix "
+            "exponentials do not extend to a box of robot parameters. Drop one of the two "
+            "tables (or certify the box's corner robots one by one)."
+        )
+    if certificate is not None and not isinstance(certificate, SampledCertificate):
+        raise ParameterError("a problem with [implementation] needs a SampledCertificate; "
+                             "leave certificate out to compute it.")
+    sampled = analyze_sampled(problem, gains, certificate=certificate)
+    zd = check_zero_dynamics(problem.robot, gains, problem.interval)
+    return Analysis(problem=problem, gains=gains, certificate=sampled.certificate,
+                    zero_dynamics=zd, wall_time=time.perf_counter() - t0, sampled=sampled)

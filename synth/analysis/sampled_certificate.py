@@ -61,8 +61,11 @@ except ImportError:  # pragma: no cover - reported when the certificate is used
 __all__ = [
     "METHOD",
     "PeriodBracket",
+    "SampledAnalysis",
     "SampledCertificate",
+    "analyze_sampled",
     "certify_sampled",
+    "continuous_design",
     "max_stable_period",
     "screen_sampled",
 ]
@@ -493,18 +496,29 @@ class SampledCertificate:
         return self.decay_rate > 0.0
 
     @property
+    def robustly_stable(self) -> bool:
+        """Same as :attr:`stable` (the name every decay certificate shares)."""
+        return self.stable
+
+    @property
     def spectral_radius_bound(self) -> float:
         """``exp(-decay_rate T)``: proven bound on the spectral radius over the interval."""
         return math.exp(-self.decay_rate * self.implementation.period)
 
     @property
     def upper_bound(self) -> float:
-        """The refuted rate: these gains do not reach it, 1/s."""
-        return self.refuted_rate
+        """``w(K_min)``, 1/s: the bound of the continuous loop (no gains exceed it there), the
+        limit of the sampled loop as T -> 0. For T > 0 it is a reference, not a proven bound."""
+        return self.robot.foot_mode(self.interval.K_min)
 
     @property
     def gap(self) -> float:
-        """``upper_bound - decay_rate``, 1/s: the width of the proven bracket."""
+        """``upper_bound - decay_rate``, 1/s."""
+        return self.upper_bound - self.decay_rate
+
+    @property
+    def bracket_width(self) -> float:
+        """``refuted_rate - decay_rate``, 1/s: the width of the proven bracket."""
         return self.refuted_rate - self.decay_rate
 
 
@@ -754,3 +768,119 @@ def max_stable_period(robot: Robot, gains: Gains, interval: StiffnessInterval,
     finally:
         ctx.prec = old
     return PeriodBracket(lower=lo, upper=upper, delay_ratio=ratio, method=METHOD)
+
+
+@dataclass(frozen=True, slots=True)
+class SampledAnalysis:
+    """What :func:`synth.analyze` adds for a problem with an ``[implementation]`` table.
+
+    Parameters
+    ----------
+    implementation : Implementation
+        Period, delay and hold.
+    certificate : SampledCertificate
+        Ball-arithmetic certificate of the analysed gains at this period and delay.
+    continuous_certificate : IntervalCertificate
+        Exact certificate of the same gains for the continuous-time loop.
+    max_stable_period : PeriodBracket
+        Largest period, at the same delay ratio, at which the gains stay certified stable.
+    continuous_design : Gains
+        The continuous-time design of the problem (its ``[implementation]`` left out).
+    continuous_design_certificate : SampledCertificate
+        Certificate of the continuous design run at this period and delay.
+    """
+
+    implementation: Implementation
+    certificate: SampledCertificate
+    continuous_certificate: Any
+    max_stable_period: PeriodBracket
+    continuous_design: Gains
+    continuous_design_certificate: SampledCertificate
+
+    @property
+    def certified_decay_rate(self) -> float:
+        """Certified sampled-data decay rate of the analysed gains, 1/s."""
+        return self.certificate.decay_rate
+
+    @property
+    def continuous_design_decay_rate(self) -> float:
+        """Certified sampled-data decay rate of the continuous design at this period, 1/s."""
+        return self.continuous_design_certificate.decay_rate
+
+
+def _continuous_problem(problem: Any) -> Any:
+    from dataclasses import replace
+
+    return replace(problem, implementation=None)
+
+
+_DESIGNS: dict[Any, Gains] = {}
+
+
+def continuous_design(problem: Any) -> Gains:
+    """Gains of the continuous-time design of ``problem`` (its ``[implementation]`` dropped),
+    from :func:`synth.synthesize`; cached per problem for the process.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+
+    Returns
+    -------
+    Gains
+        The continuous design's gains.
+    """
+    cont = _continuous_problem(problem)
+    got = _DESIGNS.get(cont)
+    if got is None:
+        from synth.synthesis import synthesize
+
+        got = synthesize(cont).gains
+        _DESIGNS[cont] = got
+    return got
+
+
+def analyze_sampled(problem: Any, gains: Gains, *,
+                    certificate: SampledCertificate | None = None,
+                    continuous_certificate: Any = None) -> SampledAnalysis:
+    """The sampled-data part of :func:`synth.analyze` for a problem with ``[implementation]``.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem; ``problem.implementation`` must be set.
+    gains : Gains
+        Controller gains.
+    certificate : SampledCertificate, optional
+        Already computed for exactly these gains, problem and implementation (reused).
+    continuous_certificate : IntervalCertificate, optional
+        The exact continuous-time certificate of the gains (computed if omitted).
+
+    Returns
+    -------
+    SampledAnalysis
+        Certificates, the largest stable period and the continuous design's rate.
+    """
+    from synth.analysis.certificate import certify_interval
+
+    imp = problem.implementation
+    if imp is None:
+        raise ParameterError("analyze_sampled needs a problem with an [implementation] table.")
+    robot, iv = problem.robot, problem.interval
+    if certificate is None:
+        certificate = certify_sampled(robot, gains, iv, imp)
+    elif not (certificate.gains == gains and certificate.robot == robot
+              and certificate.interval == iv and certificate.implementation == imp):
+        raise ParameterError("the sampled-data certificate passed in is not one of these gains "
+                             "on this problem; leave it out to compute it.")
+    if continuous_certificate is None:
+        continuous_certificate = certify_interval(robot, gains, iv)
+    design = continuous_design(problem)
+    design_cert = (certificate if design == gains
+                   else certify_sampled(robot, design, iv, imp))
+    bracket = max_stable_period(robot, gains, iv, imp.delay_ratio)
+    return SampledAnalysis(implementation=imp, certificate=certificate,
+                           continuous_certificate=continuous_certificate,
+                           max_stable_period=bracket, continuous_design=design,
+                           continuous_design_certificate=design_cert)

@@ -315,9 +315,9 @@ class SampledDecayNLP:
         k = x[2] * ks
         return_status = str(stats.get("return_status", "unknown"))
         status = from_ipopt(return_status)
+        gains: Gains | None = None
         if not all(math.isfinite(v) for v in x) or k <= 0.0:
             status = SolverStatus.FAILED
-            gains = Gains(f1=math.nan, f2=math.nan, k=math.nan)
         else:
             gains = Gains(f1=x[0] * w0**2 / k, f2=x[1] * w0 / k, k=k)
         return NLPSolution(gains=gains, decay_rate=x[3] * w0, status=status,

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 from synth.errors import ParameterError
 from synth.problem import Problem
-from synth.synthesis import box, interval
+from synth.synthesis import box, interval, sampled
 from synth.synthesis.result import SynthesisResult
 
 __all__ = ["METHODS", "Method", "select_method"]
@@ -70,6 +70,8 @@ class Method:
 
 
 METHODS: tuple[Method, ...] = (
+    Method(sampled.METHOD, sampled.TABLES, frozenset({"implementation"}),
+           sampled.synthesize_sampled, "synth.synthesis.sampled.synthesize_sampled"),
     Method(box.METHOD, box.TABLES, frozenset({"uncertainty"}), box.synthesize_box,
            "synth.synthesis.box.synthesize_box"),
     Method(interval.METHOD, interval.TABLES, frozenset(), interval.synthesize_interval,

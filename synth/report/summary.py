@@ -22,6 +22,9 @@ from typing import Any
 from synth.analysis.analyze import Analysis
 from synth.analysis.box_certificate import BoxCertificate
 from synth.analysis.certificate import IntervalCertificate
+from synth.analysis.sampled_certificate import METHOD as SAMPLED_METHOD
+from synth.analysis.sampled_certificate import SampledCertificate
+from synth.report import sampled_data
 from synth.synthesis.result import SynthesisResult
 
 __all__ = [
@@ -86,6 +89,7 @@ def _box_keys(cert: BoxCertificate) -> dict[str, Any]:
 _CERTIFICATE_KEYS: dict[type, Callable[[Any], dict[str, Any]]] = {
     IntervalCertificate: _interval_keys,
     BoxCertificate: _box_keys,
+    SampledCertificate: sampled_data.certificate_keys,
 }
 
 
@@ -115,9 +119,12 @@ def _box_lines(rec: dict[str, Any]) -> list[str]:
 _CERTIFICATE_LINES: dict[str, Callable[[dict[str, Any]], list[str]]] = {
     "exact-interval-lienard-chipart": _interval_lines,
     "sos-box-lienard-chipart": _box_lines,
+    SAMPLED_METHOD: sampled_data.certificate_lines,
 }
 
-SECTIONS: list[RecordSection] = []
+SECTIONS: list[RecordSection] = [
+    RecordSection(sampled_data.sampled_data_keys, sampled_data.sampled_data_lines),
+]
 """Optional record parts, in order (later issues register theirs here)."""
 
 

@@ -83,6 +83,8 @@ SCHEMA = pa.schema([
     pa.field("J2", pa.float64()),
     pa.field("K_min", pa.float64()),
     pa.field("K_max", pa.float64()),
+    pa.field("period", pa.float64()),
+    pa.field("delay", pa.float64()),
     pa.field("Mgl", pa.float64()),
     pa.field("K_centre", pa.float64()),
     pa.field("K_width", pa.float64()),
@@ -103,7 +105,8 @@ SCHEMA = pa.schema([
 ])
 """Columns of a results file.
 
-Units: M kg, g m/s^2, l m, J1 and J2 kg m^2, K_* and Mgl and worst_case_K N m/rad, f1 N m/rad,
+Units: M kg, g m/s^2, l m, J1 and J2 kg m^2, K_* and Mgl and worst_case_K N m/rad, period and
+delay s (NaN for a continuous-time controller), f1 N m/rad,
 f2 N m s/rad, k rad/(N m s^2), rates and upper_bound 1/s (``upper_bound = w(K_min)``, NaN when
 ``K_min <= Mgl``), wall_time and cpu_time (CPU time of the worker thread) s. Gains and rates
 are NaN when the case produced none.

@@ -82,8 +82,8 @@ class ChunkTask:
     gains : tuple of float or None
         ``(f1, f2, k)`` for ``evaluate``; None for ``synthesize``.
     cases : tuple of tuple
-        ``(index, M, g, l, J1, J2, K_min, K_max)`` per case (units as in
-        :class:`~synth.studies.spec.Case`).
+        ``(index, M, g, l, J1, J2, K_min, K_max, period, delay)`` per case (units as in
+        :class:`~synth.studies.spec.Case`; period and delay NaN for a continuous controller).
     """
 
     mode: str
@@ -151,11 +151,12 @@ def default_workers() -> int:
 
 
 def _nan_row(case: tuple[Any, ...]) -> dict[str, Any]:
-    idx, M, g, l, J1, J2, K_min, K_max = case
+    idx, M, g, l, J1, J2, K_min, K_max, period, delay = case
     nan = math.nan
     return {
         "case": int(idx), "status": "error", "M": M, "g": g, "l": l, "J1": J1, "J2": J2,
-        "K_min": K_min, "K_max": K_max, "Mgl": M * g * l, "K_centre": 0.5 * (K_min + K_max),
+        "K_min": K_min, "K_max": K_max, "period": period, "delay": delay, "Mgl": M * g * l,
+        "K_centre": 0.5 * (K_min + K_max),
         "K_width": K_max - K_min, "f1": nan, "f2": nan, "k": nan, "certified_decay_rate": nan,
         "refuted_decay_rate": nan, "worst_case_K": nan, "upper_bound": nan, "gap": nan,
         "binding": "", "solver_status": "", "error": "", "wall_time": nan, "cpu_time": nan,
@@ -179,13 +180,15 @@ def _run_case(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
     from synth.analysis.analyze import analyze
     from synth.model.parameters import Gains, Robot, StiffnessInterval
     from synth.problem import Problem
+    from synth.problem.implementation import Implementation
     from synth.synthesis import synthesize, synthesize_limited
 
     row = _nan_row(case)
     t0, c0 = time.perf_counter(), time.thread_time()
-    _, M, g, l, J1, J2, K_min, K_max = case
+    _, M, g, l, J1, J2, K_min, K_max, period, delay = case
     try:
         robot = Robot(M=M, g=g, l=l, J1=J1, J2=J2)
+        implementation = None if math.isnan(period) else Implementation(period, delay)
         row["Mgl"] = robot.Mgl
         if K_min <= robot.Mgl:
             raise InfeasibleIntervalError(
@@ -194,7 +197,8 @@ def _run_case(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
             )
         row["upper_bound"] = robot.foot_mode(K_min)
         problem = Problem(robot, StiffnessInterval(K_min, K_max), bounds=GainBounds(*task.bounds),
-                          solver=SolverOptions(*task.solver), name=f"case {case[0]}")
+                          solver=SolverOptions(*task.solver), name=f"case {case[0]}",
+                          implementation=implementation)
         if task.mode == "synthesize":
             with _SOLVE_LOCK:
                 result = (synthesize_limited if task.allow_limited else synthesize)(problem)

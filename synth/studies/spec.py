@@ -71,8 +71,9 @@ __all__ = [
     "study_from_dict",
 ]
 
-PARAMETERS: tuple[str, ...] = ("M", "g", "l", "J1", "J2", "K_min", "K_max", "K_centre", "K_width")
-"""Names a study may vary."""
+PARAMETERS: tuple[str, ...] = ("M", "g", "l", "J1", "J2", "K_min", "K_max", "K_centre", "K_width",
+                               "period", "delay")
+"""Names a study may vary (``period`` and ``delay`` in s: the sampled-data implementation)."""
 
 MODES: tuple[str, ...] = ("synthesize", "evaluate")
 """``synthesize`` runs a synthesis per case; ``evaluate`` certifies fixed gains per case."""
@@ -87,10 +88,11 @@ DISTRIBUTIONS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
 
 _ROBOT_KEYS = ("M", "g", "l", "J1", "J2")
 _UNITS = {"M": "kg", "g": "m/s^2", "l": "m", "J1": "kg m^2", "J2": "kg m^2",
-          "K_min": "N m/rad", "K_max": "N m/rad", "K_centre": "N m/rad", "K_width": "N m/rad"}
+          "K_min": "N m/rad", "K_max": "N m/rad", "K_centre": "N m/rad", "K_width": "N m/rad",
+          "period": "s", "delay": "s"}
 _TOP_KEYS = ("name", "description", "mode", "base", "allow_limited", "robot", "stiffness",
-             "bounds", "solver", "gains", "grid", "monte_carlo")
-_PROBLEM_TABLES = ("robot", "stiffness", "bounds", "solver")
+             "bounds", "solver", "implementation", "gains", "grid", "monte_carlo")
+_PROBLEM_TABLES = ("robot", "stiffness", "bounds", "solver", "implementation")
 _MAX_CASES = 10_000_000
 
 
@@ -107,6 +109,9 @@ class Case:
     K_min, K_max : float
         Stiffness interval, N m/rad. Not validated here: a case with ``K_min <= M g l`` or
         ``K_min > K_max`` is recorded by the runner with its reason.
+    period, delay : float, optional
+        Sampled-data implementation, s (NaN: a continuous-time controller). A delay outside
+        ``[0, period]`` is recorded by the runner with its reason.
     """
 
     index: int
@@ -117,10 +122,14 @@ class Case:
     J2: float
     K_min: float
     K_max: float
+    period: float = math.nan
+    delay: float = math.nan
 
-    def as_tuple(self) -> tuple[int, float, float, float, float, float, float, float]:
-        """Return ``(index, M, g, l, J1, J2, K_min, K_max)``, the form sent to workers."""
-        return (self.index, self.M, self.g, self.l, self.J1, self.J2, self.K_min, self.K_max)
+    def as_tuple(self) -> tuple[Any, ...]:
+        """Return ``(index, M, g, l, J1, J2, K_min, K_max, period, delay)``, the form sent to
+        workers."""
+        return (self.index, self.M, self.g, self.l, self.J1, self.J2, self.K_min, self.K_max,
+                self.period, self.delay)
 
 
 @dataclass(frozen=True, slots=True)
@@ -366,10 +375,10 @@ def _check_name(name: str, table: str) -> None:
 
 def _check_value(name: str, value: object, table: str) -> float:
     x = as_real(name, value, where=f"[{table}]")
-    if name == "K_width":
+    if name in ("K_width", "delay"):
         if x < 0.0:
             raise ParameterError(
-                f"[{table}] K_width = {x!r} is negative; an interval width (N m/rad) is >= 0."
+                f"[{table}] {name} = {x!r} is negative; {name} ({_UNITS[name]}) must be >= 0."
             )
     elif x <= 0.0:
         raise ParameterError(
@@ -464,7 +473,17 @@ def _resolve(base: Problem, index: int, values: dict[str, float]) -> Case:
         c = float(values.get("K_centre", 0.5 * (iv.K_min + iv.K_max)))
         w = float(values.get("K_width", iv.K_max - iv.K_min))
         d["K_min"], d["K_max"] = c - 0.5 * w, c + 0.5 * w
-    return Case(index=index, **d)
+    imp = getattr(base, "implementation", None)
+    period = float(values.get("period", imp.period if imp is not None else math.nan))
+    delay = float(values.get("delay", imp.delay if imp is not None else 0.0))
+    if math.isnan(period) and "delay" in values:
+        raise ProblemFileError(
+            "a study that varies delay needs a period: vary period too, or give the base "
+            "problem an [implementation] table with period = ... (s)."
+        )
+    if math.isnan(period):
+        delay = math.nan
+    return Case(index=index, **d, period=period, delay=delay)
 
 
 def grid_cases(base: Problem, axes: tuple[GridAxis, ...]) -> tuple[Case, ...]:
@@ -525,7 +544,7 @@ def monte_carlo_cases(base: Problem, distributions: tuple[Distribution, ...], *,
         raise ProblemFileError("[monte_carlo] names a parameter twice.")
     draws = {d.name: d.sample(seed, samples) for d in distributions}
     for name, x in draws.items():
-        bad = np.flatnonzero(x < 0.0 if name == "K_width" else x <= 0.0)
+        bad = np.flatnonzero(x < 0.0 if name in ("K_width", "delay") else x <= 0.0)
         if bad.size:
             raise ParameterError(
                 f"[monte_carlo] {name}: case {int(bad[0])} drew {float(x[bad[0]])!r}, which is "

@@ -147,6 +147,19 @@ class _ArbOps:
     def expm(X: Any) -> Any:
         return X.exp()
 
+    @staticmethod
+    def vanloan(A: Any, t: Any) -> tuple[Any, Any]:
+        n = A.nrows()
+        V = arb_mat(2 * n, 2 * n)
+        for i in range(n):
+            for j in range(n):
+                x = A[i, j]
+                if not x.is_zero():
+                    V[i, j] = x * t
+            V[i, n + i] = t
+        X = V.exp()
+        return _split(X, 0, n, 0, n), _split(X, 0, n, n, 2 * n)
+
 
 class _Dual:
     """A ball and its derivative with respect to K (forward mode)."""
@@ -234,6 +247,27 @@ class _DualOps:
         return _split(X[0], r0, r1, c0, c1), _split(X[1], r0, r1, c0, c1)
 
     @staticmethod
+    def vanloan(A: tuple, t: Any) -> tuple[tuple[Any, Any], tuple[Any, Any]]:
+        # exp of [[V, dV], [0, V]] with V = [[A t, I t], [0, 0]]: blocks of e^{At}, W(t) and
+        # their K-derivatives
+        n = A[0].nrows()
+        m = 2 * n
+        V = arb_mat(2 * m, 2 * m)
+        for i in range(n):
+            for j in range(n):
+                x, dx = A[0][i, j], A[1][i, j]
+                if not x.is_zero():
+                    V[i, j] = x * t
+                    V[m + i, m + j] = x * t
+                if not dx.is_zero():
+                    V[i, m + j] = dx * t
+            V[i, n + i] = t
+            V[m + i, m + n + i] = t
+        X = V.exp()
+        return ((_split(X, 0, n, 0, n), _split(X, 0, n, m, m + n)),
+                (_split(X, 0, n, n, m), _split(X, 0, n, m + n, 2 * m)))
+
+    @staticmethod
     def stack(grid: list[list[tuple]]) -> tuple[Any, Any]:
         return (_join([[b[0] for b in line] for line in grid]),
                 _join([[b[1] for b in line] for line in grid]))
@@ -303,7 +337,8 @@ class _Enclosure:
 
     def _G(self, ops: Any, K: Any) -> Any:
         a = plant_entries(*self.p, K)
-        M0, gv, _, _ = _assemble(ops, a, self.s, self.T, self.d, self.Tmd, self.zero, self.full)
+        M0, gv, _, _ = _assemble(ops, a, self.s, self.T, self.d, self.Tmd, self.zero, self.full,
+                                 want_phi=False)
         n = 4 if self.zero else 5  # delay 0: the held input adds the exact eigenvalue z = 0
         if ops is _ArbOps:
             return _balance(_split(M0 - gv * self.v, 0, n, 0, n), self.dvec[:n])
@@ -327,7 +362,13 @@ class _Enclosure:
             at_m = self._G(_ArbOps, _arb(m)).charpoly().coeffs()
             G, dG = self._G(_DualOps, _Dual(_ball(lo, hi), _arb(1.0)))
             c, dc = _dual_charpoly(G, dG)
-            out = (at_m, c, dc, _ball(lo, hi) - m)
+            delta = _ball(lo, hi) - m
+            # values over the piece: the mean-value form, intersected with the direct enclosure
+            tight = []
+            for x, naive, dx in zip(at_m, c, dc, strict=True):
+                mv = x + dx * delta
+                tight.append(mv.intersection(naive) if mv.overlaps(naive) else mv)
+            out = (at_m, tight, dc, delta)
         self.cache[key] = out
         return out
 
@@ -416,7 +457,7 @@ class _Outcome:
 
 
 def _test(enc: _Enclosure, interval: StiffnessInterval, alpha: float, *,
-          n0: int = 16) -> _Outcome:
+          n0: int = 64) -> _Outcome:
     """Rigorous test of ``rho(Phi_cl(K)) < exp(-alpha T)`` for every K in the interval."""
     lo, hi = interval.K_min, interval.K_max
     if lo == hi:

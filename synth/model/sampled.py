@@ -136,18 +136,29 @@ class _FloatOps:
     def block(X: np.ndarray, r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
         return X[:, r0:r1, c0:c1]
 
+    def vanloan(self, A: np.ndarray, t: Any) -> tuple[np.ndarray, np.ndarray]:
+        n = A.shape[1]
+        V = np.zeros((self.n, 2 * n, 2 * n))
+        V[:, :n, :n] = A * t
+        V[:, :n, n:] = np.eye(n) * t
+        X = self.expm(V)
+        return X[:, :n, :n], X[:, :n, n:]
+
     @staticmethod
     def stack(grid: list[list[np.ndarray]]) -> np.ndarray:
         return np.concatenate([np.concatenate(line, axis=2) for line in grid], axis=1)
 
 
 def _assemble(ops: Any, a: tuple[Any, Any, Any], s: tuple[float, ...], T: Any, d: Any,
-              T_minus_d: Any, zero_delay: bool, full_delay: bool) -> tuple[Any, Any, Any, Any]:
+              T_minus_d: Any, zero_delay: bool, full_delay: bool, *, want_phi: bool = True
+              ) -> tuple[Any, Any, Any, Any]:
     """``(M0, gv, Phi, Gamma)`` in the scaled states, for any back end ``ops``.
 
     ``G = M0 - gv v~`` and ``Phi_cl = Phi - Gamma v~`` with ``v~ = [k f1 s0, k f2 s1, k s2, 0,
     0]``. ``a = (a1, a2, b1)`` are the entries of :func:`plant_entries` in the back end's
-    scalars; ``T``, ``d`` and ``T - d`` are its scalars too.
+    scalars; ``T``, ``d`` and ``T - d`` are its scalars too. ``ops.vanloan(A, t)`` returns
+    ``(e^{A t}, W(t))`` from the exponential of ``[[A, I], [0, 0]] t``. With ``want_phi``
+    False, ``Phi`` and ``Gamma`` are None (the certificate needs only the delta form).
     """
     a1, a2, b1 = a
     z = ops.const(0.0)
@@ -160,9 +171,7 @@ def _assemble(ops: Any, a: tuple[Any, Any, Any], s: tuple[float, ...], T: Any, d
     def blocks(t: Any, is_zero: bool) -> tuple[Any, Any]:
         if is_zero:
             return ops.eye(4), ops.zeros(4, 4)
-        X = ops.expm(ops.stack([[ops.scale(A, t), ops.scale(ops.eye(4), t)],
-                                [ops.zeros(4, 4), ops.zeros(4, 4)]]))
-        return ops.block(X, 0, 4, 0, 4), ops.block(X, 0, 4, 4, 8)
+        return ops.vanloan(A, t)
 
     E1, W1 = blocks(T_minus_d, full_delay)
     E2, W2 = blocks(d, zero_delay)
@@ -173,6 +182,8 @@ def _assemble(ops: Any, a: tuple[Any, Any, Any], s: tuple[float, ...], T: Any, d
     M0 = ops.stack([[ops.scale(ops.mul(A, WT), invT), ops.scale(G1, invT)],
                     [ops.zeros(1, 4), ops.mat([[-invT]])]])
     gv = ops.stack([[ops.scale(G0, invT)], [ops.mat([[invT]])]])
+    if not want_phi:
+        return M0, gv, None, None
     Phi = ops.stack([[ops.mul(E1, E2), G1], [ops.zeros(1, 4), ops.zeros(1, 1)]])
     Gam = ops.stack([[G0], [ops.mat([[ops.const(1.0)]])]])
     return M0, gv, Phi, Gam

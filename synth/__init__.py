@@ -20,11 +20,13 @@ _EXPORTS = {
     "SolverOptions": "synth.problem.problem",
     "load_problem": "synth.problem.problem",
     "UncertaintyBox": "synth.problem.uncertainty",
+    "Implementation": "synth.problem.implementation",
     "synthesize": "synth.synthesis",
     "synthesize_limited": "synth.synthesis",
     "SynthesisResult": "synth.synthesis.result",
     "synthesize_interval": "synth.synthesis.interval",
     "synthesize_box": "synth.synthesis.box",
+    "synthesize_sampled": "synth.synthesis.sampled",
     "inner_synthesis": "synth.synthesis.inner",
     "analyze": "synth.analysis.analyze",
     "Analysis": "synth.analysis.analyze",
@@ -32,6 +34,9 @@ _EXPORTS = {
     "IntervalCertificate": "synth.analysis.certificate",
     "certify_box": "synth.analysis.box_certificate",
     "BoxCertificate": "synth.analysis.box_certificate",
+    "certify_sampled": "synth.analysis.sampled_certificate",
+    "SampledCertificate": "synth.analysis.sampled_certificate",
+    "max_stable_period": "synth.analysis.sampled_certificate",
     "check_zero_dynamics": "synth.analysis.conditions",
     "SolverStatus": "synth.status",
     "SolverStats": "synth.status",
@@ -46,8 +51,14 @@ if TYPE_CHECKING:
     from synth.analysis.box_certificate import BoxCertificate, certify_box
     from synth.analysis.certificate import IntervalCertificate, certify_interval
     from synth.analysis.conditions import check_zero_dynamics
+    from synth.analysis.sampled_certificate import (
+        SampledCertificate,
+        certify_sampled,
+        max_stable_period,
+    )
     from synth.model.parameters import Gains, Robot, StiffnessInterval
     from synth.problem import GainBounds, Problem, SolverOptions, load_problem
+    from synth.problem.implementation import Implementation
     from synth.problem.uncertainty import UncertaintyBox
     from synth.status import SolverStats, SolverStatus
     from synth.studies.runner import run_study
@@ -57,6 +68,7 @@ if TYPE_CHECKING:
     from synth.synthesis.inner import inner_synthesis
     from synth.synthesis.interval import synthesize_interval
     from synth.synthesis.result import SynthesisResult
+    from synth.synthesis.sampled import synthesize_sampled
 
 
 def __getattr__(name: str) -> Any:

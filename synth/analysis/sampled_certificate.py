@@ -825,9 +825,10 @@ class SampledAnalysis:
         Exact certificate of the same gains for the continuous-time loop.
     max_stable_period : PeriodBracket
         Largest period, at the same delay ratio, at which the gains stay certified stable.
-    continuous_design : Gains
-        The continuous-time design of the problem (its ``[implementation]`` left out).
-    continuous_design_certificate : SampledCertificate
+    continuous_design : Gains or None
+        The continuous-time design of the problem (its ``[implementation]`` left out); None if
+        that synthesis failed.
+    continuous_design_certificate : SampledCertificate or None
         Certificate of the continuous design run at this period and delay.
     """
 
@@ -835,8 +836,8 @@ class SampledAnalysis:
     certificate: SampledCertificate
     continuous_certificate: Any
     max_stable_period: PeriodBracket
-    continuous_design: Gains
-    continuous_design_certificate: SampledCertificate
+    continuous_design: Gains | None
+    continuous_design_certificate: SampledCertificate | None
 
     @property
     def certified_decay_rate(self) -> float:
@@ -845,8 +846,10 @@ class SampledAnalysis:
 
     @property
     def continuous_design_decay_rate(self) -> float:
-        """Certified sampled-data decay rate of the continuous design at this period, 1/s."""
-        return self.continuous_design_certificate.decay_rate
+        """Certified sampled-data decay rate of the continuous design at this period, 1/s (NaN
+        when the continuous synthesis failed)."""
+        c = self.continuous_design_certificate
+        return math.nan if c is None else c.decay_rate
 
 
 def _continuous_problem(problem: Any) -> Any:
@@ -917,8 +920,13 @@ def analyze_sampled(problem: Any, gains: Gains, *,
                              "on this problem; leave it out to compute it.")
     if continuous_certificate is None:
         continuous_certificate = certify_interval(robot, gains, iv)
-    design = continuous_design(problem)
-    design_cert = (certificate if design == gains
+    from synth.errors import SolverError
+
+    try:
+        design: Gains | None = continuous_design(problem)
+    except SolverError:
+        design = None
+    design_cert = (None if design is None else certificate if design == gains
                    else certify_sampled(robot, design, iv, imp))
     bracket = max_stable_period(robot, gains, iv, imp.delay_ratio)
     return SampledAnalysis(implementation=imp, certificate=certificate,

@@ -109,7 +109,7 @@ def sampled_data_keys(analysis: Analysis) -> dict[str, Any]:
         "stable": s.certificate.stable,
         "continuous_time_decay_rate": s.continuous_certificate.decay_rate,
         "continuous_design_decay_rate": s.continuous_design_decay_rate,
-        "continuous_design_gains": {"f1": d.f1, "f2": d.f2, "k": d.k},
+        "continuous_design_gains": None if d is None else {"f1": d.f1, "f2": d.f2, "k": d.k},
         "max_stable_period": b.lower,
         "max_stable_period_refuted": b.upper,
         "method": s.certificate.method,

@@ -150,8 +150,12 @@ def synthesize_sampled(problem: Problem, *, strict: bool = True) -> SynthesisRes
                              "delay); use synth.synthesize for a continuous-time controller.")
     t0 = time.perf_counter()
     sx = _SampledExchange(problem)
-    design = continuous_design(problem)
-    starts = [design, *start_gains(problem.robot, problem.interval, problem.solver.starts)]
+    try:
+        design: Gains | None = continuous_design(problem)
+    except SolverError:  # no continuous design: the closed-form starts alone
+        design = None
+    starts = [*([design] if design is not None else []),
+              *start_gains(problem.robot, problem.interval, problem.solver.starts)]
     run = multi_start(sx.exchange(), starts)
     pool = [c for c in run.candidates if problem.bounds.contains(c.gains)]
     usable = pool if not strict else [c for c in pool if c.solution.status in CONVERGED]
@@ -165,7 +169,7 @@ def synthesize_sampled(problem: Problem, *, strict: bool = True) -> SynthesisRes
             best = (cand, cert)
         if cert.decay_rate >= cand.evaluation.rate - 1e-5 * sx.upper:
             break
-    if best is None or best[1].decay_rate <= 0.0:
+    if design is not None and (best is None or best[1].decay_rate <= 0.0):
         cert = certify_sampled(r, design, iv, imp)
         if cert.stable and (best is None or cert.decay_rate > best[1].decay_rate):
             best = (None, cert)

@@ -144,7 +144,7 @@ def baseline_de(problem: Problem, nk: int, maxiter: int, seed: int) -> tuple[Gai
     pol = minimize(objective, res.x, method="Nelder-Mead",
                    options={"xatol": 1e-12, "fatol": 1e-14, "maxfev": 2000})
     x = pol.x if pol.fun < res.fun else res.x
-    return Gains(*(float(v) for v in np.exp(x))), -min(pol.fun, res.fun)
+    return Gains(*(float(v) for v in np.exp(x))), -float(min(pol.fun, res.fun))
 
 
 def main() -> int:

@@ -28,7 +28,14 @@ from pathlib import Path
 from typing import Any
 
 from synth.errors import ParameterError, ProblemFileError
-from synth.model.parameters import Gains, Robot, StiffnessInterval, as_real
+from synth.model.parameters import (
+    ROBOT_PARAMETERS,
+    Gains,
+    Robot,
+    StiffnessInterval,
+    as_real,
+)
+from synth.problem.foot import FOOT_KEYS, Foot
 from synth.problem.implementation import Implementation
 from synth.problem.uncertainty import UncertaintyBox, box_from_tables
 
@@ -184,6 +191,9 @@ class Problem:
         Box of uncertain robot parameters (the ``[uncertainty]`` table). When given, ``robot``
         is a nominal robot inside it (from a file: the box centre) and ``K_min`` must exceed
         the largest Mgl of the box.
+    foot : Foot or None, optional
+        Extent of the sole about the ankle (the ``[foot]`` table); used by the time-response
+        analysis (largest push and tilt that keep the ZMP on the sole), not by the synthesis.
     implementation : Implementation or None, optional
         Sampled-data implementation (the ``[implementation]`` table): control period, delay
         and hold. ``None`` is a continuous-time controller.
@@ -195,6 +205,7 @@ class Problem:
     solver: SolverOptions = field(default_factory=SolverOptions)
     name: str = "problem"
     uncertainty: UncertaintyBox | None = field(default=None, metadata={"table": "uncertainty"})
+    foot: Foot | None = field(default=None, metadata={"table": "foot"})
     implementation: Implementation | None = field(default=None,
                                                   metadata={"table": "implementation"})
 
@@ -219,6 +230,10 @@ class Problem:
                     f"{self.uncertainty!r}. Use the box centre, uncertainty.nominal()."
                 )
             self.uncertainty.check_feasible(self.interval)
+        if self.foot is not None and not isinstance(self.foot, Foot):
+            raise ParameterError(
+                f"Problem.foot must be a Foot or None, got {type(self.foot).__name__}."
+            )
         if self.implementation is not None and not isinstance(self.implementation,
                                                               Implementation):
             raise ParameterError(
@@ -238,7 +253,13 @@ class Problem:
 
     @classmethod
     def paper(cls) -> Problem:
-        """The seed paper's robot (Table 1) on K in [1000, 10000] N m/rad."""
+        """The seed paper's robot (Table 1) on K in [1000, 10000] N m/rad.
+
+        Returns
+        -------
+        Problem
+            Named ``paper_table1``.
+        """
         return cls(Robot.paper(), StiffnessInterval(1000.0, 10000.0), name="paper_table1")
 
     def with_interval(self, K_min: float, K_max: float) -> Problem:
@@ -258,11 +279,12 @@ class Problem:
 
 
 _TABLES: dict[str, tuple[str, ...]] = {
-    "robot": ("M", "g", "l", "J1", "J2"),
+    "robot": tuple(p.name for p in ROBOT_PARAMETERS),
     "stiffness": ("K_min", "K_max"),
     "bounds": tuple(f.name for f in fields(GainBounds)),
     "solver": tuple(f.name for f in fields(SolverOptions)),
-    "uncertainty": ("M", "g", "l", "J1", "J2"),
+    "uncertainty": tuple(p.name for p in ROBOT_PARAMETERS),
+    "foot": FOOT_KEYS,
     "implementation": ("period", "delay", "hold"),
 }
 _REQUIRED = ("robot", "stiffness")
@@ -305,8 +327,8 @@ def problem_from_dict(data: dict[str, Any], *, where: str = "problem") -> Proble
     ----------
     data : dict
         Tables ``robot`` and ``stiffness``; optional ``bounds``, ``solver``, ``uncertainty``,
-        ``implementation`` and key ``name``. With ``uncertainty``, ``robot`` may omit the
-        uncertain parameters.
+        ``foot``, ``implementation`` and key ``name``. With ``uncertainty``, ``robot`` may
+        omit the uncertain parameters.
     where : str, optional
         Source named in error messages.
 
@@ -345,6 +367,7 @@ def problem_from_dict(data: dict[str, Any], *, where: str = "problem") -> Proble
                                    where, required=False))
     solver_table = _table(data, "solver", where)
     solver = SolverOptions(**solver_table)
+    foot = Foot.from_table(_table(data, "foot", where), where=where) if "foot" in data else None
     implementation = None
     if "implementation" in data:
         implementation = Implementation.from_table(data["implementation"], where=where)
@@ -352,7 +375,7 @@ def problem_from_dict(data: dict[str, Any], *, where: str = "problem") -> Proble
     if not isinstance(name, str):
         raise ProblemFileError(f"{where}: name must be a string, got {name!r}.")
     return Problem(robot=robot, interval=interval, bounds=bounds, solver=solver, name=name,
-                   uncertainty=uncertainty, implementation=implementation)
+                   uncertainty=uncertainty, foot=foot, implementation=implementation)
 
 
 def load_problem(path: str | Path) -> Problem:

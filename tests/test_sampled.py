@@ -276,3 +276,22 @@ def test_certificate_against_2000_k_50_digit_eigenvalues(paper_robot):
     Ks = np.linspace(1000.0, 1200.0, 400)
     worst = min(_mp_rate(paper_robot, PAPER_GAINS, K, 0.005, 0.005) for K in Ks)
     assert cert.decay_rate <= worst
+
+
+def test_bench_reference_agrees_with_mpmath(paper_robot):
+    """bench/bench_sampled.py's 50-digit reference (Arb) and the tests' (mpmath) agree."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "bench" / "bench_sampled.py"
+    spec = importlib.util.spec_from_file_location("bench_sampled", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    for K, T, d in ((1000.0, 0.005, 0.005), (7000.0, 0.002, 0.0), (3000.0, 0.01, 0.004)):
+        ref = float(_mp_rate(paper_robot, PAPER_GAINS, K, T, d))
+        assert module.rate_50_digits(paper_robot, PAPER_GAINS, K, T, d) == pytest.approx(
+            ref, rel=1e-12, abs=1e-12)
+    cert, worst, _ = module._soundness_case(1000, 5)
+    assert cert <= worst

@@ -270,7 +270,7 @@ def test_certificate_refuses_bad_input(paper_robot):
 
 
 @pytest.mark.slow
-def test_certificate_against_2000_k_50_digit_eigenvalues(paper_robot):
+def test_certificate_against_400_k_of_50_digit_eigenvalues_near_the_worst(paper_robot):
     imp = Implementation(0.005, 0.005)
     cert = certify_sampled(paper_robot, PAPER_GAINS, PAPER_INTERVAL, imp)
     Ks = np.linspace(1000.0, 1200.0, 400)

@@ -28,8 +28,15 @@ from pathlib import Path
 from typing import Any
 
 from synth.errors import ParameterError, ProblemFileError
-from synth.model.parameters import ROBOT_PARAMETERS, Gains, Robot, StiffnessInterval, as_real
+from synth.model.parameters import (
+    ROBOT_PARAMETERS,
+    Gains,
+    Robot,
+    StiffnessInterval,
+    as_real,
+)
 from synth.problem.foot import FOOT_KEYS, Foot
+from synth.problem.implementation import Implementation
 from synth.problem.uncertainty import UncertaintyBox, box_from_tables
 
 __all__ = ["GainBounds", "Problem", "SolverOptions", "load_problem", "problem_from_dict"]
@@ -187,6 +194,9 @@ class Problem:
     foot : Foot or None, optional
         Extent of the sole about the ankle (the ``[foot]`` table); used by the time-response
         analysis (largest push and tilt that keep the ZMP on the sole), not by the synthesis.
+    implementation : Implementation or None, optional
+        Sampled-data implementation (the ``[implementation]`` table): control period, delay
+        and hold. ``None`` is a continuous-time controller.
     """
 
     robot: Robot
@@ -196,6 +206,8 @@ class Problem:
     name: str = "problem"
     uncertainty: UncertaintyBox | None = field(default=None, metadata={"table": "uncertainty"})
     foot: Foot | None = field(default=None, metadata={"table": "foot"})
+    implementation: Implementation | None = field(default=None,
+                                                  metadata={"table": "implementation"})
 
     def __post_init__(self) -> None:
         for attr, cls in (("robot", Robot), ("interval", StiffnessInterval),
@@ -221,6 +233,12 @@ class Problem:
         if self.foot is not None and not isinstance(self.foot, Foot):
             raise ParameterError(
                 f"Problem.foot must be a Foot or None, got {type(self.foot).__name__}."
+            )
+        if self.implementation is not None and not isinstance(self.implementation,
+                                                              Implementation):
+            raise ParameterError(
+                "Problem.implementation must be an Implementation or None, got "
+                f"{type(self.implementation).__name__}."
             )
 
     @property
@@ -278,6 +296,7 @@ _TABLES: dict[str, tuple[str, ...]] = {
     "solver": tuple(f.name for f in fields(SolverOptions)),
     "uncertainty": tuple(p.name for p in ROBOT_PARAMETERS),
     "foot": FOOT_KEYS,
+    "implementation": ("period", "delay", "hold"),
 }
 _REQUIRED = ("robot", "stiffness")
 _TOP_KEYS = ("name",)
@@ -319,8 +338,8 @@ def problem_from_dict(data: dict[str, Any], *, where: str = "problem") -> Proble
     ----------
     data : dict
         Tables ``robot`` and ``stiffness``; optional ``bounds``, ``solver``, ``uncertainty``,
-        ``foot`` and key ``name``. With ``uncertainty``, ``robot`` may omit the uncertain
-        parameters.
+        ``foot``, ``implementation`` and key ``name``. With ``uncertainty``, ``robot`` may
+        omit the uncertain parameters.
     where : str, optional
         Source named in error messages.
 
@@ -360,11 +379,14 @@ def problem_from_dict(data: dict[str, Any], *, where: str = "problem") -> Proble
     solver_table = _table(data, "solver", where)
     solver = SolverOptions(**solver_table)
     foot = Foot.from_table(_table(data, "foot", where), where=where) if "foot" in data else None
+    implementation = None
+    if "implementation" in data:
+        implementation = Implementation.from_table(data["implementation"], where=where)
     name = data.get("name", Path(where).stem if where != "problem" else "problem")
     if not isinstance(name, str):
         raise ProblemFileError(f"{where}: name must be a string, got {name!r}.")
     return Problem(robot=robot, interval=interval, bounds=bounds, solver=solver, name=name,
-                   uncertainty=uncertainty, foot=foot)
+                   uncertainty=uncertainty, foot=foot, implementation=implementation)
 
 
 def load_problem(path: str | Path) -> Problem:

@@ -88,8 +88,8 @@ class ChunkTask:
     gains : tuple of float or None
         ``(f1, f2, k)`` for ``evaluate``; None for ``synthesize``.
     cases : tuple of tuple
-        ``(index, M, g, l, J1, J2, K_min, K_max)`` per case (units as in
-        :class:`~synth.studies.spec.Case`).
+        ``(index, M, g, l, J1, J2, K_min, K_max, period, delay)`` per case (units as in
+        :class:`~synth.studies.spec.Case`; period and delay NaN for a continuous controller).
     """
 
     mode: str
@@ -159,11 +159,12 @@ def default_workers() -> int:
 
 
 def _nan_row(case: tuple[Any, ...]) -> dict[str, Any]:
-    idx, M, g, l, J1, J2, K_min, K_max = case
+    idx, M, g, l, J1, J2, K_min, K_max, period, delay = case
     nan = math.nan
     return {
         "case": int(idx), "status": "error", "M": M, "g": g, "l": l, "J1": J1, "J2": J2,
-        "K_min": K_min, "K_max": K_max, "Mgl": M * g * l, "K_centre": 0.5 * (K_min + K_max),
+        "K_min": K_min, "K_max": K_max, "period": period, "delay": delay, "Mgl": M * g * l,
+        "K_centre": 0.5 * (K_min + K_max),
         "K_width": K_max - K_min, "f1": nan, "f2": nan, "k": nan, "certified_decay_rate": nan,
         "refuted_decay_rate": nan, "worst_case_K": nan, "upper_bound": nan, "gap": nan,
         "binding": "", "solver_status": "", "error": "", "wall_time": nan, "cpu_time": nan,

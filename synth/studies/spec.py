@@ -80,8 +80,8 @@ __all__ = [
 ]
 
 PARAMETERS: tuple[str, ...] = (*(p.name for p in ROBOT_PARAMETERS), "K_min", "K_max",
-                                "K_centre", "K_width")
-"""Names a study may vary."""
+                               "K_centre", "K_width", "period", "delay")
+"""Names a study may vary (``period`` and ``delay`` in s: the sampled-data implementation)."""
 
 MODES: tuple[str, ...] = ("synthesize", "evaluate")
 """``synthesize`` runs a synthesis per case; ``evaluate`` certifies fixed gains per case."""
@@ -96,10 +96,11 @@ DISTRIBUTIONS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
 
 _ROBOT_KEYS = tuple(p.name for p in ROBOT_PARAMETERS)
 _UNITS = {**{p.name: p.unit for p in ROBOT_PARAMETERS},
-          **dict.fromkeys(("K_min", "K_max", "K_centre", "K_width"), STIFFNESS.unit)}
+          **dict.fromkeys(("K_min", "K_max", "K_centre", "K_width"), STIFFNESS.unit),
+          "period": "s", "delay": "s"}
 _TOP_KEYS = ("name", "description", "mode", "base", "allow_limited", "robot", "stiffness",
-             "bounds", "solver", "gains", "grid", "monte_carlo")
-_PROBLEM_TABLES = ("robot", "stiffness", "bounds", "solver")
+             "bounds", "solver", "implementation", "gains", "grid", "monte_carlo")
+_PROBLEM_TABLES = ("robot", "stiffness", "bounds", "solver", "implementation")
 _MAX_CASES = 10_000_000
 
 
@@ -116,6 +117,9 @@ class Case:
     K_min, K_max : float
         Stiffness interval, N m/rad. Not validated here: a case with ``K_min <= M g l`` or
         ``K_min > K_max`` is recorded by the runner with its reason.
+    period, delay : float, optional
+        Sampled-data implementation, s (NaN: a continuous-time controller). A delay outside
+        ``[0, period]`` is recorded by the runner with its reason.
     """
 
     index: int
@@ -126,16 +130,19 @@ class Case:
     J2: float
     K_min: float
     K_max: float
+    period: float = math.nan
+    delay: float = math.nan
 
-    def as_tuple(self) -> tuple[int, float, float, float, float, float, float, float]:
+    def as_tuple(self) -> tuple[Any, ...]:
         """The case as plain numbers, the form sent to workers.
 
         Returns
         -------
         tuple
-            ``(index, M, g, l, J1, J2, K_min, K_max)``.
+            ``(index, M, g, l, J1, J2, K_min, K_max, period, delay)``.
         """
-        return (self.index, self.M, self.g, self.l, self.J1, self.J2, self.K_min, self.K_max)
+        return (self.index, self.M, self.g, self.l, self.J1, self.J2, self.K_min, self.K_max,
+                self.period, self.delay)
 
 
 @dataclass(frozen=True, slots=True)
@@ -382,10 +389,10 @@ def _check_name(name: str, table: str) -> None:
 
 def _check_value(name: str, value: object, table: str) -> float:
     x = as_real(name, value, where=f"[{table}]")
-    if name == "K_width":
+    if name in ("K_width", "delay"):
         if x < 0.0:
             raise ParameterError(
-                f"[{table}] K_width = {x!r} is negative; an interval width (N m/rad) is >= 0."
+                f"[{table}] {name} = {x!r} is negative; {name} ({_UNITS[name]}) must be >= 0."
             )
     elif x <= 0.0:
         raise ParameterError(
@@ -480,7 +487,17 @@ def _resolve(base: Problem, index: int, values: dict[str, float]) -> Case:
         c = float(values.get("K_centre", 0.5 * (iv.K_min + iv.K_max)))
         w = float(values.get("K_width", iv.K_max - iv.K_min))
         d["K_min"], d["K_max"] = c - 0.5 * w, c + 0.5 * w
-    return Case(index=index, **d)
+    imp = getattr(base, "implementation", None)
+    period = float(values.get("period", imp.period if imp is not None else math.nan))
+    delay = float(values.get("delay", imp.delay if imp is not None else 0.0))
+    if math.isnan(period) and "delay" in values:
+        raise ProblemFileError(
+            "a study that varies delay needs a period: vary period too, or give the base "
+            "problem an [implementation] table with period = ... (s)."
+        )
+    if math.isnan(period):
+        delay = math.nan
+    return Case(index=index, **d, period=period, delay=delay)
 
 
 def grid_cases(base: Problem, axes: tuple[GridAxis, ...]) -> tuple[Case, ...]:
@@ -541,7 +558,7 @@ def monte_carlo_cases(base: Problem, distributions: tuple[Distribution, ...], *,
         raise ProblemFileError("[monte_carlo] names a parameter twice.")
     draws = {d.name: d.sample(seed, samples) for d in distributions}
     for name, x in draws.items():
-        bad = np.flatnonzero(x < 0.0 if name == "K_width" else x <= 0.0)
+        bad = np.flatnonzero(x < 0.0 if name in ("K_width", "delay") else x <= 0.0)
         if bad.size:
             raise ParameterError(
                 f"[monte_carlo] {name}: case {int(bad[0])} drew {float(x[bad[0]])!r}, which is "
@@ -626,7 +643,8 @@ def case_problem(base: Problem, case: tuple[Any, ...]) -> Problem:
     base : Problem
         The study's base problem.
     case : tuple
-        ``(index, M, g, l, J1, J2, K_min, K_max)`` (:meth:`Case.as_tuple`).
+        ``(index, M, g, l, J1, J2, K_min, K_max, period, delay)`` (:meth:`Case.as_tuple`; a
+        NaN period means a continuous-time controller).
 
     Returns
     -------
@@ -639,15 +657,21 @@ def case_problem(base: Problem, case: tuple[Any, ...]) -> Problem:
         For a robot or interval the case cannot have (e.g. ``K_min <= Mgl``, as
         :class:`~synth.errors.InfeasibleIntervalError`).
     """
-    index, *robot_values, K_min, K_max = case[:8]
+    from synth.problem.implementation import Implementation
+
+    index, *robot_values, K_min, K_max, period, delay = case
     values = dict(zip(_ROBOT_KEYS, robot_values, strict=True))
+    implementation = None
+    if not math.isnan(period):
+        implementation = (Implementation(period=period, delay=delay) if base.implementation is None
+                          else replace(base.implementation, period=period, delay=delay))
     box = base.uncertainty
     if box is not None:
         values = {n: (getattr(base.robot, n) if n in box.uncertain else v)
                   for n, v in values.items()}
         box = replace(box, **{n: (v, v) for n, v in values.items() if n not in box.uncertain})
     return replace(base, robot=Robot(**values), interval=StiffnessInterval(K_min, K_max),
-                   uncertainty=box, name=f"case {index}")
+                   uncertainty=box, implementation=implementation, name=f"case {index}")
 
 
 def _gains(data: dict[str, Any], mode: str, where: str) -> Gains | None:

@@ -257,16 +257,18 @@ def ipopt_options(max_iter: int, tol: float, *, warm: bool = False) -> dict[str,
         Tolerance.
     warm : bool, optional
         For a re-solve from a nearly optimal point (an exchange round): start the barrier
-        parameter at 1e-5 instead of IPOPT's 0.1, so the solver does not first wander away
-        from the start (measured: 3-5x fewer iterations on such re-solves).
+        parameter at 1e-5. Every other solve starts it at 1e-4 instead of IPOPT's 0.1: the
+        starts are feasible points a little inside the feasible set, and a large barrier
+        parameter first pulls the solver away from them (measured on the 21 benchmark robots:
+        2347 -> 1689 IPOPT iterations in total at the same certified rates).
 
     Returns
     -------
     dict
         Options for ``casadi.nlpsol``.
     """
-    extra = {"ipopt.mu_init": 1e-5} if warm else {}
-    return {**extra,
+    return {
+        "ipopt.mu_init": 1e-5 if warm else 1e-4,
         "ipopt.print_level": 0,
         "ipopt.sb": "yes",
         "print_time": False,

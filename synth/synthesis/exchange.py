@@ -225,4 +225,12 @@ def multi_start(ex: Exchange, starts: list[Gains]) -> ExchangeRun:
             _exchange(ex, start, ex.initial_points, ex.solve, out, counts, statuses)
         else:
             _exchange(ex, start, best.points, ex.screen, out, counts, statuses)
+    best = max(out, key=lambda c: c.evaluation.rate, default=None)
+    if ex.screen is not None and (best is None or best.solution.decay_rate - best.evaluation.rate
+                                  > ex.tolerance):
+        # Nothing settled (the evaluation still falls short of the NLP): run the other starts'
+        # full exchanges as well; their different roundings of the same optimum often certify
+        # higher where roots coalesce.
+        for start in starts[1:]:
+            _exchange(ex, start, ex.initial_points, ex.solve, out, counts, statuses)
     return ExchangeRun(tuple(out), counts[0], counts[1], tuple(statuses))

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
@@ -53,12 +54,13 @@ _SPLITS = (1.5, 3.0, 6.0, 20.0)
 
 _EXCHANGE_RTOL = 1e-9
 _POLISH_EVALUATIONS = 120
+_NM_EVALUATIONS = 300
 _POLISH_STEPS = (1e-8, 1e-9, 1e-10, 1e-11, 1e-12, 1e-13, 1e-14, 1e-15)
 _NODE_MERGE = 0.02
 _MAX_NODES = 10
-_SCREEN_ITER = 60
-"""Iteration cap of the screening solve of every start after the first (the first start's
-solves take 20-60 iterations on the benchmark robots; a start heading for a poor local
+_SCREEN_ITER = 40
+"""Iteration cap of the screening solve of every start after the first (screening solves that
+converge take 10-40 iterations on the benchmark robots; a start heading for a poor local
 optimum runs into IPOPT's limit of 300)."""
 
 
@@ -215,12 +217,31 @@ def _polish(problem: Problem, cand: Candidate) -> tuple[Candidate, str]:
                     evaluations += 1
                     if r > best_rate:
                         best, best_rate, improved = (trial[0], trial[1], trial[2]), r, True
+    if sol.decay_rate - best_rate > _EXCHANGE_RTOL * cert.upper_bound:
+        # Still short (a worst case pinned against an end of the interval, say): a
+        # derivative-free simplex search of the same objective, from the compass's best.
+        best = _nelder_mead(rate, best)
     gains = Gains(*best)
     polished = certify_interval(robot, gains, iv)
     if polished.decay_rate <= cert.decay_rate:
         return cand, "nlp"
     return (Candidate(replace(sol, gains=gains), Evaluation(polished.decay_rate, None, polished),
                       cand.points), "nlp+polish")
+
+
+def _nelder_mead(rate: Any, x: tuple[float, float, float]) -> tuple[float, float, float]:
+    """Nelder-Mead on the log-gains, maximising ``rate``; returns the best point found."""
+    from scipy.optimize import minimize
+
+    x0 = np.log(x)
+    simplex = np.vstack([x0, *(x0 + 1e-7 * e for e in np.eye(3))])
+    res = minimize(lambda v: -rate(tuple(float(t) for t in np.exp(v))), x0,
+                   method="Nelder-Mead", options={"initial_simplex": simplex, "xatol": 1e-14,
+                                                  "fatol": 1e-18, "maxfev": _NM_EVALUATIONS})
+    if not np.all(np.isfinite(res.x)) or -res.fun <= rate(x):
+        return x
+    g = np.exp(res.x)
+    return (float(g[0]), float(g[1]), float(g[2]))
 
 
 def synthesize_interval(problem: Problem, *, strict: bool = True) -> SynthesisResult:

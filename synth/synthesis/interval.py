@@ -57,6 +57,7 @@ _POLISH_EVALUATIONS = 120
 _NM_EVALUATIONS = 300
 _POLISH_STEPS = (1e-8, 1e-9, 1e-10, 1e-11, 1e-12, 1e-13, 1e-14, 1e-15)
 _NODE_MERGE = 0.02
+_NARROW = 1e-13
 _MAX_NODES = 10
 _SCREEN_ITER = 40
 """Iteration cap of the screening solve of every start after the first (screening solves that
@@ -96,7 +97,10 @@ class _IntervalExchange:
         r, iv = problem.robot, problem.interval
         self.scaling = NLPScaling.for_robot(r, iv)
         self.upper = self.scaling.w0
-        nodes = (iv.K_min,) if iv.nominal else (iv.K_min, iv.K_max)
+        # Nodes closer than 1e-13 relative would be one scenario twice (a singular NLP); the
+        # exact certificate still covers the whole interval.
+        self.narrow = iv.K_max - iv.K_min <= _NARROW * iv.K_min
+        nodes = (iv.K_min,) if self.narrow else (iv.K_min, iv.K_max)
         self.initial_points = tuple(self.point(K) for K in nodes)
 
     def point(self, K: float) -> Point:
@@ -132,7 +136,8 @@ class _IntervalExchange:
                           cert)
 
     def add_point(self, points: tuple[Point, ...], ev: Evaluation) -> tuple[Point, ...] | None:
-        if ev.point is None or self.problem.interval.nominal:
+        if ev.point is None or self.problem.interval.nominal or any(
+                abs(ev.point[0] - p[0]) <= _NARROW * p[0] for p in points):
             return None
         t_new = self.t(ev.point[0])
         interior = [p for p in points if 0.0 < self.t(p[0]) < 1.0]
@@ -276,7 +281,7 @@ def synthesize_interval(problem: Problem, *, strict: bool = True) -> SynthesisRe
     run = multi_start(ix.exchange(), starts)
     pool: list[tuple[Candidate, str]] = [
         (c, "nlp") for c in run.candidates if problem.bounds.contains(c.gains)]
-    if problem.interval.nominal and pool:
+    if ix.narrow and pool:  # a nominal design, or nearly: try the declustered closed forms
         pool += _closed_form(problem, min((c for c, _ in pool), key=lambda c: _cert(c).gap))
     stable = [(c, s) for c, s in pool if _cert(c).robustly_stable]
     converged = [(c, s) for c, s in stable if c.solution.status in CONVERGED]

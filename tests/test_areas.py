@@ -8,11 +8,11 @@ import random
 import numpy as np
 import pytest
 
-from synth.analysis import areas
+from synth.analysis import areas, guidelines
 from synth.analysis.certificate import certify_interval
 from synth.analysis.conditions import eq20_f1_bound
 from synth.errors import ParameterError
-from synth.model.parameters import Robot
+from synth.model.parameters import Gains, Robot
 from synth.problem import GainBounds, Problem, load_problem
 
 PAPER = Robot.paper()
@@ -180,35 +180,64 @@ def test_boundary_a_needs_K_above_Mgl():
         areas.boundary_a(PAPER, F2, K=400.0)
 
 
-def test_guideline_gains_follow_the_rules(paper_problem):
-    rows = areas.guideline_gains(paper_problem)
+@pytest.fixture(scope="module")
+def paper_guidelines():
+    return guidelines.guideline_gains(Problem.paper())
+
+
+def test_guideline_gains_follow_the_rules(paper_guidelines):
+    problem = Problem.paper()
+    rows = paper_guidelines
     assert [g.area for g in rows] == ["A4", "B", "D", "F"]
-    bound = eq20_f1_bound(PAPER, paper_problem.interval.K_min)
+    bound = eq20_f1_bound(PAPER, problem.interval.K_min)
     for g in rows:
         assert g.gains is not None, g.note
         assert areas.classify_area(PAPER, g.gains.f1, g.gains.f2).area == g.area
         assert g.gains.f1 > bound
         assert g.zero_dynamics.f1_margin > 0.0
-        cert = certify_interval(PAPER, g.gains, paper_problem.interval)
+        cert = certify_interval(PAPER, g.gains, problem.interval)
         assert cert.decay_rate == g.certificate.decay_rate
         assert g.certificate.robustly_stable
-        # The k rule: within GUIDELINE_RTOL of the best certified rate on the sweep.
-        top = float(np.max(g.k_rates))
-        assert g.certificate.decay_rate >= top - areas.GUIDELINE_RTOL * abs(top) - 1e-12
+        # The tuned k is at least as good as every k of the sweep drawn in the report.
         assert g.gains.k in g.k_sweep
+        assert g.certificate.decay_rate >= float(np.max(g.k_rates)) - 1e-12
 
 
-def test_guideline_gains_use_k_max_when_bounded():
+def test_guideline_D_is_tuned_as_finely_as_the_synthesis(paper_guidelines):
+    # The old 31-point k sweep gave 2.0113 1/s; the bounded search in log k reaches 2.0388
+    # (issue 10 quotes it as 2.039), and no nearby k does better.
+    d = {g.area: g for g in paper_guidelines}["D"]
+    rate = d.certificate.decay_rate
+    assert rate >= 2.0385
+    iv = Problem.paper().interval
+    for step in (1e-3, -1e-3, 1e-5, -1e-5):
+        g = Gains(d.gains.f1, d.gains.f2, d.gains.k * (1.0 + step))
+        assert certify_interval(PAPER, g, iv).decay_rate <= rate + 1e-12
+
+
+def test_tune_k_finds_the_peak_and_refuses_a_bad_bracket():
+    problem = Problem.paper()
+    f1, f2 = 1543.482219301656, 650.4637532480343
+    k, rate = guidelines.tune_k(problem, f1, f2, k_lo=0.01, k_hi=0.04)
+    assert 0.01 <= k <= 0.04
+    assert rate == certify_interval(PAPER, Gains(f1, f2, k), problem.interval).decay_rate
+    assert rate >= 2.0385
+    with pytest.raises(ParameterError, match="k_lo <= k_hi"):
+        guidelines.tune_k(problem, f1, f2, k_lo=0.04, k_hi=0.01)
+
+
+def test_guideline_gains_keep_k_within_its_bound():
     problem = load_problem("problems/paper_bounded.toml")
-    for g in areas.guideline_gains(problem):
+    for g in guidelines.guideline_gains(problem):
         if g.gains is not None:
-            assert g.gains.k == problem.bounds.k_max
+            assert problem.bounds.k_min <= g.gains.k <= problem.bounds.k_max
             assert g.gains.f1 <= problem.bounds.f1_max
+            assert g.certificate.decay_rate >= float(np.max(g.k_rates)) - 1e-12
 
 
 def test_guideline_row_is_empty_when_bounds_exclude_the_area():
     problem = Problem(PAPER, Problem.paper().interval, bounds=GainBounds(f1_max=970.0))
-    rows = {g.area: g for g in areas.guideline_gains(problem, areas=("A4",))}
+    rows = {g.area: g for g in guidelines.guideline_gains(problem, areas=("A4",))}
     assert rows["A4"].gains is None
     assert "Eq. 20" in rows["A4"].note
 

@@ -30,23 +30,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from synth.analysis.certificate import IntervalCertificate, certify_interval
-from synth.analysis.conditions import ZeroDynamicsCheck, check_zero_dynamics, eq20_f1_bound
-from synth.analysis.decay import nominal_optimum
 from synth.errors import ParameterError
-from synth.model.parameters import Gains, Robot, as_real
-from synth.problem import Problem
+from synth.model.parameters import Robot, as_real
+from synth.model.plant import compliance_mode_poles_grid, rigid_mode_zeros_grid
+from synth.model.polynomials import zero_dynamics_coefficients_affine
 
 __all__ = [
     "AREAS",
-    "GUIDELINE_RTOL",
     "LETTER_NOTE",
     "REAL_ORDERINGS",
     "RECOMMENDED",
     "AreaMap",
     "AreaPoint",
     "BoundaryCurve",
-    "GuidelinePoint",
     "angle_boundaries",
     "area_map",
     "arrival_angles",
@@ -55,11 +51,8 @@ __all__ = [
     "boundary_c",
     "boundary_d",
     "boundary_e",
-    "certified_k_sweep",
     "classify_area",
     "classify_grid",
-    "guideline_gains",
-    "k_sweep_values",
     "line_boundaries",
     "meeting_point",
     "representative_points",
@@ -128,12 +121,10 @@ def _check_gains(robot: Robot, f1: float, f2: float) -> tuple[float, float]:
 
 def _poles_zeros(robot: Robot, f1: float, f2: float) -> tuple[float, float, float, complex,
                                                                 complex]:
-    r = math.sqrt(robot.Mgl / robot.J)
-    disc = f2 * f2 - 4.0 * robot.J1 * (f1 - robot.Mgl)
-    root = complex(0.0, math.sqrt(-disc)) if disc < 0 else complex(math.sqrt(disc), 0.0)
-    z1 = (-f2 + root) / (2.0 * robot.J1)
-    z2 = (-f2 - root) / (2.0 * robot.J1)
-    return r, -r, -f1 / f2, z1, z2
+    """Eq. 22 poles and Eq. 23 zeros from the model (``synth.model.plant``)."""
+    p1, p2, p3 = (float(v) for v in compliance_mode_poles_grid(robot, f1, f2))
+    z1, z2 = (complex(v) for v in rigid_mode_zeros_grid(robot, f1, f2))
+    return p1, p2, p3, z1, z2
 
 
 def _angle(w: complex) -> float:
@@ -303,24 +294,24 @@ def classify_grid(robot: Robot, f1: np.ndarray, f2: np.ndarray) -> np.ndarray:
         ``-2`` for an ordering without a letter.
     """
     f1, f2 = np.broadcast_arrays(np.asarray(f1, float), np.asarray(f2, float))
-    J, J1, Mgl = robot.J, robot.J1, robot.Mgl
-    r = math.sqrt(Mgl / J)
+    Mgl = robot.Mgl
     codes = np.full(f1.shape, OUTSIDE, dtype=int)
     inside = (f1 > Mgl) & (f2 > 0.0)
     safe_f2 = np.where(f2 > 0.0, f2, 1.0)
-    disc = f2 * f2 - 4.0 * J1 * (f1 - Mgl)
-    cplx = inside & (disc < 0.0)
+    zeros = rigid_mode_zeros_grid(robot, f1, safe_f2)
+    poles = compliance_mode_poles_grid(robot, f1, safe_f2)
+    z1 = zeros[..., 0]
+    cplx = inside & (z1.imag != 0.0)
     real = inside & ~cplx
-    sq = np.sqrt(np.abs(disc))
-    z1 = (-f2 + 1j * sq) / (2.0 * J1)
-    dz = (f2 * z1 + f1) * (J * z1 * z1 - Mgl)
+    D, _ = zero_dynamics_coefficients_affine(Mgl, robot.J, robot.J1, f1, safe_f2)
+    dz = ((D[0] * z1 + D[1]) * z1 + D[2]) * z1 + D[3]
     alpha = 90.0 + np.degrees(np.angle(dz))
     alpha = np.where(alpha <= -90.0, alpha + 360.0, alpha)
     alpha = np.where(alpha > 270.0, alpha - 360.0, alpha)
     quadrant = np.clip(((alpha + 90.0) // 90.0).astype(int), 0, 3)
     codes[cplx] = quadrant[cplx]
-    vals = np.stack([(-f2 + sq) / (2 * J1), (-f2 - sq) / (2 * J1),
-                     np.full(f1.shape, -r), -f1 / safe_f2], axis=-1)
+    vals = np.stack([zeros[..., 0].real, zeros[..., 1].real, poles[..., 1], poles[..., 2]],
+                    axis=-1)
     names = ("z1", "z2", "p2", "p3")
     perm = np.argsort(vals, axis=-1, kind="stable")
     key = perm[..., 0] * 64 + perm[..., 1] * 16 + perm[..., 2] * 4 + perm[..., 3]
@@ -761,212 +752,3 @@ def representative_points(robot: Robot, *, n: int = 300) -> dict[str, AreaPoint]
     return {name: classify_area(robot, best[name][1], best[name][2])
             for name in _CODES if name in best}
 
-
-def _sampled_robust_rates(robot: Robot, f1: np.ndarray, f2: np.ndarray, k: np.ndarray,
-                          K: np.ndarray) -> np.ndarray:
-    """Worst decay rate over the sampled K for each (f1, f2, k) (broadcast), 1/s."""
-    f1, f2, k = np.broadcast_arrays(f1, f2, k)
-    J, J1, Mgl = robot.J, robot.J1, robot.Mgl
-    Kb = K.reshape((1,) * f1.ndim + (-1,))
-    f1b, f2b, kb = f1[..., None], f2[..., None], k[..., None]
-    w2 = (Kb - Mgl) / J
-    c3 = np.broadcast_to(kb * f2b, np.broadcast_shapes(kb.shape, Kb.shape))
-    c2 = w2 + kb * f1b + kb * J1 * Kb / J
-    c1 = kb * f2b * w2
-    c0 = kb * (f1b * (Kb - Mgl) - Mgl * Kb) / J
-    comp = np.zeros((*c2.shape, 4, 4))
-    comp[..., 0, 0] = -c3
-    comp[..., 0, 1] = -c2
-    comp[..., 0, 2] = -c1
-    comp[..., 0, 3] = -c0
-    comp[..., 1, 0] = comp[..., 2, 1] = comp[..., 3, 2] = 1.0
-    rates = -np.max(np.linalg.eigvals(comp).real, axis=-1)
-    return rates.min(axis=-1)
-
-
-@dataclass(frozen=True, slots=True)
-class GuidelinePoint:
-    """Gains built by the paper's rules in one recommended area, with their certificate.
-
-    Parameters
-    ----------
-    area : str
-        The recommended area (``"A4"``, ``"B"``, ``"D"`` or ``"F"``).
-    gains : Gains or None
-        The gains, or None when no point of the area meets Eq. 20 and the gain bounds.
-    point : AreaPoint or None
-        Area data of ``(gains.f1, gains.f2)``.
-    certificate : IntervalCertificate or None
-        Exact certificate of ``gains`` over the problem's interval.
-    zero_dynamics : ZeroDynamicsCheck or None
-        Eq. 20 and Eq. 30 for ``gains``.
-    k_rule : str
-        How k was chosen, in words.
-    k_sweep : numpy.ndarray
-        ZMP gains tried for the chosen (f1, f2), rad/(N m s^2).
-    k_rates : numpy.ndarray
-        Certified robust decay rate at each ``k_sweep`` value, 1/s.
-    note : str
-        Why the row is empty, or ``""``.
-    """
-
-    area: str
-    gains: Gains | None
-    point: AreaPoint | None
-    certificate: IntervalCertificate | None
-    zero_dynamics: ZeroDynamicsCheck | None
-    k_rule: str
-    k_sweep: np.ndarray
-    k_rates: np.ndarray
-    note: str
-
-    def __post_init__(self) -> None:
-        if self.area not in RECOMMENDED:
-            raise ParameterError(f"guideline area must be one of {sorted(RECOMMENDED)}.")
-        for name in ("k_sweep", "k_rates"):
-            arr = np.array(getattr(self, name), dtype=float)
-            arr.setflags(write=False)
-            object.__setattr__(self, name, arr)
-        if self.k_sweep.shape != self.k_rates.shape:
-            raise ParameterError("k_sweep and k_rates must have the same shape.")
-
-
-GUIDELINE_RTOL = 0.01
-"""Without a k bound, k is the smallest swept value within this fraction of the best rate."""
-
-
-def k_sweep_values(problem: Problem, *, n: int = 31) -> np.ndarray:
-    """ZMP gains to sweep for a problem: ``k_ref 10^[-2, 3]`` within the problem's k bounds.
-
-    Parameters
-    ----------
-    problem : Problem
-        The problem; ``k_ref`` is the single-K optimum at ``K_min``
-        (:func:`synth.analysis.decay.nominal_optimum`).
-    n : int, optional
-        Number of log-spaced values before clipping (default 31).
-
-    Returns
-    -------
-    numpy.ndarray
-        Increasing k values, rad/(N m s^2); ``k_max`` is included when it is finite.
-    """
-    b = problem.bounds
-    k_ref = nominal_optimum(problem.robot, problem.interval.K_min).k
-    ks = k_ref * np.logspace(-2.0, 3.0, n)
-    ks = ks[(ks >= b.k_min) & (ks <= b.k_max) & (ks > 0.0)]
-    if math.isfinite(b.k_max):
-        ks = np.append(ks, b.k_max)
-    return np.unique(ks)
-
-
-def certified_k_sweep(problem: Problem, f1: float, f2: float, k: np.ndarray) -> np.ndarray:
-    """Certified robust decay rate over the problem's interval at each k, 1/s.
-
-    Parameters
-    ----------
-    problem : Problem
-        The problem (robot and stiffness interval).
-    f1 : float
-        Angle gain, N m/rad.
-    f2 : float
-        Rate gain, N m s/rad.
-    k : array_like
-        ZMP gains, rad/(N m s^2).
-
-    Returns
-    -------
-    numpy.ndarray
-        ``certify_interval(...).decay_rate`` for each k.
-    """
-    return np.array([certify_interval(problem.robot, Gains(f1, f2, float(ki)),
-                                      problem.interval).decay_rate for ki in np.asarray(k)])
-
-
-def guideline_gains(
-    problem: Problem, *, areas: Sequence[str] = ("A4", "B", "D", "F"), n: int = 160
-) -> tuple[GuidelinePoint, ...]:
-    """Gains in each recommended area, chosen by the paper's rules, each certified.
-
-    The rules: (f1, f2) in the area, with stable zero dynamics on the whole interval (Eq. 20
-    at ``K_min``) and inside the problem's gain bounds; k as big as possible. The text does
-    not pick one point of an area, so among the grid points of the area (grids of
-    :func:`area_map` and a fine grid near :func:`meeting_point`, ``n`` per axis) we take the
-    one with the best sampled robust decay rate: the most favourable reading of the rules.
-    Then k: ``k_max`` when the problem bounds k; otherwise the smallest k of
-    :func:`k_sweep_values` whose certified rate is within :data:`GUIDELINE_RTOL` of the best
-    certified rate on the sweep (beyond it, a larger k does not pay).
-
-    Parameters
-    ----------
-    problem : Problem
-        Robot, stiffness interval and gain bounds.
-    areas : sequence of str, optional
-        Recommended areas to build (default all four).
-    n : int, optional
-        Grid size per axis for the candidate points (default 160).
-
-    Returns
-    -------
-    tuple of GuidelinePoint
-        One per area, in the order given.
-    """
-    robot, iv, b = problem.robot, problem.interval, problem.bounds
-    f1_min = eq20_f1_bound(robot, iv.K_min) * (1.0 + 1e-9)
-    grids = [area_map(robot, n=n), area_map(robot, kind="sheared", n=n)]
-    f2_star, f1_star = meeting_point(robot)
-    if f1_min < 1.02 * f1_star:
-        # B and F reach above the Eq. 20 bound only in thin wedges near the meeting point.
-        lo = 0.8 * math.sqrt(robot.J1 / robot.J)
-        grids.append(area_map(robot, f2=f2_star * np.linspace(lo, 1.1, n),
-                              y=np.linspace(f1_min, 1.02 * f1_star, n)))
-    ks = k_sweep_values(problem)
-    bounded = math.isfinite(b.k_max)
-    K_samples = np.unique(np.concatenate([np.geomspace(iv.K_min, iv.K_max, 40),
-                                          [iv.K_min, iv.K_max]]))
-    rule = ("k = k_max, the bound of the problem" if bounded else
-            f"smallest swept k within {100 * GUIDELINE_RTOL:g} % of the best certified rate "
-            "(a larger k does not pay)")
-    out = []
-    for area in areas:
-        if area not in RECOMMENDED:
-            raise ParameterError(f"{area!r} is not a recommended area ({sorted(RECOMMENDED)}).")
-        code = _CODE[area]
-        f1s, f2s = [], []
-        for g in grids:
-            f2g = np.broadcast_to(g.f2[None, :], g.codes.shape)
-            ok = ((g.codes == code) & (g.f1 > f1_min) & (g.f1 >= b.f1_min) & (g.f1 <= b.f1_max)
-                  & (f2g >= b.f2_min) & (f2g <= b.f2_max))
-            f1s.append(g.f1[ok])
-            f2s.append(f2g[ok])
-        f1c, f2c = np.concatenate(f1s), np.concatenate(f2s)
-        if f1c.size == 0:
-            out.append(GuidelinePoint(
-                area, None, None, None, None, rule, np.empty(0), np.empty(0),
-                f"no grid point of area {area} has f1 above the Eq. 20 bound "
-                f"{f1_min:.6g} N m/rad at K_min within the gain bounds"))
-            continue
-        if f1c.size > 2000:
-            idx = np.linspace(0, f1c.size - 1, 2000).astype(int)
-            f1c, f2c = f1c[idx], f2c[idx]
-        k_try = np.array([b.k_max]) if bounded else ks
-        coarse = _sampled_robust_rates(robot, f1c[:, None], f2c[:, None], k_try[None, ::5],
-                                       K_samples[::6]).max(axis=1)
-        top = np.argsort(-coarse, kind="stable")[:24]
-        f1c, f2c = f1c[top], f2c[top]
-        score = _sampled_robust_rates(robot, f1c[:, None], f2c[:, None], k_try[None, :],
-                                      K_samples).max(axis=1)
-        best = int(np.argmax(score))
-        f1, f2 = float(f1c[best]), float(f2c[best])
-        rates = certified_k_sweep(problem, f1, f2, ks)
-        if bounded:
-            k = float(b.k_max)
-        else:
-            top = float(rates.max())
-            k = float(ks[np.nonzero(rates >= top - GUIDELINE_RTOL * abs(top))[0][0]])
-        gains = Gains(f1, f2, k)
-        out.append(GuidelinePoint(
-            area, gains, classify_area(robot, f1, f2),
-            certify_interval(robot, gains, iv), check_zero_dynamics(robot, gains, iv),
-            rule, ks, rates, ""))
-    return tuple(out)

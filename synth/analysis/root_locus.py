@@ -26,7 +26,12 @@ from synth.analysis.conditions import eq30_K_boundary
 from synth.analysis.decay import nominal_optimum
 from synth.errors import ParameterError
 from synth.model.parameters import Robot, as_real
-from synth.model.plant import open_loop_poles
+from synth.model.plant import compliance_mode_poles_grid, open_loop_poles, rigid_mode_zeros_grid
+from synth.model.polynomials import (
+    closed_loop_coefficients,
+    zero_dynamics_coefficients,
+    zero_dynamics_coefficients_affine,
+)
 
 __all__ = ["LocusMark", "RootLocus", "closed_loop_locus", "zero_dynamics_locus"]
 
@@ -211,18 +216,17 @@ def zero_dynamics_locus(robot: Robot, f1: float, f2: float, *, n: int = 400) -> 
     n = _positive_int("n", n)
     if f2 <= 0.0:
         raise ParameterError(f"the zero-dynamics locus needs f2 > 0 N m s/rad, got {f2!r}.")
-    J, J1, Mgl = robot.J, robot.J1, robot.Mgl
-    num = np.array([J1, f2, f1 - Mgl])
-    den = np.array([f2 * J, f1 * J, -f2 * Mgl, -f1 * Mgl])
+    Mgl = robot.Mgl
+    den_c, num_c = zero_dynamics_coefficients_affine(Mgl, robot.J, robot.J1, f1, f2)
+    num = np.array(num_c[1:], float)
+    den = np.array(den_c, float)
     K_b = eq30_K_boundary(robot, f1)
     extra = Mgl * np.logspace(-8.0, 10.0, n)
     if math.isfinite(K_b):
         extra = np.append(extra, K_b)
     gains, loci = _trace(num, den, extra)
-    r = math.sqrt(Mgl / J)
-    poles = np.array([r, -r, -f1 / f2], complex)
-    disc = complex(f2 * f2 - 4.0 * J1 * (f1 - Mgl))
-    zeros = np.array([(-f2 + np.sqrt(disc)) / (2 * J1), (-f2 - np.sqrt(disc)) / (2 * J1)])
+    poles = compliance_mode_poles_grid(robot, f1, f2).astype(complex)
+    zeros = rigid_mode_zeros_grid(robot, f1, f2)
     marks = []
     if math.isfinite(K_b):
         marks.append(LocusMark("eq30", f"Eq. 30: K = {K_b:.6g} N m/rad", K_b,
@@ -264,10 +268,11 @@ def closed_loop_locus(
     n = _positive_int("n", n)
     if K <= 0.0:
         raise ParameterError(f"K must be positive (N m/rad), got {K!r}.")
-    J, J1, Mgl = robot.J, robot.J1, robot.Mgl
-    w2 = (K - Mgl) / J
-    den = np.array([1.0, 0.0, w2, 0.0, 0.0])
-    num = np.array([f2 * J, f1 * J + J1 * K, f2 * (K - Mgl), f1 * (K - Mgl) - Mgl * K]) / J
+    J, Mgl = robot.J, robot.Mgl
+    # Eq. 31 = (s^4 + w2 s^2) + k (zero-dynamics cubic, Eq. 19) / J: the k = 0 polynomial and
+    # the k-slope, both from synth.model.
+    den = np.array([1.0, *closed_loop_coefficients(Mgl, J, robot.J1, 0.0, 0.0, 0.0, K)])
+    num = np.array(zero_dynamics_coefficients(Mgl, J, robot.J1, f1, f2, K), float) / J
     if num[0] == 0.0:
         raise ParameterError("closed_loop_locus needs f2 != 0 (the zero dynamics are cubic).")
     k_ref = nominal_optimum(robot, K).k if K > Mgl else 1.0 / Mgl

@@ -15,9 +15,14 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from synth.model.parameters import Gains, Robot
-from synth.model.polynomials import closed_loop_coefficients, zero_dynamics_coefficients
+from synth.model.polynomials import (
+    closed_loop_coefficients,
+    zero_dynamics_coefficients,
+    zero_dynamics_coefficients_affine,
+)
 
 if TYPE_CHECKING:
     import control
@@ -27,11 +32,13 @@ __all__ = [
     "closed_loop_polynomial",
     "closed_loop_ss",
     "compliance_mode_poles",
+    "compliance_mode_poles_grid",
     "open_loop_matrices",
     "open_loop_poles",
     "open_loop_ss",
     "output_matrix",
     "rigid_mode_zeros",
+    "rigid_mode_zeros_grid",
     "zero_dynamics_polynomial",
 ]
 
@@ -161,8 +168,7 @@ def compliance_mode_poles(robot: Robot, gains: Gains) -> np.ndarray:
     numpy.ndarray
         ``[p1, p2, p3] = [+sqrt(Mgl/J), -sqrt(Mgl/J), -f1/f2]``, 1/s.
     """
-    r = np.sqrt(robot.Mgl / robot.J)
-    return np.array([r, -r, -gains.f1 / gains.f2])
+    return compliance_mode_poles_grid(robot, gains.f1, gains.f2)
 
 
 def rigid_mode_zeros(robot: Robot, gains: Gains) -> np.ndarray:
@@ -180,11 +186,54 @@ def rigid_mode_zeros(robot: Robot, gains: Gains) -> np.ndarray:
     numpy.ndarray
         ``[z1, z2]`` (complex), with ``z1`` the one with the larger real part, then larger imag.
     """
-    disc = complex(gains.f2**2 - 4.0 * robot.J1 * (gains.f1 - robot.Mgl))
-    root = np.sqrt(disc)
-    z1 = (-gains.f2 + root) / (2.0 * robot.J1)
-    z2 = (-gains.f2 - root) / (2.0 * robot.J1)
-    return np.array([z1, z2])
+    return rigid_mode_zeros_grid(robot, gains.f1, gains.f2)
+
+
+def compliance_mode_poles_grid(robot: Robot, f1: ArrayLike, f2: ArrayLike) -> np.ndarray:
+    """:func:`compliance_mode_poles` for arrays of gains (broadcast), the roots of D in Eq. 21.
+
+    Parameters
+    ----------
+    robot : Robot
+        Robot parameters.
+    f1 : array_like
+        Angle gains, N m/rad.
+    f2 : array_like
+        Rate gains, N m s/rad; nonzero.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(..., 3)``: ``p1 = +sqrt(Mgl/J)``, ``p2 = -sqrt(Mgl/J)``, ``p3 = -f1/f2``, 1/s.
+    """
+    f1, f2 = np.broadcast_arrays(np.asarray(f1, float), np.asarray(f2, float))
+    # D(s) = (f2 s + f1)(J s^2 - Mgl): the factors of zero_dynamics_coefficients_affine's D.
+    r = np.sqrt(robot.Mgl / robot.J)
+    return np.stack([np.full(f1.shape, r), np.full(f1.shape, -r), -f1 / f2], axis=-1)
+
+
+def rigid_mode_zeros_grid(robot: Robot, f1: ArrayLike, f2: ArrayLike) -> np.ndarray:
+    """:func:`rigid_mode_zeros` for arrays of gains (broadcast), the roots of N in Eq. 21.
+
+    Parameters
+    ----------
+    robot : Robot
+        Robot parameters.
+    f1 : array_like
+        Angle gains, N m/rad.
+    f2 : array_like
+        Rate gains, N m s/rad.
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex, shape ``(..., 2)``: ``z1`` (larger real part; for a complex pair the one with
+        positive imaginary part), then ``z2``, 1/s.
+    """
+    f1, f2 = np.broadcast_arrays(np.asarray(f1, float), np.asarray(f2, float))
+    _, (_, a, b, c) = zero_dynamics_coefficients_affine(robot.Mgl, robot.J, robot.J1, f1, f2)
+    root = np.sqrt((b * b - 4.0 * a * c).astype(complex))
+    return np.stack([(-b + root) / (2.0 * a), (-b - root) / (2.0 * a)], axis=-1)
 
 
 def open_loop_poles(robot: Robot, K: float) -> np.ndarray:

@@ -24,6 +24,7 @@ __all__ = [
     "hurwitz_minor",
     "shift_coefficients",
     "zero_dynamics_coefficients",
+    "zero_dynamics_coefficients_affine",
 ]
 
 T = TypeVar("T")
@@ -151,3 +152,26 @@ def zero_dynamics_coefficients(
         Four coefficients, highest power first.
     """
     return (f2 * J, f1 * J + J1 * K, f2 * (K - Mgl), f1 * (K - Mgl) - Mgl * K)
+
+
+def zero_dynamics_coefficients_affine(
+    Mgl: Any, J: Any, J1: Any, f1: Any, f2: Any
+) -> tuple[tuple[Any, Any, Any, Any], tuple[Any, Any, Any, Any]]:
+    """The zero-dynamics cubic (Eq. 19) as ``D(s) + K N(s)``, the root-locus form of Eq. 21.
+
+    ``D(s) = (f2 s + f1)(J s^2 - Mgl)`` (roots Eq. 22) and ``N(s) = J1 s^2 + f2 s + f1 - Mgl``
+    (roots Eq. 23); :func:`zero_dynamics_coefficients` equals ``D + K N`` term by term.
+
+    Parameters
+    ----------
+    Mgl, J, J1, f1, f2 : number
+        As in :func:`zero_dynamics_coefficients`.
+
+    Returns
+    -------
+    D, N : tuple
+        Each four coefficients, highest power first; the leading one of N is zero.
+    """
+    D = (f2 * J, f1 * J, -f2 * Mgl, -f1 * Mgl)
+    N = (f2 * 0, J1, f2, f1 - Mgl)
+    return D, N

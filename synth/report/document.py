@@ -24,13 +24,11 @@ from synth.analysis.areas import (
     REAL_ORDERINGS,
     RECOMMENDED,
     AreaPoint,
-    GuidelinePoint,
-    certified_k_sweep,
     classify_area,
-    guideline_gains,
     representative_points,
 )
 from synth.analysis.decay import nominal_optimum
+from synth.analysis.guidelines import GuidelinePoint, certified_k_sweep, guideline_gains
 from synth.errors import ParameterError
 from synth.model.parameters import Gains
 from synth.problem import Problem

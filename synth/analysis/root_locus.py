@@ -165,23 +165,53 @@ class RootLocus:
         return None
 
 
-_MAX_DEFAULT = 400
-"""At most this many of python-control's default gains are kept (it can pick thousands)."""
+_REFINE_PASSES = 4
+"""Passes of gain refinement where the roots jump (each halves the worst steps)."""
+
+
+def _roots(numerator: np.ndarray, denominator: np.ndarray, gains: np.ndarray) -> np.ndarray:
+    """Roots of ``D + g N`` for each gain (companion-matrix eigenvalues), shape (n, deg D)."""
+    num = np.concatenate([np.zeros(denominator.size - numerator.size), numerator])
+    poly = denominator[None, :] + gains[:, None] * num[None, :]
+    deg = denominator.size - 1
+    comp = np.zeros((gains.size, deg, deg))
+    comp[:, 0, :] = -poly[:, 1:] / poly[:, :1]
+    comp[:, np.arange(1, deg), np.arange(deg - 1)] = 1.0
+    return np.linalg.eigvals(comp)
+
+
+def _sort_branches(loci: np.ndarray) -> np.ndarray:
+    """Reorder each row's roots to continue the previous row's (nearest assignment)."""
+    import itertools
+
+    n, deg = loci.shape
+    perms = np.array(list(itertools.permutations(range(deg))))
+    out = loci.copy()
+    for i in range(1, n):
+        cost = np.abs(out[i][perms] - out[i - 1][None, :]).sum(axis=1)
+        out[i] = out[i][perms[int(np.argmin(cost))]]
+    return out
 
 
 def _trace(numerator: np.ndarray, denominator: np.ndarray, extra: np.ndarray
            ) -> tuple[np.ndarray, np.ndarray]:
-    """python-control's default gains merged with ``extra``, and the sorted loci."""
-    import control
+    """Gains ``extra``, refined where the roots jump, and the loci sorted into branches.
 
-    sys = control.tf(numerator, denominator)
-    default = np.asarray(control.root_locus_map(sys).gains, float)
-    if default.size > _MAX_DEFAULT:
-        default = default[np.linspace(0, default.size - 1, _MAX_DEFAULT).astype(int)]
-    gains = np.unique(np.concatenate([default, extra]))
-    gains = gains[gains > 0.0]
-    data = control.root_locus_map(sys, gains=gains)
-    return np.asarray(data.gains, float), np.asarray(data.loci, complex)
+    The same computation as python-control's ``root_locus_map`` (roots of ``D + g N`` for each
+    gain, branches sorted for continuity), vectorised: a report draws 14 loci.
+    """
+    gains = np.unique(extra[extra > 0.0])
+    for _ in range(_REFINE_PASSES):
+        loci = _sort_branches(_roots(numerator, denominator, gains))
+        scale = np.maximum(np.abs(loci[:-1]), np.abs(loci[1:])).max(axis=1)
+        jump = np.abs(np.diff(loci, axis=0)).max(axis=1)
+        bad = np.nonzero(jump > 0.05 * np.minimum(scale, np.median(np.abs(loci)) * 4 + 1e-12))[0]
+        if bad.size == 0:
+            break
+        mids = np.sqrt(gains[bad] * gains[bad + 1])
+        gains = np.unique(np.concatenate([gains, mids]))
+    loci = _sort_branches(_roots(numerator, denominator, gains))
+    return gains, loci
 
 
 def _positive_int(name: str, n: int) -> int:

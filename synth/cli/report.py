@@ -45,18 +45,10 @@ def run(args: argparse.Namespace) -> int:
         0 when the report was written.
     """
     from synth.problem import load_problem
-    from synth.report.document import build_report
+    from synth.report.document import build_report, check_report
 
     problem = load_problem(args.problem)
-    if problem.uncertainty is not None:
-        from synth.errors import ParameterError
-
-        raise ParameterError(
-            f"{args.problem}: the report analyses the stiffness interval of one robot, but this "
-            "problem has an [uncertainty] table, and a report would silently show only the box "
-            "centre. Use `synth run` for the box synthesis and its certificate, or remove "
-            "[uncertainty] to report on the nominal robot."
-        )
+    check_report(problem, args.out)  # refused tables and an unusable folder: before any work
     studies = args.study or []
     argv = [args.problem, "--out", args.out]
     for d in studies:
@@ -99,9 +91,11 @@ def study_section(study_dir: Path, out_dir: Path) -> ReportSection:
             f"--study {str(study_dir)!r} is not a study results folder (no study.json or "
             "parts/). Give the --out folder of a `synth study` run."
         )
+    from synth.report.document import prepare_output_dir
+
     name = summarize_dir(study_dir).name
     markdown, _, figures = study_report_section(study_dir, embed=False, heading=False)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    prepare_output_dir(out_dir)
     images = []
     for fig in figures:
         target = f"study_{name}_{fig.name}"

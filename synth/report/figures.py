@@ -12,7 +12,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -45,6 +45,7 @@ __all__ = [
     "area_map_data",
     "closed_loop_loci_data",
     "decay_vs_K_data",
+    "gain_colours",
     "plot_area_map",
     "plot_closed_loop_loci",
     "plot_decay_vs_K",
@@ -61,6 +62,29 @@ _OUTSIDE = "#ffffff"
 _LINE_STYLE = {"a": ("black", "-"), "b": ("#08519c", "-"), "c": ("#a50f15", "--"),
                "d": ("#54278f", "-."), "e": ("#006d2c", ":")}
 _ANGLE_COLOUR = "#525252"
+_GAIN_PALETTE = {"synthesized": "#000000", "guideline A4": "#009E73", "guideline B": "#E69F00",
+                 "guideline D": "#0072B2", "guideline F": "#CC79A7"}
+_EXTRA_PALETTE = ("#56B4E9", "#D55E00", "#F0E442", "#999999")
+_STAR = "#FFD700"
+
+
+def gain_colours(labels: Sequence[str]) -> dict[str, str]:
+    """One colour per set of gains, the same in every figure (Okabe-Ito, colour-blind safe).
+
+    Parameters
+    ----------
+    labels : sequence of str
+        ``"synthesized"``, ``"guideline A4"``, ...
+
+    Returns
+    -------
+    dict
+        Label -> matplotlib colour.
+    """
+    out, extra = {}, iter(_EXTRA_PALETTE * (1 + len(labels)))
+    for label in labels:
+        out[label] = _GAIN_PALETTE.get(label) or next(extra)
+    return out
 
 
 def _new_figure(width: float, height: float) -> Figure:
@@ -224,10 +248,19 @@ def _draw_curves(ax: Axes, data: AreaMapData, *, sheared: bool, legend: bool) ->
 
 
 def _label(ax: Axes, name: str, x: float, y: float) -> None:
+    """Area label at (x, y); one too close to an edge is moved inside, with an arrow."""
     text = f"{name}*" if name in RECOMMENDED else name
-    ax.text(x, y, text, ha="center", va="center", fontsize=9, weight="bold",
-            bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.75},
-            gid=f"area:{name}")
+    box = {"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8}
+    u, v = ax.transAxes.inverted().transform(ax.transData.transform((x, y)))
+    uu, vv = min(max(u, 0.05), 0.95), min(max(v, 0.06), 0.94)
+    if (uu, vv) == (u, v):
+        ax.text(x, y, text, ha="center", va="center", fontsize=9, weight="bold", bbox=box,
+                gid=f"area:{name}")
+        return
+    ax.annotate(text, (x, y), xytext=(uu, vv + (0.04 if v < 0.5 else -0.04)),
+                textcoords="axes fraction", ha="center", va="center", fontsize=9,
+                weight="bold", bbox=box, gid=f"area:{name}",
+                arrowprops={"arrowstyle": "-", "color": "#333333", "lw": 0.8})
 
 
 def _inside(grid: AreaMap, x: float, y: float) -> bool:
@@ -235,12 +268,73 @@ def _inside(grid: AreaMap, x: float, y: float) -> bool:
             and min(grid.y[0], grid.y[-1]) <= y <= max(grid.y[0], grid.y[-1]))
 
 
+def _shade_unstable(ax: Axes, data: AreaMapData, *, sheared: bool) -> None:
+    """Hatch the side of the finite-K line a where the zero dynamics are unstable (Eq. 24)."""
+    for c in data.lines:
+        if not c.name.startswith("a("):
+            continue
+        y = _curve_y(c, data, sheared)
+        bottom = np.full(y.shape, ax.get_ylim()[0])
+        ax.fill_between(c.f2, bottom, y, facecolor="none", edgecolor="#8c8c8c", hatch="//",
+                        lw=0.0, zorder=1.5, alpha=0.7, gid=f"unstable:{c.name}",
+                        label=(f"unstable zero dynamics at K = {float(c.name[4:-1]):g} "
+                               "(below line a, Eq. 24)") if not sheared else None)
+        break
+
+
+def _label_lines(ax: Axes, data: AreaMapData, *, sheared: bool) -> None:
+    """Write each boundary's letter on the plot, at a visible point of the curve."""
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    logx = ax.get_xscale() == "log"
+    spots = {"a": 0.93, "b": 0.62, "c": 0.9, "d": 0.8, "e": 0.97}
+    for c in data.lines:
+        letter = c.name[0]
+        y = _curve_y(c, data, sheared)
+        ok = np.isfinite(y) & (c.f2 > x0) & (c.f2 < x1) & (y > y0) & (y < y1)
+        if not ok.any():
+            continue
+        xs, ys = c.f2[ok], y[ok]
+        target = spots.get(letter, 0.8)
+        if c.name.startswith("a("):
+            target = 0.08
+        xt = (x0 * (x1 / x0) ** target) if logx else x0 + target * (x1 - x0)
+        i = int(np.argmin(np.abs((np.log(xs) if logx else xs) - (np.log(xt) if logx else xt))))
+        lo, hi = int(0.1 * (xs.size - 1)), int(0.9 * (xs.size - 1))
+        i = min(max(i, lo), hi)
+        colour, _ = _LINE_STYLE[letter]
+        text = letter
+        if c.name.startswith("a("):
+            colour, text = "#e6550d", f"a (K = {c.name[4:-1]})"
+        v = ax.transAxes.inverted().transform(ax.transData.transform((xs[i], ys[i])))[1]
+        ax.annotate(text, (xs[i], ys[i]), xytext=(3, 3 if v < 0.9 else -14),
+                    textcoords="offset points",
+                    fontsize=10, weight="bold", color=colour, gid=f"line:{c.name}",
+                    bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": colour,
+                          "lw": 0.6, "alpha": 0.85})
+
+
+def _draw_marks(ax: Axes, data: AreaMapData, *, sheared: bool, scale: float = 1.0,
+                legend: bool = False) -> None:
+    """Gain marks; the synthesized star last and on top, so that no marker hides it."""
+    r = math.sqrt(data.robot.Mgl / data.robot.J)
+    marks = sorted(data.marks, key=lambda m: m.marker == "*")
+    for m in marks:
+        star = m.marker == "*"
+        y = m.f1 - r * m.f2 if sheared else m.f1
+        ax.plot([m.f2], [y], marker=m.marker, color=_STAR if star else m.colour,
+                ms=(17 if star else 10) * scale, ls="none", mec="black",
+                mew=(1.2 if star else 0.9) * scale, label=m.label if legend else None,
+                gid=f"mark:{m.label}", zorder=7 if star else 6, alpha=1.0 if star else 0.9)
+
+
 def plot_area_map(data: AreaMapData) -> Figure:
     """Draw the Fig. 6 map: areas filled and labelled, boundaries a-e and the A1-A4 curves.
 
     The left panel is the whole map on log axes. The right panel zooms on the meeting point of
     b, c, d and e in sheared coordinates (height ``f1 - sqrt(Mgl/J) f2`` above line c), where
-    the thin areas C, E and F become readable. Recommended areas carry a star.
+    the thin areas C, E and F become readable. Recommended areas carry a star; the side of
+    line a at a finite K where the zero dynamics are unstable is hatched; each line carries its
+    letter. One legend below both panels serves both.
 
     Parameters
     ----------
@@ -250,10 +344,10 @@ def plot_area_map(data: AreaMapData) -> Figure:
     Returns
     -------
     matplotlib.figure.Figure
-        Two axes; each boundary line has ``gid`` ``"boundary:<name>"`` and each area label
-        ``gid`` ``"area:<name>"``.
+        Two axes; each boundary line has ``gid`` ``"boundary:<name>"``, each area label
+        ``gid`` ``"area:<name>"`` and each line letter ``gid`` ``"line:<name>"``.
     """
-    fig = _new_figure(13.0, 5.8)
+    fig = _new_figure(13.0, 6.8)
     ax_full, ax_zoom = fig.subplots(1, 2, width_ratios=(1.15, 1.0))
     _fill(ax_full, data.full)
     _draw_curves(ax_full, data, sheared=False, legend=True)
@@ -271,6 +365,8 @@ def plot_area_map(data: AreaMapData) -> Figure:
     ax_zoom.set_xlabel("f2  [N m s/rad]")
     ax_zoom.set_ylabel("f1 - sqrt(Mgl/J) f2  [N m/rad]  (height above line c)")
     ax_zoom.set_title("Zoom where b, c, d and e meet (sheared axes)")
+    for ax, sheared in ((ax_full, False), (ax_zoom, True)):
+        _shade_unstable(ax, data, sheared=sheared)
     r = math.sqrt(data.robot.Mgl / data.robot.J)
     # Rectangle of the zoom window on the full map (its f1 extent).
     x0, x1 = data.zoom.f2[0], data.zoom.f2[-1]
@@ -290,13 +386,14 @@ def plot_area_map(data: AreaMapData) -> Figure:
     # Large areas also get a label on the full map far from the crowded corner.
     for name, (fx, fy) in _far_label_spots(data).items():
         _label(ax_full, name, fx, fy)
-    for m in data.marks:
-        for ax, y in ((ax_full, m.f1), (ax_zoom, m.f1 - r * m.f2)):
-            ax.plot([m.f2], [y], marker=m.marker, color=m.colour, ms=13 if m.marker == "*" else 9,
-                    ls="none", mec="black", mew=0.8, label=m.label if ax is ax_full else None,
-                    gid=f"mark:{m.label}", zorder=5)
+    _label_lines(ax_full, data, sheared=False)
+    _label_lines(ax_zoom, data, sheared=True)
+    _draw_marks(ax_full, data, sheared=False, legend=True)
+    _draw_marks(ax_zoom, data, sheared=True)
     _draw_inset(ax_zoom, data)
-    ax_full.legend(loc="upper left", fontsize=7.5, framealpha=0.9)
+    handles, labels = ax_full.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=4, fontsize=8,
+               framealpha=0.95)
     return fig
 
 
@@ -308,10 +405,7 @@ def _draw_inset(ax_zoom: Axes, data: AreaMapData) -> None:
     ax = ax_zoom.inset_axes((0.50, 0.035, 0.48, 0.42))
     _fill(ax, grid)
     _draw_curves(ax, data, sheared=True, legend=False)
-    r = math.sqrt(data.robot.Mgl / data.robot.J)
-    for m in data.marks:
-        ax.plot([m.f2], [m.f1 - r * m.f2], marker=m.marker, color=m.colour,
-                ms=10 if m.marker == "*" else 7, ls="none", mec="black", mew=0.6, zorder=5)
+    _draw_marks(ax, data, sheared=True, scale=0.75)
     for code in np.unique(grid.codes):
         if code < 0:
             continue
@@ -324,7 +418,7 @@ def _draw_inset(ax_zoom: Axes, data: AreaMapData) -> None:
                     ha="center", va="center", fontsize=7.5, weight="bold", gid=f"inset:{name}")
     ax.set_xlim(grid.f2[0], grid.f2[-1])
     ax.set_ylim(grid.y[0], grid.y[-1])
-    ax.tick_params(labelsize=6.5)
+    ax.tick_params(labelsize=7)
     ax_zoom.indicate_inset_zoom(ax, edgecolor="#333333")
 
 
@@ -371,49 +465,121 @@ def zero_dynamics_loci_data(
     return {name: zero_dynamics_locus(robot, p.f1, p.f2) for name, p in representatives.items()}
 
 
-def _view(points: np.ndarray, pad: float = 0.35) -> tuple[tuple[float, float],
-                                                           tuple[float, float]]:
-    re, im = points.real, points.imag
-    span = max(re.max() - re.min(), 2.0 * np.abs(im).max(), 1e-3)
-    cx = 0.5 * (re.max() + re.min())
-    half = 0.5 * span * (1.0 + 2.0 * pad)
-    y_half = max(0.6 * half, 1.15 * float(np.abs(im).max()))
-    return (cx - half, cx + half), (-y_half, y_half)
+def _view(ends: np.ndarray, loci: np.ndarray, extra: np.ndarray
+          ) -> tuple[tuple[float, float], tuple[float, float], np.ndarray]:
+    """Axis limits that show every finite end point and the locus branches between them.
+
+    A branch that leaves to infinity is shown only near the end points. An end point much
+    farther out than the rest (more than six times the second farthest, and than the median's
+    own size, from the median end) is left off scale and returned, to be annotated.
+    """
+    ends = np.asarray(ends, complex)
+    c = complex(float(np.median(ends.real)), 0.0)
+    d = np.abs(ends - c)
+    second = float(np.sort(d)[-2]) if d.size > 1 else 0.0
+    limit = 6.0 * max(second, 0.5 * abs(c), 1e-9)
+    core, off = ends[d <= limit], ends[d > limit]
+    extra = np.asarray(extra, complex)
+    core = np.concatenate([core, extra[np.abs(extra - c) <= limit]])
+    bx0, bx1 = float(core.real.min()), float(core.real.max())
+    by = float(np.abs(core.imag).max())
+    grow = 0.25 * max(bx1 - bx0, 2.0 * by, 1e-3)
+    pts = [core]
+    far = 20.0 * max(float(np.abs(core).max()), 1e-3)
+    for j in range(loci.shape[1]):
+        z = loci[:, j]
+        if abs(z[-1]) > far:  # the asymptote branch
+            z = z[(z.real >= bx0 - grow) & (z.real <= bx1 + grow)
+                  & (np.abs(z.imag) <= by + grow)]
+        pts.append(z)
+    pts = np.concatenate(pts)
+    x0, x1 = float(pts.real.min()), float(pts.real.max())
+    y_half = float(np.abs(pts.imag).max())
+    span = max(x1 - x0, 1e-3)
+    y_half = max(y_half, 0.2 * span, 1e-3)
+    if x1 - x0 < 0.5 * y_half:
+        mid = 0.5 * (x0 + x1)
+        x0, x1 = mid - 0.25 * y_half, mid + 0.25 * y_half
+    pad = 0.08 * (x1 - x0)
+    return (x0 - pad, x1 + pad), (-1.12 * y_half, 1.12 * y_half), off
 
 
-def _draw_locus(ax: Axes, locus: RootLocus, *, pole_label: str, zero_label: str,
-                inset: bool = False) -> None:
+def _arrows(ax: Axes, z: np.ndarray, colour: str, box: tuple[float, float, float, float],
+            *, at: Sequence[float] = (0.3, 0.7)) -> None:
+    """Arrowheads along one branch, pointing towards increasing gain."""
+    x0, x1, y0, y1 = box
+    inside = (z.real > x0) & (z.real < x1) & (z.imag > y0) & (z.imag < y1)
+    idx = np.nonzero(inside)[0]
+    if idx.size < 3:
+        return
+    seg = z[idx]
+    step = np.abs(np.diff(seg))
+    arc = np.concatenate([[0.0], np.cumsum(step)])
+    scale = max(x1 - x0, y1 - y0)
+    if arc[-1] < 0.03 * scale:
+        return
+    for f in at:
+        i = int(np.searchsorted(arc, f * arc[-1]))
+        j = int(np.searchsorted(arc, arc[i] + 0.02 * scale))
+        if j >= seg.size or i >= seg.size - 1:
+            continue
+        ax.annotate("", xy=(seg[j].real, seg[j].imag), xytext=(seg[i].real, seg[i].imag),
+                    arrowprops={"arrowstyle": "-|>", "color": colour, "lw": 1.3,
+                                "mutation_scale": 13, "shrinkA": 0, "shrinkB": 0},
+                    gid="arrow")
+
+
+_BRANCH_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd")
+
+
+def _draw_locus(ax: Axes, locus: RootLocus, *, inset: bool = False, ls: str = "-",
+                label_size: float = 9.0, near: float = 0.025) -> None:
     ends = np.concatenate([locus.poles, locus.zeros])
-    for m in locus.marks:
-        ends = np.concatenate([ends, m.roots[np.abs(m.roots) < 10 * np.abs(ends).max()]])
-    (x0, x1), (y0, y1) = _view(ends)
+    marked = np.concatenate([np.empty(0, complex), *(m.roots for m in locus.marks)])
+    (x0, x1), (y0, y1), off = _view(ends, locus.loci, marked)
     for j in range(locus.n_branches):
-        ax.plot(locus.loci[:, j].real, locus.loci[:, j].imag, lw=1.3, gid=f"branch:{j}")
-    ax.plot(locus.poles.real, locus.poles.imag, "x", color="black", ms=8, mew=1.6,
-            label=pole_label, gid="poles")
+        colour = _BRANCH_COLOURS[j % len(_BRANCH_COLOURS)]
+        ax.plot(locus.loci[:, j].real, locus.loci[:, j].imag, lw=1.4, ls=ls, color=colour,
+                gid=f"branch:{j}")
+        _arrows(ax, locus.loci[:, j], colour, (x0, x1, y0, y1))
+    ax.plot(locus.poles.real, locus.poles.imag, "x", color="black", ms=8, mew=1.6, gid="poles")
     ax.plot(locus.zeros.real, locus.zeros.imag, "o", mfc="none", color="black", ms=8, mew=1.4,
-            label=zero_label, gid="zeros")
+            gid="zeros")
     for m in locus.marks:
         marker = "^" if m.name == "eq30" else "D"
         ax.plot(m.roots.real, m.roots.imag, marker, color="#d62728", ms=6, ls="none",
-                label=m.label, gid=f"mark:{m.name}")
+                mec="black", mew=0.5, gid=f"mark:{m.name}", zorder=5)
     ax.axvline(0.0, color="#999999", lw=0.6)
     ax.axhline(0.0, color="#999999", lw=0.6)
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
-    ax.set_xlabel("Re s  [1/s]", fontsize=8)
-    ax.set_ylabel("Im s  [1/s]", fontsize=8)
-    ax.tick_params(labelsize=7)
+    for z in off:
+        left = z.real < x0
+        ax.annotate(f"{'<- ' if left else ''}off scale: {_short(z)}{'' if left else ' ->'}",
+                    (0.02 if left else 0.98, 0.5 + 0.45 * z.imag / (y1 - y0)),
+                    xycoords="axes fraction", ha="left" if left else "right", va="bottom",
+                    fontsize=label_size - 1, color="#333333", gid="offscale")
+    ax.set_xlabel("Re s  [1/s]", fontsize=label_size)
+    ax.set_ylabel("Im s  [1/s]", fontsize=label_size)
+    ax.tick_params(labelsize=label_size - 1)
     if inset:
-        box = _cluster(np.concatenate([locus.poles, locus.zeros]), x1 - x0)
+        pts = [locus.poles, locus.zeros] + [m.roots for m in locus.marks if m.name == "design"]
+        box = _cluster(np.concatenate(pts), x1 - x0, near=near)
         if box is not None:
-            _locus_inset(ax, locus, box)
+            _locus_inset(ax, locus, box, label_size=label_size)
 
 
-def _cluster(points: np.ndarray, span: float) -> tuple[float, float, float, float] | None:
-    """Bounding box of the largest group of end points closer than 2.5 % of the view, padded."""
+def _short(z: complex) -> str:
+    if abs(z.imag) < 1e-12 * max(1.0, abs(z.real)):
+        return f"{z.real:.4g}"
+    return f"{z.real:.4g} {'+' if z.imag >= 0 else '-'} {abs(z.imag):.4g}i"
+
+
+def _cluster(points: np.ndarray, span: float, *, near: float = 0.025
+             ) -> tuple[float, float, float, float] | None:
+    """Bounding box of the largest group of points closer than ``near`` of the view, padded."""
     pts = np.asarray(points, complex)
-    near = np.abs(pts[:, None] - pts[None, :]) < 0.025 * span
+    near = np.abs(pts[:, None] - pts[None, :]) < near * span
     best: list[int] = []
     seen: set[int] = set()
     for i in range(pts.size):
@@ -427,7 +593,9 @@ def _cluster(points: np.ndarray, span: float) -> tuple[float, float, float, floa
             seen.add(j)
             group.append(j)
             todo.extend(int(q) for q in np.nonzero(near[j])[0] if q not in seen)
-        if len(group) > len(best):
+        g = pts[group]
+        # A group of coincident points (the double pole at s = 0) needs no zoom.
+        if np.ptp(g.real) + np.ptp(g.imag) >= 1e-4 * span and len(group) > len(best):
             best = group
     if len(best) < 2:
         return None
@@ -438,13 +606,22 @@ def _cluster(points: np.ndarray, span: float) -> tuple[float, float, float, floa
     return cx - half, cx + half, -0.6 * half, 0.6 * half
 
 
-def _locus_inset(ax: Axes, locus: RootLocus, box: tuple[float, float, float, float]) -> None:
+def _locus_inset(ax: Axes, locus: RootLocus, box: tuple[float, float, float, float], *,
+                 label_size: float = 9.0) -> None:
     x0, x1, y0, y1 = box
+    pts_all = locus.loci.ravel()
+    near = pts_all[(pts_all.real > x0) & (pts_all.real < x1)]
+    if near.size:
+        # Keep a complex pair that leaves the real axis inside the box visible.
+        y_ext = float(np.abs(near.imag).max())
+        if y_ext < 2.5 * y1:
+            y1 = max(y1, 1.15 * y_ext)
+            y0 = -y1
     (ax0, ax1), (ay0, ay1) = ax.get_xlim(), ax.get_ylim()
-    pts = np.concatenate([locus.loci.ravel(), locus.zeros, locus.poles])
+    pts = np.concatenate([pts_all, locus.zeros, locus.poles])
     u = (pts.real - ax0) / (ax1 - ax0)
     v = (pts.imag - ay0) / (ay1 - ay0)
-    corners = ((0.13, 0.56), (0.53, 0.56), (0.13, 0.04), (0.53, 0.04))
+    corners = ((0.12, 0.58), (0.54, 0.58), (0.12, 0.04), (0.54, 0.04))
     w, h = 0.44, 0.38
 
     def crowd(c: tuple[float, float]) -> int:
@@ -454,18 +631,36 @@ def _locus_inset(ax: Axes, locus: RootLocus, box: tuple[float, float, float, flo
     cx, cy = min(corners, key=crowd)
     ins = ax.inset_axes((cx, cy, w, h))
     for j in range(locus.n_branches):
-        ins.plot(locus.loci[:, j].real, locus.loci[:, j].imag, lw=1.1)
+        colour = _BRANCH_COLOURS[j % len(_BRANCH_COLOURS)]
+        ins.plot(locus.loci[:, j].real, locus.loci[:, j].imag, lw=1.2, color=colour)
+        _arrows(ins, locus.loci[:, j], colour, (x0, x1, y0, y1), at=(0.5,))
     ins.plot(locus.poles.real, locus.poles.imag, "x", color="black", ms=7, mew=1.4)
     ins.plot(locus.zeros.real, locus.zeros.imag, "o", mfc="none", color="black", ms=7, mew=1.2)
     for m in locus.marks:
         ins.plot(m.roots.real, m.roots.imag, "^" if m.name == "eq30" else "D",
-                 color="#d62728", ms=5, ls="none")
+                 color="#d62728", ms=5, ls="none", mec="black", mew=0.4)
     ins.axhline(0.0, color="#999999", lw=0.5)
     ins.set_xlim(x0, x1)
     ins.set_ylim(y0, y1)
-    ins.tick_params(labelsize=5.5, length=2, pad=1)
+    ins.tick_params(labelsize=label_size - 1.5, length=2, pad=1)
     ins.locator_params(nbins=3)
     ax.indicate_inset_zoom(ins, edgecolor="#555555")
+
+
+def _locus_legend(fig: Figure, n_branches: int, *, gain: str, pole_label: str,
+                  zero_label: str, mark_label: str, mark: str) -> None:
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], color="black", marker="x", ls="none", ms=8, mew=1.6),
+               Line2D([], [], color="black", marker="o", mfc="none", ls="none", ms=8, mew=1.4),
+               Line2D([], [], color="#d62728", marker=mark, ls="none", ms=7, mec="black")]
+    labels = [pole_label, zero_label, mark_label]
+    for j in range(n_branches):
+        handles.append(Line2D([], [], color=_BRANCH_COLOURS[j % len(_BRANCH_COLOURS)], lw=2))
+        labels.append(f"root {j + 1}")
+    fig.legend(handles, labels, loc="outside lower center", ncols=3 + n_branches, fontsize=9,
+               title=f"One colour per root: its path as {gain} grows (arrows), from an x to an "
+                     "o or off to -inf", title_fontsize=9)
 
 
 def plot_zero_dynamics_loci(loci: dict[str, RootLocus], points: dict[str, AreaPoint]) -> Figure:
@@ -481,29 +676,29 @@ def plot_zero_dynamics_loci(loci: dict[str, RootLocus], points: dict[str, AreaPo
     Returns
     -------
     matplotlib.figure.Figure
-        One axes per area, titled with the area; each branch line has ``gid`` ``"branch:<j>"``.
-        The Eq. 30 stiffness is marked with red triangles. Where end points crowd together an
-        inset zooms on them.
+        One axes per area (two columns, readable at page width), titled with the area; each
+        branch line has ``gid`` ``"branch:<j>"`` and arrowheads along it point towards
+        increasing K. The Eq. 30 stiffness is marked with red triangles. Where end points crowd
+        together an inset zooms on them; an end point far out is written at the edge.
     """
     names = list(loci)
-    cols = 5
+    cols = 2
     rows = max(1, math.ceil(len(names) / cols))
-    fig = _new_figure(3.1 * cols, 3.0 * rows + 0.6)
+    fig = _new_figure(10.0, 3.5 * rows + 1.2)
     axes = np.atleast_1d(fig.subplots(rows, cols)).ravel()
     for ax, name in zip(axes, names, strict=False):
         p = points[name]
-        _draw_locus(ax, loci[name], pole_label="K -> 0 (Eq. 22)",
-                    zero_label="K -> inf (Eq. 23)", inset=True)
+        _draw_locus(ax, loci[name], inset=True)
         star = " (recommended)" if name in RECOMMENDED else ""
-        ax.set_title(f"{name}{star}\nf1 = {p.f1:.5g}, f2 = {p.f2:.5g}", fontsize=8.5,
+        ax.set_title(f"{name}{star}: f1 = {p.f1:.5g}, f2 = {p.f2:.5g}", fontsize=10.5,
                      gid=f"area:{name}")
     for ax in axes[len(names):]:
         ax.set_visible(False)
-    handles, _ = axes[0].get_legend_handles_labels()
-    fig.legend(handles[-3:], ["K -> 0 (Eq. 22)", "K -> inf (Eq. 23)", "Eq. 30 stiffness"],
-               loc="outside lower center", ncols=3, fontsize=8.5)
+    n_b = max((lc.n_branches for lc in loci.values()), default=3)
+    _locus_legend(fig, n_b, gain="K", pole_label="K -> 0 (Eq. 22)",
+                  zero_label="K -> inf (Eq. 23)", mark_label="Eq. 30 stiffness", mark="^")
     fig.suptitle("Zero-dynamics root locus over the sole stiffness K (Fig. 5), one point "
-                 "per area; one branch leaves to -inf", fontsize=10)
+                 "per area", fontsize=11.5)
     return fig
 
 
@@ -528,30 +723,42 @@ def closed_loop_loci_data(robot: Robot, gains: Gains, K: Sequence[float]
     return tuple(closed_loop_locus(robot, gains.f1, gains.f2, Ki, k=gains.k) for Ki in K)
 
 
-def plot_closed_loop_loci(loci: Sequence[RootLocus]) -> Figure:
+def plot_closed_loop_loci(rows: Sequence[tuple[str, Sequence[RootLocus]]]) -> Figure:
     """Fig. 7-style loci: k from 0 (x, Eq. 32) to infinity (o, the zero dynamics at K).
+
+    The paper's Fig. 7 sets two (f1, f2) choices side by side; here one row per choice
+    (the synthesized gains and, typically, the best guideline), one column per stiffness.
 
     Parameters
     ----------
-    loci : sequence of RootLocus
-        From :func:`closed_loop_loci_data`.
+    rows : sequence of (str, sequence of RootLocus)
+        ``(label, loci)`` with the loci from :func:`closed_loop_loci_data`, one per K.
 
     Returns
     -------
     matplotlib.figure.Figure
-        One axes per stiffness; the chosen k is marked with red diamonds.
+        One axes per (row, stiffness); the chosen k is marked with red diamonds, arrowheads
+        point towards increasing k, and an inset zooms on crowded end points.
     """
-    if not loci:
-        raise ParameterError("plot_closed_loop_loci needs at least one locus.")
-    fig = _new_figure(4.3 * len(loci), 4.4)
-    axes = np.atleast_1d(fig.subplots(1, len(loci))).ravel()
-    for ax, locus in zip(axes, loci, strict=True):
-        _draw_locus(ax, locus, pole_label="k -> 0 (Eq. 32)",
-                    zero_label="k -> inf (zero dynamics)")
-        ax.set_title(locus.title, fontsize=9)
-        ax.legend(fontsize=7, loc="upper left")
-    fig.suptitle("Closed-loop root locus over the ZMP gain k (Fig. 7), synthesized f1, f2",
-                 fontsize=10)
+    if not rows or not all(loci for _, loci in rows):
+        raise ParameterError("plot_closed_loop_loci needs at least one row of loci.")
+    n_cols = max(len(loci) for _, loci in rows)
+    fig = _new_figure(5.2 * n_cols, 4.3 * len(rows) + 1.0)
+    axes = np.atleast_2d(fig.subplots(len(rows), n_cols, squeeze=False))
+    for r, (label, loci) in enumerate(rows):
+        for c in range(n_cols):
+            ax = axes[r, c]
+            if c >= len(loci):
+                ax.set_visible(False)
+                continue
+            _draw_locus(ax, loci[c], inset=True, near=0.12)
+            k = loci[c].mark("design")
+            ax.set_title(f"{label}: {loci[c].title}" + (f", k = {k.gain:.4g}" if k else ""),
+                         fontsize=10)
+    _locus_legend(fig, 4, gain="k", pole_label="k -> 0 (Eq. 32)",
+                  zero_label="k -> inf (zero dynamics)", mark_label="the k used", mark="D")
+    fig.suptitle("Closed-loop root locus over the ZMP gain k (Fig. 7), f1 and f2 held",
+                 fontsize=11.5)
     return fig
 
 
@@ -575,6 +782,8 @@ class DecayKData:
         Certified worst-case rate over the interval, 1/s.
     worst_case_K : float
         Where it binds, N m/rad.
+    robot : Robot or None, optional
+        The robot, for w(K) beyond the sampled K.
     """
 
     gains: Gains
@@ -584,6 +793,7 @@ class DecayKData:
     interval: StiffnessInterval
     robust_rate: float
     worst_case_K: float
+    robot: Robot | None = None
 
 
 def decay_vs_K_data(problem: Problem, gains: Gains, *, n: int = 160) -> DecayKData:
@@ -614,52 +824,89 @@ def decay_vs_K_data(problem: Problem, gains: Gains, *, n: int = 160) -> DecayKDa
     K = np.unique(np.append(K, cert.worst_case_K))
     rate = np.array([certify_interval(robot, gains, StiffnessInterval(Ki, Ki)).decay_rate
                      for Ki in K])
-    bound = np.sqrt((K - robot.Mgl) / robot.J)
-    return DecayKData(gains, K, rate, bound, iv, cert.decay_rate, cert.worst_case_K)
+    bound = np.array([robot.foot_mode(float(Ki)) for Ki in K])
+    return DecayKData(gains, K, rate, bound, iv, cert.decay_rate, cert.worst_case_K, robot)
 
 
-def plot_decay_vs_K(data: DecayKData) -> Figure:
-    """Decay rate against K for the synthesized gains, with the worst-case K marked.
+def _log_ticks(ax: Axes, axis: str = "x") -> None:
+    """Log axis with ticks at 1, 2 and 5 times each power of ten, plainly labelled."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    target = ax.xaxis if axis == "x" else ax.yaxis
+    target.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+    target.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    target.set_minor_locator(LogLocator(base=10.0, subs=tuple(range(1, 10))))
+    target.set_minor_formatter(NullFormatter())
+
+
+def plot_decay_vs_K(data: DecayKData, outside: Sequence[Any] = (), *,
+                    colours: dict[str, str] | None = None) -> Figure:
+    """Decay rate against K: inside the interval (certified) and beyond it (eigenvalues).
 
     Parameters
     ----------
     data : DecayKData
-        From :func:`decay_vs_K_data`.
+        From :func:`decay_vs_K_data`: the certified rate at each K of the interval.
+    outside : sequence of synth.report.decision.OutsideCurve, optional
+        Eigenvalue decay rates from 0.5 K_min to 2 K_max, the synthesized gains first; each is
+        drawn with its label's colour.
+    colours : dict, optional
+        Label -> colour (see :func:`gain_colours`).
 
     Returns
     -------
     matplotlib.figure.Figure
-        Two axes (log K): the rates, and each K's excess over the robust rate.
+        Two axes (log K, ticks at 1, 2, 5 per decade): the rates with the design interval
+        shaded, the robust rate and w(K) (drawn up to the top of the axes); and the certified
+        rate at each K of the interval above the robust rate.
     """
-    fig = _new_figure(7.5, 5.6)
-    ax, ax_gap = fig.subplots(2, 1, sharex=True, height_ratios=(1.0, 0.55))
-    ax.plot(data.K, data.rate, color="#1f77b4", lw=1.8, label="certified decay rate at each K",
-            gid="rate")
-    ax.plot(data.K, data.bound, color="#7f7f7f", ls="--", lw=1.0,
-            label="w(K) = sqrt((K - Mgl)/J): no gains do better", gid="bound")
-    ax.axhline(data.robust_rate, color="#2ca02c", lw=1.0, ls="-.",
-               label=f"certified robust rate {data.robust_rate:.6g} 1/s", gid="robust")
-    ax.plot([data.worst_case_K], [data.robust_rate], "v", color="#d62728", ms=10,
-            label=f"worst-case K = {data.worst_case_K:.6g} N m/rad", gid="worst")
+    colours = colours or {}
+    fig = _new_figure(8.0, 6.4)
+    ax, ax_gap = fig.subplots(2, 1, sharex=True, height_ratios=(1.0, 0.5))
+    iv = data.interval
     for a in (ax, ax_gap):
-        a.axvspan(data.interval.K_min, data.interval.K_max, color="#2ca02c", alpha=0.07,
-                  label="problem interval" if a is ax else None)
+        a.axvspan(iv.K_min, iv.K_max, color="#2ca02c", alpha=0.09, lw=0,
+                  label="design interval" if a is ax else None)
+    tops = [float(np.nanmax(data.rate))]
+    for i, c in enumerate(outside):
+        colour = colours.get(c.label, None)
+        ax.plot(c.K, c.rate, lw=2.2 if i == 0 else 1.3, color=colour,
+                ls="-" if i == 0 else (0, (5, 1.5)), label=f"{c.label} (eigenvalues)",
+                gid=f"outside:{c.label}", zorder=3 if i == 0 else 2)
+        tops.append(float(np.nanmax(c.rate)))
+    ax.plot(data.K, data.rate, color="#7f7f7f", lw=4.0, alpha=0.45, zorder=1,
+            label="synthesized, certified at each K", gid="rate")
+    ax.axhline(data.robust_rate, color="#d62728", lw=1.3, ls=(0, (6, 3)), zorder=4,
+               label=f"certified robust rate {data.robust_rate:.6g} 1/s", gid="robust")
+    ax.plot([data.worst_case_K], [data.robust_rate], "v", color="#d62728", ms=10, zorder=5,
+            mec="black", label=f"worst-case K = {data.worst_case_K:.6g} N m/rad", gid="worst")
+    top = 1.3 * max(tops)
+    K_all = np.concatenate([data.K, *(c.K for c in outside)]) if outside else data.K
+    K_line, bound = data.K, data.bound
+    if data.robot is not None:
+        K_line = np.geomspace(max(float(K_all.min()), data.robot.Mgl * (1 + 1e-9)),
+                              float(K_all.max()), 300)
+        bound = np.array([data.robot.foot_mode(float(Ki)) for Ki in K_line])
+    ax.plot(K_line, bound, color="#555555", ls=":", lw=1.2, zorder=1,
+            label="w(K) = sqrt((K - Mgl)/J): no gains do better", gid="bound")
     ax.set_xscale("log")
-    top = max(float(np.nanmax(data.rate)), float(np.nanmax(data.bound)))
-    ax.set_ylim(min(0.0, float(np.nanmin(data.rate))) - 0.05 * top, 1.08 * top)
+    low = min(0.0, *(float(np.nanmin(c.rate)) for c in outside), float(np.nanmin(data.rate)))
+    ax.set_ylim(max(low, -0.6 * top) - 0.04 * top, top)
     ax.set_ylabel("decay rate  [1/s]")
     g = data.gains
-    ax.set_title(f"Decay rate against K, gains f1 = {g.f1:.6g}, f2 = {g.f2:.6g}, k = {g.k:.4g}",
-                 fontsize=9.5)
-    ax.legend(fontsize=8, loc="upper left", framealpha=0.9)
+    ax.set_title(f"Decay rate against the sole stiffness K (synthesized f1 = {g.f1:.6g}, "
+                 f"f2 = {g.f2:.6g}, k = {g.k:.4g})", fontsize=9.5)
+    ax.legend(fontsize=7.5, loc="upper left", framealpha=0.92, ncols=2)
     excess = data.rate - data.robust_rate
     ax_gap.plot(data.K, excess, color="#1f77b4", lw=1.4, gid="excess")
-    ax_gap.plot([data.worst_case_K], [0.0], "v", color="#d62728", ms=9)
-    ax_gap.axhline(0.0, color="#2ca02c", lw=1.0, ls="-.")
-    ax_gap.set_ylabel("rate - robust rate\n[1/s]", fontsize=8.5)
+    ax_gap.plot([data.worst_case_K], [0.0], "v", color="#d62728", ms=9, mec="black")
+    ax_gap.axhline(0.0, color="#d62728", lw=1.0, ls=(0, (6, 3)))
+    ax_gap.set_ylabel("certified rate at K\n- robust rate [1/s]", fontsize=8.5)
     ax_gap.set_xlabel("sole stiffness K  [N m/rad]")
     ax_gap.tick_params(labelsize=7.5)
-    ax_gap.set_title("zoom: how far each K is above the worst case", fontsize=8.5)
+    ax_gap.set_title("inside the interval: how far each K is above the worst case (synthesized)",
+                     fontsize=8.5)
+    _log_ticks(ax_gap)
     return fig
 
 
@@ -679,6 +926,8 @@ class KSweep:
         The k used in the report, rad/(N m s^2).
     chosen_rate : float
         Its certified rate, 1/s.
+    colour : str or None, optional
+        Line colour (default: matplotlib's cycle).
     """
 
     label: str
@@ -686,6 +935,10 @@ class KSweep:
     rate: np.ndarray
     chosen_k: float
     chosen_rate: float
+    colour: str | None = None
+
+
+_SWEEP_STYLES = ("-", (0, (5, 2)), (0, (1, 1.5)), (0, (6, 2, 1, 2)), (0, (3, 1, 1, 1, 1, 1)))
 
 
 def plot_decay_vs_k(sweeps: Sequence[KSweep], *, upper_bound: float,
@@ -704,28 +957,104 @@ def plot_decay_vs_k(sweeps: Sequence[KSweep], *, upper_bound: float,
     Returns
     -------
     matplotlib.figure.Figure
-        One axes (log k); each curve has ``gid`` ``"sweep:<label>"``.
+        Two axes (log k): the rates on a linear scale, and the same positive rates on a log
+        scale, where curves close to zero (areas B and F) separate. Each curve has ``gid``
+        ``"sweep:<label>"`` and its own line style.
     """
     if not sweeps:
         raise ParameterError("plot_decay_vs_k needs at least one sweep.")
-    fig = _new_figure(7.5, 4.5)
-    ax = fig.subplots()
+    fig = _new_figure(8.0, 6.6)
+    ax, ax_log = fig.subplots(2, 1, sharex=True, height_ratios=(1.0, 0.8))
     for i, s in enumerate(sweeps):
-        lw = 2.0 if i == 0 else 1.1
-        (line,) = ax.plot(s.k, s.rate, lw=lw, label=s.label, gid=f"sweep:{s.label}")
-        ax.plot([s.chosen_k], [s.chosen_rate], "o", color=line.get_color(), ms=7, mec="black")
-    ax.axhline(upper_bound, color="#7f7f7f", ls="--", lw=1.0,
-               label=f"upper bound w(K_min) = {upper_bound:.6g} 1/s")
+        style = {"lw": 2.2 if i == 0 else 1.4, "ls": _SWEEP_STYLES[i % len(_SWEEP_STYLES)],
+                 "color": s.colour}
+        (line,) = ax.plot(s.k, s.rate, label=s.label, gid=f"sweep:{s.label}", **style)
+        style["color"] = line.get_color()
+        ax.plot([s.chosen_k], [s.chosen_rate], "o", color=line.get_color(), ms=7, mec="black",
+                zorder=5)
+        pos = s.rate > 0.0
+        ax_log.plot(s.k[pos], s.rate[pos], gid=f"sweep-log:{s.label}", **style)
+        if s.chosen_rate > 0.0:
+            ax_log.plot([s.chosen_k], [s.chosen_rate], "o", color=line.get_color(), ms=7,
+                        mec="black", zorder=5)
+    for a in (ax, ax_log):
+        a.axhline(upper_bound, color="#7f7f7f", ls="--", lw=1.0,
+                  label=f"upper bound w(K_min) = {upper_bound:.6g} 1/s" if a is ax else None)
+        if math.isfinite(k_max):
+            a.axvline(k_max, color="#d62728", ls=":", lw=1.2, gid="k_max",
+                      label=f"k_max = {k_max:.4g} (bound)" if a is ax else None)
     ax.axhline(0.0, color="#999999", lw=0.6)
-    if math.isfinite(k_max):
-        ax.axvline(k_max, color="#d62728", ls=":", lw=1.2, label=f"k_max = {k_max:.4g} (bound)",
-                   gid="k_max")
     ax.set_xscale("log")
     rates = np.concatenate([s.rate for s in sweeps])
     lo = max(float(np.nanmin(rates)), -0.5 * upper_bound)
     ax.set_ylim(lo - 0.05 * upper_bound, 1.25 * upper_bound)
-    ax.set_xlabel("ZMP gain k  [rad/(N m s^2)]")
-    ax.set_ylabel("certified robust decay rate  [1/s]")
+    ax.set_ylabel("certified robust\ndecay rate  [1/s]")
     ax.set_title("Robust decay rate against k for fixed (f1, f2); dots: the k used", fontsize=9.5)
-    ax.legend(fontsize=7.5, loc="upper right", framealpha=0.95)
+    ax.legend(fontsize=7.5, loc="upper left", framealpha=0.95)
+    ax_log.set_yscale("log")
+    pos = rates[rates > 0.0]
+    if pos.size:
+        ax_log.set_ylim(0.5 * float(pos.min()), 2.0 * upper_bound)
+    ax_log.set_ylabel("same, log scale  [1/s]")
+    ax_log.set_xlabel("ZMP gain k  [rad/(N m s^2)]")
+    return fig
+
+
+def plot_push_responses(runs: Sequence[Any], *, colours: dict[str, str] | None = None,
+                        foot: Any = None) -> Figure:
+    """Push responses of theta and the ZMP, one column per stiffness.
+
+    Parameters
+    ----------
+    runs : sequence of synth.report.document.PushRun
+        The responses (label, K, model, response with ``t``, ``theta`` and ``zmp``).
+    colours : dict, optional
+        Label -> colour (see :func:`gain_colours`).
+    foot : synth.problem.foot.Foot, optional
+        When given, the sole's edges are drawn on the ZMP panels.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Two rows (theta in mrad, ZMP in mm) and one column per stiffness; solid lines for the
+        linear model, dashed for the nonlinear one. Each line has ``gid``
+        ``"push:<label>:<K>:<model>"``.
+    """
+    if not runs:
+        raise ParameterError("plot_push_responses needs at least one run.")
+    colours = colours or {}
+    Ks = sorted({r.K for r in runs})
+    fig = _new_figure(4.6 * len(Ks) + 1.0, 6.4)
+    axes = np.atleast_2d(fig.subplots(2, len(Ks), sharex=True, squeeze=False))
+    for r in runs:
+        c = Ks.index(r.K)
+        resp = r.response
+        style = {"color": colours.get(r.label), "lw": 1.8 if r.label == "synthesized" else 1.2,
+                 "ls": "-" if r.model == "linear" else (0, (4, 2)),
+                 "zorder": 3 if r.label == "synthesized" else 2}
+        lab = r.label if (r.model == "linear" and c == 0) else None
+        axes[0, c].plot(resp.t, 1e3 * np.asarray(resp.theta), label=lab,
+                        gid=f"push:{r.label}:{r.K:g}:{r.model}", **style)
+        axes[1, c].plot(resp.t, 1e3 * np.asarray(resp.zmp), **style)
+    for c, K in enumerate(Ks):
+        axes[0, c].set_title(f"K = {K:.6g} N m/rad", fontsize=10)
+        axes[0, c].axhline(0.0, color="#999999", lw=0.6)
+        axes[1, c].axhline(0.0, color="#999999", lw=0.6)
+        axes[1, c].set_xlabel("time  [s]")
+        if foot is not None:
+            for edge, name in ((1e3 * foot.toe, "toe"), (-1e3 * foot.heel, "heel")):
+                axes[1, c].axhline(edge, color="#d62728", lw=1.0, ls=":")
+                axes[1, c].annotate(name, (1.0, edge), xycoords=("axes fraction", "data"),
+                                    ha="right", va="bottom", fontsize=8, color="#d62728")
+    axes[0, 0].set_ylabel("body angle theta  [mrad]")
+    axes[1, 0].set_ylabel("ZMP p = -tau/(M g)  [mm]")
+    from matplotlib.lines import Line2D
+
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    handles += [Line2D([], [], color="black", ls="-"), Line2D([], [], color="black",
+                                                              ls=(0, (4, 2)))]
+    labels += ["linear model", "nonlinear model"]
+    fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 7),
+               fontsize=8.5)
+    fig.suptitle("Response to a push (initial body rate)", fontsize=11)
     return fig

@@ -198,9 +198,15 @@ def test_guideline_gains_follow_the_rules(paper_guidelines):
         cert = certify_interval(PAPER, g.gains, problem.interval)
         assert cert.decay_rate == g.certificate.decay_rate
         assert g.certificate.robustly_stable
-        # The tuned k is at least as good as every k of the sweep drawn in the report.
+        # The tuned k is at least as good as every k of the sweep drawn in the report, or
+        # (on a plateau, A4) within PLATEAU_RTOL of it.
         assert g.gains.k in g.k_sweep
-        assert g.certificate.decay_rate >= float(np.max(g.k_rates)) - 1e-12
+        top = float(np.max(g.k_rates))
+        if g.area == "A4":
+            assert g.certificate.decay_rate >= (1 - guidelines.PLATEAU_RTOL) * top - 1e-12
+            assert g.gains.k < float(np.max(g.k_sweep))
+        else:
+            assert g.certificate.decay_rate >= top - 1e-12
 
 
 def test_guideline_D_is_tuned_as_finely_as_the_synthesis(paper_guidelines):

@@ -1,7 +1,8 @@
-"""The report: files, content, figures, the Eq. 13 note and the ``synth report`` command."""
+"""The report: files, decision sections, figures, the Eq. 13 sign and ``synth report``."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import random
 import re
@@ -16,7 +17,7 @@ from synth.cli import main
 from synth.errors import ParameterError
 from synth.model.parameters import Gains, Robot
 from synth.model.plant import closed_loop_matrix
-from synth.problem import Problem
+from synth.problem import Problem, load_problem
 from synth.report import document, figures
 
 matplotlib.use("Agg")
@@ -34,13 +35,21 @@ def light_robot(rng: random.Random) -> Robot:
                  J2=rng.uniform(0.05, 2.0))
 
 
+FOOT = ROOT / "problems" / "paper_foot.toml"
+
+
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
+    """One computed report, shared: the paper's robot with a [foot] table."""
     out = tmp_path_factory.mktemp("report")
     before = plt.get_fignums()
-    data = document.compute_report(Problem.paper(), command="synth report x --out y")
+    data = document.compute_report(load_problem(FOOT), command="synth report x --out y")
     files = document.write_report(data, out)
     return data, out, files, before
+
+
+def _text(out: Path) -> str:
+    return re.sub(r"<[^>]+>", "", (out / "index.html").read_text(encoding="utf-8"))
 
 
 def test_report_writes_every_file_it_lists(report):
@@ -49,10 +58,12 @@ def test_report_writes_every_file_it_lists(report):
     for f in files:
         assert f.is_file() and f.stat().st_size > 0
     md = (out / "report.md").read_text(encoding="utf-8")
-    listed = re.findall(r"^- `([^`]+)`$", md.split("## Files", 1)[1], re.M)
-    assert listed == list(document.REPORT_FILES)
+    listed = re.findall(r"^- \[`([^`]+)`\]\(([^)]+)\)$", md.split("## Files", 1)[1], re.M)
+    assert [a for a, _ in listed] == list(document.REPORT_FILES)
+    assert all(a == b for a, b in listed)  # the file list is links
     for name in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md):
         assert (out / name).is_file()
+    assert "{#" not in md  # heading anchors are for the HTML only
 
 
 def test_html_names_the_area_of_the_synthesized_gains(report):
@@ -60,35 +71,138 @@ def test_html_names_the_area_of_the_synthesized_gains(report):
     g = data.result.gains
     area = areas.classify_area(PAPER, g.f1, g.f2).area
     assert data.area.area == area
-    page = (out / "index.html").read_text(encoding="utf-8")
-    text = re.sub(r"<[^>]+>", "", page)
-    assert f"Area on the map: {area} (recommended by the paper)" in text
+    assert f"Area on the map: {area} (recommended by the paper)" in _text(out)
     assert area in areas.RECOMMENDED
 
 
-def test_html_is_self_contained(report):
+def test_html_is_self_contained_with_full_size_links(report):
     _, out, _, _ = report
     page = (out / "index.html").read_text(encoding="utf-8")
     srcs = re.findall(r'src="([^"]+)"', page)
-    assert len(srcs) == 5
+    assert len(srcs) == len(document.REPORT_FILES) - 2
     assert all(s.startswith("data:image/png;base64,") for s in srcs)
     assert "<link" not in page and "<script" not in page
+    for name in document.REPORT_FILES[2:]:
+        assert f'<a href="{name}"><img' in page  # each figure opens at full resolution
+    assert '<meta name="viewport" content="width=device-width, initial-scale=1">' in page
+    assert page.count('<div class="table"><table>') == page.count("<table>") > 5
 
 
-def test_report_holds_the_comparison_with_numbers(report):
+def test_html_has_the_decision_sections_and_a_table_of_contents(report):
+    _, out, _, _ = report
+    page = (out / "index.html").read_text(encoding="utf-8")
+    for anchor in ("summary", "time-response", "damping", "outside", "guidelines", "files"):
+        assert f'id="{anchor}"' in page
+        assert f'href="#{anchor}"' in page
+    assert page.index('id="summary"') < page.index('id="problem"')
+
+
+def test_summary_states_the_decision_numbers(report):
+    data, out, _, _ = report
+    text = _text(out)
+    summary = text.split("Summary", 2)[2].split("Problem", 1)[0]
+    g = data.result.gains
+    for x in (g.f1, g.f2, g.k, data.result.certified_decay_rate):
+        assert repr(x) in summary
+    assert "Worst-case damping ratio" in summary and "sampled" in summary
+    lim = data.foot_limits
+    assert lim is not None and f"{lim.max_push:.4g} rad/s" in summary
+    assert "best guideline area (D" in summary
+    assert "Fragility" in summary and "not computed" in summary
+    d = data.damping["synthesized"]
+    assert f"{d.ratio:.3g}" in summary
+    assert 0.0 < d.ratio < 1.0
+
+
+def test_no_wording_equates_a_higher_rate_with_faster_recovery(report):
+    _, out, _, _ = report
+    md = (out / "report.md").read_text(encoding="utf-8").lower()
+    assert "faster" not in md
+    assert "quicker recovery here" in md or "quicker recovery" not in md
+
+
+def test_time_response_section_has_every_run(report):
+    data, out, _, _ = report
+    iv = data.problem.interval
+    labels = [label for label, _ in data.gain_sets()]
+    assert len(data.pushes) == len(labels) * 2 * 2
+    assert {(r.label, r.K, r.model) for r in data.pushes} == {
+        (lab, K, m) for lab in labels for K in (iv.K_min, iv.K_max)
+        for m in ("linear", "nonlinear")}
+    md = (out / "report.md").read_text(encoding="utf-8")
+    section = md.split("## Time response to a push", 1)[1].split("## Damping", 1)[0]
+    for r in data.pushes:
+        assert f"| {r.label} | {r.K:.6g} | {r.model} |" in section
+    syn = [r for r in data.pushes if r.label == "synthesized" and r.model == "linear"]
+    for r in syn:  # the linear push response settles and its ZMP peaks are finite
+        assert math.isfinite(r.response.metrics.settling_time)
+    assert "How:" in section  # the foot-limit method is explained
+
+
+def test_damping_and_outside_sections(report):
+    data, out, _, _ = report
+    iv = data.problem.interval
+    assert [p.K for p in data.poles] == [iv.K_min, iv.K_max]
+    for p in data.poles:
+        np.testing.assert_allclose(
+            np.sort_complex(p.roots),
+            np.sort_complex(np.linalg.eigvals(closed_loop_matrix(PAPER, data.result.gains,
+                                                                 p.K))), rtol=1e-9, atol=1e-9)
+    syn = data.outside[0]
+    assert syn.K[0] == pytest.approx(0.5 * iv.K_min) and syn.K[-1] == pytest.approx(2 * iv.K_max)
+    assert syn.stiff_rate <= data.result.certified_decay_rate
+    assert syn.rate_at(iv.K_min) >= data.result.certified_decay_rate - 1e-9
+    assert iv.K_min * 0.5 <= syn.softest_stable_K <= iv.K_min
+    md = (out / "report.md").read_text(encoding="utf-8")
+    assert "stable down to K" in md
+
+
+def test_derived_numbers_are_formatted_and_gains_are_full_precision(report):
     data, out, _, _ = report
     md = (out / "report.md").read_text(encoding="utf-8")
-    assert repr(data.result.gains.f1) in md and repr(data.result.gains.k) in md
-    for g in data.guidelines:
-        assert f"| guideline {g.area} | {g.area} |" in md
-        assert repr(g.gains.f1) in md
-    assert "What the comparison shows" in md
-    assert f"{data.result.certified_decay_rate:.7g}" in md
-    assert "one command (from the repository root): `synth report x --out y`" in md
-    for letter, order in areas.REAL_ORDERINGS.items():
-        if letter != "H":
-            assert " < ".join(order) in md
+    assert PAPER.Mgl != 490.0 and repr(PAPER.Mgl) not in md
+    assert "| 490 |" in md
+    assert repr(data.result.gains.k) in md
+    assert "refutes the rate" in md and "true worst-case rate lies between" in md
+
+
+def test_arrival_angles_are_printed_as_a_conjugate_pair(report):
+    data, out, _, _ = report
+    md = (out / "report.md").read_text(encoding="utf-8")
+    for name in ("A2", "A3", "A4"):
+        p = data.representatives[name]
+        a1 = p.arrival_angles[0]
+        assert f"| {name} | complex zeros" in md
+        row = next(line for line in md.splitlines() if line.startswith(f"| {name} |"))
+        assert f"{a1:.4g}, {-a1:.4g}" in row
+
+
+def test_report_links_to_the_one_derivation(report):
+    _, out, _, _ = report
+    md = (out / "report.md").read_text(encoding="utf-8")
     assert "a2 = (Mgl - K)/J" in md
+    assert "Linearising Eq. 9-10" not in md  # not repeated
+    assert re.search(r"\[docs/derivation\.md\]\(([^)]+)\)", md)
+    inside = ROOT / "reports" / "_test_link"
+    assert document._derivation_link(inside) == "../../docs/derivation.md"
+
+
+def test_fragility_and_certified_damping_are_shown_when_given(report):
+    data, *_ = report
+    given = dataclasses.replace(data, fragility=((0.01, 2.5), (0.05, 1.25)),
+                                certified_damping=0.16)
+    md = document.report_markdown(given)
+    summary = md.split("## Problem", 1)[0]
+    assert "gains off by up to 1 %: 2.5 1/s" in summary
+    assert "gains off by up to 5 %: 1.25 1/s" in summary
+    assert "0.16 (certified)" in summary and "sampled" not in summary.split("damping ratio")[1][:40]
+    bare = dataclasses.replace(data, foot_limits=None, problem=Problem.paper())
+    assert "no `[foot]` table" in document.report_markdown(bare)
+
+
+def test_compute_report_refuses_bad_fragility():
+    with pytest.raises(ParameterError, match="fragility"):
+        document.compute_report(Problem.paper(), fragility=[(0.01, math.nan)])
 
 
 def test_figures_close_after_use(report):
@@ -135,7 +249,7 @@ def test_zero_dynamics_figure_has_three_branches_per_area(reps):
     fig = figures.plot_zero_dynamics_loci(loci, reps)
     try:
         main_axes = [ax for ax in fig.axes if ax.get_visible() and ax.get_title()]
-        titled = {ax.get_title().split("\n")[0].split(" ")[0]: ax for ax in main_axes}
+        titled = {ax.get_title().split(":")[0].split(" ")[0]: ax for ax in main_axes}
         assert set(titled) == set(areas.AREAS)
         for ax in titled.values():
             branches = [ln for ln in ax.get_lines() if (ln.get_gid() or "").startswith("branch:")]
@@ -145,15 +259,27 @@ def test_zero_dynamics_figure_has_three_branches_per_area(reps):
         fig.clear()
 
 
-def test_closed_loop_figure_has_four_branches_per_stiffness():
+def test_closed_loop_figure_has_four_branches_per_stiffness_and_gain_set():
     g = Gains(1458.49, 619.567, 0.0203717)
-    fig = figures.plot_closed_loop_loci(figures.closed_loop_loci_data(PAPER, g, [1e3, 1e4]))
+    d = Gains(1543.48, 650.46, 0.01989)
+    rows = [("synthesized", figures.closed_loop_loci_data(PAPER, g, [1e3, 1e4])),
+            ("guideline D", figures.closed_loop_loci_data(PAPER, d, [1e3, 1e4]))]
+    fig = figures.plot_closed_loop_loci(rows)
     try:
-        assert len(fig.axes) == 2
+        assert len(fig.axes) == 4
         for ax in fig.axes:
             gids = [ln.get_gid() for ln in ax.get_lines()]
             assert sum(1 for x in gids if (x or "").startswith("branch:")) == 4
             assert {"poles", "zeros", "mark:design"} <= set(gids)
+            assert any(t.get_gid() == "arrow" for t in ax.texts)  # increasing k
+            lo, hi = ax.get_ylim()
+            for ln in ax.get_lines():  # no branch between the end points is clipped
+                if (ln.get_gid() or "").startswith("branch:"):
+                    y = ln.get_ydata()
+                    x = ln.get_xdata()
+                    near = (x > ax.get_xlim()[0]) & (x < ax.get_xlim()[1])
+                    assert np.all(np.abs(y[near]) <= max(abs(lo), abs(hi)) * (1 + 1e-9))
+        assert len(fig.axes[1].child_axes) == 1  # the K_max panel has its inset
     finally:
         fig.clear()
 
@@ -172,16 +298,16 @@ def test_decay_vs_K_figure_marks_the_worst_case(paper_problem):
         fig.clear()
 
 
-def test_markdown_to_html_subset():
-    md = "# T\n\npara `x` **b**\n\n- one\n  - sub\n- two\n\n| a | b |\n|---|---|\n| 1 | 2 |\n\n" \
-         "    code <x>\n\n![cap](f.png)\n"
+def test_markdown_to_html_uses_the_markdown_package():
+    md = ("# T\n\n## Sec {#sec}\n\npara `x` **b**\n\n- one\n    - sub\n- two\n\n"
+          "| a | b |\n|---|---|\n| 1 | 2 |\n\n    code <x>\n\n[![cap](f.png)](f.png)\n")
     out = document.markdown_to_html(md, images={"f.png": "data:image/png;base64,AA"})
-    assert '<h1 id="t">T</h1>' in out
+    assert '<h2 id="sec">Sec</h2>' in out
     assert "<code>x</code>" in out and "<strong>b</strong>" in out
-    assert "<li>one<ul><li>sub</li></ul></li>" in out
-    assert "<td>1</td><td>2</td>" in out
-    assert "<pre>code &lt;x&gt;</pre>" in out
-    assert 'src="data:image/png;base64,AA"' in out
+    assert re.search(r"<li>one\s*<ul>\s*<li>sub</li>", out)
+    assert '<div class="table"><table>' in out and "<td>1</td>" in out
+    assert "code &lt;x&gt;" in out
+    assert '<a href="f.png"><img alt="cap" src="data:image/png;base64,AA"' in out
 
 
 def test_extra_sections_hook(report, tmp_path):
@@ -191,15 +317,10 @@ def test_extra_sections_hook(report, tmp_path):
     files = document.write_report(data, tmp_path, extra_sections=[sec])
     assert files[-1].name == "study.png"
     md = (tmp_path / "report.md").read_text(encoding="utf-8")
-    assert "## Study" in md and "- `study.png`" in md
+    assert "## Study" in md and "- [`study.png`](study.png)" in md
     with pytest.raises(ParameterError, match="missing"):
         document.write_report(data, tmp_path / "other",
                               extra_sections=[document.ReportSection("S", "x", (("no.png", "c"),))])
-
-
-def test_derivation_note_is_the_docs_file():
-    assert (ROOT / "docs" / "derivation.md").read_text(encoding="utf-8") == \
-        document.DERIVATION_NOTE
 
 
 def _printed_sign_matrix(robot: Robot, gains: Gains, K: float) -> np.ndarray:
@@ -244,6 +365,34 @@ def test_synth_report_command(tmp_path, capsys):
         assert name in printed
     page = (out / "index.html").read_text(encoding="utf-8")
     assert "Area on the map:" in page
+    assert "no <code>[foot]</code> table" in page
+
+
+def test_synth_report_out_folder_that_cannot_be_created_exits_2_before_any_work(
+        tmp_path, capsys, monkeypatch):
+    import synth
+
+    def boom(*args, **kwargs):
+        raise AssertionError("synthesized before checking --out")
+
+    monkeypatch.setattr(synth, "synthesize", boom)
+    blocker = tmp_path / "file"
+    blocker.write_text("x", encoding="utf-8")
+    code = main(["report", str(ROOT / "problems" / "paper_nominal.toml"), "--out",
+                 str(blocker / "sub")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "cannot create the report folder" in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_report_refusal_names_unsupported_tables():
+    assert document.report_refusal(Problem.paper()) is None
+    problem = load_problem(ROOT / "problems" / "paper_uncertain.toml")
+    reason = document.report_refusal(problem)
+    assert reason is not None and "[uncertainty]" in reason
+    with pytest.raises(ParameterError, match=r"\[uncertainty\]"):
+        document.compute_report(problem)
 
 
 def test_synth_report_bad_problem_exits_2(tmp_path, capsys):

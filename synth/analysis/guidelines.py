@@ -33,6 +33,7 @@ from synth.problem import Problem
 
 __all__ = [
     "K_XATOL",
+    "PLATEAU_RTOL",
     "GuidelinePoint",
     "certified_k_sweep",
     "closed_loop_roots_grid",
@@ -128,6 +129,35 @@ class GuidelinePoint:
 
 K_XATOL = 1e-9
 """Tolerance of the guideline k search in log k: a relative step of about 1e-9 in k."""
+
+PLATEAU_RTOL = 0.01
+"""On a plateau (rate still rising at the sweep's end), k is the smallest within this fraction
+of the end's certified rate."""
+
+
+def _plateau_k(problem: Problem, f1: float, f2: float, ks: np.ndarray) -> float:
+    """Smallest k (bisection in log k) whose certified rate is within PLATEAU_RTOL of k = ks[-1]."""
+    robot, iv = problem.robot, problem.interval
+
+    def rate(k: float) -> float:
+        return certify_interval(robot, Gains(f1, f2, k), iv).decay_rate
+
+    top = rate(float(ks[-1]))
+    target = top - PLATEAU_RTOL * abs(top)
+    rates = np.array([rate(float(k)) for k in ks])
+    j = int(np.nonzero(rates >= target)[0][0])
+    if j == 0:
+        return float(ks[0])
+    lo, hi = math.log(float(ks[j - 1])), math.log(float(ks[j]))
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if rate(math.exp(mid)) >= target:
+            hi = mid
+        else:
+            lo = mid
+        if hi - lo < K_XATOL:
+            break
+    return math.exp(hi)
 
 
 def k_sweep_values(problem: Problem, *, n: int = 31) -> np.ndarray:
@@ -249,7 +279,9 @@ def guideline_gains(
     2. for each of the best ``tuned`` candidates, k is tuned by :func:`tune_k` inside the
        bracket of sweep values around its sampled best, within the k bounds, to the same
        precision as the synthesis tunes its own k;
-    3. the candidate with the best certified rate wins.
+    3. the candidate with the best certified rate wins. When its rate still rises at the end
+       of the sweep (a plateau, as in A4), k is the smallest value within
+       :data:`PLATEAU_RTOL` of the rate there: a larger k does not pay.
 
     Parameters
     ----------
@@ -282,7 +314,9 @@ def guideline_gains(
     K_samples = np.unique(np.concatenate([np.geomspace(iv.K_min, iv.K_max, 40),
                                           [iv.K_min, iv.K_max]]))
     rule = ("k tuned for the best certified robust rate within the k bounds (bounded scalar "
-            f"search in log k to {K_XATOL:g}, as precise as the synthesized k)")
+            f"search in log k to {K_XATOL:g}, as precise as the synthesized k); where the rate "
+            f"only creeps up with k, the smallest k within {100 * PLATEAU_RTOL:g} % of the "
+            "rate at the end of the sweep (a larger k does not pay)")
     out = []
     for area in areas:
         if area not in RECOMMENDED:
@@ -321,6 +355,10 @@ def guideline_gains(
             if best is None or r > best[0]:
                 best = (r, f1, f2, k)
         _, f1, f2, k = best
+        if k >= float(ks[-1]) * (1.0 - 1e-12) and not (math.isfinite(b.k_max)
+                                                      and float(ks[-1]) == b.k_max):
+            # Still rising at the end of the sweep: a plateau, where a larger k does not pay.
+            k = _plateau_k(problem, f1, f2, ks)
         k_all = np.unique(np.append(ks, k))
         gains = Gains(f1, f2, k)
         out.append(GuidelinePoint(

@@ -183,18 +183,22 @@ class OutsideCurve:
     rate : numpy.ndarray
         ``-max Re s`` of the closed-loop roots at each K (floating-point eigenvalues), 1/s;
         negative where the loop is unstable.
-    wide : StiffnessInterval or None
-        ``[0.5 K_min, 2 K_max]`` when its lower end exceeds Mgl, else None.
-    wide_rate : float or None
-        Certified robust decay rate over ``wide`` (exact test), 1/s.
+    stiff : StiffnessInterval
+        ``[K_min, hi K_max]``: the design interval extended to stiffer soles.
+    stiff_rate : float
+        Certified robust decay rate over ``stiff`` (exact test), 1/s.
+    softest_stable_K : float
+        Smallest sampled K from which every sampled K up to K_min has a positive rate,
+        N m/rad (``K[0]`` if all are stable; ``K_min`` if none below it is).
     """
 
     label: str
     gains: Gains
     K: np.ndarray
     rate: np.ndarray
-    wide: StiffnessInterval | None
-    wide_rate: float | None
+    stiff: StiffnessInterval
+    stiff_rate: float
+    softest_stable_K: float
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "K", _frozen(self.K, float))
@@ -240,7 +244,7 @@ def outside_curve(robot: Robot, gains: Gains, interval: StiffnessInterval, *, la
     Returns
     -------
     OutsideCurve
-        The curve and, when ``lo K_min > Mgl``, the certified rate over the wide interval.
+        The curve, the certified rate over ``[K_min, hi K_max]`` and the softest stable K.
     """
     if not (0.0 < lo <= 1.0 <= hi and math.isfinite(hi)):
         raise ParameterError(f"need 0 < lo <= 1 <= hi < inf, got lo = {lo!r}, hi = {hi!r}.")
@@ -249,8 +253,9 @@ def outside_curve(robot: Robot, gains: Gains, interval: StiffnessInterval, *, la
                                   [interval.K_min, interval.K_max]]))
     roots = closed_loop_roots_grid(robot, gains.f1, gains.f2, gains.k, K)
     rate = -np.max(roots.real, axis=-1)
-    wide = wide_rate = None
-    if K_lo > robot.Mgl:
-        wide = StiffnessInterval(K_lo, K_hi)
-        wide_rate = certify_interval(robot, gains, wide).decay_rate
-    return OutsideCurve(label, gains, K, rate, wide, wide_rate)
+    stiff = StiffnessInterval(interval.K_min, K_hi)
+    below = K <= interval.K_min
+    unstable = np.nonzero(below & (rate <= 0.0))[0]
+    softest = float(K[unstable[-1] + 1]) if unstable.size else float(K[0])
+    return OutsideCurve(label, gains, K, rate, stiff,
+                        certify_interval(robot, gains, stiff).decay_rate, softest)

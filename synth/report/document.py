@@ -315,10 +315,7 @@ class ReportData:
 
 
 def _push_runs(problem: Problem, sets: Sequence[tuple[str, Gains]]) -> tuple[PushRun, ...]:
-    try:  # TEMPORARY until i10a is merged
-        from synth.analysis.time_response import Disturbance, time_response
-    except ImportError:
-        return ()
+    from synth.analysis.time_response import Disturbance, time_response
 
     iv = problem.interval
     Ks = (iv.K_min,) if iv.nominal else (iv.K_min, iv.K_max)
@@ -425,6 +422,11 @@ def _f(x: float | None, digits: int = 6) -> str:
     return f"{x:.{digits}g}"
 
 
+def _fixed(x: float, decimals: int) -> str:
+    """Fixed decimals, for quantities where a value below the last decimal reads as 0."""
+    return f"{x:.{decimals}f}" if math.isfinite(x) else _f(x)
+
+
 def _c(z: complex, digits: int = 6) -> str:
     if abs(z.imag) < 1e-15 * max(1.0, abs(z.real)):
         return _f(z.real, digits)
@@ -499,8 +501,8 @@ def _summary(data: ReportData) -> list[str]:
             f"- **Largest push kept in the foot** (ZMP inside [-{_f(foot.heel, 4)}, "
             f"{_f(foot.toe, 4)}] m for every K of the interval): initial body rate "
             f"{_f(lim.max_push, 4)} rad/s (worst K = {_f(lim.max_push_K)} N m/rad); largest "
-            f"initial tilt {_f(lim.max_tilt, 4)} rad (worst K = {_f(lim.max_tilt_K)} N m/rad). "
-            f"Method: {lim.method}.")
+            f"initial tilt {_f(lim.max_tilt, 4)} rad (worst K = {_f(lim.max_tilt_K)} N m/rad); "
+            "how they are found: [time response](#time-response).")
     else:
         out.append("- **Largest push kept in the foot**: the problem has no `[foot]` table; add "
                    "`heel` and `toe` (m from the ankle) to get the largest push and tilt that "
@@ -646,8 +648,8 @@ def _push_table(data: ReportData) -> list[str]:
     for r in data.pushes:
         m = r.response.metrics
         out.append(f"| {r.label} | {_f(r.K)} | {r.model} | {_settle(m.settling_time)} | "
-                   f"{_f(100 * m.overshoot, 3)} | {_f(1e3 * m.peak_zmp_front, 4)} | "
-                   f"{_f(1e3 * m.peak_zmp_back, 4)} | {_f(m.peak_acceleration, 4)} |")
+                   f"{_fixed(100 * m.overshoot, 2)} | {_fixed(1e3 * m.peak_zmp_front, 2)} | "
+                   f"{_fixed(1e3 * m.peak_zmp_back, 2)} | {_f(m.peak_acceleration, 4)} |")
     return out
 
 
@@ -671,14 +673,15 @@ def _pole_table(data: ReportData) -> list[str]:
 def _outside_table(data: ReportData) -> list[str]:
     iv = data.problem.interval
     Ks = [0.5 * iv.K_min, iv.K_min, iv.K_max, 2.0 * iv.K_max]
-    wide = data.outside[0].wide
-    head = "| gains | " + " | ".join(f"K = {_f(K)}" for K in Ks) + " | certified over " + (
-        f"[{_f(wide.K_min)}, {_f(wide.K_max)}] |" if wide else "the wide range |")
-    out = [head, "|" + "---|" * (len(Ks) + 2)]
+    stiff = data.outside[0].stiff
+    head = ("| gains | " + " | ".join(f"K = {_f(K)}" for K in Ks) + " | stable down to K "
+            f"[N m/rad] | certified over [{_f(stiff.K_min)}, {_f(stiff.K_max)}] |")
+    out = [head, "|" + "---|" * (len(Ks) + 3)]
     for c in data.outside:
         cells = " | ".join(_f(c.rate_at(K), 4) for K in Ks)
-        wr = _f(c.wide_rate, 5) if c.wide_rate is not None else "n/a (K <= Mgl)"
-        out.append(f"| {c.label} | {cells} | {wr} |")
+        soft = (f"below {_f(c.K[0])}" if c.softest_stable_K <= c.K[0]
+                else _f(c.softest_stable_K, 4))
+        out.append(f"| {c.label} | {cells} | {soft} | {_f(c.stiff_rate, 5)} |")
     return out
 
 
@@ -762,7 +765,7 @@ def report_markdown(
     refuted = getattr(cert, "refuted_rate", None)
     if refuted is not None:
         parts.append(
-            f"  - how sure: the exact test ({_method(cert)}, rational arithmetic on these "
+            f"    - how sure: the exact test ({_method(cert)}, rational arithmetic on these "
             f"floats) proves that every root has real part at most -{cert.decay_rate!r} for "
             f"every K in the interval, and it refutes the rate `{refuted!r}`: at some K a root "
             "has real part at or right of minus that. So the true worst-case rate lies between "
@@ -778,11 +781,11 @@ def report_markdown(
     if a is not None:
         a1, a2 = _angles(a)
         parts += [
-            f"  - rigid-mode zeros (Eq. 23): z1 = {_c(a.z1)}, z2 = {_c(a.z2)} 1/s",
-            f"  - compliance-mode poles (Eq. 22): p1 = {_f(a.p1)}, p2 = {_f(a.p2)}, "
+            f"    - rigid-mode zeros (Eq. 23): z1 = {_c(a.z1)}, z2 = {_c(a.z2)} 1/s",
+            f"    - compliance-mode poles (Eq. 22): p1 = {_f(a.p1)}, p2 = {_f(a.p2)}, "
             f"p3 = {_f(a.p3)} 1/s",
-            f"  - arrival angles (Eq. 29): alpha1 = {_f(a1, 5)} deg, alpha2 = {_f(a2, 5)} deg",
-            f"  - ordering: {a.ordering_text}",
+            f"    - arrival angles (Eq. 29): alpha1 = {_f(a1, 5)} deg, alpha2 = {_f(a2, 5)} deg",
+            f"    - ordering: {a.ordering_text}",
         ]
     parts += ["", _h2("time-response"), ""]
     if data.pushes:
@@ -796,8 +799,15 @@ def report_markdown(
                    "solid: linear model, dashed: nonlinear model."), "",
             *_push_table(data), "",
             f"Settling time: the last time |theta| exceeds 2 % of its peak; \"> "
-            f"{PUSH_DURATION:g}\" means not settled within the {PUSH_DURATION:g} s simulated.",
+            f"{PUSH_DURATION:g}\" means not settled within the {PUSH_DURATION:g} s simulated. "
+            "Overshoot: the back-swing past zero after the first hump, as a fraction of it.",
         ]
+        lim = data.foot_limits
+        if lim is not None:
+            parts += ["", f"**Largest push and tilt kept in the foot** (synthesized gains): push "
+                      f"{_f(lim.max_push, 5)} rad/s (worst K = {_f(lim.max_push_K)} N m/rad), "
+                      f"tilt {_f(lim.max_tilt, 5)} rad (worst K = {_f(lim.max_tilt_K)} N m/rad). "
+                      f"How: {lim.method}"]
     else:
         parts.append("No push responses were computed.")
     parts += [
@@ -811,14 +821,19 @@ def report_markdown(
     ]
     for label, d in data.damping.items():
         parts.append(f"| {label} | {_f(d.ratio, 3)} | {_f(d.K)} | {_c(d.root, 4)} |")
-    wide = data.outside[0].wide
+    syn = data.outside[0]
     parts += [
         "", _h2("outside"), "",
         "How the gains behave if the sole is softer or stiffer than designed for: the decay "
-        "rate -max Re s of the closed-loop roots (floating-point eigenvalues) for K from "
-        "0.5 K_min to 2 K_max. The last column is an exact certificate over that whole wide "
-        "range" + (f", [{_f(wide.K_min)}, {_f(wide.K_max)}] N m/rad." if wide else
-                   " (not available: 0.5 K_min is not above Mgl)."), "",
+        "rate -max Re s of the closed-loop roots (floating-point eigenvalues, 1/s) for K from "
+        "0.5 K_min to 2 K_max; negative means unstable. \"Stable down to\" is the softest "
+        "sampled K from which every sampled K up to K_min is stable. The last column is an "
+        "exact certificate over the interval extended to twice K_max.", "",
+        f"The synthesized gains stay stable down to K = {_f(syn.softest_stable_K, 4)} N m/rad "
+        f"({100 * syn.softest_stable_K / iv.K_min:.3g} % of K_min) and are certified at "
+        f"{_f(syn.stiff_rate, 6)} 1/s up to 2 K_max. Below K_min their rate falls fast: the "
+        "coalesced roots that give the high certified rate split as soon as the sole is "
+        "softer than designed for.", "",
         _image("decay_vs_K.png", "Decay rate against the stiffness K; the shaded band is the "
                "design interval. Lower panel: the certified rate at each K of the interval "
                "above the certified robust rate."), "",
@@ -975,10 +990,12 @@ def write_report(
     robot, iv = pr.robot, pr.interval
     sets = data.gain_sets()
     colours = figs.gain_colours([label for label, _ in sets])
-    if data.pushes:
-        figs.save_figure(figs.plot_push_responses(data.pushes, colours=colours,
-                                                  foot=getattr(pr, "foot", None)),
-                         out / "time_response.png")
+    strong = ["synthesized"] + [f"guideline {g.area}" for g in data.guidelines
+                                if g.certificate is not None
+                                and g.certificate.decay_rate >= 0.1 * res.certified_decay_rate]
+    figs.save_figure(figs.plot_push_responses(data.pushes, colours=colours,
+                                              foot=getattr(pr, "foot", None), focus=strong),
+                     out / "time_response.png")
     figs.save_figure(figs.plot_decay_vs_K(figs.decay_vs_K_data(pr, res.gains), data.outside,
                                           colours=colours), out / "decay_vs_K.png")
     sweeps = [figs.KSweep("synthesized (f1, f2)", data.k_sweep, data.k_rates, res.gains.k,
@@ -1007,9 +1024,7 @@ def write_report(
     md = report_markdown(data, extra_sections=extra_sections,
                          derivation_link=_derivation_link(out))
     (out / "report.md").write_text(_ANCHOR.sub(r"\1", md), encoding="utf-8")
-    names = [n for n in REPORT_FILES[2:] if (out / n).is_file() and
-             (n != "time_response.png" or data.pushes)]
-    names += [n for s in extra_sections for n, _ in s.images]
+    names = list(REPORT_FILES[2:]) + [n for s in extra_sections for n, _ in s.images]
     uris = {}
     for name in names:
         kind = "svg+xml" if name.endswith(".svg") else "png"

@@ -1001,7 +1001,7 @@ def plot_decay_vs_k(sweeps: Sequence[KSweep], *, upper_bound: float,
 
 
 def plot_push_responses(runs: Sequence[Any], *, colours: dict[str, str] | None = None,
-                        foot: Any = None) -> Figure:
+                        foot: Any = None, focus: Sequence[str] | None = None) -> Figure:
     """Push responses of theta and the ZMP, one column per stiffness.
 
     Parameters
@@ -1012,6 +1012,9 @@ def plot_push_responses(runs: Sequence[Any], *, colours: dict[str, str] | None =
         Label -> colour (see :func:`gain_colours`).
     foot : synth.problem.foot.Foot, optional
         When given, the sole's edges are drawn on the ZMP panels.
+    focus : sequence of str, optional
+        Labels whose responses set the axis limits (default all). The others are drawn but may
+        leave the axes; each panel then says which.
 
     Returns
     -------
@@ -1036,6 +1039,22 @@ def plot_push_responses(runs: Sequence[Any], *, colours: dict[str, str] | None =
         axes[0, c].plot(resp.t, 1e3 * np.asarray(resp.theta), label=lab,
                         gid=f"push:{r.label}:{r.K:g}:{r.model}", **style)
         axes[1, c].plot(resp.t, 1e3 * np.asarray(resp.zmp), **style)
+    if focus is not None:
+        keep = [r for r in runs if r.label in focus] or list(runs)
+        out = sorted({r.label for r in runs} - {r.label for r in keep})
+        for c, K in enumerate(Ks):
+            for row, key in ((0, "theta"), (1, "zmp")):
+                vals = np.concatenate([1e3 * np.asarray(getattr(r.response, key))
+                                       for r in keep if r.K == K])
+                if foot is not None and row == 1:
+                    vals = np.concatenate([vals, [1e3 * foot.toe, -1e3 * foot.heel]])
+                lo, hi = float(vals.min()), float(vals.max())
+                pad = 0.12 * max(hi - lo, 1e-9)
+                axes[row, c].set_ylim(lo - pad, hi + pad)
+            if out:
+                axes[0, c].annotate(f"{', '.join(out)}: off the axes (slow; see the table)",
+                                    (0.98, 0.96), xycoords="axes fraction", ha="right",
+                                    va="top", fontsize=8, color="#444444", gid="offaxes")
     for c, K in enumerate(Ks):
         axes[0, c].set_title(f"K = {K:.6g} N m/rad", fontsize=10)
         axes[0, c].axhline(0.0, color="#999999", lw=0.6)

@@ -15,7 +15,6 @@ honour yet.
 from __future__ import annotations
 
 import base64
-import dataclasses
 import html
 import math
 import os
@@ -98,9 +97,9 @@ _REPO_ROOT = Path(__file__).resolve().parents[2]
 def report_refusal(problem: Problem) -> str | None:
     """Why the report cannot honour ``problem`` yet, or None if it can.
 
-    The report analyses one robot over a stiffness interval. Each optional table of the problem
-    (a :class:`~synth.problem.Problem` field that defaults to None) that is set and not in
-    :data:`REPORTED_TABLES` is named, so that no table is silently ignored.
+    The report analyses one robot over a stiffness interval. Each optional table the problem
+    states (:attr:`synth.problem.Problem.tables`) that is not in :data:`REPORTED_TABLES` is
+    named, so that no table is silently ignored.
 
     Parameters
     ----------
@@ -112,9 +111,7 @@ def report_refusal(problem: Problem) -> str | None:
     str or None
         A one-line reason naming the tables, or None.
     """
-    unsupported = [f.name for f in dataclasses.fields(problem)
-                   if f.default is None and getattr(problem, f.name) is not None
-                   and f.name not in REPORTED_TABLES]
+    unsupported = [t for t in problem.tables if t not in REPORTED_TABLES]
     if not unsupported:
         return None
     tables = ", ".join(f"[{n}]" for n in unsupported)
@@ -447,7 +444,7 @@ def _area_text(p: AreaPoint | None) -> str:
 
 
 def _method(cert: Any) -> str:
-    return str(getattr(cert, "method", "exact-interval-lienard-chipart"))
+    return str(cert.method)
 
 
 def _settle(t: float) -> str:

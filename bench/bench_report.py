@@ -47,9 +47,11 @@ def run_once(problem: Path, out: Path) -> tuple[float, float]:
 
 
 def guideline_d_rate(report_md: Path) -> float | None:
-    """Certified rate of the guideline D row, read from the report's rate table."""
-    for line in report_md.read_text(encoding="utf-8").splitlines():
-        m = re.match(r"^\| guideline D \| ([0-9.eE+-]+) \|", line)
+    """Certified rate of the guideline D row, read from the guideline section's rate table."""
+    text = report_md.read_text(encoding="utf-8")
+    section = text.split("## Against the paper's guidelines", 1)[-1].split("\n## ", 1)[0]
+    for line in section.splitlines():
+        m = re.match(r"^\| guideline D \| ([0-9][0-9.eE+-]*) \| ([0-9.eE+-]+) \| ", line)
         if m:
             return float(m.group(1))
     return None

@@ -139,3 +139,25 @@ def test_bad_inputs_are_refused():
         zero_dynamics_locus(PAPER, 1000.0, 0.0)
     with pytest.raises(ParameterError, match="K must be positive"):
         closed_loop_locus(PAPER, 1000.0, 300.0, -1.0)
+
+
+def test_root_locus_form_of_eq21_is_the_model_zero_dynamics():
+    """D + K N from synth.model equals Eq. 19 exactly (Fractions) and on arrays."""
+    from fractions import Fraction
+
+    from synth.model.polynomials import (
+        zero_dynamics_coefficients,
+        zero_dynamics_coefficients_affine,
+    )
+
+    Mgl, J, J1 = Fraction(PAPER.Mgl), Fraction(PAPER.J), Fraction(PAPER.J1)
+    f1, f2 = Fraction(1458.49), Fraction(619.567)
+    D, N = zero_dynamics_coefficients_affine(Mgl, J, J1, f1, f2)
+    for K in (Fraction(0), Fraction(1000), Fraction(12345, 7)):
+        assert tuple(d + K * n for d, n in zip(D, N, strict=True)) == \
+            zero_dynamics_coefficients(Mgl, J, J1, f1, f2, K)
+    f1a, f2a = np.array([600.0, 1500.0]), np.array([100.0, 700.0])
+    D, N = zero_dynamics_coefficients_affine(PAPER.Mgl, PAPER.J, PAPER.J1, f1a, f2a)
+    want = zero_dynamics_coefficients(PAPER.Mgl, PAPER.J, PAPER.J1, f1a, f2a, 2500.0)
+    for d, n, w in zip(D, N, want, strict=True):
+        np.testing.assert_allclose(d + 2500.0 * n, w, rtol=1e-13)

@@ -896,7 +896,7 @@ def plot_decay_vs_K(data: DecayKData, outside: Sequence[Any] = (), *,
     g = data.gains
     ax.set_title(f"Decay rate against the sole stiffness K (synthesized f1 = {g.f1:.6g}, "
                  f"f2 = {g.f2:.6g}, k = {g.k:.4g})", fontsize=9.5)
-    ax.legend(fontsize=7.5, loc="upper left", framealpha=0.92, ncols=2)
+    ax.legend(fontsize=7.5, loc="lower right", framealpha=0.92, ncols=2)
     excess = data.rate - data.robust_rate
     ax_gap.plot(data.K, excess, color="#1f77b4", lw=1.4, gid="excess")
     ax_gap.plot([data.worst_case_K], [0.0], "v", color="#d62728", ms=9, mec="black")

@@ -497,8 +497,9 @@ def _summary(data: ReportData) -> list[str]:
         out.append(
             f"- **Largest push kept in the foot** (ZMP inside [-{_f(foot.heel, 4)}, "
             f"{_f(foot.toe, 4)}] m for every K of the interval): initial body rate "
-            f"{_f(lim.max_push, 4)} rad/s (worst K = {_f(lim.max_push_K)} N m/rad); largest "
-            f"initial tilt {_f(lim.max_tilt, 4)} rad (worst K = {_f(lim.max_tilt_K)} N m/rad); "
+            f"{_f(lim.max_push, 4)} rad/s in either direction (worst K = "
+            f"{_f(lim.max_push_K)} N m/rad); largest initial tilt {_f(lim.max_tilt, 4)} rad "
+            f"(worst K = {_f(lim.max_tilt_K)} N m/rad); "
             "how they are found: [time response](#time-response).")
     else:
         out.append("- **Largest push kept in the foot**: the problem has no `[foot]` table; add "
@@ -676,7 +677,8 @@ def _outside_table(data: ReportData) -> list[str]:
     out = [head, "|" + "---|" * (len(Ks) + 3)]
     for c in data.outside:
         cells = " | ".join(_f(c.rate_at(K), 4) for K in Ks)
-        soft = (f"below {_f(c.K[0])}" if c.softest_stable_K <= c.K[0]
+        soft = (f"below {_f(c.K[0])}" if c.softest_stable_K <= c.K[0] else
+                "K_min (none below)" if c.softest_stable_K >= iv.K_min
                 else _f(c.softest_stable_K, 4))
         out.append(f"| {c.label} | {cells} | {soft} | {_f(c.stiff_rate, 5)} |")
     return out
@@ -828,9 +830,9 @@ def report_markdown(
         "exact certificate over the interval extended to twice K_max.", "",
         f"The synthesized gains stay stable down to K = {_f(syn.softest_stable_K, 4)} N m/rad "
         f"({100 * syn.softest_stable_K / iv.K_min:.3g} % of K_min) and are certified at "
-        f"{_f(syn.stiff_rate, 6)} 1/s up to 2 K_max. Below K_min their rate falls fast: the "
-        "coalesced roots that give the high certified rate split as soon as the sole is "
-        "softer than designed for.", "",
+        f"{_f(syn.stiff_rate, 6)} 1/s up to 2 K_max. Their decay rate is "
+        f"{_f(syn.rate_at(0.9 * iv.K_min), 4)} 1/s at 0.9 K_min and "
+        f"{_f(syn.rate_at(iv.K_min), 4)} 1/s at K_min.", "",
         _image("decay_vs_K.png", "Decay rate against the stiffness K; the shaded band is the "
                "design interval. Lower panel: the certified rate at each K of the interval "
                "above the certified robust rate."), "",

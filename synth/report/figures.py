@@ -301,6 +301,8 @@ def _label_lines(ax: Axes, data: AreaMapData, *, sheared: bool) -> None:
         i = int(np.argmin(np.abs((np.log(xs) if logx else xs) - (np.log(xt) if logx else xt))))
         lo, hi = int(0.1 * (xs.size - 1)), int(0.9 * (xs.size - 1))
         i = min(max(i, lo), hi)
+        if c.name.startswith("a(") and sheared:
+            i = int(np.argmin(np.abs(ys - (y0 + 0.3 * (y1 - y0)))))
         colour, _ = _LINE_STYLE[letter]
         text = letter
         if c.name.startswith("a("):

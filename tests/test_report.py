@@ -44,8 +44,17 @@ def report(tmp_path_factory):
     out = tmp_path_factory.mktemp("report")
     before = plt.get_fignums()
     data = document.compute_report(load_problem(FOOT), command="synth report x --out y")
-    files = document.write_report(data, out)
+    # An extra section (the study hook) rides along, so the figures are drawn only once.
+    fig = figures.plot_decay_vs_k([figures.KSweep("s", np.array([1.0, 2.0]),
+                                                  np.array([0.1, 0.2]), 1.0, 0.1)],
+                                  upper_bound=1.0)
+    figures.save_figure(fig, out / "study.png")
+    files = document.write_report(data, out, extra_sections=[EXTRA])
     return data, out, files, before
+
+
+EXTRA = document.ReportSection("Study", "A study **section**.", (("study.png", "a study"),))
+NAMES = [*document.REPORT_FILES, "study.png"]
 
 
 def _text(out: Path) -> str:
@@ -54,12 +63,12 @@ def _text(out: Path) -> str:
 
 def test_report_writes_every_file_it_lists(report):
     _, out, files, _ = report
-    assert [f.name for f in files] == list(document.REPORT_FILES)
+    assert [f.name for f in files] == NAMES
     for f in files:
         assert f.is_file() and f.stat().st_size > 0
     md = (out / "report.md").read_text(encoding="utf-8")
     listed = re.findall(r"^- \[`([^`]+)`\]\(([^)]+)\)$", md.split("## Files", 1)[1], re.M)
-    assert [a for a, _ in listed] == list(document.REPORT_FILES)
+    assert [a for a, _ in listed] == NAMES
     assert all(a == b for a, b in listed)  # the file list is links
     for name in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md):
         assert (out / name).is_file()
@@ -79,10 +88,10 @@ def test_html_is_self_contained_with_full_size_links(report):
     _, out, _, _ = report
     page = (out / "index.html").read_text(encoding="utf-8")
     srcs = re.findall(r'src="([^"]+)"', page)
-    assert len(srcs) == len(document.REPORT_FILES) - 2
+    assert len(srcs) == len(NAMES) - 2
     assert all(s.startswith("data:image/png;base64,") for s in srcs)
     assert "<link" not in page and "<script" not in page
-    for name in document.REPORT_FILES[2:]:
+    for name in NAMES[2:]:
         assert f'<a href="{name}"><img' in page  # each figure opens at full resolution
     assert '<meta name="viewport" content="width=device-width, initial-scale=1">' in page
     assert page.count('<div class="table"><table>') == page.count("<table>") > 5
@@ -311,13 +320,11 @@ def test_markdown_to_html_uses_the_markdown_package():
 
 
 def test_extra_sections_hook(report, tmp_path):
-    data, out, _, _ = report
-    (tmp_path / "study.png").write_bytes((out / "decay_vs_k.png").read_bytes())
-    sec = document.ReportSection("Study", "A study **section**.", (("study.png", "a study"),))
-    files = document.write_report(data, tmp_path, extra_sections=[sec])
+    data, out, files, _ = report
     assert files[-1].name == "study.png"
-    md = (tmp_path / "report.md").read_text(encoding="utf-8")
+    md = (out / "report.md").read_text(encoding="utf-8")
     assert "## Study" in md and "- [`study.png`](study.png)" in md
+    assert 'href="#study"' in (out / "index.html").read_text(encoding="utf-8")
     with pytest.raises(ParameterError, match="missing"):
         document.write_report(data, tmp_path / "other",
                               extra_sections=[document.ReportSection("S", "x", (("no.png", "c"),))])

@@ -286,7 +286,7 @@ def _label_lines(ax: Axes, data: AreaMapData, *, sheared: bool) -> None:
     """Write each boundary's letter on the plot, at a visible point of the curve."""
     (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
     logx = ax.get_xscale() == "log"
-    spots = {"a": 0.93, "b": 0.62, "c": 0.9, "d": 0.8, "e": 0.97}
+    spots = {"a": 0.93, "b": 0.62, "c": 0.12 if sheared else 0.9, "d": 0.8, "e": 0.97}
     for c in data.lines:
         letter = c.name[0]
         y = _curve_y(c, data, sheared)
@@ -302,7 +302,7 @@ def _label_lines(ax: Axes, data: AreaMapData, *, sheared: bool) -> None:
         lo, hi = int(0.1 * (xs.size - 1)), int(0.9 * (xs.size - 1))
         i = min(max(i, lo), hi)
         if c.name.startswith("a(") and sheared:
-            i = int(np.argmin(np.abs(ys - (y0 + 0.3 * (y1 - y0)))))
+            i = int(np.argmin(np.abs(ys - (y0 + 0.62 * (y1 - y0)))))
         colour, _ = _LINE_STYLE[letter]
         text = letter
         if c.name.startswith("a("):

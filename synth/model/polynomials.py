@@ -27,6 +27,7 @@ __all__ = [
     "shift_coefficients",
     "taylor_shift",
     "zero_dynamics_coefficients",
+    "zero_dynamics_coefficients_affine",
 ]
 
 T = TypeVar("T")
@@ -250,3 +251,66 @@ def zero_dynamics_coefficients(
     # The k -> infinity limit of P(s) / k: (s^2 - a2)(f2 s + f1) + a1 + b1 s^2, times J.
     Ja1, Ja2, Jb1 = plant_numerators(Mgl, J1, K)
     return (f2 * J, f1 * J + Jb1, -Ja2 * f2, Ja1 - Ja2 * f1)
+
+
+class _AffineK:
+    """``c0 + c1 K`` for a formal K: evaluates a formula affine in K once, split exactly."""
+
+    __slots__ = ("c0", "c1")
+    __array_ufunc__ = None  # numpy arrays defer to the reflected operators below
+
+    def __init__(self, c0: Any, c1: Any) -> None:
+        self.c0, self.c1 = c0, c1
+
+    @staticmethod
+    def _parts(x: Any) -> tuple[Any, Any]:
+        return (x.c0, x.c1) if isinstance(x, _AffineK) else (x, 0)
+
+    def __add__(self, other: Any) -> _AffineK:
+        o0, o1 = self._parts(other)
+        return _AffineK(self.c0 + o0, self.c1 + o1)
+
+    __radd__ = __add__
+
+    def __sub__(self, other: Any) -> _AffineK:
+        o0, o1 = self._parts(other)
+        return _AffineK(self.c0 - o0, self.c1 - o1)
+
+    def __rsub__(self, other: Any) -> _AffineK:
+        o0, o1 = self._parts(other)
+        return _AffineK(o0 - self.c0, o1 - self.c1)
+
+    def __neg__(self) -> _AffineK:
+        return _AffineK(-self.c0, -self.c1)
+
+    def __mul__(self, other: Any) -> _AffineK:
+        if isinstance(other, _AffineK):
+            raise TypeError("the formula is not affine in K")
+        return _AffineK(self.c0 * other, self.c1 * other)
+
+    __rmul__ = __mul__
+
+
+def zero_dynamics_coefficients_affine(
+    Mgl: Any, J: Any, J1: Any, f1: Any, f2: Any
+) -> tuple[tuple[Any, Any, Any, Any], tuple[Any, Any, Any, Any]]:
+    """The zero-dynamics cubic (Eq. 19) as ``D(s) + K N(s)``, the root-locus form of Eq. 21.
+
+    ``D(s) = (f2 s + f1)(J s^2 - Mgl)`` (roots Eq. 22) and ``N(s) = J1 s^2 + f2 s + f1 - Mgl``
+    (roots Eq. 23). Both come from :func:`zero_dynamics_coefficients` evaluated once at a
+    formal K, so nothing here is typed again.
+
+    Parameters
+    ----------
+    Mgl, J, J1, f1, f2 : number
+        As in :func:`zero_dynamics_coefficients` (floats, Fractions or numpy arrays).
+
+    Returns
+    -------
+    D, N : tuple
+        Each four coefficients, highest power first; the leading one of N is zero.
+    """
+    coeffs = zero_dynamics_coefficients(Mgl, J, J1, f1, f2, _AffineK(0 * Mgl, 1))
+    D = tuple(c.c0 if isinstance(c, _AffineK) else c for c in coeffs)
+    N = tuple(c.c1 if isinstance(c, _AffineK) else 0 * c for c in coeffs)
+    return D, N

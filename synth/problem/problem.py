@@ -29,6 +29,7 @@ from typing import Any
 
 from synth.errors import ParameterError, ProblemFileError
 from synth.model.parameters import Gains, Robot, StiffnessInterval, as_real
+from synth.problem.goals import Goals
 from synth.problem.uncertainty import UncertaintyBox, box_from_tables
 
 __all__ = ["GainBounds", "Problem", "SolverOptions", "load_problem", "problem_from_dict"]
@@ -183,6 +184,8 @@ class Problem:
         Box of uncertain robot parameters (the ``[uncertainty]`` table). When given, ``robot``
         is a nominal robot inside it (from a file: the box centre) and ``K_min`` must exceed
         the largest Mgl of the box.
+    goals : Goals or None, optional
+        Design goals (the ``[goals]`` table): gain tolerance, damping, frequency, objective.
     """
 
     robot: Robot
@@ -191,6 +194,7 @@ class Problem:
     solver: SolverOptions = field(default_factory=SolverOptions)
     name: str = "problem"
     uncertainty: UncertaintyBox | None = None
+    goals: Goals | None = None
 
     def __post_init__(self) -> None:
         for attr, cls in (("robot", Robot), ("interval", StiffnessInterval),
@@ -213,6 +217,10 @@ class Problem:
                     f"{self.uncertainty!r}. Use the box centre, uncertainty.nominal()."
                 )
             self.uncertainty.check_feasible(self.interval)
+        if self.goals is not None and not isinstance(self.goals, Goals):
+            raise ParameterError(
+                f"Problem.goals must be a Goals or None, got {type(self.goals).__name__}."
+            )
 
     @classmethod
     def paper(cls) -> Problem:
@@ -241,6 +249,7 @@ _TABLES: dict[str, tuple[str, ...]] = {
     "bounds": tuple(f.name for f in fields(GainBounds)),
     "solver": tuple(f.name for f in fields(SolverOptions)),
     "uncertainty": ("M", "g", "l", "J1", "J2"),
+    "goals": tuple(f.name for f in fields(Goals)),
 }
 _REQUIRED = ("robot", "stiffness")
 _TOP_KEYS = ("name",)
@@ -281,8 +290,9 @@ def problem_from_dict(data: dict[str, Any], *, where: str = "problem") -> Proble
     Parameters
     ----------
     data : dict
-        Tables ``robot`` and ``stiffness``; optional ``bounds``, ``solver``, ``uncertainty``
-        and key ``name``. With ``uncertainty``, ``robot`` may omit the uncertain parameters.
+        Tables ``robot`` and ``stiffness``; optional ``bounds``, ``solver``, ``uncertainty``,
+        ``goals`` and key ``name``. With ``uncertainty``, ``robot`` may omit the uncertain
+        parameters.
     where : str, optional
         Source named in error messages.
 
@@ -321,11 +331,12 @@ def problem_from_dict(data: dict[str, Any], *, where: str = "problem") -> Proble
                                    where, required=False))
     solver_table = _table(data, "solver", where)
     solver = SolverOptions(**solver_table)
+    goals = Goals.from_table(data["goals"], where=where) if "goals" in data else None
     name = data.get("name", Path(where).stem if where != "problem" else "problem")
     if not isinstance(name, str):
         raise ProblemFileError(f"{where}: name must be a string, got {name!r}.")
     return Problem(robot=robot, interval=interval, bounds=bounds, solver=solver, name=name,
-                   uncertainty=uncertainty)
+                   uncertainty=uncertainty, goals=goals)
 
 
 def load_problem(path: str | Path) -> Problem:

@@ -89,7 +89,11 @@ class GainBox:
         object.__setattr__(self, "tolerance", t)
 
     def ranges(self) -> Box:
-        """Exact ranges of ``(f1, f2, k, K)``: the printed floats' binary values.
+        """Exact ranges of ``(f1, f2, k, K)`` covering the box of the printed floats.
+
+        With a tolerance, each gain range ``g (1 +- t)`` (exact) is widened outwards to ends
+        with at most 32 significant bits (by less than 2^-31 of its value): a proof over the
+        wider box holds over the stated one, and short numbers keep the exact arithmetic fast.
 
         Returns
         -------
@@ -100,7 +104,10 @@ class GainBox:
         out = []
         for g in self.gains.as_tuple():
             a, b = Fraction(g) * (1 - t), Fraction(g) * (1 + t)
-            out.append((min(a, b), max(a, b)))
+            lo, hi = min(a, b), max(a, b)
+            if t > 0:
+                lo, hi = _short(lo, down=True), _short(hi, down=False)
+            out.append((lo, hi))
         out.append((Fraction(self.interval.K_min), Fraction(self.interval.K_max)))
         return tuple(out)
 
@@ -118,6 +125,24 @@ class GainBox:
         f1, f2, k = self.gains.as_tuple()
         return [Gains(f1 * (1 + s1 * t), f2 * (1 + s2 * t), k * (1 + s3 * t))
                 for s1 in (-1, 1) for s2 in (-1, 1) for s3 in (-1, 1)]
+
+
+def _short(x: Fraction, *, down: bool, bits: int = 32) -> Fraction:
+    """``x`` rounded down (or up) to a dyadic rational with ``bits`` significant bits."""
+    if x == 0:
+        return x
+    e = math.floor(math.log2(abs(x))) - bits + 1
+    scaled = x / Fraction(2) ** e
+    n = math.floor(scaled) if down else math.ceil(scaled)
+    return Fraction(n) * Fraction(2) ** e
+
+
+def _short_float(x: float, bits: int = 32) -> float:
+    """``x`` rounded to ``bits`` significant bits (a float, exactly representable)."""
+    if x == 0.0 or not math.isfinite(x):
+        return x
+    m, e = math.frexp(x)
+    return math.ldexp(round(m * 2.0**bits), e - bits)
 
 
 # --------------------------------------------------------------------------------------------
@@ -210,27 +235,56 @@ def _pd_float(H: np.ndarray) -> np.ndarray:
     return lam[..., 0] > 1e-12 * scale
 
 
-def _bernstein_exact(Q_re: list[list[int]], Q_im: list[list[int]] | None) -> tuple[Any, Any]:
-    """Integer Bernstein coefficients of ``H``: real and imaginary parts, ``(3^d, 4, 4)``."""
+def _bernstein_exact(Q_re: list[list[Any]], Q_im: list[list[Any]] | None) -> tuple[Any, Any]:
+    """Integer Bernstein coefficients of ``H`` (up to positive factors): real and imaginary
+    parts as lists ``[beta][j][k]`` of 4x4 integer matrices.
+
+    The sums over vertex pairs ``v + v' = beta`` are products of multi-affine polynomials; a
+    Kronecker substitution (``y_i -> X^(3^i)``, no carries since each degree is at most 2) makes
+    them univariate products done by FLINT.
+    """
+    from flint import fmpz_poly
+
     V = len(Q_re)
     d = V.bit_length() - 1
-    order, starts, _ = _pairs(d)
-    R = np.array(Q_re, dtype=object)
-    if Q_im is None:
-        O_re = (R[:, None, :, None] * R[None, :, None, :]).reshape(V * V, 5, 5)[order]
-        O_re = np.add.reduceat(O_re, starts, axis=0)
-        N_re = O_re * _ODD.astype(int).astype(object)
-        return _divide(N_re, None)
-    I = np.array(Q_im, dtype=object)
-    Rv, Rw = R[:, None, :, None], R[None, :, None, :]
-    Iv, Iw = I[:, None, :, None], I[None, :, None, :]
-    O_re = (Rv * Rw + Iv * Iw).reshape(V * V, 5, 5)[order]
-    O_im = (Iv * Rw - Rv * Iw).reshape(V * V, 5, 5)[order]
-    O_re = np.add.reduceat(O_re, starts, axis=0)
-    O_im = np.add.reduceat(O_im, starts, axis=0)
-    N_re = O_re * _ODD.astype(int).astype(object)
-    N_im = O_im * _EVEN.astype(int).astype(object)
-    return _divide(N_re, N_im)
+    nb = 3**d
+    expo = [sum(((v >> (d - 1 - i)) & 1) * 3 ** (d - 1 - i) for i in range(d)) for v in range(V)]
+
+    def polys(Q: list[list[Any]]) -> list[Any]:
+        out = []
+        for j in range(5):
+            c = [0] * (expo[-1] + 1)
+            for v in range(V):
+                c[expo[v]] = Q[v][j]
+            out.append(fmpz_poly(c))
+        return out
+
+    def coeffs(p: Any) -> list[Any]:
+        c = p.coeffs()
+        return c + [0] * (nb - len(c))
+
+    R = polys(Q_re)
+    I = polys(Q_im) if Q_im is not None else None
+    zero = fmpz_poly([])
+    # N_jk = O_jk - (-1)^(j+k) conj(O_jk): real part on odd j+k, imaginary part on even j+k
+    N_re = [[zero] * 5 for _ in range(5)]
+    N_im = [[zero] * 5 for _ in range(5)]
+    for j in range(5):
+        for k in range(1, 5):
+            if (j + k) % 2:
+                N_re[j][k] = R[j] * R[k] if I is None else R[j] * R[k] + I[j] * I[k]
+            elif I is not None:
+                N_im[j][k] = I[j] * R[k] - R[j] * I[k]
+
+    def divide(N: list[list[Any]]) -> list[list[list[Any]]]:
+        H = [[zero] * 4 for _ in range(4)]
+        for j in range(4):
+            for m in range(4):
+                H[j][m] = N[j][m + 1] - H[j - 1][m + 1] if j and m < 3 else N[j][m + 1]
+        cs = [[coeffs(H[j][m]) for m in range(4)] for j in range(4)]
+        return [[[cs[j][m][b] for m in range(4)] for j in range(4)] for b in range(nb)]
+
+    return divide(N_re), (divide(N_im) if I is not None else None)
 
 
 def _pd_exact(A: Any, B: Any | None) -> bool:
@@ -238,8 +292,8 @@ def _pd_exact(A: Any, B: Any | None) -> bool:
     fraction-free Bareiss elimination over the Gaussian integers; the pivots are the leading
     principal minors (Sylvester's criterion)."""
     n = 4
-    re = [[int(A[i][j]) for j in range(n)] for i in range(n)]
-    im = [[int(B[i][j]) for j in range(n)] for i in range(n)] if B is not None else None
+    re = [list(row) for row in A]
+    im = [list(row) for row in B] if B is not None else None
     prev = 1
     for k in range(n):
         p = re[k][k]
@@ -271,7 +325,7 @@ def _free(box: Box) -> list[int]:
 def _vertices(box: Box, exact: bool) -> list[tuple[Any, ...]]:
     """Vertices of the box over its free coordinates (fixed ones at their value)."""
     free = _free(box)
-    conv = (lambda x: x) if exact else float
+    conv = _q if exact else float
     out = []
     for v in range(2 ** len(free)):
         point = [conv(lo) for lo, _ in box]
@@ -282,8 +336,16 @@ def _vertices(box: Box, exact: bool) -> list[tuple[Any, ...]]:
     return out
 
 
+def _q(x: Any) -> Any:
+    """An exact rational (python-flint ``fmpq``, about 15 times faster than ``Fraction``)."""
+    from flint import fmpq
+
+    f = Fraction(x)
+    return fmpq(f.numerator, f.denominator)
+
+
 def _robot_data(robot: Robot, exact: bool) -> tuple[Any, Any, Any]:
-    conv = Fraction if exact else float
+    conv = _q if exact else float
     M, g, l = conv(robot.M), conv(robot.g), conv(robot.l)
     J1, J2 = conv(robot.J1), conv(robot.J2)
     return M * g * l, J1 + J2, J1
@@ -297,27 +359,48 @@ def _coefficients(robot: Robot, box: Box, exact: bool) -> list[tuple[Any, Any, A
     return out
 
 
-def _to_integers(rows: list[list[Any]]) -> list[list[int]]:
-    den = 1
+def _to_integers(rows: list[list[Any]]) -> list[list[Any]]:
+    """Scale exact rationals (``fmpq``) by their common denominator: integers (``fmpz``)."""
+    from flint import fmpz
+
+    den = fmpz(1)
     for row in rows:
         for x in row:
-            den = math.lcm(den, x.denominator)
-    return [[int(x * den) for x in row] for row in rows]
+            den = den.lcm(x.q)
+    return [[(x * den).p for x in row] for row in rows]
 
 
-def _split(box: Box) -> tuple[Box, Box]:
-    """Halve the box along its relatively widest free coordinate."""
-    best, width = -1, -1.0
-    for i, (lo, hi) in enumerate(box):
-        if lo < hi:
-            w = float(hi - lo) / max(abs(float(lo + hi)) / 2.0, 1e-300)
-            if w > width:
-                best, width = i, w
+def _split(box: Box, axis: int | None = None) -> tuple[Box, Box]:
+    """Halve the box along ``axis``, or along its relatively widest free coordinate."""
+    best = axis
+    if best is None:
+        width = -1.0
+        for i, (lo, hi) in enumerate(box):
+            if lo < hi:
+                w = float(hi - lo) / max(abs(float(lo + hi)) / 2.0, 1e-300)
+                if w > width:
+                    best, width = i, w
     lo, hi = box[best]
     mid = (lo + hi) / 2
     left = tuple((lo, mid) if i == best else r for i, r in enumerate(box))
     right = tuple((mid, hi) if i == best else r for i, r in enumerate(box))
     return left, right
+
+
+def _split_axis(box: Box, failing: np.ndarray) -> int:
+    """The free coordinate to halve: the one most often at a middle Bernstein index among the
+    coefficients that are not definite (ties: the relatively widest)."""
+    free = _free(box)
+    d = len(free)
+    counts = np.zeros(d)
+    for b in np.flatnonzero(failing):
+        for i in range(d):
+            if (b // 3 ** (d - 1 - i)) % 3 == 1:
+                counts[i] += 1
+    widths = [float(box[a][1] - box[a][0]) / max(abs(float(sum(box[a]))) / 2.0, 1e-300)
+              for a in free]
+    i = max(range(d), key=lambda i: (counts[i], widths[i]))
+    return free[i]
 
 
 @dataclass(frozen=True, slots=True)
@@ -328,8 +411,8 @@ class _Region:
 
 
 def _box_float(robot: Robot, region: _Region, box: Box, level: float,
-               cache: dict) -> tuple[bool, bool]:
-    """Float test of one box: ``(proved, corner_fails)``."""
+               cache: dict) -> tuple[bool, bool, int | None]:
+    """Float test of one box: ``(proved, corner_fails, axis to split)``."""
     key = box
     cs = cache.get(key)
     if cs is None:
@@ -338,9 +421,9 @@ def _box_float(robot: Robot, region: _Region, box: Box, level: float,
     Q = np.array([region.transform(c, level, False) for c in cs],
                  dtype=complex if region.complex_valued else float)
     if not np.all(np.isfinite(Q)):
-        return False, True
+        return False, True, None
     if region.leading_positive and np.any(Q[:, 4].real <= 0):
-        return False, True
+        return False, True, None
     top, bottom = np.max(np.abs(Q[:, 4])), np.max(np.abs(Q[:, 0]))
     if top > 0 and bottom > 0:
         Q = Q * (bottom / top) ** (np.arange(5) / 4.0)
@@ -348,13 +431,15 @@ def _box_float(robot: Robot, region: _Region, box: Box, level: float,
     H = _bernstein_float(Q)
     ok = _pd_float(H)
     if np.all(ok):
-        return True, False
+        return True, False, None
     d = len(_free(box))
     corner_idx = [b for b in range(3**d) if all(((b // 3**i) % 3) != 1 for i in range(d))]
-    return False, bool(not np.all(ok[corner_idx]))
+    if not np.all(ok[corner_idx]):
+        return False, True, None
+    return False, False, _split_axis(box, ~ok)
 
 
-def _box_exact(robot: Robot, region: _Region, box: Box, level: Fraction) -> bool:
+def _box_exact(robot: Robot, region: _Region, box: Box, level: Any) -> bool:
     cs = _coefficients(robot, box, exact=True)
     rows = [region.transform(c, level, True) for c in cs]
     if region.complex_valued:
@@ -366,29 +451,30 @@ def _box_exact(robot: Robot, region: _Region, box: Box, level: Fraction) -> bool
     if region.leading_positive and any(r[4] <= 0 for r in Q_re):
         return False
     A, B = _bernstein_exact(Q_re, Q_im)
-    return all(_pd_exact(A[b], None if B is None else B[b]) for b in range(A.shape[0]))
+    return all(_pd_exact(A[b], None if B is None else B[b]) for b in range(len(A)))
 
 
 def _test_float(robot: Robot, region: _Region, box: Box, level: float, max_boxes: int,
-                cache: dict) -> tuple[bool, list[Box]]:
-    """Float screening with subdivision: ``(passed, leaves)``."""
-    stack, leaves, count = [box], [], 0
+                cache: dict, start: list[Box] | None = None) -> tuple[bool, list[Box]]:
+    """Float screening with subdivision, from ``start`` (a partition of the box; default the box
+    itself): ``(passed, leaves)``."""
+    stack, leaves, count = list(start) if start else [box], [], 0
     while stack:
         b = stack.pop()
         count += 1
         if count > max_boxes:
             return False, []
-        proved, corner = _box_float(robot, region, b, level, cache)
+        proved, corner, axis = _box_float(robot, region, b, level, cache)
         if proved:
             leaves.append(b)
         elif corner:
             return False, []
         else:
-            stack.extend(_split(b))
+            stack.extend(_split(b, axis))
     return True, leaves
 
 
-def _test_exact(robot: Robot, region: _Region, leaves: list[Box], level: Fraction,
+def _test_exact(robot: Robot, region: _Region, leaves: list[Box], level: Any,
                 max_boxes: int) -> tuple[bool, int]:
     """Exact test over the leaves (split further where needed): ``(proved, boxes)``."""
     stack, count = list(leaves), 0
@@ -430,7 +516,7 @@ def search_level(
     hard: float,
     rtol: float,
     max_iter: int = 80,
-    max_boxes: int = 400,
+    max_boxes: int = 300,
     max_exact_boxes: int = 2000,
 ) -> LevelSearch:
     """Bisection on a level between ``easy`` (expected to pass) and ``hard`` (fails), float
@@ -466,12 +552,13 @@ def search_level(
         If the exact test refutes every level the float search proposes.
     """
     cache: dict = {}
+    easy, hard = _short_float(easy), _short_float(hard)
     ok, leaves = _test_float(robot, region, box, easy, max_boxes, cache)
     if not ok:
         # widen towards easier levels a few times before giving up
         step = easy - hard
         for _ in range(8):
-            easy = easy + step
+            easy = _short_float(easy + step)
             step *= 2.0
             ok, leaves = _test_float(robot, region, box, easy, max_boxes, cache)
             if ok:
@@ -482,8 +569,10 @@ def search_level(
     for _ in range(max_iter):
         if abs(hi - lo) <= rtol * max(abs(lo), abs(hi), 1e-300):
             break
-        mid = 0.5 * (lo + hi)
-        ok, leaves = _test_float(robot, region, box, mid, max_boxes, cache)
+        mid = _short_float(0.5 * (lo + hi))
+        if mid in (lo, hi):
+            break
+        ok, leaves = _test_float(robot, region, box, mid, max_boxes, cache, lo_leaves)
         if ok:
             lo, lo_leaves = mid, leaves
         else:
@@ -491,10 +580,10 @@ def search_level(
     width = max(abs(hi - lo), rtol * max(abs(lo), 1e-300))
     direction = 1.0 if easy > hard else -1.0
     for _ in range(30):
-        proved, boxes = _test_exact(robot, region, lo_leaves, Fraction(lo), max_exact_boxes)
+        proved, boxes = _test_exact(robot, region, lo_leaves, _q(lo), max_exact_boxes)
         if proved:
             return LevelSearch(level=lo, failed=hi, boxes=boxes)
-        lo = lo + direction * width
+        lo = _short_float(lo + direction * width)
         width *= 2.0
         ok, leaves = _test_float(robot, region, box, lo, max_boxes, cache)
         lo_leaves = leaves if ok else [box]

@@ -91,7 +91,7 @@ class RegionCertificate:
 
 def _shift(c: tuple[Any, ...], a: Any, exact: bool) -> list[Any]:
     q3, q2, q1, q0 = shift_coefficients(*c, a)
-    return [q0, q1, q2, q3, Fraction(1) if exact else 1.0]
+    return [q0, q1, q2, q3, a * 0 + 1 if exact else 1.0]
 
 
 def _rotate(c: tuple[Any, ...], u: Any, exact: bool) -> list[Any]:
@@ -104,7 +104,7 @@ def _rotate(c: tuple[Any, ...], u: Any, exact: bool) -> list[Any]:
     re, im = 1 - u * u, 2 * u
     r = 1 + u * u
     out = []
-    pr, pi = Fraction(1), Fraction(0)
+    pr, pi = u * 0 + 1, u * 0
     for j in range(5):
         scale = coeffs[j] * r ** (4 - j)
         out.append((scale * pr, scale * pi))
@@ -250,7 +250,7 @@ def sample_regions(robot: Robot, gains: Gains, interval: StiffnessInterval, *,
 def _rtol(tolerance: float, rtol: float | None) -> float:
     if rtol is not None:
         return rtol
-    return 1e-9 if tolerance == 0.0 else 1e-7
+    return 1e-9 if tolerance == 0.0 else 1e-6
 
 
 def certify_decay(robot: Robot, gains: Gains, interval: StiffnessInterval, *,
@@ -269,7 +269,7 @@ def certify_decay(robot: Robot, gains: Gains, interval: StiffnessInterval, *,
     tolerance : float, optional
         Relative gain error t (default 0: the exact interval test alone).
     rtol : float, optional
-        Relative width of the bisection (default 1e-9 without a box, 1e-7 with one).
+        Relative width of the bisection (default 1e-9 without a box, 1e-6 with one).
     sampled : SampledRegions, optional
         A sample to reuse for the bracket.
 
@@ -401,7 +401,7 @@ def region_holds(robot: Robot, gains: Gains, interval: StiffnessInterval, quanti
     bool
         True if proven; False if the test (float screening, then exact) could not prove it.
     """
-    from synth.analysis.gain_box import _test_exact, _test_float
+    from synth.analysis.gain_box import _q, _test_exact, _test_float
 
     box = GainBox(gains, tolerance, interval).ranges()
     if quantity == "decay_rate":
@@ -421,4 +421,4 @@ def region_holds(robot: Robot, gains: Gains, interval: StiffnessInterval, quanti
         return ok
     if not ok:
         leaves = [box]
-    return _test_exact(robot, region, leaves, Fraction(x), 4000)[0]
+    return _test_exact(robot, region, leaves, _q(x), 4000)[0]

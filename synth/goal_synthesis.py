@@ -1,0 +1,308 @@
+"""Synthesis with design goals: the goal NLP, an exchange loop over scenarios, exact goals.
+
+Starts are closed-form single-K optima. Each start solves :class:`~synth.formulations.goal_nlp.
+GoalNLP` on the 8 gain-box corners (or the nominal gains) at both ends of the interval; the
+worst sampled point of the box and interval (corners, centre and random interior gains on a
+stiffness grid) is added as a scenario while it falls short of the solver's values (an
+exchange). The best candidate is then certified by :func:`synth.analysis.goals.goal_analysis`
+(exact); the reported numbers are the certificate's, never the solver's. NLP goals carry a small
+margin (1e-6 relative, then 1e-4), so that the exact certificate of the rounded solution meets
+them.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from synth.analysis.certificate import certify_interval
+from synth.analysis.decay import nominal_optimum
+from synth.analysis.goals import GoalAnalysis, goal_analysis
+from synth.analysis.pole_regions import roots_on_grid
+from synth.errors import SolverError
+from synth.formulations.goal_nlp import GoalNLPSolution, Scenario, corner_scenarios, goal_nlp
+from synth.model.parameters import Gains
+from synth.problem import Problem
+from synth.status import CONVERGED, USABLE, SolverStatus
+
+__all__ = ["GoalCandidate", "goal_candidates", "synthesize_goals"]
+
+_START_FRACTIONS = (0.0, 0.1, 0.4)
+_MARGINS = (1e-6, 1e-4, 1e-2)
+_INTERIOR = 24
+_GRID = 129
+_ROUNDS = 6
+
+
+@dataclass(frozen=True, slots=True)
+class GoalCandidate:
+    """A solved, exactly analysed candidate of the goal synthesis.
+
+    Parameters
+    ----------
+    solution : GoalNLPSolution
+        The NLP's final solve.
+    analysis : GoalAnalysis
+        Exact certificates of ``solution.gains``.
+    scenarios : tuple of Scenario
+        Scenarios of the final NLP.
+    solves : int
+        IPOPT solves.
+    iterations : int
+        IPOPT iterations.
+    """
+
+    solution: GoalNLPSolution
+    analysis: GoalAnalysis
+    scenarios: tuple[Scenario, ...]
+    solves: int
+    iterations: int
+
+    def score(self, objective: str) -> float:
+        """The certified objective (decay rate, or gain tolerance).
+
+        Parameters
+        ----------
+        objective : str
+            ``"decay"`` or ``"tolerance"``.
+
+        Returns
+        -------
+        float
+            The certified value; ``-inf`` if nothing is certified.
+        """
+        if objective == "tolerance":
+            return self.analysis.certified_gain_tolerance or 0.0
+        d = self.analysis.decay.value
+        return -math.inf if d is None else d
+
+
+def _worst(problem: Problem, gains: Gains, t: float, rng: np.random.Generator) -> dict:
+    """Worst sampled scenario per quantity: ``{name: (value, Scenario)}``."""
+    iv = problem.interval
+    es = [(0.0, 0.0, 0.0)]
+    if t > 0:
+        es += [(s1, s2, s3) for s1 in (-1.0, 1.0) for s2 in (-1.0, 1.0) for s3 in (-1.0, 1.0)]
+        es += [tuple(v) for v in rng.uniform(-1.0, 1.0, size=(_INTERIOR, 3))]
+    if iv.nominal:
+        K = np.array([iv.K_min])
+    else:
+        K = np.geomspace(iv.K_min, iv.K_max, _GRID)
+        K[0], K[-1] = iv.K_min, iv.K_max
+    pts = [Gains(gains.f1 * (1 + e[0] * t), gains.f2 * (1 + e[1] * t), gains.k * (1 + e[2] * t))
+           for e in es]
+    r = roots_on_grid(problem.robot, pts, K).reshape(len(es), len(K), 4)
+    decay = np.min(-r.real, axis=2)
+    mod = np.abs(r)
+    damping = np.min(-r.real / np.where(mod > 0, mod, 1.0), axis=2)
+    freq = np.max(mod, axis=2)
+    width = iv.K_max - iv.K_min
+    out = {}
+    for name, arr, pick in (("decay", decay, np.argmin), ("damping", damping, np.argmin),
+                            ("frequency", freq, np.argmax)):
+        i, j = np.unravel_index(pick(arr), arr.shape)
+        tau = 0.0 if iv.nominal else float((K[j] - iv.K_min) / width)
+        out[name] = (float(arr[i, j]), Scenario(min(max(tau, 0.0), 1.0), tuple(es[i])))
+    return out
+
+
+def _solve_start(problem: Problem, start: Gains, margin: float, rng: np.random.Generator,
+                 counter: list[int]) -> tuple[GoalNLPSolution, tuple[Scenario, ...]] | None:
+    goals = problem.goals
+    iv, b, opts = problem.interval, problem.bounds, problem.solver
+    tolerance_objective = goals.objective == "tolerance"
+    t_fixed = goals.tolerance * (1 + margin)
+    box = tolerance_objective or t_fixed > 0
+    taus = (0.0,) if iv.nominal else (0.0, 1.0)
+    scenarios = corner_scenarios(taus, box)
+    zeta = None if goals.min_damping is None else min(goals.min_damping * (1 + margin), 0.999)
+    omega = None if goals.max_frequency is None else goals.max_frequency * (1 - margin)
+    decay = None if not tolerance_objective else goals.min_decay * (1 + margin)
+    cert0 = certify_interval(problem.robot, start, iv)
+    a = cert0.decay_rate - 0.05 * abs(cert0.decay_rate) if not tolerance_objective else decay
+    t = t_fixed if not tolerance_objective else 0.005
+    gains = start
+    best = None
+    for _ in range(_ROUNDS):
+        nlp = goal_nlp(len(scenarios), max_iter=max(opts.max_iter, 500), tol=opts.tol)
+        x0 = nlp.start(problem.robot, iv, scenarios, gains, a, t)
+        sol = nlp.solve(problem.robot, iv, scenarios, x0, objective=goals.objective,
+                        decay=decay, tolerance=t_fixed, min_damping=zeta, max_frequency=omega,
+                        f1_range=(b.f1_min, b.f1_max), f2_range=(b.f2_min, b.f2_max),
+                        k_range=(b.k_min, b.k_max))
+        counter[0] += 1
+        counter[1] += max(sol.iterations, 0)
+        if sol.status not in USABLE:
+            break
+        sol = replace(sol, gains=b.clip(sol.gains))
+        best = (sol, scenarios)
+        t_sol = sol.tolerance
+        worst = _worst(problem, sol.gains, t_sol, rng)
+        slack = 1e-9 * max(1.0, abs(sol.decay_rate))
+        new = []
+        if worst["decay"][0] < sol.decay_rate - slack:
+            new.append(worst["decay"][1])
+        if zeta is not None and worst["damping"][0] < goals.min_damping:
+            new.append(worst["damping"][1])
+        if omega is not None and worst["frequency"][0] > goals.max_frequency:
+            new.append(worst["frequency"][1])
+        new = [s for s in new if s not in scenarios]
+        if not new:
+            break
+        scenarios = (*scenarios, *new)
+        gains, a, t = sol.gains, sol.decay_rate, t_sol
+    return best
+
+
+def _sampled_score(problem: Problem, sol: GoalNLPSolution, rng: np.random.Generator
+                   ) -> tuple[bool, float]:
+    goals = problem.goals
+    t = sol.tolerance if goals.objective == "tolerance" else goals.tolerance
+    w = _worst(problem, sol.gains, t, rng)
+    ok = w["decay"][0] > 0
+    if goals.min_damping is not None:
+        ok = ok and w["damping"][0] >= goals.min_damping
+    if goals.max_frequency is not None:
+        ok = ok and w["frequency"][0] <= goals.max_frequency
+    if goals.min_decay is not None:
+        ok = ok and w["decay"][0] >= goals.min_decay
+    return ok, (t if goals.objective == "tolerance" else w["decay"][0])
+
+
+def goal_candidates(problem: Problem, *, certify: int = 3) -> list[GoalCandidate]:
+    """Solve the goal NLP from every start (and margin) and certify the best few exactly.
+
+    Candidates are ranked by a sampled estimate; the best ``certify`` are certified in that
+    order until one meets every goal.
+
+    Parameters
+    ----------
+    problem : Problem
+        A problem with ``goals``.
+    certify : int, optional
+        Candidates certified at most (default 3).
+
+    Returns
+    -------
+    list of GoalCandidate
+        The certified candidates, best first (those meeting every goal first).
+    """
+    goals = problem.goals
+    iv = problem.interval
+    rho = iv.K_max / iv.K_min
+    fractions = (0.0,) if iv.nominal else _START_FRACTIONS[:max(problem.solver.starts, 1)]
+    starts = [nominal_optimum(problem.robot, iv.K_min * rho**f) for f in fractions]
+    rng = np.random.default_rng(0)
+    out: list[GoalCandidate] = []
+    for margin in _MARGINS:
+        solved = []
+        for start in starts:
+            counter = [0, 0]
+            res = _solve_start(problem, start, margin, rng, counter)
+            if res is None or not problem.bounds.contains(res[0].gains):
+                continue
+            ok, score = _sampled_score(problem, res[0], rng)
+            solved.append((ok, res[0].status in CONVERGED, score, res, counter))
+        solved.sort(key=lambda x: (x[0], x[1], x[2]), reverse=True)
+        for _, _, _, (sol, scenarios), counter in solved[:certify]:
+            analysis = goal_analysis(problem, sol.gains, fragility=False)
+            out.append(GoalCandidate(sol, analysis, scenarios, counter[0], counter[1]))
+            if analysis.holds:
+                break
+        if any(c.analysis.holds and c.solution.status in CONVERGED for c in out):
+            break
+    out.sort(key=lambda c: (c.analysis.holds, c.score(goals.objective)), reverse=True)
+    return out
+
+
+@dataclass(frozen=True, slots=True)
+class GoalSynthesisResult:
+    """Gains meeting every goal, with their exact goal analysis.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem solved.
+    gains : Gains
+        The gains (full precision; these exact floats were certified).
+    analysis : GoalAnalysis
+        Exact certificates of ``gains`` (with fragility).
+    status : SolverStatus
+        Status of the producing solve.
+    return_status : str
+        IPOPT's return string.
+    solver_decay_rate : float
+        The NLP's decay rate, 1/s (for comparison only).
+    scenarios : int
+        Scenarios of the final NLP.
+    solves : int
+        IPOPT solves in total.
+    iterations : int
+        IPOPT iterations in total.
+    wall_time : float
+        Wall-clock time, s.
+    """
+
+    problem: Problem
+    gains: Gains
+    analysis: GoalAnalysis
+    status: SolverStatus
+    return_status: str
+    solver_decay_rate: float
+    scenarios: int
+    solves: int
+    iterations: int
+    wall_time: float
+
+
+def synthesize_goals(problem: Problem, *, strict: bool = True) -> GoalSynthesisResult:
+    """Synthesize gains that meet every goal of ``problem.goals`` and optimise its objective.
+
+    Parameters
+    ----------
+    problem : Problem
+        A problem with a ``[goals]`` table.
+    strict : bool, optional
+        Require a converged solve (default); ``False`` also accepts iteration-limited ones.
+
+    Returns
+    -------
+    GoalSynthesisResult
+        Gains whose exact certificates meet every goal.
+
+    Raises
+    ------
+    SolverError
+        If no candidate meets every goal; the message names each failing goal with its
+        certified and required value.
+    """
+    if problem.goals is None:
+        raise SolverError(f"{problem.name}: synthesize_goals needs a [goals] table.")
+    t0 = time.perf_counter()
+    cands = goal_candidates(problem)
+    pool = [c for c in cands if c.analysis.holds
+            and (c.solution.status in CONVERGED or not strict)]
+    solves = sum(c.solves for c in cands)
+    iterations = sum(c.iterations for c in cands)
+    if not pool:
+        if not cands:
+            raise SolverError(
+                f"synthesis with goals found no usable solve for {problem.name!r}; the goals "
+                "may be infeasible together. Relax min_damping, max_frequency or "
+                "gain_tolerance.", status=SolverStatus.FAILED)
+        best = cands[0]
+        raise SolverError(
+            f"no gains found that meet every goal of {problem.name!r}. The best candidate "
+            f"{best.solution.gains.as_tuple()!r} misses:\n{best.analysis.message()}\n"
+            "Relax the failing goals (or widen the gain bounds).",
+            status=best.solution.status)
+    best = pool[0]
+    analysis = goal_analysis(problem, best.solution.gains, fragility=True)
+    return GoalSynthesisResult(
+        problem=problem, gains=best.solution.gains, analysis=analysis,
+        status=best.solution.status, return_status=best.solution.return_status,
+        solver_decay_rate=best.solution.decay_rate, scenarios=len(best.scenarios),
+        solves=solves, iterations=iterations, wall_time=time.perf_counter() - t0)

@@ -419,6 +419,6 @@ def region_holds(robot: Robot, gains: Gains, interval: StiffnessInterval, quanti
     ok, leaves = _test_float(robot, region, box, x, 2000, {})
     if not exact:
         return ok
-    if not ok:
-        leaves = [box]
+    if not ok:  # a short exact attempt only: the float screening already failed
+        return _test_exact(robot, region, [box], _q(x), 32)[0]
     return _test_exact(robot, region, leaves, _q(x), 4000)[0]

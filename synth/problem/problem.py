@@ -193,8 +193,8 @@ class Problem:
     bounds: GainBounds = field(default_factory=GainBounds)
     solver: SolverOptions = field(default_factory=SolverOptions)
     name: str = "problem"
-    uncertainty: UncertaintyBox | None = None
-    goals: Goals | None = None
+    uncertainty: UncertaintyBox | None = field(default=None, metadata={"table": "uncertainty"})
+    goals: Goals | None = field(default=None, metadata={"table": "goals"})
 
     def __post_init__(self) -> None:
         for attr, cls in (("robot", Robot), ("interval", StiffnessInterval),
@@ -221,6 +221,16 @@ class Problem:
             raise ParameterError(
                 f"Problem.goals must be a Goals or None, got {type(self.goals).__name__}."
             )
+
+    @property
+    def tables(self) -> tuple[str, ...]:
+        """Names of the optional tables this problem states (for example ``("uncertainty",)``).
+
+        Every synthesis method and certificate checks this against the tables it honours, so a
+        table is never silently ignored.
+        """
+        return tuple(f.metadata["table"] for f in fields(self)
+                     if "table" in f.metadata and getattr(self, f.name) is not None)
 
     @classmethod
     def paper(cls) -> Problem:
@@ -364,6 +374,11 @@ def load_problem(path: str | Path) -> Problem:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
         raise ProblemFileError(f"cannot read problem file {str(p)!r}: {exc.strerror}.") from None
+    except UnicodeDecodeError as exc:
+        raise ProblemFileError(
+            f"{p}: not a UTF-8 text file (byte {exc.start} cannot be decoded). Problem files are "
+            "TOML, which is UTF-8; save it as UTF-8 text."
+        ) from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

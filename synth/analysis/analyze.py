@@ -16,13 +16,14 @@ from dataclasses import dataclass
 from synth.analysis.box_certificate import BoxCertificate, certify_box
 from synth.analysis.certificate import IntervalCertificate, certify_interval
 from synth.analysis.conditions import ZeroDynamicsCheck, check_zero_dynamics
+from synth.analysis.goals import GoalAnalysis, goal_analysis
 from synth.errors import ParameterError
 from synth.model.parameters import Gains, Robot
 from synth.problem import Problem
 
 __all__ = ["ANALYSED_TABLES", "Analysis", "DecayCertificate", "analyze", "worst_gravity_robot"]
 
-ANALYSED_TABLES: frozenset[str] = frozenset({"uncertainty", "foot"})
+ANALYSED_TABLES: frozenset[str] = frozenset({"uncertainty", "foot", "goals"})
 """Optional problem tables :func:`analyze` honours. ``[foot]`` is used by the time-domain
 validation (:mod:`synth.analysis.time_response`), which a certificate of the loop's roots does
 not depend on."""
@@ -48,6 +49,9 @@ class Analysis:
         both bind).
     wall_time : float
         Time taken, s.
+    goals : GoalAnalysis or None, optional
+        Worst-case damping, largest |s|, fragility and each ``[goals]`` goal, certified
+        (:mod:`synth.analysis.goals`); None for ``[uncertainty]`` problems.
     """
 
     problem: Problem
@@ -55,6 +59,7 @@ class Analysis:
     certificate: DecayCertificate
     zero_dynamics: ZeroDynamicsCheck
     wall_time: float
+    goals: GoalAnalysis | None = None
 
     @property
     def method(self) -> str:
@@ -63,13 +68,16 @@ class Analysis:
 
     @property
     def certified_decay_rate(self) -> float:
-        """Certified worst-case decay rate, 1/s (NaN if nothing could be certified)."""
+        """Certified worst-case decay rate, 1/s (NaN if nothing could be certified); with a
+        ``[goals]`` gain tolerance, over the gain box as well."""
+        if self.goals is not None and self.goals.tolerance > 0:
+            return min(self.certificate.decay_rate, self.goals.decay.value)
         return self.certificate.decay_rate
 
     @property
     def robustly_stable(self) -> bool:
         """Whether the gains are proven to stabilise everything the problem states."""
-        return self.certificate.robustly_stable
+        return self.certificate.robustly_stable and self.certified_decay_rate > 0
 
     @property
     def upper_bound(self) -> float:
@@ -119,7 +127,8 @@ def _check_tables(problem: Problem) -> None:
 
 
 def analyze(problem: Problem, gains: Gains, *,
-            certificate: DecayCertificate | None = None) -> Analysis:
+            certificate: DecayCertificate | None = None,
+            goals: GoalAnalysis | None = None) -> Analysis:
     """Certify ``gains`` for everything ``problem`` states.
 
     Parameters
@@ -131,6 +140,8 @@ def analyze(problem: Problem, gains: Gains, *,
     certificate : IntervalCertificate or BoxCertificate, optional
         A decay-rate certificate already computed for exactly these gains on this problem
         (synthesis methods pass theirs); it is checked to match, then reused.
+    goals : GoalAnalysis, optional
+        A goal analysis already computed for exactly these gains on this problem; reused.
 
     Returns
     -------
@@ -166,5 +177,9 @@ def analyze(problem: Problem, gains: Gains, *,
     else:
         cert = certify_interval(problem.robot, gains, problem.interval)
     zd = check_zero_dynamics(worst_gravity_robot(problem), gains, problem.interval)
+    if goals is not None and goals.gains != gains:
+        raise ParameterError("the goal analysis passed to analyze is not of these gains.")
+    if goals is None and (problem.uncertainty is None or problem.goals is not None):
+        goals = goal_analysis(problem, gains)  # refuses [uncertainty] with [goals]
     return Analysis(problem=problem, gains=gains, certificate=cert, zero_dynamics=zd,
-                    wall_time=time.perf_counter() - t0)
+                    wall_time=time.perf_counter() - t0, goals=goals)

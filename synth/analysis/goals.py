@@ -30,8 +30,11 @@ __all__ = [
     "FRAGILITY_TOLERANCES",
     "GoalAnalysis",
     "GoalCheck",
+    "fragility_certificates",
     "goal_analysis",
+    "goals_lines",
     "goals_record",
+    "goals_section_keys",
     "largest_tolerance",
 ]
 
@@ -39,6 +42,7 @@ FRAGILITY_TOLERANCES = (0.001, 0.01, 0.05)
 """Relative gain errors of the always-on fragility report."""
 
 _TOL_RTOL = 1e-3
+_FRAGILITY_RTOL = 1e-5
 
 
 @dataclass(frozen=True, slots=True)
@@ -208,6 +212,26 @@ def largest_tolerance(problem: Problem, gains: Gains) -> float:
     return 0.0
 
 
+def fragility_certificates(problem: Problem, gains: Gains) -> tuple[RegionCertificate, ...]:
+    """Certified worst-case decay rate under each gain error of :data:`FRAGILITY_TOLERANCES`
+    (bisection to 1e-5 relative: a glance, each number proven).
+
+    Parameters
+    ----------
+    problem : Problem
+        Robot and interval.
+    gains : Gains
+        Nominal gains.
+
+    Returns
+    -------
+    tuple of RegionCertificate
+        One per tolerance.
+    """
+    return tuple(certify_decay(problem.robot, gains, problem.interval, tolerance=tf,
+                               rtol=_FRAGILITY_RTOL) for tf in FRAGILITY_TOLERANCES)
+
+
 def goal_analysis(problem: Problem, gains: Gains, *, fragility: bool = True) -> GoalAnalysis:
     """Certify every goal of ``problem`` for ``gains``, plus damping, |s| and fragility.
 
@@ -244,8 +268,7 @@ def goal_analysis(problem: Problem, gains: Gains, *, fragility: bool = True) -> 
     decay = certify_decay(robot, gains, iv, tolerance=t, sampled=sampled)
     damping = certify_min_damping(robot, gains, iv, tolerance=t, sampled=sampled)
     freq = certify_max_frequency(robot, gains, iv, tolerance=t, sampled=sampled)
-    frag = tuple(certify_decay(robot, gains, iv, tolerance=tf) for tf in FRAGILITY_TOLERANCES) \
-        if fragility else ()
+    frag = fragility_certificates(problem, gains) if fragility else ()
     d = decay.value
     checks = [GoalCheck("robust_stability", 0.0, d, bool(d is not None and d > 0.0),
                         decay.method)]
@@ -314,7 +337,23 @@ def goals_record(analysis: GoalAnalysis | None) -> dict[str, Any]:
     return rec
 
 
-def format_goals(rec: dict[str, Any]) -> str:
+def goals_section_keys(analysis: Any) -> dict[str, Any]:
+    """The goal keys of an :class:`~synth.analysis.analyze.Analysis` (its ``goals`` field).
+
+    Parameters
+    ----------
+    analysis : Analysis
+        The analysis.
+
+    Returns
+    -------
+    dict
+        :func:`goals_record` of ``analysis.goals`` (empty when None).
+    """
+    return goals_record(getattr(analysis, "goals", None))
+
+
+def goals_lines(rec: dict[str, Any]) -> list[str]:
     """Readable lines for the keys of :func:`goals_record`.
 
     Parameters
@@ -324,11 +363,11 @@ def format_goals(rec: dict[str, Any]) -> str:
 
     Returns
     -------
-    str
+    list of str
         Lines (empty if the record has no goal keys).
     """
     if "certified_min_damping" not in rec:
-        return ""
+        return []
     t = rec.get("gain_tolerance", 0.0)
     over = f" (over gains +-{100 * t:g} %)" if t else ""
     z, w = rec["certified_min_damping"], rec["certified_max_frequency"]
@@ -348,4 +387,4 @@ def format_goals(rec: dict[str, Any]) -> str:
         verdict = "holds" if g["holds"] else "FAILS"
         lines.append(f"  goal {name}: {verdict} (certified {g['certified']!r}, required "
                      f"{g['required']!r}; {g['method']})")
-    return "\n".join(lines)
+    return lines

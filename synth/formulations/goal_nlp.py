@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from synth.formulations.robust_nlp import (
-    RobustDecayNLP,
+    NLPScaling,
     factor_residuals,
     ipopt_options,
     quadratic_factors,
@@ -187,7 +187,8 @@ class GoalNLP:
         list of float
             The variable vector.
         """
-        w0, ks = RobustDecayNLP.scaling(robot, interval)
+        sc = NLPScaling.for_robot(robot, interval)
+        w0, ks = sc.w0, sc.k_scale
         x = [gains.k * gains.f1 / w0**2, gains.k * gains.f2 / w0, gains.k / ks, a / w0, t]
         for sc in scenarios:
             K = interval.K_min + sc.tau * (interval.K_max - interval.K_min)
@@ -246,7 +247,8 @@ class GoalNLP:
         GoalNLPSolution
             Gains, the solver's decay rate and tolerance, status.
         """
-        w0, ks = RobustDecayNLP.scaling(robot, interval)
+        sc = NLPScaling.for_robot(robot, interval)
+        w0, ks = sc.w0, sc.k_scale
         Mgl = robot.Mgl
         lbx, ubx = variable_bounds(4 * self.n, k_range, ks)
         if objective == "decay":

@@ -22,6 +22,7 @@ from typing import Any
 from synth.analysis.analyze import Analysis
 from synth.analysis.box_certificate import BoxCertificate
 from synth.analysis.certificate import IntervalCertificate
+from synth.analysis.goals import goals_lines, goals_section_keys
 from synth.synthesis.result import SynthesisResult
 
 __all__ = [
@@ -117,7 +118,7 @@ _CERTIFICATE_LINES: dict[str, Callable[[dict[str, Any]], list[str]]] = {
     "sos-box-lienard-chipart": _box_lines,
 }
 
-SECTIONS: list[RecordSection] = []
+SECTIONS: list[RecordSection] = [RecordSection(goals_section_keys, goals_lines)]
 """Optional record parts, in order (later issues register theirs here)."""
 
 

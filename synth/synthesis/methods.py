@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 from synth.errors import ParameterError
 from synth.problem import Problem
-from synth.synthesis import box, interval
+from synth.synthesis import box, goals, interval
 from synth.synthesis.result import SynthesisResult
 
 __all__ = ["METHODS", "Method", "select_method"]
@@ -72,6 +72,8 @@ class Method:
 METHODS: tuple[Method, ...] = (
     Method(box.METHOD, box.TABLES, frozenset({"uncertainty"}), box.synthesize_box,
            "synth.synthesis.box.synthesize_box"),
+    Method(goals.METHOD, goals.TABLES, frozenset({"goals"}), goals.synthesize_goals,
+           "synth.synthesis.goals.synthesize_goals"),
     Method(interval.METHOD, interval.TABLES, frozenset(), interval.synthesize_interval,
            "synth.synthesis.interval.synthesize_interval"),
 )

@@ -1,13 +1,14 @@
 """Synthesis with design goals: the goal NLP, an exchange loop over scenarios, exact goals.
 
-Starts are closed-form single-K optima. Each start solves :class:`~synth.formulations.goal_nlp.
-GoalNLP` on the 8 gain-box corners (or the nominal gains) at both ends of the interval; the
-worst sampled point of the box and interval (corners, centre and random interior gains on a
-stiffness grid) is added as a scenario while it falls short of the solver's values (an
-exchange). The best candidate is then certified by :func:`synth.analysis.goals.goal_analysis`
-(exact); the reported numbers are the certificate's, never the solver's. NLP goals carry a small
-margin (1e-6 relative, then 1e-4), so that the exact certificate of the rounded solution meets
-them.
+Registered in :mod:`synth.synthesis.methods` for problems with a ``[goals]`` table. Starts are
+closed-form single-K optima (:func:`synth.synthesis.exchange.start_gains`). Each start solves
+:class:`~synth.formulations.goal_nlp.GoalNLP` on the 8 gain-box corners (or the nominal gains)
+at both ends of the interval; the worst sampled point of the box and interval (corners, centre
+and random interior gains on a stiffness grid) is added as a scenario while it falls short of
+the solver's values (an exchange). The best candidates are then certified by
+:func:`synth.analysis.goals.goal_analysis` (exact); the reported numbers are the certificate's,
+never the solver's. NLP goals carry a small margin (1e-6 relative, then 1e-4, then 1e-2), so
+that the exact certificate of the rounded solution meets them.
 """
 
 from __future__ import annotations
@@ -18,19 +19,29 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from synth.analysis.analyze import analyze
 from synth.analysis.certificate import certify_interval
-from synth.analysis.decay import nominal_optimum
-from synth.analysis.goals import GoalAnalysis, goal_analysis
+from synth.analysis.goals import GoalAnalysis, fragility_certificates, goal_analysis
 from synth.analysis.pole_regions import roots_on_grid
 from synth.errors import SolverError
 from synth.formulations.goal_nlp import GoalNLPSolution, Scenario, corner_scenarios, goal_nlp
 from synth.model.parameters import Gains
 from synth.problem import Problem
-from synth.status import CONVERGED, USABLE, SolverStatus
+from synth.status import CONVERGED, USABLE, SolverStats, SolverStatus
+from synth.synthesis.exchange import start_gains
+from synth.synthesis.interval import refuse_tables
+from synth.synthesis.result import SynthesisResult
 
-__all__ = ["GoalCandidate", "goal_candidates", "synthesize_goals"]
+__all__ = ["METHOD", "TABLES", "GoalCandidate", "goal_candidates", "synthesize_goals"]
 
-_START_FRACTIONS = (0.0, 0.1, 0.4)
+METHOD = "goal-nlp-exchange"
+"""Name of the method, as reported in ``result.method``."""
+
+TABLES: frozenset[str] = frozenset({"goals", "foot"})
+"""Optional problem tables this method honours (``[foot]`` concerns validation only).
+``[uncertainty]`` and ``[implementation]`` are refused: the goal certificates need fixed robot
+parameters and a continuous-time loop."""
+
 _MARGINS = (1e-6, 1e-4, 1e-2)
 _INTERIOR = 24
 _GRID = 129
@@ -191,10 +202,7 @@ def goal_candidates(problem: Problem, *, certify: int = 3) -> list[GoalCandidate
         The certified candidates, best first (those meeting every goal first).
     """
     goals = problem.goals
-    iv = problem.interval
-    rho = iv.K_max / iv.K_min
-    fractions = (0.0,) if iv.nominal else _START_FRACTIONS[:max(problem.solver.starts, 1)]
-    starts = [nominal_optimum(problem.robot, iv.K_min * rho**f) for f in fractions]
+    starts = start_gains(problem.robot, problem.interval, problem.solver.starts)
     rng = np.random.default_rng(0)
     out: list[GoalCandidate] = []
     for margin in _MARGINS:
@@ -218,47 +226,7 @@ def goal_candidates(problem: Problem, *, certify: int = 3) -> list[GoalCandidate
     return out
 
 
-@dataclass(frozen=True, slots=True)
-class GoalSynthesisResult:
-    """Gains meeting every goal, with their exact goal analysis.
-
-    Parameters
-    ----------
-    problem : Problem
-        The problem solved.
-    gains : Gains
-        The gains (full precision; these exact floats were certified).
-    analysis : GoalAnalysis
-        Exact certificates of ``gains`` (with fragility).
-    status : SolverStatus
-        Status of the producing solve.
-    return_status : str
-        IPOPT's return string.
-    solver_decay_rate : float
-        The NLP's decay rate, 1/s (for comparison only).
-    scenarios : int
-        Scenarios of the final NLP.
-    solves : int
-        IPOPT solves in total.
-    iterations : int
-        IPOPT iterations in total.
-    wall_time : float
-        Wall-clock time, s.
-    """
-
-    problem: Problem
-    gains: Gains
-    analysis: GoalAnalysis
-    status: SolverStatus
-    return_status: str
-    solver_decay_rate: float
-    scenarios: int
-    solves: int
-    iterations: int
-    wall_time: float
-
-
-def synthesize_goals(problem: Problem, *, strict: bool = True) -> GoalSynthesisResult:
+def synthesize_goals(problem: Problem, *, strict: bool = True) -> SynthesisResult:
     """Synthesize gains that meet every goal of ``problem.goals`` and optimise its objective.
 
     Parameters
@@ -270,17 +238,25 @@ def synthesize_goals(problem: Problem, *, strict: bool = True) -> GoalSynthesisR
 
     Returns
     -------
-    GoalSynthesisResult
-        Gains whose exact certificates meet every goal.
+    SynthesisResult
+        Gains whose exact certificates (``result.analysis.goals``) meet every goal.
 
     Raises
     ------
+    ParameterError
+        If the problem has no ``[goals]``, or a table this method cannot honour.
     SolverError
         If no candidate meets every goal; the message names each failing goal with its
         certified and required value.
     """
+    refuse_tables(problem, TABLES, "synthesize_goals",
+                  "synth.synthesize(problem), which picks the method from the problem")
     if problem.goals is None:
-        raise SolverError(f"{problem.name}: synthesize_goals needs a [goals] table.")
+        from synth.errors import ParameterError
+
+        raise ParameterError(
+            f"synthesize_goals needs a [goals] table in {problem.name!r}; use "
+            "synth.synthesize(problem) for a pure decay-rate design.")
     t0 = time.perf_counter()
     cands = goal_candidates(problem)
     pool = [c for c in cands if c.analysis.holds
@@ -296,13 +272,18 @@ def synthesize_goals(problem: Problem, *, strict: bool = True) -> GoalSynthesisR
         best = cands[0]
         raise SolverError(
             f"no gains found that meet every goal of {problem.name!r}. The best candidate "
-            f"{best.solution.gains.as_tuple()!r} misses:\n{best.analysis.message()}\n"
-            "Relax the failing goals (or widen the gain bounds).",
+            f"(f1, f2, k) = {best.solution.gains.as_tuple()!r} misses:\n"
+            f"{best.analysis.message()}\nRelax the failing goals (or widen the gain bounds).",
             status=best.solution.status)
     best = pool[0]
-    analysis = goal_analysis(problem, best.solution.gains, fragility=True)
-    return GoalSynthesisResult(
-        problem=problem, gains=best.solution.gains, analysis=analysis,
-        status=best.solution.status, return_status=best.solution.return_status,
-        solver_decay_rate=best.solution.decay_rate, scenarios=len(best.scenarios),
-        solves=solves, iterations=iterations, wall_time=time.perf_counter() - t0)
+    goals = replace(best.analysis, fragility=fragility_certificates(problem, best.solution.gains))
+    analysis = analyze(problem, best.solution.gains, goals=goals)
+    stats = SolverStats(status=best.solution.status, return_status=best.solution.return_status,
+                        solves=solves, iterations=iterations, wall_time=time.perf_counter() - t0)
+    iv = problem.interval
+    r = problem.robot
+    points = tuple((iv.K_min + s.tau * (iv.K_max - iv.K_min), r.Mgl, r.J1, r.J2)
+                   for s in best.scenarios)
+    return SynthesisResult(problem=problem, gains=best.solution.gains, analysis=analysis,
+                           method=METHOD, stats=stats, source="nlp",
+                           solver_decay_rate=best.solution.decay_rate, points=points)

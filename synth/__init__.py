@@ -20,6 +20,10 @@ _EXPORTS = {
     "SolverOptions": "synth.problem.problem",
     "load_problem": "synth.problem.problem",
     "UncertaintyBox": "synth.problem.uncertainty",
+    "Goals": "synth.problem.goals",
+    "goal_analysis": "synth.analysis.goals",
+    "GoalAnalysis": "synth.analysis.goals",
+    "synthesize_goals": "synth.synthesis.goals",
     "synthesize": "synth.synthesis",
     "synthesize_limited": "synth.synthesis",
     "SynthesisResult": "synth.synthesis.result",
@@ -46,14 +50,17 @@ if TYPE_CHECKING:
     from synth.analysis.box_certificate import BoxCertificate, certify_box
     from synth.analysis.certificate import IntervalCertificate, certify_interval
     from synth.analysis.conditions import check_zero_dynamics
+    from synth.analysis.goals import GoalAnalysis, goal_analysis
     from synth.model.parameters import Gains, Robot, StiffnessInterval
     from synth.problem import GainBounds, Problem, SolverOptions, load_problem
+    from synth.problem.goals import Goals
     from synth.problem.uncertainty import UncertaintyBox
     from synth.status import SolverStats, SolverStatus
     from synth.studies.runner import run_study
     from synth.studies.spec import load_study
     from synth.synthesis import synthesize, synthesize_limited
     from synth.synthesis.box import synthesize_box
+    from synth.synthesis.goals import synthesize_goals
     from synth.synthesis.inner import inner_synthesis
     from synth.synthesis.interval import synthesize_interval
     from synth.synthesis.result import SynthesisResult

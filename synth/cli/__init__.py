@@ -16,7 +16,7 @@ from collections.abc import Sequence
 
 __all__ = ["COMMANDS", "main"]
 
-COMMANDS: tuple[str, ...] = ("run", "analyze", "study", "report")
+COMMANDS: tuple[str, ...] = ("run", "analyze", "check", "study", "report")
 """Subcommand names; each is a module ``synth.cli.<name>``."""
 
 EXIT_OK, EXIT_SOLVER, EXIT_INPUT = 0, 1, 2

@@ -205,8 +205,19 @@ def goal_candidates(problem: Problem, *, certify: int = 3) -> list[GoalCandidate
     starts = start_gains(problem.robot, problem.interval, problem.solver.starts)
     rng = np.random.default_rng(0)
     out: list[GoalCandidate] = []
+    relaxed_solved = []
+    if goals.min_damping is not None or goals.max_frequency is not None:
+        # the design without the pole-region goals: a candidate if it happens to meet them,
+        # and a start for the constrained NLP (continuation)
+        relaxed = replace(problem, goals=replace(goals, min_damping=None, max_frequency=None))
+        counter = [0, 0]
+        res = _solve_start(relaxed, starts[0], 0.0, rng, counter)
+        if res is not None and problem.bounds.contains(res[0].gains):
+            ok, score = _sampled_score(problem, res[0], rng)
+            relaxed_solved.append((ok, res[0].status in CONVERGED, score, res, counter))
+            starts = [res[0].gains, *starts]
     for margin in _MARGINS:
-        solved = []
+        solved = list(relaxed_solved)
         for start in starts:
             counter = [0, 0]
             res = _solve_start(problem, start, margin, rng, counter)

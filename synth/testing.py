@@ -1,0 +1,108 @@
+"""Helpers for a robot team's own test suite: assert that gains still meet a problem's goals.
+
+::
+
+    from synth import Gains, load_problem
+    from synth.testing import assert_goals
+
+    def test_deployed_gains():
+        assert_goals(load_problem("robot.toml"), Gains(f1=..., f2=..., k=...))
+
+:func:`assert_goals` certifies robust stability over the stiffness interval (and the
+``[uncertainty]`` box, if any) and every goal of the ``[goals]`` table, exactly, as
+``synth check`` does, and raises :class:`AssertionError` naming each failing goal with its
+certified and required value.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from synth.model.parameters import Gains
+from synth.problem import Problem
+
+__all__ = ["GoalReport", "assert_goals", "check_goals"]
+
+
+@dataclass(frozen=True, slots=True)
+class GoalReport:
+    """Verdict of :func:`check_goals`.
+
+    Parameters
+    ----------
+    holds : bool
+        Whether robust stability and every goal hold.
+    lines : tuple of str
+        One line per goal (robust stability first): verdict, certified and required value.
+    message : str
+        The failing goals, one per line (empty if all hold).
+    """
+
+    holds: bool
+    lines: tuple[str, ...]
+    message: str
+
+
+def check_goals(problem: Problem, gains: Gains) -> GoalReport:
+    """Certify robust stability and every goal of ``problem`` for ``gains`` (no fragility).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (its ``[goals]`` table, if any, names the goals).
+    gains : Gains
+        The gains, used exactly as given.
+
+    Returns
+    -------
+    GoalReport
+        The verdict and one line per goal.
+
+    Raises
+    ------
+    ParameterError
+        For a problem whose tables the goal certificates cannot honour.
+    """
+    from synth.errors import ParameterError
+
+    if not isinstance(problem, Problem):
+        raise ParameterError(f"check_goals expects a synth.Problem, got {type(problem).__name__}.")
+    if not isinstance(gains, Gains):
+        raise ParameterError(f"check_goals expects synth.Gains, got {type(gains).__name__}.")
+    if problem.uncertainty is not None and problem.goals is None:
+        from synth.analysis.analyze import analyze
+
+        a = analyze(problem, gains)
+        ok = a.robustly_stable
+        line = (f"robust_stability {'holds' if ok else 'FAILS'}: certified decay rate "
+                f"{a.certified_decay_rate!r} {'>' if ok else '<='} required 0.0 over the "
+                f"[uncertainty] box ({a.method})")
+        return GoalReport(ok, (line,), "" if ok else line)
+    from synth.analysis.goals import goal_analysis
+
+    ga = goal_analysis(problem, gains, fragility=False)
+    where = f" over the gain box +-{ga.tolerance!r}" if ga.tolerance > 0 else ""
+    lines = tuple(f"{g.describe()}{where} ({g.method})" for g in ga.goals)
+    return GoalReport(ga.holds, lines, ga.message())
+
+
+def assert_goals(problem: Problem, gains: Gains) -> None:
+    """Raise :class:`AssertionError` unless robust stability and every goal of ``problem``
+    are certified for ``gains``.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    gains : Gains
+        The gains.
+
+    Raises
+    ------
+    AssertionError
+        Naming each failing goal, its certified value and its required value.
+    """
+    report = check_goals(problem, gains)
+    if not report.holds:
+        raise AssertionError(f"gains {gains.as_tuple()!r} miss goals of {problem.name!r}:\n"
+                             f"{report.message}")

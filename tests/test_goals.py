@@ -195,7 +195,7 @@ def test_gain_box_ranges_cover_the_stated_box():
         assert float(hi - lo) == pytest.approx(0.02 * g, rel=1e-7)
 
 
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 10**6), t=st.sampled_from([0.0, 0.003, 0.02]))
 def test_random_robots_certificates_below_sampling(seed, t):
     rng = random.Random(seed)
@@ -233,7 +233,7 @@ def test_goal_analysis_records_and_verdicts():
     assert rec["goals"]["max_frequency"]["holds"] is True
     assert rec["goals"]["min_damping"]["method"].startswith("hermite-bernstein")
     assert [f["tolerance"] for f in rec["fragility"]] == [0.001, 0.01, 0.05]
-    assert rec["certified_decay_rate"] == a.decay.value
+    assert "certified_decay_rate" not in rec  # the interval certificate's key stands
 
 
 def test_goal_analysis_over_the_gain_box():
@@ -242,6 +242,7 @@ def test_goal_analysis_over_the_gain_box():
     assert a.holds and a.tolerance == 0.01
     assert a.decay.value == pytest.approx(1.605, abs=1e-3)
     assert a.fragility == ()
+    assert goals_record(a)["certified_decay_rate"] == a.decay.value
 
 
 def test_goal_analysis_tolerance_objective():

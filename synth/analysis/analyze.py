@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from synth.analysis.box_certificate import BoxCertificate, certify_box
 from synth.analysis.certificate import IntervalCertificate, certify_interval
@@ -49,9 +49,9 @@ class Analysis:
         both bind).
     wall_time : float
         Time taken, s.
-    goals : GoalAnalysis or None, optional
-        Worst-case damping, largest |s|, fragility and each ``[goals]`` goal, certified
-        (:mod:`synth.analysis.goals`); None for ``[uncertainty]`` problems.
+    goal_cache : list, optional
+        Holder of the :class:`~synth.analysis.goals.GoalAnalysis` (see :attr:`goals`): empty
+        until it is computed. :func:`analyze` fills it for problems with ``[goals]``.
     """
 
     problem: Problem
@@ -59,7 +59,19 @@ class Analysis:
     certificate: DecayCertificate
     zero_dynamics: ZeroDynamicsCheck
     wall_time: float
-    goals: GoalAnalysis | None = None
+    goal_cache: list = field(default_factory=list, repr=False, compare=False)
+
+    @property
+    def goals(self) -> GoalAnalysis | None:
+        """Worst-case damping, largest |s|, fragility and each ``[goals]`` goal, certified
+        (:func:`synth.analysis.goals.goal_analysis`); None for ``[uncertainty]`` problems
+        without ``[goals]``. Computed on first use (records always use it), then kept."""
+        if not self.goal_cache:
+            p = self.problem
+            self.goal_cache.append(
+                None if p.uncertainty is not None and p.goals is None
+                else goal_analysis(p, self.gains))
+        return self.goal_cache[0]
 
     @property
     def method(self) -> str:
@@ -70,7 +82,8 @@ class Analysis:
     def certified_decay_rate(self) -> float:
         """Certified worst-case decay rate, 1/s (NaN if nothing could be certified); with a
         ``[goals]`` gain tolerance, over the gain box as well."""
-        if self.goals is not None and self.goals.tolerance > 0:
+        g = self.problem.goals
+        if g is not None and g.gain_tolerance is not None and self.goals is not None:
             return min(self.certificate.decay_rate, self.goals.decay.value)
         return self.certificate.decay_rate
 
@@ -142,6 +155,8 @@ def analyze(problem: Problem, gains: Gains, *,
         (synthesis methods pass theirs); it is checked to match, then reused.
     goals : GoalAnalysis, optional
         A goal analysis already computed for exactly these gains on this problem; reused.
+        Without one, it is computed here for problems with ``[goals]``, and on first use of
+        ``Analysis.goals`` otherwise (fragility, damping and |s| are always available).
 
     Returns
     -------
@@ -179,7 +194,8 @@ def analyze(problem: Problem, gains: Gains, *,
     zd = check_zero_dynamics(worst_gravity_robot(problem), gains, problem.interval)
     if goals is not None and goals.gains != gains:
         raise ParameterError("the goal analysis passed to analyze is not of these gains.")
-    if goals is None and (problem.uncertainty is None or problem.goals is not None):
+    if goals is None and problem.goals is not None:
         goals = goal_analysis(problem, gains)  # refuses [uncertainty] with [goals]
     return Analysis(problem=problem, gains=gains, certificate=cert, zero_dynamics=zd,
-                    wall_time=time.perf_counter() - t0, goals=goals)
+                    wall_time=time.perf_counter() - t0,
+                    goal_cache=[] if goals is None else [goals])

@@ -484,6 +484,8 @@ def _test_exact(robot: Robot, region: _Region, leaves: list[Box], level: Any,
         if count > max_boxes:
             return False, count
         if not _box_exact(robot, region, b, level):
+            if not _free(b):
+                return False, count
             stack.extend(_split(b))
     return True, count
 

@@ -309,14 +309,17 @@ def goals_record(analysis: GoalAnalysis | None) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``certified_decay_rate``, ``certified_min_damping``, ``certified_max_frequency``,
+        ``certified_decay_rate`` (with a ``gain_tolerance``: over the gain box),
+        ``certified_min_damping``, ``certified_max_frequency``,
         ``fragility``, ``goals``, ``gain_tolerance`` and, with objective "tolerance",
         ``certified_gain_tolerance``; empty for None.
     """
     if analysis is None:
         return {}
-    rec: dict[str, Any] = {
-        "certified_decay_rate": _finite(analysis.decay.value),
+    rec: dict[str, Any] = {}
+    if analysis.tolerance > 0 and analysis.certified_gain_tolerance is None:
+        rec["certified_decay_rate"] = _finite(analysis.decay.value)
+    rec |= {
         "certified_min_damping": analysis.damping.value,
         "certified_max_frequency": analysis.frequency.value,
         "gain_tolerance": analysis.tolerance,

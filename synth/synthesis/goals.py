@@ -233,6 +233,8 @@ def goal_candidates(problem: Problem, *, certify: int = 3) -> list[GoalCandidate
                 break
         if any(c.analysis.holds and c.solution.status in CONVERGED for c in out):
             break
+        if not any(ok for ok, *_ in solved):
+            break  # the goals miss by more than a margin could fix: infeasible from here
     out.sort(key=lambda c: (c.analysis.holds, c.score(goals.objective)), reverse=True)
     return out
 

@@ -1,0 +1,70 @@
+"""Synthesis with [goals]: the goals are met by the exact certificates, or the failure names
+them; the entry point picks the goal method and refuses tables it cannot honour."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import pytest
+
+from synth import synthesize
+from synth.errors import ParameterError, SolverError
+from synth.problem import Problem
+from synth.problem.goals import Goals
+from synth.problem.uncertainty import UncertaintyBox
+from synth.report.summary import format_record, synthesis_record
+
+
+def _paper(**goals) -> Problem:
+    return replace(Problem.paper(), goals=Goals(**goals))
+
+
+def test_damping_design_meets_its_goal_and_reports_it():
+    r = synthesize(_paper(min_damping=0.5))
+    assert r.method == "goal-nlp-exchange"
+    g = r.analysis.goals
+    assert g.holds and g.damping.value >= 0.5
+    assert g.decay.value == pytest.approx(1.8717, abs=2e-3)
+    rec = synthesis_record(r)
+    assert rec["goals"]["min_damping"]["holds"] is True
+    assert rec["certified_min_damping"] >= 0.5
+    assert "goal min_damping: holds" in format_record(rec)
+
+
+def test_infeasible_goals_raise_naming_them():
+    # a tiny |s| cap: no gains reach it on this interval (the foot mode alone exceeds it)
+    with pytest.raises(SolverError) as exc:
+        synthesize(_paper(max_frequency=1.0))
+    assert "max_frequency" in str(exc.value)
+
+
+def test_goals_with_uncertainty_are_refused():
+    robot = Problem.paper().robot
+    p = Problem(robot, Problem.paper().interval, goals=Goals(min_damping=0.3),
+                uncertainty=UncertaintyBox.from_robot(robot, M=(49.0, 51.0)))
+    with pytest.raises(ParameterError, match="goals"):
+        synthesize(p)
+
+
+@pytest.mark.slow
+def test_tolerance_design_beats_the_pure_decay_gains_under_error():
+    r = synthesize(_paper(gain_tolerance=0.01))
+    g = r.analysis.goals
+    assert g.tolerance == 0.01
+    assert r.certified_decay_rate == g.decay.value
+    assert g.decay.value >= 1.3 * 1.605
+
+
+@pytest.mark.slow
+def test_tolerance_objective_finds_a_certified_tolerance():
+    r = synthesize(_paper(objective="tolerance", min_decay=1.5))
+    g = r.analysis.goals
+    assert g.certified_gain_tolerance > 0.04
+    assert g.decay.value >= 1.5
+
+
+@pytest.mark.slow
+def test_deployable_design():
+    r = synthesize(_paper(gain_tolerance=0.01, min_damping=0.3))
+    g = r.analysis.goals
+    assert g.holds and g.damping.value >= 0.3 and g.decay.value > 1.605

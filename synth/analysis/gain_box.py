@@ -559,7 +559,7 @@ def search_level(
     if not ok:
         # widen towards easier levels a few times before giving up
         step = easy - hard
-        for _ in range(8):
+        for _ in range(20):
             easy = _short_float(easy + step)
             step *= 2.0
             ok, leaves = _test_float(robot, region, box, easy, max_boxes, cache)

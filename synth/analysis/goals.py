@@ -212,7 +212,9 @@ def largest_tolerance(problem: Problem, gains: Gains) -> float:
     return 0.0
 
 
-def fragility_certificates(problem: Problem, gains: Gains) -> tuple[RegionCertificate, ...]:
+def fragility_certificates(problem: Problem, gains: Gains, *,
+                           reuse: RegionCertificate | None = None
+                           ) -> tuple[RegionCertificate, ...]:
     """Certified worst-case decay rate under each gain error of :data:`FRAGILITY_TOLERANCES`
     (bisection to 1e-5 relative: a glance, each number proven).
 
@@ -222,14 +224,19 @@ def fragility_certificates(problem: Problem, gains: Gains) -> tuple[RegionCertif
         Robot and interval.
     gains : Gains
         Nominal gains.
+    reuse : RegionCertificate, optional
+        A decay certificate of these gains already computed at one of the tolerances.
 
     Returns
     -------
     tuple of RegionCertificate
         One per tolerance.
     """
-    return tuple(certify_decay(problem.robot, gains, problem.interval, tolerance=tf,
-                               rtol=_FRAGILITY_RTOL) for tf in FRAGILITY_TOLERANCES)
+    return tuple(
+        reuse if reuse is not None and reuse.tolerance == tf
+        else certify_decay(problem.robot, gains, problem.interval, tolerance=tf,
+                           rtol=_FRAGILITY_RTOL)
+        for tf in FRAGILITY_TOLERANCES)
 
 
 def goal_analysis(problem: Problem, gains: Gains, *, fragility: bool = True) -> GoalAnalysis:
@@ -268,7 +275,7 @@ def goal_analysis(problem: Problem, gains: Gains, *, fragility: bool = True) -> 
     decay = certify_decay(robot, gains, iv, tolerance=t, sampled=sampled)
     damping = certify_min_damping(robot, gains, iv, tolerance=t, sampled=sampled)
     freq = certify_max_frequency(robot, gains, iv, tolerance=t, sampled=sampled)
-    frag = fragility_certificates(problem, gains) if fragility else ()
+    frag = fragility_certificates(problem, gains, reuse=decay) if fragility else ()
     d = decay.value
     checks = [GoalCheck("robust_stability", 0.0, d, bool(d is not None and d > 0.0),
                         decay.method)]

@@ -46,6 +46,9 @@ __all__ = [
     "sample_regions",
 ]
 
+_BRACKET = 1e-4
+"""Relative width of the first bracket below the sampled worst case (widened when needed)."""
+
 METHOD_DECAY_INTERVAL = "exact-interval-lienard-chipart"
 METHOD_DECAY_BOX = "hermite-bernstein-box/shift"
 METHOD_DAMPING = "hermite-bernstein-box/rotation"
@@ -286,7 +289,7 @@ def certify_decay(robot: Robot, gains: Gains, interval: StiffnessInterval, *,
     box = GainBox(gains, tolerance, interval).ranges()
     est = sampled.decay_rate
     scale = abs(est) + robot.foot_mode(interval.K_min)
-    res = search_level(robot, _DECAY, box, easy=est - 0.02 * scale, hard=est,
+    res = search_level(robot, _DECAY, box, easy=est - _BRACKET * scale, hard=est,
                        rtol=_rtol(tolerance, rtol))
     value = res.level
     if value is None:  # not even a crude rate: report a certified, very negative one
@@ -326,7 +329,7 @@ def certify_min_damping(robot: Robot, gains: Gains, interval: StiffnessInterval,
         return RegionCertificate("min_damping", None, zeta, method, tolerance, 0)
     box = GainBox(gains, tolerance, interval).ranges()
     u_hard = min(zeta / (1.0 + math.sqrt(max(1.0 - zeta * zeta, 0.0))), 1.0)
-    res = search_level(robot, _DAMPING, box, easy=0.97 * u_hard, hard=u_hard,
+    res = search_level(robot, _DAMPING, box, easy=(1 - _BRACKET) * u_hard, hard=u_hard,
                        rtol=_rtol(tolerance, rtol))
     if res.level is None or res.level <= 0.0:
         ok = search_level(robot, _DAMPING, box, easy=0.0, hard=1e-300, rtol=1.0, max_iter=0)
@@ -368,7 +371,7 @@ def certify_max_frequency(robot: Robot, gains: Gains, interval: StiffnessInterva
     sampled = sampled or sample_regions(robot, gains, interval, tolerance=tolerance)
     box = GainBox(gains, tolerance, interval).ranges()
     est = sampled.max_frequency
-    res = search_level(robot, _FREQUENCY, box, easy=1.02 * est, hard=est,
+    res = search_level(robot, _FREQUENCY, box, easy=(1 + _BRACKET) * est, hard=est,
                        rtol=_rtol(tolerance, rtol))
     return RegionCertificate("max_frequency", res.level, est, METHOD_FREQUENCY, tolerance,
                              res.boxes)

@@ -46,6 +46,8 @@ _MARGINS = (1e-6, 1e-4, 1e-2)
 _INTERIOR = 24
 _GRID = 129
 _ROUNDS = 6
+_ENOUGH = 2  # starts that reach a converged, sampled-feasible design before the rest are skipped
+_MAX_ITER = 200
 
 
 @dataclass(frozen=True, slots=True)
@@ -138,7 +140,7 @@ def _solve_start(problem: Problem, start: Gains, margin: float, rng: np.random.G
     gains = start
     best = None
     for _ in range(_ROUNDS):
-        nlp = goal_nlp(len(scenarios), max_iter=max(opts.max_iter, 500), tol=opts.tol)
+        nlp = goal_nlp(len(scenarios), max_iter=min(opts.max_iter, _MAX_ITER), tol=opts.tol)
         x0 = nlp.start(problem.robot, iv, scenarios, gains, a, t)
         sol = nlp.solve(problem.robot, iv, scenarios, x0, objective=goals.objective,
                         decay=decay, tolerance=t_fixed, min_damping=zeta, max_frequency=omega,
@@ -207,24 +209,29 @@ def goal_candidates(problem: Problem, *, certify: int = 3) -> list[GoalCandidate
     out: list[GoalCandidate] = []
     relaxed_solved = []
     if goals.min_damping is not None or goals.max_frequency is not None:
-        # the design without the pole-region goals: a candidate if it happens to meet them,
-        # and a start for the constrained NLP (continuation)
+        # the design without the pole-region goals is a candidate if it happens to meet them;
+        # the pole-region NLP itself starts best from the stiffest closed-form optimum
         relaxed = replace(problem, goals=replace(goals, min_damping=None, max_frequency=None))
         counter = [0, 0]
         res = _solve_start(relaxed, starts[0], 0.0, rng, counter)
         if res is not None and problem.bounds.contains(res[0].gains):
             ok, score = _sampled_score(problem, res[0], rng)
-            relaxed_solved.append((ok, res[0].status in CONVERGED, score, res, counter))
-            starts = [res[0].gains, *starts]
+            if ok:
+                relaxed_solved.append((ok, res[0].status in CONVERGED, score, res, counter))
+        starts = starts[::-1]
     for margin in _MARGINS:
         solved = list(relaxed_solved)
+        good = 0
         for start in starts:
+            if good >= _ENOUGH:
+                break
             counter = [0, 0]
             res = _solve_start(problem, start, margin, rng, counter)
             if res is None or not problem.bounds.contains(res[0].gains):
                 continue
             ok, score = _sampled_score(problem, res[0], rng)
             solved.append((ok, res[0].status in CONVERGED, score, res, counter))
+            good += ok and res[0].status in CONVERGED
         solved.sort(key=lambda x: (x[0], x[1], x[2]), reverse=True)
         for _, _, _, (sol, scenarios), counter in solved[:certify]:
             analysis = goal_analysis(problem, sol.gains, fragility=False)
@@ -289,7 +296,8 @@ def synthesize_goals(problem: Problem, *, strict: bool = True) -> SynthesisResul
             f"{best.analysis.message()}\nRelax the failing goals (or widen the gain bounds).",
             status=best.solution.status)
     best = pool[0]
-    goals = replace(best.analysis, fragility=fragility_certificates(problem, best.solution.gains))
+    goals = replace(best.analysis, fragility=fragility_certificates(
+        problem, best.solution.gains, reuse=best.analysis.decay))
     analysis = analyze(problem, best.solution.gains, goals=goals)
     stats = SolverStats(status=best.solution.status, return_status=best.solution.return_status,
                         solves=solves, iterations=iterations, wall_time=time.perf_counter() - t0)

@@ -360,7 +360,10 @@ def goals_section_keys(analysis: Any) -> dict[str, Any]:
     dict
         :func:`goals_record` of ``analysis.goals`` (empty when None).
     """
-    return goals_record(getattr(analysis, "goals", None))
+    rec = goals_record(getattr(analysis, "goals", None))
+    if "certified_decay_rate" in rec:
+        rec["nominal_certified_decay_rate"] = analysis.certificate.decay_rate
+    return rec
 
 
 def goals_lines(rec: dict[str, Any]) -> list[str]:
@@ -381,7 +384,14 @@ def goals_lines(rec: dict[str, Any]) -> list[str]:
     t = rec.get("gain_tolerance", 0.0)
     over = f" (over gains +-{100 * t:g} %)" if t else ""
     z, w = rec["certified_min_damping"], rec["certified_max_frequency"]
-    lines = [
+    lines = []
+    if t and "nominal_certified_decay_rate" in rec:
+        lines.append(
+            f"  the certified robust decay rate above holds over gains +-{100 * t:g} % "
+            f"({rec['goal_certificates']['decay_rate']['method']}); the refuted rate and "
+            f"worst-case K are those of the nominal gains, certified at "
+            f"{rec['nominal_certified_decay_rate']!r} 1/s")
+    lines += [
         f"  worst damping ratio{over}: "
         + ("none (not robustly stable)" if z is None else f"{z!r} (certified)"),
         f"  largest |s|{over}: " + ("none" if w is None else f"{w!r} rad/s (certified)"),

@@ -185,7 +185,8 @@ def _sampled_score(problem: Problem, sol: GoalNLPSolution, rng: np.random.Genera
     return ok, (t if goals.objective == "tolerance" else w["decay"][0])
 
 
-def goal_candidates(problem: Problem, *, certify: int = 3) -> list[GoalCandidate]:
+def goal_candidates(problem: Problem, *, certify: int = 3,
+                    totals: list[int] | None = None) -> list[GoalCandidate]:
     """Solve the goal NLP from every start (and margin) and certify the best few exactly.
 
     Candidates are ranked by a sampled estimate; the best ``certify`` are certified in that
@@ -197,6 +198,8 @@ def goal_candidates(problem: Problem, *, certify: int = 3) -> list[GoalCandidate
         A problem with ``goals``.
     certify : int, optional
         Candidates certified at most (default 3).
+    totals : list of int, optional
+        ``[solves, iterations]`` accumulated over every solve (updated in place).
 
     Returns
     -------
@@ -206,18 +209,19 @@ def goal_candidates(problem: Problem, *, certify: int = 3) -> list[GoalCandidate
     goals = problem.goals
     starts = start_gains(problem.robot, problem.interval, problem.solver.starts)
     rng = np.random.default_rng(0)
+    totals = [0, 0] if totals is None else totals
     out: list[GoalCandidate] = []
     relaxed_solved = []
     if goals.min_damping is not None or goals.max_frequency is not None:
         # the design without the pole-region goals is a candidate if it happens to meet them;
         # the pole-region NLP itself starts best from the stiffest closed-form optimum
         relaxed = replace(problem, goals=replace(goals, min_damping=None, max_frequency=None))
-        counter = [0, 0]
+        counter = totals
         res = _solve_start(relaxed, starts[0], 0.0, rng, counter)
         if res is not None and problem.bounds.contains(res[0].gains):
             ok, score = _sampled_score(problem, res[0], rng)
             if ok:
-                relaxed_solved.append((ok, res[0].status in CONVERGED, score, res, counter))
+                relaxed_solved.append((ok, res[0].status in CONVERGED, score, res, list(counter)))
         starts = starts[::-1]
     for margin in _MARGINS:
         solved = list(relaxed_solved)
@@ -227,6 +231,8 @@ def goal_candidates(problem: Problem, *, certify: int = 3) -> list[GoalCandidate
                 break
             counter = [0, 0]
             res = _solve_start(problem, start, margin, rng, counter)
+            totals[0] += counter[0]
+            totals[1] += counter[1]
             if res is None or not problem.bounds.contains(res[0].gains):
                 continue
             ok, score = _sampled_score(problem, res[0], rng)
@@ -278,11 +284,11 @@ def synthesize_goals(problem: Problem, *, strict: bool = True) -> SynthesisResul
             f"synthesize_goals needs a [goals] table in {problem.name!r}; use "
             "synth.synthesize(problem) for a pure decay-rate design.")
     t0 = time.perf_counter()
-    cands = goal_candidates(problem)
+    totals = [0, 0]
+    cands = goal_candidates(problem, totals=totals)
     pool = [c for c in cands if c.analysis.holds
             and (c.solution.status in CONVERGED or not strict)]
-    solves = sum(c.solves for c in cands)
-    iterations = sum(c.iterations for c in cands)
+    solves, iterations = totals
     if not pool:
         if not cands:
             raise SolverError(

@@ -14,8 +14,9 @@ On the seed paper's robot (K in [1000, 10000] N m/rad):
    (:func:`synth.analysis.pole_regions.certify_decay`). Targets: synth >= baseline, and
    >= 1.3 x 1.605 1/s (the +-1 % worst case of the pure-decay gains).
 2. **Damping design** (``min_damping = 0.5``): the same kind of baseline on the nominal gains,
-   with the sampled damping constraint as a penalty (and a 1e-4 margin, so that its gains pass
-   the exact damping certificate). Target: synth >= baseline - 1e-6 relative.
+   with the sampled damping constraint as a penalty (margins 1e-7 to 1e-4; the best one whose
+   gains pass the exact damping certificate counts). Target: synth >= baseline - 1e-6
+   relative.
 3. **Time**: each goal synthesis <= 2 s (median of ``--repeats`` after one warm-up);
    ``synth check`` (:func:`synth.testing.check_goals`) <= 0.5 s for goals on the K interval and
    <= 2 s with a gain box, after start-up.
@@ -59,7 +60,8 @@ def _sampled(problem: Problem, g: Gains, t: float, K: np.ndarray) -> tuple[float
 
 
 def baseline(problem: Problem, *, tolerance: float, min_damping: float | None, n_K: int,
-             popsize: int, maxiter: int, seed: int = 1) -> tuple[Gains, float]:
+             popsize: int, maxiter: int, seed: int = 1, margin: float = 1e-4
+             ) -> tuple[Gains, float]:
     """Differential evolution (+ Nelder-Mead) on sampled corners and stiffnesses.
 
     Parameters
@@ -76,6 +78,8 @@ def baseline(problem: Problem, *, tolerance: float, min_damping: float | None, n
         DE budget.
     seed : int, optional
         DE seed.
+    margin : float, optional
+        Added to ``min_damping`` in the penalty (sampled K miss the worst case in between).
 
     Returns
     -------
@@ -84,7 +88,7 @@ def baseline(problem: Problem, *, tolerance: float, min_damping: float | None, n
     """
     iv = problem.interval
     K = np.geomspace(iv.K_min, iv.K_max, n_K)
-    zeta = None if min_damping is None else min_damping + 1e-4
+    zeta = None if min_damping is None else min_damping + margin
 
     def objective(x: np.ndarray) -> float:
         g = Gains(*np.exp(x))
@@ -157,15 +161,24 @@ def main(argv: list[str] | None = None) -> int:
     damp_problem = replace(paper, goals=Goals(min_damping=0.5))
     r_d, t_d = _timed(lambda: synthesize(damp_problem), args.repeats)
     synth_d = r_d.analysis.goals.decay.value
-    g_bd, t_bd = baseline(paper, tolerance=0.0, min_damping=0.5, n_K=args.nk, popsize=popsize,
-                          maxiter=maxiter)
-    base_d = certify_decay(paper.robot, g_bd, paper.interval).value
-    base_z = certify_min_damping(paper.robot, g_bd, paper.interval).value
-    feasible = base_z is not None and base_z >= 0.5
+    best = None  # the best baseline whose certified damping meets the goal, over margins
+    t_bd = 0.0
+    for margin in (1e-7, 1e-6, 1e-5, 1e-4):
+        g_m, t_m = baseline(paper, tolerance=0.0, min_damping=0.5, n_K=args.nk,
+                            popsize=popsize, maxiter=maxiter, margin=margin)
+        t_bd += t_m
+        d_m = certify_decay(paper.robot, g_m, paper.interval).value
+        z_m = certify_min_damping(paper.robot, g_m, paper.interval).value
+        ok_m = z_m is not None and z_m >= 0.5
+        print(f"  baseline margin {margin:g}: certified {d_m!r} 1/s, damping {z_m!r}"
+              f" ({'meets' if ok_m else 'MISSES'} 0.5)")
+        if best is None or (ok_m, d_m) > (best[2], best[0]):
+            best = (d_m, z_m, ok_m)
+    base_d, base_z, feasible = best
     print(f"damping design (zeta >= 0.5): synth {synth_d!r} 1/s (damping "
           f"{r_d.analysis.goals.damping.value!r}) in {t_d:.3f} s {r_d.gains.as_tuple()!r}")
-    print(f"  baseline DE ({args.nk} K, damping penalty): certified {base_d!r} 1/s, damping "
-          f"{base_z!r} ({'meets' if feasible else 'MISSES'} 0.5) in {t_bd:.1f} s")
+    print(f"  baseline DE ({args.nk} K, damping penalty), best feasible: certified {base_d!r} "
+          f"1/s, damping {base_z!r} in {t_bd:.1f} s")
     verdicts.append(("damping design >= DE baseline - 1e-6 rel",
                      synth_d >= base_d * (1 - 1e-6) or not feasible,
                      f"{synth_d:.9g} vs {base_d:.9g}" + ("" if feasible else

@@ -179,6 +179,22 @@ def test_region_holds_is_exact_at_and_beyond_the_certified_level():
                             tolerance=0.01)
 
 
+def test_exact_and_float_box_tests_agree_away_from_the_boundary():
+    from synth.analysis.gain_box import _box_exact, _box_float, _q
+    from synth.analysis.pole_regions import _DAMPING, _DECAY, _FREQUENCY
+
+    robot = Robot.paper()
+    box = GainBox(ISSUE_GAINS, 0.01, StiffnessInterval(1000.0, 1200.0)).ranges()
+    d = certify_decay(robot, ISSUE_GAINS, StiffnessInterval(1000.0, 1200.0), tolerance=0.01)
+    for region, good, bad in ((_DECAY, 0.9 * d.value, 1.1 * d.sampled),
+                              (_DAMPING, 0.05, 0.9), (_FREQUENCY, 100.0, 5.0)):
+        for level, expected in ((good, True), (bad, False)):
+            assert _box_exact(robot, region, box, _q(level)) is expected
+            assert _box_float(robot, region, box, level, {})[0] is expected
+    assert region_holds(robot, ISSUE_GAINS, PAPER_IV, "decay_rate", 1.6, tolerance=0.01)
+    assert not region_holds(robot, ISSUE_GAINS, PAPER_IV, "decay_rate", 1.6051, tolerance=0.01)
+
+
 def test_unstable_gains_have_no_damping_certificate():
     robot = Robot.paper()
     bad = Gains(f1=400.0, f2=600.0, k=0.02)  # f1 below Mgl K/(K - Mgl): c0 < 0

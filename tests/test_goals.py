@@ -270,11 +270,29 @@ def test_goal_analysis_tolerance_objective():
     assert certify_decay(Robot.paper(), ISSUE_GAINS, PAPER_IV, tolerance=t * 1.02).value < 1.5
 
 
-def test_goal_analysis_refuses_uncertainty():
+def test_goal_analysis_refuses_uncertain_inertia():
     from synth.problem.uncertainty import UncertaintyBox
 
     robot = Robot.paper()
-    box = UncertaintyBox.from_robot(robot, M=(49.0, 51.0))
+    box = UncertaintyBox.from_robot(robot, J1=(49.0, 51.0))
     p = Problem(robot, PAPER_IV, uncertainty=box, goals=Goals(min_damping=0.3))
-    with pytest.raises(ParameterError, match="uncertainty"):
+    with pytest.raises(ParameterError, match="J1"):
         goal_analysis(p, ISSUE_GAINS)
+
+
+def test_goal_analysis_over_an_mgl_box_never_beats_sampling():
+    from synth.problem.uncertainty import UncertaintyBox
+
+    robot = Robot.paper()
+    box = UncertaintyBox.from_robot(robot, M=(48.0, 52.0))
+    p = Problem(robot, PAPER_IV, uncertainty=box, goals=Goals(gain_tolerance=0.001))
+    a = goal_analysis(p, ISSUE_GAINS, fragility=False)
+    worst = math.inf
+    for M in (48.0, 52.0):
+        r = Robot(M=M, g=9.8, l=1.0, J1=50.0, J2=0.3)
+        worst = min(worst, _independent(r, ISSUE_GAINS, PAPER_IV, 0.001, n_K=30,
+                                        interior=0)[0])
+    assert a.decay.value <= worst
+    assert a.decay.value == pytest.approx(worst, rel=1e-3)
+    # heavier robot, tighter bound: below the nominal robot's box rate
+    assert a.decay.value < certify_decay(robot, ISSUE_GAINS, PAPER_IV, tolerance=0.001).value

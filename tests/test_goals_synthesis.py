@@ -38,12 +38,22 @@ def test_infeasible_goals_raise_naming_them():
     assert "max_frequency" in str(exc.value)
 
 
-def test_goals_with_uncertainty_are_refused():
+def test_goals_with_uncertain_inertia_are_refused():
     robot = Problem.paper().robot
     p = Problem(robot, Problem.paper().interval, goals=Goals(min_damping=0.3),
-                uncertainty=UncertaintyBox.from_robot(robot, M=(49.0, 51.0)))
-    with pytest.raises(ParameterError, match="goals"):
+                uncertainty=UncertaintyBox.from_robot(robot, J2=(0.2, 0.4)))
+    with pytest.raises(ParameterError, match="J2"):
         synthesize(p)
+
+
+@pytest.mark.slow
+def test_goals_with_an_mgl_box():
+    robot = Problem.paper().robot
+    p = Problem(robot, Problem.paper().interval, goals=Goals(min_damping=0.2),
+                uncertainty=UncertaintyBox.from_robot(robot, M=(45.0, 55.0)))
+    r = synthesize(p)
+    assert r.method == "goal-nlp-exchange"
+    assert r.analysis.goals.holds and r.analysis.goals.damping.value >= 0.2
 
 
 @pytest.mark.slow

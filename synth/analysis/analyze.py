@@ -64,13 +64,15 @@ class Analysis:
     @property
     def goals(self) -> GoalAnalysis | None:
         """Worst-case damping, largest |s|, fragility and each ``[goals]`` goal, certified
-        (:func:`synth.analysis.goals.goal_analysis`); None for ``[uncertainty]`` problems
-        without ``[goals]``. Computed on first use (records always use it), then kept."""
+        (:func:`synth.analysis.goals.goal_analysis`), over the ``[uncertainty]`` box too when
+        only M, g or l are uncertain; None for boxes with uncertain J1 or J2 (without
+        ``[goals]``). Computed on first use (records always use it), then kept."""
         if not self.goal_cache:
             p = self.problem
+            box = p.uncertainty
+            fixed_j = box is None or not any(n in ("J1", "J2") for n in box.uncertain)
             self.goal_cache.append(
-                None if p.uncertainty is not None and p.goals is None
-                else goal_analysis(p, self.gains))
+                goal_analysis(p, self.gains) if fixed_j or p.goals is not None else None)
         return self.goal_cache[0]
 
     @property

@@ -58,7 +58,7 @@ __all__ = [
 ]
 
 Box = tuple[tuple[Fraction, Fraction], ...]
-"""Ranges of ``(f1, f2, k, K)`` as exact rationals."""
+"""Ranges of ``(f1, f2, k, K)`` (and ``Mgl`` when uncertain) as exact rationals."""
 
 Transform = Callable[[tuple[Any, Any, Any, Any], Any, bool], list[Any]]
 """``(c3, c2, c1, c0), level, exact -> ascending coefficients [q0, ..., q4]`` (per vertex)."""
@@ -76,11 +76,16 @@ class GainBox:
         Relative gain error t, in [0, 0.5]; 0 is the nominal gains alone.
     interval : StiffnessInterval
         Stiffness interval, N m/rad.
+    mgl : tuple of Fraction or None, optional
+        Exact range of the gravity stiffness M g l, N m/rad, when it is uncertain (an
+        ``[uncertainty]`` box in M, g, l; the coefficients are affine in Mgl); None: the
+        robot's own Mgl.
     """
 
     gains: Gains
     tolerance: float
     interval: StiffnessInterval
+    mgl: tuple[Fraction, Fraction] | None = None
 
     def __post_init__(self) -> None:
         t = float(self.tolerance)
@@ -109,6 +114,8 @@ class GainBox:
                 lo, hi = _short(lo, down=True), _short(hi, down=False)
             out.append((lo, hi))
         out.append((Fraction(self.interval.K_min), Fraction(self.interval.K_max)))
+        if self.mgl is not None:
+            out.append((Fraction(self.mgl[0]), Fraction(self.mgl[1])))
         return tuple(out)
 
     def corners(self) -> list[Gains]:
@@ -354,8 +361,10 @@ def _robot_data(robot: Robot, exact: bool) -> tuple[Any, Any, Any]:
 def _coefficients(robot: Robot, box: Box, exact: bool) -> list[tuple[Any, Any, Any, Any]]:
     Mgl, J, J1 = _robot_data(robot, exact)
     out = []
-    for f1, f2, k, K in _vertices(box, exact):
-        out.append(closed_loop_coefficients(Mgl, J, J1, k * f1, k * f2, k, K))
+    for point in _vertices(box, exact):
+        f1, f2, k, K = point[:4]
+        m = point[4] if len(point) > 4 else Mgl
+        out.append(closed_loop_coefficients(m, J, J1, k * f1, k * f2, k, K))
     return out
 
 

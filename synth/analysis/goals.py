@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from fractions import Fraction
 from typing import Any
 
 from synth.analysis.pole_regions import (
@@ -36,6 +37,7 @@ __all__ = [
     "goals_record",
     "goals_section_keys",
     "largest_tolerance",
+    "mgl_range",
 ]
 
 FRAGILITY_TOLERANCES = (0.001, 0.01, 0.05)
@@ -148,14 +150,44 @@ class GoalAnalysis:
         return "\n".join(f"{g.describe()}{where}" for g in self.failures)
 
 
-def _reject(problem: Problem) -> None:
-    if problem.uncertainty is not None:
+def mgl_range(problem: Problem) -> tuple[Fraction, Fraction] | None:
+    """Exact range of M g l over the problem's ``[uncertainty]`` box (None without one).
+
+    The closed-loop coefficients are affine in Mgl, so an uncertain M, g or l is one more
+    multi-affine box coordinate; uncertain J1 or J2 (which enter through 1/J) are refused.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+
+    Returns
+    -------
+    tuple of Fraction or None
+        ``(Mgl_min, Mgl_max)``, N m/rad.
+
+    Raises
+    ------
+    ParameterError
+        If J1 or J2 is uncertain.
+    """
+    box = problem.uncertainty
+    if box is None:
+        return None
+    bad = [n for n in box.uncertain if n in ("J1", "J2")]
+    if bad:
         raise ParameterError(
-            f"{problem.name}: the goal, damping, |s| and fragility certificates need the robot "
-            "parameters fixed (the closed-loop coefficients are multi-affine in gains and K, "
-            "not in M, l, J1, J2); [uncertainty] with [goals] is not supported yet. Remove "
-            "one of the two tables."
+            f"{problem.name}: the goal, damping, |s| and fragility certificates take the gains, "
+            "K and Mgl = M g l as box coordinates (the closed-loop coefficients are affine in "
+            f"each), but {' and '.join(bad)} enter through 1/J. Fix {', '.join(bad)} in [robot] "
+            "to use [goals] with [uncertainty] (an uncertain M, g or l is supported)."
         )
+    lo = Fraction(box.M[0]) * Fraction(box.g[0]) * Fraction(box.l[0])
+    hi = Fraction(box.M[1]) * Fraction(box.g[1]) * Fraction(box.l[1])
+    return (lo, hi)
+
+
+def _reject(problem: Problem) -> None:
     if getattr(problem, "implementation", None) is not None:
         raise ParameterError(
             f"{problem.name}: [goals] certificates are for the continuous-time loop; "
@@ -171,7 +203,8 @@ def _level_ok(problem: Problem, gains: Gains, t: float, *, exact: bool) -> bool:
         checks.append(("min_damping", goals.min_damping))
     if goals.max_frequency is not None:
         checks.append(("max_frequency", goals.max_frequency))
-    return all(region_holds(robot, gains, iv, q, v, tolerance=t, exact=exact)
+    mgl = mgl_range(problem)
+    return all(region_holds(robot, gains, iv, q, v, tolerance=t, exact=exact, mgl=mgl)
                for q, v in checks)
 
 
@@ -232,10 +265,11 @@ def fragility_certificates(problem: Problem, gains: Gains, *,
     tuple of RegionCertificate
         One per tolerance.
     """
+    mgl = mgl_range(problem)
     return tuple(
         reuse if reuse is not None and reuse.tolerance == tf
         else certify_decay(problem.robot, gains, problem.interval, tolerance=tf,
-                           rtol=_FRAGILITY_RTOL)
+                           rtol=_FRAGILITY_RTOL, mgl=mgl)
         for tf in FRAGILITY_TOLERANCES)
 
 
@@ -259,7 +293,8 @@ def goal_analysis(problem: Problem, gains: Gains, *, fragility: bool = True) -> 
     Raises
     ------
     ParameterError
-        For ``[uncertainty]`` or ``[implementation]`` problems (not supported).
+        For an ``[uncertainty]`` box with uncertain J1 or J2, or ``[implementation]``
+        (not supported).
     """
     _reject(problem)
     t0 = time.perf_counter()
@@ -271,10 +306,11 @@ def goal_analysis(problem: Problem, gains: Gains, *, fragility: bool = True) -> 
         t = t_cert
     elif goals is not None:
         t = goals.tolerance
-    sampled = sample_regions(robot, gains, iv, tolerance=t)
-    decay = certify_decay(robot, gains, iv, tolerance=t, sampled=sampled)
-    damping = certify_min_damping(robot, gains, iv, tolerance=t, sampled=sampled)
-    freq = certify_max_frequency(robot, gains, iv, tolerance=t, sampled=sampled)
+    mgl = mgl_range(problem)
+    sampled = sample_regions(robot, gains, iv, tolerance=t, mgl=mgl)
+    decay = certify_decay(robot, gains, iv, tolerance=t, sampled=sampled, mgl=mgl)
+    damping = certify_min_damping(robot, gains, iv, tolerance=t, sampled=sampled, mgl=mgl)
+    freq = certify_max_frequency(robot, gains, iv, tolerance=t, sampled=sampled, mgl=mgl)
     frag = fragility_certificates(problem, gains, reuse=decay) if fragility else ()
     d = decay.value
     checks = [GoalCheck("robust_stability", 0.0, d, bool(d is not None and d > 0.0),

@@ -41,6 +41,7 @@ __all__ = [
     "certify_decay",
     "certify_max_frequency",
     "certify_min_damping",
+    "mgl_robots",
     "region_holds",
     "roots_on_grid",
     "sample_regions",
@@ -204,9 +205,31 @@ def roots_on_grid(robot: Robot, gains_list: list[Gains], K: np.ndarray) -> np.nd
     return np.linalg.eigvals(C)
 
 
+def mgl_robots(robot: Robot, mgl: tuple[Fraction, Fraction] | None) -> list[Robot]:
+    """Robots at the ends of an Mgl range (M rescaled; J1 and J2 kept), or ``[robot]``.
+
+    Parameters
+    ----------
+    robot : Robot
+        The nominal robot.
+    mgl : tuple of Fraction or None
+        Range of M g l, N m/rad.
+
+    Returns
+    -------
+    list of Robot
+        One or two robots.
+    """
+    if mgl is None:
+        return [robot]
+    return [Robot(M=float(m) / (robot.g * robot.l), g=robot.g, l=robot.l, J1=robot.J1,
+                  J2=robot.J2) for m in mgl]
+
+
 def sample_regions(robot: Robot, gains: Gains, interval: StiffnessInterval, *,
                    tolerance: float = 0.0, n_K: int = 257, interior: int = 0,
-                   seed: int = 0) -> SampledRegions:
+                   seed: int = 0, mgl: tuple[Fraction, Fraction] | None = None
+                   ) -> SampledRegions:
     """Worst decay, damping and |s| over corners, centre and random interior gains of the box
     and ``n_K`` stiffnesses (geometric grid with both ends): an estimate, not a proof.
 
@@ -226,6 +249,8 @@ def sample_regions(robot: Robot, gains: Gains, interval: StiffnessInterval, *,
         Random interior gain points (default 0).
     seed : int, optional
         Seed of the interior points.
+    mgl : tuple of Fraction or None, optional
+        Range of M g l (both ends are sampled), N m/rad.
 
     Returns
     -------
@@ -238,7 +263,8 @@ def sample_regions(robot: Robot, gains: Gains, interval: StiffnessInterval, *,
     else:
         K = np.geomspace(interval.K_min, interval.K_max, n_K)
         K[0], K[-1] = interval.K_min, interval.K_max
-    r = roots_on_grid(robot, _sample_gains(gbox, interior, seed), K)
+    r = np.concatenate([roots_on_grid(rb, _sample_gains(gbox, interior, seed), K)
+                        for rb in mgl_robots(robot, mgl)])
     mod = np.abs(r)
     damping = np.where(mod > 0, -r.real / np.where(mod > 0, mod, 1.0), -1.0)
     return SampledRegions(decay_rate=float(np.min(-r.real)), min_damping=float(np.min(damping)),
@@ -258,7 +284,8 @@ def _rtol(tolerance: float, rtol: float | None) -> float:
 
 def certify_decay(robot: Robot, gains: Gains, interval: StiffnessInterval, *,
                   tolerance: float = 0.0, rtol: float | None = None,
-                  sampled: SampledRegions | None = None) -> RegionCertificate:
+                  sampled: SampledRegions | None = None,
+                  mgl: tuple[Fraction, Fraction] | None = None) -> RegionCertificate:
     """Certified worst-case decay rate over the interval and the gain box.
 
     Parameters
@@ -275,20 +302,22 @@ def certify_decay(robot: Robot, gains: Gains, interval: StiffnessInterval, *,
         Relative width of the bisection (default 1e-9 without a box, 1e-6 with one).
     sampled : SampledRegions, optional
         A sample to reuse for the bracket.
+    mgl : tuple of Fraction or None, optional
+        Exact range of M g l when it is uncertain, N m/rad (a box coordinate).
 
     Returns
     -------
     RegionCertificate
         ``value`` in 1/s; negative when the box is not proven robustly stable.
     """
-    sampled = sampled or sample_regions(robot, gains, interval, tolerance=tolerance)
-    if tolerance == 0.0:
+    sampled = sampled or sample_regions(robot, gains, interval, tolerance=tolerance, mgl=mgl)
+    if tolerance == 0.0 and mgl is None:
         cert = certify_interval(robot, gains, interval)
         return RegionCertificate("decay_rate", cert.decay_rate, sampled.decay_rate,
                                  METHOD_DECAY_INTERVAL, 0.0, 0)
-    box = GainBox(gains, tolerance, interval).ranges()
+    box = GainBox(gains, tolerance, interval, mgl).ranges()
     est = sampled.decay_rate
-    scale = abs(est) + robot.foot_mode(interval.K_min)
+    scale = abs(est) + min(r.foot_mode(interval.K_min) for r in mgl_robots(robot, mgl))
     res = search_level(robot, _DECAY, box, easy=est - _BRACKET * scale, hard=est,
                        rtol=_rtol(tolerance, rtol))
     value = res.level
@@ -299,7 +328,8 @@ def certify_decay(robot: Robot, gains: Gains, interval: StiffnessInterval, *,
 
 def certify_min_damping(robot: Robot, gains: Gains, interval: StiffnessInterval, *,
                         tolerance: float = 0.0, rtol: float | None = None,
-                        sampled: SampledRegions | None = None) -> RegionCertificate:
+                        sampled: SampledRegions | None = None,
+                        mgl: tuple[Fraction, Fraction] | None = None) -> RegionCertificate:
     """Certified worst-case damping ratio of the closed-loop roots.
 
     Parameters
@@ -316,18 +346,20 @@ def certify_min_damping(robot: Robot, gains: Gains, interval: StiffnessInterval,
         Relative width of the bisection on ``u = tan(gamma/2)``.
     sampled : SampledRegions, optional
         A sample to reuse for the bracket.
+    mgl : tuple of Fraction or None, optional
+        Exact range of M g l when it is uncertain, N m/rad (a box coordinate).
 
     Returns
     -------
     RegionCertificate
         ``value``: every root has damping ratio above it; None if not robustly stable.
     """
-    sampled = sampled or sample_regions(robot, gains, interval, tolerance=tolerance)
+    sampled = sampled or sample_regions(robot, gains, interval, tolerance=tolerance, mgl=mgl)
     method = METHOD_DAMPING
     zeta = sampled.min_damping
     if not zeta > 0.0:
         return RegionCertificate("min_damping", None, zeta, method, tolerance, 0)
-    box = GainBox(gains, tolerance, interval).ranges()
+    box = GainBox(gains, tolerance, interval, mgl).ranges()
     u_hard = min(zeta / (1.0 + math.sqrt(max(1.0 - zeta * zeta, 0.0))), 1.0)
     res = search_level(robot, _DAMPING, box, easy=(1 - _BRACKET) * u_hard, hard=u_hard,
                        rtol=_rtol(tolerance, rtol))
@@ -345,7 +377,8 @@ def certify_min_damping(robot: Robot, gains: Gains, interval: StiffnessInterval,
 
 def certify_max_frequency(robot: Robot, gains: Gains, interval: StiffnessInterval, *,
                           tolerance: float = 0.0, rtol: float | None = None,
-                          sampled: SampledRegions | None = None) -> RegionCertificate:
+                          sampled: SampledRegions | None = None,
+                          mgl: tuple[Fraction, Fraction] | None = None) -> RegionCertificate:
     """Certified largest modulus |s| of the closed-loop roots.
 
     Parameters
@@ -362,14 +395,16 @@ def certify_max_frequency(robot: Robot, gains: Gains, interval: StiffnessInterva
         Relative width of the bisection on omega.
     sampled : SampledRegions, optional
         A sample to reuse for the bracket.
+    mgl : tuple of Fraction or None, optional
+        Exact range of M g l when it is uncertain, N m/rad (a box coordinate).
 
     Returns
     -------
     RegionCertificate
         ``value`` in rad/s: every root has ``|s| < value``.
     """
-    sampled = sampled or sample_regions(robot, gains, interval, tolerance=tolerance)
-    box = GainBox(gains, tolerance, interval).ranges()
+    sampled = sampled or sample_regions(robot, gains, interval, tolerance=tolerance, mgl=mgl)
+    box = GainBox(gains, tolerance, interval, mgl).ranges()
     est = sampled.max_frequency
     res = search_level(robot, _FREQUENCY, box, easy=(1 + _BRACKET) * est, hard=est,
                        rtol=_rtol(tolerance, rtol))
@@ -378,7 +413,8 @@ def certify_max_frequency(robot: Robot, gains: Gains, interval: StiffnessInterva
 
 
 def region_holds(robot: Robot, gains: Gains, interval: StiffnessInterval, quantity: str,
-                 level: float, *, tolerance: float = 0.0, exact: bool = True) -> bool:
+                 level: float, *, tolerance: float = 0.0, exact: bool = True,
+                 mgl: tuple[Fraction, Fraction] | None = None) -> bool:
     """Exact test of one level (no search): does every root lie in the region?
 
     Parameters
@@ -398,6 +434,8 @@ def region_holds(robot: Robot, gains: Gains, interval: StiffnessInterval, quanti
     exact : bool, optional
         Confirm in exact arithmetic (default). ``False``: float screening only (fast, not a
         proof; for searches).
+    mgl : tuple of Fraction or None, optional
+        Exact range of M g l when it is uncertain, N m/rad.
 
     Returns
     -------
@@ -406,7 +444,7 @@ def region_holds(robot: Robot, gains: Gains, interval: StiffnessInterval, quanti
     """
     from synth.analysis.gain_box import _q, _test_exact, _test_float
 
-    box = GainBox(gains, tolerance, interval).ranges()
+    box = GainBox(gains, tolerance, interval, mgl).ranges()
     if quantity == "decay_rate":
         region, x = _DECAY, level
     elif quantity == "min_damping":

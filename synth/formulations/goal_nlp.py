@@ -48,6 +48,7 @@ __all__ = ["GoalNLP", "GoalNLPSolution", "Scenario", "corner_scenarios", "goal_n
 
 _N_VAR = 5  # y1, y3, yk, alpha, t
 _N_PAR = 9  # Mgl, J, J1, K_min, K_max, zeta^2, 1/Omega, w_alpha, w_t
+_N_SC = 5  # per scenario: tau, e1, e2, e3, Mgl
 
 
 @dataclass(frozen=True, slots=True)
@@ -60,14 +61,19 @@ class Scenario:
         Node position in [0, 1]: ``K = K_min + tau (K_max - K_min)``.
     e : tuple of float
         ``(e1, e2, e3)`` in [-1, 1]^3: gains ``f1 (1 + e1 t), f2 (1 + e2 t), k (1 + e3 t)``.
+    mgl : float or None, optional
+        Gravity stiffness M g l of the scenario, N m/rad (an ``[uncertainty]`` box in M, g,
+        l); None: the robot's.
     """
 
     tau: float
     e: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    mgl: float | None = None
 
 
-def corner_scenarios(taus: tuple[float, ...], box: bool) -> tuple[Scenario, ...]:
-    """Scenarios at each node: the 8 box corners (``box``) or the nominal gains.
+def corner_scenarios(taus: tuple[float, ...], box: bool,
+                     mgls: tuple[float | None, ...] = (None,)) -> tuple[Scenario, ...]:
+    """Scenarios at each node: the 8 box corners (``box``) or the nominal gains, at each Mgl.
 
     Parameters
     ----------
@@ -75,6 +81,8 @@ def corner_scenarios(taus: tuple[float, ...], box: bool) -> tuple[Scenario, ...]
         Node positions in [0, 1].
     box : bool
         Whether the gain box is active.
+    mgls : tuple, optional
+        Gravity stiffnesses, N m/rad (None: the robot's).
 
     Returns
     -------
@@ -83,7 +91,7 @@ def corner_scenarios(taus: tuple[float, ...], box: bool) -> tuple[Scenario, ...]
     """
     corners = [(s1, s2, s3) for s1 in (-1.0, 1.0) for s2 in (-1.0, 1.0) for s3 in (-1.0, 1.0)]
     es = corners if box else [(0.0, 0.0, 0.0)]
-    return tuple(Scenario(t, e) for t in taus for e in es)
+    return tuple(Scenario(t, e, m) for m in mgls for t in taus for e in es)
 
 
 @dataclass(frozen=True, slots=True)
@@ -133,7 +141,7 @@ class GoalNLP:
         n = int(n_scenarios)
         self.n = n
         x = ca.SX.sym("x", _N_VAR + 4 * n)
-        p = ca.SX.sym("p", _N_PAR + 4 * n)
+        p = ca.SX.sym("p", _N_PAR + _N_SC * n)
         y1, y3, yk, alpha, t = (x[i] for i in range(_N_VAR))
         Mgl, J, J1, K_lo, K_hi, zeta2, inv_omega, w_alpha, w_t = (p[i] for i in range(_N_PAR))
         w0sq = (K_lo - Mgl) / J
@@ -144,10 +152,10 @@ class GoalNLP:
         scale = (w0, w0sq, w0sq * w0, w0sq * w0sq)
         eq, ineq = [], []
         for j in range(n):
-            tau, e1, e2, e3 = (p[_N_PAR + 4 * j + i] for i in range(4))
+            tau, e1, e2, e3, mgl_j = (p[_N_PAR + _N_SC * j + i] for i in range(_N_SC))
             K = K_lo + tau * (K_hi - K_lo)
             m1, m2, m3 = 1 + e1 * t, 1 + e2 * t, 1 + e3 * t
-            c = closed_loop_coefficients(Mgl, J, J1, kf1 * m1 * m3, kf2 * m2 * m3, k * m3, K)
+            c = closed_loop_coefficients(mgl_j, J, J1, kf1 * m1 * m3, kf2 * m2 * m3, k * m3, K)
             q = [qi / si for qi, si in zip(shift_coefficients(*c, a), scale, strict=True)]
             fac = [x[_N_VAR + 4 * j + i] for i in range(4)]
             eq += factor_residuals(q, fac)
@@ -194,7 +202,8 @@ class GoalNLP:
             K = interval.K_min + sc.tau * (interval.K_max - interval.K_min)
             m1, m2, m3 = (1 + ei * t for ei in sc.e)
             k = gains.k * m3
-            c = closed_loop_coefficients(robot.Mgl, robot.J, robot.J1, k * gains.f1 * m1,
+            mgl = robot.Mgl if sc.mgl is None else sc.mgl
+            c = closed_loop_coefficients(mgl, robot.J, robot.J1, k * gains.f1 * m1,
                                          k * gains.f2 * m2, k, K)
             q = shift_coefficients(*c, a)
             x += quadratic_factors(tuple(qi / w0 ** (i + 1) for i, qi in enumerate(q)))
@@ -270,7 +279,7 @@ class GoalNLP:
         p = [Mgl, robot.J, robot.J1, interval.K_min, interval.K_max, zeta2, inv_omega,
              w_alpha, w_t]
         for sc in scenarios:
-            p += [sc.tau, *sc.e]
+            p += [sc.tau, *sc.e, Mgl if sc.mgl is None else sc.mgl]
         x0 = list(x0)
         x0[4] = min(max(x0[4], t_lo), t_hi)
         if objective != "decay":

@@ -21,8 +21,8 @@ import numpy as np
 
 from synth.analysis.analyze import analyze
 from synth.analysis.certificate import certify_interval
-from synth.analysis.goals import GoalAnalysis, fragility_certificates, goal_analysis
-from synth.analysis.pole_regions import roots_on_grid
+from synth.analysis.goals import GoalAnalysis, fragility_certificates, goal_analysis, mgl_range
+from synth.analysis.pole_regions import mgl_robots, roots_on_grid
 from synth.errors import SolverError
 from synth.formulations.goal_nlp import GoalNLPSolution, Scenario, corner_scenarios, goal_nlp
 from synth.model.parameters import Gains
@@ -37,10 +37,11 @@ __all__ = ["METHOD", "TABLES", "GoalCandidate", "goal_candidates", "synthesize_g
 METHOD = "goal-nlp-exchange"
 """Name of the method, as reported in ``result.method``."""
 
-TABLES: frozenset[str] = frozenset({"goals", "foot"})
+TABLES: frozenset[str] = frozenset({"goals", "foot", "uncertainty"})
 """Optional problem tables this method honours (``[foot]`` concerns validation only).
-``[uncertainty]`` and ``[implementation]`` are refused: the goal certificates need fixed robot
-parameters and a continuous-time loop."""
+``[uncertainty]`` is honoured for boxes in M, g and l (Mgl is one more multi-affine coordinate;
+boxes with uncertain J1 or J2 are refused); ``[implementation]`` is refused: the goal
+certificates are for the continuous-time loop."""
 
 _MARGINS = (1e-6, 1e-4, 1e-2)
 _INTERIOR = 24
@@ -107,7 +108,10 @@ def _worst(problem: Problem, gains: Gains, t: float, rng: np.random.Generator) -
         K[0], K[-1] = iv.K_min, iv.K_max
     pts = [Gains(gains.f1 * (1 + e[0] * t), gains.f2 * (1 + e[1] * t), gains.k * (1 + e[2] * t))
            for e in es]
-    r = roots_on_grid(problem.robot, pts, K).reshape(len(es), len(K), 4)
+    robots = mgl_robots(problem.robot, mgl_range(problem))
+    mgls = [None] if len(robots) == 1 else [rb.Mgl for rb in robots]
+    es = [e for _ in robots for e in es]
+    r = np.concatenate([roots_on_grid(rb, pts, K) for rb in robots]).reshape(len(es), len(K), 4)
     decay = np.min(-r.real, axis=2)
     mod = np.abs(r)
     damping = np.min(-r.real / np.where(mod > 0, mod, 1.0), axis=2)
@@ -118,7 +122,8 @@ def _worst(problem: Problem, gains: Gains, t: float, rng: np.random.Generator) -
                             ("frequency", freq, np.argmax)):
         i, j = np.unravel_index(pick(arr), arr.shape)
         tau = 0.0 if iv.nominal else float((K[j] - iv.K_min) / width)
-        out[name] = (float(arr[i, j]), Scenario(min(max(tau, 0.0), 1.0), tuple(es[i])))
+        m = mgls[i // (len(es) // len(mgls))]
+        out[name] = (float(arr[i, j]), Scenario(min(max(tau, 0.0), 1.0), tuple(es[i]), m))
     return out
 
 
@@ -130,11 +135,13 @@ def _solve_start(problem: Problem, start: Gains, margin: float, rng: np.random.G
     t_fixed = goals.tolerance * (1 + margin)
     box = tolerance_objective or t_fixed > 0
     taus = (0.0,) if iv.nominal else (0.0, 1.0)
-    scenarios = corner_scenarios(taus, box)
+    robots = mgl_robots(problem.robot, mgl_range(problem))
+    scenarios = corner_scenarios(taus, box, (None,) if len(robots) == 1
+                                 else tuple(rb.Mgl for rb in robots))
     zeta = None if goals.min_damping is None else min(goals.min_damping * (1 + margin), 0.999)
     omega = None if goals.max_frequency is None else goals.max_frequency * (1 - margin)
     decay = None if not tolerance_objective else goals.min_decay * (1 + margin)
-    cert0 = certify_interval(problem.robot, start, iv)
+    cert0 = certify_interval(robots[-1], start, iv)
     a = cert0.decay_rate - 0.05 * abs(cert0.decay_rate) if not tolerance_objective else decay
     t = t_fixed if not tolerance_objective else 0.005
     gains = start
@@ -207,7 +214,8 @@ def goal_candidates(problem: Problem, *, certify: int = 3,
         The certified candidates, best first (those meeting every goal first).
     """
     goals = problem.goals
-    starts = start_gains(problem.robot, problem.interval, problem.solver.starts)
+    heaviest = mgl_robots(problem.robot, mgl_range(problem))[-1]
+    starts = start_gains(heaviest, problem.interval, problem.solver.starts)
     rng = np.random.default_rng(0)
     totals = [0, 0] if totals is None else totals
     out: list[GoalCandidate] = []
@@ -277,6 +285,7 @@ def synthesize_goals(problem: Problem, *, strict: bool = True) -> SynthesisResul
     """
     refuse_tables(problem, TABLES, "synthesize_goals",
                   "synth.synthesize(problem), which picks the method from the problem")
+    mgl_range(problem)  # refuses boxes with uncertain J1 or J2
     if problem.goals is None:
         from synth.errors import ParameterError
 

@@ -49,6 +49,9 @@ _GRID = 129
 _ROUNDS = 6
 _ENOUGH = 2  # starts that reach a converged, sampled-feasible design before the rest are skipped
 _MAX_ITER = 200
+_POLISH_K = 32
+_POLISH_MARGIN = 1e-4
+_POLISH_EVALUATIONS = 300
 
 
 @dataclass(frozen=True, slots=True)
@@ -192,6 +195,42 @@ def _sampled_score(problem: Problem, sol: GoalNLPSolution, rng: np.random.Genera
     return ok, (t if goals.objective == "tolerance" else w["decay"][0])
 
 
+def _polish(problem: Problem, gains: Gains) -> Gains:
+    """Nelder-Mead on the log-gains: maximise the sampled worst-case decay rate over the
+    gain-box corners and a stiffness grid, with the pole-region goals as penalties (margin
+    1e-4 relative). The goal NLP has local optima when a gain box meets a damping or |s|
+    goal; this derivative-free step leaves them (it is certified like any candidate)."""
+    from scipy.optimize import minimize
+
+    goals, iv = problem.goals, problem.interval
+    t = goals.tolerance
+    K = np.array([iv.K_min]) if iv.nominal else np.geomspace(iv.K_min, iv.K_max, _POLISH_K)
+    corners = [(a, b, c) for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)] if t > 0 \
+        else [(0, 0, 0)]
+    robots = mgl_robots(problem.robot, mgl_range(problem))
+    zeta = None if goals.min_damping is None else goals.min_damping * (1 + _POLISH_MARGIN)
+    omega = None if goals.max_frequency is None else goals.max_frequency * (1 - _POLISH_MARGIN)
+
+    def objective(x: np.ndarray) -> float:
+        f1, f2, k = np.exp(x)
+        pts = [Gains(f1 * (1 + a * t), f2 * (1 + b * t), k * (1 + c * t)) for a, b, c in corners]
+        r = np.concatenate([roots_on_grid(rb, pts, K) for rb in robots])
+        mod = np.abs(r)
+        value = float(np.min(-r.real))
+        if zeta is not None:
+            value -= 100.0 * max(0.0, zeta - float(np.min(-r.real / mod)))
+        if omega is not None:
+            value -= 100.0 * max(0.0, float(np.max(mod)) / omega - 1.0)
+        return -value
+
+    x0 = np.log(gains.as_tuple())
+    simplex = np.vstack([x0, *(x0 + 0.05 * e for e in np.eye(3))])
+    res = minimize(objective, x0, method="Nelder-Mead", options={
+        "initial_simplex": simplex, "maxfev": _POLISH_EVALUATIONS, "xatol": 1e-10,
+        "fatol": 1e-12})
+    return problem.bounds.clip(Gains(*(float(v) for v in np.exp(res.x))))
+
+
 def goal_candidates(problem: Problem, *, certify: int = 3,
                     totals: list[int] | None = None) -> list[GoalCandidate]:
     """Solve the goal NLP from every start (and margin) and certify the best few exactly.
@@ -256,6 +295,14 @@ def goal_candidates(problem: Problem, *, certify: int = 3,
             break
         if not any(ok for ok, *_ in solved):
             break  # the goals miss by more than a margin could fix: infeasible from here
+    polish = (goals.objective == "decay" and goals.tolerance > 0
+              and (goals.min_damping is not None or goals.max_frequency is not None))
+    if polish and out:
+        best = max(out, key=lambda c: (c.analysis.holds, c.score(goals.objective)))
+        gains = _polish(problem, best.solution.gains)
+        analysis = goal_analysis(problem, gains, fragility=False)
+        out.append(GoalCandidate(replace(best.solution, gains=gains), analysis, best.scenarios,
+                                 0, 0))
     out.sort(key=lambda c: (c.analysis.holds, c.score(goals.objective)), reverse=True)
     return out
 

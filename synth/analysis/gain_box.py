@@ -45,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from synth.errors import CertificateError
+from synth.errors import CertificateError, ParameterError
 from synth.model.parameters import Gains, Robot, StiffnessInterval
 from synth.model.polynomials import closed_loop_coefficients
 
@@ -90,7 +90,7 @@ class GainBox:
     def __post_init__(self) -> None:
         t = float(self.tolerance)
         if not 0.0 <= t <= 0.5:
-            raise ValueError(f"gain tolerance must be in [0, 0.5], got {t!r}.")
+            raise ParameterError(f"gain tolerance must be in [0, 0.5], got {t!r}.")
         object.__setattr__(self, "tolerance", t)
 
     def ranges(self) -> Box:

@@ -56,7 +56,6 @@ def test_goals_with_an_mgl_box():
     assert r.analysis.goals.holds and r.analysis.goals.damping.value >= 0.2
 
 
-@pytest.mark.slow
 def test_tolerance_design_beats_the_pure_decay_gains_under_error():
     r = synthesize(_paper(gain_tolerance=0.01))
     g = r.analysis.goals
@@ -65,7 +64,6 @@ def test_tolerance_design_beats_the_pure_decay_gains_under_error():
     assert g.decay.value >= 1.3 * 1.605
 
 
-@pytest.mark.slow
 def test_tolerance_objective_finds_a_certified_tolerance():
     r = synthesize(_paper(objective="tolerance", min_decay=1.5))
     g = r.analysis.goals
@@ -73,7 +71,6 @@ def test_tolerance_objective_finds_a_certified_tolerance():
     assert g.decay.value >= 1.5
 
 
-@pytest.mark.slow
 def test_deployable_design():
     r = synthesize(_paper(gain_tolerance=0.01, min_damping=0.3))
     g = r.analysis.goals

@@ -41,6 +41,12 @@ _EXPORTS = {
     "SolverStats": "synth.status",
     "load_study": "synth.studies.spec",
     "run_study": "synth.studies.runner",
+    "time_response": "synth.analysis.time_response",
+    "foot_limits": "synth.analysis.time_response",
+    "TimeResponse": "synth.analysis.time_response",
+    "Disturbance": "synth.analysis.time_response",
+    "FootLimits": "synth.analysis.time_response",
+    "Foot": "synth.problem.foot",
 }
 
 __all__ = [*sorted(_EXPORTS), "__version__"]
@@ -51,8 +57,16 @@ if TYPE_CHECKING:
     from synth.analysis.certificate import IntervalCertificate, certify_interval
     from synth.analysis.conditions import check_zero_dynamics
     from synth.analysis.goals import GoalAnalysis, goal_analysis
+    from synth.analysis.time_response import (
+        Disturbance,
+        FootLimits,
+        TimeResponse,
+        foot_limits,
+        time_response,
+    )
     from synth.model.parameters import Gains, Robot, StiffnessInterval
     from synth.problem import GainBounds, Problem, SolverOptions, load_problem
+    from synth.problem.foot import Foot
     from synth.problem.goals import Goals
     from synth.problem.uncertainty import UncertaintyBox
     from synth.status import SolverStats, SolverStatus

@@ -4,7 +4,8 @@ Each subcommand lives in its own module under :mod:`synth.cli` with ``HELP``,
 ``add_arguments(parser)`` and ``run(args) -> int``. Those modules import nothing heavy at the
 top, so ``synth --help`` stays fast.
 
-Exit codes: 0 done, 1 solver failure, 2 bad input (a message, no traceback).
+Exit codes: 0 done, 1 solver failure (or a certificate that fails), 2 bad input, 3 execution
+failure (workers, Dask, results folder), 130 interrupted; always a message, no traceback.
 """
 
 from __future__ import annotations
@@ -16,10 +17,10 @@ from collections.abc import Sequence
 
 __all__ = ["COMMANDS", "main"]
 
-COMMANDS: tuple[str, ...] = ("run", "analyze", "check", "study", "report")
+COMMANDS: tuple[str, ...] = ("run", "analyze", "check", "study", "report", "simulate")
 """Subcommand names; each is a module ``synth.cli.<name>``."""
 
-EXIT_OK, EXIT_SOLVER, EXIT_INPUT = 0, 1, 2
+EXIT_OK, EXIT_SOLVER, EXIT_INPUT, EXIT_EXECUTION = 0, 1, 2, 3
 
 
 def _parser() -> tuple[argparse.ArgumentParser, dict[str, object]]:
@@ -28,7 +29,9 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, object]]:
         description="Certified robust gain synthesis for ZMP balance control of humanoid robots "
         "with compliant soles.",
     )
-    parser.add_argument("--version", action="version", version="synth 0.1.0")
+    from synth import __version__
+
+    parser.add_argument("--version", action="version", version=f"synth {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     modules = {}
     for name in COMMANDS:
@@ -54,7 +57,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     parser, modules = _parser()
     args = parser.parse_args(argv)
-    from synth.errors import SolverError, SynthInputError
+    from synth.errors import CertificateError, ExecutionError, SolverError, SynthInputError
 
     try:
         return int(modules[args.command].run(args))
@@ -64,6 +67,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SolverError as exc:
         print(f"synth: solver failure: {exc}", file=sys.stderr)
         return EXIT_SOLVER
+    except CertificateError as exc:
+        print(f"synth: certificate failure: {exc}", file=sys.stderr)
+        return EXIT_SOLVER
+    except ExecutionError as exc:
+        print(f"synth: execution failure: {exc}", file=sys.stderr)
+        return EXIT_EXECUTION
     except KeyboardInterrupt:
         print("synth: interrupted", file=sys.stderr)
         return 130

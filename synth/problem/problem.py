@@ -28,7 +28,8 @@ from pathlib import Path
 from typing import Any
 
 from synth.errors import ParameterError, ProblemFileError
-from synth.model.parameters import Gains, Robot, StiffnessInterval, as_real
+from synth.model.parameters import ROBOT_PARAMETERS, Gains, Robot, StiffnessInterval, as_real
+from synth.problem.foot import FOOT_KEYS, Foot
 from synth.problem.goals import Goals
 from synth.problem.uncertainty import UncertaintyBox, box_from_tables
 
@@ -184,6 +185,9 @@ class Problem:
         Box of uncertain robot parameters (the ``[uncertainty]`` table). When given, ``robot``
         is a nominal robot inside it (from a file: the box centre) and ``K_min`` must exceed
         the largest Mgl of the box.
+    foot : Foot or None, optional
+        Extent of the sole about the ankle (the ``[foot]`` table); used by the time-response
+        analysis (largest push and tilt that keep the ZMP on the sole), not by the synthesis.
     goals : Goals or None, optional
         Design goals (the ``[goals]`` table): gain tolerance, damping, frequency, objective.
     """
@@ -194,6 +198,7 @@ class Problem:
     solver: SolverOptions = field(default_factory=SolverOptions)
     name: str = "problem"
     uncertainty: UncertaintyBox | None = field(default=None, metadata={"table": "uncertainty"})
+    foot: Foot | None = field(default=None, metadata={"table": "foot"})
     goals: Goals | None = field(default=None, metadata={"table": "goals"})
 
     def __post_init__(self) -> None:
@@ -217,6 +222,10 @@ class Problem:
                     f"{self.uncertainty!r}. Use the box centre, uncertainty.nominal()."
                 )
             self.uncertainty.check_feasible(self.interval)
+        if self.foot is not None and not isinstance(self.foot, Foot):
+            raise ParameterError(
+                f"Problem.foot must be a Foot or None, got {type(self.foot).__name__}."
+            )
         if self.goals is not None and not isinstance(self.goals, Goals):
             raise ParameterError(
                 f"Problem.goals must be a Goals or None, got {type(self.goals).__name__}."
@@ -232,9 +241,26 @@ class Problem:
         return tuple(f.metadata["table"] for f in fields(self)
                      if "table" in f.metadata and getattr(self, f.name) is not None)
 
+    @property
+    def decay_bound(self) -> float:
+        """The foot-mode bound: no gains reach a larger worst-case decay rate, 1/s.
+
+        ``w(K_min) = sqrt((K_min - Mgl)/J)`` for one robot; with an uncertainty box, its smallest
+        value over the box (``docs/theory.md`` section 3).
+        """
+        if self.uncertainty is not None:
+            return self.uncertainty.foot_mode_bound(self.interval)
+        return self.robot.foot_mode(self.interval.K_min)
+
     @classmethod
     def paper(cls) -> Problem:
-        """The seed paper's robot (Table 1) on K in [1000, 10000] N m/rad."""
+        """The seed paper's robot (Table 1) on K in [1000, 10000] N m/rad.
+
+        Returns
+        -------
+        Problem
+            Named ``paper_table1``.
+        """
         return cls(Robot.paper(), StiffnessInterval(1000.0, 10000.0), name="paper_table1")
 
     def with_interval(self, K_min: float, K_max: float) -> Problem:
@@ -254,11 +280,12 @@ class Problem:
 
 
 _TABLES: dict[str, tuple[str, ...]] = {
-    "robot": ("M", "g", "l", "J1", "J2"),
+    "robot": tuple(p.name for p in ROBOT_PARAMETERS),
     "stiffness": ("K_min", "K_max"),
     "bounds": tuple(f.name for f in fields(GainBounds)),
     "solver": tuple(f.name for f in fields(SolverOptions)),
-    "uncertainty": ("M", "g", "l", "J1", "J2"),
+    "uncertainty": tuple(p.name for p in ROBOT_PARAMETERS),
+    "foot": FOOT_KEYS,
     "goals": tuple(f.name for f in fields(Goals)),
 }
 _REQUIRED = ("robot", "stiffness")
@@ -301,7 +328,8 @@ def problem_from_dict(data: dict[str, Any], *, where: str = "problem") -> Proble
     ----------
     data : dict
         Tables ``robot`` and ``stiffness``; optional ``bounds``, ``solver``, ``uncertainty``,
-        ``goals`` and key ``name``. With ``uncertainty``, ``robot`` may omit the uncertain
+        ``foot``, ``goals`` and key ``name``. With ``uncertainty``, ``robot`` may omit the
+        uncertain
         parameters.
     where : str, optional
         Source named in error messages.
@@ -341,12 +369,13 @@ def problem_from_dict(data: dict[str, Any], *, where: str = "problem") -> Proble
                                    where, required=False))
     solver_table = _table(data, "solver", where)
     solver = SolverOptions(**solver_table)
+    foot = Foot.from_table(_table(data, "foot", where), where=where) if "foot" in data else None
     goals = Goals.from_table(data["goals"], where=where) if "goals" in data else None
     name = data.get("name", Path(where).stem if where != "problem" else "problem")
     if not isinstance(name, str):
         raise ProblemFileError(f"{where}: name must be a string, got {name!r}.")
     return Problem(robot=robot, interval=interval, bounds=bounds, solver=solver, name=name,
-                   uncertainty=uncertainty, goals=goals)
+                   uncertainty=uncertainty, foot=foot, goals=goals)
 
 
 def load_problem(path: str | Path) -> Problem:

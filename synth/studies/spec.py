@@ -47,14 +47,21 @@ import json
 import math
 import tomllib
 import zlib
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from synth.errors import ParameterError, ProblemFileError
-from synth.model.parameters import Gains, Robot, as_real
+from synth.model.parameters import (
+    ROBOT_PARAMETERS,
+    STIFFNESS,
+    Gains,
+    Robot,
+    StiffnessInterval,
+    as_real,
+)
 from synth.problem import GainBounds, Problem, SolverOptions, problem_from_dict
 
 __all__ = [
@@ -65,13 +72,15 @@ __all__ = [
     "Distribution",
     "GridAxis",
     "StudySpec",
+    "case_problem",
     "grid_cases",
     "load_study",
     "monte_carlo_cases",
     "study_from_dict",
 ]
 
-PARAMETERS: tuple[str, ...] = ("M", "g", "l", "J1", "J2", "K_min", "K_max", "K_centre", "K_width")
+PARAMETERS: tuple[str, ...] = (*(p.name for p in ROBOT_PARAMETERS), "K_min", "K_max",
+                                "K_centre", "K_width")
 """Names a study may vary."""
 
 MODES: tuple[str, ...] = ("synthesize", "evaluate")
@@ -85,9 +94,9 @@ DISTRIBUTIONS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
 }
 """Named distributions: required and optional keys of each."""
 
-_ROBOT_KEYS = ("M", "g", "l", "J1", "J2")
-_UNITS = {"M": "kg", "g": "m/s^2", "l": "m", "J1": "kg m^2", "J2": "kg m^2",
-          "K_min": "N m/rad", "K_max": "N m/rad", "K_centre": "N m/rad", "K_width": "N m/rad"}
+_ROBOT_KEYS = tuple(p.name for p in ROBOT_PARAMETERS)
+_UNITS = {**{p.name: p.unit for p in ROBOT_PARAMETERS},
+          **dict.fromkeys(("K_min", "K_max", "K_centre", "K_width"), STIFFNESS.unit)}
 _TOP_KEYS = ("name", "description", "mode", "base", "allow_limited", "robot", "stiffness",
              "bounds", "solver", "gains", "grid", "monte_carlo")
 _PROBLEM_TABLES = ("robot", "stiffness", "bounds", "solver")
@@ -119,7 +128,13 @@ class Case:
     K_max: float
 
     def as_tuple(self) -> tuple[int, float, float, float, float, float, float, float]:
-        """Return ``(index, M, g, l, J1, J2, K_min, K_max)``, the form sent to workers."""
+        """The case as plain numbers, the form sent to workers.
+
+        Returns
+        -------
+        tuple
+            ``(index, M, g, l, J1, J2, K_min, K_max)``.
+        """
         return (self.index, self.M, self.g, self.l, self.J1, self.J2, self.K_min, self.K_max)
 
 
@@ -351,6 +366,7 @@ class StudySpec:
             "allow_limited": self.allow_limited,
             "gains": None if self.gains is None else [x.hex() for x in self.gains.as_tuple()],
             "bounds": [getattr(b.bounds, f.name).hex() for f in fields(GainBounds)],
+            "tables": {t: repr(getattr(b, t)) for t in b.tables},
             "solver": [repr(getattr(b.solver, f.name)) for f in fields(SolverOptions)],
             "cases": [[float(x).hex() for x in c.as_tuple()[1:]] for c in self.cases],
         }
@@ -457,7 +473,7 @@ def _resolve(base: Problem, index: int, values: dict[str, float]) -> Case:
     r, iv = base.robot, base.interval
     d = {"M": r.M, "g": r.g, "l": r.l, "J1": r.J1, "J2": r.J2,
          "K_min": iv.K_min, "K_max": iv.K_max}
-    for key in ("M", "g", "l", "J1", "J2", "K_min", "K_max"):
+    for key in (*_ROBOT_KEYS, "K_min", "K_max"):
         if key in values:
             d[key] = float(values[key])
     if "K_centre" in values or "K_width" in values:
@@ -581,14 +597,57 @@ def _base_problem(data: dict[str, Any], where: str, root: Path) -> Problem:
             "file), or inline [robot] and [stiffness] tables."
         )
     merged["name"] = str(data.get("name", "study"))
-    base = problem_from_dict(merged, where=where_base)
-    if getattr(base, "uncertainty", None) is not None:
+    return problem_from_dict(merged, where=where_base)
+
+
+def _check_box(base: Problem, varied: tuple[str, ...], where: str) -> None:
+    """A study may not vary a parameter the base problem's box already makes uncertain."""
+    box = base.uncertainty
+    if box is None:
+        return
+    both = [n for n in varied if n in box.uncertain]
+    if both:
         raise ProblemFileError(
-            f"{where_base}: the base problem has an [uncertainty] box. A study gives each case "
-            "one robot (the runner would silently drop the box), so remove [uncertainty] from "
-            "the base problem, or run box problems one by one with synth run."
+            f"{where}: the study varies {both[0]}, which the base problem's [uncertainty] box "
+            f"already gives as an interval {list(box.range(both[0]))!r}. Vary it in one place: "
+            f"drop it from the study, or give {both[0]} a fixed value in [robot]."
         )
-    return base
+
+
+def case_problem(base: Problem, case: tuple[Any, ...]) -> Problem:
+    """The problem of one case: the base problem with the case's robot and interval.
+
+    Every optional table of the base problem is kept (a study never drops one). With an
+    ``[uncertainty]`` box, the case's values replace the box's fixed parameters; the study file
+    reader refuses varying a parameter the box makes uncertain.
+
+    Parameters
+    ----------
+    base : Problem
+        The study's base problem.
+    case : tuple
+        ``(index, M, g, l, J1, J2, K_min, K_max)`` (:meth:`Case.as_tuple`).
+
+    Returns
+    -------
+    Problem
+        Named ``"case INDEX"``.
+
+    Raises
+    ------
+    ParameterError
+        For a robot or interval the case cannot have (e.g. ``K_min <= Mgl``, as
+        :class:`~synth.errors.InfeasibleIntervalError`).
+    """
+    index, *robot_values, K_min, K_max = case[:8]
+    values = dict(zip(_ROBOT_KEYS, robot_values, strict=True))
+    box = base.uncertainty
+    if box is not None:
+        values = {n: (getattr(base.robot, n) if n in box.uncertain else v)
+                  for n, v in values.items()}
+        box = replace(box, **{n: (v, v) for n, v in values.items() if n not in box.uncertain})
+    return replace(base, robot=Robot(**values), interval=StiffnessInterval(K_min, K_max),
+                   uncertainty=box, name=f"case {index}")
 
 
 def _gains(data: dict[str, Any], mode: str, where: str) -> Gains | None:
@@ -681,6 +740,7 @@ def study_from_dict(data: dict[str, Any], *, where: str = "study",
         axes = tuple(_axis(k, v) for k, v in grid.items())
         _check_varied([a.name for a in axes], "grid")
         base = _base_problem(data, where, Path(root))
+        _check_box(base, tuple(a.name for a in axes), where)
         cases = grid_cases(base, axes)
         varied, seed, method = tuple(a.name for a in axes), None, "grid"
     else:
@@ -708,6 +768,7 @@ def study_from_dict(data: dict[str, Any], *, where: str = "study",
             dists.append(Distribution(key, str(val["distribution"]), tuple(args.items())))
         _check_varied([d.name for d in dists], "monte_carlo")
         base = _base_problem(data, where, Path(root))
+        _check_box(base, tuple(d.name for d in dists), where)
         cases = monte_carlo_cases(base, tuple(dists), samples=samples, seed=seed)
         varied, method = tuple(d.name for d in dists), "monte_carlo"
     _check_cases(cases, where)

@@ -65,14 +65,17 @@ class Analysis:
     def goals(self) -> GoalAnalysis | None:
         """Worst-case damping, largest |s|, fragility and each ``[goals]`` goal, certified
         (:func:`synth.analysis.goals.goal_analysis`), over the ``[uncertainty]`` box too when
-        only M, g or l are uncertain; None for boxes with uncertain J1 or J2 (without
-        ``[goals]``). Computed on first use (records always use it), then kept."""
+        only M, g or l are uncertain; None (without ``[goals]``) for boxes with uncertain J1 or
+        J2 and for tables these certificates do not model (such as ``[implementation]``).
+        Computed on first use (records always use it), then kept."""
         if not self.goal_cache:
             p = self.problem
             box = p.uncertainty
             fixed_j = box is None or not any(n in ("J1", "J2") for n in box.uncertain)
+            other = set(p.tables) - {"foot", "goals", "uncertainty"}  # e.g. [implementation]
             self.goal_cache.append(
-                goal_analysis(p, self.gains) if fixed_j or p.goals is not None else None)
+                goal_analysis(p, self.gains) if p.goals is not None or (fixed_j and not other)
+                else None)
         return self.goal_cache[0]
 
     @property

@@ -21,6 +21,10 @@ _EXPORTS = {
     "load_problem": "synth.problem.problem",
     "UncertaintyBox": "synth.problem.uncertainty",
     "Implementation": "synth.problem.implementation",
+    "Goals": "synth.problem.goals",
+    "goal_analysis": "synth.analysis.goals",
+    "GoalAnalysis": "synth.analysis.goals",
+    "synthesize_goals": "synth.synthesis.goals",
     "synthesize": "synth.synthesis",
     "synthesize_limited": "synth.synthesis",
     "SynthesisResult": "synth.synthesis.result",
@@ -57,6 +61,7 @@ if TYPE_CHECKING:
     from synth.analysis.box_certificate import BoxCertificate, certify_box
     from synth.analysis.certificate import IntervalCertificate, certify_interval
     from synth.analysis.conditions import check_zero_dynamics
+    from synth.analysis.goals import GoalAnalysis, goal_analysis
     from synth.analysis.sampled_certificate import (
         SampledCertificate,
         certify_sampled,
@@ -72,6 +77,7 @@ if TYPE_CHECKING:
     from synth.model.parameters import Gains, Robot, StiffnessInterval
     from synth.problem import GainBounds, Problem, SolverOptions, load_problem
     from synth.problem.foot import Foot
+    from synth.problem.goals import Goals
     from synth.problem.implementation import Implementation
     from synth.problem.uncertainty import UncertaintyBox
     from synth.status import SolverStats, SolverStatus
@@ -79,6 +85,7 @@ if TYPE_CHECKING:
     from synth.studies.spec import load_study
     from synth.synthesis import synthesize, synthesize_limited
     from synth.synthesis.box import synthesize_box
+    from synth.synthesis.goals import synthesize_goals
     from synth.synthesis.inner import inner_synthesis
     from synth.synthesis.interval import synthesize_interval
     from synth.synthesis.result import SynthesisResult

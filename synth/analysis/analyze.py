@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from synth.analysis.box_certificate import BoxCertificate, certify_box
 from synth.analysis.certificate import IntervalCertificate, certify_interval
 from synth.analysis.conditions import ZeroDynamicsCheck, check_zero_dynamics
+from synth.analysis.goals import GoalAnalysis, goal_analysis
 from synth.analysis.sampled_certificate import SampledAnalysis, SampledCertificate
 from synth.errors import ParameterError
 from synth.model.parameters import Gains, Robot
@@ -23,7 +24,7 @@ from synth.problem import Problem
 
 __all__ = ["ANALYSED_TABLES", "Analysis", "DecayCertificate", "analyze", "worst_gravity_robot"]
 
-ANALYSED_TABLES: frozenset[str] = frozenset({"uncertainty", "foot", "implementation"})
+ANALYSED_TABLES: frozenset[str] = frozenset({"uncertainty", "foot", "implementation", "goals"})
 """Optional problem tables :func:`analyze` honours. ``[foot]`` is used by the time-domain
 validation (:mod:`synth.analysis.time_response`), which a certificate of the loop's roots does
 not depend on."""
@@ -54,6 +55,9 @@ class Analysis:
         With an ``[implementation]`` table: the continuous-time certificate of the same gains,
         the largest stable period and the continuous design's rate at this period
         (:mod:`synth.analysis.sampled_certificate`).
+    goal_cache : list, optional
+        Holder of the :class:`~synth.analysis.goals.GoalAnalysis` (see :attr:`goals`): empty
+        until it is computed. :func:`analyze` fills it for problems with ``[goals]``.
     """
 
     problem: Problem
@@ -62,6 +66,24 @@ class Analysis:
     zero_dynamics: ZeroDynamicsCheck
     wall_time: float
     sampled: SampledAnalysis | None = None
+    goal_cache: list = field(default_factory=list, repr=False, compare=False)
+
+    @property
+    def goals(self) -> GoalAnalysis | None:
+        """Worst-case damping, largest |s|, fragility and each ``[goals]`` goal, certified
+        (:func:`synth.analysis.goals.goal_analysis`), over the ``[uncertainty]`` box too when
+        only M, g or l are uncertain; None (without ``[goals]``) for boxes with uncertain J1 or
+        J2 and for tables these certificates do not model (such as ``[implementation]``).
+        Computed on first use (records always use it), then kept."""
+        if not self.goal_cache:
+            p = self.problem
+            box = p.uncertainty
+            fixed_j = box is None or not any(n in ("J1", "J2") for n in box.uncertain)
+            other = set(p.tables) - {"foot", "goals", "uncertainty"}  # e.g. [implementation]
+            self.goal_cache.append(
+                goal_analysis(p, self.gains) if p.goals is not None or (fixed_j and not other)
+                else None)
+        return self.goal_cache[0]
 
     @property
     def method(self) -> str:
@@ -70,13 +92,17 @@ class Analysis:
 
     @property
     def certified_decay_rate(self) -> float:
-        """Certified worst-case decay rate, 1/s (NaN if nothing could be certified)."""
+        """Certified worst-case decay rate, 1/s (NaN if nothing could be certified); with a
+        ``[goals]`` gain tolerance, over the gain box as well."""
+        g = self.problem.goals
+        if g is not None and g.gain_tolerance is not None and self.goals is not None:
+            return min(self.certificate.decay_rate, self.goals.decay.value)
         return self.certificate.decay_rate
 
     @property
     def robustly_stable(self) -> bool:
         """Whether the gains are proven to stabilise everything the problem states."""
-        return self.certificate.robustly_stable
+        return self.certificate.robustly_stable and self.certified_decay_rate > 0
 
     @property
     def upper_bound(self) -> float:
@@ -126,7 +152,8 @@ def _check_tables(problem: Problem) -> None:
 
 
 def analyze(problem: Problem, gains: Gains, *,
-            certificate: DecayCertificate | None = None) -> Analysis:
+            certificate: DecayCertificate | None = None,
+            goals: GoalAnalysis | None = None) -> Analysis:
     """Certify ``gains`` for everything ``problem`` states.
 
     Parameters
@@ -138,6 +165,10 @@ def analyze(problem: Problem, gains: Gains, *,
     certificate : IntervalCertificate or BoxCertificate, optional
         A decay-rate certificate already computed for exactly these gains on this problem
         (synthesis methods pass theirs); it is checked to match, then reused.
+    goals : GoalAnalysis, optional
+        A goal analysis already computed for exactly these gains on this problem; reused.
+        Without one, it is computed here for problems with ``[goals]``, and on first use of
+        ``Analysis.goals`` otherwise (fragility, damping and |s| are always available).
 
     Returns
     -------
@@ -175,14 +206,26 @@ def analyze(problem: Problem, gains: Gains, *,
     else:
         cert = certify_interval(problem.robot, gains, problem.interval)
     zd = check_zero_dynamics(worst_gravity_robot(problem), gains, problem.interval)
+    if goals is not None and goals.gains != gains:
+        raise ParameterError("the goal analysis passed to analyze is not of these gains.")
+    if goals is None and problem.goals is not None:
+        goals = goal_analysis(problem, gains)  # refuses [uncertainty] with [goals]
     return Analysis(problem=problem, gains=gains, certificate=cert, zero_dynamics=zd,
-                    wall_time=time.perf_counter() - t0)
+                    wall_time=time.perf_counter() - t0,
+                    goal_cache=[] if goals is None else [goals])
 
 
 def _analyze_sampled(problem: Problem, gains: Gains, certificate: DecayCertificate | None,
                      t0: float) -> Analysis:
     from synth.analysis.sampled_certificate import analyze_sampled
 
+    if problem.goals is not None:
+        raise ParameterError(
+            f"{problem.name!r}: [implementation] with [goals] is not supported yet: the "
+            "sampled-data certificate proves the decay rate of the loop that runs, but the goal "
+            "certificates (gain tolerance, damping, |s|) are continuous-time. Drop one of the "
+            "two tables; synth never ignores a table."
+        )
     if problem.uncertainty is not None:
         raise ParameterError(
             f"{problem.name!r}: [implementation] with [uncertainty] is not supported: the "

@@ -17,7 +17,7 @@ from collections.abc import Sequence
 
 __all__ = ["COMMANDS", "main"]
 
-COMMANDS: tuple[str, ...] = ("run", "analyze", "study", "report", "simulate")
+COMMANDS: tuple[str, ...] = ("run", "analyze", "check", "study", "report", "simulate")
 """Subcommand names; each is a module ``synth.cli.<name>``."""
 
 EXIT_OK, EXIT_SOLVER, EXIT_INPUT, EXIT_EXECUTION = 0, 1, 2, 3

@@ -36,6 +36,7 @@ from synth.model.parameters import (
     as_real,
 )
 from synth.problem.foot import FOOT_KEYS, Foot
+from synth.problem.goals import Goals
 from synth.problem.implementation import Implementation
 from synth.problem.uncertainty import UncertaintyBox, box_from_tables
 
@@ -197,6 +198,8 @@ class Problem:
     implementation : Implementation or None, optional
         Sampled-data implementation (the ``[implementation]`` table): control period, delay
         and hold. ``None`` is a continuous-time controller.
+    goals : Goals or None, optional
+        Design goals (the ``[goals]`` table): gain tolerance, damping, frequency, objective.
     """
 
     robot: Robot
@@ -208,6 +211,7 @@ class Problem:
     foot: Foot | None = field(default=None, metadata={"table": "foot"})
     implementation: Implementation | None = field(default=None,
                                                   metadata={"table": "implementation"})
+    goals: Goals | None = field(default=None, metadata={"table": "goals"})
 
     def __post_init__(self) -> None:
         for attr, cls in (("robot", Robot), ("interval", StiffnessInterval),
@@ -239,6 +243,10 @@ class Problem:
             raise ParameterError(
                 "Problem.implementation must be an Implementation or None, got "
                 f"{type(self.implementation).__name__}."
+            )
+        if self.goals is not None and not isinstance(self.goals, Goals):
+            raise ParameterError(
+                f"Problem.goals must be a Goals or None, got {type(self.goals).__name__}."
             )
 
     @property
@@ -297,6 +305,7 @@ _TABLES: dict[str, tuple[str, ...]] = {
     "uncertainty": tuple(p.name for p in ROBOT_PARAMETERS),
     "foot": FOOT_KEYS,
     "implementation": ("period", "delay", "hold"),
+    "goals": tuple(f.name for f in fields(Goals)),
 }
 _REQUIRED = ("robot", "stiffness")
 _TOP_KEYS = ("name",)
@@ -338,8 +347,8 @@ def problem_from_dict(data: dict[str, Any], *, where: str = "problem") -> Proble
     ----------
     data : dict
         Tables ``robot`` and ``stiffness``; optional ``bounds``, ``solver``, ``uncertainty``,
-        ``foot``, ``implementation`` and key ``name``. With ``uncertainty``, ``robot`` may
-        omit the uncertain parameters.
+        ``foot``, ``implementation``, ``goals`` and key ``name``. With ``uncertainty``,
+        ``robot`` may omit the uncertain parameters.
     where : str, optional
         Source named in error messages.
 
@@ -382,11 +391,13 @@ def problem_from_dict(data: dict[str, Any], *, where: str = "problem") -> Proble
     implementation = None
     if "implementation" in data:
         implementation = Implementation.from_table(data["implementation"], where=where)
+    goals = Goals.from_table(data["goals"], where=where) if "goals" in data else None
     name = data.get("name", Path(where).stem if where != "problem" else "problem")
     if not isinstance(name, str):
         raise ProblemFileError(f"{where}: name must be a string, got {name!r}.")
     return Problem(robot=robot, interval=interval, bounds=bounds, solver=solver, name=name,
-                   uncertainty=uncertainty, foot=foot, implementation=implementation)
+                   uncertainty=uncertainty, foot=foot, implementation=implementation,
+                   goals=goals)
 
 
 def load_problem(path: str | Path) -> Problem:

@@ -22,6 +22,7 @@ from typing import Any
 from synth.analysis.analyze import Analysis
 from synth.analysis.box_certificate import BoxCertificate
 from synth.analysis.certificate import IntervalCertificate
+from synth.analysis.goals import goals_lines, goals_section_keys
 from synth.analysis.sampled_certificate import METHOD as SAMPLED_METHOD
 from synth.analysis.sampled_certificate import SampledCertificate
 from synth.report import sampled_data
@@ -123,6 +124,7 @@ _CERTIFICATE_LINES: dict[str, Callable[[dict[str, Any]], list[str]]] = {
 }
 
 SECTIONS: list[RecordSection] = [
+    RecordSection(goals_section_keys, goals_lines),
     RecordSection(sampled_data.sampled_data_keys, sampled_data.sampled_data_lines),
 ]
 """Optional record parts, in order (later issues register theirs here)."""

@@ -340,7 +340,8 @@ def test_results_dir_of_another_study_is_refused(tmp_path: Path) -> None:
 def test_store_lock_and_duplicate_guard(tmp_path: Path) -> None:
     meta = {"fingerprint": "x", "n_cases": 2, "name": "t"}
     row = dict.fromkeys(SCHEMA.names, 0.0) | {"case": 0, "status": "certified", "binding": "",
-                                               "solver_status": "", "error": "", "worker": ""}
+                                               "solver_status": "", "error": "", "worker": "",
+                                               "goals_hold": None, "goals_failed": ""}
     with ResultStore(tmp_path, meta) as store:
         with pytest.raises(ExecutionError, match="locked by another synth study"):
             ResultStore(tmp_path, meta).open()
@@ -549,7 +550,8 @@ def test_locked_or_unwritable_results_folder_is_an_execution_failure(
 def test_part_that_cannot_be_written_is_an_execution_failure(tmp_path: Path) -> None:
     meta = {"fingerprint": "x", "n_cases": 2, "name": "t"}
     row = dict.fromkeys(SCHEMA.names, 0.0) | {"case": 0, "status": "certified", "binding": "",
-                                               "solver_status": "", "error": "", "worker": ""}
+                                               "solver_status": "", "error": "", "worker": "",
+                                               "goals_hold": None, "goals_failed": ""}
     with ResultStore(tmp_path, meta) as store:
         (tmp_path / "parts").rmdir()
         with pytest.raises(ExecutionError, match=r"cannot write .*finished chunks are saved"):
@@ -756,3 +758,27 @@ def test_a_study_may_not_vary_an_uncertain_parameter():
     with pytest.raises(ProblemFileError, match="varies M, which the base problem's"):
         study_from_dict({"name": "box", "base": "paper_uncertain.toml",
                          "grid": {"M": [40.0, 60.0]}}, root=root)
+
+
+def test_a_study_records_each_goals_certified_value(tmp_path):
+    """Issue 9: a base problem with [goals] gives each case its goals' certified values."""
+    from synth.studies.results import read_results
+    from synth.studies.runner import run_study
+    from synth.studies.spec import study_from_dict
+
+    spec = study_from_dict({
+        "name": "goals", "mode": "evaluate",
+        "gains": {"f1": 1458.4923664146488, "f2": 619.5665559732105, "k": 0.020371711800873698},
+        "robot": {"M": 50.0, "g": 9.8, "l": 1.0, "J1": 50.0, "J2": 0.3},
+        "stiffness": {"K_min": 1000.0, "K_max": 10000.0},
+        "goals": {"min_damping": 0.3},
+        "grid": {"K_max": [5000.0, 10000.0]},
+    })
+    run_study(spec, tmp_path / "out", workers=0)
+    rows = read_results(tmp_path / "out").to_pylist()
+    for r in rows:
+        assert 0.0 < r["certified_min_damping"] < 0.3 and r["goals_hold"] is False
+        assert r["goals_failed"] == "min_damping"
+        assert math.isfinite(r["certified_max_frequency"])
+    plain = read_results(tmp_path / "out").column("certified_gain_tolerance").to_pylist()
+    assert all(math.isnan(v) for v in plain)

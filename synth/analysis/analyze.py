@@ -86,6 +86,12 @@ class Analysis:
         return self.goal_cache[0]
 
     @property
+    def computed_goals(self) -> GoalAnalysis | None:
+        """The goal analysis if it has been computed already (always with ``[goals]``), else
+        None; unlike :attr:`goals` it never starts the computation."""
+        return self.goal_cache[0] if self.goal_cache else None
+
+    @property
     def method(self) -> str:
         """Name of the decay-rate certificate's method."""
         return self.certificate.method

@@ -130,7 +130,8 @@ SECTIONS: list[RecordSection] = [
 """Optional record parts, in order (later issues register theirs here)."""
 
 
-def analysis_record(analysis: Analysis, *, mode: str = "analyze") -> dict[str, Any]:
+def analysis_record(analysis: Analysis, *, mode: str = "analyze",
+                    sections: bool = True) -> dict[str, Any]:
     """Machine-readable record of an analysis.
 
     Parameters
@@ -139,6 +140,9 @@ def analysis_record(analysis: Analysis, *, mode: str = "analyze") -> dict[str, A
         The analysis (from :func:`synth.analyze`).
     mode : str, optional
         ``"analyze"`` (default) or ``"synthesize"``.
+    sections : bool, optional
+        Add the keys of :data:`SECTIONS` (default). ``False`` gives only the keys of the decay
+        certificate, without the extra certificates the sections may compute on first use.
 
     Returns
     -------
@@ -170,7 +174,7 @@ def analysis_record(analysis: Analysis, *, mode: str = "analyze") -> dict[str, A
         "eq30_K_margin": zd.K_margin,
         "eq30_holds": zd.eq30,
     }
-    for section in SECTIONS:
+    for section in SECTIONS if sections else ():
         rec.update(section.keys(analysis))
     rec["wall_time_s"] = analysis.wall_time
     return rec

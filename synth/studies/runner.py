@@ -167,21 +167,37 @@ def _nan_row(case: tuple[Any, ...]) -> dict[str, Any]:
         "K_centre": 0.5 * (K_min + K_max),
         "K_width": K_max - K_min, "f1": nan, "f2": nan, "k": nan, "certified_decay_rate": nan,
         "refuted_decay_rate": nan, "worst_case_K": nan, "upper_bound": nan, "gap": nan,
-        "binding": "", "solver_status": "", "error": "", "wall_time": nan, "cpu_time": nan,
+        "binding": "", "certified_min_damping": nan, "certified_max_frequency": nan,
+        "certified_gain_tolerance": nan, "goals_hold": None, "goals_failed": "",
+        "solver_status": "", "error": "", "wall_time": nan, "cpu_time": nan,
         "worker": f"{socket.gethostname()}:{os.getpid()}",
     }
 
 
+def _num(x: float | None) -> float:
+    return math.nan if x is None else float(x)
+
+
 def _fill(row: dict[str, Any], analysis: Any) -> None:
+    """Row values from an analysis: the decay certificate always; the goal columns when the
+    analysis holds a goal analysis (a base problem with ``[goals]``)."""
     from synth.report.summary import analysis_record
 
-    rec = analysis_record(analysis)
+    rec = analysis_record(analysis, sections=False)
     g = rec["gains"]
     row.update(f1=g["f1"], f2=g["f2"], k=g["k"],
                certified_decay_rate=rec["certified_decay_rate"],
                refuted_decay_rate=rec.get("refuted_decay_rate", math.nan),
                worst_case_K=rec.get("worst_case_K", math.nan), upper_bound=rec["upper_bound"],
                gap=rec["gap"], binding=rec.get("binding_condition", ""))
+    goals = analysis.computed_goals
+    if goals is not None:
+        tol = goals.certified_gain_tolerance
+        row.update(certified_min_damping=_num(goals.damping.value),
+                   certified_max_frequency=_num(goals.frequency.value),
+                   certified_gain_tolerance=_num(tol),
+                   goals_hold=goals.holds,
+                   goals_failed=", ".join(c.name for c in goals.failures))
 
 
 def _run_case(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:

@@ -98,9 +98,11 @@ _ROBOT_KEYS = tuple(p.name for p in ROBOT_PARAMETERS)
 _UNITS = {**{p.name: p.unit for p in ROBOT_PARAMETERS},
           **dict.fromkeys(("K_min", "K_max", "K_centre", "K_width"), STIFFNESS.unit),
           "period": "s", "delay": "s"}
-_TOP_KEYS = ("name", "description", "mode", "base", "allow_limited", "robot", "stiffness",
-             "bounds", "solver", "implementation", "gains", "grid", "monte_carlo")
-_PROBLEM_TABLES = ("robot", "stiffness", "bounds", "solver", "implementation")
+_PROBLEM_TABLES = ("robot", "stiffness", "bounds", "solver", "uncertainty", "goals",
+                   "implementation", "foot")
+"""Problem tables a study file may give inline (each overrides the base problem's table)."""
+_TOP_KEYS = ("name", "description", "mode", "base", "allow_limited", *_PROBLEM_TABLES, "gains",
+             "grid", "monte_carlo")
 _MAX_CASES = 10_000_000
 
 

@@ -113,13 +113,18 @@ def test_summary_states_the_decision_numbers(report):
     g = data.result.gains
     for x in (g.f1, g.f2, g.k, data.result.certified_decay_rate):
         assert repr(x) in summary
-    assert "Worst-case damping ratio" in summary and "sampled" in summary
+    # certified damping and fragility come from the design-goals certificates of the analysis
+    goals = data.result.analysis.goals
+    assert "Worst-case damping ratio" in summary and "(certified)" in summary
+    assert data.certified_damping == goals.damping.value
+    assert f"{goals.damping.value:.4g}" in summary
     lim = data.foot_limits
     assert lim is not None and f"{lim.max_push:.4g} rad/s" in summary
     assert "best guideline area (D" in summary
-    assert "Fragility" in summary and "not computed" in summary
-    d = data.damping["synthesized"]
-    assert f"{d.ratio:.3g}" in summary
+    assert "Fragility" in summary and "not computed" not in summary
+    assert [t for t, _ in data.fragility] == [0.001, 0.01, 0.05]
+    d = data.damping["synthesized"]  # the sampled check agrees with the certified value
+    assert d.ratio >= goals.damping.value * (1 - 1e-6)
     assert 0.0 < d.ratio < 1.0
 
 
@@ -418,3 +423,27 @@ def test_decay_vs_k_figure_marks_the_k_bound():
         assert {"sweep:s", "k_max"} <= gids
     finally:
         fig.clear()
+
+
+def test_goals_section_lists_every_goal():
+    import synth
+    from synth.report.document import goals_section
+
+    p = synth.load_problem("problems/paper_deployable.toml")
+    analysis = synth.analyze(p, synth.Gains(1458.4923664146488, 619.5665559732105,
+                                            0.020371711800873698))
+    sec = goals_section(analysis.goals)
+    assert sec.id == "goals" and sec.title == "Design goals"
+    for c in analysis.goals.goals:
+        assert f"| {c.name} |" in sec.markdown and c.method in sec.markdown
+    assert "| NO |" in sec.markdown  # the pure-decay gains miss the deployable goals
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("problem", "anchor"), [("paper_deployable", 'id="goals"'),
+                                                 ("paper_sampled_5ms", 'id="sampled-data"')])
+def test_report_honours_goals_and_implementation(tmp_path, problem, anchor):
+    from synth.cli import main
+
+    assert main(["report", f"problems/{problem}.toml", "--out", str(tmp_path)]) == 0
+    assert anchor in (tmp_path / "index.html").read_text(encoding="utf-8")

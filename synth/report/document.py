@@ -37,6 +37,7 @@ from synth.analysis.areas import (
 )
 from synth.analysis.conditions import ZeroDynamicsCheck, check_zero_dynamics
 from synth.analysis.decay import nominal_optimum
+from synth.analysis.goals import GoalAnalysis
 from synth.analysis.guidelines import GuidelinePoint, certified_k_sweep, guideline_gains
 from synth.errors import ParameterError
 from synth.model.parameters import Gains
@@ -63,6 +64,7 @@ __all__ = [
     "build_report",
     "check_report",
     "compute_report",
+    "goals_section",
     "markdown_to_html",
     "prepare_output_dir",
     "report_markdown",
@@ -82,8 +84,10 @@ REPORT_FILES: tuple[str, ...] = (
 )
 """Files :func:`write_report` writes (before those of extra sections)."""
 
-REPORTED_TABLES: frozenset[str] = frozenset({"foot"})
-"""Optional problem tables the report honours (every other optional table set is refused)."""
+REPORTED_TABLES: frozenset[str] = frozenset({"foot", "goals", "implementation"})
+"""Optional problem tables the report honours (every other optional table set is refused):
+``[foot]`` in the time-response section, ``[goals]`` in a design-goals section and the summary,
+``[implementation]`` in the sampled-data section (``id="sampled-data"``)."""
 
 REPORT_PUSH = 0.1
 """The push of the time-response section: an initial body rate theta_dot(0), rad/s."""
@@ -195,11 +199,14 @@ class ReportSection:
     images : tuple of (str, str)
         ``(file name in the output folder, caption)`` pairs; the files must already exist there
         when :func:`write_report` runs.
+    id : str, optional
+        HTML anchor of the section (default: made from the title).
     """
 
     title: str
     markdown: str
     images: tuple[tuple[str, str], ...] = ()
+    id: str = ""
 
     def __post_init__(self) -> None:
         if not self.title.strip():
@@ -211,6 +218,8 @@ class ReportSection:
                     f"got {item!r}."
                 )
         object.__setattr__(self, "images", tuple(tuple(i) for i in self.images))
+        if not self.id:
+            object.__setattr__(self, "id", _slug(self.title))
 
 
 @dataclass(frozen=True, slots=True)
@@ -380,6 +389,12 @@ def compute_report(
         result = synthesize(problem)
     elif result.problem != problem:
         raise ParameterError("the synthesis result given is for another problem.")
+    goals = result.analysis.goals  # certified fragility, damping and |s| (None where not modelled)
+    if goals is not None:
+        if frag is None and goals.fragility:
+            frag = tuple((c.tolerance, c.value) for c in goals.fragility if c.value is not None)
+        if certified_damping is None and goals.damping.value is not None:
+            certified_damping = goals.damping.value
     robot, iv, g = problem.robot, problem.interval, result.gains
     try:
         area = classify_area(robot, g.f1, g.f2)
@@ -732,7 +747,7 @@ def report_markdown(
     cert, zd = res.certificate, data.zero_dynamics
     a = data.area
     toc = [(anchor, title) for anchor, title in _SECTIONS]
-    toc += [(_slug(s.title), s.title) for s in extra_sections] + [("files", "Files")]
+    toc += [(s.id, s.title) for s in extra_sections] + [("files", "Files")]
     parts = [f"# synth report: {pr.name}", ""]
     if data.command:
         parts += [f"Regenerate this report with one command (from the repository root): "
@@ -762,7 +777,17 @@ def report_markdown(
               f"- certified robust decay rate: **`{cert.decay_rate!r}` 1/s**, worst-case "
               f"K = {_f(cert.worst_case_K, 10)} N m/rad"]
     refuted = getattr(cert, "refuted_rate", None)
-    if refuted is not None:
+    sampled_data = res.problem.implementation is not None
+    if refuted is not None and sampled_data:
+        T = res.problem.implementation.period
+        parts.append(
+            f"    - how sure: the sampled-data certificate ({_method(cert)}: rigorous ball "
+            "arithmetic on these floats, over pieces covering the whole interval) proves that "
+            f"every eigenvalue of the loop that runs at T = {_f(1e3 * T, 4)} ms has modulus at "
+            f"most exp(-{cert.decay_rate!r} T) for every K in the interval, and it refutes the "
+            f"rate `{refuted!r}` at some K; the continuous-time sections below describe the "
+            "same gains without the sampling.")
+    elif refuted is not None:
         parts.append(
             f"    - how sure: the exact test ({_method(cert)}, rational arithmetic on these "
             f"floats) proves that every root has real part at most -{cert.decay_rate!r} for "
@@ -884,7 +909,7 @@ def report_markdown(
         f"[{DERIVATION_DOC}]({derivation_link}).", "",
     ]
     for sec in extra_sections:
-        parts += [f"## {sec.title} {{#{_slug(sec.title)}}}", "", sec.markdown.strip(), ""]
+        parts += [f"## {sec.title} {{#{sec.id}}}", "", sec.markdown.strip(), ""]
         for name, cap in sec.images:
             parts += [_image(name, cap), ""]
     files = list(REPORT_FILES) + [n for s in extra_sections for n, _ in s.images]
@@ -1065,4 +1090,38 @@ def build_report(
     """
     check_report(problem, out_dir)
     data = compute_report(problem, command=command)
-    return write_report(data, out_dir, extra_sections=extra_sections)
+    own: list[ReportSection] = []
+    goals = data.result.analysis.goals
+    if problem.goals is not None and goals is not None:
+        own.append(goals_section(goals))
+    if problem.implementation is not None:
+        from synth.report.sampled_data import sampled_data_section
+
+        own.append(sampled_data_section(problem, out_dir))
+    return write_report(data, out_dir, extra_sections=(*own, *extra_sections))
+
+
+def goals_section(goals: GoalAnalysis) -> ReportSection:
+    """The design-goals section: each goal of the problem, its certified value and method.
+
+    Parameters
+    ----------
+    goals : GoalAnalysis
+        The goal analysis of the synthesized gains.
+
+    Returns
+    -------
+    ReportSection
+        Titled "Design goals" (``id="goals"``).
+    """
+    rows = ["| goal | required | certified | holds | method |", "|---|---:|---:|---|---|"]
+    for c in goals.goals:
+        cert = "none" if c.certified is None else f"{c.certified:.6g}"
+        rows.append(f"| {c.name} | {c.required:.6g} | {cert} | {'yes' if c.holds else 'NO'} "
+                    f"| {c.method} |")
+    over = (f" Every certified number holds for every gain within +-{100 * goals.tolerance:g} % "
+            "of the printed value and every K in the interval." if goals.tolerance else "")
+    md = ("The goals of the problem file, each proven over the whole stiffness interval (exact "
+          "re-check on the printed floats; the methods are described in docs/goals.md)." + over
+          + "\n\n" + "\n".join(rows))
+    return ReportSection(title="Design goals", markdown=md, id="goals")

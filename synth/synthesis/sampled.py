@@ -39,7 +39,7 @@ from synth.synthesis.exchange import (
     multi_start,
     start_gains,
 )
-from synth.synthesis.interval import refuse_tables
+from synth.synthesis.interval import StiffnessNodes, refuse_tables
 from synth.synthesis.result import SynthesisResult
 
 __all__ = ["METHOD", "TABLES", "synthesize_sampled"]
@@ -57,18 +57,9 @@ _CERTIFIED = 3
 """Candidates certified with ball arithmetic, best screened first."""
 
 
-class _SampledExchange:
+class _SampledExchange(StiffnessNodes):
     def __init__(self, problem: Problem) -> None:
-        self.problem = problem
-        self.upper = problem.robot.foot_mode(problem.interval.K_min)
-
-    def point(self, K: float) -> Point:
-        r = self.problem.robot
-        return (float(K), r.Mgl, r.J1, r.J2)
-
-    def t(self, K: float) -> float:
-        iv = self.problem.interval
-        return (K - iv.K_min) / (iv.K_max - iv.K_min)
+        super().__init__(problem, merge=_NODE_MERGE, max_nodes=_MAX_NODES)
 
     def solve(self, points: tuple[Point, ...], gains: Gains, a: float) -> NLPSolution:
         p = self.problem
@@ -86,30 +77,9 @@ class _SampledExchange:
         rate, K = screen_sampled(p.robot, gains, p.interval, p.implementation)
         return Evaluation(rate, self.point(K), None)
 
-    def add_point(self, points: tuple[Point, ...], ev: Evaluation) -> tuple[Point, ...] | None:
-        if ev.point is None or self.problem.interval.nominal:
-            return None
-        t_new = self.t(ev.point[0])
-        if any(abs(self.t(p[0]) - t_new) < 1e-9 for p in points):
-            return None
-        interior = [p for p in points if 0.0 < self.t(p[0]) < 1.0]
-        near = [p for p in interior if abs(self.t(p[0]) - t_new) < _NODE_MERGE]
-        if near:
-            out = [ev.point if p == near[0] else p for p in points]
-        elif len(points) < _MAX_NODES:
-            out = [*points, ev.point]
-        else:
-            return None
-        return tuple(sorted(out))
-
-    def start_rate(self, ev: Evaluation) -> float:
-        return ev.rate - 0.05 * abs(ev.rate) - 1e-9 * self.upper
-
     def exchange(self) -> Exchange:
-        iv = self.problem.interval
-        nodes = (iv.K_min,) if iv.nominal else (iv.K_min, iv.K_max)
         return Exchange(
-            initial_points=tuple(self.point(K) for K in nodes),
+            initial_points=self.initial_points,
             solve=self.solve, evaluate=self.evaluate, add_point=self.add_point,
             start_rate=self.start_rate, tolerance=_EXCHANGE_RTOL * self.upper,
             rounds=self.problem.solver.exchange_rounds,

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import replace
+from typing import cast
 
 import numpy as np
 
@@ -71,8 +72,7 @@ def heavy_robot(box: UncertaintyBox) -> Robot:
 
 class _BoxExchange:
     def __init__(self, problem: Problem, samples: int, seed: int) -> None:
-        box, iv = problem.uncertainty, problem.interval
-        assert box is not None
+        box, iv = cast(UncertaintyBox, problem.uncertainty), problem.interval  # checked
         self.problem, self.box, self.samples, self.seed = problem, box, samples, seed
         w0 = box.foot_mode_bound(iv)
         self.scaling = NLPScaling(w0, w0 * w0 * box.J[1] / (iv.K_min * box.J1[1]), box.Mgl[1])

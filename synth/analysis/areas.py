@@ -534,7 +534,9 @@ def angle_boundaries(robot: Robot, f2: np.ndarray) -> tuple[BoundaryCurve, ...]:
 
     There is no closed form in (f1, f2) in the paper; it finds them numerically. Here, at each
     f2, write ``z1 = x + i y`` with ``x = -f2/(2 J1)``, so ``f1 = Mgl + J1 (x^2 + y^2)``. Then
-    ``alpha1 = 90 + arg D(z1)``, and ``Re D(z1)`` and ``Im D(z1)/y`` are quadratics in ``y^2``.
+    ``alpha1 = 90 + arg D(z1)``, and ``Re D(z1)`` and ``Im D(z1)/y`` are quadratics in ``y^2``
+    (``D`` from the model, :func:`synth.model.polynomials.zero_dynamics_coefficients_affine`;
+    the quadratics' coefficients follow from three evaluations).
     Their positive roots are the boundary points (``Im D = 0``: 90 or 270 degrees;
     ``Re D = 0``: 0 or 180 degrees, told apart by the sign of the other part).
 
@@ -555,14 +557,32 @@ def angle_boundaries(robot: Robot, f2: np.ndarray) -> tuple[BoundaryCurve, ...]:
     arr = _f2_array(f2)
     J, J1, Mgl = robot.J, robot.J1, robot.Mgl
     x = -arr / (2.0 * J1)
-    A = arr * x + Mgl + J1 * x * x
-    B = J * x * x - Mgl
-    # Re D = -J1 J Y^2 + (J1 B - J A - 2 J x f2) Y + A B;  Im D / y = c1 Y + c0.
-    qa = np.full(arr.shape, -J1 * J)
-    qb = J1 * B - J * A - 2.0 * J * x * arr
-    qc = A * B
-    c1 = 2.0 * J * x * J1 - arr * J
-    c0 = 2.0 * J * x * A + arr * B
+
+    def parts(Y: float) -> tuple[np.ndarray, np.ndarray]:
+        """Re D(z1) and Im D(z1) / y at y^2 = Y, with D of Eq. 21 from the model."""
+        f1 = Mgl + J1 * (x * x + Y)
+        D, _ = zero_dynamics_coefficients_affine(Mgl, J, J1, f1, arr)
+        y = np.sqrt(Y)
+        z = x + 1j * y
+        val = ((D[0] * z + D[1]) * z + D[2]) * z + D[3]
+        return val.real, val.imag / y
+
+    # Re D and Im D / y are quadratics in Y = y^2 (f1 is affine in Y and D is a cubic); their
+    # coefficients follow exactly from three values (Lagrange), at a scale of Y that suits f2.
+    h = np.maximum(x * x, 1e-300)
+    Ys = (h, 2.0 * h, 3.0 * h)
+    (r1, i1), (r2, i2), (r3, i3) = (parts(Y) for Y in Ys)
+
+    def quadratic(v1: np.ndarray, v2: np.ndarray, v3: np.ndarray) -> tuple[np.ndarray, ...]:
+        # values at h, 2h, 3h -> coefficients of a Y^2 + b Y + c
+        a = (v1 - 2.0 * v2 + v3) / (2.0 * h * h)
+        b = (v2 - v1) / h - 3.0 * a * h
+        c = v1 - a * h * h - b * h
+        return a, b, c
+
+    qa, qb, qc = quadratic(r1, r2, r3)
+    ia, c1, c0 = quadratic(i1, i2, i3)
+    c1 = c1 + 0.0 * ia  # Im D / y is linear in Y (ia vanishes up to rounding)
 
     def re_d(Y: np.ndarray) -> np.ndarray:
         return (qa * Y + qb) * Y + qc

@@ -140,7 +140,7 @@ def sampled_data_lines(rec: dict[str, Any]) -> list[str]:
         " 1/s",
         f"    continuous design run at this period: {sd['continuous_design_decay_rate']!r} 1/s",
         f"    largest period certified stable (delay/period = {sd['delay_ratio']:.6g}):"
-        f" {sd['max_stable_period']!r} s (unstable at {sd['max_stable_period_refuted']!r} s)",
+        f" {sd['max_stable_period']:.6g} s (unstable at {sd['max_stable_period_refuted']:.6g} s)",
         "    upper bound w(K_min) is the continuous loop's; the sampled loop is compared with it",
     ]
 

@@ -41,7 +41,11 @@ from synth.formulations.robust_nlp import (
     variable_bounds,
 )
 from synth.model.parameters import Gains, Robot, StiffnessInterval
-from synth.model.polynomials import closed_loop_coefficients, shift_coefficients
+from synth.model.polynomials import (
+    closed_loop_coefficients,
+    plant_coefficients,
+    shift_coefficients,
+)
 from synth.status import SolverStatus, from_ipopt
 
 __all__ = ["GoalNLP", "GoalNLPSolution", "Scenario", "corner_scenarios", "goal_nlp"]
@@ -144,7 +148,7 @@ class GoalNLP:
         p = ca.SX.sym("p", _N_PAR + _N_SC * n)
         y1, y3, yk, alpha, t = (x[i] for i in range(_N_VAR))
         Mgl, J, J1, K_lo, K_hi, zeta2, inv_omega, w_alpha, w_t = (p[i] for i in range(_N_PAR))
-        w0sq = (K_lo - Mgl) / J
+        w0sq = -plant_coefficients(Mgl, J, J1, K_lo)[1]  # the foot mode w(K_min)^2
         w0 = ca.sqrt(w0sq)
         kf1, kf2 = y1 * w0sq, y3 * w0
         k = yk * w0sq * J / (K_lo * J1)
@@ -165,7 +169,7 @@ class GoalNLP:
                 ineq += [B * B - 4 * zeta2 * C,            # >= 0
                          C * inv_omega * inv_omega,         # <= 1
                          (B - C * inv_omega) * inv_omega]   # <= 1
-        c0_lo = (kf1 * (K_lo - Mgl) - k * Mgl * K_lo) / (J * w0sq * w0sq)
+        c0_lo = closed_loop_coefficients(Mgl, J, J1, kf1, kf2, k, K_lo)[3] / (w0sq * w0sq)
         g = [*eq, *ineq, c0_lo, *range_constraints(kf1, kf2, k, Mgl)]
         self.n_eq, self.n_ineq = len(eq), len(ineq)
         nlp = {"x": x, "p": p, "f": -(w_alpha * alpha + w_t * t), "g": ca.vertcat(*g)}

@@ -30,7 +30,8 @@ import numpy as np
 
 from synth.errors import SolverError
 from synth.model.parameters import Gains, Robot
-from synth.model.plant import closed_loop_matrix
+from synth.model.plant import closed_loop_matrix, output_matrix
+from synth.model.polynomials import zero_dynamics_coefficients
 
 __all__ = [
     "ATOL_SCALE",
@@ -104,7 +105,7 @@ def output_map(robot: Robot, gains: Gains, K: float) -> tuple[np.ndarray, np.nda
     C[0, 0] = 1.0
     C[1, 2] = -1.0 / K
     C[2, 2] = -1.0 / (robot.M * robot.g)
-    C[3] = -gains.k * np.array([gains.f1, gains.f2, 1.0, 0.0])
+    C[3] = -gains.k * output_matrix(gains)[0]
     C[4] = (robot.J2 / K) * A[3]
     C[4, 2] += 1.0
     D = np.zeros((5, 1))
@@ -283,7 +284,7 @@ def nonlinear_equilibrium(robot: Robot, gains: Gains, K: float, *,
         return 0.0, 0.0
     Mgl, f1 = robot.Mgl, gains.f1
     c = 1.0 + f1 / K
-    denom = f1 * (K - Mgl) - Mgl * K
+    denom = zero_dynamics_coefficients(Mgl, robot.J, robot.J1, f1, gains.f2, K)[3]
     theta = torque * K / denom if denom != 0.0 else 0.0
     for _ in range(50):
         g = Mgl * math.sin(c * theta) - f1 * theta + torque

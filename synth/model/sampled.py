@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from synth.model.parameters import Gains, Robot
+from synth.model.polynomials import plant_coefficients
 from synth.problem.implementation import Implementation
 
 __all__ = [
@@ -77,9 +78,7 @@ def plant_entries(M: Any, g: Any, l: Any, J1: Any, J2: Any, K: Any) -> tuple[Any
     tuple
         ``(a1, a2, b1) = (-K Mgl / J, (Mgl - K) / J, K J1 / J)``.
     """
-    Mgl = M * g * l
-    J = J1 + J2
-    return -K * Mgl / J, (Mgl - K) / J, K * J1 / J
+    return plant_coefficients(M * g * l, J1 + J2, J1, K)
 
 
 def _scales(robot: Robot, K_ref: float) -> tuple[float, float, float, float]:

@@ -172,11 +172,11 @@ def main() -> int:
         walls.append(time.perf_counter() - t0)
         cpus.append(time.process_time() - c0)
     rate = res.certified_decay_rate
-    cont = res.analysis.sampled.continuous_design_decay_rate
+    cont = res.continuous_design.decay_rate
     print(f"synth sampled-data design: {res.gains} certified {rate!r} 1/s "
           f"(continuous design at this period: {cont!r} 1/s); synthesis median "
           f"{statistics.median(walls):.2f} s wall, {statistics.median(cpus):.2f} s CPU "
-          "(includes analyze: continuous design, largest stable period)")
+          "(includes the continuous design it starts from and the largest stable period)")
     cw, cc = [], []
     for gains in (res.gains, PAPER_GAINS, res.gains):
         t0, c0 = time.perf_counter(), time.process_time()

@@ -37,7 +37,7 @@ def test_synthesis_beats_the_continuous_design_at_5ms(sampled_result):
     s = res.analysis.sampled
     assert s is not None and s.implementation == Implementation(0.005, 0.005)
     assert res.certified_decay_rate == s.certified_decay_rate
-    assert s.continuous_design_decay_rate == pytest.approx(2.200, abs=1e-3)
+    assert res.continuous_design.decay_rate == pytest.approx(2.200, abs=1e-3)
     assert res.certified_decay_rate >= 1.2 * 2.20
     # the certificate is of exactly the returned gains, and never above 50-digit eigenvalues
     assert res.certificate.gains == res.gains
@@ -66,7 +66,8 @@ def test_analyze_certifies_given_gains_at_the_period():
     assert a.certified_decay_rate == pytest.approx(2.2002, abs=1e-3)
     assert a.sampled.continuous_certificate.decay_rate == pytest.approx(3.1264, abs=1e-3)
     rec = analysis_record(a)
-    assert set(KEYS) <= set(rec["sampled_data"])
+    assert set(KEYS) - {"continuous_design_decay_rate"} <= set(rec["sampled_data"])
+    assert "continuous_design_decay_rate" not in rec["sampled_data"]  # analyze is pure
     assert rec["certificate"]["method"] == a.certificate.method
 
 

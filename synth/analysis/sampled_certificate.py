@@ -65,7 +65,6 @@ __all__ = [
     "SampledCertificate",
     "analyze_sampled",
     "certify_sampled",
-    "continuous_design",
     "max_stable_period",
     "screen_sampled",
 ]
@@ -825,70 +824,27 @@ class SampledAnalysis:
         Exact certificate of the same gains for the continuous-time loop.
     max_stable_period : PeriodBracket
         Largest period, at the same delay ratio, at which the gains stay certified stable.
-    continuous_design : Gains or None
-        The continuous-time design of the problem (its ``[implementation]`` left out); None if
-        that synthesis failed.
-    continuous_design_certificate : SampledCertificate or None
-        Certificate of the continuous design run at this period and delay.
     """
 
     implementation: Implementation
     certificate: SampledCertificate
     continuous_certificate: Any
     max_stable_period: PeriodBracket
-    continuous_design: Gains | None
-    continuous_design_certificate: SampledCertificate | None
 
     @property
     def certified_decay_rate(self) -> float:
         """Certified sampled-data decay rate of the analysed gains, 1/s."""
         return self.certificate.decay_rate
 
-    @property
-    def continuous_design_decay_rate(self) -> float:
-        """Certified sampled-data decay rate of the continuous design at this period, 1/s (NaN
-        when the continuous synthesis failed)."""
-        c = self.continuous_design_certificate
-        return math.nan if c is None else c.decay_rate
-
-
-def _continuous_problem(problem: Any) -> Any:
-    from dataclasses import replace
-
-    return replace(problem, implementation=None)
-
-
-_DESIGNS: dict[Any, Gains] = {}
-
-
-def continuous_design(problem: Any) -> Gains:
-    """Gains of the continuous-time design of ``problem`` (its ``[implementation]`` dropped),
-    from :func:`synth.synthesize`; cached per problem for the process.
-
-    Parameters
-    ----------
-    problem : Problem
-        The problem.
-
-    Returns
-    -------
-    Gains
-        The continuous design's gains.
-    """
-    cont = _continuous_problem(problem)
-    got = _DESIGNS.get(cont)
-    if got is None:
-        from synth.synthesis import synthesize
-
-        got = synthesize(cont).gains
-        _DESIGNS[cont] = got
-    return got
-
 
 def analyze_sampled(problem: Any, gains: Gains, *,
                     certificate: SampledCertificate | None = None,
                     continuous_certificate: Any = None) -> SampledAnalysis:
     """The sampled-data part of :func:`synth.analyze` for a problem with ``[implementation]``.
+
+    Pure analysis of the given gains: the comparison with the continuous-time design of the
+    problem is a synthesis (:func:`synth.synthesis.sampled.continuous_design`), run by the
+    callers that show it.
 
     Parameters
     ----------
@@ -904,7 +860,7 @@ def analyze_sampled(problem: Any, gains: Gains, *,
     Returns
     -------
     SampledAnalysis
-        Certificates, the largest stable period and the continuous design's rate.
+        Certificates and the largest stable period.
     """
     from synth.analysis.certificate import certify_interval
 
@@ -920,16 +876,7 @@ def analyze_sampled(problem: Any, gains: Gains, *,
                              "on this problem; leave it out to compute it.")
     if continuous_certificate is None:
         continuous_certificate = certify_interval(robot, gains, iv)
-    from synth.errors import SolverError
-
-    try:
-        design: Gains | None = continuous_design(problem)
-    except SolverError:
-        design = None
-    design_cert = (None if design is None else certificate if design == gains
-                   else certify_sampled(robot, design, iv, imp))
     bracket = max_stable_period(robot, gains, iv, imp.delay_ratio)
     return SampledAnalysis(implementation=imp, certificate=certificate,
                            continuous_certificate=continuous_certificate,
-                           max_stable_period=bracket, continuous_design=design,
-                           continuous_design_certificate=design_cert)
+                           max_stable_period=bracket)

@@ -43,7 +43,16 @@ def run(args: argparse.Namespace) -> int:
     problem = load_problem(args.problem)
     gains = gains_from_args(args)
     out = output_file(args.json) if args.json else None
-    rec = analysis_record(analyze(problem, gains))
+    design = None
+    if problem.implementation is not None:  # the comparison the CLI shows: a synthesis
+        from synth.errors import SolverError
+        from synth.synthesis.sampled import continuous_design
+
+        try:
+            design = continuous_design(problem)
+        except SolverError:
+            design = None
+    rec = analysis_record(analyze(problem, gains), continuous_design=design)
     print(format_record(rec))
     if out is not None:
         write_json(rec, out)

@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from synth.errors import ParameterError, ProblemFileError
+from synth.model.loop import Loop
 from synth.model.parameters import (
     ROBOT_PARAMETERS,
     Gains,
@@ -38,6 +39,7 @@ from synth.model.parameters import (
 from synth.problem.foot import FOOT_KEYS, Foot
 from synth.problem.goals import Goals
 from synth.problem.implementation import Implementation
+from synth.problem.lags import Lag
 from synth.problem.uncertainty import UncertaintyBox, box_from_tables
 
 __all__ = ["GainBounds", "Problem", "SolverOptions", "load_problem", "problem_from_dict"]
@@ -200,6 +202,12 @@ class Problem:
         and hold. ``None`` is a continuous-time controller.
     goals : Goals or None, optional
         Design goals (the ``[goals]`` table): gain tolerance, damping, frequency, objective.
+    actuator : Lag or None, optional
+        First-order lag of the actuator (the ``[actuator]`` table): the actual body
+        acceleration follows its command with time constant ``ta`` (a value or an interval).
+    sensor : Lag or None, optional
+        First-order low-pass of the torque sensor (the ``[sensor]`` table), time constant
+        ``ts``.
     """
 
     robot: Robot
@@ -212,6 +220,8 @@ class Problem:
     implementation: Implementation | None = field(default=None,
                                                   metadata={"table": "implementation"})
     goals: Goals | None = field(default=None, metadata={"table": "goals"})
+    actuator: Lag | None = field(default=None, metadata={"table": "actuator"})
+    sensor: Lag | None = field(default=None, metadata={"table": "sensor"})
 
     def __post_init__(self) -> None:
         for attr, cls in (("robot", Robot), ("interval", StiffnessInterval),
@@ -248,6 +258,29 @@ class Problem:
             raise ParameterError(
                 f"Problem.goals must be a Goals or None, got {type(self.goals).__name__}."
             )
+        for name in ("actuator", "sensor"):
+            lag = getattr(self, name)
+            if lag is not None and not (isinstance(lag, Lag) and lag.table == name):
+                raise ParameterError(
+                    f"Problem.{name} must be a Lag(table={name!r}) or None, got {lag!r}.")
+
+    @property
+    def loop(self) -> Loop:
+        """The closed loop the problem states, at its nominal parameter values.
+
+        The paper's loop of :attr:`robot` (the box centre with ``[uncertainty]``), with the
+        actuator and sensor lags when stated (an interval's middle for nominal views; the
+        certificates cover the whole interval, see :attr:`lag_ranges`).
+        """
+        return Loop.compliant_sole(
+            self.robot, actuator=None if self.actuator is None else self.actuator.nominal,
+            sensor=None if self.sensor is None else self.sensor.nominal)
+
+    @property
+    def lag_ranges(self) -> dict[str, tuple[float, float]]:
+        """Loop parameters given as intervals by the lag tables: ``{"ta": (lo, hi), ...}``."""
+        return {lag.parameter: lag.range for lag in (self.actuator, self.sensor)
+                if lag is not None and not lag.fixed}
 
     @property
     def tables(self) -> tuple[str, ...]:
@@ -306,6 +339,8 @@ _TABLES: dict[str, tuple[str, ...]] = {
     "foot": FOOT_KEYS,
     "implementation": ("period", "delay", "hold"),
     "goals": tuple(f.name for f in fields(Goals)),
+    "actuator": ("time_constant",),
+    "sensor": ("time_constant",),
 }
 _REQUIRED = ("robot", "stiffness")
 _TOP_KEYS = ("name",)
@@ -392,12 +427,14 @@ def problem_from_dict(data: dict[str, Any], *, where: str = "problem") -> Proble
     if "implementation" in data:
         implementation = Implementation.from_table(data["implementation"], where=where)
     goals = Goals.from_table(data["goals"], where=where) if "goals" in data else None
+    lags = {name: Lag.from_table(data[name], name=name, where=where)
+            for name in ("actuator", "sensor") if name in data}
     name = data.get("name", Path(where).stem if where != "problem" else "problem")
     if not isinstance(name, str):
         raise ProblemFileError(f"{where}: name must be a string, got {name!r}.")
     return Problem(robot=robot, interval=interval, bounds=bounds, solver=solver, name=name,
                    uncertainty=uncertainty, foot=foot, implementation=implementation,
-                   goals=goals)
+                   goals=goals, **lags)
 
 
 def load_problem(path: str | Path) -> Problem:

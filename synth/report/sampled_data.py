@@ -5,15 +5,14 @@
   :data:`synth.report.summary.SECTIONS`);
 - :func:`certificate_keys` / :func:`certificate_lines`: the keys and lines of the decay
   certificate itself when it is the sampled-data one;
-- :func:`period_sweep` (data) and :meth:`PeriodSweep.plot` (drawing), and
-  :func:`sampled_data_section`, the report section ``id="sampled-data"``: the certified decay
-  rate against the control period for the continuous design and the sampled-data designs.
+- :func:`sampled_data_section`, the report section ``id="sampled-data"``: the certified decay
+  rate against the control period for the continuous design and the sampled-data designs
+  (the data: :func:`synth.synthesis.sampled.period_sweep`).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -22,10 +21,9 @@ from synth.analysis.sampled_certificate import METHOD, SampledCertificate
 
 __all__ = [
     "SECTION_ID",
-    "PeriodSweep",
     "certificate_keys",
     "certificate_lines",
-    "period_sweep",
+    "continuous_design_keys",
     "sampled_data_keys",
     "sampled_data_lines",
     "sampled_data_section",
@@ -99,7 +97,7 @@ def sampled_data_keys(analysis: Analysis) -> dict[str, Any]:
     s = analysis.sampled
     if s is None:
         return {}
-    imp, b, d = s.implementation, s.max_stable_period, s.continuous_design
+    imp, b = s.implementation, s.max_stable_period
     return {"sampled_data": {
         "period": imp.period,
         "delay": imp.delay,
@@ -108,12 +106,30 @@ def sampled_data_keys(analysis: Analysis) -> dict[str, Any]:
         "certified_decay_rate": s.certified_decay_rate,
         "stable": s.certificate.stable,
         "continuous_time_decay_rate": s.continuous_certificate.decay_rate,
-        "continuous_design_decay_rate": s.continuous_design_decay_rate,
-        "continuous_design_gains": None if d is None else {"f1": d.f1, "f2": d.f2, "k": d.k},
         "max_stable_period": b.lower,
         "max_stable_period_refuted": b.upper,
         "method": s.certificate.method,
     }}
+
+
+def continuous_design_keys(design: Any) -> dict[str, Any]:
+    """The keys of the continuous design's comparison, for a record's ``sampled_data`` part.
+
+    Parameters
+    ----------
+    design : ContinuousDesign or None
+        From :func:`synth.synthesis.sampled.continuous_design` (None: the synthesis failed).
+
+    Returns
+    -------
+    dict
+        ``continuous_design_decay_rate`` (NaN without a design) and ``continuous_design_gains``.
+    """
+    if design is None:
+        return {"continuous_design_decay_rate": math.nan, "continuous_design_gains": None}
+    g = design.gains
+    return {"continuous_design_decay_rate": design.decay_rate,
+            "continuous_design_gains": {"f1": g.f1, "f2": g.f2, "k": g.k}}
 
 
 def sampled_data_lines(rec: dict[str, Any]) -> list[str]:
@@ -138,115 +154,12 @@ def sampled_data_lines(rec: dict[str, Any]) -> list[str]:
         f"    certified decay rate of these gains: {sd['certified_decay_rate']!r} 1/s{verdict}",
         f"    continuous-time certificate of these gains: {sd['continuous_time_decay_rate']!r}"
         " 1/s",
-        f"    continuous design run at this period: {sd['continuous_design_decay_rate']!r} 1/s",
+        *([f"    continuous design run at this period: {sd['continuous_design_decay_rate']!r}"
+           " 1/s"] if "continuous_design_decay_rate" in sd else []),
         f"    largest period certified stable (delay/period = {sd['delay_ratio']:.6g}):"
         f" {sd['max_stable_period']:.6g} s (unstable at {sd['max_stable_period_refuted']:.6g} s)",
         "    upper bound w(K_min) is the continuous loop's; the sampled loop is compared with it",
     ]
-
-
-@dataclass(frozen=True, slots=True)
-class PeriodSweep:
-    """Certified sampled-data decay rates against the control period.
-
-    Parameters
-    ----------
-    periods : tuple of float
-        Control periods, s.
-    delay_ratio : float
-        ``delay / period`` along the sweep.
-    continuous : tuple of float
-        Certified rate of the continuous design at each period, 1/s.
-    sampled : tuple of float
-        Certified rate of the sampled-data design synthesized for each period, 1/s (NaN where
-        the synthesis found no stable gains).
-    continuous_rate : float
-        Continuous-time certified rate of the continuous design, 1/s.
-    """
-
-    periods: tuple[float, ...]
-    delay_ratio: float
-    continuous: tuple[float, ...]
-    sampled: tuple[float, ...]
-    continuous_rate: float
-
-    def plot(self, ax: Any = None) -> Any:
-        """Draw both curves against the period in ms.
-
-        Parameters
-        ----------
-        ax : matplotlib.axes.Axes, optional
-            Axes to draw on (a new figure if omitted).
-
-        Returns
-        -------
-        matplotlib.axes.Axes
-            The axes.
-        """
-        import matplotlib.pyplot as plt
-
-        if ax is None:
-            _, ax = plt.subplots(figsize=(6.4, 4.0))
-        ms = [1e3 * T for T in self.periods]
-        ax.plot(ms, self.continuous, "o-", color="#1f77b4",
-                label="continuous design, run at period T")
-        ax.plot(ms, self.sampled, "s-", color="#d62728",
-                label="sampled-data design for period T")
-        ax.axhline(self.continuous_rate, color="#7f7f7f", ls="--", lw=1.0,
-                   label=f"continuous-time certificate {self.continuous_rate:.4g} 1/s")
-        ax.axhline(0.0, color="k", lw=0.8)
-        ax.set_xlabel("control period T (ms)")
-        ax.set_ylabel("certified decay rate (1/s)")
-        ax.set_title(f"Decay rate against period (delay = {self.delay_ratio:.3g} T)")
-        ax.legend(fontsize=8)
-        ax.grid(alpha=0.3)
-        return ax
-
-
-def period_sweep(problem: Any, periods: Any = None) -> PeriodSweep:
-    """Certify the continuous design and synthesize a sampled-data design at each period.
-
-    Parameters
-    ----------
-    problem : Problem
-        A problem with an ``[implementation]`` table (its delay ratio is kept).
-    periods : sequence of float, optional
-        Periods, s (default: five from 1 ms to the continuous design's largest stable period).
-
-    Returns
-    -------
-    PeriodSweep
-        Both curves, certified with ball arithmetic.
-    """
-    import numpy as np
-
-    from synth.analysis.certificate import certify_interval
-    from synth.analysis.sampled_certificate import (
-        certify_sampled,
-        continuous_design,
-        max_stable_period,
-    )
-    from synth.errors import SolverError
-    from synth.synthesis import synthesize
-
-    imp = problem.implementation
-    design = continuous_design(problem)
-    if periods is None:
-        top = max_stable_period(problem.robot, design, problem.interval, imp.delay_ratio).lower
-        top = max(min(top, 0.1), 2e-3)
-        periods = tuple(float(T) for T in np.geomspace(1e-3, 0.95 * top, 5))
-    cont, samp = [], []
-    for T in periods:
-        at = imp.at_period(T)
-        cont.append(certify_sampled(problem.robot, design, problem.interval, at).decay_rate)
-        try:
-            samp.append(synthesize(replace(problem, implementation=at)).certified_decay_rate)
-        except SolverError:
-            samp.append(math.nan)
-    return PeriodSweep(periods=tuple(periods), delay_ratio=imp.delay_ratio,
-                       continuous=tuple(cont), sampled=tuple(samp),
-                       continuous_rate=certify_interval(problem.robot, design,
-                                                        problem.interval).decay_rate)
 
 
 def sampled_data_section(problem: Any, out_dir: str | Path, *, periods: Any = None) -> Any:
@@ -273,6 +186,7 @@ def sampled_data_section(problem: Any, out_dir: str | Path, *, periods: Any = No
     import matplotlib.pyplot as plt
 
     from synth.report.document import ReportSection
+    from synth.synthesis.sampled import period_sweep
 
     sweep = period_sweep(problem, periods)
     out = Path(out_dir)

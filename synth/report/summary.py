@@ -131,7 +131,7 @@ SECTIONS: list[RecordSection] = [
 
 
 def analysis_record(analysis: Analysis, *, mode: str = "analyze",
-                    sections: bool = True) -> dict[str, Any]:
+                    sections: bool = True, continuous_design: Any = None) -> dict[str, Any]:
     """Machine-readable record of an analysis.
 
     Parameters
@@ -142,7 +142,10 @@ def analysis_record(analysis: Analysis, *, mode: str = "analyze",
         ``"analyze"`` (default) or ``"synthesize"``.
     sections : bool, optional
         Add the keys of :data:`SECTIONS` (default). ``False`` gives only the keys of the decay
-        certificate, without the extra certificates the sections may compute on first use.
+        certificate.
+    continuous_design : ContinuousDesign, optional
+        For a sampled-data problem, the continuous design's comparison
+        (:func:`synth.synthesis.sampled.continuous_design`) to add to the ``sampled_data`` keys.
 
     Returns
     -------
@@ -176,6 +179,8 @@ def analysis_record(analysis: Analysis, *, mode: str = "analyze",
     }
     for section in SECTIONS if sections else ():
         rec.update(section.keys(analysis))
+    if "sampled_data" in rec and continuous_design is not None:
+        rec["sampled_data"].update(sampled_data.continuous_design_keys(continuous_design))
     rec["wall_time_s"] = analysis.wall_time
     return rec
 
@@ -194,6 +199,8 @@ def synthesis_record(result: SynthesisResult) -> dict[str, Any]:
         :func:`analysis_record` of ``result.analysis`` plus the method and solver statistics.
     """
     rec = analysis_record(result.analysis, mode="synthesize")
+    if "sampled_data" in rec:
+        rec["sampled_data"].update(sampled_data.continuous_design_keys(result.continuous_design))
     st = result.stats
     rec["method"] = result.method
     rec["solver"] = {

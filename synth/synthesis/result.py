@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from synth.analysis.analyze import Analysis, DecayCertificate
 from synth.analysis.conditions import ZeroDynamicsCheck
@@ -45,6 +46,9 @@ class SynthesisResult:
     sampled_decay_rate : float, optional
         Smallest decay rate found by sampling and local search, 1/s: an upper bound on the true
         robust rate (NaN when the method does not sample).
+    continuous_design : ContinuousDesign or None, optional
+        For a sampled-data problem: the continuous-time design run at the problem's period
+        (:func:`synth.synthesis.sampled.continuous_design`), the comparison the method made.
     """
 
     problem: Problem
@@ -56,6 +60,7 @@ class SynthesisResult:
     solver_decay_rate: float = math.nan
     points: tuple[tuple[float, ...], ...] = ()
     sampled_decay_rate: float = math.nan
+    continuous_design: Any = None
 
     @property
     def certificate(self) -> DecayCertificate:

@@ -142,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
     # 1. tolerance design
     tol_problem = replace(paper, goals=Goals(gain_tolerance=0.01))
     r_tol, t_tol = _timed(lambda: synthesize(tol_problem), args.repeats)
-    synth_tol = r_tol.analysis.goals.decay.value
+    synth_tol = r_tol.analysis.regions.decay.value
     g_b, t_b = baseline(paper, tolerance=0.01, min_damping=None, n_K=args.nk, popsize=popsize,
                         maxiter=maxiter)
     base_tol = certify_decay(paper.robot, g_b, paper.interval, tolerance=0.01).value
@@ -160,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
     # 2. damping design
     damp_problem = replace(paper, goals=Goals(min_damping=0.5))
     r_d, t_d = _timed(lambda: synthesize(damp_problem), args.repeats)
-    synth_d = r_d.analysis.goals.decay.value
+    synth_d = r_d.analysis.regions.decay.value
     best = None  # the best baseline whose certified damping meets the goal, over margins
     t_bd = 0.0
     for margin in (1e-7, 1e-6, 1e-5, 1e-4):
@@ -176,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
             best = (d_m, z_m, ok_m)
     base_d, base_z, feasible = best
     print(f"damping design (zeta >= 0.5): synth {synth_d!r} 1/s (damping "
-          f"{r_d.analysis.goals.damping.value!r}) in {t_d:.3f} s {r_d.gains.as_tuple()!r}")
+          f"{r_d.analysis.regions.damping.value!r}) in {t_d:.3f} s {r_d.gains.as_tuple()!r}")
     print(f"  baseline DE ({args.nk} K, damping penalty), best feasible: certified {base_d!r} "
           f"1/s, damping {base_z!r} in {t_bd:.1f} s")
     verdicts.append(("damping design >= DE baseline - 1e-6 rel",

@@ -69,20 +69,22 @@ def check_goals(problem: Problem, gains: Gains) -> GoalReport:
         raise ParameterError(f"check_goals expects a synth.Problem, got {type(problem).__name__}.")
     if not isinstance(gains, Gains):
         raise ParameterError(f"check_goals expects synth.Gains, got {type(gains).__name__}.")
-    if problem.uncertainty is not None and problem.goals is None:
-        from synth.analysis.analyze import analyze
+    from synth.analysis.analyze import analyze
+    from synth.problem.scope import scope_text
 
-        a = analyze(problem, gains)
+    if problem.goals is None:  # robust stability of the loop the problem states
+        a = analyze(problem, gains, regions=False)
         ok = a.robustly_stable
         line = (f"robust_stability {'holds' if ok else 'FAILS'}: certified decay rate "
-                f"{a.certified_decay_rate!r} {'>' if ok else '<='} required 0.0 over the "
-                f"[uncertainty] box ({a.method})")
+                f"{a.certified_decay_rate!r} {'>' if ok else '<='} required 0.0 over "
+                f"{scope_text(problem)} ({a.method})")
         return GoalReport(ok, (line,), "" if ok else line)
     from synth.analysis.goals import goal_analysis
 
     ga = goal_analysis(problem, gains, fragility=False)
-    where = f" over the gain box +-{ga.tolerance!r}" if ga.tolerance > 0 else ""
-    lines = tuple(f"{g.describe()}{where} ({g.method})" for g in ga.goals)
+    a = analyze(problem, gains, regions=ga)
+    where = f" over {scope_text(problem, gain_tolerance=ga.tolerance)}"
+    lines = tuple(f"{g.describe()}{where} ({g.method})" for g in a.goal_checks)
     return GoalReport(ga.holds, lines, ga.message())
 
 

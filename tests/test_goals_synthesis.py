@@ -22,7 +22,7 @@ def _paper(**goals) -> Problem:
 def test_damping_design_meets_its_goal_and_reports_it():
     r = synthesize(_paper(min_damping=0.5))
     assert r.method == "goal-nlp-exchange"
-    g = r.analysis.goals
+    g = r.analysis.regions
     assert g.holds and g.damping.value >= 0.5
     assert g.decay.value == pytest.approx(1.8717, abs=2e-3)
     rec = synthesis_record(r)
@@ -53,12 +53,12 @@ def test_goals_with_an_mgl_box():
                 uncertainty=UncertaintyBox.from_robot(robot, M=(45.0, 55.0)))
     r = synthesize(p)
     assert r.method == "goal-nlp-exchange"
-    assert r.analysis.goals.holds and r.analysis.goals.damping.value >= 0.2
+    assert r.analysis.regions.holds and r.analysis.regions.damping.value >= 0.2
 
 
 def test_tolerance_design_beats_the_pure_decay_gains_under_error():
     r = synthesize(_paper(gain_tolerance=0.01))
-    g = r.analysis.goals
+    g = r.analysis.regions
     assert g.tolerance == 0.01
     assert r.certified_decay_rate == g.decay.value
     assert g.decay.value >= 1.3 * 1.605
@@ -66,12 +66,12 @@ def test_tolerance_design_beats_the_pure_decay_gains_under_error():
 
 def test_tolerance_objective_finds_a_certified_tolerance():
     r = synthesize(_paper(objective="tolerance", min_decay=1.5))
-    g = r.analysis.goals
+    g = r.analysis.regions
     assert g.certified_gain_tolerance > 0.04
     assert g.decay.value >= 1.5
 
 
 def test_deployable_design():
     r = synthesize(_paper(gain_tolerance=0.01, min_damping=0.3))
-    g = r.analysis.goals
+    g = r.analysis.regions
     assert g.holds and g.damping.value >= 0.3 and g.decay.value > 1.605

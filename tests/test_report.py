@@ -114,7 +114,7 @@ def test_summary_states_the_decision_numbers(report):
     for x in (g.f1, g.f2, g.k, data.result.certified_decay_rate):
         assert repr(x) in summary
     # certified damping and fragility come from the design-goals certificates of the analysis
-    goals = data.result.analysis.goals
+    goals = data.result.analysis.regions
     assert "Worst-case damping ratio" in summary and "(certified)" in summary
     assert data.certified_damping == goals.damping.value
     assert f"{goals.damping.value:.4g}" in summary
@@ -432,9 +432,9 @@ def test_goals_section_lists_every_goal():
     p = synth.load_problem("problems/paper_deployable.toml")
     analysis = synth.analyze(p, synth.Gains(1458.4923664146488, 619.5665559732105,
                                             0.020371711800873698))
-    sec = goals_section(analysis.goals)
+    sec = goals_section(analysis.regions)
     assert sec.id == "goals" and sec.title == "Design goals"
-    for c in analysis.goals.goals:
+    for c in analysis.regions.goals:
         assert f"| {c.name} |" in sec.markdown and c.method in sec.markdown
     assert "| NO |" in sec.markdown  # the pure-decay gains miss the deployable goals
 

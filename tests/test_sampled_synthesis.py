@@ -77,7 +77,7 @@ def test_analyze_refuses_implementation_with_uncertainty():
                          J2=(0.3, 0.3))
     p = replace(p, robot=box.nominal(), uncertainty=box,
                 implementation=Implementation(0.005))
-    with pytest.raises(ParameterError, match=r"\[implementation\] with \[uncertainty\]"):
+    with pytest.raises(ParameterError, match=r"\[implementation\], \[uncertainty\] together"):
         synth.analyze(p, PAPER_GAINS)
     with pytest.raises(ParameterError, match="implementation"):
         synth.synthesize(p)

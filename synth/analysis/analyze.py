@@ -11,23 +11,32 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from synth.analysis.box_certificate import BoxCertificate, certify_box
 from synth.analysis.certificate import IntervalCertificate, certify_interval
 from synth.analysis.conditions import ZeroDynamicsCheck, check_zero_dynamics
-from synth.analysis.goals import GoalAnalysis, goal_analysis
+from synth.analysis.goals import GoalAnalysis, GoalCheck, goal_analysis
 from synth.analysis.sampled_certificate import SampledAnalysis, SampledCertificate
 from synth.errors import ParameterError
 from synth.model.parameters import Gains, Robot
 from synth.problem import Problem
+from synth.problem.honour import refuse_combination, refuse_unhonoured
 
-__all__ = ["ANALYSED_TABLES", "Analysis", "DecayCertificate", "analyze", "worst_gravity_robot"]
+__all__ = [
+    "ANALYSED_TABLES",
+    "Analysis",
+    "DecayCertificate",
+    "analyze",
+    "with_regions",
+    "worst_gravity_robot",
+]
 
-ANALYSED_TABLES: frozenset[str] = frozenset({"uncertainty", "foot", "implementation", "goals"})
-"""Optional problem tables :func:`analyze` honours. ``[foot]`` is used by the time-domain
-validation (:mod:`synth.analysis.time_response`), which a certificate of the loop's roots does
-not depend on."""
+ANALYSED_TABLES: frozenset[str] = frozenset({"uncertainty", "foot", "implementation", "goals",
+                                           "actuator", "sensor"})
+"""Optional problem tables :func:`analyze` honours (combinations: see :func:`analyze`).
+``[foot]`` is used by the time-domain validation (:mod:`synth.analysis.time_response`), which a
+certificate of the loop's roots does not depend on."""
 
 DecayCertificate = IntervalCertificate | BoxCertificate | SampledCertificate
 """The decay-rate certificates an :class:`Analysis` may hold."""
@@ -35,7 +44,7 @@ DecayCertificate = IntervalCertificate | BoxCertificate | SampledCertificate
 
 @dataclass(frozen=True, slots=True)
 class Analysis:
-    """Every certified number synth gives for fixed gains on a problem.
+    """Every certified number synth gives for fixed gains on a problem, computed eagerly.
 
     Parameters
     ----------
@@ -51,13 +60,15 @@ class Analysis:
         both bind).
     wall_time : float
         Time taken, s.
+    regions : GoalAnalysis or None, optional
+        The pole-region certificates of the loop (:func:`synth.analysis.goals.goal_analysis`):
+        worst-case decay rate over the gain box of ``[goals] gain_tolerance``, damping ratio,
+        largest |s|, fragility under gain error, and the verdict of each ``[goals]`` goal.
+        None when they were not asked for (``analyze(..., regions=False)`` on a problem without
+        ``[goals]``) or the problem states a loop these certificates do not model yet.
     sampled : SampledAnalysis or None, optional
-        With an ``[implementation]`` table: the continuous-time certificate of the same gains,
-        the largest stable period and the continuous design's rate at this period
-        (:mod:`synth.analysis.sampled_certificate`).
-    goal_cache : list, optional
-        Holder of the :class:`~synth.analysis.goals.GoalAnalysis` (see :attr:`goals`): empty
-        until it is computed. :func:`analyze` fills it for problems with ``[goals]``.
+        With an ``[implementation]`` table: the continuous-time certificate of the same gains
+        and the largest stable period (:mod:`synth.analysis.sampled_certificate`).
     """
 
     problem: Problem
@@ -65,31 +76,14 @@ class Analysis:
     certificate: DecayCertificate
     zero_dynamics: ZeroDynamicsCheck
     wall_time: float
+    regions: GoalAnalysis | None = None
     sampled: SampledAnalysis | None = None
-    goal_cache: list = field(default_factory=list, repr=False, compare=False)
 
     @property
-    def goals(self) -> GoalAnalysis | None:
-        """Worst-case damping, largest |s|, fragility and each ``[goals]`` goal, certified
-        (:func:`synth.analysis.goals.goal_analysis`), over the ``[uncertainty]`` box too when
-        only M, g or l are uncertain; None (without ``[goals]``) for boxes with uncertain J1 or
-        J2 and for tables these certificates do not model (such as ``[implementation]``).
-        Computed on first use (records always use it), then kept."""
-        if not self.goal_cache:
-            p = self.problem
-            box = p.uncertainty
-            fixed_j = box is None or not any(n in ("J1", "J2") for n in box.uncertain)
-            other = set(p.tables) - {"foot", "goals", "uncertainty"}  # e.g. [implementation]
-            self.goal_cache.append(
-                goal_analysis(p, self.gains) if p.goals is not None or (fixed_j and not other)
-                else None)
-        return self.goal_cache[0]
-
-    @property
-    def computed_goals(self) -> GoalAnalysis | None:
-        """The goal analysis if it has been computed already (always with ``[goals]``), else
-        None; unlike :attr:`goals` it never starts the computation."""
-        return self.goal_cache[0] if self.goal_cache else None
+    def goal_checks(self) -> tuple[GoalCheck, ...]:
+        """Robust stability and each ``[goals]`` goal with its certified value (empty when
+        :attr:`regions` is None)."""
+        return () if self.regions is None else self.regions.goals
 
     @property
     def method(self) -> str:
@@ -101,8 +95,8 @@ class Analysis:
         """Certified worst-case decay rate, 1/s (NaN if nothing could be certified); with a
         ``[goals]`` gain tolerance, over the gain box as well."""
         g = self.problem.goals
-        if g is not None and g.gain_tolerance is not None and self.goals is not None:
-            return min(self.certificate.decay_rate, self.goals.decay.value)
+        if g is not None and g.gain_tolerance is not None and self.regions is not None:
+            return min(self.certificate.decay_rate, self.regions.decay.value)
         return self.certificate.decay_rate
 
     @property
@@ -111,18 +105,23 @@ class Analysis:
         return self.certificate.robustly_stable and self.certified_decay_rate > 0
 
     @property
-    def upper_bound(self) -> float:
-        """Largest rate any gains could reach on the problem, 1/s (the foot-mode bound)."""
+    def upper_bound(self) -> float | None:
+        """Largest rate any gains could reach on the problem, 1/s, where a bound is proven
+        (the foot-mode bound of the paper's loop); None otherwise."""
         return self.certificate.upper_bound
 
     @property
-    def gap(self) -> float:
-        """``upper_bound - certified_decay_rate``, 1/s."""
+    def gap(self) -> float | None:
+        """``upper_bound - certified_decay_rate``, 1/s (None without a proven bound)."""
+        if self.upper_bound is None:
+            return None
         return self.upper_bound - self.certified_decay_rate
 
     @property
-    def relative_gap(self) -> float:
-        """``gap / upper_bound``."""
+    def relative_gap(self) -> float | None:
+        """``gap / upper_bound`` (None without a proven bound)."""
+        if self.upper_bound is None or self.gap is None:
+            return None
         return self.gap / self.upper_bound if self.upper_bound > 0 else math.nan
 
 
@@ -147,19 +146,45 @@ def worst_gravity_robot(problem: Problem) -> Robot:
     return Robot(M=box.M[1], g=box.g[1], l=box.l[1], J1=r.J1, J2=r.J2)
 
 
+_LAG_TABLES = ("actuator", "sensor")
+
+
 def _check_tables(problem: Problem) -> None:
-    extra = [t for t in problem.tables if t not in ANALYSED_TABLES]
-    if extra:
+    refuse_unhonoured(problem, ANALYSED_TABLES, by="synth.analyze")
+    for lag in (t for t in _LAG_TABLES if t in problem.tables):
+        for other in ("uncertainty", "implementation", "goals"):
+            refuse_combination(
+                problem, (lag, other), by="synth.analyze",
+                reason=f"the certificates of the [{other}] table do not model the lag's extra "
+                       "state yet")
+    if problem.lag_ranges:
+        names = ", ".join(f"{n} in [{lo!r}, {hi!r}] s" for n, (lo, hi) in
+                          problem.lag_ranges.items())
         raise ParameterError(
-            f"{problem.name!r}: no certificate here honours the [{'], ['.join(extra)}] table(s); "
-            "synth never ignores a table. Remove the table, or use a synth version that "
-            "supports it."
-        )
+            f"{problem.name!r}: synth.analyze cannot yet certify an interval of lag time "
+            f"constants ({names}); synth never ignores a table. Give one time constant, or "
+            "certify the ends and a few interior values one by one.")
+    if "implementation" in problem.tables:
+        for other in ("goals", "uncertainty"):
+            refuse_combination(
+                problem, ("implementation", other), by="synth.analyze",
+                reason="the sampled-data certificate covers the stiffness interval of one "
+                       "robot and the decay rate only" if other == "uncertainty" else
+                       "the goal certificates (gain tolerance, damping, |s|) are "
+                       "continuous-time")
+
+
+def _regions_modelled(problem: Problem) -> bool:
+    """Whether the pole-region certificates model the problem's loop (the paper's quartic over
+    the interval, with M, g or l uncertain at most)."""
+    box = problem.uncertainty
+    fixed_j = box is None or not any(n in ("J1", "J2") for n in box.uncertain)
+    return fixed_j and problem.loop.quartic and problem.implementation is None
 
 
 def analyze(problem: Problem, gains: Gains, *,
             certificate: DecayCertificate | None = None,
-            goals: GoalAnalysis | None = None) -> Analysis:
+            regions: GoalAnalysis | bool | None = None) -> Analysis:
     """Certify ``gains`` for everything ``problem`` states.
 
     Parameters
@@ -168,13 +193,14 @@ def analyze(problem: Problem, gains: Gains, *,
         Robot, stiffness interval and optional tables.
     gains : Gains
         Controller gains.
-    certificate : IntervalCertificate or BoxCertificate, optional
+    certificate : IntervalCertificate, BoxCertificate or SampledCertificate, optional
         A decay-rate certificate already computed for exactly these gains on this problem
         (synthesis methods pass theirs); it is checked to match, then reused.
-    goals : GoalAnalysis, optional
-        A goal analysis already computed for exactly these gains on this problem; reused.
-        Without one, it is computed here for problems with ``[goals]``, and on first use of
-        ``Analysis.goals`` otherwise (fragility, damping and |s| are always available).
+    regions : GoalAnalysis or bool, optional
+        The pole-region certificates (damping, |s|, fragility, goals): a
+        :class:`~synth.analysis.goals.GoalAnalysis` already computed for these gains (reused),
+        ``True`` (default: compute them wherever the loop is modelled) or ``False`` (only when
+        ``[goals]`` needs them: for batch work that wants the decay rate alone).
 
     Returns
     -------
@@ -184,7 +210,8 @@ def analyze(problem: Problem, gains: Gains, *,
     Raises
     ------
     ParameterError
-        If the problem has a table no certificate honours, or the gains are not Gains.
+        If the problem has a table (or a combination) no certificate honours, or the gains are
+        not Gains.
     """
     if not isinstance(problem, Problem):
         raise ParameterError(f"analyze expects a synth.Problem, got {type(problem).__name__}.")
@@ -197,7 +224,7 @@ def analyze(problem: Problem, gains: Gains, *,
     cert: DecayCertificate
     expected = BoxCertificate if problem.uncertainty is not None else IntervalCertificate
     if certificate is not None:
-        same_plant = (certificate.robot == problem.robot
+        same_plant = (certificate.loop == problem.loop
                       if isinstance(certificate, IntervalCertificate)
                       else certificate.box == problem.uncertainty)
         if not (isinstance(certificate, expected) and certificate.gains == gains
@@ -210,35 +237,46 @@ def analyze(problem: Problem, gains: Gains, *,
     elif problem.uncertainty is not None:
         cert = certify_box(problem.uncertainty, gains, problem.interval)
     else:
-        cert = certify_interval(problem.robot, gains, problem.interval)
+        cert = certify_interval(problem.loop, gains, problem.interval)
     zd = check_zero_dynamics(worst_gravity_robot(problem), gains, problem.interval)
-    if goals is not None and goals.gains != gains:
-        raise ParameterError("the goal analysis passed to analyze is not of these gains.")
-    if goals is None and problem.goals is not None:
-        goals = goal_analysis(problem, gains)  # refuses [uncertainty] with [goals]
+    found: GoalAnalysis | None = None
+    if isinstance(regions, GoalAnalysis):
+        if regions.gains != gains:
+            raise ParameterError("the goal analysis passed to analyze is not of these gains.")
+        found = regions
+    elif problem.goals is not None or (regions is not False and _regions_modelled(problem)):
+        found = goal_analysis(problem, gains)  # refuses what it does not model
     return Analysis(problem=problem, gains=gains, certificate=cert, zero_dynamics=zd,
-                    wall_time=time.perf_counter() - t0,
-                    goal_cache=[] if goals is None else [goals])
+                    wall_time=time.perf_counter() - t0, regions=found)
+
+
+def with_regions(analysis: Analysis) -> Analysis:
+    """``analysis`` with its pole-region certificates, computed now if they are missing.
+
+    The explicit step for callers that show damping, |s| and fragility (``synth run``, the
+    report): synthesis methods and studies analyse with ``regions=False`` for speed.
+
+    Parameters
+    ----------
+    analysis : Analysis
+        An analysis.
+
+    Returns
+    -------
+    Analysis
+        The same analysis, with :attr:`Analysis.regions` filled where the loop is modelled.
+    """
+    if analysis.regions is not None or not _regions_modelled(analysis.problem):
+        return analysis
+    from dataclasses import replace
+
+    return replace(analysis, regions=goal_analysis(analysis.problem, analysis.gains))
 
 
 def _analyze_sampled(problem: Problem, gains: Gains, certificate: DecayCertificate | None,
                      t0: float) -> Analysis:
     from synth.analysis.sampled_certificate import analyze_sampled
 
-    if problem.goals is not None:
-        raise ParameterError(
-            f"{problem.name!r}: [implementation] with [goals] is not supported yet: the "
-            "sampled-data certificate proves the decay rate of the loop that runs, but the goal "
-            "certificates (gain tolerance, damping, |s|) are continuous-time. Drop one of the "
-            "two tables; synth never ignores a table."
-        )
-    if problem.uncertainty is not None:
-        raise ParameterError(
-            f"{problem.name!r}: [implementation] with [uncertainty] is not supported: the "
-            "sampled-data certificate covers the stiffness interval of one robot, and its matrix "
-            "exponentials do not extend to a box of robot parameters. Drop one of the two "
-            "tables (or certify the box's corner robots one by one)."
-        )
     if certificate is not None and not isinstance(certificate, SampledCertificate):
         raise ParameterError("a problem with [implementation] needs a SampledCertificate; "
                              "leave certificate out to compute it.")

@@ -26,9 +26,11 @@ from synth.analysis.pole_regions import (
 from synth.errors import ParameterError
 from synth.model.parameters import Gains
 from synth.problem import Problem
+from synth.problem.honour import refuse_unhonoured
 
 __all__ = [
     "FRAGILITY_TOLERANCES",
+    "GOAL_TABLES",
     "GoalAnalysis",
     "GoalCheck",
     "fragility_certificates",
@@ -187,12 +189,8 @@ def mgl_range(problem: Problem) -> tuple[Fraction, Fraction] | None:
     return (lo, hi)
 
 
-def _reject(problem: Problem) -> None:
-    if getattr(problem, "implementation", None) is not None:
-        raise ParameterError(
-            f"{problem.name}: [goals] certificates are for the continuous-time loop; "
-            "[implementation] (sampled-data) with [goals] is not supported yet."
-        )
+GOAL_TABLES: frozenset[str] = frozenset({"goals", "uncertainty", "foot"})
+"""Tables the goal certificates honour (``[uncertainty]`` in M, g and l only)."""
 
 
 def _level_ok(problem: Problem, gains: Gains, t: float, *, exact: bool) -> bool:
@@ -296,7 +294,8 @@ def goal_analysis(problem: Problem, gains: Gains, *, fragility: bool = True) -> 
         For an ``[uncertainty]`` box with uncertain J1 or J2, or ``[implementation]``
         (not supported).
     """
-    _reject(problem)
+    refuse_unhonoured(problem, GOAL_TABLES, by="synth.analysis.goals.goal_analysis",
+                      use="synth.analyze(problem, gains), which picks the certificates")
     t0 = time.perf_counter()
     robot, iv, goals = problem.robot, problem.interval, problem.goals
     t_cert = None
@@ -384,7 +383,7 @@ def goals_record(analysis: GoalAnalysis | None) -> dict[str, Any]:
 
 
 def goals_section_keys(analysis: Any) -> dict[str, Any]:
-    """The goal keys of an :class:`~synth.analysis.analyze.Analysis` (its ``goals`` field).
+    """The goal keys of an :class:`~synth.analysis.analyze.Analysis` (its ``regions`` field).
 
     Parameters
     ----------
@@ -394,9 +393,9 @@ def goals_section_keys(analysis: Any) -> dict[str, Any]:
     Returns
     -------
     dict
-        :func:`goals_record` of ``analysis.goals`` (empty when None).
+        :func:`goals_record` of ``analysis.regions`` (empty when None).
     """
-    rec = goals_record(getattr(analysis, "goals", None))
+    rec = goals_record(getattr(analysis, "regions", None))
     if "certified_decay_rate" in rec:
         rec["nominal_certified_decay_rate"] = analysis.certificate.decay_rate
     return rec

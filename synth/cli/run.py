@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
 
     problem = load_problem(args.problem)
     out = output_file(args.json) if args.json else None  # refuse a bad path before solving
-    result = (synthesize_limited if args.allow_limited else synthesize)(problem)
+    result = (synthesize_limited if args.allow_limited else synthesize)(problem).with_regions()
     rec = synthesis_record(result)
     print(format_record(rec))
     if out is not None:

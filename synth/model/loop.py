@@ -498,7 +498,7 @@ class MatrixModel(LoopModel):
     matrix : callable
         ``matrix(x, f1, f2, k) -> rows``: the closed-loop state matrix from the coordinates
         (a mapping with ``"K"`` and each parameter) and the gains, using only ``+ - *``.
-    K_degree : int, optional
+    K_degree_bound : int, optional
         Largest degree in K of the characteristic coefficients (default: the order, which
         always bounds it when every entry is affine in K).
     """

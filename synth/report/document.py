@@ -389,7 +389,8 @@ def compute_report(
         result = synthesize(problem)
     elif result.problem != problem:
         raise ParameterError("the synthesis result given is for another problem.")
-    goals = result.analysis.goals  # certified fragility, damping and |s| (None where not modelled)
+    result = result.with_regions()
+    goals = result.analysis.regions  # fragility, damping and |s| (None where not modelled)
     if goals is not None:
         if frag is None and goals.fragility:
             frag = tuple((c.tolerance, c.value) for c in goals.fragility if c.value is not None)
@@ -1091,7 +1092,7 @@ def build_report(
     check_report(problem, out_dir)
     data = compute_report(problem, command=command)
     own: list[ReportSection] = []
-    goals = data.result.analysis.goals
+    goals = data.result.analysis.regions
     if problem.goals is not None and goals is not None:
         own.append(goals_section(goals))
     if problem.implementation is not None:

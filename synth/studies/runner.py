@@ -190,7 +190,7 @@ def _fill(row: dict[str, Any], analysis: Any) -> None:
                refuted_decay_rate=rec.get("refuted_decay_rate", math.nan),
                worst_case_K=rec.get("worst_case_K", math.nan), upper_bound=rec["upper_bound"],
                gap=rec["gap"], binding=rec.get("binding_condition", ""))
-    goals = analysis.computed_goals
+    goals = analysis.regions
     if goals is not None:
         tol = goals.certified_gain_tolerance
         row.update(certified_min_damping=_num(goals.damping.value),
@@ -221,7 +221,7 @@ def _run_case(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
         else:
             if task.gains is None:
                 raise ParameterError("evaluate mode needs fixed gains (f1, f2, k).")
-            analysis = analyze(problem, Gains(*task.gains))
+            analysis = analyze(problem, Gains(*task.gains), regions=False)
             _fill(row, analysis)
             row["status"] = "certified" if analysis.robustly_stable else "unstable"
     except InfeasibleIntervalError as exc:

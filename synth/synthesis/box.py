@@ -30,6 +30,7 @@ from synth.errors import SolverError
 from synth.formulations.robust_nlp import NLPScaling, NLPSolution, decay_nlp
 from synth.model.parameters import ROBOT_PARAMETERS, Gains, Robot
 from synth.problem import Problem
+from synth.problem.honour import refuse_unhonoured
 from synth.problem.uncertainty import UncertaintyBox
 from synth.status import CONVERGED, SolverStats, SolverStatus
 from synth.synthesis.exchange import (
@@ -40,7 +41,6 @@ from synth.synthesis.exchange import (
     multi_start,
     start_gains,
 )
-from synth.synthesis.interval import refuse_tables
 from synth.synthesis.result import SynthesisResult
 
 __all__ = ["METHOD", "TABLES", "synthesize_box"]
@@ -138,7 +138,7 @@ def synthesize_box(problem: Problem, *, samples: int = 2000, seed: int = 0,
     SolverError
         If no NLP solve gives gains within the bounds that are stable at the sampled points.
     """
-    refuse_tables(problem, TABLES, "synthesize_box", "synth.synthesize(problem)")
+    refuse_unhonoured(problem, TABLES, by="synthesize_box", use="synth.synthesize(problem)")
     if problem.uncertainty is None:
         from synth.errors import ParameterError
 
@@ -164,7 +164,7 @@ def synthesize_box(problem: Problem, *, samples: int = 2000, seed: int = 0,
     best: Candidate = max(pool, key=lambda c: c.evaluation.rate)
     rate, _ = worst_point_search(bx.box, problem.interval, best.gains, samples=10 * samples,
                                  polish=5, seed=seed + 1)
-    analysis = analyze(problem, best.gains)
+    analysis = analyze(problem, best.gains, regions=False)
     sampled = min(rate, best.evaluation.rate, analysis.certificate.sampled_decay_rate)
     stats = SolverStats(status=best.solution.status, return_status=best.solution.return_status,
                         solves=run.solves, iterations=run.iterations,

@@ -27,9 +27,9 @@ from synth.errors import SolverError
 from synth.formulations.goal_nlp import GoalNLPSolution, Scenario, corner_scenarios, goal_nlp
 from synth.model.parameters import Gains
 from synth.problem import Problem
+from synth.problem.honour import refuse_unhonoured
 from synth.status import CONVERGED, USABLE, SolverStats, SolverStatus
 from synth.synthesis.exchange import start_gains
-from synth.synthesis.interval import refuse_tables
 from synth.synthesis.result import SynthesisResult
 
 __all__ = ["METHOD", "TABLES", "GoalCandidate", "goal_candidates", "synthesize_goals"]
@@ -320,7 +320,7 @@ def synthesize_goals(problem: Problem, *, strict: bool = True) -> SynthesisResul
     Returns
     -------
     SynthesisResult
-        Gains whose exact certificates (``result.analysis.goals``) meet every goal.
+        Gains whose exact certificates (``result.analysis.regions``) meet every goal.
 
     Raises
     ------
@@ -330,8 +330,8 @@ def synthesize_goals(problem: Problem, *, strict: bool = True) -> SynthesisResul
         If no candidate meets every goal; the message names each failing goal with its
         certified and required value.
     """
-    refuse_tables(problem, TABLES, "synthesize_goals",
-                  "synth.synthesize(problem), which picks the method from the problem")
+    refuse_unhonoured(problem, TABLES, by="synthesize_goals",
+                      use="synth.synthesize(problem), which picks the method from the problem")
     mgl_range(problem)  # refuses boxes with uncertain J1 or J2
     if problem.goals is None:
         from synth.errors import ParameterError
@@ -360,7 +360,7 @@ def synthesize_goals(problem: Problem, *, strict: bool = True) -> SynthesisResul
     best = pool[0]
     goals = replace(best.analysis, fragility=fragility_certificates(
         problem, best.solution.gains, reuse=best.analysis.decay))
-    analysis = analyze(problem, best.solution.gains, goals=goals)
+    analysis = analyze(problem, best.solution.gains, regions=goals)
     stats = SolverStats(status=best.solution.status, return_status=best.solution.return_status,
                         solves=solves, iterations=iterations, wall_time=time.perf_counter() - t0)
     iv = problem.interval

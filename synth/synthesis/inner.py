@@ -30,9 +30,9 @@ from synth.analysis.decay import nominal_optimum
 from synth.errors import SolverError
 from synth.formulations.spr_program import SPRScaling, bound_rows, feasible_gains, spr_polynomial
 from synth.problem import Problem
+from synth.problem.honour import refuse_unhonoured
 from synth.status import SolverStats, SolverStatus
 from synth.synthesis.exchange import start_gains
-from synth.synthesis.interval import refuse_tables
 from synth.synthesis.result import SynthesisResult
 
 __all__ = ["METHOD", "TABLES", "inner_synthesis"]
@@ -144,7 +144,7 @@ def inner_synthesis(
     SolverError
         If neither the closed-form starts nor the LMIs give robustly stabilising gains.
     """
-    refuse_tables(problem, TABLES, "inner_synthesis", "synth.synthesize(problem)")
+    refuse_unhonoured(problem, TABLES, by="inner_synthesis", use="synth.synthesize(problem)")
     t0 = time.perf_counter()
     robot, interval, bounds = problem.robot, problem.interval, problem.bounds
     sc = SPRScaling(robot, interval)
@@ -208,7 +208,7 @@ def inner_synthesis(
             "the gain bounds.",
             status=SolverStatus.FAILED,
         )
-    analysis = analyze(problem, best_cert.gains, certificate=best_cert)
+    analysis = analyze(problem, best_cert.gains, certificate=best_cert, regions=False)
     # The gains are exactly certified whichever way they came: the method has converged.
     stats = SolverStats(status=SolverStatus.SOLVED,
                         return_status="optimal" if source == "lmi" else "closed-form start",

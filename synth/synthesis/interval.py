@@ -25,10 +25,11 @@ import numpy as np
 from synth.analysis.analyze import analyze
 from synth.analysis.certificate import IntervalCertificate, certify_interval, float_decay_rate
 from synth.analysis.decay import declustered_optimum
-from synth.errors import ParameterError, SolverError
+from synth.errors import SolverError
 from synth.formulations.robust_nlp import NLPScaling, NLPSolution, decay_nlp
 from synth.model.parameters import Gains
 from synth.problem import Problem
+from synth.problem.honour import refuse_unhonoured
 from synth.status import CONVERGED, SolverStats, SolverStatus
 from synth.synthesis.exchange import (
     Candidate,
@@ -38,9 +39,10 @@ from synth.synthesis.exchange import (
     multi_start,
     start_gains,
 )
+from synth.synthesis.nodes import StiffnessNodes
 from synth.synthesis.result import SynthesisResult
 
-__all__ = ["METHOD", "TABLES", "StiffnessNodes", "refuse_tables", "synthesize_interval"]
+__all__ = ["METHOD", "TABLES", "synthesize_interval"]
 
 METHOD = "interval-nlp-exchange"
 """Name of the method, as reported in ``result.method``."""
@@ -56,143 +58,11 @@ _EXCHANGE_RTOL = 1e-9
 _POLISH_EVALUATIONS = 120
 _NM_EVALUATIONS = 300
 _POLISH_STEPS = (1e-8, 1e-9, 1e-10, 1e-11, 1e-12, 1e-13, 1e-14, 1e-15)
-_NODE_MERGE = 0.02
 _NARROW = 1e-13
-_MAX_NODES = 10
 _SCREEN_ITER = 40
 """Iteration cap of the screening solve of every start after the first (screening solves that
 converge take 10-40 iterations on the benchmark robots; a start heading for a poor local
 optimum runs into IPOPT's limit of 300)."""
-
-
-def refuse_tables(problem: Problem, honoured: frozenset[str], name: str, alternative: str) -> None:
-    """Raise :class:`ParameterError` if ``problem`` has a table ``name`` cannot honour.
-
-    Parameters
-    ----------
-    problem : Problem
-        The problem.
-    honoured : frozenset of str
-        Optional tables the method honours.
-    name : str
-        The method's public function, for the message.
-    alternative : str
-        The call that can honour the problem, for the message.
-    """
-    if not isinstance(problem, Problem):
-        raise ParameterError(f"{name} expects a synth.Problem, got {type(problem).__name__}.")
-    extra = [t for t in problem.tables if t not in honoured]
-    if extra:
-        raise ParameterError(
-            f"{name} cannot honour the [{'], ['.join(extra)}] table(s) of {problem.name!r}, and "
-            f"synth never ignores a table. Use {alternative}."
-        )
-
-
-class StiffnessNodes:
-    """The stiffness-node policy of every method over one robot's K interval.
-
-    Nodes start at ``K_min`` and ``K_max`` (one node for an interval narrower than 1e-13
-    relative: two nodes one ulp apart would make the NLP singular, and the certificate still
-    covers the whole interval). A worst K the evaluation names joins the nodes, or replaces an
-    interior node within ``merge`` of it (in ``t = (K - K_min)/(K_max - K_min)``), up to
-    ``max_nodes``; one that repeats a node stops the loop. Methods subclass it and add their
-    ``solve`` and ``evaluate``.
-
-    Parameters
-    ----------
-    problem : Problem
-        The problem (its robot, interval and solver options are used).
-    merge : float, optional
-        Distance in t within which a new node replaces an interior one (default 0.02).
-    max_nodes : int, optional
-        Most nodes (default 10).
-    """
-
-    def __init__(self, problem: Problem, *, merge: float = _NODE_MERGE,
-                 max_nodes: int = _MAX_NODES) -> None:
-        self.problem, self.merge, self.max_nodes = problem, merge, max_nodes
-        iv = problem.interval
-        self.upper = problem.robot.foot_mode(iv.K_min)
-        self.narrow = iv.K_max - iv.K_min <= _NARROW * iv.K_min
-        nodes = (iv.K_min,) if self.narrow else (iv.K_min, iv.K_max)
-        self.initial_points = tuple(self.point(K) for K in nodes)
-
-    def point(self, K: float) -> Point:
-        """The scenario of stiffness ``K`` for the problem's robot.
-
-        Parameters
-        ----------
-        K : float
-            Stiffness, N m/rad.
-
-        Returns
-        -------
-        tuple of float
-            ``(K, Mgl, J1, J2)``.
-        """
-        r = self.problem.robot
-        return (float(K), r.Mgl, r.J1, r.J2)
-
-    def t(self, K: float) -> float:
-        """Position of ``K`` in the interval, 0 at ``K_min`` and 1 at ``K_max``.
-
-        Parameters
-        ----------
-        K : float
-            Stiffness, N m/rad.
-
-        Returns
-        -------
-        float
-            ``(K - K_min) / (K_max - K_min)``.
-        """
-        iv = self.problem.interval
-        return (K - iv.K_min) / (iv.K_max - iv.K_min)
-
-    def add_point(self, points: tuple[Point, ...], ev: Evaluation) -> tuple[Point, ...] | None:
-        """The next nodes after an evaluation, or None to stop.
-
-        Parameters
-        ----------
-        points : tuple of tuple of float
-            Current nodes.
-        ev : Evaluation
-            Evaluation of the last solve; ``ev.point`` is its worst K or None.
-
-        Returns
-        -------
-        tuple of tuple of float or None
-            The nodes, sorted by K.
-        """
-        if ev.point is None or self.narrow or any(
-                abs(ev.point[0] - p[0]) <= _NARROW * p[0] for p in points):
-            return None
-        t_new = self.t(ev.point[0])
-        interior = [p for p in points if 0.0 < self.t(p[0]) < 1.0]
-        near = [p for p in interior if abs(self.t(p[0]) - t_new) < self.merge]
-        if near:
-            out = [ev.point if p == near[0] else p for p in points]
-        elif len(points) < self.max_nodes:
-            out = [*points, ev.point]
-        else:
-            return None
-        return tuple(sorted(out))
-
-    def start_rate(self, ev: Evaluation) -> float:
-        """Starting rate of the next solve: a little below the evaluation, 1/s.
-
-        Parameters
-        ----------
-        ev : Evaluation
-            The evaluation.
-
-        Returns
-        -------
-        float
-            ``rate - 5 % |rate| - 1e-9 w(K_min)``.
-        """
-        return ev.rate - 0.05 * abs(ev.rate) - 1e-9 * self.upper
 
 
 class _IntervalExchange(StiffnessNodes):
@@ -346,8 +216,8 @@ def synthesize_interval(problem: Problem, *, strict: bool = True) -> SynthesisRe
     SolverError
         If no (converged, with ``strict``) solve gives certified robustly stabilising gains.
     """
-    refuse_tables(problem, TABLES, "synthesize_interval",
-                  "synth.synthesize(problem), which picks the method from the problem")
+    refuse_unhonoured(problem, TABLES, by="synthesize_interval",
+                      use="synth.synthesize(problem), which picks the method from the problem")
     t0 = time.perf_counter()
     ix = _IntervalExchange(problem)
     starts = start_gains(problem.robot, problem.interval, problem.solver.starts)
@@ -370,7 +240,7 @@ def synthesize_interval(problem: Problem, *, strict: bool = True) -> SynthesisRe
     best, source = max(chosen, key=lambda cs: _cert(cs[0]).decay_rate)
     if source == "nlp":
         best, source = _polish(problem, best)
-    analysis = analyze(problem, best.gains, certificate=_cert(best))
+    analysis = analyze(problem, best.gains, certificate=_cert(best), regions=False)
     stats = SolverStats(status=best.solution.status, return_status=best.solution.return_status,
                         solves=run.solves, iterations=run.iterations,
                         wall_time=time.perf_counter() - t0)

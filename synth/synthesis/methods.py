@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 from synth.errors import ParameterError
 from synth.problem import Problem
+from synth.problem.honour import tables_text, unhonoured
 from synth.synthesis import box, goals, interval, sampled
 from synth.synthesis.result import SynthesisResult
 
@@ -59,13 +60,12 @@ class Method:
         str or None
             The reason, naming the tables.
         """
-        stated = set(problem.tables)
-        missing = sorted(self.requires - stated)
+        missing = sorted(self.requires - set(problem.tables))
         if missing:
-            return f"{self.call} needs [{'], ['.join(missing)}]"
-        extra = sorted(stated - self.tables)
+            return f"{self.call} needs {tables_text(missing)}"
+        extra = unhonoured(problem, self.tables)
         if extra:
-            return f"{self.call} cannot honour [{'], ['.join(extra)}]"
+            return f"{self.call} cannot honour {tables_text(extra)}"
         return None
 
 
@@ -108,7 +108,7 @@ def select_method(problem: Problem) -> Method:
         if why is None:
             return method
         reasons.append(why)
-    tables = ", ".join(f"[{t}]" for t in problem.tables) or "no optional tables"
+    tables = tables_text(problem.tables) or "no optional tables"
     raise ParameterError(
         f"no synthesis method honours every table of {problem.name!r} ({tables}): "
         + "; ".join(reasons) + ". Remove or change a table; synth never ignores one."

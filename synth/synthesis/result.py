@@ -87,6 +87,21 @@ class SynthesisResult:
         """Eq. 20 and Eq. 30 for :attr:`gains`."""
         return self.analysis.zero_dynamics
 
+    def with_regions(self) -> SynthesisResult:
+        """The result with the pole-region certificates of its gains (damping, |s|,
+        fragility; :func:`synth.analysis.analyze.with_regions`), computed now if missing.
+
+        Returns
+        -------
+        SynthesisResult
+            A copy whose ``analysis.regions`` is filled where the loop is modelled.
+        """
+        from dataclasses import replace
+
+        from synth.analysis.analyze import with_regions
+
+        return replace(self, analysis=with_regions(self.analysis))
+
     @property
     def converged(self) -> bool:
         """Whether the producing solve met its tolerances."""

@@ -32,6 +32,7 @@ from synth.formulations.robust_nlp import NLPSolution
 from synth.formulations.sampled_nlp import sampled_decay_nlp
 from synth.model.parameters import Gains
 from synth.problem import Problem
+from synth.problem.honour import refuse_unhonoured
 from synth.status import CONVERGED, SolverStats, SolverStatus
 from synth.synthesis.exchange import (
     Candidate,
@@ -41,7 +42,7 @@ from synth.synthesis.exchange import (
     multi_start,
     start_gains,
 )
-from synth.synthesis.interval import StiffnessNodes, refuse_tables
+from synth.synthesis.nodes import StiffnessNodes
 from synth.synthesis.result import SynthesisResult
 
 __all__ = [
@@ -282,8 +283,8 @@ def synthesize_sampled(problem: Problem, *, strict: bool = True) -> SynthesisRes
     SolverError
         If no (converged, with ``strict``) solve gives certified stabilising gains.
     """
-    refuse_tables(problem, TABLES, "synthesize_sampled",
-                  "synth.synthesize(problem), which picks the method from the problem")
+    refuse_unhonoured(problem, TABLES, by="synthesize_sampled",
+                      use="synth.synthesize(problem), which picks the method from the problem")
     if problem.implementation is None:
         raise ParameterError("synthesize_sampled needs an [implementation] table (period, "
                              "delay); use synth.synthesize for a continuous-time controller.")
@@ -322,7 +323,7 @@ def synthesize_sampled(problem: Problem, *, strict: bool = True) -> SynthesisRes
             status=SolverStatus.FAILED,
         )
     cand, cert = best
-    analysis = analyze(problem, cert.gains, certificate=cert)
+    analysis = analyze(problem, cert.gains, certificate=cert, regions=False)
     if cand is None:
         stats = SolverStats(status=SolverStatus.SOLVED, return_status="continuous design",
                             solves=run.solves, iterations=run.iterations,

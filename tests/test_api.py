@@ -27,14 +27,15 @@ def test_import_is_light():
 
 
 def test_version_is_in_one_place():
-    """pyproject.toml reads the version from synth.__version__; the CLI prints the same."""
+    """pyproject.toml reads the version from synth/version.py; synth.__version__ and the CLI
+    print the same."""
     import tomllib
     from importlib.metadata import version
     from pathlib import Path
 
     meta = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())
     assert "version" not in meta["project"] and "version" in meta["project"]["dynamic"]
-    assert meta["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "synth.__version__"}
+    assert meta["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "synth.version.__version__"}
     assert version("synth") == synth.__version__
     out = subprocess.run([sys.executable, "-m", "synth.cli", "--version"], capture_output=True,
                          text=True)

@@ -101,8 +101,8 @@ def test_problem_rejects_robot_outside_box():
 @pytest.mark.parametrize("a", [0.0, 1.3, 2.9])
 def test_box_polynomials_match_the_model_at_vertices(a):
     box = UncertaintyBox.from_robot(Robot.paper(), M=(45.0, 55.0), J1=(45.0, 55.0))
-    coords, qs, d3 = cc.box_polynomials(box, PAPER_IV, PAPER_GAINS, a)
-    coords_x, _, d3_x = cc.box_polynomials(box, PAPER_IV, PAPER_GAINS, a, exact=True)
+    coords, qs, d3 = cc.box_polynomials(box, PAPER_GAINS, PAPER_IV, a)
+    coords_x, _, d3_x = cc.box_polynomials(box, PAPER_GAINS, PAPER_IV, a, exact=True)
     assert coords == coords_x == ("K", "Mgl", "J1")
     w0, J0 = box.foot_mode_bound(PAPER_IV), box.J[1]
     g = PAPER_GAINS
@@ -275,7 +275,7 @@ def test_failed_recheck_is_not_certified(monkeypatch, corruption):
 
 def test_shifting_gamma_alone_leaves_the_proof_valid():
     # The re-check bounds D3 by gamma minus the residual, so moving gamma moves both.
-    coords, _, d3 = cc.box_polynomials(_box2(), PAPER_IV, PAPER_GAINS, 2.0)
+    coords, _, d3 = cc.box_polynomials(_box2(), PAPER_GAINS, PAPER_IV, 2.0)
     _, proof, _ = cc.solve_sos(d3, 1)
     ok1, b1, _ = cc._verify(d3, proof, len(coords), 1, exact=True)
     ok2, b2, _ = cc._verify(d3, replace(proof, gamma=proof.gamma + 1.0), len(coords), 1,
@@ -286,11 +286,11 @@ def test_shifting_gamma_alone_leaves_the_proof_valid():
 def test_recheck_bound_is_a_true_lower_bound():
     box = _box2()
     a = 2.0
-    coords, _, d3 = cc.box_polynomials(box, PAPER_IV, PAPER_GAINS, a)
+    coords, _, d3 = cc.box_polynomials(box, PAPER_GAINS, PAPER_IV, a)
     status, proof, _ = cc.solve_sos(d3, 1)
     assert status == "optimal"
     ok, bound, resid = cc._verify(
-        cc.box_polynomials(box, PAPER_IV, PAPER_GAINS, a, exact=True)[2], proof, len(coords), 1,
+        cc.box_polynomials(box, PAPER_GAINS, PAPER_IV, a, exact=True)[2], proof, len(coords), 1,
         exact=True)
     assert ok and resid < 1e-6
     t = np.random.default_rng(0).random((2000, 2))

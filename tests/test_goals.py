@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from synth.analysis.decay import nominal_optimum
 from synth.analysis.gain_box import GainBox, hermite_matrix
-from synth.analysis.goals import goal_analysis, goals_record
+from synth.analysis.goals import goal_analysis
 from synth.analysis.pole_regions import (
     certify_decay,
     certify_max_frequency,
@@ -27,6 +27,7 @@ from synth.model.parameters import Gains, Robot, StiffnessInterval
 from synth.model.polynomials import closed_loop_coefficients
 from synth.problem import Problem, problem_from_dict
 from synth.problem.goals import Goals
+from synth.report.goals import goals_record
 from tests.conftest import random_problem
 
 ISSUE_GAINS = Gains(f1=1458.49, f2=619.567, k=0.0203717)

@@ -64,7 +64,7 @@ def test_every_formula_path_matches_the_state_matrix(seed):
         robot.Mgl, robot.J, robot.J1, x[0], x[1], x[2], K))])
     paths["casadi"] = [float(v) for v in np.asarray(f([kf1, kf2, k])).ravel()]
     box = UncertaintyBox.from_robot(robot, J1=(robot.J1, robot.J1 * 1.5))
-    _, qs, _ = box_polynomials(box, StiffnessInterval(K, K), gains, 0.0)
+    _, qs, _ = box_polynomials(box, gains, StiffnessInterval(K, K), 0.0)
     q = [float(p.at_vertex((0,))) for p in qs]  # scaled by J0 w0^i, J at the J1-lower vertex
     w0 = box.foot_mode_bound(StiffnessInterval(K, K))
     paths["box polynomial"] = [q[i] * w0**i / q[0] for i in range(1, 5)]

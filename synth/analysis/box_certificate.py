@@ -84,8 +84,8 @@ METHOD = "sos-box-lienard-chipart"
 
 def box_polynomials(
     box: UncertaintyBox,
-    interval: StiffnessInterval,
     gains: Gains,
+    interval: StiffnessInterval,
     a: float,
     *,
     exact: bool = False,
@@ -103,10 +103,10 @@ def box_polynomials(
     ----------
     box : UncertaintyBox
         Robot-parameter box.
-    interval : StiffnessInterval
-        Stiffness interval, N m/rad.
     gains : Gains
         Controller gains.
+    interval : StiffnessInterval
+        Stiffness interval, N m/rad.
     a : float
         Shift (decay rate to test), 1/s.
     exact : bool, optional
@@ -319,14 +319,14 @@ class BoxCertificate:
 
 def _default_order(box: UncertaintyBox, interval: StiffnessInterval, gains: Gains) -> int:
     w = box.foot_mode_bound(interval)
-    deg = max(box_polynomials(box, interval, gains, a)[2].degree for a in (0.0, 0.37 * w))
+    deg = max(box_polynomials(box, gains, interval, a)[2].degree for a in (0.0, 0.37 * w))
     return max(1, math.ceil(deg / 2))
 
 
 def _check(box: UncertaintyBox, interval: StiffnessInterval, gains: Gains, a: float,
            order: int, *, exact: bool) -> tuple[bool, str, float, float, int]:
     """(holds, reason, margin, residual, solves) for shift ``a``."""
-    coords, qs, d3 = box_polynomials(box, interval, gains, a, exact=exact)
+    coords, qs, d3 = box_polynomials(box, gains, interval, a, exact=exact)
     n = len(coords)
     if not _coefficients_positive(qs, n):
         return (False, "a Hurwitz coefficient is not positive at some vertex", math.nan,

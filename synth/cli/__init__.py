@@ -29,7 +29,7 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, object]]:
         description="Certified robust gain synthesis for ZMP balance control of humanoid robots "
         "with compliant soles.",
     )
-    from synth import __version__
+    from synth.version import __version__
 
     parser.add_argument("--version", action="version", version=f"synth {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)

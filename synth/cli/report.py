@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from synth.report.document import ReportSection
+    from synth.report.section import ReportSection
 
 HELP = "write an HTML + Markdown report: synthesized gains against the paper's root-locus areas"
 
@@ -83,7 +83,7 @@ def study_section(study_dir: Path, out_dir: Path) -> ReportSection:
         If ``study_dir`` holds no study results.
     """
     from synth.errors import ProblemFileError
-    from synth.report.document import ReportSection
+    from synth.report.section import ReportSection
     from synth.studies.summary import study_report_section, summarize_dir
 
     if not (study_dir / "study.json").is_file() and not (study_dir / "parts").is_dir():

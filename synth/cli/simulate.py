@@ -209,7 +209,7 @@ def run(args: argparse.Namespace) -> int:
     elif args.gains:
         gains, source = read_gains_file(args.gains), f"file {args.gains}"
     else:
-        from synth import synthesize
+        from synth.synthesis import synthesize
 
         result = synthesize(problem)
         gains, source = result.gains, "synthesized"

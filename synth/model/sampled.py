@@ -35,13 +35,25 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from synth.model.parameters import Gains, Robot
 from synth.model.polynomials import plant_coefficients
-from synth.problem.implementation import Implementation
+
+
+class Implementation(Protocol):
+    """What the sampled loop needs of a controller implementation (the ``[implementation]``
+    table, :class:`synth.problem.implementation.Implementation`): period and delay, s."""
+
+    @property
+    def period(self) -> float:
+        """Control period T, s."""
+
+    @property
+    def delay(self) -> float:
+        """Computation delay, s, in [0, T]."""
 
 __all__ = [
     "DeltaPolynomialData",

@@ -50,6 +50,7 @@ from synth.report.decision import (
     poles_at,
     worst_damping,
 )
+from synth.report.section import ReportSection
 
 if TYPE_CHECKING:
     from synth.synthesis import SynthesisResult
@@ -184,42 +185,6 @@ def check_report(problem: Problem, out_dir: str | Path) -> Path:
     if reason is not None:
         raise ParameterError(reason)
     return prepare_output_dir(out_dir)
-
-
-@dataclass(frozen=True, slots=True)
-class ReportSection:
-    """An extra section appended to the report (the hook for studies).
-
-    Parameters
-    ----------
-    title : str
-        Section heading.
-    markdown : str
-        Body in Markdown (tables, lists, code, emphasis).
-    images : tuple of (str, str)
-        ``(file name in the output folder, caption)`` pairs; the files must already exist there
-        when :func:`write_report` runs.
-    id : str, optional
-        HTML anchor of the section (default: made from the title).
-    """
-
-    title: str
-    markdown: str
-    images: tuple[tuple[str, str], ...] = ()
-    id: str = ""
-
-    def __post_init__(self) -> None:
-        if not self.title.strip():
-            raise ParameterError("a report section needs a title.")
-        for item in self.images:
-            if len(item) != 2 or "/" in item[0] or "\\" in item[0]:
-                raise ParameterError(
-                    f"section images are (file name, caption) pairs in the output folder, "
-                    f"got {item!r}."
-                )
-        object.__setattr__(self, "images", tuple(tuple(i) for i in self.images))
-        if not self.id:
-            object.__setattr__(self, "id", _slug(self.title))
 
 
 @dataclass(frozen=True, slots=True)
@@ -370,7 +335,7 @@ def compute_report(
     ReportData
         The numbers.
     """
-    from synth import synthesize
+    from synth.synthesis import synthesize
 
     reason = report_refusal(problem)
     if reason is not None:
@@ -919,8 +884,6 @@ def report_markdown(
     return "\n".join(parts) + "\n"
 
 
-def _slug(text: str) -> str:
-    return re.sub(r"[^a-z0-9]+", "-", text.lower()).strip("-") or "section"
 
 
 _ANCHOR = re.compile(r"^(#{1,6} .*?) \{#[A-Za-z0-9_-]+\}$", re.M)

@@ -176,7 +176,7 @@ def sampled_data_section(problem: Any, out_dir: str | Path, *, periods: Any = No
 
     Returns
     -------
-    synth.report.document.ReportSection
+    synth.report.section.ReportSection
         Title, Markdown and the image (with ``id="sampled-data"`` when the section type has
         an ``id`` field).
     """
@@ -185,7 +185,7 @@ def sampled_data_section(problem: Any, out_dir: str | Path, *, periods: Any = No
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from synth.report.document import ReportSection
+    from synth.report.section import ReportSection
     from synth.synthesis.sampled import period_sweep
 
     sweep = period_sweep(problem, periods)

@@ -22,10 +22,10 @@ from typing import Any
 from synth.analysis.analyze import Analysis
 from synth.analysis.box_certificate import BoxCertificate
 from synth.analysis.certificate import IntervalCertificate
-from synth.analysis.goals import goals_lines, goals_section_keys
 from synth.analysis.sampled_certificate import METHOD as SAMPLED_METHOD
 from synth.analysis.sampled_certificate import SampledCertificate
 from synth.report import sampled_data
+from synth.report.goals import goals_lines, goals_section_keys
 from synth.synthesis.result import SynthesisResult
 
 __all__ = [

@@ -497,7 +497,9 @@ class MatrixModel(LoopModel):
         The fixed parameters (each is also a coordinate, in this order after K).
     matrix : callable
         ``matrix(x, f1, f2, k) -> rows``: the closed-loop state matrix from the coordinates
-        (a mapping with ``"K"`` and each parameter) and the gains, using only ``+ - *``.
+        (a mapping with ``"K"`` and each parameter) and the gains, using only ``+ - *`` and
+        integer constants (give any other constant as a parameter, so that the exact
+        certificates can carry its exact value).
     K_degree_bound : int, optional
         Largest degree in K of the characteristic coefficients (default: the order, which
         always bounds it when every entry is affine in K).

@@ -55,9 +55,10 @@ class Analysis:
     certificate : IntervalCertificate, BoxCertificate or SampledCertificate
         Certificate of the worst-case decay rate over everything the problem states (with an
         ``[implementation]`` table: of the sampled-data loop).
-    zero_dynamics : ZeroDynamicsCheck
+    zero_dynamics : ZeroDynamicsCheck or None
         Eq. 20 and Eq. 30 for the gains (with an uncertainty box: for its largest Mgl, where
-        both bind).
+        both bind); None for a loop whose zero dynamics are not the paper's Eq. 19 (a sensor
+        low-pass; an actuator lag leaves them unchanged).
     wall_time : float
         Time taken, s.
     regions : GoalAnalysis or None, optional
@@ -74,7 +75,7 @@ class Analysis:
     problem: Problem
     gains: Gains
     certificate: DecayCertificate
-    zero_dynamics: ZeroDynamicsCheck
+    zero_dynamics: ZeroDynamicsCheck | None
     wall_time: float
     regions: GoalAnalysis | None = None
     sampled: SampledAnalysis | None = None
@@ -238,7 +239,7 @@ def analyze(problem: Problem, gains: Gains, *,
         cert = certify_box(problem.uncertainty, gains, problem.interval)
     else:
         cert = certify_interval(problem.loop, gains, problem.interval)
-    zd = check_zero_dynamics(worst_gravity_robot(problem), gains, problem.interval)
+    zd = _zero_dynamics(problem, gains)
     found: GoalAnalysis | None = None
     if isinstance(regions, GoalAnalysis):
         if regions.gains != gains:
@@ -248,6 +249,14 @@ def analyze(problem: Problem, gains: Gains, *,
         found = goal_analysis(problem, gains)  # refuses what it does not model
     return Analysis(problem=problem, gains=gains, certificate=cert, zero_dynamics=zd,
                     wall_time=time.perf_counter() - t0, regions=found)
+
+
+def _zero_dynamics(problem: Problem, gains: Gains) -> ZeroDynamicsCheck | None:
+    """Eq. 20/30 where the paper's zero dynamics are the loop's: the high-gain limit of the
+    characteristic polynomial is Eq. 19 unless the measured torque is low-passed."""
+    if problem.sensor is not None:
+        return None
+    return check_zero_dynamics(worst_gravity_robot(problem), gains, problem.interval)
 
 
 def with_regions(analysis: Analysis) -> Analysis:

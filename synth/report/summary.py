@@ -24,6 +24,7 @@ from synth.analysis.box_certificate import BoxCertificate
 from synth.analysis.certificate import IntervalCertificate
 from synth.analysis.sampled_certificate import METHOD as SAMPLED_METHOD
 from synth.analysis.sampled_certificate import SampledCertificate
+from synth.problem.scope import scope_text
 from synth.report import sampled_data
 from synth.report.goals import goals_lines, goals_section_keys
 from synth.synthesis.result import SynthesisResult
@@ -119,6 +120,7 @@ def _box_lines(rec: dict[str, Any]) -> list[str]:
 
 _CERTIFICATE_LINES: dict[str, Callable[[dict[str, Any]], list[str]]] = {
     "exact-interval-lienard-chipart": _interval_lines,
+    "exact-interval-sturm": _interval_lines,
     "sos-box-lienard-chipart": _box_lines,
     SAMPLED_METHOD: sampled_data.certificate_lines,
 }
@@ -160,6 +162,9 @@ def analysis_record(analysis: Analysis, *, mode: str = "analyze",
         "tables": list(p.tables),
         "robot": {"M": r.M, "g": r.g, "l": r.l, "J1": r.J1, "J2": r.J2, "Mgl": r.Mgl},
         "stiffness": {"K_min": iv.K_min, "K_max": iv.K_max},
+        "loop_order": p.loop.order,
+        "loop": p.loop.model.name,
+        "holds_over": scope_text(p),
         "gains": {"f1": g.f1, "f2": g.f2, "k": g.k},
         "certified_decay_rate": analysis.certified_decay_rate,
         "robustly_stable": analysis.robustly_stable,
@@ -168,7 +173,7 @@ def analysis_record(analysis: Analysis, *, mode: str = "analyze",
         "relative_gap": analysis.relative_gap,
     }
     rec.update(_CERTIFICATE_KEYS[type(analysis.certificate)](analysis.certificate))
-    rec["zero_dynamics"] = {
+    rec["zero_dynamics"] = None if zd is None else {
         "eq20_f1_bound": zd.f1_bound,
         "eq20_f1_margin": zd.f1_margin,
         "eq20_f2_positive": zd.f2_positive,
@@ -222,6 +227,29 @@ def synthesis_record(result: SynthesisResult) -> dict[str, Any]:
     return rec
 
 
+def _bound_line(rec: dict[str, Any]) -> str:
+    if rec.get("upper_bound") is None:
+        return "  upper bound: no proven bound for this loop (no gap is given)"
+    if "sampled_data" in rec:
+        return ("  upper bound: none proven for the sampled loop (the continuous loop's foot-mode"
+                f" bound w(K_min) = {rec['upper_bound']:.10g} 1/s, for comparison only)")
+    what = "foot mode w at K_min" if rec.get("loop_order", 4) == 4 else "proven for this loop"
+    return (f"  upper bound ({what}): {rec['upper_bound']:.10g} 1/s;"
+            f" gap {rec['gap']:.6g} 1/s ({100 * rec['relative_gap']:.4g} %)")
+
+
+def _zero_dynamics_lines(zd: dict[str, Any] | None) -> list[str]:
+    if zd is None:
+        return ["  Eq. 20/30: the paper's zero dynamics (Eq. 19) are not this loop's (the sensor"
+                " low-pass changes them); the certificate above covers stability"]
+    return [
+        f"  Eq. 20: f1 > {zd['eq20_f1_bound']:.10g} and f2 > 0: {_yes(zd['eq20_holds'])}"
+        f" (f1 margin {zd['eq20_f1_margin']:.6g} N m/rad)",
+        f"  Eq. 30: zero dynamics unstable below K = {zd['eq30_K_boundary']:.10g} N m/rad:"
+        f" {_yes(zd['eq30_holds'])} (K_min margin {zd['eq30_K_margin']:.6g} N m/rad)",
+    ]
+
+
 def _yes(flag: bool) -> str:
     return "holds" if flag else "VIOLATED"
 
@@ -256,13 +284,11 @@ def format_record(rec: dict[str, Any]) -> str:
         f"    f2 = {g['f2']!r}  N m s/rad",
         f"    k  = {g['k']!r}  rad/(N m s^2)",
         f"  certified robust decay rate: {rate}",
+        *([f"    over {rec['holds_over']} (loop {rec['loop']}, order {rec['loop_order']})"]
+          if rec.get("loop_order", 4) != 4 or rec.get("holds_over", "").count(",") else []),
         *_CERTIFICATE_LINES.get(c["method"], lambda _r: [])(rec),
-        f"  upper bound (foot mode w at K_min): {rec['upper_bound']:.10g} 1/s;"
-        f" gap {rec['gap']:.6g} 1/s ({100 * rec['relative_gap']:.4g} %)",
-        f"  Eq. 20: f1 > {zd['eq20_f1_bound']:.10g} and f2 > 0: {_yes(zd['eq20_holds'])}"
-        f" (f1 margin {zd['eq20_f1_margin']:.6g} N m/rad)",
-        f"  Eq. 30: zero dynamics unstable below K = {zd['eq30_K_boundary']:.10g} N m/rad:"
-        f" {_yes(zd['eq30_holds'])} (K_min margin {zd['eq30_K_margin']:.6g} N m/rad)",
+        _bound_line(rec),
+        *_zero_dynamics_lines(zd),
         f"  certificate: {c['method']} over ({', '.join(c['parameters'])}), {c['arithmetic']}"
         " arithmetic, no sampling",
     ]

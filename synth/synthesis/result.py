@@ -83,7 +83,7 @@ class SynthesisResult:
         return self.analysis.gap
 
     @property
-    def zero_dynamics(self) -> ZeroDynamicsCheck:
+    def zero_dynamics(self) -> ZeroDynamicsCheck | None:
         """Eq. 20 and Eq. 30 for :attr:`gains`."""
         return self.analysis.zero_dynamics
 

@@ -1,20 +1,34 @@
-"""Time responses of the balance loop: pushes, tilts and torque steps, linear and nonlinear, and
-the largest push and tilt that keep the ZMP on the sole.
+"""Time responses of the loop that runs: pushes, tilts and torque steps, linear and nonlinear,
+continuous or sampled, with the actuator and sensor lags, and the largest push and tilt that keep
+the ZMP on the sole.
 
 Computing is kept apart from plotting: :func:`time_response` and :func:`foot_limits` return
 frozen results whose ``.plot()`` draws them (matplotlib is imported there only).
 
+Problem first
+-------------
+:func:`time_response` ``(problem, gains, K, ...)`` and :func:`foot_limits` ``(problem, gains)``
+simulate the loop the problem states: its robot (the nominal one, the box centre, with
+``[uncertainty]``), its ``[actuator]`` and ``[sensor]`` lags and its ``[implementation]`` (the
+sampled controller with its zero-order hold and computation delay). The part-level functions
+for experts take the loop first: :func:`loop_response` ``(loop, gains, K, ...,
+implementation=...)`` and :func:`loop_foot_limits` ``(loop, gains, interval, foot, ...)``.
+
 Models
 ------
 ``"linear"``: Eq. 14 with the corrected ``a2 = (Mgl - K)/J`` under ``u = -k (tau_bar + f1 theta
-+ f2 theta_dot)``, state ``[theta, theta_dot, tau_bar, tau_bar_dot]``, simulated with
-python-control (``initial_response``, or ``forced_response`` with a torque step).
++ f2 theta_dot)``, state ``[theta, theta_dot, tau_bar, tau_bar_dot]`` (then ``u`` with an
+actuator lag and ``tau_m`` with a sensor low-pass), simulated with python-control
+(``initial_response``, or ``forced_response`` with a torque step) for a continuous controller,
+and exactly between samples for a sampled one (:mod:`synth.model.held`).
 ``"nonlinear"``: Eq. 9-10 with ``sin(theta + phi)`` and the foot inertia J2
-(:mod:`synth.model.nonlinear`), integrated by scipy's ``solve_ivp`` (DOP853, rtol 1e-10).
+(:mod:`synth.model.nonlinear`), integrated by scipy's ``solve_ivp`` (DOP853, rtol 1e-10) for a
+continuous controller, and by exponential collocation between samples for a sampled one.
 
 Disturbances (:class:`Disturbance`): a push is an initial body rate ``theta_dot(0)`` (rad/s), a
 tilt an initial angle ``theta(0)`` (rad) released with the sole unloaded (``phi = phi_dot = 0``),
-a torque a step of external torque on the body from t = 0 (N m). Positive theta, positive ZMP
+a torque a step of external torque on the body from t = 0 (N m). The lags start at rest
+(``u = 0``, ``tau_m = 0``) and so does the hold (``u_{-1} = 0``). Positive theta, positive ZMP
 and "front" all point the same way, towards the toe.
 
 Metrics (:class:`ResponseMetrics`, definitions in :func:`response_metrics` and
@@ -25,23 +39,32 @@ towards the heel; the peak |theta_ddot| and |ankle torque|.
 
 from __future__ import annotations
 
+import itertools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from synth.errors import ParameterError, SolverError
+from synth.model.held import HeldLoop, expm_stack, state_scales, torque_column
+from synth.model.loop import Loop
 from synth.model.nonlinear import (
+    loop_nonlinear_torque,
+    loop_output_map,
     nonlinear_equilibrium,
     nonlinear_outputs,
     output_map,
+    simulate_loop_nonlinear,
     simulate_nonlinear,
     torque_input_matrix,
 )
 from synth.model.parameters import Gains, Robot, StiffnessInterval, as_real
 from synth.model.plant import closed_loop_matrix
 from synth.problem.foot import Foot
+from synth.problem.implementation import Implementation
+from synth.problem.problem import Problem
 
 if TYPE_CHECKING:
     import matplotlib.figure
@@ -57,7 +80,11 @@ __all__ = [
     "TimeResponse",
     "expm_stack",
     "foot_limits",
+    "lag_corners",
     "linear_states",
+    "loop_foot_limits",
+    "loop_response",
+    "problem_loop",
     "response_metrics",
     "time_response",
 ]
@@ -74,6 +101,7 @@ QUANTITIES: dict[str, tuple[str, str]] = {
     "zmp": ("ZMP p", "m"),
     "acceleration": ("theta_ddot = u", "rad/s^2"),
     "ankle_torque": ("ankle torque", "N m"),
+    "command": ("command u_cmd", "rad/s^2"),
 }
 """Quantities a :class:`TimeResponse` holds and plots: name -> (label, unit)."""
 
@@ -113,16 +141,23 @@ class Disturbance:
         """Whether nothing disturbs the robot (the response is identically zero)."""
         return self.push == 0.0 and self.tilt == 0.0 and self.torque == 0.0
 
-    def initial_state(self) -> np.ndarray:
-        """Initial state ``[theta, theta_dot, 0, 0]`` of either model (rad, rad/s).
+    def initial_state(self, order: int = 4) -> np.ndarray:
+        """Initial state ``[theta, theta_dot, 0, 0, ...]`` of either model (rad, rad/s).
+
+        Parameters
+        ----------
+        order : int, optional
+            Number of states of the loop (4, or 5 and 6 with lags: they start at rest).
 
         Returns
         -------
         numpy.ndarray
-            Shape (4,). Both ``[tau_bar, tau_bar_dot]`` (linear) and ``[phi, phi_dot]``
-            (nonlinear) start at zero.
+            Shape (order,). Both ``[tau_bar, tau_bar_dot]`` (linear) and ``[phi, phi_dot]``
+            (nonlinear) start at zero, and so do the lag states ``u`` and ``tau_m``.
         """
-        return np.array([self.tilt, self.push, 0.0, 0.0])
+        x = np.zeros(order)
+        x[0], x[1] = self.tilt, self.push
+        return x
 
     def scaled(self, factor: float) -> Disturbance:
         """The same disturbance times ``factor``.
@@ -292,13 +327,29 @@ class TimeResponse:
     phi : numpy.ndarray
         Foot rotation on the sole, rad.
     zmp : numpy.ndarray
-        Measured ZMP ``p = -tau_bar/(M g)``, m, positive towards the toe.
+        ZMP ``p = -tau_bar/(M g)`` from the ground reaction torque, m, positive towards the toe
+        (with a sensor low-pass the controller sees its filtered value, not this one).
     acceleration : numpy.ndarray
-        ``u = theta_ddot``, rad/s^2.
+        ``theta_ddot``, rad/s^2 (the lagged acceleration with an actuator lag).
     ankle_torque : numpy.ndarray
         Ankle torque ``tau = -J2 phi_ddot - K phi``, N m.
     metrics : ResponseMetrics
         Settling time, overshoot and peaks.
+    command : numpy.ndarray, optional
+        Commanded acceleration ``u_cmd``, rad/s^2 (held between samples by a sampled
+        controller); default: ``acceleration`` (a continuous loop without actuator lag).
+    loop : Loop, optional
+        The loop simulated (its lags); default: the paper's loop of ``robot``.
+    implementation : Implementation, optional
+        Period, delay and hold of a sampled controller; None for a continuous one.
+    decay_rate : float, optional
+        Decay rate of the simulated loop at K, 1/s (``-max Re s``, or ``-ln(rho)/T`` of the
+        period map for a sampled loop; floating point, not a certificate; negative when
+        unstable).
+    hold_t : numpy.ndarray, optional
+        Sampled loop: times at which the held command changes, s (0 first).
+    hold_u : numpy.ndarray, optional
+        Sampled loop: the command held from each of ``hold_t`` on, rad/s^2.
     """
 
     robot: Robot
@@ -313,12 +364,55 @@ class TimeResponse:
     acceleration: np.ndarray
     ankle_torque: np.ndarray
     metrics: ResponseMetrics
+    command: np.ndarray | None = None
+    loop: Loop | None = None
+    implementation: Implementation | None = None
+    decay_rate: float = math.nan
+    hold_t: np.ndarray | None = None
+    hold_u: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.model not in MODELS:
             raise ParameterError(f"model must be one of {MODELS}, got {self.model!r}.")
+        if self.command is None:
+            object.__setattr__(self, "command", self.acceleration)
+        if self.loop is None:
+            object.__setattr__(self, "loop", Loop.compliant_sole(self.robot))
         for name in ("t", *QUANTITIES):
             object.__setattr__(self, name, _readonly(getattr(self, name)))
+        if (self.hold_t is None) != (self.hold_u is None):
+            raise ParameterError("hold_t and hold_u go together (a sampled loop's hold).")
+        if self.hold_t is not None:
+            object.__setattr__(self, "hold_t", _readonly(self.hold_t))
+            object.__setattr__(self, "hold_u", _readonly(self.hold_u))
+
+    @property
+    def sampled(self) -> bool:
+        """Whether a sampled controller (zero-order hold) was simulated."""
+        return self.implementation is not None
+
+    @property
+    def lags(self) -> dict[str, float]:
+        """Lag time constants of the simulated loop, s: ``{"ta": ..., "ts": ...}`` (those
+        present)."""
+        out = {}
+        for name, value in (("ta", self.loop.actuator_time_constant),
+                            ("ts", self.loop.sensor_time_constant)):
+            if value is not None:
+                out[name] = value
+        return out
+
+    @property
+    def holds_over(self) -> str:
+        """What the run simulates beyond the paper's loop, in words.
+
+        Returns
+        -------
+        str
+            For example ``"sampled T = 5 ms, delay = 5 ms, zoh; actuator lag 20 ms"`` or
+            ``"continuous controller"``.
+        """
+        return _over_text(self.implementation, self.lags)
 
     def columns(self) -> dict[str, np.ndarray]:
         """Time and every quantity, for a table.
@@ -331,22 +425,32 @@ class TimeResponse:
         return {"t": self.t, **{name: getattr(self, name) for name in QUANTITIES}}
 
     def summary(self) -> dict[str, Any]:
-        """Plain record of the run: K, model, the disturbance and every metric.
+        """Plain record of the run: K, model, the disturbance, what it holds over and every
+        metric.
 
         Returns
         -------
         dict
-            Keys ``K, model, push, tilt, torque`` and the fields of :class:`ResponseMetrics`
-            (floats; a settling time that was not reached is ``inf``).
+            Keys ``K, model, push, tilt, torque``, the fields of :class:`ResponseMetrics`
+            (floats; a settling time that was not reached is ``inf``), then ``period`` and
+            ``delay`` (s, None for a continuous controller), ``ta`` and ``ts`` (s, None without
+            that lag), ``decay_rate`` (1/s) and ``holds_over`` (text).
         """
         d = self.disturbance
+        imp = self.implementation
+        lags = self.lags
         return {"K": self.K, "model": self.model, "push": d.push, "tilt": d.tilt,
-                "torque": d.torque, **self.metrics.as_dict()}
+                "torque": d.torque, **self.metrics.as_dict(),
+                "period": None if imp is None else imp.period,
+                "delay": None if imp is None else imp.delay,
+                "ta": lags.get("ta"), "ts": lags.get("ts"),
+                "decay_rate": float(self.decay_rate), "holds_over": self.holds_over}
 
     @property
     def label(self) -> str:
-        """Short legend label: model and stiffness."""
-        return f"{self.model}, K = {self.K:g} N m/rad"
+        """Short legend label: model, stiffness and the lags."""
+        extra = "".join(f", {n} = {1e3 * v:.4g} ms" for n, v in self.lags.items())
+        return f"{self.model}, K = {self.K:g} N m/rad{extra}"
 
     def plot(self, *, ax: Any = None, quantities: tuple[str, ...] = ("theta", "zmp"),
              label: str | None = None, foot: Foot | None = None,
@@ -360,7 +464,8 @@ class TimeResponse:
             Where to draw (one per quantity), for example to overlay several responses;
             a new figure by default.
         quantities : tuple of str, optional
-            Names from :data:`QUANTITIES` (default theta and the ZMP).
+            Names from :data:`QUANTITIES` (default theta and the ZMP); ``"command"`` of a
+            sampled run is drawn as the hold's staircase.
         label : str, optional
             Legend label; :attr:`label` by default.
         foot : Foot, optional
@@ -396,8 +501,15 @@ class TimeResponse:
             fig = axes[0].figure
         style = linestyle or ("-" if self.model == "linear" else "--")
         for a, q in zip(axes, quantities, strict=True):
-            a.plot(self.t, getattr(self, q), linestyle=style, color=color,
-                   label=label or self.label)
+            if q == "command" and self.hold_t is not None:
+                # the hold, exactly: a staircase from each switch to the next
+                keep = self.hold_t <= self.t[-1]
+                a.step(np.append(self.hold_t[keep], self.t[-1]),
+                       np.append(self.hold_u[keep], self.hold_u[keep][-1]), where="post",
+                       linestyle=style, color=color, label=label or self.label)
+            else:
+                a.plot(self.t, getattr(self, q), linestyle=style, color=color,
+                       label=label or self.label)
             name, unit = QUANTITIES[q]
             a.set_ylabel(f"{name} [{unit}]")
             a.grid(True, alpha=0.3)
@@ -412,15 +524,127 @@ class TimeResponse:
         return fig
 
 
-def _check(robot: Robot, gains: Gains, K: object) -> float:
-    if not isinstance(robot, Robot):
-        raise ParameterError(f"robot must be a Robot, got {type(robot).__name__}.")
+def _over_text(implementation: Implementation | None, lags: Mapping[str, float]) -> str:
+    """What a run or a limit holds over beyond the paper's loop, in words."""
+    parts = ["continuous controller" if implementation is None
+             else f"sampled {implementation.describe()}"]
+    names = {"ta": "actuator lag", "ts": "sensor low-pass"}
+    parts += [f"{names[n]} {1e3 * v:.6g} ms" for n, v in lags.items()]
+    return "; ".join(parts)
+
+
+def _check_gains(gains: Gains, K: object) -> float:
     if not isinstance(gains, Gains):
         raise ParameterError(f"gains must be Gains, got {type(gains).__name__}.")
     K = as_real("K", K)
     if K <= 0.0:
         raise ParameterError(f"K must be a positive stiffness (N m/rad), got {K!r}.")
     return K
+
+
+def _check(robot: Robot, gains: Gains, K: object) -> float:
+    if not isinstance(robot, Robot):
+        raise ParameterError(f"robot must be a Robot, got {type(robot).__name__}.")
+    return _check_gains(gains, K)
+
+
+def _check_loop(loop: object, function: str) -> Loop:
+    if isinstance(loop, Loop):
+        loop.robot  # noqa: B018 -- a compliant-sole loop, or a clear error
+        return loop
+    if isinstance(loop, Robot):
+        raise ParameterError(
+            f"{function} takes the loop first, got a Robot. Use "
+            f"{function}(Loop.compliant_sole(robot), ...) (synth.model.loop.Loop), or the "
+            "problem-level function with a Problem.")
+    raise ParameterError(f"{function} takes a synth.model.loop.Loop first, got "
+                         f"{type(loop).__name__}.")
+
+
+def _check_implementation(implementation: object) -> Implementation | None:
+    if implementation is None or isinstance(implementation, Implementation):
+        return implementation
+    raise ParameterError(
+        "implementation must be a synth.problem.implementation.Implementation (period, delay, "
+        f"hold) or None for a continuous controller, got {type(implementation).__name__}.")
+
+
+def problem_loop(problem: Problem, lags: Mapping[str, float] | None = None, *,
+                 function: str = "time_response") -> Loop:
+    """The loop a problem states, with chosen values for lags stated as intervals.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (its robot: the nominal one with ``[uncertainty]``).
+    lags : mapping, optional
+        Time constants, s, for ``"ta"`` (``[actuator]``) and ``"ts"`` (``[sensor]``), each
+        inside the interval the problem states; a lag not given takes its value, or the
+        middle of its interval.
+    function : str, optional
+        Name of the calling function, for messages.
+
+    Returns
+    -------
+    Loop
+        Order 4, 5 or 6.
+
+    Raises
+    ------
+    ParameterError
+        For a Robot in place of the problem, a lag the problem does not state, or a value
+        outside its interval.
+    """
+    if isinstance(problem, Robot):
+        raise ParameterError(
+            f"{function} takes the problem first: {function}(problem, gains, ...), got a "
+            f"Robot. Build one with synth.Problem(robot, StiffnessInterval(K_min, K_max)), or "
+            f"call the loop-level loop_{'response' if function == 'time_response' else function}"
+            "(Loop.compliant_sole(robot), ...) of synth.analysis.time_response.")
+    if not isinstance(problem, Problem):
+        raise ParameterError(f"{function} takes a Problem first, got {type(problem).__name__}.")
+    given = dict(lags or {})
+    stated = {lag.parameter: lag for lag in (problem.actuator, problem.sensor) if lag is not None}
+    unknown = sorted(set(given) - set(stated))
+    if unknown:
+        tables = {"ta": "[actuator]", "ts": "[sensor]"}
+        raise ParameterError(
+            f"lags: {unknown[0]!r} is not a lag of {problem.name} (it states "
+            f"{', '.join(tables[p] for p in stated) or 'no lag table'}); give only "
+            f"{', '.join(repr(p) for p in stated) or 'no lags'}.")
+    values: dict[str, float | None] = {"ta": None, "ts": None}
+    for name, lag in stated.items():
+        lo, hi = lag.range
+        v = as_real(f"lags[{name!r}]", given[name]) if name in given else lag.nominal
+        if not lo * (1 - 1e-12) <= v <= hi * (1 + 1e-12):
+            raise ParameterError(
+                f"lags[{name!r}] = {v!r} s lies outside the [{lag.table}] time constant "
+                f"[{lo!r}, {hi!r}] s of {problem.name}.")
+        values[name] = v
+    return Loop.compliant_sole(problem.robot, actuator=values["ta"], sensor=values["ts"])
+
+
+def lag_corners(problem: Problem) -> tuple[dict[str, float], ...]:
+    """The lag settings a problem's time responses are run at: both ends of every lag stated as
+    an interval (all combinations), or one empty setting.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+
+    Returns
+    -------
+    tuple of dict
+        ``{"ta": s, "ts": s}`` settings for :func:`time_response`'s ``lags`` (``({},)`` when no
+        lag is an interval).
+    """
+    if not isinstance(problem, Problem):
+        raise ParameterError(f"lag_corners takes a Problem, got {type(problem).__name__}.")
+    ranges = problem.lag_ranges
+    names = sorted(ranges)
+    return tuple(dict(zip(names, combo, strict=True))
+                 for combo in itertools.product(*(ranges[n] for n in names)))
 
 
 def _linear_final_state(robot: Robot, gains: Gains, K: float, torque: float) -> np.ndarray:
@@ -434,38 +658,14 @@ def _linear_final_state(robot: Robot, gains: Gains, K: float, torque: float) -> 
         return np.full(4, math.nan)
 
 
-def expm_stack(M: np.ndarray) -> np.ndarray:
-    """Matrix exponentials of a stack of small matrices by scaling and squaring of a Taylor
-    polynomial, in plain numpy (no LAPACK call, so no thread start-up per matrix).
-
-    Each matrix is divided by ``2^s`` with ``s`` the least integer making its 1-norm at most
-    1/4, the exponential of that is summed to degree 16 (truncation below 1e-24 of the norm),
-    and the result squared ``s`` times.
-
-    Parameters
-    ----------
-    M : numpy.ndarray
-        Shape (..., n, n).
-
-    Returns
-    -------
-    numpy.ndarray
-        ``expm(M)``, same shape.
-    """
-    M = np.asarray(M, dtype=float)
-    norms = np.abs(M).sum(axis=-2).max(axis=-1)
-    with np.errstate(divide="ignore"):
-        s = np.ceil(np.log2(np.maximum(norms, 1e-300) / 0.25))
-    s = np.clip(s, 0, 1000).astype(int)
-    X = M / np.ldexp(1.0, s)[..., None, None]
-    eye = np.broadcast_to(np.eye(M.shape[-1]), M.shape)
-    E = eye + X / 16.0
-    for k in range(15, 0, -1):
-        E = eye + (X @ E) / k
-    for j in range(int(s.max(initial=0))):
-        more = s > j
-        E = np.where(more[..., None, None], E @ E, E)
-    return E
+def _loop_final_theta(loop: Loop, gains: Gains, K: float, torque: float) -> float:
+    if torque == 0.0:
+        return 0.0
+    try:
+        x = -np.linalg.solve(loop.state_matrix(gains, K), torque_column(loop, K) * torque)
+    except np.linalg.LinAlgError:
+        return math.nan
+    return float(x[0])
 
 
 def _scaled(robot_K: np.ndarray) -> np.ndarray:
@@ -476,19 +676,19 @@ def _scaled(robot_K: np.ndarray) -> np.ndarray:
     return np.stack([np.ones_like(K), np.ones_like(K), K, K], axis=-1)
 
 
-def linear_states(robot: Robot, gains: Gains, K: float, disturbance: Disturbance,
+def linear_states(loop: Loop, gains: Gains, K: float, disturbance: Disturbance,
                   t: np.ndarray) -> np.ndarray:
-    """Linear closed-loop states by the matrix exponential at each time (no time stepping).
+    """Linear closed-loop states (continuous controller) by the matrix exponential at each time.
 
     ``[x(t); 1] = expm(t [[A, E d], [0, 0]]) [x0; 1]``, evaluated for each t separately
-    (:func:`expm_stack`, in the scaled states of ``diag(1, 1, K, K)``); an independent check of
-    the python-control path of :func:`time_response`, and the evaluator of a response between
-    samples.
+    (:func:`expm_stack`, in the scaled states of :func:`synth.model.held.state_scales`); an
+    independent check of the python-control path of :func:`loop_response`, and the evaluator
+    of a response between samples.
 
     Parameters
     ----------
-    robot : Robot
-        Robot parameters.
+    loop : Loop
+        The loop (its robot and lags).
     gains : Gains
         Controller gains.
     K : float
@@ -501,21 +701,30 @@ def linear_states(robot: Robot, gains: Gains, K: float, disturbance: Disturbance
     Returns
     -------
     numpy.ndarray
-        Shape (4, len(t)): ``theta, theta_dot, tau_bar, tau_bar_dot``.
+        Shape (order, len(t)): ``theta, theta_dot, tau_bar, tau_bar_dot`` (then ``u``,
+        ``tau_m``).
     """
+    loop = _check_loop(loop, "linear_states")
     t = np.atleast_1d(np.asarray(t, dtype=float))
-    d = np.append(_scaled(K), 1.0)
-    aug = np.zeros((5, 5))
-    aug[:4, :4] = closed_loop_matrix(robot, gains, K)
-    aug[:4, 4] = torque_input_matrix(robot, K)[:, 0] * disturbance.torque
+    n = loop.order
+    aug = np.zeros((n + 1, n + 1))
+    if loop.quartic:
+        robot = loop.robot
+        d = np.append(_scaled(K), 1.0)
+        aug[:4, :4] = closed_loop_matrix(robot, gains, K)
+        aug[:4, 4] = torque_input_matrix(robot, K)[:, 0] * disturbance.torque
+    else:
+        d = np.append(state_scales(loop, K), 1.0)
+        aug[:n, :n] = loop.state_matrix(gains, K)
+        aug[:n, n] = torque_column(loop, K) * disturbance.torque
     aug = aug * d[None, :] / d[:, None]
-    z0 = np.append(disturbance.initial_state(), 1.0) / d
-    return ((expm_stack(t[:, None, None] * aug) @ z0) * d)[:, :4].T
+    z0 = np.append(disturbance.initial_state(n), 1.0) / d
+    return ((expm_stack(t[:, None, None] * aug) @ z0) * d)[:, :n].T
 
 
 def _linear(robot: Robot, gains: Gains, K: float, disturbance: Disturbance,
             t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Outputs (5, n) and states (4, n) of the linear loop by python-control."""
+    """Outputs (5, n) and states (4, n) of the paper's linear loop by python-control."""
     import control
 
     A = closed_loop_matrix(robot, gains, K)
@@ -532,27 +741,85 @@ def _linear(robot: Robot, gains: Gains, K: float, disturbance: Disturbance,
     return y, x
 
 
-def time_response(robot: Robot, gains: Gains, K: float, *, disturbance: Disturbance,
-                  model: str = "linear", duration: float = 10.0,
-                  samples: int = 2001) -> TimeResponse:
-    """Simulate the balance loop after a disturbance at one stiffness.
+def _loop_outputs(loop: Loop, gains: Gains, K: float, x: np.ndarray, u_cmd: np.ndarray,
+                  torque: np.ndarray) -> dict[str, np.ndarray]:
+    """The quantities from states, command and body torque (external plus nonlinear)."""
+    Cx, Du, Dd = loop_output_map(loop, gains, K)
+    y = Cx @ x + Du[:, None] * u_cmd[None, :] + Dd[:, None] * torque[None, :]
+    return dict(zip(("theta", "phi", "zmp", "acceleration", "ankle_torque", "command"), y,
+                    strict=True))
+
+
+def _linear_loop(loop: Loop, gains: Gains, K: float, disturbance: Disturbance,
+                 t: np.ndarray) -> dict[str, np.ndarray]:
+    """Quantities of a linear loop with lags (continuous controller) by python-control."""
+    import control
+
+    A = loop.state_matrix(gains, K)
+    E = torque_column(loop, K)
+    Cx, Du, Dd = loop_output_map(loop, gains, K)
+    C = loop.output_matrix(gains)[0]
+    sys = control.ss(A, E[:, None], Cx - gains.k * np.outer(Du, C), Dd[:, None])
+    x0 = disturbance.initial_state(loop.order)
+    if disturbance.torque == 0.0:
+        resp = control.initial_response(sys, T=t, X0=x0)
+    else:
+        resp = control.forced_response(sys, T=t, U=np.full(t.size, disturbance.torque), X0=x0)
+    y = np.asarray(resp.outputs, dtype=float).reshape(6, t.size)
+    return dict(zip(("theta", "phi", "zmp", "acceleration", "ankle_torque", "command"), y,
+                    strict=True))
+
+
+def _nonlinear_loop(loop: Loop, gains: Gains, K: float, disturbance: Disturbance,
+                    t: np.ndarray, duration: float, samples: int) -> dict[str, np.ndarray]:
+    """Quantities of the nonlinear loop with lags (continuous controller), DOP853."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        x = linear_states(loop, gains, K, disturbance,
+                          np.linspace(0.0, duration, min(samples, 401)))
+    scale = np.max(np.abs(x), axis=1)
+    floor = 1e-12 * float(np.max(scale)) if np.all(np.isfinite(scale)) else 1.0
+    scale = np.where(np.isfinite(scale) & (scale > floor), scale, max(floor, 1e-300))
+    states = simulate_loop_nonlinear(loop, gains, K, disturbance.initial_state(loop.order), t,
+                                     torque=disturbance.torque, scale=scale)
+    u_cmd = -gains.k * (loop.output_matrix(gains)[0] @ states)
+    r = loop_nonlinear_torque(loop, K, states)
+    return _loop_outputs(loop, gains, K, states, u_cmd, disturbance.torque + r)
+
+
+def _default_samples(duration: float, implementation: Implementation | None) -> int:
+    """2001; for a sampled loop at least four samples per period, so that the hold shows."""
+    if implementation is None:
+        return 2001
+    per = math.ceil(duration / implementation.period - 1e-9)
+    return int(min(max(2001, 4 * per + 1), _MAX_SAMPLES))
+
+
+def loop_response(loop: Loop, gains: Gains, K: float, *, disturbance: Disturbance,
+                  model: str = "linear", implementation: Implementation | None = None,
+                  duration: float = 10.0, samples: int | None = None) -> TimeResponse:
+    """Simulate a loop after a disturbance at one stiffness (the part-level expert function).
 
     Parameters
     ----------
-    robot : Robot
-        Robot parameters.
+    loop : Loop
+        The loop: a robot and its lags (:meth:`synth.model.loop.Loop.compliant_sole`).
     gains : Gains
-        Controller gains ``u = -k (tau_bar + f1 theta + f2 theta_dot)``.
+        Controller gains ``u = -k (tau_bar + f1 theta + f2 theta_dot)`` (``tau_m`` in place of
+        ``tau_bar`` with a sensor low-pass).
     K : float
         Sole stiffness, N m/rad (any positive value, inside the design interval or not).
     disturbance : Disturbance
         Push (rad/s), tilt (rad) and torque step (N m).
     model : str, optional
-        ``"linear"`` (Eq. 14, python-control) or ``"nonlinear"`` (Eq. 9-10, ``solve_ivp``).
+        ``"linear"`` (Eq. 14) or ``"nonlinear"`` (Eq. 9-10).
+    implementation : Implementation, optional
+        A sampled controller (period, delay, zero-order hold); None (default) for a continuous
+        one.
     duration : float, optional
         Simulated time, s (default 10).
     samples : int, optional
-        Number of equally spaced samples from 0 to ``duration`` (default 2001).
+        Number of equally spaced samples from 0 to ``duration``; default 2001, and for a
+        sampled controller at least four per control period.
 
     Returns
     -------
@@ -562,12 +829,15 @@ def time_response(robot: Robot, gains: Gains, K: float, *, disturbance: Disturba
     Raises
     ------
     ParameterError
-        For a bad robot, gains, K, model, duration or sample count.
+        For a bad loop, gains, K, model, implementation, duration or sample count.
     SolverError
         If the nonlinear integration fails or a response is not finite (for example gains
         that leave the loop unstable, over a long run).
     """
-    K = _check(robot, gains, K)
+    loop = _check_loop(loop, "loop_response")
+    K = _check_gains(gains, K)
+    implementation = _check_implementation(implementation)
+    robot = loop.robot
     if not isinstance(disturbance, Disturbance):
         raise ParameterError(
             f"disturbance must be a Disturbance, got {type(disturbance).__name__}. "
@@ -578,21 +848,52 @@ def time_response(robot: Robot, gains: Gains, K: float, *, disturbance: Disturba
     duration = as_real("duration", duration)
     if not 0.0 < duration <= 1e4:
         raise ParameterError(f"duration must be in (0, 1e4] s, got {duration!r}.")
+    if samples is None:
+        samples = _default_samples(duration, implementation)
     samples = _nonnegative_int("samples", samples, 2, _MAX_SAMPLES)
     t = np.linspace(0.0, duration, samples)
+    hold_t = hold_u = None
+    held = None
+    if implementation is not None:
+        held = HeldLoop.of(loop, gains, K, implementation.period, implementation.delay)
+        decay = held.decay_rate()
+    elif loop.quartic:
+        decay = float(-np.linalg.eigvals(closed_loop_matrix(robot, gains, K)).real.max())
+    else:
+        decay = float(-np.linalg.eigvals(loop.state_matrix(gains, K)).real.max())
     if disturbance.is_zero:
         zeros = np.zeros(samples)
         out = dict.fromkeys(QUANTITIES, zeros)
         theta_final = 0.0
+        if held is not None:
+            hold_t, hold_u = np.zeros(1), np.zeros(1)
     else:
-        if model == "linear":
+        if held is not None:
+            run = held.simulate(disturbance.initial_state(loop.order), duration,
+                                torque=disturbance.torque, nonlinear=model == "nonlinear")
+            z, r = run.at(t)
+            n = loop.order
+            out = _loop_outputs(loop, gains, K, z[:n], z[n], disturbance.torque + r)
+            hold_t, hold_u = run.hold_t, run.hold_u
+            theta_final = (_loop_final_theta(loop, gains, K, disturbance.torque)
+                           if model == "linear" else
+                           nonlinear_equilibrium(robot, gains, K, torque=disturbance.torque)[0])
+        elif not loop.quartic:
+            if model == "linear":
+                out = _linear_loop(loop, gains, K, disturbance, t)
+                theta_final = _loop_final_theta(loop, gains, K, disturbance.torque)
+            else:
+                out = _nonlinear_loop(loop, gains, K, disturbance, t, duration, samples)
+                theta_final = nonlinear_equilibrium(robot, gains, K,
+                                                    torque=disturbance.torque)[0]
+        elif model == "linear":
             y, _ = _linear(robot, gains, K, disturbance, t)
-            out = dict(zip(QUANTITIES, y, strict=True))
+            out = dict(zip(tuple(QUANTITIES)[:5], y, strict=True))
             theta_final = float(_linear_final_state(robot, gains, K, disturbance.torque)[0])
         else:
             # state scales for the tolerances: the linear response's peaks on a coarse grid
             with np.errstate(over="ignore", invalid="ignore"):
-                x = linear_states(robot, gains, K, disturbance,
+                x = linear_states(loop, gains, K, disturbance,
                                   np.linspace(0.0, duration, min(samples, 401)))
             peaks = np.max(np.abs(x), axis=1)
             scale = np.array([peaks[0], peaks[1], peaks[2] / K, peaks[3] / K])
@@ -612,7 +913,58 @@ def time_response(robot: Robot, gains: Gains, K: float, *, disturbance: Disturba
     metrics = response_metrics(t, out["theta"], out["zmp"], out["acceleration"],
                                theta_final=theta_final, ankle_torque=out["ankle_torque"])
     return TimeResponse(robot=robot, gains=gains, K=K, model=model, disturbance=disturbance,
-                        t=t, metrics=metrics, **out)
+                        t=t, metrics=metrics, loop=loop, implementation=implementation,
+                        decay_rate=decay, hold_t=hold_t, hold_u=hold_u, **out)
+
+
+def time_response(problem: Problem, gains: Gains, K: float, *, disturbance: Disturbance,
+                  model: str = "linear", duration: float = 10.0, samples: int | None = None,
+                  lags: Mapping[str, float] | None = None) -> TimeResponse:
+    """Simulate the loop a problem states after a disturbance at one stiffness.
+
+    The loop that runs: the problem's robot (the nominal one, the box centre, with
+    ``[uncertainty]``: the box is not simulated), its ``[actuator]`` and ``[sensor]`` lags, and
+    with ``[implementation]`` the sampled controller with its zero-order hold and computation
+    delay, exactly between samples (docs/time_response.md).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (a Robot here is an error: see :func:`loop_response`).
+    gains : Gains
+        Controller gains ``u = -k (tau_bar + f1 theta + f2 theta_dot)``.
+    K : float
+        Sole stiffness, N m/rad (any positive value, inside the design interval or not).
+    disturbance : Disturbance
+        Push (rad/s), tilt (rad) and torque step (N m).
+    model : str, optional
+        ``"linear"`` (Eq. 14) or ``"nonlinear"`` (Eq. 9-10).
+    duration : float, optional
+        Simulated time, s (default 10).
+    samples : int, optional
+        Number of equally spaced samples from 0 to ``duration``; default 2001, and for a
+        sampled controller at least four per control period.
+    lags : mapping, optional
+        Time constants for lags stated as intervals, s (``{"ta": 0.01}``); by default the
+        middle of each interval (:func:`lag_corners` gives both ends).
+
+    Returns
+    -------
+    TimeResponse
+        Trajectories and metrics, with what they hold over (:attr:`TimeResponse.holds_over`).
+
+    Raises
+    ------
+    ParameterError
+        For a Robot in place of the problem, bad gains, K, model, lags, duration or sample
+        count.
+    SolverError
+        If the nonlinear integration fails or a response is not finite.
+    """
+    loop = problem_loop(problem, lags, function="time_response")
+    return loop_response(loop, gains, K, disturbance=disturbance, model=model,
+                         implementation=problem.implementation, duration=duration,
+                         samples=samples)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -651,6 +1003,8 @@ class EdgeLimit:
         The nonlinear model's peak ZMP towards the heel at (limit, K), m.
     nonlinear_limit : float, optional
         The nonlinear model's own limit at the same K (secant iteration), rad/s or rad.
+    lags : tuple of (str, float), optional
+        The lag time constants (s) at which it is reached, for lags stated as intervals.
     """
 
     kind: str
@@ -663,6 +1017,7 @@ class EdgeLimit:
     nonlinear_front: float | None = None
     nonlinear_back: float | None = None
     nonlinear_limit: float | None = None
+    lags: tuple[tuple[str, float], ...] = ()
 
     def nonlinear_usage(self, foot: Foot) -> float | None:
         """Largest fraction of the sole the nonlinear ZMP uses at the linear limit.
@@ -722,6 +1077,10 @@ class FootLimits:
     scan_step : float
         Largest relative change of a scanned limit between neighbouring K (the scan's
         resolution).
+    implementation : Implementation, optional
+        The sampled controller the limits are computed for (None: continuous).
+    over : str, optional
+        What the limits hold over beyond K and the foot (controller, lags, robot), in words.
     """
 
     robot: Robot
@@ -739,6 +1098,8 @@ class FootLimits:
     scan_tilt: np.ndarray = field(default_factory=lambda: np.zeros(0))
     horizon: float = math.nan
     scan_step: float = math.nan
+    implementation: Implementation | None = None
+    over: str = ""
 
     def __post_init__(self) -> None:
         for name in ("scan_K", "scan_push", "scan_tilt"):
@@ -751,20 +1112,26 @@ class FootLimits:
         -------
         dict
             Keys ``max_push`` (rad/s), ``max_push_K``, ``max_tilt`` (rad), ``max_tilt_K``
-            (N m/rad), ``foot``, ``method``, ``horizon``, ``scan_points``, ``scan_step`` and
-            ``limits`` (one dict per :class:`EdgeLimit`, with ``nonlinear_usage``).
+            (N m/rad), ``foot``, ``method``, ``horizon``, ``scan_points``, ``scan_step``,
+            ``period`` and ``delay`` (s, None for a continuous controller), ``holds_over`` and
+            ``limits`` (one dict per :class:`EdgeLimit`, with ``lags`` and ``nonlinear_usage``).
         """
         limits = []
         for e in self.limits:
             rec = {name: getattr(e, name) for name in e.__slots__}
+            rec["lags"] = dict(e.lags)
             rec["nonlinear_usage"] = e.nonlinear_usage(self.foot)
             limits.append(rec)
+        imp = self.implementation
         return {
             "max_push": self.max_push, "max_push_K": self.max_push_K,
             "max_tilt": self.max_tilt, "max_tilt_K": self.max_tilt_K,
             "foot": {"heel": self.foot.heel, "toe": self.foot.toe},
             "method": self.method, "horizon": self.horizon,
             "scan_points": int(self.scan_K.size), "scan_step": self.scan_step,
+            "period": None if imp is None else imp.period,
+            "delay": None if imp is None else imp.delay,
+            "holds_over": self.over,
             "limits": limits,
         }
 
@@ -801,7 +1168,7 @@ class FootLimits:
         import matplotlib.pyplot as plt
 
         if ax is None:
-            fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.4))
+            fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.4), layout="constrained")
         else:
             axes = list(np.atleast_1d(np.asarray(ax, dtype=object)).ravel())
             if len(axes) != 2:
@@ -819,8 +1186,8 @@ class FootLimits:
             a.set_ylabel(f"largest {kind} [{_UNIT[kind]}]")
             a.grid(True, which="both", alpha=0.3)
             a.legend(fontsize=7)
-        fig.suptitle(f"ZMP kept within heel {self.foot.heel:g} m / toe {self.foot.toe:g} m",
-                     fontsize=9)
+        fig.suptitle(f"ZMP kept within heel {self.foot.heel:g} m / toe {self.foot.toe:g} m"
+                     + (f"\n{self.over}" if self.over else ""), fontsize=9)
         return fig
 
 
@@ -855,20 +1222,28 @@ def _parabolic_peaks(y: np.ndarray) -> np.ndarray:
 
 
 class _Scanner:
-    """Unit push and unit tilt ZMP responses of the linear loop at many K at once."""
+    """Unit push and unit tilt ZMP responses of the linear loop (continuous controller) at many
+    K at once."""
 
-    def __init__(self, robot: Robot, gains: Gains, horizon: float, dt: float) -> None:
-        self.robot, self.gains = robot, gains
+    def __init__(self, loop: Loop, gains: Gains, horizon: float, dt: float) -> None:
+        self.loop, self.gains = loop, gains
+        self.robot = loop.robot
         self.n = math.ceil(horizon / dt) + 1
         self.dt = horizon / (self.n - 1)
         self.cache: dict[float, np.ndarray] = {}
 
     def zmp(self, Ks: np.ndarray) -> np.ndarray:
         """ZMP samples, shape (n, len(Ks), 2): unit push (column 0), unit tilt (column 1)."""
-        d = _scaled(Ks)
-        A = np.stack([closed_loop_matrix(self.robot, self.gains, float(K)) for K in Ks])
+        loop = self.loop
+        if loop.quartic:
+            d = _scaled(Ks)
+            A = np.stack([closed_loop_matrix(self.robot, self.gains, float(K)) for K in Ks])
+        else:
+            d = np.stack([state_scales(loop, float(K)) for K in Ks])
+            A = np.stack([loop.state_matrix(self.gains, float(K)) for K in Ks])
         step = expm_stack(A * self.dt * d[:, None, :] / d[:, :, None])
-        Z = np.zeros((len(Ks), 4, 2))
+        n = loop.order
+        Z = np.zeros((len(Ks), n, 2))
         Z[:, 1, 0] = 1.0
         Z[:, 0, 1] = 1.0
         if len(Ks) * self.n <= 1_000_000:
@@ -897,9 +1272,19 @@ class _Scanner:
             out[:, 2 * c + 1] = np.maximum(_parabolic_peaks(-p[:, :, c]), 0.0)
         return out
 
+    def zmp_at(self, K: float, dist: Disturbance) -> Any:
+        """``f(t) -> ZMP`` of the exact solution at one K (for the refinement in time)."""
+        mg = self.robot.M * self.robot.g
+
+        def f(s: float) -> float:
+            x = linear_states(self.loop, self.gains, K, dist, np.array([s]))
+            return -float(x[2, 0]) / mg
+
+        return f
+
     def exact_peaks(self, K: float) -> np.ndarray:
-        """Like :meth:`peaks` at one K, each peak refined between samples with the exact
-        matrix-exponential solution (bounded Brent search in t)."""
+        """Like :meth:`peaks_of` at one K, each peak refined between samples with the exact
+        solution (bounded Brent search in t)."""
         K = float(K)
         if K in self.cache:
             return self.cache[K]
@@ -908,6 +1293,7 @@ class _Scanner:
         p = self.zmp(np.array([K]))[:, 0, :]
         out = np.empty(4)
         for c, dist in enumerate((Disturbance(push=1.0), Disturbance(tilt=1.0))):
+            f = self.zmp_at(K, dist)
             for side, sign in enumerate((1.0, -1.0)):
                 y = sign * p[:, c]
                 best = max(float(y.max()), 0.0)
@@ -916,9 +1302,8 @@ class _Scanner:
                 for j in interior[y[interior] >= best - 1e-3 * abs(best)]:
                     lo, hi = (j - 1) * self.dt, (j + 1) * self.dt
 
-                    def neg(s: float, sign: float = sign, dist: Disturbance = dist) -> float:
-                        x = linear_states(self.robot, self.gains, K, dist, np.array([s]))
-                        return sign * float(x[2, 0]) / (self.robot.M * self.robot.g)
+                    def neg(s: float, sign: float = sign, f: Any = f) -> float:
+                        return -sign * f(s)
 
                     r = minimize_scalar(neg, bounds=(lo, hi), method="bounded",
                                         options={"xatol": 1e-9 * max(hi, 1.0)})
@@ -926,6 +1311,85 @@ class _Scanner:
                 out[2 * c + side] = best
         self.cache[K] = out
         return out
+
+
+class _HeldScanner(_Scanner):
+    """The same for a sampled controller: the exact responses between samples, on a grid of
+    ``m`` samples per control period (``dt = T / m``)."""
+
+    _CHUNK = 48
+
+    def __init__(self, loop: Loop, gains: Gains, implementation: Implementation,
+                 horizon: float, per_period: int) -> None:
+        self.loop, self.gains, self.implementation = loop, gains, implementation
+        self.robot = loop.robot
+        self.m = per_period
+        T = implementation.period
+        self.dt = T / per_period
+        self.n = math.ceil(horizon / self.dt - 1e-9) + 1
+        self.cache = {}
+        self.runs: dict[tuple[float, int], Any] = {}
+
+    def zmp(self, Ks: np.ndarray) -> np.ndarray:
+        """ZMP samples, shape (n, len(Ks), 2): unit push (column 0), unit tilt (column 1)."""
+        Ks = np.asarray(Ks, dtype=float)
+        out = np.empty((self.n, len(Ks), 2))
+        for i0 in range(0, len(Ks), self._CHUNK):
+            out[:, i0:i0 + self._CHUNK] = self._zmp_chunk(Ks[i0:i0 + self._CHUNK])
+        return out
+
+    def _zmp_chunk(self, Ks: np.ndarray) -> np.ndarray:
+        imp = self.implementation
+        T, d, m = imp.period, imp.delay, self.m
+        helds = [HeldLoop.of(self.loop, self.gains, float(K), T, d) for K in Ks]
+        N = helds[0].size
+        M = np.stack([h.M for h in helds])
+        C = np.stack([h.C for h in helds])
+        eye = np.broadcast_to(np.eye(N), M.shape)
+        F1 = (expm_stack(M * d) if d > 0.0 else eye).copy()
+        F1[:, N - 2, :] = -self.gains.k * C
+        Phi2 = expm_stack(M * (T - d)) if d < T else eye
+        F = Phi2 @ F1
+        periods = math.ceil(self.n / m)
+        Z = np.zeros((len(Ks), N, 2))
+        Z[:, 1, 0] = 1.0
+        Z[:, 0, 1] = 1.0
+        states, power = Z[None], F
+        while states.shape[0] < periods:
+            states = np.concatenate([states, power[None] @ states], axis=0)
+            power = power @ power
+        pre = states[:periods]                        # z(t_k), shape (P, nK, N, 2)
+        post = F1[None] @ pre                         # z(t_k + d) after the switch
+        offsets = np.arange(m) * self.dt
+        after = (offsets >= d - 1e-9 * T) if d > 0.0 else np.ones(m, dtype=bool)
+        if d == T:
+            after[:] = False
+        taus = np.where(after, np.maximum(offsets - d, 0.0), offsets)
+        rows = expm_stack(taus[:, None, None, None] * M[None])[:, :, 2, :]   # (m, nK, N)
+        tau = np.empty((periods, m, len(Ks), 2))
+        for i in range(m):
+            base = post if after[i] else pre
+            tau[:, i] = np.einsum("kn,pknc->pkc", rows[i], base)
+        tau = tau.reshape(periods * m, len(Ks), 2)[: self.n]
+        # scaled torque tau_bar / K: the ZMP is -K (tau_bar / K) / (M g)
+        return -tau * Ks[None, :, None] / (self.robot.M * self.robot.g)
+
+    def zmp_at(self, K: float, dist: Disturbance) -> Any:
+        """``f(t) -> ZMP`` of the exact sampled solution at one K."""
+        imp = self.implementation
+        key = (float(K), 0 if dist.push else 1)
+        if key not in self.runs:
+            held = HeldLoop.of(self.loop, self.gains, float(K), imp.period, imp.delay)
+            self.runs[key] = held.simulate(dist.initial_state(self.loop.order),
+                                           (self.n - 1) * self.dt)
+        run = self.runs[key]
+        mg = self.robot.M * self.robot.g
+
+        def f(s: float) -> float:
+            z, _ = run.at(np.array([s]))
+            return -float(z[2, 0]) / mg
+
+        return f
 
 
 def _limits_from_peaks(peaks: np.ndarray, foot: Foot) -> np.ndarray:
@@ -952,22 +1416,22 @@ def _binding_edge(peaks: np.ndarray, foot: Foot, col: int) -> str:
     return "toe" if front * foot.heel >= back * foot.toe else "heel"
 
 
-def _nonlinear_peaks(robot: Robot, gains: Gains, K: float, dist: Disturbance,
-                     horizon: float, samples: int) -> tuple[float, float]:
-    r = time_response(robot, gains, K, disturbance=dist, model="nonlinear", duration=horizon,
-                      samples=samples)
+def _nonlinear_peaks(loop: Loop, gains: Gains, K: float, dist: Disturbance, horizon: float,
+                     samples: int, implementation: Implementation | None) -> tuple[float, float]:
+    r = loop_response(loop, gains, K, disturbance=dist, model="nonlinear", duration=horizon,
+                      samples=samples, implementation=implementation)
     front = float(_parabolic_peaks(np.asarray(r.zmp)[:, None])[0])
     back = float(_parabolic_peaks(-np.asarray(r.zmp)[:, None])[0])
     return max(front, 0.0), max(back, 0.0)
 
 
-def _nonlinear_limit(robot: Robot, gains: Gains, K: float, kind: str, direction: int,
+def _nonlinear_limit(loop: Loop, gains: Gains, K: float, kind: str, direction: int,
                      start: float, first_usage: float, foot: Foot, horizon: float,
-                     samples: int) -> float | None:
+                     samples: int, implementation: Implementation | None) -> float | None:
     """Secant iteration on the nonlinear usage ``max(front/toe, back/heel) = 1``."""
     def usage(v: float) -> float:
-        f, b = _nonlinear_peaks(robot, gains, K, Disturbance(**{kind: direction * v}),
-                                horizon, samples)
+        f, b = _nonlinear_peaks(loop, gains, K, Disturbance(**{kind: direction * v}),
+                                horizon, samples, implementation)
         return max(f / foot.toe, b / foot.heel)
 
     v0, g0 = start, first_usage - 1.0
@@ -984,38 +1448,62 @@ def _nonlinear_limit(robot: Robot, gains: Gains, K: float, kind: str, direction:
     return None
 
 
-def foot_limits(robot: Robot, gains: Gains, interval: StiffnessInterval, foot: Foot, *,
-                confirm_nonlinear: bool = True, points: int = 201) -> FootLimits:
-    """Largest push and tilt for which the ZMP stays on the sole for every K of the interval.
+def _scan_rates(loop: Loop, gains: Gains, Ks: np.ndarray,
+                implementation: Implementation | None) -> tuple[np.ndarray, float]:
+    """Decay rate of the loop that runs at each K (1/s) and the fastest continuous mode
+    (rad/s, the time scale of the sampling of the responses)."""
+    if loop.quartic:
+        eig = np.array([np.linalg.eigvals(closed_loop_matrix(loop.robot, gains, float(K)))
+                        for K in Ks])
+    else:
+        eig = np.array([np.linalg.eigvals(loop.state_matrix(gains, float(K))) for K in Ks])
+    fastest = float(np.abs(eig).max())
+    if implementation is None:
+        return -eig.real.max(axis=1), fastest
+    rates = np.array([HeldLoop.of(loop, gains, float(K), implementation.period,
+                                  implementation.delay).decay_rate() for K in Ks])
+    return rates, fastest
 
-    Method (docs/time_response.md). The linear response is linear in the disturbance, so at one
-    K a disturbance ``v`` towards the toe keeps the ZMP in ``[-heel, toe]`` iff
-    ``v F(K) <= toe`` and ``v B(K) <= heel``, with F and B the peaks per unit disturbance
-    towards toe and heel; the limit at K is ``min(toe/F, heel/B)`` exactly, and the reverse
-    direction swaps F and B. The limit over the interval is the minimum over K:
+
+def loop_foot_limits(loop: Loop, gains: Gains, interval: StiffnessInterval, foot: Foot, *,
+                     implementation: Implementation | None = None,
+                     confirm_nonlinear: bool = True, points: int = 201) -> FootLimits:
+    """Largest push and tilt for which the ZMP stays on the sole for every K of the interval,
+    for one loop (the part-level expert function of :func:`foot_limits`).
+
+    Method (docs/time_response.md). The linear response is linear in the disturbance (also
+    with a sampled controller and with lags), so at one K a disturbance ``v`` towards the toe
+    keeps the ZMP in ``[-heel, toe]`` iff ``v F(K) <= toe`` and ``v B(K) <= heel``, with F and B
+    the peaks per unit disturbance towards toe and heel; the limit at K is
+    ``min(toe/F, heel/B)`` exactly, and the reverse direction swaps F and B. The limit over the
+    interval is the minimum over K:
 
     1. a scan of ``points`` geometrically spaced K (ends included), each response sampled at
-       20 samples per radian of the fastest closed-loop mode (at most 20001 samples) and its
-       peaks refined by a parabola through the three highest samples;
+       20 samples per radian of the fastest closed-loop mode (at most 20001 samples; with a
+       sampled controller, a whole number of samples per period, at least 4, on the exact
+       solution between samples) and its peaks refined by a parabola through the three
+       highest samples;
     2. at the scan's worst point, bounded Brent minimisation of the limit over the bracket of
-       its two neighbours, each peak there refined in time on the exact matrix-exponential
-       solution; the smaller of that and the refined neighbours is reported.
+       its two neighbours, each peak there refined in time on the exact solution; the smaller
+       of that and the refined neighbours is reported.
 
     Peaks are taken over a horizon of 12 time constants of the slowest mode (at least 3 s),
     doubled until the ZMP over the last quarter is below 1e-3 of its peak. With
-    ``confirm_nonlinear``, the nonlinear model is run at each limit and its worst K and its
-    own limit there found by a secant iteration.
+    ``confirm_nonlinear``, the nonlinear model (sampled too, when the controller is) is run at
+    each limit and its own limit there found by a secant iteration.
 
     Parameters
     ----------
-    robot : Robot
-        Robot parameters.
+    loop : Loop
+        The loop (robot and lags).
     gains : Gains
         Controller gains.
     interval : StiffnessInterval
         Stiffness interval, N m/rad.
     foot : Foot
         The sole.
+    implementation : Implementation, optional
+        A sampled controller; None (default) for a continuous one.
     confirm_nonlinear : bool, optional
         Run the nonlinear model at each limit (default True).
     points : int, optional
@@ -1032,38 +1520,51 @@ def foot_limits(robot: Robot, gains: Gains, interval: StiffnessInterval, foot: F
     ParameterError
         For bad arguments.
     """
+    loop = _check_loop(loop, "loop_foot_limits")
     if not isinstance(interval, StiffnessInterval):
         raise ParameterError(f"interval must be a StiffnessInterval, got {interval!r}.")
-    _check(robot, gains, interval.K_min)
+    _check_gains(gains, interval.K_min)
+    implementation = _check_implementation(implementation)
+    robot = loop.robot
     if not isinstance(foot, Foot):
         raise ParameterError(f"foot must be a Foot, got {type(foot).__name__}.")
     points = _nonnegative_int("points", points, 2, 100_000)
+    lags = {n: v for n, v in (("ta", loop.actuator_time_constant),
+                              ("ts", loop.sensor_time_constant)) if v is not None}
+    over = _over_text(implementation, lags)
+    lag_key = tuple(lags.items())
     lo, hi = interval.K_min, interval.K_max
     Ks = np.array([lo]) if interval.nominal else np.geomspace(lo, hi, points)
     Ks[-1] = hi
-    eig = np.array([np.linalg.eigvals(closed_loop_matrix(robot, gains, float(K))) for K in Ks])
-    decay = -eig.real.max(axis=1)
+    decay, fastest = _scan_rates(loop, gains, Ks, implementation)
     if decay.min() <= 0.0:
         i = int(np.argmin(decay))
         K_bad = float(Ks[i])
-        text = (f"The gains leave K = {K_bad:.6g} N m/rad unstable (closed-loop root with real "
-                f"part {-decay[i]:.3g} 1/s): any push or tilt eventually drives the ZMP off the "
+        text = (f"The gains leave K = {K_bad:.6g} N m/rad unstable ({over}; decay rate "
+                f"{decay[i]:.3g} 1/s): any push or tilt eventually drives the ZMP off the "
                 "sole, so both limits are 0.")
         zeros = np.where(decay > 0.0, np.nan, 0.0)
-        limits = tuple(EdgeLimit(kind, d, 0.0, K_bad, "toe", math.inf, math.inf)
+        limits = tuple(EdgeLimit(kind, d, 0.0, K_bad, "toe", math.inf, math.inf, lags=lag_key)
                        for kind in _KINDS for d in (1, -1))
         return FootLimits(robot, gains, interval, foot, 0.0, K_bad, 0.0, K_bad, text, limits,
-                          Ks, zeros, zeros, math.nan, math.nan)
+                          Ks, zeros, zeros, math.nan, math.nan, implementation, over)
     horizon = max(3.0, 12.0 / float(decay.min()))
-    dt = 0.05 / float(np.abs(eig).max())
+    dt = 0.05 / fastest
     for _ in range(5):
-        step_dt = min(max(dt, horizon / (_SCAN_SAMPLES - 1)), horizon / 2000.0)
-        scanner = _Scanner(robot, gains, horizon, step_dt)
+        if implementation is None:
+            step_dt = min(max(dt, horizon / (_SCAN_SAMPLES - 1)), horizon / 2000.0)
+            scanner: _Scanner = _Scanner(loop, gains, horizon, step_dt)
+        else:
+            T = implementation.period
+            per = max(4, math.ceil(T / dt - 1e-9))
+            per = max(2, min(per, math.floor(2 * _SCAN_SAMPLES * T / horizon)))
+            scanner = _HeldScanner(loop, gains, implementation, horizon, per)
         zmp = scanner.zmp(Ks)
         tail = np.abs(zmp[int(0.75 * scanner.n):]).max(axis=0)
         if np.all(tail <= 1e-3 * np.abs(zmp).max(axis=0)):
             break
         horizon *= 2.0
+    horizon = (scanner.n - 1) * scanner.dt
     peaks = scanner.peaks_of(zmp)
     scan = _limits_from_peaks(peaks, foot)
 
@@ -1086,7 +1587,7 @@ def foot_limits(robot: Robot, gains: Gains, interval: StiffnessInterval, foot: F
         v, K = min(values)
         best.append((v, K, scanner.exact_peaks(K)))
 
-    samples = min(scanner.n, 20001)
+    samples = min(scanner.n, 2 * _SCAN_SAMPLES if implementation is not None else _SCAN_SAMPLES)
     limits = []
     for col, (v, K, pk) in enumerate(best):
         kind, direction = _KINDS[col // 2], 1 if col % 2 == 0 else -1
@@ -1095,23 +1596,24 @@ def foot_limits(robot: Robot, gains: Gains, interval: StiffnessInterval, foot: F
         nl_front = nl_back = nl_limit = None
         if confirm_nonlinear and math.isfinite(v) and v > 0.0:
             nl_front, nl_back = _nonlinear_peaks(
-                robot, gains, K, Disturbance(**{kind: direction * v}), horizon, samples)
+                loop, gains, K, Disturbance(**{kind: direction * v}), horizon, samples,
+                implementation)
             use = max(nl_front / foot.toe, nl_back / foot.heel)
-            nl_limit = _nonlinear_limit(robot, gains, K, kind, direction, v, use, foot,
-                                        horizon, samples)
+            nl_limit = _nonlinear_limit(loop, gains, K, kind, direction, v, use, foot,
+                                        horizon, samples, implementation)
         limits.append(EdgeLimit(kind, direction, v, K, edge, float(F), float(B),
-                                nl_front, nl_back, nl_limit))
+                                nl_front, nl_back, nl_limit, lag_key))
 
     push = min(limits[:2], key=lambda e: e.limit)
     tilt = min(limits[2:], key=lambda e: e.limit)
     scan_push = np.minimum(scan[:, 0], scan[:, 1])
     scan_tilt = np.minimum(scan[:, 2], scan[:, 3])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        steps = [np.max(np.abs(np.diff(np.log(s)))) if len(s) > 1 else 0.0
-                 for s in (scan_push, scan_tilt)]
-    step = float(np.expm1(max(steps)))
+    step = _scan_step(scan_push, scan_tilt)
+    what = ("Linear model, exact scaling" if implementation is None else
+            f"Linear sampled loop ({implementation.describe()}), exact between samples, "
+            "exact scaling")
     method = (
-        f"Linear model, exact scaling: at each K the limit is min(toe/F, heel/B) for the peaks "
+        f"{what}: at each K the limit is min(toe/F, heel/B) for the peaks "
         f"F, B per unit disturbance. Worst K: scan of {len(Ks)} geometrically spaced K in "
         f"[{lo:.6g}, {hi:.6g}] N m/rad, then bounded Brent refinement in the bracket of the "
         f"scan's worst point with peaks refined on the exact solution. Peaks over "
@@ -1122,4 +1624,92 @@ def foot_limits(robot: Robot, gains: Gains, interval: StiffnessInterval, foot: F
            else "")
     )
     return FootLimits(robot, gains, interval, foot, push.limit, push.K, tilt.limit, tilt.K,
-                      method, tuple(limits), Ks, scan_push, scan_tilt, horizon, step)
+                      method, tuple(limits), Ks, scan_push, scan_tilt, horizon, step,
+                      implementation, over)
+
+
+def _scan_step(scan_push: np.ndarray, scan_tilt: np.ndarray) -> float:
+    with np.errstate(invalid="ignore", divide="ignore"):
+        steps = [np.max(np.abs(np.diff(np.log(s)))) if len(s) > 1 else 0.0
+                 for s in (scan_push, scan_tilt)]
+    return float(np.expm1(max(steps)))
+
+
+def foot_limits(problem: Problem, gains: Gains, *, confirm_nonlinear: bool = True,
+                points: int = 201) -> FootLimits:
+    """Largest push and tilt for which the ZMP stays on the sole for every K of the problem's
+    interval, on the loop the problem states.
+
+    The loop that runs: the problem's robot (the nominal one with ``[uncertainty]``: the box is
+    not covered), its lags and its sampled controller (:func:`loop_foot_limits` for the method).
+    A lag stated as an interval is examined at both ends (every combination of the ends with
+    two intervals; values inside are not examined), and each limit is the smallest over them,
+    with the ends where it is reached (:attr:`EdgeLimit.lags`).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem; it must state a ``[foot]`` table (a Robot here is an error).
+    gains : Gains
+        Controller gains.
+    confirm_nonlinear : bool, optional
+        Run the nonlinear model at each limit (default True).
+    points : int, optional
+        Number of scanned stiffnesses (default 201; 1 for a nominal interval).
+
+    Returns
+    -------
+    FootLimits
+        The limits, their worst K and lags, the scan and the nonlinear check, with what they
+        hold over (:attr:`FootLimits.over`).
+
+    Raises
+    ------
+    ParameterError
+        For a Robot in place of the problem, a problem without ``[foot]``, or bad arguments.
+    """
+    problem_loop(problem, function="foot_limits")
+    if problem.foot is None:
+        raise ParameterError(
+            f"foot_limits needs the sole: {problem.name} states no [foot] table. Add [foot] "
+            "with heel and toe (m), or call loop_foot_limits(loop, gains, interval, foot).")
+    runs = [loop_foot_limits(problem_loop(problem, c, function="foot_limits"), gains,
+                             problem.interval, problem.foot,
+                             implementation=problem.implementation,
+                             confirm_nonlinear=confirm_nonlinear, points=points)
+            for c in lag_corners(problem)]
+    notes = []
+    if problem.uncertainty is not None:
+        notes.append("robot: the nominal one of [uncertainty] (the box centre); the box is not "
+                     "covered")
+    ranges = problem.lag_ranges
+    if ranges:
+        names = {"ta": "actuator lag", "ts": "sensor low-pass"}
+        ends = "; ".join(f"{names[n]} at {1e3 * lo:.6g} and {1e3 * hi:.6g} ms"
+                         for n, (lo, hi) in sorted(ranges.items()))
+        notes.append(f"{ends} (the ends of the interval; values inside are not examined)")
+    if len(runs) == 1 and not notes:
+        return runs[0]
+    first = runs[0]
+    limits = tuple(min((r.limits[c] for r in runs), key=lambda e: e.limit) for c in range(4))
+    push = min(limits[:2], key=lambda e: e.limit)
+    tilt = min(limits[2:], key=lambda e: e.limit)
+    scan_push = np.min(np.stack([r.scan_push for r in runs]), axis=0)
+    scan_tilt = np.min(np.stack([r.scan_tilt for r in runs]), axis=0)
+    over = _over_text(problem.implementation, {})
+    if ranges:
+        fixed = {lag.parameter: lag.nominal for lag in (problem.actuator, problem.sensor)
+                 if lag is not None and lag.fixed}
+        if fixed:
+            over = _over_text(problem.implementation, fixed)
+    over = "; ".join([over, *notes])
+    method = first.method
+    if len(runs) > 1:
+        method += (f" Repeated at the {len(runs)} combinations of the lag intervals' ends; each "
+                   "limit is the smallest of them.")
+    if problem.uncertainty is not None:
+        method += " The robot is the nominal one of [uncertainty] (the box centre)."
+    return FootLimits(first.robot, gains, problem.interval, problem.foot, push.limit, push.K,
+                      tilt.limit, tilt.K, method, limits, first.scan_K, scan_push, scan_tilt,
+                      max(r.horizon for r in runs), _scan_step(scan_push, scan_tilt),
+                      problem.implementation, over)

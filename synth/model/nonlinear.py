@@ -19,6 +19,15 @@ Linearising (``sin x ~ x``) and writing ``tau_bar = -K phi`` gives Eq. 14 with t
 ``a2 = (Mgl - K)/J`` and one more input column, ``tau_bar_ddot = ... - (K/J) d``
 (:func:`torque_input_matrix`). The linear outputs are rows of :func:`output_map`; the closed
 loop matrix itself comes from :func:`synth.model.plant.closed_loop_matrix`.
+
+**With lags** (a :class:`synth.model.loop.Loop` with an actuator lag ``ta u_dot = u_cmd - u``
+and/or a sensor low-pass ``ts tau_m_dot = tau_bar - tau_m``, :func:`loop_output_map`,
+:func:`loop_nonlinear_rhs`): the same equations with ``theta_ddot = u`` the lagged acceleration
+and the controller fed ``tau_m``. They are written in the linear model's coordinates
+``[theta, theta_dot, tau_bar, tau_bar_dot, u, tau_m]``, in which Eq. 9-10 are exactly the linear
+loop driven by one extra body torque, ``Mgl (sin s - s)`` with ``s = theta + phi = theta -
+tau_bar/K`` (:func:`synth.model.held.nonlinear_torque`): adding ``Mgl (sin s - s)`` to the
+linearised ``Mgl s`` restores ``Mgl sin s`` in Eq. 9.
 """
 
 from __future__ import annotations
@@ -29,19 +38,26 @@ from collections.abc import Callable
 import numpy as np
 
 from synth.errors import SolverError
+from synth.model.held import nonlinear_torque, torque_column
+from synth.model.loop import Loop
 from synth.model.parameters import Gains, Robot
 from synth.model.plant import closed_loop_matrix, output_matrix
 from synth.model.polynomials import zero_dynamics_coefficients
 
 __all__ = [
     "ATOL_SCALE",
+    "LOOP_OUTPUT_NAMES",
     "OUTPUT_NAMES",
     "RTOL",
     "STATE_NAMES",
+    "loop_nonlinear_rhs",
+    "loop_nonlinear_torque",
+    "loop_output_map",
     "nonlinear_equilibrium",
     "nonlinear_outputs",
     "nonlinear_rhs",
     "output_map",
+    "simulate_loop_nonlinear",
     "simulate_nonlinear",
     "torque_input_matrix",
 ]
@@ -51,6 +67,11 @@ STATE_NAMES: tuple[str, ...] = ("theta", "theta_dot", "phi", "phi_dot")
 
 OUTPUT_NAMES: tuple[str, ...] = ("theta", "phi", "zmp", "acceleration", "ankle_torque")
 """Outputs of both models: rad, rad, m, rad/s^2, N m."""
+
+LOOP_OUTPUT_NAMES: tuple[str, ...] = (*OUTPUT_NAMES, "command")
+"""Outputs of :func:`loop_output_map`: those of :data:`OUTPUT_NAMES` and the commanded body
+acceleration ``u_cmd`` (rad/s^2; the actual acceleration lags it with an actuator lag, and a
+sampled controller holds it between samples)."""
 
 RTOL = 1e-10
 """Relative tolerance of :func:`simulate_nonlinear` (DOP853). See its docstring."""
@@ -299,3 +320,171 @@ def nonlinear_equilibrium(robot: Robot, gains: Gains, K: float, *,
         f"no equilibrium of the nonlinear loop near the linear one at K = {K!r} N m/rad for an "
         f"external torque of {torque!r} N m: the torque may be too large for these gains."
     )
+
+
+def loop_output_map(loop: Loop, gains: Gains, K: float
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Outputs of a compliant-sole loop with any lags, before the feedback is closed.
+
+    ``y_out = Cx x + Du u_cmd + Dd d`` with ``x`` the loop's states (``theta, theta_dot, tau_bar,
+    tau_bar_dot`` then ``u`` and ``tau_m`` when present), ``u_cmd`` the commanded acceleration
+    and ``d`` the external body torque (plus, for the nonlinear model, the torque
+    ``Mgl (sin s - s)``). Closing the continuous loop is ``u_cmd = -k C x`` with
+    ``C = loop.output_matrix(gains)``; a sampled controller holds ``u_cmd`` instead.
+
+    Parameters
+    ----------
+    loop : Loop
+        A compliant-sole loop (any lags).
+    gains : Gains
+        Controller gains (unused by the rows; kept for one signature with :func:`output_map`).
+    K : float
+        Sole stiffness, N m/rad.
+
+    Returns
+    -------
+    Cx : numpy.ndarray
+        Shape (6, order); rows :data:`LOOP_OUTPUT_NAMES`: theta; ``phi = -tau_bar/K``;
+        ``zmp = -tau_bar/(M g)``; acceleration ``theta_ddot`` (the state ``u`` with an actuator
+        lag, else ``u_cmd``); ankle torque ``tau_bar + (J2/K) tau_bar_ddot``; ``u_cmd``.
+    Du : numpy.ndarray
+        Shape (6,): the columns of ``u_cmd``.
+    Dd : numpy.ndarray
+        Shape (6,): the columns of the body torque (only the ankle torque feels it directly).
+    """
+    robot = loop.robot
+    K = float(K)
+    A, B = loop.open_loop_matrices(K)
+    E = torque_column(loop, K)
+    n = loop.order
+    Cx = np.zeros((6, n))
+    Du = np.zeros(6)
+    Dd = np.zeros(6)
+    Cx[0, 0] = 1.0
+    Cx[1, 2] = -1.0 / K
+    Cx[2, 2] = -1.0 / (robot.M * robot.g)
+    if "u" in loop.states:
+        Cx[3, loop.states.index("u")] = 1.0
+    else:
+        Du[3] = 1.0
+    Cx[4] = (robot.J2 / K) * A[3]
+    Cx[4, 2] += 1.0
+    Du[4] = (robot.J2 / K) * B[3, 0]
+    Dd[4] = (robot.J2 / K) * E[3]
+    Du[5] = 1.0
+    return Cx, Du, Dd
+
+
+def loop_nonlinear_rhs(loop: Loop, gains: Gains, K: float, *,
+                       torque: float = 0.0) -> Callable[[float, list[float]], list[float]]:
+    """Right-hand side of the nonlinear closed loop with lags (continuous-time controller).
+
+    ``x' = A_cl x + E (d + Mgl (sin s - s))``, ``s = theta - tau_bar/K``, in the linear model's
+    coordinates (module docstring): seed Eq. 9-10 with the actuator lag and the sensor low-pass.
+
+    Parameters
+    ----------
+    loop : Loop
+        A compliant-sole loop (any lags).
+    gains : Gains
+        Controller gains.
+    K : float
+        Sole stiffness, N m/rad.
+    torque : float, optional
+        Constant external torque d on the body, N m.
+
+    Returns
+    -------
+    callable
+        ``f(t, x)`` in plain floats.
+    """
+    K = float(K)
+    rows = [list(map(float, row)) for row in loop.state_matrix(gains, K)]
+    e3 = float(torque_column(loop, K)[3])
+    Mgl = float(loop.Mgl)
+    d = float(torque)
+    invK = 1.0 / K
+    sin = math.sin
+
+    def rhs(t: float, x: list[float]) -> list[float]:
+        out = [sum(a * b for a, b in zip(row, x, strict=True)) for row in rows]
+        s = x[0] - x[2] * invK
+        out[3] += e3 * (d + Mgl * (sin(s) - s))
+        return out
+
+    return rhs
+
+
+def simulate_loop_nonlinear(loop: Loop, gains: Gains, K: float, x0: np.ndarray, t: np.ndarray,
+                            *, torque: float = 0.0, scale: np.ndarray,
+                            rtol: float = RTOL, atol_scale: float = ATOL_SCALE) -> np.ndarray:
+    """Integrate :func:`loop_nonlinear_rhs` with ``solve_ivp`` (DOP853), tolerances as in
+    :func:`simulate_nonlinear`.
+
+    Parameters
+    ----------
+    loop : Loop
+        A compliant-sole loop (any lags).
+    gains : Gains
+        Controller gains.
+    K : float
+        Sole stiffness, N m/rad.
+    x0 : numpy.ndarray
+        Initial state (the loop's order), linear-model coordinates.
+    t : numpy.ndarray
+        Increasing output times from 0, s.
+    torque : float, optional
+        Constant external torque on the body, N m.
+    scale : numpy.ndarray
+        Size of each state in this response (positive), for the absolute tolerances.
+    rtol : float, optional
+        Relative tolerance.
+    atol_scale : float, optional
+        Absolute tolerance as a fraction of ``scale``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (order, len(t)).
+
+    Raises
+    ------
+    SolverError
+        If the integrator fails or returns a non-finite state.
+    """
+    from scipy.integrate import solve_ivp
+
+    t = np.asarray(t, dtype=float)
+    scale = np.asarray(scale, dtype=float)
+    if not np.all(np.isfinite(scale)) or np.any(scale <= 0.0):
+        raise SolverError(f"state scales for the tolerances must be positive, got {scale!r}.")
+    rhs = loop_nonlinear_rhs(loop, gains, K, torque=torque)
+    sol = solve_ivp(rhs, (float(t[0]), float(t[-1])), np.asarray(x0, dtype=float),
+                    method="DOP853", t_eval=t, rtol=rtol, atol=atol_scale * scale)
+    if (not sol.success or sol.y.shape != (loop.order, t.size)
+            or not np.all(np.isfinite(sol.y))):
+        raise SolverError(
+            f"solve_ivp (DOP853) failed on the nonlinear model at K = {K!r} N m/rad: "
+            f"{sol.message}. The response may diverge; check that the gains stabilise this K."
+        )
+    return sol.y
+
+
+def loop_nonlinear_torque(loop: Loop, K: float, states: np.ndarray) -> np.ndarray:
+    """``Mgl (sin s - s)`` along states in the linear model's coordinates, N m.
+
+    Parameters
+    ----------
+    loop : Loop
+        A compliant-sole loop.
+    K : float
+        Sole stiffness, N m/rad.
+    states : numpy.ndarray
+        Shape (order, m).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (m,).
+    """
+    return nonlinear_torque(float(loop.Mgl), states[0] - states[2] / float(K))

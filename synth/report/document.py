@@ -294,7 +294,7 @@ def _push_runs(problem: Problem, sets: Sequence[tuple[str, Gains]]) -> tuple[Pus
     for label, gains in sets:
         for K in Ks:
             for model in ("linear", "nonlinear"):
-                resp = time_response(problem.robot, gains, K,
+                resp = time_response(problem, gains, K,
                                      disturbance=Disturbance(push=REPORT_PUSH), model=model,
                                      duration=PUSH_DURATION)
                 runs.append(PushRun(label, gains, K, model, resp))
@@ -384,7 +384,7 @@ def compute_report(
     if foot is not None:
         from synth.analysis.time_response import foot_limits
 
-        limits = foot_limits(robot, g, iv, foot)
+        limits = foot_limits(problem, g)
     return ReportData(problem, result, check_zero_dynamics(robot, g, iv), area,
                       representative_points(robot), guides, ks, rates, poles, damping,
                       certified_damping, outside, _push_runs(problem, sets), limits, frag,

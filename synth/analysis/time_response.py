@@ -770,19 +770,26 @@ def _linear_loop(loop: Loop, gains: Gains, K: float, disturbance: Disturbance,
                     strict=True))
 
 
+COLLOCATION_STEP = 0.25
+"""Stretch of the exponential collocation of a continuous controller with lags, in radians of
+the fastest closed-loop mode (``h |s|_max``), at most: the stretches divide the output step."""
+
+
 def _nonlinear_loop(loop: Loop, gains: Gains, K: float, disturbance: Disturbance,
-                    t: np.ndarray, duration: float, samples: int) -> dict[str, np.ndarray]:
-    """Quantities of the nonlinear loop with lags (continuous controller), DOP853."""
-    with np.errstate(over="ignore", invalid="ignore"):
-        x = linear_states(loop, gains, K, disturbance,
-                          np.linspace(0.0, duration, min(samples, 401)))
-    scale = np.max(np.abs(x), axis=1)
-    floor = 1e-12 * float(np.max(scale)) if np.all(np.isfinite(scale)) else 1.0
-    scale = np.where(np.isfinite(scale) & (scale > floor), scale, max(floor, 1e-300))
-    states = simulate_loop_nonlinear(loop, gains, K, disturbance.initial_state(loop.order), t,
-                                     torque=disturbance.torque, scale=scale)
+                    t: np.ndarray, duration: float) -> dict[str, np.ndarray]:
+    """Quantities of the nonlinear loop with lags (continuous controller): the closed loop is
+    propagated exactly and the nonlinear torque collocated on stretches of
+    ``COLLOCATION_STEP / |s|_max`` (:meth:`synth.model.held.HeldLoop.continuous`)."""
+    fastest = float(np.abs(np.linalg.eigvals(loop.state_matrix(gains, K))).max())
+    # whole stretches between output samples, so that every sample falls on a stretch's start
+    dt = float(t[1] - t[0])
+    step = dt / math.ceil(dt * fastest / COLLOCATION_STEP - 1e-9)
+    held = HeldLoop.continuous(loop, gains, K, step)
+    run = held.simulate(disturbance.initial_state(loop.order), duration,
+                        torque=disturbance.torque, nonlinear=True)
+    z, r = run.at(t)
+    states = z[:loop.order]
     u_cmd = -gains.k * (loop.output_matrix(gains)[0] @ states)
-    r = loop_nonlinear_torque(loop, K, states)
     return _loop_outputs(loop, gains, K, states, u_cmd, disturbance.torque + r)
 
 
@@ -883,7 +890,7 @@ def loop_response(loop: Loop, gains: Gains, K: float, *, disturbance: Disturbanc
                 out = _linear_loop(loop, gains, K, disturbance, t)
                 theta_final = _loop_final_theta(loop, gains, K, disturbance.torque)
             else:
-                out = _nonlinear_loop(loop, gains, K, disturbance, t, duration, samples)
+                out = _nonlinear_loop(loop, gains, K, disturbance, t, duration)
                 theta_final = nonlinear_equilibrium(robot, gains, K,
                                                     torque=disturbance.torque)[0]
         elif model == "linear":

@@ -1,11 +1,19 @@
 """``synth simulate PROBLEM.toml --out DIR``: push, tilt and torque responses of given or
 synthesized gains, linear and nonlinear, with the largest push kept on the sole (``[foot]``).
 
-Writes into DIR: ``trajectories.csv`` (one row per run and sample), ``responses.png`` (theta and
-the ZMP of every run) and ``summary.json`` (also to ``--json OUT``)::
+The loop simulated is the one the problem states: with ``[implementation]`` the sampled
+controller with its zero-order hold and computation delay (exact between samples), with
+``[actuator]``/``[sensor]`` the lags (a lag given as an interval is run at both ends), and with
+``[uncertainty]`` the nominal robot (the box centre).
 
-    {"runs": [{"K", "model", "push", "tilt", "torque", "settling_time", "overshoot",
-               "peak_zmp_front", "peak_zmp_back", "peak_acceleration", ...}, ...],
+Writes into DIR: ``trajectories.csv`` (one row per run and sample), ``responses.png`` (theta, the
+ZMP and the commanded acceleration of every run; a sampled controller's hold shows as a
+staircase) and ``summary.json`` (also to ``--json OUT``)::
+
+    {"holds_over", "implementation", "lags",
+     "runs": [{"K", "model", "push", "tilt", "torque", "ta", "ts", "settling_time",
+               "overshoot", "peak_zmp_front", "peak_zmp_back", "peak_acceleration",
+               "decay_rate", "stable", "in_interval", ...}, ...],
      "max_push", "max_push_K", "max_tilt", "max_tilt_K", ...}        # the last four with [foot]
 
 Non-finite numbers (a settling time not reached within the run) are written as null.
@@ -54,8 +62,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tilt", type=_number, metavar="RAD", help="initial body angle, rad")
     parser.add_argument("--torque", type=_number, metavar="N_M",
                         help="step of external torque on the body, N m")
-    parser.add_argument("--K", type=_number, nargs="+", metavar="K",
-                        help="stiffnesses to simulate, N m/rad (default K_min and K_max)")
+    parser.add_argument("--K", type=_number, nargs="+", action="extend", metavar="K",
+                        help="stiffnesses to simulate, N m/rad, each above Mgl (default K_min "
+                        "and K_max; repeatable: --K 1000 --K 5000)")
     parser.add_argument("--nonlinear", action="store_true",
                         help="add runs of the nonlinear model (Eq. 9-10) beside the linear ones")
     parser.add_argument("--duration", type=_number, default=10.0, metavar="S",
@@ -137,31 +146,84 @@ def _finite(x: Any) -> Any:
 def _write_csv(path: Path, responses: list[Any]) -> None:
     import csv
 
-    names = ("t", "theta", "phi", "zmp", "acceleration", "ankle_torque")
+    names = ("t", "theta", "phi", "zmp", "acceleration", "ankle_torque", "command")
     with path.open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
-        w.writerow(("run", "K", "model", "push", "tilt", "torque", *names))
+        w.writerow(("run", "K", "model", "push", "tilt", "torque", "ta", "ts", *names))
         for i, r in enumerate(responses):
             cols = r.columns()
             d = r.disturbance
-            head = (i, repr(r.K), r.model, repr(d.push), repr(d.tilt), repr(d.torque))
+            lags = r.lags
+            head = (i, repr(r.K), r.model, repr(d.push), repr(d.tilt), repr(d.torque),
+                    repr(lags["ta"]) if "ta" in lags else "",
+                    repr(lags["ts"]) if "ts" in lags else "")
             for j in range(r.t.size):
                 w.writerow((*head, *(repr(float(cols[n][j])) for n in names)))
 
 
 def _write_png(path: Path, responses: list[Any], foot: Any, title: str) -> None:
+    import numpy as np
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(7.0, 5.2), layout="constrained")
+    fig = Figure(figsize=(7.0, 7.0), layout="constrained")
     FigureCanvasAgg(fig)
-    axes = fig.subplots(2, 1, sharex=True)
-    Ks = sorted({r.K for r in responses})
+    quantities = ("theta", "zmp", "command")
+    axes = fig.subplots(3, 1, sharex=True)
+    keys = list(dict.fromkeys((r.K, tuple(r.lags.items())) for r in responses))
+    stable = [r for r in responses if r.decay_rate > 0.0]
     for r in responses:
-        r.plot(ax=axes, quantities=("theta", "zmp"), foot=foot,
-               color=f"C{Ks.index(r.K) % 10}")
+        label = r.label + ("" if r.decay_rate > 0.0 or not stable else
+                           " (UNSTABLE, beyond the axes)")
+        r.plot(ax=axes, quantities=quantities, foot=foot, label=label,
+               color=f"C{keys.index((r.K, tuple(r.lags.items()))) % 10}")
+    if stable and len(stable) < len(responses):
+        # keep the stable runs readable: a diverging run would flatten them
+        for a, q in zip(axes, quantities, strict=True):
+            lo = min(float(np.min(getattr(r, q))) for r in stable)
+            hi = max(float(np.max(getattr(r, q))) for r in stable)
+            if q == "zmp" and foot is not None:
+                lo, hi = min(lo, -foot.heel), max(hi, foot.toe)
+            pad = 0.1 * (hi - lo) or 1.0
+            a.set_ylim(lo - pad, hi + pad)
+    held = [r for r in stable or responses if r.hold_t is not None]
+    if held:
+        # the hold of the first control periods, where its staircase is visible
+        T = held[0].implementation.period
+        end = min(25 * T, float(held[0].t[-1]))
+        inset = axes[2].inset_axes((0.55, 0.12, 0.42, 0.5))
+        for r in held:
+            keep = r.hold_t <= end
+            inset.step(np.append(r.hold_t[keep], end), np.append(r.hold_u[keep],
+                       r.hold_u[keep][-1]), where="post", linewidth=0.9,
+                       linestyle="-" if r.model == "linear" else "--",
+                       color=f"C{keys.index((r.K, tuple(r.lags.items()))) % 10}")
+        inset.set_xlim(0.0, end)
+        inset.set_title(f"hold, first {end / T:.0f} periods", fontsize=7)
+        inset.tick_params(labelsize=6)
+        inset.grid(True, alpha=0.3)
     fig.suptitle(title, fontsize=9)
     fig.savefig(path, dpi=130)
+
+
+def _holds_over(problem: Any, responses: list[Any]) -> str:
+    """What the runs simulate beyond the paper's loop: controller, lags (both ends of an
+    interval) and the robot."""
+    imp = problem.implementation
+    parts = ["continuous controller" if imp is None else f"sampled {imp.describe()}"]
+    names = {"ta": "actuator lag", "ts": "sensor low-pass"}
+    for lag in (problem.actuator, problem.sensor):
+        if lag is None:
+            continue
+        what = names[lag.parameter]
+        if lag.fixed:
+            parts.append(f"{what} {1e3 * lag.nominal:.6g} ms")
+        else:
+            lo, hi = lag.range
+            parts.append(f"{what} at both ends of [{1e3 * lo:.6g}, {1e3 * hi:.6g}] ms")
+    if problem.uncertainty is not None:
+        parts.append("nominal robot of [uncertainty] (the box centre)")
+    return "; ".join(parts)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -198,11 +260,26 @@ def run(args: argparse.Namespace) -> int:
             raise _input_error(f"--json {args.json!r}: folder {str(parent)!r} does not exist.")
     out = _prepare_out(args.out)
 
-    from synth.analysis.time_response import Disturbance, foot_limits, time_response
+    from synth.analysis.time_response import (
+        Disturbance,
+        foot_limits,
+        lag_corners,
+        problem_loop,
+        time_response,
+    )
     from synth.model.parameters import Gains
     from synth.problem import load_problem
 
     problem = load_problem(args.problem)
+    if args.K:
+        box = problem.uncertainty
+        Mgl = box.Mgl[1] if box is not None else problem.robot.Mgl
+        low = [K for K in args.K if K <= Mgl]
+        if low:
+            raise _input_error(
+                f"--K {low[0]!r} is not above Mgl = {Mgl:.6g} N m/rad: no gains stabilise a "
+                "sole that soft, and the response only diverges. Give stiffnesses above Mgl."
+            )
     decay = None
     if given:
         gains, source = Gains(f1=args.f1, f2=args.f2, k=args.k), "command line"
@@ -222,17 +299,22 @@ def run(args: argparse.Namespace) -> int:
     iv = problem.interval
     Ks = list(dict.fromkeys(args.K if args.K else (iv.K_min, iv.K_max)))
     models = ("linear", "nonlinear") if args.nonlinear else ("linear",)
-    responses = [time_response(problem.robot, gains, K, disturbance=dist, model=m,
-                               duration=args.duration)
-                 for K in Ks for m in models]
+    corners = lag_corners(problem)
+    responses = [time_response(problem, gains, K, disturbance=dist, model=m,
+                               duration=args.duration, lags=corner)
+                 for K in Ks for corner in corners for m in models]
     foot = problem.foot
     runs = []
     for r in responses:
         rec = r.summary()
+        rec["stable"] = bool(r.decay_rate > 0.0)
+        rec["in_interval"] = bool(iv.K_min <= r.K <= iv.K_max)
         if foot is not None:
             rec["inside_foot"] = bool(r.metrics.peak_zmp_front <= foot.toe
                                       and r.metrics.peak_zmp_back <= foot.heel)
         runs.append(rec)
+    over = _holds_over(problem, responses)
+    imp = problem.implementation
     summary: dict[str, Any] = {
         "problem": problem.name,
         "gains": {"f1": gains.f1, "f2": gains.f2, "k": gains.k},
@@ -240,11 +322,18 @@ def run(args: argparse.Namespace) -> int:
         "certified_decay_rate": decay,
         "duration": args.duration,
         "robot": {name: getattr(problem.robot, name) for name in ("M", "g", "l", "J1", "J2")},
+        "robot_is_nominal": problem.uncertainty is not None,
+        "holds_over": over,
+        "implementation": None if imp is None else {"period": imp.period, "delay": imp.delay,
+                                                    "hold": imp.hold},
+        "lags": {lag.parameter: (list(lag.range) if not lag.fixed else lag.nominal)
+                 for lag in (problem.actuator, problem.sensor) if lag is not None},
+        "loop": problem_loop(problem).model.name,
         "runs": runs,
     }
     limits = None
     if foot is not None:
-        limits = foot_limits(problem.robot, gains, iv, foot)
+        limits = foot_limits(problem, gains)
         rec = limits.as_dict()
         for key in ("max_push", "max_push_K", "max_tilt", "max_tilt_K"):
             summary[key] = rec.pop(key)
@@ -254,27 +343,47 @@ def run(args: argparse.Namespace) -> int:
     summary["files"] = files
     _write_csv(out / files["trajectories"], responses)
     title = (f"{problem.name}: f1 = {gains.f1:.6g}, f2 = {gains.f2:.6g}, k = {gains.k:.6g}; "
-             f"push {dist.push:g} rad/s, tilt {dist.tilt:g} rad, torque {dist.torque:g} N m")
+             f"push {dist.push:g} rad/s, tilt {dist.tilt:g} rad, torque {dist.torque:g} N m\n"
+             f"{over}")
     _write_png(out / files["figure"], responses, foot, title)
     text = json.dumps(_finite(summary), indent=2, allow_nan=False) + "\n"
     (out / files["summary"]).write_text(text, encoding="utf-8")
     if args.json:
         Path(args.json).write_text(text, encoding="utf-8")
 
+    lag_names = [n for n in ("ta", "ts") if n in problem.lag_ranges]
     lines = [f"synth simulate: {problem.name}, gains {source}: f1 = {gains.f1!r}, "
              f"f2 = {gains.f2!r}, k = {gains.k!r}",
              f"  disturbance: push {dist.push:g} rad/s, tilt {dist.tilt:g} rad, "
              f"torque {dist.torque:g} N m; {args.duration:g} s",
-             "  K [N m/rad]  model      settle [s]  overshoot  ZMP front [m]  ZMP back [m]"
-             "  |u| [rad/s^2]"]
+             f"  loop simulated: {over}",
+             "  K [N m/rad]  model    " + "".join(f"  {n} [ms]" for n in lag_names)
+             + "  settle [s]  overshoot  ZMP front [m]  ZMP back [m]  |u| [rad/s^2]  flags"]
     for rec in runs:
-        lines.append(f"  {rec['K']:<11.6g}  {rec['model']:<9}  {rec['settling_time']:>10.4g}  "
+        flags = []
+        if not rec["stable"]:
+            flags.append("UNSTABLE")
+        if foot is not None and not rec["inside_foot"]:
+            flags.append("ZMP OFF THE SOLE")
+        if not rec["in_interval"]:
+            flags.append("outside [K_min, K_max]")
+        lags = "".join(f"  {1e3 * rec[n]:>7.4g}" for n in lag_names)
+        lines.append(f"  {rec['K']:<11.6g}  {rec['model']:<9}{lags}  "
+                     f"{rec['settling_time']:>10.4g}  "
                      f"{rec['overshoot']:>9.3%}  {rec['peak_zmp_front']:>13.5g}  "
-                     f"{rec['peak_zmp_back']:>12.5g}  {rec['peak_acceleration']:>13.5g}")
+                     f"{rec['peak_zmp_back']:>12.5g}  {rec['peak_acceleration']:>13.5g}  "
+                     f"{', '.join(flags) or '-'}")
+    if any(not r["stable"] for r in runs):
+        lines.append("  UNSTABLE: the loop simulated has a mode that does not decay at that K; "
+                     "its response diverges and its numbers only describe this run's length")
+    if foot is not None and any(not r["inside_foot"] for r in runs):
+        lines.append(f"  ZMP OFF THE SOLE: the ZMP leaves [-{foot.heel:g}, {foot.toe:g}] m; the "
+                     "foot would tip, which the models here do not follow")
     if limits is not None:
         lines.append(f"  [foot] heel {foot.heel:g} m, toe {foot.toe:g} m: largest push "
                      f"{limits.max_push:.6g} rad/s (worst K {limits.max_push_K:.6g}), largest "
-                     f"tilt {limits.max_tilt:.6g} rad (worst K {limits.max_tilt_K:.6g})")
+                     f"tilt {limits.max_tilt:.6g} rad (worst K {limits.max_tilt_K:.6g}); "
+                     f"{limits.over}")
         for kind in ("push", "tilt"):
             e = limits.binding(kind)
             use = e.nonlinear_usage(foot)

@@ -337,18 +337,51 @@ class HeldLoop:
                 f"T = {period!r}, delay = {delay!r}.")
         K = float(K)
         A, B = loop.open_loop_matrices(K)
-        C = loop.output_matrix(gains)[0]
+        return cls._build(loop, K, A, B[:, 0], loop.output_matrix(gains)[0], float(gains.k),
+                          T, d)
+
+    @classmethod
+    def continuous(cls, loop: Loop, gains: Gains, K: float, step: float) -> HeldLoop:
+        """The continuous closed loop ``x' = A_cl x + E (d + r)`` cut into stretches of length
+        ``step`` (no hold: the command is ``-k C x`` at every instant), for the exponential
+        collocation of the nonlinear torque of a continuous controller.
+
+        Parameters
+        ----------
+        loop : Loop
+            A compliant-sole loop (any lags).
+        gains : Gains
+            Controller gains.
+        K : float
+            Sole stiffness, N m/rad.
+        step : float
+            Length of a stretch, s (positive).
+
+        Returns
+        -------
+        HeldLoop
+            A loop whose "held command" is always 0 (period ``step``, delay 0).
+        """
+        _compliant(loop)
+        K = float(K)
+        n = loop.order
+        return cls._build(loop, K, loop.state_matrix(gains, K), np.zeros(n), np.zeros(n), 0.0,
+                          float(step), 0.0)
+
+    @classmethod
+    def _build(cls, loop: Loop, K: float, A: np.ndarray, B: np.ndarray, C: np.ndarray,
+               k: float, T: float, d: float) -> HeldLoop:
         n = loop.order
         N = n + 2
         Mx = np.zeros((N, N))
         Mx[:n, :n] = A
-        Mx[:n, n] = B[:, 0]
+        Mx[:n, n] = B
         Mx[:n, n + 1] = torque_column(loop, K)
         scale = np.concatenate([state_scales(loop, K), [1.0, 1.0]])
         Ms = Mx * scale[None, :] / scale[:, None]
         Cs = np.zeros(N)
         Cs[:n] = C * scale[:n]
-        return cls(Ms, Cs, float(gains.k), T, d, scale, float(loop.Mgl))
+        return cls(Ms, Cs, k, T, d, scale, float(loop.Mgl))
 
     @property
     def size(self) -> int:

@@ -18,10 +18,14 @@ from synth.analysis.time_response import (
     TimeResponse,
     expm_stack,
     foot_limits,
+    lag_corners,
     linear_states,
+    loop_foot_limits,
+    loop_response,
     response_metrics,
     time_response,
 )
+from synth.model.loop import Loop
 from synth.errors import ParameterError, ProblemFileError, SolverError
 from synth.model.nonlinear import (
     nonlinear_equilibrium,
@@ -36,6 +40,8 @@ from synth.problem.foot import Foot
 from tests.conftest import random_problem
 
 PAPER = Robot.paper()
+PROBLEM = Problem.paper()
+LOOP = Loop.paper()
 BEST = Gains(f1=1458.4923664146488, f2=619.5665559732105, k=0.020371711800873698)
 """The synthesized gains of the paper's case (certified 3.126414 1/s on [1000, 10000])."""
 INTERIOR = Gains(f1=3000.0, f2=600.0, k=0.01)
@@ -76,36 +82,41 @@ def test_disturbance_defaults_and_validation():
 def test_time_response_rejects_bad_arguments(kwargs, match):
     args = {"disturbance": Disturbance(push=0.1), **kwargs}
     with pytest.raises(ParameterError, match=match):
-        time_response(PAPER, BEST, 1000.0, **args)
+        time_response(PROBLEM, BEST, 1000.0, **args)
 
 
 def test_time_response_rejects_bad_K_and_types():
     with pytest.raises(ParameterError, match="positive"):
-        time_response(PAPER, BEST, 0.0, disturbance=Disturbance(push=0.1))
-    with pytest.raises(ParameterError, match="Robot"):
+        time_response(PROBLEM, BEST, 0.0, disturbance=Disturbance(push=0.1))
+    with pytest.raises(ParameterError, match="takes a Problem first, got str"):
         time_response("paper", BEST, 1000.0, disturbance=Disturbance(push=0.1))
     with pytest.raises(ParameterError, match="Gains"):
-        time_response(PAPER, (1.0, 2.0, 3.0), 1000.0, disturbance=Disturbance(push=0.1))
+        time_response(PROBLEM, (1.0, 2.0, 3.0), 1000.0, disturbance=Disturbance(push=0.1))
     with pytest.raises(TypeError):
-        time_response(PAPER, BEST, 1000.0, disturbance=Disturbance(push=0.1), rtol=1e-3)
+        time_response(PROBLEM, BEST, 1000.0, disturbance=Disturbance(push=0.1), rtol=1e-3)
 
 
 def test_result_is_frozen_and_read_only():
-    r = time_response(PAPER, BEST, 1000.0, disturbance=Disturbance(push=0.1), samples=101)
+    r = time_response(PROBLEM, BEST, 1000.0, disturbance=Disturbance(push=0.1), samples=101)
     assert isinstance(r, TimeResponse) and isinstance(r.metrics, ResponseMetrics)
     with pytest.raises(ValueError, match="read-only"):
         r.theta[0] = 1.0
     with pytest.raises(AttributeError):
         r.K = 2.0
     assert r.t.shape == r.theta.shape == r.zmp.shape == (101,)
-    assert set(r.columns()) == {"t", "theta", "phi", "zmp", "acceleration", "ankle_torque"}
+    assert set(r.columns()) == {"t", "theta", "phi", "zmp", "acceleration", "ankle_torque",
+                                "command"}
+    np.testing.assert_array_equal(r.command, r.acceleration)   # continuous, no actuator lag
     rec = r.summary()
     assert rec["K"] == 1000.0 and rec["model"] == "linear" and rec["push"] == 0.1
     assert rec["peak_zmp_front"] == r.metrics.peak_zmp_front
+    assert rec["period"] is None and rec["ta"] is None and rec["ts"] is None
+    assert rec["holds_over"] == "continuous controller" and not r.sampled
+    assert rec["decay_rate"] == pytest.approx(3.126414, abs=1e-6)   # at K_min, the worst K
 
 
 def test_zero_disturbance_is_zero():
-    r = time_response(PAPER, BEST, 3000.0, disturbance=Disturbance(), model="nonlinear",
+    r = time_response(PROBLEM, BEST, 3000.0, disturbance=Disturbance(), model="nonlinear",
                       samples=11)
     assert not np.any(r.theta) and not np.any(r.zmp)
     assert r.metrics.settling_time == 0.0 and r.metrics.overshoot == 0.0
@@ -117,8 +128,8 @@ def test_zero_disturbance_is_zero():
 @pytest.mark.parametrize("dist", DISTURBANCES, ids=["push", "tilt", "torque", "mixed"])
 def test_linear_matches_matrix_exponential_to_1e_8(K, dist):
     """python-control's response against ``expm`` evaluated at each sample (no stepping)."""
-    r = time_response(PAPER, BEST, K, disturbance=dist, duration=10.0, samples=2001)
-    x = linear_states(PAPER, BEST, K, dist, r.t)
+    r = time_response(PROBLEM, BEST, K, disturbance=dist, duration=10.0, samples=2001)
+    x = linear_states(LOOP, BEST, K, dist, r.t)
     assert _rel(r.theta, x[0]) < 1e-8
     assert _rel(r.zmp, -x[2] / (PAPER.M * PAPER.g)) < 1e-8
     assert _rel(r.phi, -x[2] / K) < 1e-8
@@ -134,7 +145,7 @@ def test_linear_matches_solve_ivp_to_1e_8(dist):
     K = 10000.0
     A = closed_loop_matrix(PAPER, BEST, K)
     e = torque_input_matrix(PAPER, K)[:, 0] * dist.torque
-    r = time_response(PAPER, BEST, K, disturbance=dist, duration=6.0, samples=1201)
+    r = time_response(PROBLEM, BEST, K, disturbance=dist, duration=6.0, samples=1201)
     sol = solve_ivp(lambda t, x: A @ x + e, (0.0, 6.0), dist.initial_state(), method="DOP853",
                     t_eval=r.t, rtol=1e-13, atol=1e-16)
     assert _rel(r.theta, sol.y[0]) < 1e-8
@@ -150,8 +161,8 @@ def test_linear_matches_on_random_robots():
         K = problem.interval.K_min
         gains = nominal_optimum(problem.robot, K)
         dist = Disturbance(push=0.1, torque=1.0)
-        r = time_response(problem.robot, gains, K, disturbance=dist, duration=5.0, samples=501)
-        x = linear_states(problem.robot, gains, K, dist, r.t)
+        r = time_response(problem, gains, K, disturbance=dist, duration=5.0, samples=501)
+        x = linear_states(problem.loop, gains, K, dist, r.t)
         assert _rel(r.theta, x[0]) < 1e-8
 
 
@@ -159,7 +170,7 @@ def test_linear_ankle_torque_and_final_value():
     """Ankle torque tau = tau_bar + (J2/K) tau_bar_ddot, checked by differentiating tau_bar;
     the torque step's final theta is d K / (f1 (K - Mgl) - Mgl K)."""
     K, d = 3000.0, 10.0
-    r = time_response(PAPER, BEST, K, disturbance=Disturbance(torque=d), duration=10.0,
+    r = time_response(PROBLEM, BEST, K, disturbance=Disturbance(torque=d), duration=10.0,
                       samples=20001)
     tau_bar = -r.zmp * PAPER.M * PAPER.g
     dd = np.gradient(np.gradient(tau_bar, r.t), r.t)
@@ -174,7 +185,7 @@ def test_linear_ankle_torque_and_final_value():
 
 def test_paper_push_settles_as_reported():
     """The issue's numbers: a 0.1 rad/s push settles to 2 % at K_min in 3.43 s."""
-    r = time_response(PAPER, BEST, 1000.0, disturbance=Disturbance(push=0.1))
+    r = time_response(PROBLEM, BEST, 1000.0, disturbance=Disturbance(push=0.1))
     assert r.metrics.settling_time == pytest.approx(3.434, abs=2e-3)
     assert r.metrics.peak_acceleration == pytest.approx(BEST.k * BEST.f2 * 0.1, rel=1e-12)
 
@@ -224,7 +235,7 @@ def test_nonlinear_tolerances_are_converged(K):
     """Default tolerances (1e-10) against a hundredfold tighter run: same response to 1e-8."""
     dist = Disturbance(push=0.1)
     t = np.linspace(0.0, 10.0, 2001)
-    lin = time_response(PAPER, BEST, K, disturbance=dist, model="linear")
+    lin = time_response(PROBLEM, BEST, K, disturbance=dist, model="linear")
     scale = np.array([np.abs(lin.theta).max(), 0.1, np.abs(lin.phi).max(),
                       np.abs(np.gradient(lin.phi, lin.t)).max()])
     x0 = dist.initial_state()
@@ -233,7 +244,7 @@ def test_nonlinear_tolerances_are_converged(K):
                                atol_scale=1e-12)
     for i in range(4):
         assert _rel(default[i], tight[i]) < 1e-8
-    r = time_response(PAPER, BEST, K, disturbance=dist, model="nonlinear")
+    r = time_response(PROBLEM, BEST, K, disturbance=dist, model="nonlinear")
     assert _rel(r.theta, tight[0]) < 1e-8
 
 
@@ -246,8 +257,8 @@ def test_nonlinear_converges_to_linear_like_push_squared(K, kind):
     errors = []
     for v in (base, base / 2, base / 4):
         dist = Disturbance(**{kind: v})
-        lin = time_response(PAPER, BEST, K, disturbance=dist)
-        nl = time_response(PAPER, BEST, K, disturbance=dist, model="nonlinear")
+        lin = time_response(PROBLEM, BEST, K, disturbance=dist)
+        nl = time_response(PROBLEM, BEST, K, disturbance=dist, model="nonlinear")
         errors.append(max(_rel(nl.theta, lin.theta), _rel(nl.zmp, lin.zmp)))
     assert errors[0] > errors[1] > errors[2] > 0.0
     for a, b in itertools.pairwise(errors):
@@ -257,7 +268,7 @@ def test_nonlinear_converges_to_linear_like_push_squared(K, kind):
 
 def test_nonlinear_torque_step_settles_at_its_equilibrium():
     K, d = 3000.0, 40.0
-    r = time_response(PAPER, BEST, K, disturbance=Disturbance(torque=d), model="nonlinear",
+    r = time_response(PROBLEM, BEST, K, disturbance=Disturbance(torque=d), model="nonlinear",
                       duration=15.0)
     theta, phi = nonlinear_equilibrium(PAPER, BEST, K, torque=d)
     assert r.metrics.theta_final == theta
@@ -273,7 +284,7 @@ def test_nonlinear_failure_is_a_solver_error():
                            scale=np.array([1.0, 0.0, 1.0, 1.0]))
     unstable = Gains(f1=100.0, f2=10.0, k=0.02)
     with pytest.raises(SolverError, match="not finite"), np.errstate(all="ignore"):
-        time_response(PAPER, unstable, 1000.0, disturbance=Disturbance(push=0.5),
+        time_response(PROBLEM, unstable, 1000.0, disturbance=Disturbance(push=0.5),
                       duration=1e4, samples=1001)
 
 
@@ -348,10 +359,10 @@ def test_plot_returns_a_figure_and_overlays():
     import matplotlib
 
     matplotlib.use("Agg")
-    r = time_response(PAPER, BEST, 1000.0, disturbance=Disturbance(push=0.1), samples=201)
+    r = time_response(PROBLEM, BEST, 1000.0, disturbance=Disturbance(push=0.1), samples=201)
     fig = r.plot(foot=FOOT)
     assert len(fig.axes) == 2
-    nl = time_response(PAPER, BEST, 1000.0, disturbance=Disturbance(push=0.1), samples=201,
+    nl = time_response(PROBLEM, BEST, 1000.0, disturbance=Disturbance(push=0.1), samples=201,
                        model="nonlinear")
     assert nl.plot(ax=fig.axes) is fig
     assert len(fig.axes[0].lines) == 2
@@ -443,12 +454,12 @@ def test_expm_stack_matches_scipy():
 
 @pytest.fixture(scope="module")
 def paper_limits() -> FootLimits:
-    return foot_limits(PAPER, BEST, StiffnessInterval(1000.0, 10000.0), FOOT)
+    return loop_foot_limits(LOOP, BEST, StiffnessInterval(1000.0, 10000.0), FOOT)
 
 
 @pytest.fixture(scope="module")
 def interior_limits() -> FootLimits:
-    return foot_limits(PAPER, INTERIOR, StiffnessInterval(1000.0, 100000.0), FOOT,
+    return loop_foot_limits(LOOP, INTERIOR, StiffnessInterval(1000.0, 100000.0), FOOT,
                        confirm_nonlinear=False)
 
 
@@ -479,11 +490,11 @@ def test_foot_limits_paper_case(paper_limits):
     assert (e.kind, e.direction, e.edge, e.K) == ("push", -1, "heel", 10000.0)
     assert fl.max_push == e.limit and fl.max_push_K == e.K
     assert fl.max_push == pytest.approx(FOOT.heel / e.front_per_unit, rel=1e-12)
-    r = time_response(PAPER, BEST, e.K, disturbance=Disturbance(push=-e.limit),
+    r = time_response(PROBLEM, BEST, e.K, disturbance=Disturbance(push=-e.limit),
                       duration=fl.horizon, samples=40001)
     assert r.metrics.peak_zmp_back == pytest.approx(FOOT.heel, rel=1e-7)
     assert r.metrics.peak_zmp_back <= FOOT.heel * (1 + 1e-9)
-    r = time_response(PAPER, BEST, e.K, disturbance=Disturbance(push=-1.01 * e.limit),
+    r = time_response(PROBLEM, BEST, e.K, disturbance=Disturbance(push=-1.01 * e.limit),
                       duration=fl.horizon, samples=4001)
     assert r.metrics.peak_zmp_back > FOOT.heel
     assert fl.max_push == pytest.approx(0.0578544, rel=1e-5)
@@ -502,7 +513,7 @@ def test_foot_limits_nonlinear_confirmation(paper_limits):
         assert use is not None and abs(use - 1.0) < 1e-3
         assert e.nonlinear_limit == pytest.approx(e.limit, rel=1e-3)
         f, b = (e.nonlinear_front, e.nonlinear_back)
-        r = time_response(PAPER, BEST, e.K, model="nonlinear", duration=paper_limits.horizon,
+        r = time_response(PROBLEM, BEST, e.K, model="nonlinear", duration=paper_limits.horizon,
                           disturbance=Disturbance(**{e.kind: e.direction * e.nonlinear_limit}),
                           samples=20001)
         assert max(r.metrics.peak_zmp_front / FOOT.toe,
@@ -514,17 +525,17 @@ def test_foot_limits_nonlinear_confirmation(paper_limits):
 
 
 def test_foot_limits_nominal_interval_and_unstable_gains():
-    fl = foot_limits(PAPER, BEST, StiffnessInterval(3000.0, 3000.0), FOOT,
+    fl = loop_foot_limits(LOOP, BEST, StiffnessInterval(3000.0, 3000.0), FOOT,
                      confirm_nonlinear=False)
     assert fl.max_push_K == fl.max_tilt_K == 3000.0 and fl.scan_K.size == 1
     assert fl.limits[0].nonlinear_front is None and fl.limits[0].nonlinear_usage(FOOT) is None
-    bad = foot_limits(PAPER, Gains(f1=100.0, f2=10.0, k=0.02), StiffnessInterval(1000.0, 2000.0),
+    bad = loop_foot_limits(LOOP, Gains(f1=100.0, f2=10.0, k=0.02), StiffnessInterval(1000.0, 2000.0),
                       FOOT)
     assert bad.max_push == bad.max_tilt == 0.0 and "unstable" in bad.method
     with pytest.raises(ParameterError, match="Foot"):
-        foot_limits(PAPER, BEST, StiffnessInterval(1000.0, 2000.0), (0.05, 0.15))
+        loop_foot_limits(LOOP, BEST, StiffnessInterval(1000.0, 2000.0), (0.05, 0.15))
     with pytest.raises(ParameterError, match="points"):
-        foot_limits(PAPER, BEST, StiffnessInterval(1000.0, 2000.0), FOOT, points=1)
+        loop_foot_limits(LOOP, BEST, StiffnessInterval(1000.0, 2000.0), FOOT, points=1)
     with pytest.raises(ParameterError, match="kind"):
         fl.binding("torque")
 

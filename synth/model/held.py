@@ -305,7 +305,7 @@ class HeldLoop:
     delay: float
     scale: np.ndarray
     Mgl: float
-    _cache: dict[Any, Any] = field(default_factory=dict, repr=False, compare=False)
+    _cache: dict[Any, Any] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @classmethod
     def of(cls, loop: Loop, gains: Gains, K: float, period: float, delay: float) -> HeldLoop:

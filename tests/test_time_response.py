@@ -25,11 +25,12 @@ from synth.analysis.time_response import (
     response_metrics,
     time_response,
 )
-from synth.model.loop import Loop
 from synth.errors import ParameterError, ProblemFileError, SolverError
+from synth.model.loop import Loop
 from synth.model.nonlinear import (
     nonlinear_equilibrium,
     nonlinear_rhs,
+    simulate_loop_nonlinear,
     simulate_nonlinear,
     torque_input_matrix,
 )
@@ -529,8 +530,8 @@ def test_foot_limits_nominal_interval_and_unstable_gains():
                      confirm_nonlinear=False)
     assert fl.max_push_K == fl.max_tilt_K == 3000.0 and fl.scan_K.size == 1
     assert fl.limits[0].nonlinear_front is None and fl.limits[0].nonlinear_usage(FOOT) is None
-    bad = loop_foot_limits(LOOP, Gains(f1=100.0, f2=10.0, k=0.02), StiffnessInterval(1000.0, 2000.0),
-                      FOOT)
+    bad = loop_foot_limits(LOOP, Gains(f1=100.0, f2=10.0, k=0.02),
+                           StiffnessInterval(1000.0, 2000.0), FOOT)
     assert bad.max_push == bad.max_tilt == 0.0 and "unstable" in bad.method
     with pytest.raises(ParameterError, match="Foot"):
         loop_foot_limits(LOOP, BEST, StiffnessInterval(1000.0, 2000.0), (0.05, 0.15))
@@ -567,3 +568,419 @@ def test_bench_runs_and_passes(capsys):
     text = capsys.readouterr().out
     assert sum(line.startswith(("PASS ", "FAIL ")) for line in text.splitlines()) == 10
     assert code == 0, text
+
+
+# --- the loop that runs: sampled controller, lags, the problem-first API ----------------------
+
+S5 = Gains(f1=1433.6722827585988, f2=605.6447693059298, k=0.020723527156118714)
+"""``synth run problems/paper_sampled_5ms.toml`` gains: certified 2.7497026548265806 1/s for the
+sampled loop (T = 5 ms, delay 5 ms), ball test refuting 2.7497054 at K = 1003.7159 N m/rad."""
+S5_RATE, S5_WORST_K = 2.7497026548265806, 1003.7159051303345
+LAG_SETS = [{}, {"actuator": 0.02}, {"actuator": 0.02, "sensor": 0.01}]
+LAG_IDS = ["no-lag", "actuator", "actuator+sensor"]
+
+
+def _c2d_reference(loop, gains, K, T, d, x0, torque, periods):
+    """States ``[x(t_k), u_{k-1}]`` at the sample instants by python-control: ``c2d`` (zoh) of
+    the open loop over ``T - d`` and ``d`` gives ``Phi = e^{AT}``, ``Gamma0 = W(T - d) B`` and
+    ``Gamma1 = e^{A(T - d)} W(d) B``; the closed loop with the held previous input as a state is
+    then simulated by ``forced_response`` with the torque as input."""
+    import control
+
+    from synth.model.held import torque_column
+
+    A, B = loop.open_loop_matrices(K)
+    E = torque_column(loop, K)[:, None]
+    C = loop.output_matrix(gains)
+    n = loop.order
+
+    def zoh(h):
+        if h == 0.0:
+            return np.eye(n), np.zeros((n, 2))
+        sysd = control.c2d(control.ss(A, np.hstack([B, E]), C, 0.0), h, "zoh")
+        return sysd.A, sysd.B
+
+    Pa, Ga = zoh(T - d)
+    Pb, Gb = zoh(d)
+    G1 = Pa @ Gb
+    Acl = np.zeros((n + 1, n + 1))
+    Acl[:n, :n] = Pa @ Pb - gains.k * Ga[:, :1] @ C
+    Acl[:n, n] = G1[:, 0]
+    Acl[n, :n] = -gains.k * C[0]
+    Bd = np.zeros((n + 1, 1))
+    Bd[:n, 0] = Ga[:, 1] + G1[:, 1]
+    sysd = control.ss(Acl, Bd, np.eye(n + 1), 0.0, T)
+    resp = control.forced_response(sysd, T=np.arange(periods) * T, U=np.full(periods, torque),
+                                   X0=np.append(x0, 0.0))
+    return np.asarray(resp.states)
+
+
+@pytest.mark.parametrize("lags", LAG_SETS, ids=LAG_IDS)
+@pytest.mark.parametrize("delay", [0.0, 0.002, 0.005])
+def test_sampled_linear_matches_c2d_at_the_samples(lags, delay):
+    """The exact sampled simulation at t_k equals python-control's c2d + forced_response to
+    1e-11 of each state's peak (measured: 1.3e-14), with and without lags, for a delay of 0,
+    a fraction of and a whole period, after a tilt and a torque step."""
+    from synth.model.held import HeldLoop
+
+    loop = Loop.compliant_sole(PAPER, **lags)
+    T, K = 0.005, 3000.0
+    dist = Disturbance(tilt=0.02, push=-0.05, torque=10.0)
+    x0 = dist.initial_state(loop.order)
+    run = HeldLoop.of(loop, BEST, K, T, delay).simulate(x0, 3.0, torque=dist.torque)
+    periods = run.pre.shape[0]
+    ref = _c2d_reference(loop, BEST, K, T, delay, x0, dist.torque, periods)
+    z, _ = run.at(np.arange(periods) * T)
+    n = loop.order
+    mine = np.vstack([z[:n], z[n]])
+    rows = n if delay == 0.0 else n + 1   # with d = 0 the hold at t_k already carries u_k
+    err = np.max(np.abs(mine - ref)[:rows], axis=1) / np.max(np.abs(ref)[:rows], axis=1)
+    assert err.max() < 1e-11
+
+
+def _held_reference(robot, gains, K, T, d, dist, ta, ts, t_out, *, nonlinear):
+    """Seed Eq. 9-10 (or their linearisation) in the original coordinates ``theta, theta_dot,
+    phi, phi_dot, u, tau_m``, integrated by DOP853 at rtol 1e-12 from event to event with the
+    held command (the input is constant on each stretch, so the integrator never meets a
+    discontinuity)."""
+    from scipy.integrate import solve_ivp
+
+    Mgl, J, J1 = robot.Mgl, robot.J, robot.J1
+    sin = math.sin if nonlinear else (lambda x: x)
+
+    def rhs(t, x, ucmd):
+        th, thd, ph, phd, u, tm = x
+        ua = u if ta else ucmd
+        phdd = (Mgl * sin(th + ph) - K * ph - J1 * ua + dist.torque) / J
+        return [thd, ua, phd, phdd, (ucmd - u) / ta if ta else 0.0,
+                (-K * ph - tm) / ts if ts else 0.0]
+
+    x = np.array([dist.tilt, dist.push, 0.0, 0.0, 0.0, 0.0])
+    held = 0.0
+    X = np.full((6, len(t_out)), np.nan)
+    for k in range(int(t_out[-1] / T + 1e-9) + 1):
+        tk = k * T
+        pending = -gains.k * (gains.f1 * x[0] + gains.f2 * x[1] + (x[5] if ts else -K * x[2]))
+        for a, b, u in ((tk, tk + d, held), (tk + d, tk + T, pending)):
+            if b > a:
+                sol = solve_ivp(rhs, (a, b), x, args=(u,), method="DOP853", rtol=1e-12,
+                                atol=1e-15, dense_output=True)
+                sel = np.flatnonzero((t_out >= a - 1e-12) & (t_out < b - 1e-12))
+                if sel.size:
+                    X[:, sel] = sol.sol(t_out[sel])
+                x = sol.y[:, -1]
+        held = pending
+    return X
+
+
+@pytest.mark.parametrize(("lags", "delay"), [({}, 0.002), ({"actuator": 0.02}, 0.005),
+                                             ({"actuator": 0.02, "sensor": 0.01}, 0.0)],
+                         ids=["no-lag-fraction", "actuator-period", "both-zero"])
+@pytest.mark.parametrize("model", ["linear", "nonlinear"])
+def test_sampled_matches_piecewise_solve_ivp_between_samples(lags, delay, model):
+    """Between samples (a grid that does not fall on the samples), the linear and the nonlinear
+    sampled loop against DOP853 at rtol 1e-12 with the held input: 1e-9 of the peak
+    (measured: 2e-14; the nonlinear torque's exponential collocation costs nothing visible)."""
+    from synth.problem.implementation import Implementation
+
+    loop = Loop.compliant_sole(PAPER, **lags)
+    dist = Disturbance(push=0.2, torque=5.0)
+    K, T = 1000.0, 0.005
+    r = loop_response(loop, BEST, K, disturbance=dist, model=model,
+                      implementation=Implementation(T, delay), duration=0.8, samples=123)
+    X = _held_reference(PAPER, BEST, K, T, delay, dist, lags.get("actuator"),
+                        lags.get("sensor"), r.t, nonlinear=model == "nonlinear")
+    assert _rel(r.theta, X[0]) < 1e-9
+    assert _rel(r.phi, X[2]) < 1e-9
+    if "actuator" in lags:
+        assert _rel(r.acceleration, X[4]) < 1e-9
+
+
+def test_sampled_hold_is_a_staircase():
+    """The command is held: constant from each switch (t_k + d) to the next, equal to
+    -k y(t_k); u_{-1} = 0 until the first command takes effect. Default grid: at least four
+    samples per period (8001 over 10 s at 5 ms)."""
+    problem = load_problem("problems/paper_sampled_5ms.toml")
+    r = time_response(problem, S5, 1000.0, disturbance=Disturbance(push=0.1))
+    T, d = 0.005, 0.005
+    assert r.sampled and r.t.size == 8001 and r.holds_over.startswith("sampled T = 5 ms")
+    np.testing.assert_allclose(np.diff(r.hold_t), T, rtol=1e-12)
+    assert r.hold_t[0] == 0.0 and r.hold_u[0] == 0.0 and r.hold_t[1] == pytest.approx(d)
+    y0 = S5.f2 * 0.1   # the first sample sees only the push
+    assert r.hold_u[1] == pytest.approx(-S5.k * y0, rel=1e-14)
+    i = np.searchsorted(r.hold_t, r.t + 1e-9 * T, side="right") - 1   # right-continuous
+    np.testing.assert_allclose(r.command, r.hold_u[i], rtol=1e-12, atol=1e-15)
+    np.testing.assert_array_equal(r.acceleration, r.command)   # no actuator lag
+    assert np.all(r.command[:4] == 0.0) and r.command[4] != 0.0
+    rec = r.summary()
+    assert rec["period"] == T and rec["delay"] == d and rec["decay_rate"] > S5_RATE
+
+
+def test_sampled_decay_matches_the_certified_rate():
+    """The envelope. At the certificate's worst K, the one-period map identified from the
+    simulated samples (least squares over 60 periods of one push response) has the certified
+    sampled-data decay rate: inside the certificate's proven bracket [2.7497027, 2.7497054)
+    (measured 2.74970541, 1e-9 from the true rate at that K). At every K of a grid the
+    simulated state times e^{alpha t}, alpha the certified rate, does not grow over 20 s. The
+    period map equals synth.model.sampled's discretisation to 1e-9."""
+    from synth.model.held import HeldLoop
+    from synth.model.sampled import sampled_decay_rate
+    from synth.problem.implementation import Implementation
+
+    imp = Implementation(0.005, 0.005)
+    refuted = 2.7497054265296286
+    held = HeldLoop.of(LOOP, S5, S5_WORST_K, imp.period, imp.delay)
+    assert held.decay_rate() == pytest.approx(sampled_decay_rate(PAPER, S5, S5_WORST_K, imp),
+                                              rel=1e-9)
+    run = held.simulate(Disturbance(push=0.1).initial_state(), 1.0)
+    Z = run.pre[:, :5].T   # scaled [x(t_k), u_{k-1}]
+    F = Z[:, 1:61] @ np.linalg.pinv(Z[:, :60])
+    rate = -math.log(float(np.max(np.abs(np.linalg.eigvals(F))))) / imp.period
+    assert S5_RATE * (1 - 1e-9) <= rate <= refuted * (1 + 1e-8)
+    for K in (S5_WORST_K, 2000.0, 5000.0, 10000.0):
+        run = HeldLoop.of(LOOP, S5, K, imp.period, imp.delay).simulate(
+            Disturbance(push=0.1).initial_state(), 20.0)
+        t = np.arange(run.pre.shape[0]) * imp.period
+        weighted = np.linalg.norm(run.pre[:, :5], axis=1) * np.exp(S5_RATE * t)
+        assert weighted[t >= 13.0].max() <= 2.0 * weighted[t < 7.0].max()
+
+
+@pytest.mark.parametrize("lags", [*LAG_SETS[1:], {"sensor": 0.01}],
+                         ids=["actuator", "actuator+sensor", "sensor"])
+@pytest.mark.parametrize("K", [1000.0, 10000.0])
+def test_lag_loop_matches_python_control_ss(lags, K):
+    """A continuous controller with lags: the response against python-control's
+    initial_response of ``Loop.ss`` (to 1e-12) and against the matrix exponential at each
+    sample (to 1e-9); the nonlinear model against DOP853 at rtol 1e-12 in the original
+    coordinates of Eq. 9-10 (to 1e-9; measured 2e-11)."""
+    import control
+    from scipy.integrate import solve_ivp
+
+    loop = Loop.compliant_sole(PAPER, **lags)
+    dist = Disturbance(push=0.1, tilt=0.01)
+    r = loop_response(loop, BEST, K, disturbance=dist, duration=4.0, samples=801)
+    resp = control.initial_response(loop.ss(BEST, K), T=r.t, X0=dist.initial_state(loop.order))
+    x = np.asarray(resp.states)
+    mg = PAPER.M * PAPER.g
+    assert _rel(r.theta, x[0]) < 1e-12 and _rel(r.zmp, -x[2] / mg) < 1e-12
+    xs = linear_states(loop, BEST, K, dist, r.t)
+    assert _rel(r.theta, xs[0]) < 1e-9 and _rel(r.zmp, -xs[2] / mg) < 1e-9
+    assert r.decay_rate == pytest.approx(float(loop.decay_rates(BEST, K)), rel=1e-9)
+    ta, ts = lags.get("actuator"), lags.get("sensor")
+    if ta:
+        np.testing.assert_allclose(r.acceleration, x[loop.states.index("u")],
+                                   atol=1e-12 * np.abs(x[1]).max() * 100)
+    Mgl, J, J1 = PAPER.Mgl, PAPER.J, PAPER.J1
+
+    def rhs(t, z):
+        th, thd, ph, phd, u, tm = z
+        ucmd = -BEST.k * (BEST.f1 * th + BEST.f2 * thd + (tm if ts else -K * ph))
+        ua = u if ta else ucmd
+        return [thd, ua, phd, (Mgl * math.sin(th + ph) - K * ph - J1 * ua) / J,
+                (ucmd - u) / ta if ta else 0.0, (-K * ph - tm) / ts if ts else 0.0]
+
+    nl = loop_response(loop, BEST, K, disturbance=dist, model="nonlinear", duration=4.0,
+                       samples=801)
+    sol = solve_ivp(rhs, (0.0, 4.0), [0.01, 0.1, 0.0, 0.0, 0.0, 0.0], method="DOP853",
+                    rtol=1e-12, atol=1e-15, t_eval=nl.t)
+    assert _rel(nl.theta, sol.y[0]) < 1e-9 and _rel(nl.phi, sol.y[2]) < 1e-9
+    # the library's own DOP853 path (linear-model coordinates, Mgl (sin s - s) as a torque)
+    dop = simulate_loop_nonlinear(loop, BEST, K, dist.initial_state(loop.order), nl.t,
+                                  scale=np.maximum(np.abs(xs).max(axis=1), 1e-12))
+    assert _rel(nl.theta, dop[0]) < 1e-8
+
+
+def test_lag_ankle_torque_and_final_value():
+    """With lags the ankle torque is still tau_bar + (J2/K) tau_bar_ddot (checked by
+    differentiating the ZMP twice) and a torque step settles where the loop without lags does
+    (the lags hold no steady state: u = u_cmd = 0, tau_m = tau_bar)."""
+    loop = Loop.compliant_sole(PAPER, actuator=0.02, sensor=0.01)
+    K, d = 3000.0, 10.0
+    r = loop_response(loop, BEST, K, disturbance=Disturbance(torque=d), duration=12.0,
+                      samples=24001)
+    tau_bar = -r.zmp * PAPER.M * PAPER.g
+    dd = np.gradient(np.gradient(tau_bar, r.t), r.t)
+    inner = slice(10, -10)
+    expected = tau_bar + PAPER.J2 / K * dd
+    assert np.max(np.abs(r.ankle_torque[inner] - expected[inner])) < 1e-4 * np.max(
+        np.abs(r.ankle_torque))
+    theta_final = d * K / (BEST.f1 * (K - PAPER.Mgl) - PAPER.Mgl * K)
+    assert r.metrics.theta_final == pytest.approx(theta_final, rel=1e-9)
+    assert r.theta[-1] == pytest.approx(theta_final, rel=1e-6)
+
+
+@pytest.mark.parametrize(("lags", "period"), [({"actuator": 0.02}, 0.005),
+                                              ({"sensor": 0.01}, None),
+                                              ({"actuator": 0.02, "sensor": 0.01}, 0.005)],
+                         ids=["sampled+actuator", "continuous+sensor", "sampled+both"])
+def test_nonlinear_converges_to_linear_like_push_squared_in_the_loop_that_runs(lags, period):
+    """The 4x-per-halving check with lags and a sampled controller: the relative gap between
+    the nonlinear and the linear response shrinks by 4 +- 10 % when the push halves."""
+    from synth.problem.implementation import Implementation
+
+    loop = Loop.compliant_sole(PAPER, **lags)
+    imp = None if period is None else Implementation(period, period)
+    errors = []
+    for v in (0.2, 0.1, 0.05):
+        dist = Disturbance(push=v)
+        lin = loop_response(loop, BEST, 1000.0, disturbance=dist, implementation=imp)
+        nl = loop_response(loop, BEST, 1000.0, disturbance=dist, model="nonlinear",
+                           implementation=imp)
+        errors.append(max(_rel(nl.theta, lin.theta), _rel(nl.zmp, lin.zmp)))
+    assert errors[0] > errors[1] > errors[2] > 0.0
+    for a, b in itertools.pairwise(errors):
+        assert 3.6 < a / b < 4.4
+    assert errors[0] < 0.05
+
+
+def test_collocation_nodes_are_converged(monkeypatch):
+    """Three Gauss nodes per stretch against five: the nonlinear sampled response after a large
+    push (0.4 rad/s) changes by less than 1e-11 of its peak."""
+    import synth.model.held as held_module
+    from synth.problem.implementation import Implementation
+
+    loop = Loop.compliant_sole(PAPER, actuator=0.02)
+    args = {"disturbance": Disturbance(push=0.4), "model": "nonlinear",
+            "implementation": Implementation(0.005, 0.0025), "duration": 5.0}
+    three = loop_response(loop, BEST, 1000.0, **args)
+    monkeypatch.setattr(held_module, "NODES", 5)
+    five = loop_response(loop, BEST, 1000.0, **args)
+    assert _rel(three.theta, five.theta) < 1e-11 and _rel(three.zmp, five.zmp) < 1e-11
+
+
+def test_global_and_sequential_collocation_agree():
+    """The whole-run fixed-point sweeps and the stretch-by-stretch iteration solve the same
+    equations (the latter is the fallback when the sweeps do not contract)."""
+    from synth.model.held import HeldLoop
+
+    held = HeldLoop.of(Loop.compliant_sole(PAPER, sensor=0.01), BEST, 1000.0, 0.005, 0.002)
+    x0 = Disturbance(push=0.3).initial_state(5)
+    run = held.simulate(x0, 4.0, nonlinear=True)
+    seq = held._sequential_collocation(np.append(x0 / held.scale[:5], [0.0, 0.0]),
+                                       run.pre.shape[0], held._stretch(0.002, True),
+                                       held._stretch(0.003, True))
+    np.testing.assert_allclose(seq[0], run.pre, rtol=0, atol=1e-13 * np.abs(run.pre).max())
+    np.testing.assert_allclose(seq[2], run.r_pre, rtol=0, atol=1e-11 * np.abs(run.r_pre).max())
+
+
+def test_problem_first_api_and_its_errors():
+    """time_response and foot_limits take the problem first; a Robot there is a clear error
+    that names both ways out; lags must be the problem's and inside its interval."""
+    import dataclasses
+
+    from synth.problem.lags import Lag
+
+    with pytest.raises(ParameterError, match=r"takes the problem first.*got a Robot"):
+        time_response(PAPER, BEST, 1000.0, disturbance=Disturbance(push=0.1))
+    with pytest.raises(ParameterError, match=r"takes the problem first.*loop_foot_limits"):
+        foot_limits(PAPER, BEST)
+    with pytest.raises(ParameterError, match="takes the loop first, got a Robot"):
+        loop_response(PAPER, BEST, 1000.0, disturbance=Disturbance(push=0.1))
+    with pytest.raises(ParameterError, match=r"no \[foot\] table"):
+        foot_limits(PROBLEM, BEST)
+    with pytest.raises(ParameterError, match="'ta' is not a lag of paper_table1"):
+        time_response(PROBLEM, BEST, 1000.0, disturbance=Disturbance(push=0.1),
+                      lags={"ta": 0.02})
+    lagged = dataclasses.replace(PROBLEM, actuator=Lag(0.01, 0.03, "actuator"))
+    with pytest.raises(ParameterError, match="outside the \\[actuator\\] time constant"):
+        time_response(lagged, BEST, 1000.0, disturbance=Disturbance(push=0.1),
+                      lags={"ta": 0.05})
+    assert lag_corners(PROBLEM) == ({},)
+    assert lag_corners(lagged) == ({"ta": 0.01}, {"ta": 0.03})
+    middle = time_response(lagged, BEST, 1000.0, disturbance=Disturbance(push=0.1),
+                           samples=101)
+    assert middle.lags == {"ta": 0.02} and "actuator lag 20 ms" in middle.holds_over
+    end = time_response(lagged, BEST, 1000.0, disturbance=Disturbance(push=0.1), samples=101,
+                        lags={"ta": 0.03})
+    assert end.summary()["ta"] == 0.03 and end.label.endswith("ta = 30 ms")
+    with pytest.raises(ParameterError, match="implementation must be"):
+        loop_response(LOOP, BEST, 1000.0, disturbance=Disturbance(push=0.1),
+                      implementation=(0.005, 0.0))
+
+
+@pytest.fixture(scope="module")
+def sampled_foot_limits() -> FootLimits:
+    import dataclasses
+
+    from synth.problem.implementation import Implementation
+
+    problem = dataclasses.replace(load_problem("problems/paper_foot.toml"),
+                                  implementation=Implementation(0.005, 0.005))
+    return foot_limits(problem, S5)
+
+
+def test_sampled_foot_limits_are_exact_at_their_K(sampled_foot_limits):
+    """The linear scaling holds for the sampled loop: a push of the limit at its K brings the
+    ZMP to the heel (1e-7), 1 % more leaves the sole; the nonlinear sampled loop agrees within
+    1e-3; and a scan of 21 K with samples every T/20 on the exact solution finds no K worse."""
+    import dataclasses
+
+    from synth.model.held import HeldLoop
+    from synth.problem.implementation import Implementation
+
+    fl = sampled_foot_limits
+    problem = dataclasses.replace(load_problem("problems/paper_foot.toml"),
+                                  implementation=Implementation(0.005, 0.005))
+    assert fl.implementation == problem.implementation and fl.over.startswith("sampled T = 5")
+    assert "Linear sampled loop" in fl.method
+    e = fl.binding("push")
+    assert (e.kind, e.direction, e.edge) == ("push", -1, "heel")
+    r = time_response(problem, S5, e.K, disturbance=Disturbance(push=-e.limit),
+                      duration=fl.horizon, samples=40001)
+    assert r.metrics.peak_zmp_back == pytest.approx(FOOT.heel, rel=1e-7)
+    r = time_response(problem, S5, e.K, disturbance=Disturbance(push=-1.01 * e.limit),
+                      duration=fl.horizon)
+    assert r.metrics.peak_zmp_back > FOOT.heel
+    for lim in fl.limits:
+        assert abs(lim.nonlinear_usage(FOOT) - 1.0) < 1e-3
+        assert lim.nonlinear_limit == pytest.approx(lim.limit, rel=1e-3)
+    mg = PAPER.M * PAPER.g
+    for K in np.geomspace(1000.0, 10000.0, 21):
+        held = HeldLoop.of(LOOP, S5, float(K), 0.005, 0.005)
+        t = np.arange(0.0, fl.horizon, 0.005 / 20)
+        peaks = []
+        for dist in (Disturbance(push=1.0), Disturbance(tilt=1.0)):
+            z, _ = held.simulate(dist.initial_state(), fl.horizon).at(t)
+            zmp = -z[2] / mg
+            peaks += [max(zmp.max(), 0.0), max(-zmp.min(), 0.0)]
+        brute = _limits_from_peaks_reference(np.array(peaks))
+        for col, lim in enumerate(fl.limits):
+            assert lim.limit <= brute[col] * (1 + 1e-6)
+    # the sampled controller's limits differ from the continuous loop's (0.0578544 rad/s)
+    assert fl.max_push == pytest.approx(0.0549402, rel=1e-5)
+    assert fl.max_tilt == pytest.approx(0.0176288, rel=1e-5)
+
+
+def _limits_from_peaks_reference(p):
+    """Push toe, push heel, tilt toe, tilt heel from (front, back) peaks per unit of each."""
+    out = []
+    with np.errstate(divide="ignore"):
+        for c in range(2):
+            F, B = p[2 * c], p[2 * c + 1]
+            out += [min(FOOT.toe / F, FOOT.heel / B), min(FOOT.toe / B, FOOT.heel / F)]
+    return out
+
+
+def test_foot_limits_over_a_lag_interval_take_both_ends():
+    """A lag interval is examined at both ends: each limit is the smaller of the two ends'
+    (loop_foot_limits), with the end where it is reached, and the text says so."""
+    import dataclasses
+
+    from synth.problem.lags import Lag
+
+    problem = dataclasses.replace(load_problem("problems/paper_foot.toml"),
+                                  actuator=Lag(0.005, 0.02, "actuator")).with_interval(
+                                      3000.0, 3000.0)
+    fl = foot_limits(problem, BEST, confirm_nonlinear=False)
+    ends = [loop_foot_limits(Loop.compliant_sole(PAPER, actuator=ta), BEST, problem.interval,
+                             FOOT, confirm_nonlinear=False) for ta in (0.005, 0.02)]
+    assert ends[0].max_push != ends[1].max_push
+    for col, e in enumerate(fl.limits):
+        assert e.limit == min(x.limits[col].limit for x in ends)
+        assert dict(e.lags)["ta"] in (0.005, 0.02)
+    assert fl.max_push == min(x.max_push for x in ends)
+    assert "actuator lag at 5 and 20 ms (the ends of the interval" in fl.over
+    assert "combinations of the lag intervals' ends" in fl.method
+    rec = fl.as_dict()
+    assert rec["limits"][0]["lags"] in ({"ta": 0.005}, {"ta": 0.02})
+    assert rec["period"] is None and rec["holds_over"] == fl.over

@@ -51,12 +51,10 @@ from synth.errors import ParameterError, SolverError
 from synth.model.held import HeldLoop, expm_stack, state_scales, torque_column
 from synth.model.loop import Loop
 from synth.model.nonlinear import (
-    loop_nonlinear_torque,
     loop_output_map,
     nonlinear_equilibrium,
     nonlinear_outputs,
     output_map,
-    simulate_loop_nonlinear,
     simulate_nonlinear,
     torque_input_matrix,
 )

@@ -182,3 +182,69 @@ def test_bad_foot_table_is_an_input_error(tmp_path, capsys, foot, match):
     import re
 
     assert re.search(match, err)
+
+
+SAMPLED = str(ROOT / "problems" / "paper_sampled_5ms.toml")
+S5 = ["--f1", "1433.6722827585988", "--f2", "605.6447693059298", "--k", "0.020723527156118714"]
+
+
+def test_simulate_runs_the_sampled_loop_with_its_hold(tmp_path, capsys):
+    """[implementation]: the sampled loop is simulated (not refused, not the continuous one);
+    the hold shows in the command column as a staircase; the title and summary say what the
+    run holds over."""
+    out = tmp_path / "s"
+    assert main(["simulate", SAMPLED, *S5, "--K", "1000", "--duration", "2", "--nonlinear",
+                 "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "loop simulated: sampled T = 5 ms, delay = 5 ms, zoh" in text
+    rec = _summary(out)
+    assert rec["implementation"] == {"period": 0.005, "delay": 0.005, "hold": "zoh"}
+    assert rec["holds_over"] == "sampled T = 5 ms, delay = 5 ms, zoh"
+    assert rec["loop"] == "compliant-sole"
+    for run in rec["runs"]:
+        assert run["period"] == 0.005 and run["delay"] == 0.005 and run["stable"] is True
+        assert run["decay_rate"] > 2.7497
+    with (out / "trajectories.csv").open(encoding="utf-8") as fh:
+        rows = [r for r in csv.DictReader(fh) if r["model"] == "linear"]
+    assert len(rows) == 2001   # 2001 samples, at least four per 5 ms period
+    t = [float(r["t"]) for r in rows]
+    u = [float(r["command"]) for r in rows]
+    period = [int(x / 0.005 + 1e-9) for x in t]
+    assert all(v == 0.0 for v, k in zip(u, period, strict=True) if k == 0)   # u_{-1} = 0
+    held = {}
+    for v, k in zip(u, period, strict=True):   # one value per period: a staircase
+        assert held.setdefault(k, v) == v
+    assert len(set(held.values())) > 390
+
+
+def test_simulate_runs_both_ends_of_a_lag_interval_and_flags_unstable_runs(tmp_path, capsys):
+    """[actuator] given as an interval: every K is run at both ends (the table has a ta
+    column); the sampled design is unstable with 30 ms at K_max, which the table flags, and a
+    ZMP off the sole is flagged too."""
+    problem = tmp_path / "lag.toml"
+    problem.write_text(Path(SAMPLED).read_text(encoding="utf-8")
+                       + "\n[actuator]\ntime_constant = [0.01, 0.03]\n"
+                       + "\n[foot]\nheel = 0.05\ntoe = 0.15\n", encoding="utf-8")
+    out = tmp_path / "l"
+    assert main(["simulate", str(problem), *S5, "--K", "10000", "--duration", "3",
+                 "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "actuator lag at both ends of [10, 30] ms" in text and "ta [ms]" in text
+    rec = _summary(out)
+    assert [(r["K"], r["ta"]) for r in rec["runs"]] == [(10000.0, 0.01), (10000.0, 0.03)]
+    assert [r["stable"] for r in rec["runs"]] == [True, False]
+    assert rec["runs"][1]["inside_foot"] is False
+    assert rec["lags"] == {"ta": [0.01, 0.03]}
+    assert "UNSTABLE" in text and "ZMP OFF THE SOLE" in text
+    assert rec["max_push"] == 0.0   # unstable somewhere: nothing is kept on the sole
+
+
+def test_simulate_K_is_repeatable_and_K_below_Mgl_is_refused(tmp_path, capsys):
+    out = tmp_path / "k"
+    assert main(["simulate", PAPER, *GAINS, "--K", "1000", "--K", "5000", "--duration", "1",
+                 "--out", str(out)]) == 0
+    assert [r["K"] for r in _summary(out)["runs"]] == [1000.0, 5000.0]
+    capsys.readouterr()
+    code = main(["simulate", PAPER, *GAINS, "--K", "200", "--out", str(tmp_path / "low")])
+    err = capsys.readouterr().err
+    assert code == 2 and "not above Mgl = 490" in err

@@ -566,7 +566,7 @@ def test_bench_runs_and_passes(capsys):
     spec.loader.exec_module(module)
     code = module.main(["--quick", "--repeats", "1"])
     text = capsys.readouterr().out
-    assert sum(line.startswith(("PASS ", "FAIL ")) for line in text.splitlines()) == 10
+    assert sum(line.startswith(("PASS ", "FAIL ")) for line in text.splitlines()) == 14
     assert code == 0, text
 
 

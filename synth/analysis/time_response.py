@@ -1569,7 +1569,8 @@ def loop_foot_limits(loop: Loop, gains: Gains, interval: StiffnessInterval, foot
         if np.all(tail <= 1e-3 * np.abs(zmp).max(axis=0)):
             break
         horizon *= 2.0
-    horizon = (scanner.n - 1) * scanner.dt
+    if implementation is not None:
+        horizon = (scanner.n - 1) * scanner.dt   # a whole number of grid steps
     peaks = scanner.peaks_of(zmp)
     scan = _limits_from_peaks(peaks, foot)
 

@@ -219,15 +219,14 @@ def test_simulate_runs_the_sampled_loop_with_its_hold(tmp_path, capsys):
 
 def test_simulate_runs_both_ends_of_a_lag_interval_and_flags_unstable_runs(tmp_path, capsys):
     """[actuator] given as an interval: every K is run at both ends (the table has a ta
-    column); the sampled design is unstable with 30 ms at K_max, which the table flags, and a
-    ZMP off the sole is flagged too."""
+    column); the sampled design is unstable with 30 ms at K = 10000, which the table flags, and
+    a ZMP off the sole is flagged too (a nominal K keeps the foot limits quick)."""
     problem = tmp_path / "lag.toml"
-    problem.write_text(Path(SAMPLED).read_text(encoding="utf-8")
-                       + "\n[actuator]\ntime_constant = [0.01, 0.03]\n"
+    base = Path(SAMPLED).read_text(encoding="utf-8").replace("K_min = 1000.0", "K_min = 10000.0")
+    problem.write_text(base + "\n[actuator]\ntime_constant = [0.01, 0.03]\n"
                        + "\n[foot]\nheel = 0.05\ntoe = 0.15\n", encoding="utf-8")
     out = tmp_path / "l"
-    assert main(["simulate", str(problem), *S5, "--K", "10000", "--duration", "3",
-                 "--out", str(out)]) == 0
+    assert main(["simulate", str(problem), *S5, "--duration", "3", "--out", str(out)]) == 0
     text = capsys.readouterr().out
     assert "actuator lag at both ends of [10, 30] ms" in text and "ta [ms]" in text
     rec = _summary(out)

@@ -1,24 +1,31 @@
-"""Exact pole-region tests over a box of gains and stiffness: the Hermite-Bernstein method.
+"""Exact pole-region tests over a box of gains, stiffness and loop parameters: Hermite-Bernstein.
 
-The closed-loop coefficients (Eq. 31) are multi-affine in the coordinates ``x = (f1, f2, k, K)``.
-Each pole-region question used by synth is turned into "is a quartic ``q_x(z)`` Hurwitz for every
-``x`` in a box", where the coefficients of ``q_x`` are affine in those of ``P`` and hence again
-multi-affine in ``x``:
+The division-free characteristic coefficients of a loop (:meth:`synth.model.loop.LoopModel.
+numerators`: for the compliant-sole family ``(ta s + 1)(ts s + 1) Den + k (...)``) are
+multi-affine in the box coordinates ``x = (f1, f2, k, K, Mgl, J1, J2, ta, ts)`` (those that are
+not fixed). Each pole-region question used by synth is turned into "is a polynomial ``q_x(z)`` of
+degree n Hurwitz for every ``x`` in a box", where the coefficients of ``q_x`` are linear in those
+of ``P`` and hence again multi-affine in ``x``:
 
 - decay rate ``a``: ``q(z) = P(z - a)`` (shift);
 - damping ratio ``zeta``: ``q(z) = P(w z)`` with ``w`` a rational point of the unit circle at
   angle ``gamma``, ``sin(gamma) = zeta`` (rotation; see :mod:`synth.analysis.pole_regions`);
-- largest modulus ``omega``: ``q(z) = (1 - z)^4 P(omega (1 + z)/(1 - z))`` (Moebius map of the
+- largest modulus ``omega``: ``q(z) = (1 - z)^n P(omega (1 + z)/(1 - z))`` (Moebius map of the
   disk ``|s| < omega`` onto the left half-plane).
 
+``P`` is not divided by its leading coefficient (``J ta ts``, which varies over the box when an
+inertia or a lag does): the tests below hold for a non-monic polynomial, and a positive definite
+Hermite matrix itself proves that the degree stays n.
+
 **Hermite matrix.** A polynomial ``q`` of degree n (complex coefficients allowed) is Hurwitz iff
-its Hermite matrix ``H(q)`` is positive definite (Hermite-Fujiwara), where
+its Hermite matrix ``H(q)`` (n x n) is positive definite (Hermite-Fujiwara), where
 
     (q(z) conj(q)(u) - q#(z) conj(q#)(u)) / (z + u) = sum_jk H_jk z^j u^k,
     q#(z) = conj(q(-conj(z))).
 
 ``H`` is a Hermitian form in the coefficients of ``q``: ``H(q) = F(q, q)`` with ``F`` linear in
-its first argument and conjugate-linear in its second.
+its first argument and conjugate-linear in its second. If the coefficient of ``z^n`` vanishes,
+the last row and column of ``H`` vanish, so ``H > 0`` also proves the degree is n.
 
 **Bernstein expansion.** On a box, ``q_x`` is multi-affine, so it is the multilinear
 interpolation of its values ``q_v`` at the 2^d vertices. Then ``H(q_x)`` has degree at most two
@@ -26,7 +33,8 @@ in each coordinate, and its Bernstein coefficients (degree 2 per coordinate) are
 ``H_beta = sum_{v + v' = beta} F(q_v, q_v') / 2^{#(beta_i = 1)}``. Since the Bernstein basis
 functions are nonnegative and sum to one, ``H(q_x)`` is a convex combination of the
 ``H_beta``: if every ``H_beta`` is positive definite, so is every ``H(q_x)``, and every ``q_x``
-is Hurwitz. Boxes where this fails are halved (the enclosure converges as the boxes shrink).
+is Hurwitz of degree n. Boxes where this fails are halved (the enclosure converges as the boxes
+shrink).
 
 The search for a level (decay rate, damping, radius) runs in floating point; the final test runs
 in exact integer arithmetic on the exact binary values of every float involved (vertex
@@ -38,7 +46,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any
@@ -46,27 +54,92 @@ from typing import Any
 import numpy as np
 
 from synth.errors import CertificateError, ParameterError
+from synth.model.loop import Loop
 from synth.model.parameters import Gains, Robot, StiffnessInterval
-from synth.model.polynomials import closed_loop_coefficients
 
 __all__ = [
+    "GAIN_AXES",
+    "LOOP_AXES",
     "Box",
+    "BoxSpace",
     "GainBox",
     "LevelSearch",
     "hermite_matrix",
+    "parameter_axes",
     "search_level",
 ]
 
 Box = tuple[tuple[Fraction, Fraction], ...]
-"""Ranges of ``(f1, f2, k, K)`` (and ``Mgl`` when uncertain) as exact rationals."""
+"""Ranges of the box axes (``(f1, f2, k, K)``, then the uncertain loop coordinates) as exact
+rationals."""
 
-Transform = Callable[[tuple[Any, Any, Any, Any], Any, bool], list[Any]]
-"""``(c3, c2, c1, c0), level, exact -> ascending coefficients [q0, ..., q4]`` (per vertex)."""
+GAIN_AXES: tuple[str, ...] = ("f1", "f2", "k", "K")
+"""The first four axes of every box: the gains and the sole stiffness."""
+
+LOOP_AXES: tuple[str, ...] = ("Mgl", "J1", "J2", "ta", "ts")
+"""Loop coordinates that may be box axes, in the order they follow ``GAIN_AXES``."""
+
+Transform = Callable[[Any, Any, bool], Any]
+"""``coefficients, level, exact -> transformed ascending coefficients`` (all vertices at once:
+an ``(V, n + 1)`` float array, or a list of V lists of exact rationals)."""
+
+ParameterRanges = tuple[tuple[str, Fraction, Fraction], ...]
+"""Uncertain loop coordinates with their exact ranges, ``((name, lo, hi), ...)``."""
+
+
+def parameter_axes(mgl: tuple[Any, Any] | None = None,
+                   parameters: Mapping[str, tuple[Any, Any]] | Sequence[tuple[str, Any, Any]]
+                   | None = None) -> ParameterRanges:
+    """The uncertain loop coordinates of a box, in the canonical order of :data:`LOOP_AXES`.
+
+    Parameters
+    ----------
+    mgl : tuple or None, optional
+        Range of M g l, N m/rad (the older spelling of ``parameters={"Mgl": ...}``).
+    parameters : mapping or sequence, optional
+        ``{name: (lo, hi)}`` or ``((name, lo, hi), ...)`` for any of :data:`LOOP_AXES`
+        (units: N m/rad, kg m^2, s). A zero-width range is a fixed value and is dropped.
+
+    Returns
+    -------
+    tuple
+        ``((name, lo, hi), ...)`` with exact :class:`fractions.Fraction` ends.
+
+    Raises
+    ------
+    ParameterError
+        For an unknown name, a name given twice, or an inverted or non-positive range.
+    """
+    items: list[tuple[str, Any, Any]] = []
+    if parameters is not None:
+        if isinstance(parameters, Mapping):
+            items += [(n, r[0], r[1]) for n, r in parameters.items()]
+        else:
+            items += [tuple(p) for p in parameters]  # type: ignore[misc]
+    if mgl is not None:
+        items.append(("Mgl", mgl[0], mgl[1]))
+    seen: dict[str, tuple[Fraction, Fraction]] = {}
+    for name, lo, hi in items:
+        if name not in LOOP_AXES:
+            raise ParameterError(
+                f"box coordinate {name!r} is not a loop coordinate; expected one of "
+                f"{', '.join(LOOP_AXES)}.")
+        if name in seen:
+            raise ParameterError(f"box coordinate {name!r} is given twice (mgl= and "
+                                 "parameters= name the same coordinate: give it once).")
+        a, b = Fraction(lo), Fraction(hi)
+        if not 0 < a <= b:
+            raise ParameterError(
+                f"box coordinate {name} must have 0 < lo <= hi, got [{float(a)!r}, "
+                f"{float(b)!r}].")
+        seen[name] = (a, b)
+    return tuple((n, *seen[n]) for n in LOOP_AXES if n in seen and seen[n][0] < seen[n][1])
 
 
 @dataclass(frozen=True, slots=True)
 class GainBox:
-    """The set of gains ``f1 (1 +- t) x f2 (1 +- t) x k (1 +- t)`` and stiffnesses ``K``.
+    """The set of gains ``f1 (1 +- t) x f2 (1 +- t) x k (1 +- t)``, stiffnesses ``K`` and the
+    uncertain loop coordinates.
 
     Parameters
     ----------
@@ -78,23 +151,33 @@ class GainBox:
         Stiffness interval, N m/rad.
     mgl : tuple of Fraction or None, optional
         Exact range of the gravity stiffness M g l, N m/rad, when it is uncertain (an
-        ``[uncertainty]`` box in M, g, l; the coefficients are affine in Mgl); None: the
-        robot's own Mgl.
+        ``[uncertainty]`` box in M, g, l); None: the loop's own Mgl.
+    parameters : tuple, optional
+        Further uncertain loop coordinates ``((name, lo, hi), ...)`` among :data:`LOOP_AXES`
+        (see :func:`parameter_axes`): J1, J2 (kg m^2), ta, ts (s), or Mgl.
     """
 
     gains: Gains
     tolerance: float
     interval: StiffnessInterval
     mgl: tuple[Fraction, Fraction] | None = None
+    parameters: ParameterRanges = ()
 
     def __post_init__(self) -> None:
         t = float(self.tolerance)
         if not 0.0 <= t <= 0.5:
             raise ParameterError(f"gain tolerance must be in [0, 0.5], got {t!r}.")
         object.__setattr__(self, "tolerance", t)
+        object.__setattr__(self, "parameters", parameter_axes(self.mgl, self.parameters))
+        object.__setattr__(self, "mgl", None)
+
+    @property
+    def axes(self) -> tuple[str, ...]:
+        """Names of the axes of :meth:`ranges`: ``f1, f2, k, K``, then the loop coordinates."""
+        return (*GAIN_AXES, *(p[0] for p in self.parameters))
 
     def ranges(self) -> Box:
-        """Exact ranges of ``(f1, f2, k, K)`` covering the box of the printed floats.
+        """Exact ranges of the axes covering the box of the printed floats.
 
         With a tolerance, each gain range ``g (1 +- t)`` (exact) is widened outwards to ends
         with at most 32 significant bits (by less than 2^-31 of its value): a proof over the
@@ -103,7 +186,7 @@ class GainBox:
         Returns
         -------
         tuple
-            Four ``(lo, hi)`` pairs of :class:`fractions.Fraction`.
+            One ``(lo, hi)`` pair of :class:`fractions.Fraction` per axis.
         """
         t = Fraction(self.tolerance)
         out = []
@@ -114,8 +197,7 @@ class GainBox:
                 lo, hi = _short(lo, down=True), _short(hi, down=False)
             out.append((lo, hi))
         out.append((Fraction(self.interval.K_min), Fraction(self.interval.K_max)))
-        if self.mgl is not None:
-            out.append((Fraction(self.mgl[0]), Fraction(self.mgl[1])))
+        out += [(lo, hi) for _, lo, hi in self.parameters]
         return tuple(out)
 
     def corners(self) -> list[Gains]:
@@ -157,82 +239,83 @@ def _short_float(x: float, bits: int = 32) -> float:
 # --------------------------------------------------------------------------------------------
 
 
-def _divide(N_re: Any, N_im: Any | None) -> tuple[Any, Any | None]:
+def _divide(N: Any) -> Any:
     """Solve ``N_jk = H_{j-1,k} + H_{j,k-1}`` for ``H`` (the division by ``z + u``).
 
-    Works on arrays of shape ``(..., 5, 5)`` (float or object); returns ``(..., 4, 4)``.
+    Works on arrays of shape ``(..., n + 1, n + 1)`` (float, complex or object); returns
+    ``(..., n, n)``.
     """
-    shape = (*N_re.shape[:-2], 4, 4)
-    parts = []
-    for N in (N_re, N_im):
-        if N is None:
-            parts.append(None)
-            continue
-        H = np.zeros(shape, dtype=N.dtype)
-        if N.dtype == object:
-            H[...] = 0
-        for j in range(4):
-            for m in range(4):
-                H[..., j, m] = N[..., j, m + 1] - (H[..., j - 1, m + 1] if j and m < 3 else 0)
-        parts.append(H)
-    return parts[0], parts[1]
+    n = N.shape[-1] - 1
+    H = np.zeros((*N.shape[:-2], n, n), dtype=N.dtype)
+    if N.dtype == object:
+        H[...] = 0
+    for j in range(n):
+        for m in range(n):
+            H[..., j, m] = N[..., j, m + 1] - (H[..., j - 1, m + 1] if j and m < n - 1 else 0)
+    return H
+
+
+@functools.lru_cache(maxsize=16)
+def _sign(m: int) -> np.ndarray:
+    return np.array([[(-1.0) ** (j + k) for k in range(m)] for j in range(m)])
 
 
 def hermite_matrix(q: Sequence[complex]) -> np.ndarray:
-    """Hermite matrix of a quartic with ascending coefficients ``q`` (floating point).
+    """Hermite matrix of a polynomial with ascending coefficients ``q`` (floating point).
 
     Parameters
     ----------
     q : sequence of complex
-        ``[q0, q1, q2, q3, q4]``, ``q4 != 0``.
+        ``[q0, q1, ..., qn]``, ``qn != 0``.
 
     Returns
     -------
     numpy.ndarray
-        The 4x4 Hermitian matrix; positive definite iff ``q`` is Hurwitz.
+        The n x n Hermitian matrix; positive definite iff ``q`` is Hurwitz of degree n.
     """
     v = np.asarray(q, dtype=complex)
     O = np.outer(v, v.conj())
-    N = O - _SIGN * O.conj()
-    H, _ = _divide(N, None)
-    return H
+    N = O - _sign(len(v)) * O.conj()
+    return _divide(N)
 
 
-_SIGN = np.array([[(-1.0) ** (j + k) for k in range(5)] for j in range(5)])
-_ODD = (1.0 - _SIGN) / 2.0  # 1 where j + k is odd
-_EVEN = (1.0 + _SIGN) / 2.0
-
-
-@functools.lru_cache(maxsize=8)
+@functools.lru_cache(maxsize=16)
 def _pairs(d: int) -> tuple[np.ndarray, np.ndarray, int]:
     """Ordered vertex pairs ``(v, v')`` sorted by ``beta = v + v'``; returns the flat pair
     indices ``v * V + v'``, the start of each beta's group, and the number of betas."""
     V = 2**d
-    keyed = []
-    for v in range(V):
-        for w in range(V):
-            beta = 0
-            for i in range(d):
-                beta = 3 * beta + ((v >> (d - 1 - i)) & 1) + ((w >> (d - 1 - i)) & 1)
-            keyed.append((beta, v * V + w))
-    keyed.sort()
-    order = np.array([p for _, p in keyed], dtype=np.intp)
-    betas = [b for b, _ in keyed]
-    starts = np.array([i for i in range(len(betas)) if i == 0 or betas[i] != betas[i - 1]],
-                      dtype=np.intp)
+    v = np.arange(V)
+    beta = np.zeros((V, V), dtype=np.int64)
+    for i in range(d):
+        bit = (v >> (d - 1 - i)) & 1
+        beta = 3 * beta + bit[:, None] + bit[None, :]
+    flat = beta.reshape(-1)
+    order = np.argsort(flat, kind="stable").astype(np.intp)
+    sb = flat[order]
+    starts = np.flatnonzero(np.concatenate([[True], sb[1:] != sb[:-1]])).astype(np.intp)
     return order, starts, 3**d
 
 
+_CHUNK = 2**22
+"""Entries of the vertex-pair outer products formed at once (memory bound of the float test)."""
+
+
 def _bernstein_float(Q: np.ndarray) -> np.ndarray:
-    """Bernstein coefficients (up to positive factors) of ``H(q_x)``: ``(3^d, 4, 4)``."""
-    V = Q.shape[0]
+    """Bernstein coefficients (up to positive factors) of ``H(q_x)``: ``(3^d, n, n)``."""
+    V, m = Q.shape
     d = V.bit_length() - 1
     order, starts, _ = _pairs(d)
-    Oall = Q[:, None, :, None] * Q.conj()[None, :, None, :]
-    O = np.add.reduceat(Oall.reshape(V * V, 5, 5)[order], starts, axis=0)
-    N = O - _SIGN * O.conj()
-    H, _ = _divide(N, None)
-    return H
+    if V * V * m * m <= _CHUNK:
+        Oall = Q[:, None, :, None] * Q.conj()[None, :, None, :]
+        O = np.add.reduceat(Oall.reshape(V * V, m, m)[order], starts, axis=0)
+    else:  # one row of the outer products at a time: V^2 (n + 1) entries
+        O = np.empty((len(starts), m, m), dtype=Q.dtype)
+        Qc = Q.conj()
+        for j in range(m):
+            Oj = (Q[:, None, j, None] * Qc[None, :, :]).reshape(V * V, m)
+            O[:, j, :] = np.add.reduceat(Oj[order], starts, axis=0)
+    N = O - _sign(m) * O.conj()
+    return _divide(N)
 
 
 def _pd_float(H: np.ndarray) -> np.ndarray:
@@ -244,7 +327,7 @@ def _pd_float(H: np.ndarray) -> np.ndarray:
 
 def _bernstein_exact(Q_re: list[list[Any]], Q_im: list[list[Any]] | None) -> tuple[Any, Any]:
     """Integer Bernstein coefficients of ``H`` (up to positive factors): real and imaginary
-    parts as lists ``[beta][j][k]`` of 4x4 integer matrices.
+    parts as lists ``[beta][j][k]`` of n x n integer matrices.
 
     The sums over vertex pairs ``v + v' = beta`` are products of multi-affine polynomials; a
     Kronecker substitution (``y_i -> X^(3^i)``, no carries since each degree is at most 2) makes
@@ -253,13 +336,15 @@ def _bernstein_exact(Q_re: list[list[Any]], Q_im: list[list[Any]] | None) -> tup
     from flint import fmpz_poly
 
     V = len(Q_re)
+    m = len(Q_re[0])
+    n = m - 1
     d = V.bit_length() - 1
     nb = 3**d
     expo = [sum(((v >> (d - 1 - i)) & 1) * 3 ** (d - 1 - i) for i in range(d)) for v in range(V)]
 
     def polys(Q: list[list[Any]]) -> list[Any]:
         out = []
-        for j in range(5):
+        for j in range(m):
             c = [0] * (expo[-1] + 1)
             for v in range(V):
                 c[expo[v]] = Q[v][j]
@@ -274,31 +359,31 @@ def _bernstein_exact(Q_re: list[list[Any]], Q_im: list[list[Any]] | None) -> tup
     I = polys(Q_im) if Q_im is not None else None
     zero = fmpz_poly([])
     # N_jk = O_jk - (-1)^(j+k) conj(O_jk): real part on odd j+k, imaginary part on even j+k
-    N_re = [[zero] * 5 for _ in range(5)]
-    N_im = [[zero] * 5 for _ in range(5)]
-    for j in range(5):
-        for k in range(1, 5):
+    N_re = [[zero] * m for _ in range(m)]
+    N_im = [[zero] * m for _ in range(m)]
+    for j in range(m):
+        for k in range(1, m):
             if (j + k) % 2:
                 N_re[j][k] = R[j] * R[k] if I is None else R[j] * R[k] + I[j] * I[k]
             elif I is not None:
                 N_im[j][k] = I[j] * R[k] - R[j] * I[k]
 
     def divide(N: list[list[Any]]) -> list[list[list[Any]]]:
-        H = [[zero] * 4 for _ in range(4)]
-        for j in range(4):
-            for m in range(4):
-                H[j][m] = N[j][m + 1] - H[j - 1][m + 1] if j and m < 3 else N[j][m + 1]
-        cs = [[coeffs(H[j][m]) for m in range(4)] for j in range(4)]
-        return [[[cs[j][m][b] for m in range(4)] for j in range(4)] for b in range(nb)]
+        H = [[zero] * n for _ in range(n)]
+        for j in range(n):
+            for c in range(n):
+                H[j][c] = N[j][c + 1] - H[j - 1][c + 1] if j and c < n - 1 else N[j][c + 1]
+        cs = [[coeffs(H[j][c]) for c in range(n)] for j in range(n)]
+        return [[[cs[j][c][b] for c in range(n)] for j in range(n)] for b in range(nb)]
 
     return divide(N_re), (divide(N_im) if I is not None else None)
 
 
 def _pd_exact(A: Any, B: Any | None) -> bool:
-    """Exact positive-definiteness of the Hermitian integer matrix ``A + i B`` (4x4):
+    """Exact positive-definiteness of the Hermitian integer matrix ``A + i B`` (n x n):
     fraction-free Bareiss elimination over the Gaussian integers; the pivots are the leading
     principal minors (Sylvester's criterion)."""
-    n = 4
+    n = len(A)
     re = [list(row) for row in A]
     im = [list(row) for row in B] if B is not None else None
     prev = 1
@@ -321,26 +406,8 @@ def _pd_exact(A: Any, B: Any | None) -> bool:
 
 
 # --------------------------------------------------------------------------------------------
-# Vertex coefficients and the box test
+# The coordinate space: a loop and the names of the box axes
 # --------------------------------------------------------------------------------------------
-
-
-def _free(box: Box) -> list[int]:
-    return [i for i, (lo, hi) in enumerate(box) if lo < hi]
-
-
-def _vertices(box: Box, exact: bool) -> list[tuple[Any, ...]]:
-    """Vertices of the box over its free coordinates (fixed ones at their value)."""
-    free = _free(box)
-    conv = _q if exact else float
-    out = []
-    for v in range(2 ** len(free)):
-        point = [conv(lo) for lo, _ in box]
-        for i, axis in enumerate(free):
-            if (v >> (len(free) - 1 - i)) & 1:
-                point[axis] = conv(box[axis][1])
-        out.append(tuple(point))
-    return out
 
 
 def _q(x: Any) -> Any:
@@ -351,21 +418,136 @@ def _q(x: Any) -> Any:
     return fmpq(f.numerator, f.denominator)
 
 
-def _robot_data(robot: Robot, exact: bool) -> tuple[Any, Any, Any]:
-    conv = _q if exact else float
-    M, g, l = conv(robot.M), conv(robot.g), conv(robot.l)
-    J1, J2 = conv(robot.J1), conv(robot.J2)
-    return M * g * l, J1 + J2, J1
+class BoxSpace:
+    """A loop and the axes of its boxes: evaluates the vertex coefficients of a box.
+
+    Parameters
+    ----------
+    loop : Loop
+        The loop; its parameters give the coordinates that are not box axes.
+    axes : tuple of str
+        ``("f1", "f2", "k", "K", ...)``: the gains and K, then loop coordinates among
+        :data:`LOOP_AXES` that vary over the box (each must be a coordinate of the loop).
+    """
+
+    __slots__ = ("_exact", "_float", "axes", "loop", "n")
+
+    def __init__(self, loop: Loop, axes: tuple[str, ...] = GAIN_AXES) -> None:
+        if not isinstance(loop, Loop):
+            raise ParameterError(f"BoxSpace needs a Loop, got {type(loop).__name__}.")
+        axes = tuple(axes)
+        if axes[:4] != GAIN_AXES:
+            raise ParameterError(f"box axes must start with {GAIN_AXES}, got {axes!r}.")
+        coords = loop.model.coordinates
+        bad = [a for a in axes[4:] if a not in coords or a == "K"]
+        if bad:
+            raise ParameterError(
+                f"box axes {bad!r} are not coordinates of the loop {loop.model.name!r} "
+                f"(coordinates: {', '.join(coords)}).")
+        self.loop, self.axes, self.n = loop, axes, loop.order
+        self._float = loop.coordinates(0.0)
+        self._exact = loop.coordinates(_q(0), convert=_q)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, BoxSpace) and (self.loop, self.axes) == (other.loop, other.axes)
+
+    def __hash__(self) -> int:
+        return hash((self.loop, self.axes))
+
+    @classmethod
+    def of(cls, plant: Robot | Loop | BoxSpace, box: Box) -> BoxSpace:
+        """The space of ``plant`` for a box: a :class:`BoxSpace` itself, or the loop (a Robot:
+        the paper's loop) with the axes ``f1, f2, k, K`` (and ``Mgl`` for a fifth range).
+
+        Parameters
+        ----------
+        plant : Robot, Loop or BoxSpace
+            The plant.
+        box : Box
+            The ranges (their number picks the axes of a Robot or a Loop).
+
+        Returns
+        -------
+        BoxSpace
+            The space.
+        """
+        if isinstance(plant, BoxSpace):
+            if len(plant.axes) != len(box):
+                raise ParameterError(
+                    f"the box has {len(box)} ranges but the space has axes {plant.axes!r}.")
+            return plant
+        loop = Loop.compliant_sole(plant) if isinstance(plant, Robot) else plant
+        if len(box) == 4:
+            return _space(loop, GAIN_AXES)
+        if len(box) == 5:
+            return _space(loop, (*GAIN_AXES, "Mgl"))
+        raise ParameterError(
+            f"a box of {len(box)} ranges needs a BoxSpace that names its axes.")
+
+    def coefficients(self, box: Box, exact: bool) -> Any:
+        """Division-free characteristic coefficients at the vertices of ``box``, ascending.
+
+        Parameters
+        ----------
+        box : Box
+            Ranges of the axes.
+        exact : bool
+            Exact rationals (a list of V lists of ``fmpq``) or floats (a ``(V, n + 1)`` array,
+            divided by the largest leading coefficient: a positive constant).
+
+        Returns
+        -------
+        list or numpy.ndarray
+            One row per vertex of the free axes, ascending powers.
+        """
+        free = _free(box)
+        V = 2 ** len(free)
+        if exact:
+            base = [_q(lo) for lo, _ in box]
+            hi = [_q(h) for _, h in box]
+            out = []
+            for v in range(V):
+                point = list(base)
+                for i, axis in enumerate(free):
+                    if (v >> (len(free) - 1 - i)) & 1:
+                        point[axis] = hi[axis]
+                x = dict(self._exact)
+                for name, val in zip(self.axes[3:], point[3:], strict=True):
+                    x[name] = val
+                f1, f2, k = point[:3]
+                out.append(list(self.loop.model.numerators(x, k * f1, k * f2, k))[::-1])
+            return out
+        cols = []
+        bits = np.arange(V)
+        for axis, (lo, hi) in enumerate(box):
+            col = np.full(V, float(lo))
+            if axis in free:
+                i = free.index(axis)
+                on = ((bits >> (len(free) - 1 - i)) & 1).astype(bool)
+                col[on] = float(hi)
+            cols.append(col)
+        x = dict(self._float)
+        for name, col in zip(self.axes[3:], cols[3:], strict=True):
+            x[name] = col
+        f1, f2, k = cols[:3]
+        c = self.loop.model.numerators(x, k * f1, k * f2, k)
+        C = np.stack([np.broadcast_to(np.asarray(ci, dtype=float), (V,)) for ci in c[::-1]],
+                     axis=1)
+        return C / np.max(np.abs(C[:, -1]))
 
 
-def _coefficients(robot: Robot, box: Box, exact: bool) -> list[tuple[Any, Any, Any, Any]]:
-    Mgl, J, J1 = _robot_data(robot, exact)
-    out = []
-    for point in _vertices(box, exact):
-        f1, f2, k, K = point[:4]
-        m = point[4] if len(point) > 4 else Mgl
-        out.append(closed_loop_coefficients(m, J, J1, k * f1, k * f2, k, K))
-    return out
+@functools.lru_cache(maxsize=64)
+def _space(loop: Loop, axes: tuple[str, ...]) -> BoxSpace:
+    return BoxSpace(loop, axes)
+
+
+# --------------------------------------------------------------------------------------------
+# The box test
+# --------------------------------------------------------------------------------------------
+
+
+def _free(box: Box) -> list[int]:
+    return [i for i, (lo, hi) in enumerate(box) if lo < hi]
 
 
 def _to_integers(rows: list[list[Any]]) -> list[list[Any]]:
@@ -401,79 +583,86 @@ def _split_axis(box: Box, failing: np.ndarray) -> int:
     coefficients that are not definite (ties: the relatively widest)."""
     free = _free(box)
     d = len(free)
-    counts = np.zeros(d)
-    for b in np.flatnonzero(failing):
-        for i in range(d):
-            if (b // 3 ** (d - 1 - i)) % 3 == 1:
-                counts[i] += 1
+    idx = np.flatnonzero(failing)
+    counts = [int(np.count_nonzero((idx // 3 ** (d - 1 - i)) % 3 == 1)) for i in range(d)]
     widths = [float(box[a][1] - box[a][0]) / max(abs(float(sum(box[a]))) / 2.0, 1e-300)
               for a in free]
     i = max(range(d), key=lambda i: (counts[i], widths[i]))
     return free[i]
 
 
+@functools.lru_cache(maxsize=16)
+def _corner_index(d: int) -> np.ndarray:
+    b = np.arange(3**d)
+    ok = np.ones(3**d, dtype=bool)
+    for i in range(d):
+        ok &= (b // 3**i) % 3 != 1
+    return np.flatnonzero(ok)
+
+
 @dataclass(frozen=True, slots=True)
 class _Region:
     transform: Transform
     complex_valued: bool
-    leading_positive: bool  # check q4 > 0 at every vertex (degree stays 4)
+    leading_positive: bool  # check q_n > 0 at every vertex (degree stays n)
 
 
-def _box_float(robot: Robot, region: _Region, box: Box, level: float,
+def _box_float(plant: Any, region: _Region, box: Box, level: float,
                cache: dict) -> tuple[bool, bool, int | None]:
     """Float test of one box: ``(proved, corner_fails, axis to split)``."""
-    key = box
-    cs = cache.get(key)
-    if cs is None:
-        cs = _coefficients(robot, box, exact=False)
-        cache[key] = cs
-    Q = np.array([region.transform(c, level, False) for c in cs],
-                 dtype=complex if region.complex_valued else float)
+    space = BoxSpace.of(plant, box)
+    C = cache.get(box)
+    if C is None:
+        C = space.coefficients(box, exact=False)
+        cache[box] = C
+    Q = region.transform(C, level, False)
     if not np.all(np.isfinite(Q)):
         return False, True, None
-    if region.leading_positive and np.any(Q[:, 4].real <= 0):
+    n = Q.shape[1] - 1
+    if region.leading_positive and np.any(Q[:, n].real <= 0):
         return False, True, None
-    top, bottom = np.max(np.abs(Q[:, 4])), np.max(np.abs(Q[:, 0]))
+    top, bottom = np.max(np.abs(Q[:, n])), np.max(np.abs(Q[:, 0]))
     if top > 0 and bottom > 0:
-        Q = Q * (bottom / top) ** (np.arange(5) / 4.0)
+        Q = Q * (bottom / top) ** (np.arange(n + 1) / n)
     Q = Q / np.max(np.abs(Q))
     H = _bernstein_float(Q)
     ok = _pd_float(H)
     if np.all(ok):
         return True, False, None
     d = len(_free(box))
-    corner_idx = [b for b in range(3**d) if all(((b // 3**i) % 3) != 1 for i in range(d))]
-    if not np.all(ok[corner_idx]):
+    if not np.all(ok[_corner_index(d)]):
         return False, True, None
     return False, False, _split_axis(box, ~ok)
 
 
-def _box_exact(robot: Robot, region: _Region, box: Box, level: Any) -> bool:
-    cs = _coefficients(robot, box, exact=True)
-    rows = [region.transform(c, level, True) for c in cs]
+def _box_exact(plant: Any, region: _Region, box: Box, level: Any) -> bool:
+    space = BoxSpace.of(plant, box)
+    rows = region.transform(space.coefficients(box, exact=True), level, True)
+    m = len(rows[0])
     if region.complex_valued:
         re = _to_integers([[x[0] for x in r] + [x[1] for x in r] for r in rows])
-        Q_re = [r[:5] for r in re]
-        Q_im = [r[5:] for r in re]
+        Q_re = [r[:m] for r in re]
+        Q_im = [r[m:] for r in re]
     else:
         Q_re, Q_im = _to_integers(rows), None
-    if region.leading_positive and any(r[4] <= 0 for r in Q_re):
+    if region.leading_positive and any(r[m - 1] <= 0 for r in Q_re):
         return False
     A, B = _bernstein_exact(Q_re, Q_im)
     return all(_pd_exact(A[b], None if B is None else B[b]) for b in range(len(A)))
 
 
-def _test_float(robot: Robot, region: _Region, box: Box, level: float, max_boxes: int,
+def _test_float(plant: Any, region: _Region, box: Box, level: float, max_boxes: int,
                 cache: dict, start: list[Box] | None = None) -> tuple[bool, list[Box]]:
     """Float screening with subdivision, from ``start`` (a partition of the box; default the box
     itself): ``(passed, leaves)``."""
+    space = BoxSpace.of(plant, box)
     stack, leaves, count = list(start) if start else [box], [], 0
     while stack:
         b = stack.pop()
         count += 1
         if count > max_boxes:
             return False, []
-        proved, corner, axis = _box_float(robot, region, b, level, cache)
+        proved, corner, axis = _box_float(space, region, b, level, cache)
         if proved:
             leaves.append(b)
         elif corner:
@@ -483,16 +672,17 @@ def _test_float(robot: Robot, region: _Region, box: Box, level: float, max_boxes
     return True, leaves
 
 
-def _test_exact(robot: Robot, region: _Region, leaves: list[Box], level: Any,
+def _test_exact(plant: Any, region: _Region, leaves: list[Box], level: Any,
                 max_boxes: int) -> tuple[bool, int]:
     """Exact test over the leaves (split further where needed): ``(proved, boxes)``."""
     stack, count = list(leaves), 0
+    space = BoxSpace.of(plant, leaves[0]) if leaves else None
     while stack:
         b = stack.pop()
         count += 1
         if count > max_boxes:
             return False, count
-        if not _box_exact(robot, region, b, level):
+        if not _box_exact(space, region, b, level):
             if not _free(b):
                 return False, count
             stack.extend(_split(b))
@@ -519,7 +709,7 @@ class LevelSearch:
 
 
 def search_level(
-    robot: Robot,
+    plant: Robot | Loop | BoxSpace,
     region: _Region,
     box: Box,
     *,
@@ -535,12 +725,13 @@ def search_level(
 
     Parameters
     ----------
-    robot : Robot
-        Robot parameters.
+    plant : Robot, Loop or BoxSpace
+        The loop and the names of the box axes (a Robot or a Loop: axes ``f1, f2, k, K`` and
+        ``Mgl`` for a fifth range).
     region : _Region
         The pole-region transform.
     box : Box
-        Exact ranges of ``(f1, f2, k, K)``.
+        Exact ranges of the axes.
     easy, hard : float
         Bracket of the level.
     rtol : float
@@ -562,16 +753,17 @@ def search_level(
     CertificateError
         If the exact test refutes every level the float search proposes.
     """
+    space = BoxSpace.of(plant, box)
     cache: dict = {}
     easy, hard = _short_float(easy), _short_float(hard)
-    ok, leaves = _test_float(robot, region, box, easy, max_boxes, cache)
+    ok, leaves = _test_float(space, region, box, easy, max_boxes, cache)
     if not ok:
         # widen towards easier levels a few times before giving up
         step = easy - hard
         for _ in range(20):
             easy = _short_float(easy + step)
             step *= 2.0
-            ok, leaves = _test_float(robot, region, box, easy, max_boxes, cache)
+            ok, leaves = _test_float(space, region, box, easy, max_boxes, cache)
             if ok:
                 break
         else:
@@ -583,7 +775,7 @@ def search_level(
         mid = _short_float(0.5 * (lo + hi))
         if mid in (lo, hi):
             break
-        ok, leaves = _test_float(robot, region, box, mid, max_boxes, cache, lo_leaves)
+        ok, leaves = _test_float(space, region, box, mid, max_boxes, cache, lo_leaves)
         if ok:
             lo, lo_leaves = mid, leaves
         else:
@@ -591,12 +783,12 @@ def search_level(
     width = max(abs(hi - lo), rtol * max(abs(lo), 1e-300))
     direction = 1.0 if easy > hard else -1.0
     for _ in range(30):
-        proved, boxes = _test_exact(robot, region, lo_leaves, _q(lo), max_exact_boxes)
+        proved, boxes = _test_exact(space, region, lo_leaves, _q(lo), max_exact_boxes)
         if proved:
             return LevelSearch(level=lo, failed=hi, boxes=boxes)
         lo = _short_float(lo + direction * width)
         width *= 2.0
-        ok, leaves = _test_float(robot, region, box, lo, max_boxes, cache)
+        ok, leaves = _test_float(space, region, box, lo, max_boxes, cache)
         lo_leaves = leaves if ok else [box]
     raise CertificateError(
         "the exact Hermite-Bernstein test refuted every level the float search proposed; "

@@ -1,10 +1,13 @@
 """One analysis call: certify given gains for everything a problem states.
 
 :func:`analyze` picks the certificate from the problem, as :func:`synth.synthesize` picks the
-synthesis method: the exact K-interval certificate (:mod:`synth.analysis.certificate`) for one
-robot, the box certificate (:mod:`synth.analysis.box_certificate`) when the problem has an
-``[uncertainty]`` table. A table is never ignored: a problem whose tables no certificate here
-can honour is refused with a message naming them.
+synthesis method: the exact K-interval certificate (:mod:`synth.analysis.certificate`, any
+order) for one loop; the SOS box certificate (:func:`~synth.analysis.box_certificate.certify_box`)
+for the paper's quartic with an ``[uncertainty]`` table; the Hermite-Bernstein shift test
+(:func:`~synth.analysis.box_certificate.certify_loop_box`) for a loop with lags whose time
+constants are intervals or whose robot parameters are uncertain. The pole-region certificates
+(:mod:`synth.analysis.goals`) cover every continuous-time problem. A table is never ignored: a
+problem whose tables no certificate here can honour is refused with a message naming them.
 """
 
 from __future__ import annotations
@@ -13,10 +16,15 @@ import math
 import time
 from dataclasses import dataclass
 
-from synth.analysis.box_certificate import BoxCertificate, certify_box
+from synth.analysis.box_certificate import (
+    BoxCertificate,
+    LoopBoxCertificate,
+    certify_box,
+    certify_loop_box,
+)
 from synth.analysis.certificate import IntervalCertificate, certify_interval
 from synth.analysis.conditions import ZeroDynamicsCheck, check_zero_dynamics
-from synth.analysis.goals import GoalAnalysis, GoalCheck, goal_analysis
+from synth.analysis.goals import GoalAnalysis, GoalCheck, goal_analysis, parameter_ranges
 from synth.analysis.sampled_certificate import SampledAnalysis, SampledCertificate
 from synth.errors import ParameterError
 from synth.model.parameters import Gains, Robot
@@ -38,7 +46,7 @@ ANALYSED_TABLES: frozenset[str] = frozenset({"uncertainty", "foot", "implementat
 ``[foot]`` is used by the time-domain validation (:mod:`synth.analysis.time_response`), which a
 certificate of the loop's roots does not depend on."""
 
-DecayCertificate = IntervalCertificate | BoxCertificate | SampledCertificate
+DecayCertificate = IntervalCertificate | BoxCertificate | LoopBoxCertificate | SampledCertificate
 """The decay-rate certificates an :class:`Analysis` may hold."""
 
 
@@ -52,7 +60,7 @@ class Analysis:
         The problem.
     gains : Gains
         The gains analysed (their exact binary values were certified).
-    certificate : IntervalCertificate, BoxCertificate or SampledCertificate
+    certificate : IntervalCertificate, BoxCertificate, LoopBoxCertificate or SampledCertificate
         Certificate of the worst-case decay rate over everything the problem states (with an
         ``[implementation]`` table: of the sampled-data loop).
     zero_dynamics : ZeroDynamicsCheck
@@ -65,7 +73,7 @@ class Analysis:
         worst-case decay rate over the gain box of ``[goals] gain_tolerance``, damping ratio,
         largest |s|, fragility under gain error, and the verdict of each ``[goals]`` goal.
         None when they were not asked for (``analyze(..., regions=False)`` on a problem without
-        ``[goals]``) or the problem states a loop these certificates do not model yet.
+        ``[goals]``) or the problem is sampled-data (``[implementation]``).
     sampled : SampledAnalysis or None, optional
         With an ``[implementation]`` table: the continuous-time certificate of the same gains
         and the largest stable period (:mod:`synth.analysis.sampled_certificate`).
@@ -152,12 +160,11 @@ _LAG_TABLES = ("actuator", "sensor")
 def _check_tables(problem: Problem) -> None:
     refuse_unhonoured(problem, ANALYSED_TABLES, by="synth.analyze")
     for lag in (t for t in _LAG_TABLES if t in problem.tables):
-        for other in ("uncertainty", "implementation", "goals"):
-            refuse_combination(
-                problem, (lag, other), by="synth.analyze",
-                reason=f"the certificates of the [{other}] table do not model the lag's extra "
-                       "state yet")
-    if problem.lag_ranges:
+        refuse_combination(
+            problem, (lag, "implementation"), by="synth.analyze",
+            reason="the certificates of the [implementation] table do not model the lag's "
+                   "extra state yet")
+    if problem.lag_ranges and problem.implementation is not None:
         names = ", ".join(f"{n} in [{lo!r}, {hi!r}] s" for n, (lo, hi) in
                           problem.lag_ranges.items())
         raise ParameterError(
@@ -175,11 +182,27 @@ def _check_tables(problem: Problem) -> None:
 
 
 def _regions_modelled(problem: Problem) -> bool:
-    """Whether the pole-region certificates model the problem's loop (the paper's quartic over
-    the interval, with M, g or l uncertain at most)."""
-    box = problem.uncertainty
-    fixed_j = box is None or not any(n in ("J1", "J2") for n in box.uncertain)
-    return fixed_j and problem.loop.quartic and problem.implementation is None
+    """Whether the pole-region certificates model the problem's loop: every continuous-time
+    loop (any order, with its parameter box and lag intervals)."""
+    return problem.implementation is None
+
+
+def _decay_kind(problem: Problem) -> type:
+    """The decay certificate a continuous-time problem gets."""
+    if problem.uncertainty is not None and problem.loop.quartic:
+        return BoxCertificate
+    if problem.uncertainty is not None or problem.lag_ranges:
+        return LoopBoxCertificate
+    return IntervalCertificate
+
+
+def _same_plant(certificate: DecayCertificate, problem: Problem) -> bool:
+    if isinstance(certificate, IntervalCertificate):
+        return certificate.loop == problem.loop
+    if isinstance(certificate, LoopBoxCertificate):
+        ranges = tuple((n, float(lo), float(hi)) for n, lo, hi in parameter_ranges(problem))
+        return certificate.loop == problem.loop and certificate.parameters == ranges
+    return certificate.box == problem.uncertainty
 
 
 def analyze(problem: Problem, gains: Gains, *,
@@ -193,7 +216,7 @@ def analyze(problem: Problem, gains: Gains, *,
         Robot, stiffness interval and optional tables.
     gains : Gains
         Controller gains.
-    certificate : IntervalCertificate, BoxCertificate or SampledCertificate, optional
+    certificate : DecayCertificate, optional
         A decay-rate certificate already computed for exactly these gains on this problem
         (synthesis methods pass theirs); it is checked to match, then reused.
     regions : GoalAnalysis or bool, optional
@@ -222,20 +245,22 @@ def analyze(problem: Problem, gains: Gains, *,
     if problem.implementation is not None:
         return _analyze_sampled(problem, gains, certificate, t0)
     cert: DecayCertificate
-    expected = BoxCertificate if problem.uncertainty is not None else IntervalCertificate
+    expected = _decay_kind(problem)
     if certificate is not None:
-        same_plant = (certificate.loop == problem.loop
-                      if isinstance(certificate, IntervalCertificate)
-                      else certificate.box == problem.uncertainty)
         if not (isinstance(certificate, expected) and certificate.gains == gains
-                and certificate.interval == problem.interval and same_plant):
+                and certificate.interval == problem.interval
+                and _same_plant(certificate, problem)):
             raise ParameterError(
                 f"the certificate passed to analyze is not a {expected.__name__} of these gains "
                 "on this problem's interval. Leave certificate out to compute it."
             )
         cert = certificate
-    elif problem.uncertainty is not None:
+    elif expected is BoxCertificate:
         cert = certify_box(problem.uncertainty, gains, problem.interval)
+    elif expected is LoopBoxCertificate:
+        cert = certify_loop_box(problem.loop, gains, problem.interval,
+                                parameters=parameter_ranges(problem),
+                                uncertainty=problem.uncertainty)
     else:
         cert = certify_interval(problem.loop, gains, problem.interval)
     zd = check_zero_dynamics(worst_gravity_robot(problem), gains, problem.interval)

@@ -65,6 +65,7 @@ from typing import Any
 import numpy as np
 
 from synth.analysis.box_sampling import sampled_box_decay, unit_vertices
+from synth.errors import ParameterError
 from synth.formulations.sos_program import SOSProof, solve_sos, sos_program
 from synth.model.multipoly import Poly
 from synth.model.parameters import Gains, StiffnessInterval
@@ -72,10 +73,14 @@ from synth.model.polynomials import closed_loop_numerators, hurwitz_minor, taylo
 from synth.problem.uncertainty import COORDINATES, UncertaintyBox
 
 __all__ = [
+    "LOOP_BOX_METHOD",
     "METHOD",
     "BoxCertificate",
+    "LoopBoxCertificate",
     "box_polynomials",
     "certify_box",
+    "certify_loop_box",
+    "loop_box_decay_bound",
 ]
 
 METHOD = "sos-box-lienard-chipart"
@@ -449,3 +454,190 @@ def certify_box(
         reason="" if certified else ("; ".join(dict.fromkeys(reasons)) or "no rate proven"),
         wall_time=time.perf_counter() - t0,
     )
+
+
+# --------------------------------------------------------------------------------------------
+# Loops of any order over loop coordinates: the Hermite-Bernstein shift test
+# --------------------------------------------------------------------------------------------
+
+LOOP_BOX_METHOD = "hermite-bernstein-box/shift"
+"""Name of the decay certificate of a loop of any order over a box of loop coordinates (lag
+intervals, an ``[uncertainty]`` box with lags), as reported in ``certificate.method``."""
+
+
+@dataclass(frozen=True, slots=True)
+class LoopBoxCertificate:
+    """Proven decay rate of fixed gains over a K interval and a box of loop coordinates.
+
+    The decay certificate of a loop with lags (order 5 or 6) whose time constants are
+    intervals, or whose robot parameters are uncertain: the Hermite-Bernstein test of
+    ``P(z - a)`` over the box of ``(K, Mgl, J1, J2, ta, ts)`` (those that vary), decided in exact
+    integer arithmetic (:mod:`synth.analysis.gain_box`). The SOS box certificate
+    (:func:`certify_box`) stays the decay certificate of the paper's quartic with
+    ``[uncertainty]``.
+
+    Parameters
+    ----------
+    loop : Loop
+        The loop (its fixed parameters' exact binary values were used).
+    gains : Gains
+        The gains certified (their exact binary values).
+    interval : StiffnessInterval
+        Stiffness interval, N m/rad.
+    parameters : tuple
+        The uncertain loop coordinates ``((name, lo, hi), ...)`` the rate holds over (Mgl in
+        N m/rad, J1 and J2 in kg m^2, ta and ts in s).
+    decay_rate : float
+        Certified decay rate, 1/s: every root left of ``-decay_rate`` at every point of the
+        box (``-inf`` when no rate could be proven).
+    sampled_decay_rate : float
+        Smallest decay rate at the box's vertices on a K grid, 1/s: an upper bound on the true
+        robust rate.
+    boxes : int
+        Boxes in the exact proof.
+    upper_bound : float or None
+        A proven bound on any gains' rate over the box, 1/s (the foot mode ``w`` at the
+        softest corner for the paper's loop, ``1/(n ta_max)`` with an actuator lag alone), or
+        None where none is proven.
+    wall_time : float
+        Time taken, s.
+    uncertainty : UncertaintyBox or None, optional
+        The problem's ``[uncertainty]`` box, when it has one (for the records).
+    method : str, optional
+        :data:`LOOP_BOX_METHOD`.
+    """
+
+    loop: Any
+    gains: Gains
+    interval: StiffnessInterval
+    parameters: tuple[tuple[str, float, float], ...]
+    decay_rate: float
+    sampled_decay_rate: float
+    boxes: int
+    upper_bound: float | None
+    wall_time: float
+    uncertainty: UncertaintyBox | None = None
+    method: str = LOOP_BOX_METHOD
+
+    @property
+    def certified(self) -> bool:
+        """Whether some decay rate was proven over the whole box."""
+        return math.isfinite(self.decay_rate)
+
+    @property
+    def robustly_stable(self) -> bool:
+        """Whether the gains are proven to stabilise every point of the box."""
+        return self.certified and self.decay_rate > 0.0
+
+    @property
+    def gap(self) -> float | None:
+        """``upper_bound - decay_rate``, 1/s (None without a proven bound)."""
+        return None if self.upper_bound is None else self.upper_bound - self.decay_rate
+
+    @property
+    def relative_gap(self) -> float | None:
+        """``gap / upper_bound`` (None without a proven bound)."""
+        if self.upper_bound is None or self.gap is None:
+            return None
+        return self.gap / self.upper_bound
+
+    @property
+    def sampling_gap(self) -> float:
+        """``sampled_decay_rate - decay_rate``, 1/s: how much the proof may leave on the table."""
+        return self.sampled_decay_rate - self.decay_rate if self.certified else math.nan
+
+    @property
+    def coordinates(self) -> tuple[str, ...]:
+        """The box coordinates: ``K`` (when the interval is not one value), then the uncertain
+        loop coordinates."""
+        k = () if self.interval.nominal else ("K",)
+        return (*k, *(n for n, _, _ in self.parameters))
+
+
+def loop_box_decay_bound(loop: Any, parameters: Any, interval: StiffnessInterval
+                         ) -> float | None:
+    """A proven upper bound on any gains' worst-case decay rate over a box of loop coordinates.
+
+    The worst case over the box is at most the bound at any of its points, so the smallest
+    point bound is one: ``w(K_min) = sqrt((K_min - Mgl)/J)`` at the largest Mgl and J for the
+    paper's loop (``docs/theory.md`` section 3), ``1/(n ta)`` at the largest ``ta`` for an
+    actuator lag alone (the roots sum to ``-1/ta``); None for other loops.
+
+    Parameters
+    ----------
+    loop : Loop
+        The loop.
+    parameters : tuple
+        Uncertain loop coordinates ``((name, lo, hi), ...)``.
+    interval : StiffnessInterval
+        Stiffness interval, N m/rad.
+
+    Returns
+    -------
+    float or None
+        The bound, 1/s.
+    """
+    from synth.model.loop import CompliantSole
+
+    model = loop.model
+    if not isinstance(model, CompliantSole):
+        return None
+    hi = {n: float(h) for n, _, h in parameters}
+    if model.quartic:
+        Mgl = hi.get("Mgl", loop.Mgl)
+        J = hi.get("J1", loop.value("J1")) + hi.get("J2", loop.value("J2"))
+        return math.sqrt(max(interval.K_min - Mgl, 0.0) / J)
+    if not model.sensor_lag:
+        return 1.0 / (loop.order * hi.get("ta", loop.value("ta")))
+    return None
+
+
+def certify_loop_box(
+    loop: Any,
+    gains: Gains,
+    interval: StiffnessInterval,
+    *,
+    parameters: Any = None,
+    uncertainty: UncertaintyBox | None = None,
+    rtol: float | None = None,
+) -> LoopBoxCertificate:
+    """Prove a lower bound on the decay rate of ``gains`` over the K interval and a box of loop
+    coordinates, for a loop of any order (the Hermite-Bernstein shift test).
+
+    Parameters
+    ----------
+    loop : Loop
+        The loop (the values of its coordinates that are not uncertain).
+    gains : Gains
+        Controller gains.
+    interval : StiffnessInterval
+        Stiffness interval, N m/rad.
+    parameters : mapping or sequence, optional
+        Uncertain loop coordinates, ``{name: (lo, hi)}`` for any of Mgl (N m/rad), J1, J2
+        (kg m^2), ta, ts (s) (see :func:`synth.analysis.gain_box.parameter_axes`).
+    uncertainty : UncertaintyBox, optional
+        The ``[uncertainty]`` box the Mgl, J1, J2 ranges come from, kept for the records.
+    rtol : float, optional
+        Relative width of the bisection (default 1e-9).
+
+    Returns
+    -------
+    LoopBoxCertificate
+        The proven rate (``-inf`` when nothing could be proven).
+    """
+    from synth.analysis.gain_box import parameter_axes
+    from synth.analysis.pole_regions import certify_decay
+
+    t0 = time.perf_counter()
+    extra = parameter_axes(None, parameters)
+    cert = certify_decay(loop, gains, interval, rtol=rtol, parameters=extra) if extra else None
+    if cert is None or cert.method != LOOP_BOX_METHOD:
+        raise ParameterError(
+            "certify_loop_box needs at least one uncertain loop coordinate (parameters=); use "
+            "synth.analysis.certificate.certify_interval for one loop.")
+    return LoopBoxCertificate(
+        loop=loop, gains=gains, interval=interval,
+        parameters=tuple((n, float(lo), float(hi)) for n, lo, hi in extra),
+        decay_rate=float(cert.value), sampled_decay_rate=cert.sampled, boxes=cert.boxes,
+        upper_bound=loop_box_decay_bound(loop, extra, interval),
+        wall_time=time.perf_counter() - t0, uncertainty=uncertainty)

@@ -1,10 +1,12 @@
 """Every design goal of a problem, certified for given gains; fragility always on.
 
-:func:`goal_analysis` certifies, for the gains given, over the stiffness interval and (with
-``gain_tolerance``) the gain box: the worst-case decay rate, damping ratio and largest |s|
-(:mod:`synth.analysis.pole_regions`), the decay rate under +-0.1 %, +-1 % and +-5 % gain error
-(fragility), and each goal of the ``[goals]`` table. With ``objective = "tolerance"`` it also
-certifies the largest gain tolerance that keeps every goal.
+:func:`goal_analysis` certifies, for the gains given, on the loop the problem states (the
+paper's quartic, or the order-5 and order-6 loops of ``[actuator]`` and ``[sensor]``), over the
+stiffness interval, (with ``gain_tolerance``) the gain box, the ``[uncertainty]`` box (Mgl, J1,
+J2 as box coordinates) and every lag interval (ta, ts as box coordinates): the worst-case decay
+rate, damping ratio and largest |s| (:mod:`synth.analysis.pole_regions`), the decay rate under
++-0.1 %, +-1 % and +-5 % gain error (fragility), and each goal of the ``[goals]`` table. With
+``objective = "tolerance"`` it also certifies the largest gain tolerance that keeps every goal.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import time
 from dataclasses import dataclass
 from fractions import Fraction
 
+from synth.analysis.gain_box import ParameterRanges
 from synth.analysis.pole_regions import (
     RegionCertificate,
     certify_decay,
@@ -21,10 +24,10 @@ from synth.analysis.pole_regions import (
     region_holds,
     sample_regions,
 )
-from synth.errors import ParameterError
 from synth.model.parameters import Gains
 from synth.problem import Problem
 from synth.problem.honour import refuse_unhonoured
+from synth.problem.scope import scope_text
 
 __all__ = [
     "FRAGILITY_TOLERANCES",
@@ -35,6 +38,7 @@ __all__ = [
     "goal_analysis",
     "largest_tolerance",
     "mgl_range",
+    "parameter_ranges",
 ]
 
 FRAGILITY_TOLERANCES = (0.001, 0.01, 0.05)
@@ -113,6 +117,13 @@ class GoalAnalysis:
         With objective "tolerance": the largest certified t (0 if none); else None.
     wall_time : float
         Time taken, s.
+    parameters : tuple, optional
+        The uncertain loop coordinates every certificate above also holds over,
+        ``((name, lo, hi), ...)`` (Mgl in N m/rad, J1 and J2 in kg m^2, ta and ts in s); empty:
+        the loop's own values.
+    scope : str, optional
+        Over what every number holds, in words (:func:`synth.problem.scope.scope_text`: the K
+        interval, the gain box, the parameter box and the lag intervals).
     """
 
     gains: Gains
@@ -124,6 +135,8 @@ class GoalAnalysis:
     goals: tuple[GoalCheck, ...]
     certified_gain_tolerance: float | None
     wall_time: float
+    parameters: tuple[tuple[str, float, float], ...] = ()
+    scope: str = ""
 
     @property
     def holds(self) -> bool:
@@ -143,15 +156,16 @@ class GoalAnalysis:
         str
             Each failing goal with its certified and required value.
         """
-        where = (f" over the gain box +-{self.tolerance!r}" if self.tolerance > 0 else "")
+        if self.scope:
+            where = f" over {self.scope}"
+        else:
+            where = (f" over the gain box +-{self.tolerance!r}" if self.tolerance > 0 else "")
         return "\n".join(f"{g.describe()}{where}" for g in self.failures)
 
 
 def mgl_range(problem: Problem) -> tuple[Fraction, Fraction] | None:
-    """Exact range of M g l over the problem's ``[uncertainty]`` box (None without one).
-
-    The closed-loop coefficients are affine in Mgl, so an uncertain M, g or l is one more
-    multi-affine box coordinate; uncertain J1 or J2 (which enter through 1/J) are refused.
+    """Exact range of M g l over the problem's ``[uncertainty]`` box (None without one, or when
+    M, g and l are all fixed).
 
     Parameters
     ----------
@@ -161,49 +175,72 @@ def mgl_range(problem: Problem) -> tuple[Fraction, Fraction] | None:
     Returns
     -------
     tuple of Fraction or None
-        ``(Mgl_min, Mgl_max)``, N m/rad.
-
-    Raises
-    ------
-    ParameterError
-        If J1 or J2 is uncertain.
+        ``(Mgl_min, Mgl_max)``, N m/rad: the exact image of the box (every factor positive).
     """
     box = problem.uncertainty
     if box is None:
         return None
-    bad = [n for n in box.uncertain if n in ("J1", "J2")]
-    if bad:
-        raise ParameterError(
-            f"{problem.name}: the goal, damping, |s| and fragility certificates take the gains, "
-            "K and Mgl = M g l as box coordinates (the closed-loop coefficients are affine in "
-            f"each), but {' and '.join(bad)} enter through 1/J. Fix {', '.join(bad)} in [robot] "
-            "to use [goals] with [uncertainty] (an uncertain M, g or l is supported)."
-        )
     lo = Fraction(box.M[0]) * Fraction(box.g[0]) * Fraction(box.l[0])
     hi = Fraction(box.M[1]) * Fraction(box.g[1]) * Fraction(box.l[1])
-    return (lo, hi)
+    return (lo, hi) if lo < hi else None
 
 
-GOAL_TABLES: frozenset[str] = frozenset({"goals", "uncertainty", "foot"})
-"""Tables the goal certificates honour (``[uncertainty]`` in M, g and l only)."""
+def parameter_ranges(problem: Problem) -> ParameterRanges:
+    """The uncertain loop coordinates of a problem, with exact ranges: the box coordinates of
+    its pole-region certificates beyond the gains and K.
+
+    The division-free characteristic coefficients of the loop are multi-affine in
+    ``(Mgl, J1, J2, ta, ts)``, so each uncertain one is a box coordinate: ``Mgl = M g l`` over
+    the ``[uncertainty]`` box (the exact image of the M, g, l ranges), ``J1`` and ``J2`` when
+    uncertain, and the time constant of each lag given as an interval (``ta`` for
+    ``[actuator]``, ``ts`` for ``[sensor]``).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+
+    Returns
+    -------
+    tuple
+        ``((name, lo, hi), ...)`` with :class:`fractions.Fraction` ends (N m/rad, kg m^2, s),
+        in the order ``Mgl, J1, J2, ta, ts``; empty for one loop.
+    """
+    out: list[tuple[str, Fraction, Fraction]] = []
+    mgl = mgl_range(problem)
+    if mgl is not None:
+        out.append(("Mgl", *mgl))
+    box = problem.uncertainty
+    if box is not None:
+        out += [(n, Fraction(box.range(n)[0]), Fraction(box.range(n)[1]))
+                for n in ("J1", "J2") if n in box.uncertain]
+    lags = problem.lag_ranges
+    out += [(n, Fraction(lags[n][0]), Fraction(lags[n][1])) for n in ("ta", "ts") if n in lags]
+    return tuple(out)
+
+
+GOAL_TABLES: frozenset[str] = frozenset({"goals", "uncertainty", "foot", "actuator", "sensor"})
+"""Tables the goal certificates honour: every continuous-time table (``[implementation]``, the
+sampled-data loop, is certified by :mod:`synth.analysis.sampled_certificate`)."""
 
 
 def _level_ok(problem: Problem, gains: Gains, t: float, *, exact: bool) -> bool:
     goals = problem.goals
-    robot, iv = problem.robot, problem.interval
+    loop, iv = problem.loop, problem.interval
     checks = [("decay_rate", goals.min_decay)]
     if goals.min_damping is not None:
         checks.append(("min_damping", goals.min_damping))
     if goals.max_frequency is not None:
         checks.append(("max_frequency", goals.max_frequency))
-    mgl = mgl_range(problem)
-    return all(region_holds(robot, gains, iv, q, v, tolerance=t, exact=exact, mgl=mgl)
+    extra = parameter_ranges(problem)
+    return all(region_holds(loop, gains, iv, q, v, tolerance=t, exact=exact, parameters=extra)
                for q, v in checks)
 
 
 def largest_tolerance(problem: Problem, gains: Gains) -> float:
     """Largest certified gain tolerance t (to about 0.1 % of t) keeping every goal:
-    decay >= ``min_decay`` and the damping and |s| goals, over the box ``g (1 +- t)``.
+    decay >= ``min_decay`` and the damping and |s| goals, over the box ``g (1 +- t)`` (and the
+    problem's K interval, parameter box and lag intervals).
 
     Parameters
     ----------
@@ -247,7 +284,7 @@ def fragility_certificates(problem: Problem, gains: Gains, *,
     Parameters
     ----------
     problem : Problem
-        Robot and interval.
+        The loop, interval, parameter box and lag intervals.
     gains : Gains
         Nominal gains.
     reuse : RegionCertificate, optional
@@ -258,11 +295,12 @@ def fragility_certificates(problem: Problem, gains: Gains, *,
     tuple of RegionCertificate
         One per tolerance.
     """
-    mgl = mgl_range(problem)
+    extra = parameter_ranges(problem)
+    loop = problem.loop
     return tuple(
         reuse if reuse is not None and reuse.tolerance == tf
-        else certify_decay(problem.robot, gains, problem.interval, tolerance=tf,
-                           rtol=_FRAGILITY_RTOL, mgl=mgl)
+        else certify_decay(loop, gains, problem.interval, tolerance=tf,
+                           rtol=_FRAGILITY_RTOL, parameters=extra)
         for tf in FRAGILITY_TOLERANCES)
 
 
@@ -272,7 +310,9 @@ def goal_analysis(problem: Problem, gains: Gains, *, fragility: bool = True) -> 
     Parameters
     ----------
     problem : Problem
-        Robot, interval and (optionally) goals.
+        Robot, interval and (optionally) goals, ``[uncertainty]``, ``[actuator]`` and
+        ``[sensor]``: every number holds over the K interval, the gain box, the parameter box
+        and the lag intervals (:func:`parameter_ranges`).
     gains : Gains
         The gains, used exactly as given.
     fragility : bool, optional
@@ -286,13 +326,12 @@ def goal_analysis(problem: Problem, gains: Gains, *, fragility: bool = True) -> 
     Raises
     ------
     ParameterError
-        For an ``[uncertainty]`` box with uncertain J1 or J2, or ``[implementation]``
-        (not supported).
+        For ``[implementation]`` (the sampled-data loop: use :func:`synth.analyze`).
     """
     refuse_unhonoured(problem, GOAL_TABLES, by="synth.analysis.goals.goal_analysis",
                       use="synth.analyze(problem, gains), which picks the certificates")
     t0 = time.perf_counter()
-    robot, iv, goals = problem.robot, problem.interval, problem.goals
+    loop, iv, goals = problem.loop, problem.interval, problem.goals
     t_cert = None
     t = 0.0
     if goals is not None and goals.objective == "tolerance":
@@ -300,11 +339,13 @@ def goal_analysis(problem: Problem, gains: Gains, *, fragility: bool = True) -> 
         t = t_cert
     elif goals is not None:
         t = goals.tolerance
-    mgl = mgl_range(problem)
-    sampled = sample_regions(robot, gains, iv, tolerance=t, mgl=mgl)
-    decay = certify_decay(robot, gains, iv, tolerance=t, sampled=sampled, mgl=mgl)
-    damping = certify_min_damping(robot, gains, iv, tolerance=t, sampled=sampled, mgl=mgl)
-    freq = certify_max_frequency(robot, gains, iv, tolerance=t, sampled=sampled, mgl=mgl)
+    extra = parameter_ranges(problem)
+    sampled = sample_regions(loop, gains, iv, tolerance=t, parameters=extra)
+    decay = certify_decay(loop, gains, iv, tolerance=t, sampled=sampled, parameters=extra)
+    damping = certify_min_damping(loop, gains, iv, tolerance=t, sampled=sampled,
+                                  parameters=extra)
+    freq = certify_max_frequency(loop, gains, iv, tolerance=t, sampled=sampled,
+                                 parameters=extra)
     frag = fragility_certificates(problem, gains, reuse=decay) if fragility else ()
     d = decay.value
     checks = [GoalCheck("robust_stability", 0.0, d, bool(d is not None and d > 0.0),
@@ -328,4 +369,6 @@ def goal_analysis(problem: Problem, gains: Gains, *, fragility: bool = True) -> 
                                     "bisection on t, exact box tests at the result"))
     return GoalAnalysis(gains=gains, tolerance=t, decay=decay, damping=damping, frequency=freq,
                         fragility=frag, goals=tuple(checks), certified_gain_tolerance=t_cert,
-                        wall_time=time.perf_counter() - t0)
+                        wall_time=time.perf_counter() - t0,
+                        parameters=tuple((n, float(lo), float(hi)) for n, lo, hi in extra),
+                        scope=scope_text(problem, gain_tolerance=t))

@@ -32,7 +32,9 @@ def goals_record(analysis: GoalAnalysis | None) -> dict[str, Any]:
     dict
         ``certified_decay_rate`` (with a ``gain_tolerance``: over the gain box),
         ``certified_min_damping``, ``certified_max_frequency``,
-        ``fragility``, ``goals``, ``gain_tolerance`` and, with objective "tolerance",
+        ``fragility``, ``goals``, ``gain_tolerance``, ``holds_over`` (every set the numbers
+        hold over, in words), ``region_parameter_box`` (the uncertain loop coordinates with
+        their ranges: Mgl, J1, J2, ta, ts) and, with objective "tolerance",
         ``certified_gain_tolerance``; empty for None.
     """
     if analysis is None:
@@ -55,6 +57,8 @@ def goals_record(analysis: GoalAnalysis | None) -> dict[str, Any]:
             for c in (analysis.decay, analysis.damping, analysis.frequency)
         },
         "goals_hold": analysis.holds,
+        "holds_over": analysis.scope,
+        "region_parameter_box": {n: [lo, hi] for n, lo, hi in analysis.parameters},
     }
     if analysis.certified_gain_tolerance is not None:
         rec["certified_gain_tolerance"] = analysis.certified_gain_tolerance
@@ -96,15 +100,21 @@ def goals_lines(rec: dict[str, Any]) -> list[str]:
     if "certified_min_damping" not in rec:
         return []
     t = rec.get("gain_tolerance", 0.0)
-    over = f" (over gains +-{100 * t:g} %)" if t else ""
+    scope = rec.get("holds_over", "") if rec.get("region_parameter_box") else ""
+    if scope:
+        over = f" (over {scope})"
+    else:
+        over = f" (over gains +-{100 * t:g} %)" if t else ""
     z, w = rec["certified_min_damping"], rec["certified_max_frequency"]
     lines = []
     if t and "nominal_certified_decay_rate" in rec:
+        where = scope or f"gains +-{100 * t:g} %"
+        nominal = ("the refuted rate and worst-case K are those of the nominal gains, "
+                   if "refuted_decay_rate" in rec else "the nominal gains are ")
         lines.append(
-            f"  the certified robust decay rate above holds over gains +-{100 * t:g} % "
-            f"({rec['goal_certificates']['decay_rate']['method']}); the refuted rate and "
-            f"worst-case K are those of the nominal gains, certified at "
-            f"{rec['nominal_certified_decay_rate']!r} 1/s")
+            f"  the certified robust decay rate above holds over {where} "
+            f"({rec['goal_certificates']['decay_rate']['method']}); {nominal}"
+            f"certified at {rec['nominal_certified_decay_rate']!r} 1/s")
     lines += [
         f"  worst damping ratio{over}: "
         + ("none (not robustly stable)" if z is None else f"{z!r} (certified)"),
@@ -114,7 +124,10 @@ def goals_lines(rec: dict[str, Any]) -> list[str]:
         frag = ", ".join(
             f"+-{100 * f['tolerance']:g} %: {f['certified_decay_rate']!r}"
             for f in rec["fragility"])
-        lines.append(f"  fragility (certified decay under gain error, 1/s): {frag}")
+        extra = rec.get("region_parameter_box")
+        also = ("; each also over " + ", ".join(f"{n} in [{lo:.6g}, {hi:.6g}]"
+                                                for n, (lo, hi) in extra.items())) if extra else ""
+        lines.append(f"  fragility (certified decay under gain error, 1/s{also}): {frag}")
     if "certified_gain_tolerance" in rec:
         lines.append(f"  certified gain tolerance: {rec['certified_gain_tolerance']!r}")
     for name, g in rec.get("goals", {}).items():

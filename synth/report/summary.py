@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from synth.analysis.analyze import Analysis
-from synth.analysis.box_certificate import BoxCertificate
+from synth.analysis.box_certificate import LOOP_BOX_METHOD, BoxCertificate, LoopBoxCertificate
 from synth.analysis.certificate import IntervalCertificate
 from synth.analysis.sampled_certificate import METHOD as SAMPLED_METHOD
 from synth.analysis.sampled_certificate import SampledCertificate
@@ -87,9 +87,31 @@ def _box_keys(cert: BoxCertificate) -> dict[str, Any]:
     }
 
 
+def _loop_box_keys(cert: LoopBoxCertificate) -> dict[str, Any]:
+    rec: dict[str, Any] = {
+        "certified": cert.certified,
+        "parameter_box": {"K": [cert.interval.K_min, cert.interval.K_max],
+                          **{n: [lo, hi] for n, lo, hi in cert.parameters}},
+        "sampled_decay_rate": cert.sampled_decay_rate,
+        "sampling_gap": cert.sampling_gap,
+        "certificate": {
+            "method": cert.method,
+            "arithmetic": "exact integer",
+            "parameters": list(cert.coordinates),
+            "boxes": cert.boxes,
+            "wall_time_s": cert.wall_time,
+        },
+    }
+    if cert.uncertainty is not None:
+        box = cert.uncertainty
+        rec["uncertainty"] = {n: list(box.range(n)) for n in box.uncertain}
+    return rec
+
+
 _CERTIFICATE_KEYS: dict[type, Callable[[Any], dict[str, Any]]] = {
     IntervalCertificate: _interval_keys,
     BoxCertificate: _box_keys,
+    LoopBoxCertificate: _loop_box_keys,
     SampledCertificate: sampled_data.certificate_keys,
 }
 
@@ -117,7 +139,19 @@ def _box_lines(rec: dict[str, Any]) -> list[str]:
     return out
 
 
+def _loop_box_lines(rec: dict[str, Any]) -> list[str]:
+    box = ", ".join(f"{n} in [{lo:.6g}, {hi:.6g}]" for n, (lo, hi) in rec["parameter_box"].items())
+    out = [f"  holds over the box {box} (K in N m/rad, Mgl in N m/rad, J1 and J2 in kg m^2, "
+           "ta and ts in s)",
+           f"  sampled worst-case decay rate: {rec['sampled_decay_rate']!r} 1/s"
+           f" (an upper bound; sampled - certified = {rec['sampling_gap']:.3g} 1/s)"]
+    if not rec["certified"]:
+        out.append("  box certificate failed: no decay rate could be proven")
+    return out
+
+
 _CERTIFICATE_LINES: dict[str, Callable[[dict[str, Any]], list[str]]] = {
+    LOOP_BOX_METHOD: _loop_box_lines,
     "exact-interval-lienard-chipart": _interval_lines,
     "sos-box-lienard-chipart": _box_lines,
     SAMPLED_METHOD: sampled_data.certificate_lines,
@@ -226,6 +260,15 @@ def _yes(flag: bool) -> str:
     return "holds" if flag else "VIOLATED"
 
 
+def _bound_line(rec: dict[str, Any]) -> str:
+    if rec.get("upper_bound") is None:
+        return "  upper bound: none proven for this loop"
+    lags = {"actuator", "sensor"} & set(rec.get("tables", ()))
+    what = "1/(n ta) of the actuator lag" if lags else "foot mode w at K_min"
+    return (f"  upper bound ({what}): {rec['upper_bound']:.10g} 1/s;"
+            f" gap {rec['gap']:.6g} 1/s ({100 * rec['relative_gap']:.4g} %)")
+
+
 def format_record(rec: dict[str, Any]) -> str:
     """Readable multi-line summary of a record from :func:`synthesis_record` or
     :func:`analysis_record`.
@@ -257,8 +300,7 @@ def format_record(rec: dict[str, Any]) -> str:
         f"    k  = {g['k']!r}  rad/(N m s^2)",
         f"  certified robust decay rate: {rate}",
         *_CERTIFICATE_LINES.get(c["method"], lambda _r: [])(rec),
-        f"  upper bound (foot mode w at K_min): {rec['upper_bound']:.10g} 1/s;"
-        f" gap {rec['gap']:.6g} 1/s ({100 * rec['relative_gap']:.4g} %)",
+        _bound_line(rec),
         f"  Eq. 20: f1 > {zd['eq20_f1_bound']:.10g} and f2 > 0: {_yes(zd['eq20_holds'])}"
         f" (f1 margin {zd['eq20_f1_margin']:.6g} N m/rad)",
         f"  Eq. 30: zero dynamics unstable below K = {zd['eq30_K_boundary']:.10g} N m/rad:"

@@ -327,7 +327,8 @@ def _pd_float(H: np.ndarray) -> np.ndarray:
 
 def _bernstein_exact(Q_re: list[list[Any]], Q_im: list[list[Any]] | None) -> tuple[Any, Any]:
     """Integer Bernstein coefficients of ``H`` (up to positive factors): real and imaginary
-    parts as lists ``[beta][j][k]`` of n x n integer matrices.
+    parts as object arrays of shape ``(3^d, n, n)`` (``fmpz`` entries; None for the imaginary
+    part of a real polynomial).
 
     The sums over vertex pairs ``v + v' = beta`` are products of multi-affine polynomials; a
     Kronecker substitution (``y_i -> X^(3^i)``, no carries since each degree is at most 2) makes
@@ -368,13 +369,16 @@ def _bernstein_exact(Q_re: list[list[Any]], Q_im: list[list[Any]] | None) -> tup
             elif I is not None:
                 N_im[j][k] = I[j] * R[k] - R[j] * I[k]
 
-    def divide(N: list[list[Any]]) -> list[list[list[Any]]]:
+    def divide(N: list[list[Any]]) -> np.ndarray:
         H = [[zero] * n for _ in range(n)]
         for j in range(n):
             for c in range(n):
                 H[j][c] = N[j][c + 1] - H[j - 1][c + 1] if j and c < n - 1 else N[j][c + 1]
-        cs = [[coeffs(H[j][c]) for c in range(n)] for j in range(n)]
-        return [[[cs[j][c][b] for c in range(n)] for j in range(n)] for b in range(nb)]
+        out = np.empty((n, n, nb), dtype=object)
+        for j in range(n):
+            for c in range(n):
+                out[j, c, :] = coeffs(H[j][c])
+        return out.transpose(2, 0, 1)
 
     return divide(N_re), (divide(N_im) if I is not None else None)
 
@@ -647,8 +651,101 @@ def _box_exact(plant: Any, region: _Region, box: Box, level: Any) -> bool:
         Q_re, Q_im = _to_integers(rows), None
     if region.leading_positive and any(r[m - 1] <= 0 for r in Q_re):
         return False
+    if _pd_short(Q_re, Q_im):
+        return True
     A, B = _bernstein_exact(Q_re, Q_im)
-    return all(_pd_exact(A[b], None if B is None else B[b]) for b in range(len(A)))
+    return all(_pd_exact(A[b].tolist(), None if B is None else B[b].tolist())
+               for b in range(len(A)))
+
+
+_VERTEX_BITS = 80
+"""Bits kept of the vertex coefficients in the short exact test (:func:`_pd_short`)."""
+
+_MATRIX_BITS = 62
+"""Bits kept of the Bernstein coefficients in the short exact test."""
+
+
+def _trunc(x: int, e: int) -> int:
+    """``x / 2^e`` rounded towards zero."""
+    return x >> e if x >= 0 else -((-x) >> e)
+
+
+def _pd_short(Q_re: list[list[Any]], Q_im: list[list[Any]] | None) -> bool:
+    """A sufficient exact test that every Bernstein coefficient of ``H`` is definite, on short
+    integers: True proves it; False decides nothing (the full test then runs).
+
+    *Vertex rounding.* In units of ``2^e`` the vertex coefficients are ``q = q' + delta``
+    with ``q'`` the integers truncated to :data:`_VERTEX_BITS` bits and each part of ``delta``
+    in (-1, 1), so ``|delta| < 2``; ``Q_a`` bounds ``|q'_a|`` over the vertices. An entry
+    ``H_jm`` is a signed sum of at most n terms ``O_ab -+ conj(O_ab)``, ``O_ab = q_a conj(q_b)``,
+    ``a + b = j + m + 1`` (the division by ``z + u`` telescopes), and each Bernstein coefficient
+    (as computed: without the factor ``2^-(#beta_i = 1)``) sums at most ``2^d`` vertex pairs.
+    So every Bernstein coefficient ``H_beta(q) = H_beta(q') + E`` with
+    ``|E_jm| <= eps_jm = 2^d sum_(a+b=j+m+1) 2 (2 Q_a + 2 Q_b + 4)``.
+
+    *Scaling and matrix rounding.* With ``S = diag(2^t_j)`` (balancing the diagonal, which may
+    span many orders of magnitude), ``S H_beta(q') S = 2^f (H'' + F)`` where ``H''`` keeps
+    :data:`_MATRIX_BITS` bits (the real part rounded down entrywise, the imaginary part on the
+    upper triangle and mirrored, so ``H''`` stays Hermitian) and each part of ``F`` lies in
+    [0, 1): ``||F||_2 < 2 n``. Since ``||S E S||_2 <= sum_jm 2^(t_j + t_m) eps_jm =: err``, if
+    ``H'' - c I`` is positive definite (exact Bareiss on short integers) with
+    ``c >= err / 2^f + 2 n``, then ``S H_beta(q) S`` and hence ``H_beta(q)`` are (Weyl's
+    inequality).
+    """
+    m = len(Q_re[0])
+    n = m - 1
+    V = len(Q_re)
+    d = V.bit_length() - 1
+    parts = [Q_re] if Q_im is None else [Q_re, Q_im]
+    top = max(abs(int(x)) for Q in parts for r in Q for x in r)
+    e = max(0, top.bit_length() - _VERTEX_BITS)
+    if e == 0:
+        return False  # already short: the full test is as fast
+    from flint import fmpz
+
+    R = [[fmpz(_trunc(int(x), e)) for x in r] for r in Q_re]
+    I = [[fmpz(_trunc(int(x), e)) for x in r] for r in Q_im] if Q_im is not None else None
+    Qa = [max(abs(int(R[v][a])) + (abs(int(I[v][a])) if I is not None else 0)
+              for v in range(V)) for a in range(m)]
+    A, B = _bernstein_exact(R, I)
+    diag = [int(A[:, j, j].min()) for j in range(n)]
+    if any(x <= 0 for x in diag):
+        return False
+    T = max(x.bit_length() for x in diag)
+    t = [(T - x.bit_length()) // 2 for x in diag]
+    err = 0
+    for j in range(n):
+        for c in range(n):
+            eps = sum(2 * (2 * Qa[a] + 2 * Qa[j + c + 1 - a] + 4)
+                      for a in range(max(0, j + c + 1 - n), min(n, j + c + 1) + 1))
+            err += (eps << d) << (t[j] + t[c])
+    S = np.empty((n, n), dtype=object)
+    for j in range(n):
+        for c in range(n):
+            S[j, c] = 1 << (t[j] + t[c])
+    A = A * S
+    B = None if B is None else B * S
+    top = max(A.max(), -A.min())
+    if B is not None:
+        top = max(top, B.max(), -B.min())
+    f = max(0, int(top).bit_length() - _MATRIX_BITS)
+    c = -(-err // 2**f) + 2 * n
+    idx = np.arange(n)
+    As = A >> f
+    As[:, idx, idx] -= c
+    if any(x <= 0 for x in As[:, idx, idx].flat):
+        return False
+    Bs = None
+    if B is not None:
+        iu, ju = np.triu_indices(n, 1)
+        Bs = np.zeros_like(B)
+        upper = B[:, iu, ju] >> f
+        Bs[:, iu, ju] = upper
+        Bs[:, ju, iu] = -upper
+    for b in range(len(As)):
+        if not _pd_exact(As[b].tolist(), None if Bs is None else Bs[b].tolist()):
+            return False
+    return True
 
 
 def _test_float(plant: Any, region: _Region, box: Box, level: float, max_boxes: int,

@@ -451,6 +451,7 @@ class BoxSpace:
         self.loop, self.axes, self.n = loop, axes, loop.order
         self._float = loop.coordinates(0.0)
         self._exact = loop.coordinates(_q(0), convert=_q)
+        _check_multi_affine(loop, axes)
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, BoxSpace) and (self.loop, self.axes) == (other.loop, other.axes)
@@ -543,6 +544,44 @@ class BoxSpace:
 @functools.lru_cache(maxsize=64)
 def _space(loop: Loop, axes: tuple[str, ...]) -> BoxSpace:
     return BoxSpace(loop, axes)
+
+
+def _check_multi_affine(loop: Loop, axes: tuple[str, ...]) -> None:
+    """Refuse a loop whose characteristic coefficients are not multi-affine in the box axes.
+
+    The coefficients are computed once on :class:`~synth.model.multipoly.Poly` variables (one
+    per axis; the other coordinates at their values): from the division-free numerators for
+    the compliant-sole family, from the closed-loop matrix by Faddeev-LeVerrier otherwise.
+    """
+    from synth.model.loop import CompliantSole, faddeev_leverrier
+    from synth.model.multipoly import Poly
+
+    d = len(axes)
+    var = {a: Poly(d, {tuple(1 if j == i else 0 for j in range(d)): 1}) for i, a in
+           enumerate(axes)}
+    x = dict(loop.coordinates(0.0))
+    x.update({a: var[a] for a in axes[3:]})
+    f1, f2, k = var["f1"], var["f2"], var["k"]
+    try:
+        if isinstance(loop.model, CompliantSole):
+            coeffs = loop.model.numerators(x, k * f1, k * f2, k)
+        else:
+            coeffs = faddeev_leverrier(loop.model.closed_loop_matrix(x, f1, f2, k))
+    except TypeError as exc:
+        raise ParameterError(
+            f"the pole-region box certificates need the characteristic coefficients of loop "
+            f"{loop.model.name!r} as polynomials in {', '.join(axes)}, but its matrix does not "
+            f"take polynomial entries ({exc}); write it with + - * only.") from None
+    for c in coeffs:
+        if not isinstance(c, Poly):
+            continue
+        bad = [a for i, a in enumerate(axes) if c.degree_in(i) > 1]
+        if bad:
+            raise ParameterError(
+                f"the pole-region box certificates need characteristic coefficients affine in "
+                f"each box coordinate separately, but those of loop {loop.model.name!r} have "
+                f"degree {max(c.degree_in(axes.index(a)) for a in bad)} in "
+                f"{', '.join(bad)}. Fix those coordinates, or certify one value at a time.")
 
 
 # --------------------------------------------------------------------------------------------
@@ -742,10 +781,67 @@ def _pd_short(Q_re: list[list[Any]], Q_im: list[list[Any]] | None) -> bool:
         upper = B[:, iu, ju] >> f
         Bs[:, iu, ju] = upper
         Bs[:, ju, iu] = -upper
-    for b in range(len(As)):
+    proven = _pd_congruence(As, Bs)
+    for b in np.flatnonzero(~proven):
         if not _pd_exact(As[b].tolist(), None if Bs is None else Bs[b].tolist()):
             return False
     return True
+
+
+_CONGRUENCE_BITS = 24
+"""Bits kept of each matrix in the machine-integer congruence test (:func:`_pd_congruence`)."""
+
+_CONGRUENCE_X_BITS = 10
+"""Bits of the entries of the integer congruence matrix ``X`` in that test."""
+
+
+def _pd_congruence(A: np.ndarray, B: np.ndarray | None) -> np.ndarray:
+    """Which Hermitian integer matrices ``A[b] + i B[b]`` of a stack are proven positive
+    definite by a congruence and Gershgorin's theorem, in exact machine integers.
+
+    Each matrix ``H`` is rounded down to :data:`_CONGRUENCE_BITS` bits (``H / 2^g = M' + F``
+    with each part of ``F`` in [0, 1), ``||F||_2 < 2 n``; the imaginary part is rounded on the
+    upper triangle and mirrored), and ``M = M' - 2 n I``. A floating-point eigendecomposition
+    proposes ``X ~ M^(-1/2)``, rounded to Gaussian integers of :data:`_CONGRUENCE_X_BITS` bits.
+    ``G = X^H M X`` is then computed exactly in int64 (every partial sum is bounded below
+    2^55). If ``G`` is strictly diagonally dominant with a positive diagonal, it is positive
+    definite (Gershgorin), so ``X`` is invertible and ``M`` is positive definite, hence so is
+    ``H`` (Weyl). A False entry decides nothing (ill-conditioned matrices fall through to
+    Bareiss elimination).
+    """
+    nb, n, _ = A.shape
+    if n > 8:  # the int64 bounds below hold up to n = 8
+        return np.zeros(nb, dtype=bool)
+    top = max(A.max(), -A.min())
+    if B is not None:
+        top = max(top, B.max(), -B.min())
+    g = max(0, int(top).bit_length() - _CONGRUENCE_BITS)
+    Mr = np.array((A >> g).tolist(), dtype=np.int64).reshape(nb, n, n)
+    idx = np.arange(n)
+    Mr[:, idx, idx] -= 2 * n
+    Mi = np.zeros_like(Mr)
+    if B is not None:
+        iu, ju = np.triu_indices(n, 1)
+        upper = np.array((B[:, iu, ju] >> g).tolist(), dtype=np.int64).reshape(nb, -1)
+        Mi[:, iu, ju] = upper
+        Mi[:, ju, iu] = -upper
+    Mf = Mr.astype(float) + 1j * Mi.astype(float)  # exact: |entries| < 2^53
+    w, V = np.linalg.eigh(Mf)
+    ok = np.all(np.isfinite(w), axis=1) & (w[:, 0] > 0)
+    X = V / np.sqrt(np.where(w > 0, w, 1.0))[:, None, :]
+    big = np.max(np.abs(np.concatenate([X.real, X.imag], axis=1)), axis=(1, 2))
+    X = X * (2.0**_CONGRUENCE_X_BITS / np.where(big > 0, big, 1.0))[:, None, None]
+    Xr = np.rint(X.real).astype(np.int64)
+    Xi = np.rint(X.imag).astype(np.int64)
+    Pr = Mr @ Xr - Mi @ Xi
+    Pi = Mr @ Xi + Mi @ Xr
+    XrT, XiT = Xr.transpose(0, 2, 1), Xi.transpose(0, 2, 1)
+    Gr = XrT @ Pr + XiT @ Pi
+    Gi = XrT @ Pi - XiT @ Pr
+    off = np.abs(Gr) + np.abs(Gi)
+    diag = Gr[:, idx, idx]
+    rows = off.sum(axis=2) - off[:, idx, idx]
+    return ok & np.all(diag > rows, axis=1) & np.all(Gi[:, idx, idx] == 0, axis=1)
 
 
 def _test_float(plant: Any, region: _Region, box: Box, level: float, max_boxes: int,

@@ -200,7 +200,7 @@ def test_a_coordinate_that_is_not_multi_affine_is_refused():
                         parameter_specs=(ParameterSpec("c", "1", "a coefficient"),),
                         matrix=matrix, K_degree_bound=1)
     loop = Loop.of(model, {"c": 1.0})
-    with pytest.raises(ParameterError, match="not a loop coordinate|degree 2"):
+    with pytest.raises(ParameterError, match="degree 2 in c"):
         BoxSpace(loop, ("f1", "f2", "k", "K", "c"))
 
 

@@ -271,14 +271,17 @@ def test_goal_analysis_tolerance_objective():
     assert certify_decay(Robot.paper(), ISSUE_GAINS, PAPER_IV, tolerance=t * 1.02).value < 1.5
 
 
-def test_goal_analysis_refuses_uncertain_inertia():
+def test_goal_analysis_takes_uncertain_inertia():
+    # J1 and J2 are box coordinates (the division-free coefficients are multi-affine in them)
     from synth.problem.uncertainty import UncertaintyBox
 
     robot = Robot.paper()
     box = UncertaintyBox.from_robot(robot, J1=(49.0, 51.0))
     p = Problem(robot, PAPER_IV, uncertainty=box, goals=Goals(min_damping=0.3))
-    with pytest.raises(ParameterError, match="J1"):
-        goal_analysis(p, ISSUE_GAINS)
+    a = goal_analysis(p, ISSUE_GAINS, fragility=False)
+    assert a.decay.parameters == (("J1", 49.0, 51.0),)
+    assert [g.name for g in a.failures] == ["min_damping"]
+    assert a.damping.value <= certify_min_damping(robot, ISSUE_GAINS, PAPER_IV).value
 
 
 def test_goal_analysis_over_an_mgl_box_never_beats_sampling():

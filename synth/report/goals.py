@@ -101,10 +101,7 @@ def goals_lines(rec: dict[str, Any]) -> list[str]:
         return []
     t = rec.get("gain_tolerance", 0.0)
     scope = rec.get("holds_over", "") if rec.get("region_parameter_box") else ""
-    if scope:
-        over = f" (over {scope})"
-    else:
-        over = f" (over gains +-{100 * t:g} %)" if t else ""
+    over = f" (over {scope})" if scope else (f" (over gains +-{100 * t:g} %)" if t else "")
     z, w = rec["certified_min_damping"], rec["certified_max_frequency"]
     lines = []
     if t and "nominal_certified_decay_rate" in rec:

@@ -8,7 +8,7 @@ from dataclasses import replace
 import pytest
 
 from synth import synthesize
-from synth.errors import ParameterError, SolverError
+from synth.errors import SolverError
 from synth.problem import Problem
 from synth.problem.goals import Goals
 from synth.problem.uncertainty import UncertaintyBox
@@ -38,12 +38,15 @@ def test_infeasible_goals_raise_naming_them():
     assert "max_frequency" in str(exc.value)
 
 
-def test_goals_with_uncertain_inertia_are_refused():
+@pytest.mark.slow
+def test_goals_with_uncertain_inertia_are_certified_over_the_box():
+    # the inertias are box coordinates of the goal certificates (they were refused)
     robot = Problem.paper().robot
     p = Problem(robot, Problem.paper().interval, goals=Goals(min_damping=0.3),
                 uncertainty=UncertaintyBox.from_robot(robot, J2=(0.2, 0.4)))
-    with pytest.raises(ParameterError, match="J2"):
-        synthesize(p)
+    r = synthesize(p)
+    assert r.analysis.regions.holds and r.analysis.regions.damping.value >= 0.3
+    assert r.analysis.regions.damping.parameters == (("J2", 0.2, 0.4),)
 
 
 @pytest.mark.slow

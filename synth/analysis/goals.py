@@ -156,7 +156,7 @@ class GoalAnalysis:
         str
             Each failing goal with its certified and required value.
         """
-        if self.scope:
+        if self.scope and self.parameters:
             where = f" over {self.scope}"
         else:
             where = (f" over the gain box +-{self.tolerance!r}" if self.tolerance > 0 else "")

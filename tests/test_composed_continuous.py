@@ -26,6 +26,7 @@ from synth.analysis.box_certificate import LOOP_BOX_METHOD, LoopBoxCertificate
 from synth.analysis.gain_box import (
     BoxSpace,
     _bernstein_exact,
+    _box_exact,
     _pd_exact,
     _pd_short,
     _q,
@@ -250,6 +251,7 @@ def test_short_exact_test_implies_the_full_one(region):
                    for b in range(len(A)))
         short = _pd_short(Qr, Qi)
         assert not (short and not full)
+        assert _box_exact(space, region, box, _q(lev)) is full
         agree += short == full
     assert agree >= 4
 

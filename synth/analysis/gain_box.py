@@ -693,8 +693,35 @@ def _box_exact(plant: Any, region: _Region, box: Box, level: Any) -> bool:
     if _pd_short(Q_re, Q_im):
         return True
     A, B = _bernstein_exact(Q_re, Q_im)
+    t = _balance(A)
+    if t is None:
+        return False
+    A, B = _scale(A, t), None if B is None else _scale(B, t)
+    proven = _pd_congruence(A, B)
     return all(_pd_exact(A[b].tolist(), None if B is None else B[b].tolist())
-               for b in range(len(A)))
+               for b in np.flatnonzero(~proven))
+
+
+def _balance(A: np.ndarray) -> list[int] | None:
+    """Exponents ``t_j`` of the diagonal congruence ``diag(2^t_j)`` that brings the smallest
+    diagonal entry of each row of a stack of matrices to within a factor 4 of the largest;
+    None if some diagonal entry is not positive (then a matrix is not definite)."""
+    n = A.shape[-1]
+    diag = [int(A[:, j, j].min()) for j in range(n)]
+    if any(x <= 0 for x in diag):
+        return None
+    T = max(x.bit_length() for x in diag)
+    return [(T - x.bit_length()) // 2 for x in diag]
+
+
+def _scale(A: np.ndarray, t: list[int]) -> np.ndarray:
+    """``diag(2^t) A diag(2^t)`` for every matrix of a stack (exact integers)."""
+    n = len(t)
+    S = np.empty((n, n), dtype=object)
+    for j in range(n):
+        for c in range(n):
+            S[j, c] = 1 << (t[j] + t[c])
+    return A * S
 
 
 _VERTEX_BITS = 80
@@ -747,23 +774,17 @@ def _pd_short(Q_re: list[list[Any]], Q_im: list[list[Any]] | None) -> bool:
     Qa = [max(abs(int(R[v][a])) + (abs(int(I[v][a])) if I is not None else 0)
               for v in range(V)) for a in range(m)]
     A, B = _bernstein_exact(R, I)
-    diag = [int(A[:, j, j].min()) for j in range(n)]
-    if any(x <= 0 for x in diag):
+    t = _balance(A)
+    if t is None:
         return False
-    T = max(x.bit_length() for x in diag)
-    t = [(T - x.bit_length()) // 2 for x in diag]
     err = 0
     for j in range(n):
         for c in range(n):
             eps = sum(2 * (2 * Qa[a] + 2 * Qa[j + c + 1 - a] + 4)
                       for a in range(max(0, j + c + 1 - n), min(n, j + c + 1) + 1))
             err += (eps << d) << (t[j] + t[c])
-    S = np.empty((n, n), dtype=object)
-    for j in range(n):
-        for c in range(n):
-            S[j, c] = 1 << (t[j] + t[c])
-    A = A * S
-    B = None if B is None else B * S
+    A = _scale(A, t)
+    B = None if B is None else _scale(B, t)
     top = max(A.max(), -A.min())
     if B is not None:
         top = max(top, B.max(), -B.min())

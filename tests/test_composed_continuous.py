@@ -278,7 +278,7 @@ def test_parameter_ranges_of_a_composed_problem():
 
 def test_analyze_certifies_goals_uncertain_inertia_and_a_lag_interval():
     p = _composed_problem()
-    a = analyze(p, DEPLOYABLE)
+    a = analyze(p, DEPLOYABLE, regions=goal_analysis(p, DEPLOYABLE, fragility=False))
     assert isinstance(a.certificate, LoopBoxCertificate)
     assert a.method == LOOP_BOX_METHOD
     assert a.certificate.coordinates == ("K", "J1", "ta")

@@ -27,11 +27,9 @@ from synth.analysis.areas import (
     line_boundaries,
     meeting_point,
 )
-from synth.analysis.certificate import certify_interval
 from synth.analysis.root_locus import RootLocus, closed_loop_locus, zero_dynamics_locus
 from synth.errors import ParameterError
-from synth.model.parameters import Gains, Robot, StiffnessInterval
-from synth.problem import Problem
+from synth.model.parameters import Gains, Robot
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -39,17 +37,19 @@ if TYPE_CHECKING:
 
 __all__ = [
     "AreaMapData",
-    "DecayKData",
-    "KSweep",
+    "LociRow",
     "MapMark",
     "area_map_data",
     "closed_loop_loci_data",
-    "decay_vs_K_data",
+    "figure_texts",
     "gain_colours",
     "plot_area_map",
     "plot_closed_loop_loci",
     "plot_decay_vs_K",
     "plot_decay_vs_k",
+    "plot_margins",
+    "plot_period",
+    "plot_push_responses",
     "plot_zero_dynamics_loci",
     "save_figure",
     "zero_dynamics_loci_data",
@@ -176,6 +176,7 @@ class AreaMapData:
     angles: tuple[BoundaryCurve, ...]
     representatives: dict[str, AreaPoint]
     marks: tuple[MapMark, ...]
+    title: str = ""
 
 
 def area_map_data(
@@ -185,6 +186,7 @@ def area_map_data(
     K: Sequence[float] = (math.inf,),
     marks: Sequence[MapMark] = (),
     n: int = 400,
+    title: str = "",
 ) -> AreaMapData:
     """Compute the grids and curves of the area map.
 
@@ -200,6 +202,8 @@ def area_map_data(
         Gain points to mark.
     n : int, optional
         Grid size per axis (default 400).
+    title : str, optional
+        The figure's title (its conclusion).
 
     Returns
     -------
@@ -216,7 +220,7 @@ def area_map_data(
                                    np.linspace(zoom.f2[0], zoom.f2[-1], 1500),
                                    np.linspace(inset.f2[0], inset.f2[-1], 600)]))
     return AreaMapData(robot, full, zoom, inset, line_boundaries(robot, f2, K=K),
-                       angle_boundaries(robot, f2), dict(representatives), tuple(marks))
+                       angle_boundaries(robot, f2), dict(representatives), tuple(marks), title)
 
 
 def _fill(ax: Axes, grid: AreaMap) -> None:
@@ -392,11 +396,35 @@ def plot_area_map(data: AreaMapData) -> Figure:
     _label_lines(ax_zoom, data, sheared=True)
     _draw_marks(ax_full, data, sheared=False, legend=True)
     _draw_marks(ax_zoom, data, sheared=True)
+    _point_off_panel(ax_zoom, data)
     _draw_inset(ax_zoom, data)
+    if data.title:
+        fig.suptitle(data.title, fontsize=11.5)
     handles, labels = ax_full.get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncols=4, fontsize=8,
                framealpha=0.95)
     return fig
+
+
+def _point_off_panel(ax: Axes, data: AreaMapData) -> None:
+    """An arrow at the edge of the zoom panel towards each mark that lies outside it."""
+    r = math.sqrt(data.robot.Mgl / data.robot.J)
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    for m in data.marks:
+        if m.marker != "*":
+            continue
+        x, y = m.f2, m.f1 - r * m.f2
+        if x0 <= x <= x1 and y0 <= y <= y1:
+            continue
+        u = min(max((x - x0) / (x1 - x0), 0.04), 0.96)
+        v = min(max((y - y0) / (y1 - y0), 0.04), 0.96)
+        below = "below" if y < y0 else "above" if y > y1 else "beside"
+        ax.annotate(f"{m.label}: f2 = {m.f2:.4g}, {abs(y):.4g} N m/rad {below} line c",
+                    (u, v), xytext=(0.5 if below != "beside" else u, 0.16 if y < y0 else 0.84),
+                    xycoords="axes fraction", textcoords="axes fraction", ha="center",
+                    fontsize=8.5, gid=f"offpanel:{m.label}",
+                    bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "#333333"},
+                    arrowprops={"arrowstyle": "->", "color": "#333333", "lw": 1.0})
 
 
 def _draw_inset(ax_zoom: Axes, data: AreaMapData) -> None:
@@ -534,23 +562,30 @@ def _arrows(ax: Axes, z: np.ndarray, colour: str, box: tuple[float, float, float
 _BRANCH_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd")
 
 
-def _draw_locus(ax: Axes, locus: RootLocus, *, inset: bool = False, ls: str = "-",
-                label_size: float = 9.0, near: float = 0.025) -> None:
+_DESIGN = {"marker": "D", "mfc": "white", "mec": "black", "mew": 1.1, "ms": 7}
+"""The roots at the gain used: white diamonds edged in black, visible on every branch."""
+
+
+def _draw_locus(ax: Axes, locus: RootLocus, *, label_size: float = 9.0) -> tuple[float, ...]:
+    """One locus on ``ax``: branches with arrows, end points, marks; returns the view box."""
     ends = np.concatenate([locus.poles, locus.zeros])
     marked = np.concatenate([np.empty(0, complex), *(m.roots for m in locus.marks)])
     (x0, x1), (y0, y1), off = _view(ends, locus.loci, marked)
     for j in range(locus.n_branches):
         colour = _BRANCH_COLOURS[j % len(_BRANCH_COLOURS)]
-        ax.plot(locus.loci[:, j].real, locus.loci[:, j].imag, lw=1.4, ls=ls, color=colour,
+        ax.plot(locus.loci[:, j].real, locus.loci[:, j].imag, lw=1.4, color=colour,
                 gid=f"branch:{j}")
         _arrows(ax, locus.loci[:, j], colour, (x0, x1, y0, y1))
     ax.plot(locus.poles.real, locus.poles.imag, "x", color="black", ms=8, mew=1.6, gid="poles")
     ax.plot(locus.zeros.real, locus.zeros.imag, "o", mfc="none", color="black", ms=8, mew=1.4,
             gid="zeros")
     for m in locus.marks:
-        marker = "^" if m.name == "eq30" else "D"
-        ax.plot(m.roots.real, m.roots.imag, marker, color="#d62728", ms=6, ls="none",
-                mec="black", mew=0.5, gid=f"mark:{m.name}", zorder=5)
+        if m.name == "eq30":
+            ax.plot(m.roots.real, m.roots.imag, "^", color="#d62728", ms=6, ls="none",
+                    mec="black", mew=0.5, gid=f"mark:{m.name}", zorder=5)
+        else:
+            ax.plot(m.roots.real, m.roots.imag, ls="none", gid=f"mark:{m.name}", zorder=6,
+                    **_DESIGN)
     ax.axvline(0.0, color="#999999", lw=0.6)
     ax.axhline(0.0, color="#999999", lw=0.6)
     ax.set_xlim(x0, x1)
@@ -564,11 +599,7 @@ def _draw_locus(ax: Axes, locus: RootLocus, *, inset: bool = False, ls: str = "-
     ax.set_xlabel("Re s  [1/s]", fontsize=label_size)
     ax.set_ylabel("Im s  [1/s]", fontsize=label_size)
     ax.tick_params(labelsize=label_size - 1)
-    if inset:
-        pts = [locus.poles, locus.zeros] + [m.roots for m in locus.marks if m.name == "design"]
-        box = _cluster(np.concatenate(pts), x1 - x0, near=near)
-        if box is not None:
-            _locus_inset(ax, locus, box, label_size=label_size)
+    return (x0, x1, y0, y1)
 
 
 def _short(z: complex) -> str:
@@ -581,7 +612,7 @@ def _cluster(points: np.ndarray, span: float, *, near: float = 0.025
              ) -> tuple[float, float, float, float] | None:
     """Bounding box of the largest group of points closer than ``near`` of the view, padded."""
     pts = np.asarray(points, complex)
-    near = np.abs(pts[:, None] - pts[None, :]) < near * span
+    close = np.abs(pts[:, None] - pts[None, :]) < near * span
     best: list[int] = []
     seen: set[int] = set()
     for i in range(pts.size):
@@ -594,7 +625,7 @@ def _cluster(points: np.ndarray, span: float, *, near: float = 0.025
                 continue
             seen.add(j)
             group.append(j)
-            todo.extend(int(q) for q in np.nonzero(near[j])[0] if q not in seen)
+            todo.extend(int(q) for q in np.nonzero(close[j])[0] if q not in seen)
         g = pts[group]
         # A group of coincident points (the double pole at s = 0) needs no zoom.
         if np.ptp(g.real) + np.ptp(g.imag) >= 1e-4 * span and len(group) > len(best):
@@ -608,8 +639,11 @@ def _cluster(points: np.ndarray, span: float, *, near: float = 0.025
     return cx - half, cx + half, -0.6 * half, 0.6 * half
 
 
-def _locus_inset(ax: Axes, locus: RootLocus, box: tuple[float, float, float, float], *,
-                 label_size: float = 9.0) -> None:
+def _draw_zoom(ax: Axes, main: Axes, locus: RootLocus, box: tuple[float, float, float, float],
+               *, label_size: float = 9.0) -> None:
+    """The zoom panel beside a locus; the zoomed rectangle is drawn on the main panel."""
+    from matplotlib.patches import Rectangle
+
     x0, x1, y0, y1 = box
     pts_all = locus.loci.ravel()
     near = pts_all[(pts_all.real > x0) & (pts_all.real < x1)]
@@ -619,53 +653,67 @@ def _locus_inset(ax: Axes, locus: RootLocus, box: tuple[float, float, float, flo
         if y_ext < 2.5 * y1:
             y1 = max(y1, 1.15 * y_ext)
             y0 = -y1
-    (ax0, ax1), (ay0, ay1) = ax.get_xlim(), ax.get_ylim()
-    pts = np.concatenate([pts_all, locus.zeros, locus.poles])
-    u = (pts.real - ax0) / (ax1 - ax0)
-    v = (pts.imag - ay0) / (ay1 - ay0)
-    corners = ((0.12, 0.58), (0.54, 0.58), (0.12, 0.04), (0.54, 0.04))
-    w, h = 0.44, 0.38
-
-    def crowd(c: tuple[float, float]) -> int:
-        return int(np.sum((u > c[0] - 0.1) & (u < c[0] + w) & (v > c[1] - 0.05)
-                          & (v < c[1] + h + 0.05)))
-
-    cx, cy = min(corners, key=crowd)
-    ins = ax.inset_axes((cx, cy, w, h))
     for j in range(locus.n_branches):
         colour = _BRANCH_COLOURS[j % len(_BRANCH_COLOURS)]
-        ins.plot(locus.loci[:, j].real, locus.loci[:, j].imag, lw=1.2, color=colour)
-        _arrows(ins, locus.loci[:, j], colour, (x0, x1, y0, y1), at=(0.5,))
-    ins.plot(locus.poles.real, locus.poles.imag, "x", color="black", ms=7, mew=1.4)
-    ins.plot(locus.zeros.real, locus.zeros.imag, "o", mfc="none", color="black", ms=7, mew=1.2)
+        ax.plot(locus.loci[:, j].real, locus.loci[:, j].imag, lw=1.2, color=colour)
+        _arrows(ax, locus.loci[:, j], colour, (x0, x1, y0, y1), at=(0.5,))
+    ax.plot(locus.poles.real, locus.poles.imag, "x", color="black", ms=7, mew=1.4)
+    ax.plot(locus.zeros.real, locus.zeros.imag, "o", mfc="none", color="black", ms=7, mew=1.2)
     for m in locus.marks:
-        ins.plot(m.roots.real, m.roots.imag, "^" if m.name == "eq30" else "D",
-                 color="#d62728", ms=5, ls="none", mec="black", mew=0.4)
-    ins.axhline(0.0, color="#999999", lw=0.5)
-    ins.set_xlim(x0, x1)
-    ins.set_ylim(y0, y1)
-    ins.tick_params(labelsize=label_size - 1.5, length=2, pad=1)
-    ins.locator_params(nbins=3)
-    ax.indicate_inset_zoom(ins, edgecolor="#555555")
+        if m.name == "eq30":
+            ax.plot(m.roots.real, m.roots.imag, "^", color="#d62728", ms=5, ls="none",
+                    mec="black", mew=0.4)
+        else:
+            ax.plot(m.roots.real, m.roots.imag, ls="none", **{**_DESIGN, "ms": 6})
+    ax.axhline(0.0, color="#999999", lw=0.5)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.tick_params(labelsize=label_size - 1.5, length=2, pad=1)
+    ax.locator_params(nbins=3)
+    ax.set_title("zoom on the grey box", fontsize=label_size - 1, color="#555555")
+    main.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ec="#555555", lw=0.9,
+                             ls="--", gid="zoom-box", zorder=7))
+
+
+def _locus_pair(main: Axes, zoom: Axes, locus: RootLocus, *, near: float,
+                label_size: float = 9.0) -> tuple[float, ...]:
+    x0, x1, y0, y1 = _draw_locus(main, locus, label_size=label_size)
+    pts = [locus.poles, locus.zeros] + [m.roots for m in locus.marks if m.name == "design"]
+    box = _cluster(np.concatenate(pts), x1 - x0, near=near)
+    if box is None:
+        zoom.set_visible(False)
+    else:
+        _draw_zoom(zoom, main, locus, box, label_size=label_size)
+    return (x0, x1, y0, y1)
 
 
 def _locus_legend(fig: Figure, n_branches: int, *, gain: str, pole_label: str,
-                  zero_label: str, mark_label: str, mark: str) -> None:
+                  zero_label: str, mark_label: str, mark: str,
+                  extra: Sequence[tuple[Any, str]] = ()) -> None:
     from matplotlib.lines import Line2D
 
+    if mark == "^":
+        mh = Line2D([], [], color="#d62728", marker="^", ls="none", ms=7, mec="black")
+    else:
+        mh = Line2D([], [], ls="none", **_DESIGN)
     handles = [Line2D([], [], color="black", marker="x", ls="none", ms=8, mew=1.6),
                Line2D([], [], color="black", marker="o", mfc="none", ls="none", ms=8, mew=1.4),
-               Line2D([], [], color="#d62728", marker=mark, ls="none", ms=7, mec="black")]
+               mh]
     labels = [pole_label, zero_label, mark_label]
+    for h, lab in extra:
+        handles.append(h)
+        labels.append(lab)
     for j in range(n_branches):
         handles.append(Line2D([], [], color=_BRANCH_COLOURS[j % len(_BRANCH_COLOURS)], lw=2))
         labels.append(f"root {j + 1}")
-    fig.legend(handles, labels, loc="outside lower center", ncols=3 + n_branches, fontsize=9,
+    fig.legend(handles, labels, loc="outside lower center",
+               ncols=min(len(labels), 3 + n_branches if not extra else 4), fontsize=9,
                title=f"One colour per root: its path as {gain} grows (arrows), from an x to an "
                      "o or off to -inf", title_fontsize=9)
 
 
-def plot_zero_dynamics_loci(loci: dict[str, RootLocus], points: dict[str, AreaPoint]) -> Figure:
+def plot_zero_dynamics_loci(loci: dict[str, RootLocus], points: dict[str, AreaPoint], *,
+                            title: str = "") -> Figure:
     """Fig. 5-style loci: one panel per area, K from 0 (x, Eq. 22) to infinity (o, Eq. 23).
 
     Parameters
@@ -674,33 +722,40 @@ def plot_zero_dynamics_loci(loci: dict[str, RootLocus], points: dict[str, AreaPo
         Area name -> :class:`RootLocus` from :func:`zero_dynamics_loci_data`.
     points : dict
         Area name -> :class:`AreaPoint` (for the panel titles).
+    title : str, optional
+        The figure's title (default: a description).
 
     Returns
     -------
     matplotlib.figure.Figure
-        One axes per area (two columns, readable at page width), titled with the area; each
-        branch line has ``gid`` ``"branch:<j>"`` and arrowheads along it point towards
-        increasing K. The Eq. 30 stiffness is marked with red triangles. Where end points crowd
-        together an inset zooms on them; an end point far out is written at the edge.
+        For each area a locus panel (titled with the area) and beside it a zoom panel on the
+        crowded end points (hidden when there are none); each branch line has ``gid``
+        ``"branch:<j>"``, arrowheads point towards increasing K, the Eq. 30 stiffness is
+        marked with red triangles, and an end point far out is written at the edge.
     """
     names = list(loci)
     cols = 2
     rows = max(1, math.ceil(len(names) / cols))
-    fig = _new_figure(10.0, 3.5 * rows + 1.2)
-    axes = np.atleast_1d(fig.subplots(rows, cols)).ravel()
-    for ax, name in zip(axes, names, strict=False):
+    fig = _new_figure(13.0, 3.1 * rows + 1.4)
+    axes = np.atleast_2d(fig.subplots(rows, 2 * cols, width_ratios=(2.2, 1.0) * cols,
+                                      squeeze=False))
+    for i, name in enumerate(names):
+        r, c = divmod(i, cols)
+        main, zoom = axes[r, 2 * c], axes[r, 2 * c + 1]
         p = points[name]
-        _draw_locus(ax, loci[name], inset=True)
+        _locus_pair(main, zoom, loci[name], near=0.025)
         star = " (recommended)" if name in RECOMMENDED else ""
-        ax.set_title(f"{name}{star}: f1 = {p.f1:.5g}, f2 = {p.f2:.5g}", fontsize=10.5,
-                     gid=f"area:{name}")
-    for ax in axes[len(names):]:
-        ax.set_visible(False)
+        main.set_title(f"{name}{star}: f1 = {p.f1:.5g}, f2 = {p.f2:.5g}", fontsize=10.5,
+                       gid=f"area:{name}")
+    for i in range(len(names), rows * cols):
+        r, c = divmod(i, cols)
+        axes[r, 2 * c].set_visible(False)
+        axes[r, 2 * c + 1].set_visible(False)
     n_b = max((lc.n_branches for lc in loci.values()), default=3)
     _locus_legend(fig, n_b, gain="K", pole_label="K -> 0 (Eq. 22)",
                   zero_label="K -> inf (Eq. 23)", mark_label="Eq. 30 stiffness", mark="^")
-    fig.suptitle("Zero-dynamics root locus over the sole stiffness K (Fig. 5), one point "
-                 "per area", fontsize=11.5)
+    fig.suptitle(title or "Zero-dynamics root locus over the sole stiffness K (Fig. 5), one "
+                 "point per area", fontsize=11.5)
     return fig
 
 
@@ -725,109 +780,116 @@ def closed_loop_loci_data(robot: Robot, gains: Gains, K: Sequence[float]
     return tuple(closed_loop_locus(robot, gains.f1, gains.f2, Ki, k=gains.k) for Ki in K)
 
 
-def plot_closed_loop_loci(rows: Sequence[tuple[str, Sequence[RootLocus]]]) -> Figure:
-    """Fig. 7-style loci: k from 0 (x, Eq. 32) to infinity (o, the zero dynamics at K).
-
-    The paper's Fig. 7 sets two (f1, f2) choices side by side; here one row per choice
-    (the synthesized gains and, typically, the best guideline), one column per stiffness.
+@dataclass(frozen=True, slots=True)
+class LociRow:
+    """One row of the closed-loop loci figure.
 
     Parameters
     ----------
-    rows : sequence of (str, sequence of RootLocus)
-        ``(label, loci)`` with the loci from :func:`closed_loop_loci_data`, one per K.
+    label : str
+        Which gains.
+    loci : tuple of RootLocus
+        One per stiffness (the paper's continuous-time loop).
+    decay : float or None, optional
+        Certified decay rate to draw as the line ``Re s = -decay``, 1/s.
+    damping : float or None, optional
+        Certified worst damping ratio to draw as the rays ``-Re s / |s| = damping``.
+    running : tuple of numpy.ndarray, optional
+        Roots of the loop that runs at the gain used, one array per stiffness (drawn when it
+        is not the paper's continuous loop: sampled data, lags).
+    running_label : str, optional
+        Legend text of ``running``.
+    """
+
+    label: str
+    loci: tuple[RootLocus, ...]
+    decay: float | None = None
+    damping: float | None = None
+    running: tuple[np.ndarray, ...] = ()
+    running_label: str = ""
+
+
+def plot_closed_loop_loci(rows: Sequence[Any], *, title: str = "",
+                          decay_label: str = "certified decay rate",
+                          damping_label: str = "certified worst damping") -> Figure:
+    """Fig. 7-style loci: k from 0 (x, Eq. 32) to infinity (o, the zero dynamics at K).
+
+    One row per set of gains (the synthesized gains and, typically, the best guideline), one
+    locus panel per stiffness with a zoom panel beside it. The certificate is drawn on the
+    loci: the line ``Re s = -rate`` and the damping rays, and the roots of the loop that runs
+    where it differs from the paper's loop.
+
+    Parameters
+    ----------
+    rows : sequence of LociRow or (str, sequence of RootLocus)
+        The rows (a plain ``(label, loci)`` pair draws no certificate).
+    title : str, optional
+        The figure's title (its conclusion).
+    decay_label : str, optional
+        Legend text of the decay line.
+    damping_label : str, optional
+        Legend text of the damping rays.
 
     Returns
     -------
     matplotlib.figure.Figure
-        One axes per (row, stiffness); the chosen k is marked with red diamonds, arrowheads
-        point towards increasing k, and an inset zooms on crowded end points.
+        The chosen k is marked with white diamonds, arrowheads point towards increasing k.
     """
-    if not rows or not all(loci for _, loci in rows):
+    from matplotlib.lines import Line2D
+
+    rows = [r if isinstance(r, LociRow) else LociRow(r[0], tuple(r[1])) for r in rows]
+    if not rows or not all(r.loci for r in rows):
         raise ParameterError("plot_closed_loop_loci needs at least one row of loci.")
-    n_cols = max(len(loci) for _, loci in rows)
-    fig = _new_figure(5.2 * n_cols, 4.3 * len(rows) + 1.0)
-    axes = np.atleast_2d(fig.subplots(len(rows), n_cols, squeeze=False))
-    for r, (label, loci) in enumerate(rows):
+    n_cols = max(len(r.loci) for r in rows)
+    fig = _new_figure(7.2 * n_cols, 4.0 * len(rows) + 1.6)
+    axes = np.atleast_2d(fig.subplots(len(rows), 2 * n_cols, width_ratios=(2.3, 1.0) * n_cols,
+                                      squeeze=False))
+    extra: list[tuple[Any, str]] = []
+    for r, row in enumerate(rows):
         for c in range(n_cols):
-            ax = axes[r, c]
-            if c >= len(loci):
-                ax.set_visible(False)
+            main, zoom = axes[r, 2 * c], axes[r, 2 * c + 1]
+            if c >= len(row.loci):
+                main.set_visible(False)
+                zoom.set_visible(False)
                 continue
-            _draw_locus(ax, loci[c], inset=True, near=0.12)
-            k = loci[c].mark("design")
-            ax.set_title(f"{label}: {loci[c].title}" + (f", k = {k.gain:.4g}" if k else ""),
-                         fontsize=10)
+            locus = row.loci[c]
+            x0, x1, y0, y1 = _locus_pair(main, zoom, locus, near=0.12)
+            for ax in (main, zoom) if zoom.get_visible() else (main,):
+                if row.decay is not None and math.isfinite(row.decay):
+                    ax.axvline(-row.decay, color="#d62728", lw=1.1, ls=(0, (5, 2)),
+                               gid="decay-line", zorder=4)
+                if row.damping is not None and 0.0 < row.damping < 1.0:
+                    slope = math.sqrt(1.0 - row.damping**2) / row.damping
+                    far = 4.0 * max(abs(x0), abs(x1), abs(y0), abs(y1))
+                    for sgn in (1.0, -1.0):
+                        ax.plot([0.0, -far], [0.0, sgn * slope * far], color="#7b3294",
+                                lw=1.0, ls=(0, (1, 1.5)), gid="damping-ray", zorder=4)
+                    ax.set_xlim(*(main.get_xlim() if ax is main else ax.get_xlim()))
+                if c < len(row.running) and row.running[c] is not None:
+                    z = np.asarray(row.running[c])
+                    z = z[np.isfinite(z.real)]
+                    ax.plot(z.real, z.imag, "*", color=_STAR, mec="black", mew=0.7, ms=11,
+                            ls="none", gid="running", zorder=8)
+            main.set_xlim(x0, x1)
+            main.set_ylim(y0, y1)
+            k = locus.mark("design")
+            main.set_title(f"{row.label}: {locus.title}" + (f", k = {k.gain:.4g}" if k else ""),
+                           fontsize=9.5)
+        if row.decay is not None and not any("decay" in lab for _, lab in extra):
+            extra.append((Line2D([], [], color="#d62728", lw=1.1, ls=(0, (5, 2))),
+                          decay_label))
+        if row.damping is not None and not any("damping" in lab for _, lab in extra):
+            extra.append((Line2D([], [], color="#7b3294", lw=1.0, ls=(0, (1, 1.5))),
+                          damping_label))
+        if row.running and not any(lab == row.running_label for _, lab in extra):
+            extra.append((Line2D([], [], marker="*", color=_STAR, mec="black", ls="none",
+                                 ms=11), row.running_label))
     _locus_legend(fig, 4, gain="k", pole_label="k -> 0 (Eq. 32)",
-                  zero_label="k -> inf (zero dynamics)", mark_label="the k used", mark="D")
-    fig.suptitle("Closed-loop root locus over the ZMP gain k (Fig. 7), f1 and f2 held",
+                  zero_label="k -> inf (zero dynamics)", mark_label="the k used", mark="D",
+                  extra=extra)
+    fig.suptitle(title or "Closed-loop root locus over the ZMP gain k (Fig. 7), f1 and f2 held",
                  fontsize=11.5)
     return fig
-
-
-@dataclass(frozen=True, slots=True)
-class DecayKData:
-    """Decay rate of fixed gains against the stiffness K.
-
-    Parameters
-    ----------
-    gains : Gains
-        The gains.
-    K : numpy.ndarray
-        Stiffness values, N m/rad.
-    rate : numpy.ndarray
-        Certified decay rate at each single K (``certify_interval`` on ``[K, K]``), 1/s.
-    bound : numpy.ndarray
-        Foot-mode frequency ``w(K)``, the best any gains reach at that K, 1/s.
-    interval : StiffnessInterval
-        The problem's interval.
-    robust_rate : float
-        Certified worst-case rate over the interval, 1/s.
-    worst_case_K : float
-        Where it binds, N m/rad.
-    robot : Robot or None, optional
-        The robot, for w(K) beyond the sampled K.
-    """
-
-    gains: Gains
-    K: np.ndarray
-    rate: np.ndarray
-    bound: np.ndarray
-    interval: StiffnessInterval
-    robust_rate: float
-    worst_case_K: float
-    robot: Robot | None = None
-
-
-def decay_vs_K_data(problem: Problem, gains: Gains, *, n: int = 160) -> DecayKData:
-    """Certified decay rate at each K of (a neighbourhood of) the interval.
-
-    Parameters
-    ----------
-    problem : Problem
-        Robot and interval.
-    gains : Gains
-        The gains.
-    n : int, optional
-        Stiffness samples (default 160), log-spaced over the interval (over
-        ``K [1/1.5, 1.5]`` for a nominal interval), plus the worst-case K.
-
-    Returns
-    -------
-    DecayKData
-        The curve, the bound ``w(K)`` and the certified robust rate with its worst-case K.
-    """
-    robot, iv = problem.robot, problem.interval
-    cert = certify_interval(robot, gains, iv)
-    if iv.nominal:
-        lo = max(iv.K_min / 1.5, robot.Mgl * (1.0 + 1e-3))
-        K = np.geomspace(lo, iv.K_max * 1.5, n)
-    else:
-        K = np.geomspace(iv.K_min, iv.K_max, n)
-    K = np.unique(np.append(K, cert.worst_case_K))
-    rate = np.array([certify_interval(robot, gains, StiffnessInterval(Ki, Ki)).decay_rate
-                     for Ki in K])
-    bound = np.array([robot.foot_mode(float(Ki)) for Ki in K])
-    return DecayKData(gains, K, rate, bound, iv, cert.decay_rate, cert.worst_case_K, robot)
 
 
 def _log_ticks(ax: Axes, axis: str = "x") -> None:
@@ -841,29 +903,30 @@ def _log_ticks(ax: Axes, axis: str = "x") -> None:
     target.set_minor_formatter(NullFormatter())
 
 
-def plot_decay_vs_K(data: DecayKData, outside: Sequence[Any] = (), *,
-                    colours: dict[str, str] | None = None) -> Figure:
-    """Decay rate against K: inside the interval (certified) and beyond it (eigenvalues).
+def plot_decay_vs_K(data: Any, outside: Sequence[Any] = (), *,
+                    colours: dict[str, str] | None = None, title: str = "") -> Figure:
+    """Decay rate against K on the loop that runs: inside the interval and beyond it.
 
     Parameters
     ----------
-    data : DecayKData
-        From :func:`decay_vs_K_data`: the certified rate at each K of the interval.
-    outside : sequence of synth.report.decision.OutsideCurve, optional
-        Eigenvalue decay rates from 0.5 K_min to 2 K_max, the synthesized gains first; each is
-        drawn with its label's colour.
+    data : synth.report.data.DecayKData
+        The synthesized gains' rate at each K of the interval (certified at each K, or gridded
+        eigenvalues: ``data.certified_each`` says which), the headline rate and its scope.
+    outside : sequence of synth.analysis.roots.OutsideCurve, optional
+        Gridded decay rates from 0.5 K_min to 2 K_max, the synthesized gains first.
     colours : dict, optional
         Label -> colour (see :func:`gain_colours`).
+    title : str, optional
+        The figure's title (its conclusion).
 
     Returns
     -------
     matplotlib.figure.Figure
-        Two axes (log K, ticks at 1, 2, 5 per decade): the rates with the design interval
-        shaded, the robust rate and w(K) (drawn up to the top of the axes); and the certified
-        rate at each K of the interval above the robust rate.
+        Two axes (log K): the rates with the design interval shaded, the headline rate, and
+        w(K) where it is a proven bound; and each K's rate above the headline.
     """
     colours = colours or {}
-    fig = _new_figure(8.0, 6.4)
+    fig = _new_figure(8.4, 7.0)
     ax, ax_gap = fig.subplots(2, 1, sharex=True, height_ratios=(1.0, 0.5))
     iv = data.interval
     for a in (ax, ax_gap):
@@ -873,143 +936,146 @@ def plot_decay_vs_K(data: DecayKData, outside: Sequence[Any] = (), *,
     for i, c in enumerate(outside):
         colour = colours.get(c.label, None)
         ax.plot(c.K, c.rate, lw=2.2 if i == 0 else 1.3, color=colour,
-                ls="-" if i == 0 else (0, (5, 1.5)), label=f"{c.label} (eigenvalues)",
+                ls="-" if i == 0 else (0, (5, 1.5)), label=f"{c.label} (gridded)",
                 gid=f"outside:{c.label}", zorder=3 if i == 0 else 2)
         tops.append(float(np.nanmax(c.rate)))
+    each = "certified at each K" if data.certified_each else "eigenvalues at each K"
+    who = "synthesized" if data.nominal_rate is None else "synthesized, nominal gains"
     ax.plot(data.K, data.rate, color="#7f7f7f", lw=4.0, alpha=0.45, zorder=1,
-            label="synthesized, certified at each K", gid="rate")
+            label=f"{who}, {each}", gid="rate")
     ax.axhline(data.robust_rate, color="#d62728", lw=1.3, ls=(0, (6, 3)), zorder=4,
-               label=f"certified robust rate {data.robust_rate:.6g} 1/s", gid="robust")
-    ax.plot([data.worst_case_K], [data.robust_rate], "v", color="#d62728", ms=10, zorder=5,
-            mec="black", label=f"worst-case K = {data.worst_case_K:.6g} N m/rad", gid="worst")
+               label=f"certified {data.robust_rate:.4f} 1/s", gid="robust")
+    if data.worst_case_K is not None and math.isfinite(data.worst_case_K):
+        ax.plot([data.worst_case_K], [data.robust_rate], "v", color="#d62728", ms=10, zorder=5,
+                mec="black", label=f"worst-case K = {data.worst_case_K:.6g} N m/rad",
+                gid="worst")
     top = 1.3 * max(tops)
-    K_all = np.concatenate([data.K, *(c.K for c in outside)]) if outside else data.K
-    K_line, bound = data.K, data.bound
-    if data.robot is not None:
-        K_line = np.geomspace(max(float(K_all.min()), data.robot.Mgl * (1 + 1e-9)),
-                              float(K_all.max()), 300)
-        bound = np.array([data.robot.foot_mode(float(Ki)) for Ki in K_line])
-    ax.plot(K_line, bound, color="#555555", ls=":", lw=1.2, zorder=1,
-            label="w(K) = sqrt((K - Mgl)/J): no gains do better", gid="bound")
+    if data.bound is not None:
+        K_line = np.geomspace(float(min(data.K.min(), *(c.K.min() for c in outside)))
+                              if outside else float(data.K.min()),
+                              float(max(data.K.max(), *(c.K.max() for c in outside)))
+                              if outside else float(data.K.max()), 300)
+        # w(K) from the same formula as the data's bound (sqrt((K - Mgl)/J))
+        # w(K)^2 = (K - Mgl)/J is affine in K: extend the data's bound beyond the interval
+        slope = np.polyfit(np.asarray(data.K), np.asarray(data.bound) ** 2, 1)
+        bound = np.sqrt(np.maximum(np.polyval(slope, K_line), 0.0))
+        ax.plot(K_line, bound, color="#555555", ls=":", lw=1.2, zorder=1,
+                label="w(K) = sqrt((K - Mgl)/J): no gains do better", gid="bound")
     ax.set_xscale("log")
     low = min(0.0, *(float(np.nanmin(c.rate)) for c in outside), float(np.nanmin(data.rate)))
     ax.set_ylim(max(low, -0.6 * top) - 0.04 * top, top)
     ax.set_ylabel("decay rate  [1/s]")
-    g = data.gains
-    ax.set_title(f"Decay rate against the sole stiffness K (synthesized f1 = {g.f1:.6g}, "
-                 f"f2 = {g.f2:.6g}, k = {g.k:.4g})", fontsize=9.5)
-    ax.legend(fontsize=7.5, loc="lower right", framealpha=0.92, ncols=2)
+    ax.set_title(title or "Decay rate against the sole stiffness K", fontsize=9.5)
     excess = data.rate - data.robust_rate
     ax_gap.plot(data.K, excess, color="#1f77b4", lw=1.4, gid="excess")
-    ax_gap.plot([data.worst_case_K], [0.0], "v", color="#d62728", ms=9, mec="black")
+    if data.worst_case_K is not None and math.isfinite(data.worst_case_K):
+        ax_gap.plot([data.worst_case_K], [0.0], "v", color="#d62728", ms=9, mec="black")
     ax_gap.axhline(0.0, color="#d62728", lw=1.0, ls=(0, (6, 3)))
-    ax_gap.set_ylabel("certified rate at K\n- robust rate [1/s]", fontsize=8.5)
+    ax_gap.set_ylabel("rate at K\n- certified rate [1/s]", fontsize=8.5)
     ax_gap.set_xlabel("sole stiffness K  [N m/rad]")
     ax_gap.tick_params(labelsize=7.5)
-    ax_gap.set_title("inside the interval: how far each K is above the worst case (synthesized)",
-                     fontsize=8.5)
+    ax_gap.set_title("inside the interval: how far each K is above the certified rate "
+                     "(synthesized)", fontsize=8.5)
     _log_ticks(ax_gap)
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=2, fontsize=7.5,
+               framealpha=0.95)
     return fig
-
-
-@dataclass(frozen=True, slots=True)
-class KSweep:
-    """Certified robust decay rate against k for fixed (f1, f2).
-
-    Parameters
-    ----------
-    label : str
-        Legend text.
-    k : numpy.ndarray
-        ZMP gains, rad/(N m s^2).
-    rate : numpy.ndarray
-        Certified robust decay rate over the interval at each k, 1/s.
-    chosen_k : float
-        The k used in the report, rad/(N m s^2).
-    chosen_rate : float
-        Its certified rate, 1/s.
-    colour : str or None, optional
-        Line colour (default: matplotlib's cycle).
-    """
-
-    label: str
-    k: np.ndarray
-    rate: np.ndarray
-    chosen_k: float
-    chosen_rate: float
-    colour: str | None = None
 
 
 _SWEEP_STYLES = ("-", (0, (5, 2)), (0, (1, 1.5)), (0, (6, 2, 1, 2)), (0, (3, 1, 1, 1, 1, 1)))
 
 
-def plot_decay_vs_k(sweeps: Sequence[KSweep], *, upper_bound: float,
-                    k_max: float = math.inf) -> Figure:
-    """Certified robust decay rate against k: where "k as big as possible" stops paying.
+def plot_decay_vs_k(sweeps: Sequence[Any], *, upper_bound: float | None,
+                    k_max: float = math.inf, headline: float | None = None,
+                    headline_label: str = "", title: str = "",
+                    rate_label: str = "certified robust\ndecay rate  [1/s]") -> Figure:
+    """Robust decay rate against k: where "k as big as possible" stops paying.
 
     Parameters
     ----------
-    sweeps : sequence of KSweep
+    sweeps : sequence of synth.report.data.KSweep
         One curve each (the synthesized (f1, f2) first).
-    upper_bound : float
-        ``w(K_min)``, 1/s, drawn as a line.
+    upper_bound : float or None
+        ``w(K_min)``, 1/s, drawn as a line where it is a proven bound (None: not drawn).
     k_max : float, optional
         The problem's bound on k, rad/(N m s^2), drawn as a vertical line when finite.
+    headline : float, optional
+        The headline certified rate, drawn as a line when it differs from the synthesized dot
+        (a gain box: the box rate lies below the nominal gains' curve), 1/s.
+    headline_label : str, optional
+        Its legend text.
+    title : str, optional
+        The figure's title (its conclusion).
+    rate_label : str, optional
+        Label of the rate axis.
 
     Returns
     -------
     matplotlib.figure.Figure
         Two axes (log k): the rates on a linear scale, and the same positive rates on a log
         scale, where curves close to zero (areas B and F) separate. Each curve has ``gid``
-        ``"sweep:<label>"`` and its own line style.
+        ``"sweep:<label>"`` and its own line style and marker.
     """
     if not sweeps:
         raise ParameterError("plot_decay_vs_k needs at least one sweep.")
-    fig = _new_figure(8.0, 6.6)
+    fig = _new_figure(8.4, 7.4)
     ax, ax_log = fig.subplots(2, 1, sharex=True, height_ratios=(1.0, 0.8))
+    markers = ("o", "s", "^", "v", "P")
     for i, s in enumerate(sweeps):
         style = {"lw": 2.2 if i == 0 else 1.4, "ls": _SWEEP_STYLES[i % len(_SWEEP_STYLES)],
                  "color": s.colour}
         (line,) = ax.plot(s.k, s.rate, label=s.label, gid=f"sweep:{s.label}", **style)
         style["color"] = line.get_color()
-        ax.plot([s.chosen_k], [s.chosen_rate], "o", color=line.get_color(), ms=7, mec="black",
+        mk = markers[i % len(markers)]
+        ax.plot([s.chosen_k], [s.chosen_rate], mk, color=line.get_color(), ms=8, mec="black",
                 zorder=5)
         pos = s.rate > 0.0
         ax_log.plot(s.k[pos], s.rate[pos], gid=f"sweep-log:{s.label}", **style)
         if s.chosen_rate > 0.0:
-            ax_log.plot([s.chosen_k], [s.chosen_rate], "o", color=line.get_color(), ms=7,
+            ax_log.plot([s.chosen_k], [s.chosen_rate], mk, color=line.get_color(), ms=8,
                         mec="black", zorder=5)
+    scale = max(float(np.nanmax(np.concatenate([s.rate for s in sweeps]))), 1e-9)
     for a in (ax, ax_log):
-        a.axhline(upper_bound, color="#7f7f7f", ls="--", lw=1.0,
-                  label=f"upper bound w(K_min) = {upper_bound:.6g} 1/s" if a is ax else None)
+        if upper_bound is not None:
+            a.axhline(upper_bound, color="#7f7f7f", ls="--", lw=1.0,
+                      label=f"upper bound w(K_min) = {upper_bound:.4f} 1/s" if a is ax else None)
+        if headline is not None:
+            a.axhline(headline, color="#d62728", ls=(0, (6, 3)), lw=1.1, gid="headline",
+                      label=headline_label if a is ax else None)
         if math.isfinite(k_max):
             a.axvline(k_max, color="#d62728", ls=":", lw=1.2, gid="k_max",
                       label=f"k_max = {k_max:.4g} (bound)" if a is ax else None)
     ax.axhline(0.0, color="#999999", lw=0.6)
     ax.set_xscale("log")
+    ref = upper_bound if upper_bound is not None else scale
     rates = np.concatenate([s.rate for s in sweeps])
-    lo = max(float(np.nanmin(rates)), -0.5 * upper_bound)
-    ax.set_ylim(lo - 0.05 * upper_bound, 1.25 * upper_bound)
-    ax.set_ylabel("certified robust\ndecay rate  [1/s]")
-    ax.set_title("Robust decay rate against k for fixed (f1, f2); dots: the k used", fontsize=9.5)
-    ax.legend(fontsize=7.5, loc="upper left", framealpha=0.95)
+    lo = max(float(np.nanmin(rates)), -0.5 * ref)
+    ax.set_ylim(lo - 0.05 * ref, 1.25 * ref)
+    ax.set_ylabel(rate_label)
+    ax.set_title(title or "Robust decay rate against k for fixed (f1, f2); markers: the k used",
+                 fontsize=9.5)
     ax_log.set_yscale("log")
     pos = rates[rates > 0.0]
     if pos.size:
-        ax_log.set_ylim(0.5 * float(pos.min()), 2.0 * upper_bound)
+        ax_log.set_ylim(0.5 * float(pos.min()), 2.0 * ref)
     ax_log.set_ylabel("same, log scale  [1/s]")
     ax_log.set_xlabel("ZMP gain k  [rad/(N m s^2)]")
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=2, fontsize=7.5,
+               framealpha=0.95)
     return fig
 
 
 def plot_push_responses(runs: Sequence[Any], *, colours: dict[str, str] | None = None,
-                        foot: Any = None, focus: Sequence[str] | None = None) -> Figure:
-    """Push responses of theta and the ZMP, one column per stiffness.
+                        foot: Any = None, focus: Sequence[str] | None = None,
+                        title: str = "") -> Figure:
+    """Push responses of theta and the ZMP, one column per stiffness (and the binding case).
 
     Parameters
     ----------
-    runs : sequence of synth.report.document.PushRun
-        The responses (label, K, model, response with ``t``, ``theta`` and ``zmp``).
+    runs : sequence of synth.report.data.PushRun
+        The responses (label, K, model, push, response with ``t``, ``theta`` and ``zmp``).
     colours : dict, optional
         Label -> colour (see :func:`gain_colours`).
     foot : synth.problem.foot.Foot, optional
@@ -1017,22 +1083,27 @@ def plot_push_responses(runs: Sequence[Any], *, colours: dict[str, str] | None =
     focus : sequence of str, optional
         Labels whose responses set the axis limits (default all). The others are drawn but may
         leave the axes; each panel then says which.
+    title : str, optional
+        The figure's title (its conclusion).
 
     Returns
     -------
     matplotlib.figure.Figure
-        Two rows (theta in mrad, ZMP in mm) and one column per stiffness; solid lines for the
-        linear model, dashed for the nonlinear one. Each line has ``gid``
-        ``"push:<label>:<K>:<model>"``.
+        Two rows (theta in mrad, ZMP in mm) and one column per (case, stiffness); solid lines
+        for the linear model, dashed for the nonlinear one (each panel says how far apart they
+        are). Each line has ``gid`` ``"push:<label>:<K>:<model>"``.
     """
     if not runs:
         raise ParameterError("plot_push_responses needs at least one run.")
+    from matplotlib.lines import Line2D
+
     colours = colours or {}
-    Ks = sorted({r.K for r in runs})
-    fig = _new_figure(4.6 * len(Ks) + 1.0, 6.4)
-    axes = np.atleast_2d(fig.subplots(2, len(Ks), sharex=True, squeeze=False))
+    cols = sorted({(r.case != "push", r.K, r.push) for r in runs})
+    fig = _new_figure(4.4 * len(cols) + 1.0, 6.6)
+    axes = np.atleast_2d(fig.subplots(2, len(cols), sharex=True, squeeze=False))
+    gap = {c: 0.0 for c in cols}
     for r in runs:
-        c = Ks.index(r.K)
+        c = cols.index((r.case != "push", r.K, r.push))
         resp = r.response
         style = {"color": colours.get(r.label), "lw": 1.8 if r.label == "synthesized" else 1.2,
                  "ls": "-" if r.model == "linear" else (0, (4, 2)),
@@ -1041,27 +1112,41 @@ def plot_push_responses(runs: Sequence[Any], *, colours: dict[str, str] | None =
         axes[0, c].plot(resp.t, 1e3 * np.asarray(resp.theta), label=lab,
                         gid=f"push:{r.label}:{r.K:g}:{r.model}", **style)
         axes[1, c].plot(resp.t, 1e3 * np.asarray(resp.zmp), **style)
+    for key in cols:
+        lin = {r.label: r for r in runs if (r.case != "push", r.K, r.push) == key
+               and r.model == "linear"}
+        for r in runs:
+            if (r.case != "push", r.K, r.push) == key and r.model == "nonlinear" \
+                    and r.label in lin and (focus is None or r.label in focus):
+                a, b = np.asarray(lin[r.label].response.zmp), np.asarray(r.response.zmp)
+                if a.shape == b.shape:
+                    gap[key] = max(gap[key], float(np.max(np.abs(a - b))))
     if focus is not None:
         keep = [r for r in runs if r.label in focus] or list(runs)
         out = sorted({r.label for r in runs} - {r.label for r in keep})
-        for c, K in enumerate(Ks):
-            for row, key in ((0, "theta"), (1, "zmp")):
-                vals = np.concatenate([1e3 * np.asarray(getattr(r.response, key))
-                                       for r in keep if r.K == K])
+        for c, key in enumerate(cols):
+            for row, q in ((0, "theta"), (1, "zmp")):
+                vals = np.concatenate([1e3 * np.asarray(getattr(r.response, q))
+                                       for r in keep if (r.case != "push", r.K, r.push) == key])
                 if foot is not None and row == 1:
                     vals = np.concatenate([vals, [1e3 * foot.toe, -1e3 * foot.heel]])
                 lo, hi = float(vals.min()), float(vals.max())
                 pad = 0.12 * max(hi - lo, 1e-9)
                 axes[row, c].set_ylim(lo - pad, hi + pad)
             if out:
-                axes[0, c].annotate(f"{', '.join(out)}: off the axes (slow; see the table)",
+                axes[0, c].annotate(f"{', '.join(out)}: off the axes (see the table)",
                                     (0.98, 0.96), xycoords="axes fraction", ha="right",
-                                    va="top", fontsize=8, color="#444444", gid="offaxes")
-    for c, K in enumerate(Ks):
-        axes[0, c].set_title(f"K = {K:.6g} N m/rad", fontsize=10)
+                                    va="top", fontsize=7.5, color="#444444", gid="offaxes")
+    for c, (binding, K, push) in enumerate(cols):
+        what = "binding push" if binding else "push"
+        axes[0, c].set_title(f"{what} {push:+.4g} rad/s at K = {K:.6g} N m/rad", fontsize=9.5)
         axes[0, c].axhline(0.0, color="#999999", lw=0.6)
         axes[1, c].axhline(0.0, color="#999999", lw=0.6)
         axes[1, c].set_xlabel("time  [s]")
+        axes[1, c].annotate(f"nonlinear - linear ZMP: at most {1e3 * gap[(binding, K, push)]:.2g}"
+                            " mm (dashes on the solid lines)", (0.98, 0.04),
+                            xycoords="axes fraction", ha="right", va="bottom", fontsize=7,
+                            color="#444444", gid="model-gap")
         if foot is not None:
             for edge, name in ((1e3 * foot.toe, "toe"), (-1e3 * foot.heel, "heel")):
                 axes[1, c].axhline(edge, color="#d62728", lw=1.0, ls=":")
@@ -1069,13 +1154,151 @@ def plot_push_responses(runs: Sequence[Any], *, colours: dict[str, str] | None =
                                     ha="right", va="bottom", fontsize=8, color="#d62728")
     axes[0, 0].set_ylabel("body angle theta  [mrad]")
     axes[1, 0].set_ylabel("ZMP p = -tau/(M g)  [mm]")
-    from matplotlib.lines import Line2D
-
     handles, labels = axes[0, 0].get_legend_handles_labels()
-    handles += [Line2D([], [], color="black", ls="-"), Line2D([], [], color="black",
-                                                              ls=(0, (4, 2)))]
-    labels += ["linear model", "nonlinear model"]
-    fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 7),
+    handles += [Line2D([], [], color="#888888", ls="-", lw=1.5),
+                Line2D([], [], color="#888888", ls=(0, (4, 2)), lw=1.5)]
+    labels += ["line style: linear model", "line style: nonlinear model"]
+    fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 4),
                fontsize=8.5)
-    fig.suptitle("Response to a push (initial body rate)", fontsize=11)
+    fig.suptitle(title or "Response to a push (initial body rate)", fontsize=11)
     return fig
+
+
+def plot_margins(margins: dict[str, Any], *, colours: dict[str, str] | None = None,
+                 title: str = "") -> Figure:
+    """Phase and delay margins of the loop that runs against K (gridded).
+
+    Parameters
+    ----------
+    margins : dict
+        Label -> :class:`synth.analysis.margins.LoopMargins`, the synthesized gains first.
+    colours : dict, optional
+        Label -> colour.
+    title : str, optional
+        The figure's title (its conclusion).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Two axes (log K): the phase margin in degrees and the delay margin in ms.
+    """
+    colours = colours or {}
+    fig = _new_figure(8.4, 6.4)
+    ax_p, ax_d = fig.subplots(2, 1, sharex=True)
+    for i, (label, m) in enumerate(margins.items()):
+        style = {"color": colours.get(label), "lw": 2.0 if i == 0 else 1.1,
+                 "ls": "-" if i == 0 else _SWEEP_STYLES[i % len(_SWEEP_STYLES)],
+                 "marker": None if i == 0 else ".", "ms": 4}
+        ax_p.plot(m.K, m.phase_margin, label=label, gid=f"pm:{label}", **style)
+        ax_d.plot(m.K, 1e3 * m.delay_margin, gid=f"dm:{label}", **style)
+    for a in (ax_p, ax_d):
+        a.set_xscale("log")
+        a.grid(True, which="both", alpha=0.25)
+        a.axhline(0.0, color="#999999", lw=0.6)
+    ax_p.set_ylabel("phase margin  [deg]")
+    ax_d.set_ylabel("delay margin  [ms]")
+    ax_d.set_xlabel("sole stiffness K  [N m/rad]")
+    _log_ticks(ax_d)
+    ax_p.set_title(title or "Margins at the actuator against K", fontsize=9.5)
+    handles, labels = ax_p.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=3, fontsize=8)
+    return fig
+
+
+def plot_period(view: Any, *, title: str = "") -> Figure:
+    """Decay rate against the control period, the design period marked.
+
+    Parameters
+    ----------
+    view : synth.report.data.PeriodView
+        The curves (gridded), the certified rates at the design period and the largest stable
+        period.
+    title : str, optional
+        The figure's title (its conclusion).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes, period in ms on a log scale.
+    """
+    fig = _new_figure(8.4, 5.4)
+    ax = fig.subplots(1, 1)
+    ms = 1e3 * np.asarray(view.periods)
+    ax.plot(ms, view.gains_rate, color="#000000", lw=2.0, gid="period:gains",
+            label="recommended gains (gridded)")
+    ax.plot(ms, view.continuous_rate_curve, color="#0072B2", lw=1.4, ls=(0, (5, 2)),
+            gid="period:continuous", label="continuous design run at period T (gridded)")
+    T = 1e3 * view.design_period
+    ax.plot([T], [view.certified], "o", color="#000000", ms=9, mec="black", mfc="#FFD700",
+            zorder=6, gid="period:certified",
+            label=f"certified at T = {T:.4g} ms: {view.certified:.4f} 1/s")
+    ax.plot([T], [view.continuous_design_rate], "s", color="#0072B2", ms=8, mec="black",
+            zorder=6, label=f"continuous design certified at T: "
+                            f"{view.continuous_design_rate:.4f} 1/s")
+    ax.axvline(T, color="#555555", lw=0.9, ls=":", gid="design-period")
+    if view.max_stable_period > 0.0:
+        ax.axvline(1e3 * view.max_stable_period, color="#d62728", lw=1.1, ls=(0, (6, 3)),
+                   label=f"largest period certified stable: {1e3 * view.max_stable_period:.4g}"
+                         " ms")
+    ax.axhline(view.continuous_time_rate, color="#7f7f7f", lw=1.0, ls="--",
+               label=f"continuous design in continuous time: {view.continuous_time_rate:.4f}"
+                     " 1/s")
+    ax.axhline(0.0, color="#999999", lw=0.6)
+    for P, a, b in view.table:
+        ax.plot([1e3 * P], [a], ".", color="#000000", ms=6)
+        ax.plot([1e3 * P], [b], ".", color="#0072B2", ms=6)
+    ax.set_xscale("log")
+    _log_ticks(ax)
+    top = max(float(np.nanmax(view.gains_rate)), float(np.nanmax(view.continuous_rate_curve)),
+              view.continuous_time_rate)
+    low = max(min(float(np.nanmin(view.gains_rate)), 0.0), -0.5 * top)
+    ax.set_ylim(low - 0.05 * top, 1.15 * top)
+    ax.set_xlabel("control period T  [ms]  (delay = "
+                  f"{view.delay_ratio:.3g} T, zero-order hold)")
+    ax.set_ylabel("decay rate  [1/s]")
+    ax.grid(True, which="both", alpha=0.25)
+    ax.set_title(title or "Decay rate against the control period", fontsize=9.5)
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=2, fontsize=7.5)
+    return fig
+
+
+def figure_texts(fig: Figure) -> list[str]:
+    """Every text a figure draws: titles, labels, legend entries and annotations.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure (before :func:`save_figure` clears it).
+
+    Returns
+    -------
+    list of str
+        Non-empty texts, in drawing order.
+    """
+    out: list[str] = []
+
+    def add(t: Any) -> None:
+        s = t.get_text() if hasattr(t, "get_text") else str(t)
+        if s:
+            out.append(s)
+
+    if fig._suptitle is not None:
+        add(fig._suptitle)
+    for leg in fig.legends:
+        for t in leg.get_texts():
+            add(t)
+        if leg.get_title() is not None:
+            add(leg.get_title())
+    for ax in fig.axes:
+        for t in (ax.title, ax._left_title, ax._right_title):
+            add(t)
+        add(ax.xaxis.label)
+        add(ax.yaxis.label)
+        for t in ax.texts:
+            add(t)
+        leg = ax.get_legend()
+        if leg is not None:
+            for t in leg.get_texts():
+                add(t)
+    return out

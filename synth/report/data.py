@@ -1,0 +1,747 @@
+"""Every number of the report, computed once for the loop the problem states.
+
+:func:`compute_report` synthesizes (unless given a result), takes every certified number from
+:func:`synth.analyze` (the :class:`~synth.analysis.analyze.Analysis` of each set of gains, or
+the sampled-data certificate for the guideline rows of a sampled-data problem), and computes
+the gridded views (roots, damping over K, decay beyond the interval, margins, time responses)
+of *the loop that runs*: sampled-data with its hold and delay, with its lags, over its gain box
+(:mod:`synth.analysis.roots`, :mod:`synth.analysis.margins`). Nothing here is drawn or written;
+:mod:`synth.report.document` does that from a :class:`ReportData`.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from synth.analysis.analyze import Analysis, analyze
+from synth.analysis.areas import AreaPoint, classify_area, representative_points
+from synth.analysis.certificate import certify_interval
+from synth.analysis.conditions import ZeroDynamicsCheck, check_zero_dynamics
+from synth.analysis.goals import GoalCheck
+from synth.analysis.guidelines import GuidelinePoint, guideline_gains
+from synth.analysis.margins import LoopMargins, loop_margins
+from synth.analysis.roots import (
+    DampingSample,
+    OutsideCurve,
+    PoleData,
+    loop_decay_rates,
+    outside_curve,
+    poles_at,
+    worst_damping,
+)
+from synth.analysis.time_response import Disturbance, foot_limits, time_response
+from synth.errors import ParameterError
+from synth.model.parameters import Gains, StiffnessInterval
+from synth.problem import Problem
+from synth.problem.scope import scope_text
+
+if TYPE_CHECKING:
+    from synth.synthesis import SynthesisResult
+
+__all__ = [
+    "PUSH_DURATION",
+    "REPORT_PUSH",
+    "SIMULATES_PROBLEM",
+    "DecayKData",
+    "GainRow",
+    "KSweep",
+    "PeriodView",
+    "PushRun",
+    "ReportData",
+    "compute_report",
+]
+
+REPORT_PUSH = 0.1
+"""The push of the time-response section without a ``[foot]`` table: theta_dot(0), rad/s."""
+
+PUSH_DURATION = 8.0
+"""Length of the push simulations, s."""
+
+
+def _first_parameter(fn: Callable[..., Any]) -> str:
+    try:
+        return next(iter(inspect.signature(fn).parameters))
+    except (TypeError, ValueError, StopIteration):
+        return ""
+
+
+SIMULATES_PROBLEM = _first_parameter(time_response) == "problem"
+"""Whether :func:`synth.analysis.time_response.time_response` takes the problem first and so
+simulates the loop the problem states (sampled data, delay, lags). Until it does, the report
+simulates the continuous-time loop of the robot and says so."""
+
+FOOT_LIMITS_PROBLEM = _first_parameter(foot_limits) == "problem"
+"""Whether :func:`synth.analysis.time_response.foot_limits` takes the problem first."""
+
+
+def simulate(problem: Problem, gains: Gains, K: float, *, disturbance: Disturbance,
+             model: str, duration: float) -> Any:
+    """One time response of the loop the problem states (see :data:`SIMULATES_PROBLEM`).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    gains : Gains
+        Controller gains.
+    K : float
+        Stiffness, N m/rad.
+    disturbance : Disturbance
+        Push, tilt, torque.
+    model : str
+        ``"linear"`` or ``"nonlinear"``.
+    duration : float
+        Simulated time, s.
+
+    Returns
+    -------
+    TimeResponse
+        The response.
+    """
+    # The one line that switches to the loop that runs once time_response is problem-first.
+    plant = problem if SIMULATES_PROBLEM else problem.robot
+    return time_response(plant, gains, K, disturbance=disturbance, model=model,
+                         duration=duration)
+
+
+def simulated_loop(problem: Problem) -> str:
+    """What the time responses simulate, in words.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+
+    Returns
+    -------
+    str
+        One phrase.
+    """
+    if SIMULATES_PROBLEM:
+        return "the loop the problem states (" + scope_text(problem) + ")"
+    missing = []
+    if problem.implementation is not None:
+        missing.append(f"the sampled-data implementation ({problem.implementation.describe()})")
+    for lag in (problem.actuator, problem.sensor):
+        if lag is not None:
+            missing.append(lag.describe())
+    if problem.uncertainty is not None:
+        missing.append("the [uncertainty] box (nominal robot only)")
+    if not missing:
+        return "the continuous-time loop the problem states"
+    return ("the continuous-time loop of the nominal robot, WITHOUT " + " and ".join(missing)
+            + ": synth's time responses cannot simulate it yet")
+
+
+@dataclass(frozen=True, slots=True)
+class PushRun:
+    """One push response of the time-response section.
+
+    Parameters
+    ----------
+    label : str
+        Which gains (``"synthesized"``, ``"guideline D"``, ...).
+    gains : Gains
+        The gains.
+    K : float
+        Stiffness, N m/rad.
+    model : str
+        ``"linear"`` or ``"nonlinear"``.
+    push : float
+        Initial body rate, rad/s (negative: backwards, towards the heel).
+    response : object
+        The :class:`synth.analysis.time_response.TimeResponse`.
+    case : str, optional
+        ``"push"`` (the section's standard push) or ``"binding"`` (the foot's binding push).
+    """
+
+    label: str
+    gains: Gains
+    K: float
+    model: str
+    push: float
+    response: Any
+    case: str = "push"
+
+
+@dataclass(frozen=True, slots=True)
+class GainRow:
+    """One set of gains, certified and viewed on the loop the problem states.
+
+    Parameters
+    ----------
+    label : str
+        ``"synthesized"`` or ``"guideline A4"``, ...
+    gains : Gains
+        The gains.
+    rate : float
+        Certified worst-case decay rate over everything the problem states (the headline
+        number of an :class:`Analysis`), 1/s.
+    method : str
+        The method that certified ``rate``.
+    worst_K : float or None
+        Worst-case stiffness of the decay certificate (of the nominal gains), N m/rad.
+    analysis : Analysis or None
+        The analysis (None for the guideline rows of a sampled-data problem, certified by the
+        sampled-data certificate alone).
+    goal_checks : tuple of GoalCheck
+        Robust stability and each goal of ``[goals]``, on the same loop, box and interval.
+    certified_damping : float or None
+        Certified worst-case damping ratio (None where the certificate does not model the
+        loop).
+    fragility : tuple of (float, float or None)
+        ``(gain error, certified decay rate)`` pairs.
+    damping : DampingSample
+        Worst damping on a K grid of the loop that runs (gridded).
+    zero_dynamics : ZeroDynamicsCheck
+        Eq. 20 and Eq. 30.
+    area : AreaPoint or None
+        Area of (f1, f2) on the paper's map.
+    """
+
+    label: str
+    gains: Gains
+    rate: float
+    method: str
+    worst_K: float | None
+    analysis: Analysis | None
+    goal_checks: tuple[GoalCheck, ...]
+    certified_damping: float | None
+    fragility: tuple[tuple[float, float | None], ...]
+    damping: DampingSample
+    zero_dynamics: ZeroDynamicsCheck
+    area: AreaPoint | None
+
+    @property
+    def goals_hold(self) -> bool | None:
+        """Whether robust stability and every goal hold (None: no goal checks)."""
+        return None if not self.goal_checks else all(c.holds for c in self.goal_checks)
+
+
+@dataclass(frozen=True, slots=True)
+class DecayKData:
+    """Decay rate of the synthesized gains against K, on the loop that runs.
+
+    Parameters
+    ----------
+    gains : Gains
+        The gains.
+    K : numpy.ndarray
+        Stiffness values, N m/rad.
+    rate : numpy.ndarray
+        Rate at each single K, 1/s.
+    certified_each : bool
+        Whether ``rate`` is certified at each K (exact single-K certificates), or gridded
+        eigenvalues.
+    bound : numpy.ndarray or None
+        The foot-mode frequency ``w(K)`` where it is a proven bound (the paper's
+        continuous loop), else None.
+    interval : StiffnessInterval
+        The problem's interval.
+    robust_rate : float
+        The headline certified rate, 1/s.
+    robust_label : str
+        Over what it holds.
+    worst_case_K : float or None
+        Where the decay certificate binds, N m/rad.
+    nominal_rate : float or None
+        With a gain box, the nominal gains' certified rate (the curve's level), 1/s.
+    """
+
+    gains: Gains
+    K: np.ndarray
+    rate: np.ndarray
+    certified_each: bool
+    bound: np.ndarray | None
+    interval: StiffnessInterval
+    robust_rate: float
+    robust_label: str
+    worst_case_K: float | None
+    nominal_rate: float | None
+
+
+@dataclass(frozen=True, slots=True)
+class KSweep:
+    """Robust decay rate against k with (f1, f2) held, on the loop that runs.
+
+    Parameters
+    ----------
+    label : str
+        Legend text.
+    k : numpy.ndarray
+        ZMP gains, rad/(N m s^2).
+    rate : numpy.ndarray
+        Robust decay rate over the interval at each k, 1/s.
+    chosen_k : float
+        The k used, rad/(N m s^2).
+    chosen_rate : float
+        Its rate on the same curve (certified where the curve is), 1/s.
+    colour : str or None, optional
+        Line colour.
+    """
+
+    label: str
+    k: np.ndarray
+    rate: np.ndarray
+    chosen_k: float
+    chosen_rate: float
+    colour: str | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class PeriodView:
+    """The sampled-data view: decay rate against the control period.
+
+    Parameters
+    ----------
+    periods : numpy.ndarray
+        Periods of the gridded curves, s.
+    delay_ratio : float
+        delay / period, kept along the curves.
+    gains_rate : numpy.ndarray
+        Gridded decay rate of the recommended gains at each period, 1/s.
+    continuous_rate_curve : numpy.ndarray
+        Gridded decay rate of the continuous design at each period, 1/s.
+    design_period : float
+        The problem's period, s.
+    certified : float
+        Certified rate of the recommended gains at the design period, 1/s.
+    continuous_design_rate : float
+        Certified rate of the continuous design at the design period, 1/s.
+    continuous_design_gains : Gains
+        The continuous design (the synthesis without ``[implementation]``).
+    continuous_time_rate : float
+        That design's continuous-time certified rate, 1/s.
+    max_stable_period : float
+        Largest period proven stable for the recommended gains (same delay ratio), s.
+    max_stable_refuted : float
+        Smallest period proven unstable, s.
+    table : tuple of (float, float, float)
+        ``(period, recommended gains, continuous design)`` rows, gridded except at the design
+        period, s and 1/s.
+    """
+
+    periods: np.ndarray
+    delay_ratio: float
+    gains_rate: np.ndarray
+    continuous_rate_curve: np.ndarray
+    design_period: float
+    certified: float
+    continuous_design_rate: float
+    continuous_design_gains: Gains
+    continuous_time_rate: float
+    max_stable_period: float
+    max_stable_refuted: float
+    table: tuple[tuple[float, float, float], ...]
+
+
+@dataclass(frozen=True, slots=True)
+class ReportData:
+    """Every number the report prints or plots.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    result : SynthesisResult
+        The certified synthesis (with its pole-region certificates where modelled).
+    scope : str
+        Over what the headline certified rate holds (:func:`synth.problem.scope.scope_text`).
+    rows : tuple of GainRow
+        The synthesized gains first, then each guideline row with gains.
+    guidelines : tuple of GuidelinePoint
+        The paper's rules in A4, B, D and F (on the paper's continuous loop).
+    representatives : dict
+        Area name -> :class:`AreaPoint`.
+    poles : tuple of PoleData
+        Roots of the synthesized gains at K_min, the worst K and K_max.
+    outside : tuple of OutsideCurve
+        Decay rate beyond the interval, one per row.
+    decay_K : DecayKData
+        The synthesized gains' rate against K.
+    sweeps : tuple of KSweep
+        Rate against k, one per row.
+    margins : dict
+        Label -> :class:`LoopMargins` (the synthesized gains on a finer grid).
+    pushes : tuple of PushRun
+        Push responses.
+    foot_limits : object or None
+        :class:`synth.analysis.time_response.FootLimits` of the synthesized gains.
+    push : float
+        The push simulated in the standard runs, rad/s.
+    period : PeriodView or None
+        With ``[implementation]``.
+    timings : tuple of (str, float)
+        Wall time of each step, s.
+    command : str
+        The command that regenerates the report.
+    """
+
+    problem: Problem
+    result: SynthesisResult
+    scope: str
+    rows: tuple[GainRow, ...]
+    guidelines: tuple[GuidelinePoint, ...]
+    representatives: dict[str, AreaPoint]
+    poles: tuple[PoleData, ...]
+    outside: tuple[OutsideCurve, ...]
+    decay_K: DecayKData
+    sweeps: tuple[KSweep, ...]
+    margins: dict[str, LoopMargins]
+    pushes: tuple[PushRun, ...]
+    foot_limits: Any
+    push: float
+    period: PeriodView | None
+    timings: tuple[tuple[str, float], ...]
+    command: str
+
+    @property
+    def synthesized(self) -> GainRow:
+        """The synthesized row."""
+        return self.rows[0]
+
+    @property
+    def analysis(self) -> Analysis:
+        """The analysis of the synthesized gains."""
+        return self.result.analysis
+
+    @property
+    def rate(self) -> float:
+        """The headline: certified decay rate over everything the problem states, 1/s."""
+        return self.result.analysis.certified_decay_rate
+
+    def row(self, label: str) -> GainRow | None:
+        """The row with this label, or None.
+
+        Parameters
+        ----------
+        label : str
+            Row label.
+
+        Returns
+        -------
+        GainRow or None
+            The row.
+        """
+        return next((r for r in self.rows if r.label == label), None)
+
+    def gain_sets(self) -> list[tuple[str, Gains]]:
+        """``(label, gains)`` of every row, synthesized first.
+
+        Returns
+        -------
+        list of (str, Gains)
+            The rows' gains.
+        """
+        return [(r.label, r.gains) for r in self.rows]
+
+    def best_guideline(self) -> GainRow | None:
+        """The guideline row with the best certified rate on the loop that runs.
+
+        Returns
+        -------
+        GainRow or None
+            None without guideline rows.
+        """
+        rows = [r for r in self.rows[1:]]
+        return max(rows, key=lambda r: r.rate) if rows else None
+
+
+# --------------------------------------------------------------------------------------------
+# Rows: certified on the loop that runs
+# --------------------------------------------------------------------------------------------
+
+
+def _area(problem: Problem, gains: Gains) -> AreaPoint | None:
+    try:
+        return classify_area(problem.robot, gains.f1, gains.f2)
+    except ParameterError:
+        return None
+
+
+def _row_from_analysis(problem: Problem, label: str, a: Analysis, n_grid: int) -> GainRow:
+    reg = a.regions
+    frag = tuple((c.tolerance, c.value) for c in reg.fragility) if reg is not None else ()
+    return GainRow(
+        label=label, gains=a.gains, rate=a.certified_decay_rate, method=_rate_method(a),
+        worst_K=getattr(a.certificate, "worst_case_K", None), analysis=a,
+        goal_checks=a.goal_checks,
+        certified_damping=None if reg is None else reg.damping.value, fragility=frag,
+        damping=worst_damping(problem, a.gains, n=n_grid), zero_dynamics=a.zero_dynamics,
+        area=_area(problem, a.gains))
+
+
+def _rate_method(a: Analysis) -> str:
+    g = a.problem.goals
+    if (g is not None and g.gain_tolerance is not None and a.regions is not None
+            and a.regions.decay.value is not None
+            and a.regions.decay.value <= a.certificate.decay_rate):
+        return a.regions.decay.method
+    return a.certificate.method
+
+
+def _guideline_row(problem: Problem, label: str, gains: Gains, n_grid: int) -> GainRow:
+    if problem.implementation is not None and problem.goals is None:
+        # The sampled-data certificate of these gains (analyze would also bracket their
+        # largest stable period, which the comparison does not show).
+        from synth.analysis.sampled_certificate import certify_sampled
+
+        cert = certify_sampled(problem.robot, gains, problem.interval, problem.implementation)
+        return GainRow(label=label, gains=gains, rate=cert.decay_rate, method=cert.method,
+                       worst_K=cert.worst_case_K, analysis=None, goal_checks=(),
+                       certified_damping=None, fragility=(),
+                       damping=worst_damping(problem, gains, n=n_grid),
+                       zero_dynamics=check_zero_dynamics(problem.robot, gains, problem.interval),
+                       area=_area(problem, gains))
+    return _row_from_analysis(problem, label, analyze(problem, gains), n_grid)
+
+
+# --------------------------------------------------------------------------------------------
+# Gridded views
+# --------------------------------------------------------------------------------------------
+
+
+def _exact_each(problem: Problem) -> bool:
+    """Whether single-K certificates of the loop are cheap (continuous, no box)."""
+    return problem.implementation is None and problem.uncertainty is None
+
+
+def _decay_K(problem: Problem, result: SynthesisResult, scope: str, n: int) -> DecayKData:
+    a = result.analysis
+    g, iv = result.gains, problem.interval
+    robot = problem.robot
+    if iv.nominal:
+        lo = max(iv.K_min / 1.5, robot.Mgl * (1.0 + 1e-3))
+        K = np.geomspace(lo, iv.K_max * 1.5, n)
+    else:
+        K = np.geomspace(iv.K_min, iv.K_max, n)
+    wK = getattr(a.certificate, "worst_case_K", None)
+    if wK is not None and math.isfinite(wK) and iv.K_min <= wK <= iv.K_max:
+        K = np.unique(np.append(K, wK))
+    if _exact_each(problem):
+        loop = problem.loop
+        rate = np.array([certify_interval(loop, g, StiffnessInterval(Ki, Ki)).decay_rate
+                         for Ki in K])
+        each = True
+    else:
+        rate = loop_decay_rates(problem, g, K)
+        each = False
+    bound = None
+    if problem.implementation is None and problem.loop.quartic and problem.uncertainty is None:
+        bound = np.array([robot.foot_mode(float(Ki)) for Ki in K])
+    nominal = None
+    if a.certified_decay_rate != a.certificate.decay_rate:
+        nominal = a.certificate.decay_rate
+    return DecayKData(g, K, rate, each, bound, iv, a.certified_decay_rate, scope, wK, nominal)
+
+
+def _sweep_values(k_used: Sequence[float], k_ref: float, k_max: float) -> np.ndarray:
+    ks = [k_ref * np.logspace(-2.0, 3.0, 26)]
+    for k in k_used:
+        ks.append(k * np.logspace(-0.4, 0.4, 17))
+    extra = list(k_used) + ([k_max] if math.isfinite(k_max) else [])
+    return np.unique(np.concatenate([*ks, extra]))
+
+
+def _robust_rates_over_k(problem: Problem, f1: float, f2: float, ks: np.ndarray) -> np.ndarray:
+    """Robust rate over the interval at each k: certified (continuous) or gridded."""
+    iv = problem.interval
+    if _exact_each(problem):
+        loop = problem.loop
+        return np.array([certify_interval(loop, Gains(f1, f2, float(k)), iv).decay_rate
+                         for k in ks])
+    Ks = np.array([iv.K_min]) if iv.nominal else np.geomspace(iv.K_min, iv.K_max, 40)
+    return np.array([float(np.min(loop_decay_rates(problem, Gains(f1, f2, float(k)), Ks)))
+                     for k in ks])
+
+
+def _period_view(problem: Problem, result: SynthesisResult, step: Callable[[str], None]
+                 ) -> PeriodView:
+    from synth.model.sampled import sampled_decay_rates
+
+    imp = problem.implementation
+    design = result.continuous_design
+    if design is None:
+        from synth.synthesis.sampled import continuous_design
+
+        step("continuous design at this period (a synthesis without [implementation])")
+        design = continuous_design(problem)
+    s = result.analysis.sampled
+    if s is None:
+        from synth.analysis.sampled_certificate import max_stable_period
+
+        bracket = max_stable_period(problem.robot, result.gains, problem.interval,
+                                    imp.delay_ratio)
+    else:
+        bracket = s.max_stable_period
+    T = imp.period
+    top = max(bracket.upper if math.isfinite(bracket.upper) else 4 * T, 2.0 * T)
+    periods = np.unique(np.concatenate([np.geomspace(min(1e-4, T / 10), 1.25 * top, 36), [T]]))
+    iv = problem.interval
+    Ks = np.array([iv.K_min]) if iv.nominal else np.unique(np.concatenate(
+        [np.geomspace(iv.K_min, iv.K_max, 32), np.linspace(iv.K_min, iv.K_max, 8)]))
+
+    def rates(gains: Gains) -> np.ndarray:
+        return np.array([float(np.min(sampled_decay_rates(problem.robot, gains, Ks,
+                                                          imp.at_period(float(P)))))
+                         for P in periods])
+
+    mine, cont = rates(result.gains), rates(design.gains)
+    rows = []
+    for P in sorted({1e-3, 2e-3, T, 2 * T, 0.5 * bracket.lower, 0.9 * bracket.lower} - {0.0}):
+        if P <= 0.0 or P > 1.25 * top:
+            continue
+        if P == T:
+            rows.append((T, result.analysis.certified_decay_rate, design.decay_rate))
+        else:
+            rows.append((P, float(np.interp(P, periods, mine)),
+                         float(np.interp(P, periods, cont))))
+    return PeriodView(periods=periods, delay_ratio=imp.delay_ratio, gains_rate=mine,
+                      continuous_rate_curve=cont, design_period=T,
+                      certified=result.analysis.certified_decay_rate,
+                      continuous_design_rate=design.decay_rate,
+                      continuous_design_gains=design.gains,
+                      continuous_time_rate=design.continuous_certificate.decay_rate,
+                      max_stable_period=bracket.lower, max_stable_refuted=bracket.upper,
+                      table=tuple(rows))
+
+
+def _pushes(problem: Problem, rows: Sequence[GainRow], push: float, limits: Any
+            ) -> tuple[PushRun, ...]:
+    iv = problem.interval
+    Ks = (iv.K_min,) if iv.nominal else (iv.K_min, iv.K_max)
+    runs = []
+    for r in rows:
+        for K in Ks:
+            for model in ("linear", "nonlinear"):
+                resp = simulate(problem, r.gains, K, disturbance=Disturbance(push=push),
+                                model=model, duration=PUSH_DURATION)
+                runs.append(PushRun(r.label, r.gains, K, model, push, resp))
+    if limits is not None and limits.max_push > 0.0:
+        edge = limits.binding("push")
+        v = edge.direction * edge.limit
+        for r in rows:
+            for model in ("linear", "nonlinear"):
+                resp = simulate(problem, r.gains, edge.K, disturbance=Disturbance(push=v),
+                                model=model, duration=PUSH_DURATION)
+                runs.append(PushRun(r.label, r.gains, edge.K, model, v, resp, "binding"))
+    return tuple(runs)
+
+
+def compute_report(
+    problem: Problem,
+    *,
+    result: SynthesisResult | None = None,
+    command: str = "",
+    progress: Callable[[str], None] | None = None,
+) -> ReportData:
+    """Synthesize (unless given a result) and compute every number of the report.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem; :func:`synth.report.document.report_refusal` must accept it.
+    result : SynthesisResult, optional
+        A synthesis of ``problem`` to use instead of running :func:`synth.synthesize`.
+    command : str, optional
+        The command that regenerates the report, printed in it.
+    progress : callable, optional
+        Called with a short description at the start of each step (for progress output).
+
+    Returns
+    -------
+    ReportData
+        The numbers.
+    """
+    from synth.report.document import report_refusal
+    from synth.synthesis import synthesize
+
+    reason = report_refusal(problem)
+    if reason is not None:
+        raise ParameterError(reason)
+    timings: list[tuple[str, float]] = []
+    clock = [time.perf_counter(), "start"]
+
+    def step(what: str) -> None:
+        now = time.perf_counter()
+        timings.append((str(clock[1]), now - float(clock[0])))
+        clock[0], clock[1] = now, what
+        if progress is not None:
+            progress(what)
+
+    if result is None:
+        step("synthesizing the gains")
+        result = synthesize(problem)
+    elif result.problem != problem:
+        raise ParameterError("the synthesis result given is for another problem.")
+    step("certifying damping, |s| and fragility of the synthesized gains")
+    result = result.with_regions()
+    a = result.analysis
+    goals = problem.goals
+    tol = goals.gain_tolerance if goals is not None and a.regions is not None else None
+    scope = scope_text(problem, gain_tolerance=tol)
+    iv = problem.interval
+    n_grid = 160 if problem.implementation is not None else 400
+    step("guideline gains (the paper's rules, on its continuous-time loop)")
+    guides = guideline_gains(problem)
+    step("certifying the guideline gains on the loop the problem states")
+    rows = [_row_from_analysis(problem, "synthesized", a, n_grid)]
+    rows += [_guideline_row(problem, f"guideline {gl.area}", gl.gains, n_grid)
+             for gl in guides if gl.gains is not None]
+    step("roots, damping and decay beyond the interval")
+    K_worst = rows[0].worst_K
+    Ks = [iv.K_min] if iv.nominal else [iv.K_min, iv.K_max]
+    if (K_worst is not None and math.isfinite(K_worst) and not iv.nominal
+            and all(abs(K_worst - K) > 1e-6 * K for K in Ks)):
+        Ks.insert(1, K_worst)
+    poles = tuple(poles_at(problem, result.gains, K) for K in Ks)
+    cheap = _exact_each(problem)
+    outside = tuple(outside_curve(problem, r.gains, label=r.label, certify=cheap or i == 0,
+                                  n=240 if cheap else 120)
+                    for i, r in enumerate(rows))
+    decay_K = _decay_K(problem, result, scope, 160 if cheap else 120)
+    step("decay rate against k")
+    from synth.analysis.decay import nominal_optimum
+
+    k_ref = nominal_optimum(problem.robot, iv.K_min).k
+    sweeps = []
+    for r, gl in zip(rows, [None, *[g for g in guides if g.gains is not None]], strict=True):
+        if gl is not None and cheap and problem.loop.quartic:
+            ks, kr = gl.k_sweep, gl.k_rates  # certified on this very loop already
+        else:
+            ks = _sweep_values([r.gains.k], k_ref, problem.bounds.k_max)
+            kr = _robust_rates_over_k(problem, r.gains.f1, r.gains.f2, ks)
+        # the dot: the certified rate of these (nominal) gains on the loop that runs
+        chosen = r.analysis.certificate.decay_rate if r.analysis is not None else r.rate
+        sweeps.append(KSweep(f"{r.label} (f1, f2)", np.asarray(ks), np.asarray(kr), r.gains.k,
+                             chosen))
+    step("gain, phase and delay margins over K")
+    margins = {r.label: loop_margins(problem, r.gains, n=40 if i == 0 else 16)
+               for i, r in enumerate(rows)}
+    limits = None
+    push = REPORT_PUSH
+    if problem.foot is not None:
+        step("largest push and tilt kept on the foot")
+        if FOOT_LIMITS_PROBLEM:
+            limits = foot_limits(problem, result.gains)
+        else:
+            limits = foot_limits(problem.robot, result.gains, iv, problem.foot)
+    step("time responses")
+    pushes = _pushes(problem, rows, push, limits)
+    period = None
+    if problem.implementation is not None:
+        step("decay rate against the control period")
+        period = _period_view(problem, result, step)
+    step("done")
+    return ReportData(problem=problem, result=result, scope=scope, rows=tuple(rows),
+                      guidelines=guides, representatives=representative_points(problem.robot),
+                      poles=poles, outside=outside, decay_K=decay_K, sweeps=tuple(sweeps),
+                      margins=margins, pushes=pushes, foot_limits=limits, push=push,
+                      period=period, timings=tuple(timings[1:]), command=command)

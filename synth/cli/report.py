@@ -55,11 +55,49 @@ def run(args: argparse.Namespace) -> int:
         argv += ["--study", d]
     sections = tuple(study_section(Path(d), Path(args.out)) for d in studies)
     files = build_report(problem, args.out, command="synth report " + shlex.join(argv),
-                         extra_sections=sections)
+                         extra_sections=sections, progress=Progress())
     sys.stdout.write(f"synth report: {problem.name}: wrote {len(files)} files to {args.out}\n")
     for f in files:
         sys.stdout.write(f"  {f}\n")
     return 0
+
+
+class Progress:
+    """Progress of a report on standard error: each step with the time so far, once the report
+    has run for :attr:`after` seconds (a quick report prints nothing)."""
+
+    after = 2.0
+
+    def __init__(self) -> None:
+        import time
+
+        self._clock = time.perf_counter
+        self._t0 = self._clock()
+        self._pending: list[str] = []
+
+    def __call__(self, step: str) -> None:
+        """Report the start of a step.
+
+        Parameters
+        ----------
+        step : str
+            What starts.
+        """
+        elapsed = self._clock() - self._t0
+        self._pending.append(step)
+        if elapsed < self.after:
+            return
+        try:
+            from synth.cli.common import real_stderr  # the terminal's stderr (issue 18 front)
+        except ImportError:
+            stream = sys.stderr
+        else:
+            stream = real_stderr()
+        for what in self._pending[:-1]:
+            stream.write(f"synth report: done: {what}\n")
+        stream.write(f"synth report: [{elapsed:5.1f} s] {self._pending[-1]}\n")
+        stream.flush()
+        self._pending.clear()
 
 
 def study_section(study_dir: Path, out_dir: Path) -> ReportSection:

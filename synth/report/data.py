@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from synth.analysis.analyze import Analysis, analyze
+from synth.analysis.analyze import ANALYSED_TABLES, Analysis, analyze
 from synth.analysis.areas import AreaPoint, classify_area, representative_points
 from synth.analysis.certificate import certify_interval
 from synth.analysis.conditions import ZeroDynamicsCheck, check_zero_dynamics
@@ -37,9 +37,10 @@ from synth.analysis.roots import (
     worst_damping,
 )
 from synth.analysis.time_response import Disturbance, foot_limits, time_response
-from synth.errors import ParameterError
+from synth.errors import ParameterError, SynthInputError
 from synth.model.parameters import Gains, StiffnessInterval
 from synth.problem import Problem
+from synth.problem.honour import refuse_unhonoured
 from synth.problem.scope import scope_text
 
 if TYPE_CHECKING:
@@ -47,6 +48,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "PUSH_DURATION",
+    "REPORTED_TABLES",
     "REPORT_PUSH",
     "SIMULATES_PROBLEM",
     "DecayKData",
@@ -56,6 +58,9 @@ __all__ = [
     "PushRun",
     "ReportData",
     "compute_report",
+    "report_refusal",
+    "simulate",
+    "simulated_loop",
 ]
 
 REPORT_PUSH = 0.1
@@ -63,6 +68,45 @@ REPORT_PUSH = 0.1
 
 PUSH_DURATION = 8.0
 """Length of the push simulations, s."""
+
+
+REPORTED_TABLES: frozenset[str] = ANALYSED_TABLES
+"""Optional problem tables the report honours: those :func:`synth.analyze` honours."""
+
+
+def report_refusal(problem: Problem) -> str | None:
+    """Why the report cannot honour ``problem``, or None if it can.
+
+    The report honours what :func:`synth.analyze` honours (:data:`REPORTED_TABLES`); it also
+    needs one value per lag time constant (its views are of one loop), and a synthesis method
+    for the problem.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+
+    Returns
+    -------
+    str or None
+        A one-line reason, or None.
+    """
+    from synth.synthesis.methods import select_method
+
+    try:
+        refuse_unhonoured(problem, REPORTED_TABLES, by="synth report")
+        if problem.lag_ranges:
+            names = ", ".join(f"{n} in [{lo!r}, {hi!r}] s" for n, (lo, hi) in
+                              problem.lag_ranges.items())
+            raise ParameterError(
+                f"{problem.name!r}: synth report shows one loop and cannot yet report an "
+                f"interval of lag time constants ({names}). Give one time constant, or report "
+                "the ends one by one.")
+        select_method(problem)
+    except SynthInputError as exc:
+        return str(exc).splitlines()[0]
+    return None
+
 
 
 def _first_parameter(fn: Callable[..., Any]) -> str:
@@ -660,7 +704,6 @@ def compute_report(
     ReportData
         The numbers.
     """
-    from synth.report.document import report_refusal
     from synth.synthesis import synthesize
 
     reason = report_refusal(problem)

@@ -1,66 +1,50 @@
-"""The report: a decision document for one problem's synthesized gains.
+"""The report: a decision document for one problem's recommended gains.
 
-:func:`compute_report` does every computation and returns a :class:`ReportData`;
-:func:`write_report` draws the figures and writes ``index.html`` (self-contained, images
-embedded, each opening at full resolution from the file beside it) and ``report.md`` (its
-Markdown twin). The HTML comes from the Markdown through the ``markdown`` package. Extra
-sections (for example a study) are passed as :class:`ReportSection` objects.
+:func:`synth.report.data.compute_report` does every computation (for the loop the problem
+states) and returns a :class:`~synth.report.data.ReportData`; :func:`write_report` draws the
+figures and writes ``index.html`` (self-contained, images embedded, each opening at full
+resolution from the file beside it), ``report.md`` (its Markdown twin), the gains files
+``gains.json`` (the ``synth run --json`` record) and ``gains.toml``, and ``figures.json`` (every
+text each figure draws). The HTML comes from the Markdown through the ``markdown`` package with
+raw HTML switched off, so no string from a problem or study file can inject markup. Extra
+sections (for example a study) are :class:`ReportSection` objects.
 
-The report takes its gains from :func:`synth.synthesize` and reads only ``result.gains``,
-``result.certified_decay_rate``, ``result.upper_bound`` and ``result.certificate``; everything
-else it computes from the gains. :func:`report_refusal` says which problem tables it cannot
-honour yet.
+:func:`report_refusal` refuses, in one line, what :func:`synth.analyze` cannot honour.
 """
 
 from __future__ import annotations
 
 import base64
+import datetime
 import html
+import json
 import math
 import os
+import platform
 import re
-from collections.abc import Sequence
-from dataclasses import dataclass
+import subprocess
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-import numpy as np
-
-from synth.analysis.areas import (
-    AREAS,
-    LETTER_NOTE,
-    REAL_ORDERINGS,
-    RECOMMENDED,
-    AreaPoint,
-    classify_area,
-    representative_points,
-)
-from synth.analysis.conditions import ZeroDynamicsCheck, check_zero_dynamics
-from synth.analysis.decay import nominal_optimum
 from synth.analysis.goals import GoalAnalysis
-from synth.analysis.guidelines import GuidelinePoint, certified_k_sweep, guideline_gains
-from synth.errors import ParameterError
-from synth.model.parameters import Gains
+from synth.errors import ParameterError, SynthInputError
 from synth.problem import Problem
-from synth.report.decision import (
-    DampingSample,
-    OutsideCurve,
-    PoleData,
-    outside_curve,
-    poles_at,
-    worst_damping,
+from synth.problem.gains_file import gains_toml
+from synth.report.data import (
+    REPORTED_TABLES,
+    ReportData,
+    compute_report,
+    report_refusal,
+    simulated_loop,
 )
 from synth.report.section import ReportSection
-
-if TYPE_CHECKING:
-    from synth.synthesis import SynthesisResult
+from synth.report.text import fmt_rate, report_markdown, user_text
 
 __all__ = [
+    "FIGURES",
     "REPORTED_TABLES",
     "REPORT_FILES",
-    "REPORT_PUSH",
-    "PushRun",
-    "ReportData",
     "ReportSection",
     "build_report",
     "check_report",
@@ -68,63 +52,33 @@ __all__ = [
     "goals_section",
     "markdown_to_html",
     "prepare_output_dir",
-    "report_markdown",
+    "provenance_lines",
     "report_refusal",
     "write_report",
 ]
 
-REPORT_FILES: tuple[str, ...] = (
-    "index.html",
-    "report.md",
+FIGURES: tuple[str, ...] = (
     "time_response.png",
     "decay_vs_K.png",
     "decay_vs_k.png",
+    "margins.png",
     "area_map.png",
     "zero_dynamics_loci.png",
     "closed_loop_loci.png",
 )
-"""Files :func:`write_report` writes (before those of extra sections)."""
+"""Figures of every report (a sampled-data problem adds ``sampled_data_period.png``)."""
 
-REPORTED_TABLES: frozenset[str] = frozenset({"foot", "goals", "implementation"})
-"""Optional problem tables the report honours (every other optional table set is refused):
-``[foot]`` in the time-response section, ``[goals]`` in a design-goals section and the summary,
-``[implementation]`` in the sampled-data section (``id="sampled-data"``)."""
-
-REPORT_PUSH = 0.1
-"""The push of the time-response section: an initial body rate theta_dot(0), rad/s."""
-
-DERIVATION_DOC = "docs/derivation.md"
-"""The one copy of the Eq. 13 sign derivation, relative to the repository root."""
+REPORT_FILES: tuple[str, ...] = ("index.html", "report.md", "gains.json", "gains.toml",
+                                 "figures.json", *FIGURES)
+"""Files :func:`write_report` writes (before those of the optional and extra sections)."""
 
 _REPO_ROOT = Path(__file__).resolve().parents[2]
 
-
-def report_refusal(problem: Problem) -> str | None:
-    """Why the report cannot honour ``problem`` yet, or None if it can.
-
-    The report analyses one robot over a stiffness interval. Each optional table the problem
-    states (:attr:`synth.problem.Problem.tables`) that is not in :data:`REPORTED_TABLES` is
-    named, so that no table is silently ignored.
-
-    Parameters
-    ----------
-    problem : Problem
-        The problem.
-
-    Returns
-    -------
-    str or None
-        A one-line reason naming the tables, or None.
-    """
-    unsupported = [t for t in problem.tables if t not in REPORTED_TABLES]
-    if not unsupported:
-        return None
-    tables = ", ".join(f"[{n}]" for n in unsupported)
-    return (f"the report analyses one robot over a stiffness interval and cannot yet honour the "
-            f"{tables} table{'s' if len(unsupported) > 1 else ''} of problem {problem.name!r}; "
-            "a report would silently show less than the problem states. Use `synth run` for "
-            f"the synthesis and its certificate, or remove {tables} to report on the nominal "
-            "robot.")
+LINKED = ("docs/derivation.md", "docs/goals.md", "docs/sampled_data.md", "docs/report.md",
+          "docs/areas.md", "docs/time_response.md", "problems/paper_deployable.toml",
+          "reports/paper_deployable/index.html")
+"""Repository files the report links to (relative links when the report lies in the
+repository)."""
 
 
 def prepare_output_dir(path: str | Path) -> Path:
@@ -187,704 +141,103 @@ def check_report(problem: Problem, out_dir: str | Path) -> Path:
     return prepare_output_dir(out_dir)
 
 
-@dataclass(frozen=True, slots=True)
-class PushRun:
-    """One push response of the time-response section.
+# --------------------------------------------------------------------------------------------
+# Sections of optional tables
+# --------------------------------------------------------------------------------------------
+
+_GOAL_WORDS = {"robust_stability": ("decay rate >", "1/s"), "min_decay": ("decay rate >=", "1/s"),
+               "min_damping": ("damping ratio >=", ""),
+               "max_frequency": ("|s| <=", "rad/s"),
+               "gain_tolerance": ("certified gain tolerance >", "relative")}
+
+
+def goals_section(goals: GoalAnalysis, *, links: dict[str, str] | None = None) -> ReportSection:
+    """The design-goals section: each goal of the problem, its certified value and method.
 
     Parameters
     ----------
-    label : str
-        Which gains (``"synthesized"`` or ``"guideline D"``, ...).
-    gains : Gains
-        The gains.
-    K : float
-        Stiffness, N m/rad.
-    model : str
-        ``"linear"`` or ``"nonlinear"``.
-    response : object
-        The :class:`synth.analysis.time_response.TimeResponse`.
-    """
-
-    label: str
-    gains: Gains
-    K: float
-    model: str
-    response: Any
-
-
-@dataclass(frozen=True, slots=True)
-class ReportData:
-    """Every number the report prints or plots.
-
-    Parameters
-    ----------
-    problem : Problem
-        The problem.
-    result : SynthesisResult
-        The certified synthesis.
-    zero_dynamics : ZeroDynamicsCheck
-        Eq. 20 and Eq. 30 for the synthesized gains.
-    area : AreaPoint or None
-        Area of the synthesized (f1, f2); None if they lie outside the map.
-    representatives : dict
-        Area name -> :class:`AreaPoint`, one well inside each area.
-    guidelines : tuple of GuidelinePoint
-        Gains built by the paper's rules in A4, B, D and F.
-    k_sweep : numpy.ndarray
-        k values of the synthesized (f1, f2) sweep, rad/(N m s^2); it ignores the k bounds,
-        to show where a larger k stops paying.
-    k_rates : numpy.ndarray
-        Certified robust decay rate at each, 1/s.
-    poles : tuple of PoleData
-        Closed-loop roots of the synthesized gains at K_min and K_max.
-    damping : dict
-        Label -> :class:`DampingSample` (sampled worst damping) for the synthesized gains
-        and each guideline.
-    certified_damping : float or None
-        A certified worst-case damping ratio passed in, shown instead of the sample.
-    outside : tuple of OutsideCurve
-        Decay rate from 0.5 K_min to 2 K_max, synthesized gains first.
-    pushes : tuple of PushRun
-        Push responses at K_min and K_max, linear and nonlinear.
-    foot_limits : object or None
-        :class:`synth.analysis.time_response.FootLimits` of the synthesized gains when the
-        problem has a ``[foot]`` table.
-    fragility : tuple of (float, float) or None
-        ``(relative gain tolerance, certified rate)`` pairs passed in, or None.
-    command : str
-        The command that regenerates the report.
-    """
-
-    problem: Problem
-    result: SynthesisResult
-    zero_dynamics: ZeroDynamicsCheck
-    area: AreaPoint | None
-    representatives: dict[str, AreaPoint]
-    guidelines: tuple[GuidelinePoint, ...]
-    k_sweep: np.ndarray
-    k_rates: np.ndarray
-    poles: tuple[PoleData, ...]
-    damping: dict[str, DampingSample]
-    certified_damping: float | None
-    outside: tuple[OutsideCurve, ...]
-    pushes: tuple[PushRun, ...]
-    foot_limits: Any
-    fragility: tuple[tuple[float, float], ...] | None
-    command: str
-
-    def gain_sets(self) -> list[tuple[str, Gains]]:
-        """``(label, gains)`` of the synthesized gains and each non-empty guideline row.
-
-        Returns
-        -------
-        list of (str, Gains)
-            Synthesized first.
-        """
-        out = [("synthesized", self.result.gains)]
-        out += [(f"guideline {g.area}", g.gains) for g in self.guidelines if g.gains is not None]
-        return out
-
-
-def _push_runs(problem: Problem, sets: Sequence[tuple[str, Gains]]) -> tuple[PushRun, ...]:
-    from synth.analysis.time_response import Disturbance, time_response
-
-    iv = problem.interval
-    Ks = (iv.K_min,) if iv.nominal else (iv.K_min, iv.K_max)
-    runs = []
-    for label, gains in sets:
-        for K in Ks:
-            for model in ("linear", "nonlinear"):
-                resp = time_response(problem.robot, gains, K,
-                                     disturbance=Disturbance(push=REPORT_PUSH), model=model,
-                                     duration=PUSH_DURATION)
-                runs.append(PushRun(label, gains, K, model, resp))
-    return tuple(runs)
-
-
-PUSH_DURATION = 8.0
-"""Length of the push simulations, s."""
-
-
-def compute_report(
-    problem: Problem,
-    *,
-    result: SynthesisResult | None = None,
-    command: str = "",
-    fragility: Sequence[tuple[float, float]] | None = None,
-    certified_damping: float | None = None,
-) -> ReportData:
-    """Synthesize (unless given a result) and compute every number of the report.
-
-    Parameters
-    ----------
-    problem : Problem
-        The problem; :func:`report_refusal` must accept it.
-    result : SynthesisResult, optional
-        A synthesis of ``problem`` to use instead of running :func:`synth.synthesize`.
-    command : str, optional
-        The command that regenerates the report, printed in it.
-    fragility : sequence of (float, float), optional
-        ``(relative gain tolerance, certified robust decay rate in 1/s)`` pairs from the
-        design-goals fragility analysis, shown in the summary when given.
-    certified_damping : float, optional
-        A certified worst-case damping ratio of the synthesized gains over the interval; when
-        given the summary prints it instead of the sampled one.
+    goals : GoalAnalysis
+        The goal analysis of the recommended gains.
+    links : dict, optional
+        Repository path -> Markdown link (see :func:`synth.report.text.report_markdown`).
 
     Returns
     -------
-    ReportData
-        The numbers.
+    ReportSection
+        Titled "Design goals" (``id="goals"``).
     """
-    from synth.synthesis import synthesize
-
-    reason = report_refusal(problem)
-    if reason is not None:
-        raise ParameterError(reason)
-    frag = None
-    if fragility is not None:
-        frag = tuple((float(t), float(r)) for t, r in fragility)
-        if not all(math.isfinite(t) and t >= 0.0 and math.isfinite(r) for t, r in frag):
-            raise ParameterError(
-                "fragility must be (tolerance >= 0, finite certified rate in 1/s) pairs, got "
-                f"{fragility!r}."
-            )
-    if certified_damping is not None and not math.isfinite(certified_damping):
-        raise ParameterError(f"certified_damping must be finite, got {certified_damping!r}.")
-    if result is None:
-        result = synthesize(problem)
-    elif result.problem != problem:
-        raise ParameterError("the synthesis result given is for another problem.")
-    result = result.with_regions()
-    goals = result.analysis.regions  # fragility, damping and |s| (None where not modelled)
-    if goals is not None:
-        if frag is None and goals.fragility:
-            frag = tuple((c.tolerance, c.value) for c in goals.fragility if c.value is not None)
-        if certified_damping is None and goals.damping.value is not None:
-            certified_damping = goals.damping.value
-    robot, iv, g = problem.robot, problem.interval, result.gains
-    try:
-        area = classify_area(robot, g.f1, g.f2)
-    except ParameterError:
-        area = None
-    # The sweep ignores the k bounds on purpose: it shows where a larger k stops paying.
-    k_ref = nominal_optimum(robot, iv.K_min).k
-    extra = [g.k] + ([problem.bounds.k_max] if math.isfinite(problem.bounds.k_max) else [])
-    ks = np.unique(np.concatenate([k_ref * np.logspace(-2.0, 3.0, 31),
-                                   g.k * np.logspace(-0.4, 0.4, 41), extra]))
-    rates = certified_k_sweep(problem, g.f1, g.f2, ks)
-    guides = guideline_gains(problem)
-    sets = [("synthesized", g)] + [(f"guideline {gl.area}", gl.gains) for gl in guides
-                                   if gl.gains is not None]
-    poles = tuple(poles_at(robot, g, K) for K in ((iv.K_min,) if iv.nominal
-                                                   else (iv.K_min, iv.K_max)))
-    damping = {label: worst_damping(robot, gs, iv) for label, gs in sets}
-    outside = tuple(outside_curve(robot, gs, iv, label=label) for label, gs in sets)
-    limits = None
-    foot = getattr(problem, "foot", None)
-    if foot is not None:
-        from synth.analysis.time_response import foot_limits
-
-        limits = foot_limits(robot, g, iv, foot)
-    return ReportData(problem, result, check_zero_dynamics(robot, g, iv), area,
-                      representative_points(robot), guides, ks, rates, poles, damping,
-                      certified_damping, outside, _push_runs(problem, sets), limits, frag,
-                      command)
+    links = links or {}
+    rows = ["| goal | requirement | certified | holds | method |", "|---|---|---:|---|---|"]
+    for c in goals.goals:
+        words, unit = _GOAL_WORDS.get(c.name, ("", ""))
+        cert = "none" if c.certified is None else f"{c.certified:.6g}"
+        rows.append(f"| {c.name} | {words} {c.required:.6g} {unit} | {cert} {unit} | "
+                    f"{'yes' if c.holds else 'NO'} | `{c.method}` |")
+    over = (f" Every certified number holds for every gain within +-{100 * goals.tolerance:g} % "
+            "of the printed value and every K in the interval." if goals.tolerance else "")
+    doc = links.get("docs/goals.md", "docs/goals.md")
+    md = ("The goals of the problem file, each proven over the whole stiffness interval (exact "
+          f"re-check on the printed floats; the methods are described in {doc})." + over
+          + "\n\n" + "\n".join(rows))
+    return ReportSection(title="Design goals", markdown=md, id="goals")
 
 
-def _f(x: float | None, digits: int = 6) -> str:
-    """A derived quantity, rounded for reading (gains and certified rates use ``repr``)."""
-    if x is None or (isinstance(x, float) and math.isnan(x)):
-        return "n/a"
-    if isinstance(x, float) and math.isinf(x):
-        return "inf" if x > 0 else "-inf"
-    return f"{x:.{digits}g}"
-
-
-def _fixed(x: float, decimals: int) -> str:
-    """Fixed decimals, for quantities where a value below the last decimal reads as 0."""
-    return f"{x:.{decimals}f}" if math.isfinite(x) else _f(x)
-
-
-def _c(z: complex, digits: int = 6) -> str:
-    if abs(z.imag) < 1e-15 * max(1.0, abs(z.real)):
-        return _f(z.real, digits)
-    return f"{_f(z.real, digits)} {'+' if z.imag >= 0 else '-'} {_f(abs(z.imag), digits)}i"
-
-
-def _angles(p: AreaPoint) -> tuple[float, float]:
-    """Arrival angles as printed: alpha1 in (-90, 270]; for complex zeros alpha2 = -alpha1."""
-    a1, a2 = p.arrival_angles
-    return (a1, -a1) if p.complex_zeros else (a1, a2)
-
-
-def _area_text(p: AreaPoint | None) -> str:
-    if p is None:
-        return "outside the map (f1 <= Mgl or f2 <= 0)"
-    rec = "recommended by the paper" if p.recommended else "not recommended by the paper"
-    return f"{p.area} ({rec})"
-
-
-def _method(cert: Any) -> str:
-    return str(cert.method)
-
-
-def _settle(t: float) -> str:
-    return f"> {PUSH_DURATION:g}" if not math.isfinite(t) else _f(t, 3)
-
-
-def _run(data: ReportData, label: str, K: float, model: str) -> PushRun | None:
-    for r in data.pushes:
-        if r.label == label and r.K == K and r.model == model:
-            return r
-    return None
-
-
-def _best_guideline(data: ReportData) -> GuidelinePoint | None:
-    rows = [g for g in data.guidelines if g.certificate is not None]
-    return max(rows, key=lambda g: g.certificate.decay_rate) if rows else None
-
-
-def _summary(data: ReportData) -> list[str]:
-    pr, res = data.problem, data.result
-    iv, g = pr.interval, res.gains
-    rate, w = res.certified_decay_rate, res.upper_bound
-    out = [
-        f"- **Recommended gains** (full precision; these exact floats are the ones certified): "
-        f"f1 = `{g.f1!r}` N m/rad, f2 = `{g.f2!r}` N m s/rad, k = `{g.k!r}` rad/(N m s^2).",
-        f"- **Certified robust decay rate: `{rate!r}` 1/s** for every sole stiffness K in "
-        f"[{_f(iv.K_min)}, {_f(iv.K_max)}] N m/rad: every closed-loop root has real part at most "
-        f"-{_f(rate, 8)} 1/s (exact check of these floats, {_method(res.certificate)}). That is "
-        f"{100 * rate / w:.2f} % of w(K_min) = {_f(w, 7)} 1/s, which no gains can beat.",
-    ]
-    if data.fragility:
-        pairs = "; ".join(f"gains off by up to {100 * t:.3g} %: {_f(r, 6)} 1/s"
-                          for t, r in data.fragility)
-        out.append(f"- **Fragility** (certified rate when every gain may be off by the given "
-                   f"fraction): {pairs}.")
-    else:
-        out.append("- **Fragility**: not computed for this report (the design-goals fragility "
-                   "analysis supplies it).")
-    d = data.damping["synthesized"]
-    if data.certified_damping is not None:
-        out.append(f"- **Worst-case damping ratio** over the interval: "
-                   f"{_f(data.certified_damping, 4)} (certified).")
-    else:
-        out.append(f"- **Worst-case damping ratio** over the interval: {_f(d.ratio, 3)} "
-                   f"(root {_c(d.root, 4)} 1/s at K = {_f(d.K)} N m/rad); *sampled* on {d.n} "
-                   "stiffness values, not certified.")
-    lim = data.foot_limits
-    foot = getattr(pr, "foot", None)
-    if lim is not None:
-        out.append(
-            f"- **Largest push kept in the foot** (ZMP inside [-{_f(foot.heel, 4)}, "
-            f"{_f(foot.toe, 4)}] m for every K of the interval): initial body rate "
-            f"{_f(lim.max_push, 4)} rad/s in either direction (worst K = "
-            f"{_f(lim.max_push_K)} N m/rad); largest initial tilt {_f(lim.max_tilt, 4)} rad "
-            f"(worst K = {_f(lim.max_tilt_K)} N m/rad); "
-            "how they are found: [time response](#time-response).")
-    else:
-        out.append("- **Largest push kept in the foot**: the problem has no `[foot]` table; add "
-                   "`heel` and `toe` (m from the ankle) to get the largest push and tilt that "
-                   "keep the ZMP on the sole.")
-    best = _best_guideline(data)
-    if best is not None:
-        br = best.certificate.decay_rate
-        line = (f"- **Against the best guideline area** ({best.area}, k tuned as finely as the "
-                f"synthesized k): certified {_f(br, 5)} 1/s against {_f(rate, 5)} 1/s for the "
-                "synthesized gains.")
-        mine = _run(data, "synthesized", iv.K_min, "linear")
-        theirs = _run(data, f"guideline {best.area}", iv.K_min, "linear")
-        if mine is not None and theirs is not None:
-            ts, tg = mine.response.metrics.settling_time, theirs.response.metrics.settling_time
-            line += (f" After a push of {REPORT_PUSH:g} rad/s at K_min, theta settles to 2 % in "
-                     f"{_settle(ts)} s with the synthesized gains and {_settle(tg)} s with "
-                     f"guideline {best.area}")
-            if math.isfinite(ts) and math.isfinite(tg) and ts > tg:
-                line += ": the higher certified rate does not mean a quicker recovery here."
-            else:
-                line += "."
-        out.append(line)
-    out.append("- A decay rate bounds how fast the slowest closed-loop mode's envelope shrinks; "
-               "it does not alone say how quickly a push is recovered or how far the ZMP "
-               "travels. The [time response](#time-response) shows that directly.")
-    return out
-
-
-def _comparison(data: ReportData) -> str:
-    res = data.result
-    rate = res.certified_decay_rate
-    lines = [f"- The synthesized gains lie in area {_area_text(data.area)}."]
-    best = _best_guideline(data)
-    if best is not None:
-        br = best.certificate.decay_rate
-        lines.append(
-            f"- The best guideline row is area {best.area}: certified {_f(br, 7)} 1/s, "
-            f"{_f(rate - br, 4)} 1/s below the synthesized {_f(rate, 7)} 1/s. Both k are tuned "
-            "to the same precision, so the difference comes from (f1, f2).")
-        if data.area is not None and data.area.area == best.area:
-            lines.append(
-                f"- The synthesized gains are themselves in area {best.area}: the area rule "
-                "does not pick a point, and a finer candidate grid moves the guideline row "
-                "towards the synthesized gains. The guideline rows show what the best point of "
-                "a 160 x 160 grid per area gives.")
-    for g in data.guidelines:
-        if g.certificate is not None and g.certificate.decay_rate < 0.1 * rate:
-            zd = g.zero_dynamics
-            lines.append(
-                f"- Area {g.area} meets Eq. 20 at K_min only in a thin wedge: its best point has "
-                f"f1 only {_f(zd.f1_margin, 4)} N m/rad above the Eq. 20 bound "
-                f"{_f(zd.f1_bound, 7)} N m/rad, so the zero dynamics are barely stable at K_min "
-                f"and the certified rate is only {_f(g.certificate.decay_rate, 4)} 1/s.")
-    for g in data.guidelines:
-        if g.certificate is None:
-            lines.append(f"- Area {g.area}: {g.note}.")
-    ks, kr = data.k_sweep, data.k_rates
-    i_best = int(np.argmax(kr))
-    k_syn, k_max = res.gains.k, data.problem.bounds.k_max
-    k_peak, r_peak = float(ks[i_best]), float(kr[i_best])
-    if math.isfinite(k_max) and k_peak > k_max * (1.0 + 1e-9):
-        lines.append(
-            f"- \"k as big as possible\" is cut short by the bound k <= {_f(k_max, 6)}: the "
-            f"synthesized k is {_f(k_syn, 6)}. With the same (f1, f2) and no bound the certified "
-            f"rate would peak at k = {_f(k_peak, 6)} ({_f(r_peak, 7)} 1/s) and fall to "
-            f"{_f(float(kr[-1]), 4)} 1/s at k = {_f(float(ks[-1]), 4)}.")
-    else:
-        lines.append(
-            f"- \"k as big as possible\" stops paying: for the synthesized (f1, f2) the "
-            f"certified rate peaks at k = {_f(k_peak, 6)} ({_f(r_peak, 7)} 1/s; the synthesized "
-            f"k is {_f(k_syn, 6)}) and falls to {_f(float(kr[-1]), 4)} 1/s at "
-            f"k = {_f(float(ks[-1]), 4)}, the largest k swept. As k grows the closed loop "
-            "approaches its zero dynamics, whose slowest root is slower than the best closed "
-            "loop's.")
-    lines.append(
-        "- The synthesis tunes f1, f2 and k together and ends where several closed-loop roots "
-        "coalesce; no area rule finds that point, because it is one point, not an area.")
-    return "\n".join(lines)
-
-
-def _areas_table(data: ReportData) -> str:
-    out = ["| area | ordering on the real axis, or Eq. 29 angle at z1 | arrival angles "
-           "(z1, z2) [deg] | recommended | representative (f1, f2) |",
-           "|---|---|---|---|---|"]
-    quadrant = {"A1": "complex zeros, -90 < alpha1 < 0", "A2": "complex zeros, 0 < alpha1 < 90",
-                "A3": "complex zeros, 90 < alpha1 < 180",
-                "A4": "complex zeros, 180 < alpha1 < 270"}
-    for name in (*AREAS, "H"):
-        p = data.representatives.get(name)
-        if name == "H" and p is None:
-            continue
-        what = quadrant.get(name) or " < ".join(REAL_ORDERINGS[name]) + " < 0 < p1"
-        if name == "H":
-            what += " (not in the paper)"
-        ang = "n/a"
-        if p is not None:
-            a1, a2 = _angles(p)
-            ang = f"{_f(a1, 4)}, {_f(a2, 4)}"
-        rep = f"({_f(p.f1, 6)}, {_f(p.f2, 6)})" if p else "not found on the scan"
-        out.append(f"| {name} | {what} | {ang} | {'yes' if name in RECOMMENDED else 'no'} | "
-                   f"{rep} |")
-    return "\n".join(out)
-
-
-def _image(name: str, caption: str) -> str:
-    return f"[![{caption}]({name})]({name})\n\n*{caption}*"
-
-
-def _gains_rows(data: ReportData) -> list[str]:
-    a = data.area
-    rows = [f"| synthesized | {a.area if a else 'outside'} | `{data.result.gains.f1!r}` | "
-            f"`{data.result.gains.f2!r}` | `{data.result.gains.k!r}` |"]
-    for gl in data.guidelines:
-        if gl.gains is None:
-            rows.append(f"| guideline {gl.area} | {gl.area} | n/a | n/a | n/a |")
-        else:
-            rows.append(f"| guideline {gl.area} | {gl.point.area} | `{gl.gains.f1!r}` | "
-                        f"`{gl.gains.f2!r}` | `{gl.gains.k!r}` |")
-    return rows
-
-
-def _rate_rows(data: ReportData) -> list[str]:
-    iv = data.problem.interval
-    rows = []
-    entries = [("synthesized", data.result.certified_decay_rate,
-                getattr(data.result.certificate, "worst_case_K", math.nan), data.zero_dynamics)]
-    entries += [(f"guideline {g.area}", g.certificate.decay_rate, g.certificate.worst_case_K,
-                 g.zero_dynamics) for g in data.guidelines if g.certificate is not None]
-    for label, rate, wK, zd in entries:
-        d = data.damping.get(label)
-        run = _run(data, label, iv.K_min, "linear")
-        ts = _settle(run.response.metrics.settling_time) if run is not None else "n/a"
-        rows.append(f"| {label} | {_f(rate, 7)} | {_f(wK, 7)} | "
-                    f"{_f(d.ratio, 3) if d else 'n/a'} | {ts} | {_f(zd.K_boundary, 7)} | "
-                    f"{_f(zd.f1_margin, 6)} |")
-    return rows
-
-
-def _push_table(data: ReportData) -> list[str]:
-    out = ["| gains | K [N m/rad] | model | 2 % settling time of theta [s] | overshoot of theta "
-           "[%] | peak ZMP front [mm] | peak ZMP back [mm] | peak theta_ddot [rad/s^2] |",
-           "|---|---|---|---|---|---|---|---|"]
-    for r in data.pushes:
-        m = r.response.metrics
-        out.append(f"| {r.label} | {_f(r.K)} | {r.model} | {_settle(m.settling_time)} | "
-                   f"{_fixed(100 * m.overshoot, 2)} | {_fixed(1e3 * m.peak_zmp_front, 2)} | "
-                   f"{_fixed(1e3 * m.peak_zmp_back, 2)} | {_f(m.peak_acceleration, 4)} |")
-    return out
-
-
-def _pole_table(data: ReportData) -> list[str]:
-    out = ["| K [N m/rad] | root s [1/s] | damping ratio | natural frequency [rad/s] | damped "
-           "frequency [Hz] |", "|---|---|---|---|---|"]
-    for pd in data.poles:
-        seen: set[tuple[float, float]] = set()
-        for s, z, wn, wd in zip(pd.roots, pd.damping, pd.natural_frequency,
-                                pd.damped_frequency, strict=True):
-            key = (round(s.real, 9), round(abs(s.imag), 9))
-            if s.imag < 0 and key in seen:
-                continue
-            seen.add(key)
-            root = _c(s, 5).replace(" + ", " ± ") if s.imag > 0 else _c(s, 5)
-            out.append(f"| {_f(pd.K)} | {root} | {_f(float(z), 3)} | {_f(float(wn), 4)} | "
-                       f"{_f(float(wd) / (2 * math.pi), 3)} |")
-    return out
-
-
-def _outside_table(data: ReportData) -> list[str]:
-    iv = data.problem.interval
-    Ks = [0.5 * iv.K_min, iv.K_min, iv.K_max, 2.0 * iv.K_max]
-    stiff = data.outside[0].stiff
-    head = ("| gains | " + " | ".join(f"K = {_f(K)}" for K in Ks) + " | stable down to K "
-            f"[N m/rad] | certified over [{_f(stiff.K_min)}, {_f(stiff.K_max)}] |")
-    out = [head, "|" + "---|" * (len(Ks) + 3)]
-    for c in data.outside:
-        cells = " | ".join(_f(c.rate_at(K), 4) for K in Ks)
-        soft = (f"below {_f(c.K[0])}" if c.softest_stable_K <= c.K[0] else
-                "K_min (none below)" if c.softest_stable_K >= iv.K_min
-                else _f(c.softest_stable_K, 4))
-        out.append(f"| {c.label} | {cells} | {soft} | {_f(c.stiff_rate, 5)} |")
-    return out
-
-
-_SECTIONS: tuple[tuple[str, str], ...] = (
-    ("summary", "Summary"),
-    ("problem", "Problem"),
-    ("gains", "Synthesized gains and their certificate"),
-    ("time-response", "Time response to a push"),
-    ("damping", "Damping and frequency of the poles"),
-    ("outside", "Outside the design interval"),
-    ("guidelines", "Against the paper's guidelines"),
-    ("areas", "Where the gains sit on the area map"),
-    ("root-loci", "Root loci"),
-    ("model", "Model"),
-)
-
-
-def _h2(anchor: str) -> str:
-    return f"## {dict(_SECTIONS)[anchor]} {{#{anchor}}}"
-
-
-def report_markdown(
-    data: ReportData,
-    *,
-    extra_sections: Sequence[ReportSection] = (),
-    derivation_link: str = DERIVATION_DOC,
-) -> str:
-    """The report as Markdown (images referenced by file name).
-
-    Level-2 headings carry ``{#id}`` anchors (the ``attr_list`` syntax); :func:`write_report`
-    keeps them for the HTML and strips them from ``report.md``.
+def sampled_data_section_from(data: ReportData, *, links: dict[str, str] | None = None
+                              ) -> ReportSection:
+    """The sampled-data section (``id="sampled-data"``) from the report's period view.
 
     Parameters
     ----------
     data : ReportData
-        From :func:`compute_report`.
-    extra_sections : sequence of ReportSection, optional
-        Sections appended before the file list.
-    derivation_link : str, optional
-        Link target of the Eq. 13 derivation (default the repository path).
+        The report's numbers; ``data.period`` must be set.
+    links : dict, optional
+        Repository path -> Markdown link.
 
     Returns
     -------
-    str
-        The Markdown text.
+    ReportSection
+        The section, with the figure ``sampled_data_period.png``.
     """
-    pr, res = data.problem, data.result
-    r, iv, g = pr.robot, pr.interval, res.gains
-    cert, zd = res.certificate, data.zero_dynamics
-    a = data.area
-    toc = [(anchor, title) for anchor, title in _SECTIONS]
-    toc += [(s.id, s.title) for s in extra_sections] + [("files", "Files")]
-    parts = [f"# synth report: {pr.name}", ""]
-    if data.command:
-        parts += [f"Regenerate this report with one command (from the repository root): "
-                  f"`{data.command}`", ""]
-    parts += ["**Contents:** " + " · ".join(f"[{t}](#{s})" for s, t in toc), ""]
-    parts += [_h2("summary"), "", *_summary(data), ""]
-    parts += [
-        _h2("problem"), "",
-        "| M [kg] | g [m/s^2] | l [m] | J1 [kg m^2] | J2 [kg m^2] | Mgl [N m/rad] | "
-        "K_min [N m/rad] | K_max [N m/rad] |",
-        "|---|---|---|---|---|---|---|---|",
-        f"| {r.M!r} | {r.g!r} | {r.l!r} | {r.J1!r} | {r.J2!r} | {_f(r.Mgl, 10)} | "
-        f"{iv.K_min!r} | {iv.K_max!r} |", "",
-        f"Gain bounds: {'as in the problem file' if pr.bounds.active else 'none'} "
-        f"(k in [{_f(pr.bounds.k_min)}, {_f(pr.bounds.k_max)}], f1 in [{_f(pr.bounds.f1_min)}, "
-        f"{_f(pr.bounds.f1_max)}], f2 in [{_f(pr.bounds.f2_min)}, {_f(pr.bounds.f2_max)}]).",
-    ]
-    foot = getattr(pr, "foot", None)
-    if foot is not None:
-        parts.append(f"Foot: heel {_f(foot.heel, 6)} m and toe {_f(foot.toe, 6)} m from the "
-                     "ankle.")
-    parts += ["", _h2("gains"), "",
-              "Full precision; these exact floats are the ones certified.", "",
-              f"- f1 = `{g.f1!r}` N m/rad",
-              f"- f2 = `{g.f2!r}` N m s/rad",
-              f"- k = `{g.k!r}` rad/(N m s^2)",
-              f"- certified robust decay rate: **`{cert.decay_rate!r}` 1/s**, worst-case "
-              f"K = {_f(cert.worst_case_K, 10)} N m/rad"]
-    refuted = getattr(cert, "refuted_rate", None)
-    sampled_data = res.problem.implementation is not None
-    if refuted is not None and sampled_data:
-        T = res.problem.implementation.period
-        parts.append(
-            f"    - how sure: the sampled-data certificate ({_method(cert)}: rigorous ball "
-            "arithmetic on these floats, over pieces covering the whole interval) proves that "
-            f"every eigenvalue of the loop that runs at T = {_f(1e3 * T, 4)} ms has modulus at "
-            f"most exp(-{cert.decay_rate!r} T) for every K in the interval, and it refutes the "
-            f"rate `{refuted!r}` at some K; the continuous-time sections below describe the "
-            "same gains without the sampling.")
-    elif refuted is not None:
-        parts.append(
-            f"    - how sure: the exact test ({_method(cert)}, rational arithmetic on these "
-            f"floats) proves that every root has real part at most -{cert.decay_rate!r} for "
-            f"every K in the interval, and it refutes the rate `{refuted!r}`: at some K a root "
-            "has real part at or right of minus that. So the true worst-case rate lies between "
-            f"the two, a bracket {_f(refuted - cert.decay_rate, 2)} 1/s wide.")
-    parts += [
-        f"- upper bound w(K_min) = {_f(res.upper_bound, 10)} 1/s (no gains do better); gap "
-        f"{_f(res.upper_bound - res.certified_decay_rate, 4)} 1/s",
-        f"- Eq. 20: f1 > {_f(zd.f1_bound, 10)} N m/rad (margin {_f(zd.f1_margin, 6)}); "
-        f"Eq. 30: zero dynamics unstable below K = {_f(zd.K_boundary, 10)} N m/rad "
-        f"(K_min margin {_f(zd.K_margin, 6)} N m/rad)",
-        f"- **Area on the map: {_area_text(a)}**",
-    ]
-    if a is not None:
-        a1, a2 = _angles(a)
-        parts += [
-            f"    - rigid-mode zeros (Eq. 23): z1 = {_c(a.z1)}, z2 = {_c(a.z2)} 1/s",
-            f"    - compliance-mode poles (Eq. 22): p1 = {_f(a.p1)}, p2 = {_f(a.p2)}, "
-            f"p3 = {_f(a.p3)} 1/s",
-            f"    - arrival angles (Eq. 29): alpha1 = {_f(a1, 5)} deg, alpha2 = {_f(a2, 5)} deg",
-            f"    - ordering: {a.ordering_text}",
-        ]
-    parts += ["", _h2("time-response"), ""]
-    if data.pushes:
-        parts += [
-            f"A push: the body starts upright with rate theta_dot(0) = {REPORT_PUSH:g} rad/s, at "
-            "the two ends of the stiffness interval, for the synthesized gains and each "
-            "guideline row's gains. Linear: the closed loop of Eq. 14 (corrected a2). "
-            "Nonlinear: Eq. 9-10 with sin(theta + phi) and the foot inertia J2. The ZMP is "
-            "p = -tau/(M g), positive towards the toe.", "",
-            _image("time_response.png", "Push responses of theta and the ZMP at K_min and K_max; "
-                   "solid: linear model, dashed: nonlinear model."), "",
-            *_push_table(data), "",
-            f"Settling time: the last time |theta| exceeds 2 % of its peak; \"> "
-            f"{PUSH_DURATION:g}\" means not settled within the {PUSH_DURATION:g} s simulated. "
-            "Overshoot: the back-swing past zero after the first hump, as a fraction of it.",
-        ]
-        lim = data.foot_limits
-        if lim is not None:
-            parts += ["", f"**Largest push and tilt kept in the foot** (synthesized gains): push "
-                      f"{_f(lim.max_push, 5)} rad/s (worst K = {_f(lim.max_push_K)} N m/rad), "
-                      f"tilt {_f(lim.max_tilt, 5)} rad (worst K = {_f(lim.max_tilt_K)} N m/rad). "
-                      f"How: {lim.method}"]
-    else:
-        parts.append("No push responses were computed.")
-    parts += [
-        "", _h2("damping"), "",
-        "Closed-loop roots (Eq. 31) of the synthesized gains at the ends of the interval; a "
-        "complex pair is printed once (±).", "",
-        *_pole_table(data), "",
-        "Smallest damping ratio of the closed-loop roots over the interval, *sampled* on "
-        f"{data.damping['synthesized'].n} log-spaced stiffness values (not certified):", "",
-        "| gains | worst damping ratio | at K [N m/rad] | root [1/s] |", "|---|---|---|---|",
-    ]
-    for label, d in data.damping.items():
-        parts.append(f"| {label} | {_f(d.ratio, 3)} | {_f(d.K)} | {_c(d.root, 4)} |")
-    syn = data.outside[0]
-    parts += [
-        "", _h2("outside"), "",
-        "How the gains behave if the sole is softer or stiffer than designed for: the decay "
-        "rate -max Re s of the closed-loop roots (floating-point eigenvalues, 1/s) for K from "
-        "0.5 K_min to 2 K_max; negative means unstable. \"Stable down to\" is the softest "
-        "sampled K from which every sampled K up to K_min is stable. The last column is an "
-        "exact certificate over the interval extended to twice K_max.", "",
-        f"The synthesized gains stay stable down to K = {_f(syn.softest_stable_K, 4)} N m/rad "
-        f"({100 * syn.softest_stable_K / iv.K_min:.3g} % of K_min) and are certified at "
-        f"{_f(syn.stiff_rate, 6)} 1/s up to 2 K_max. Their decay rate is "
-        f"{_f(syn.rate_at(0.9 * iv.K_min), 4)} 1/s at 0.9 K_min and "
-        f"{_f(syn.rate_at(iv.K_min), 4)} 1/s at K_min.", "",
-        _image("decay_vs_K.png", "Decay rate against the stiffness K; the shaded band is the "
-               "design interval. Lower panel: the certified rate at each K of the interval "
-               "above the certified robust rate."), "",
-        *_outside_table(data),
-        "", _h2("guidelines"), "",
-        "Guideline rows: a point in each recommended area (A4, B, D, F) with stable zero "
-        "dynamics on the whole interval (Eq. 20 at K_min) and inside the gain bounds, chosen "
-        "among the area's grid points by sampled robust rate. "
-        f"k rule: {data.guidelines[0].k_rule if data.guidelines else 'n/a'}. Every rate below "
-        "is certified by the exact interval test (no sampling).", "",
-        "| gains | area | f1 [N m/rad] | f2 [N m s/rad] | k [rad/(N m s^2)] |",
-        "|---|---|---|---|---|",
-        *_gains_rows(data), "",
-        "| gains | certified robust decay rate [1/s] | worst-case K [N m/rad] | worst damping "
-        "ratio (sampled) | settling after the push at K_min [s] | Eq. 30 K boundary [N m/rad] "
-        "| Eq. 20 margin, f1 - bound [N m/rad] |",
-        "|---|---|---|---|---|---|---|",
-        *_rate_rows(data), "",
-        "### What the comparison shows", "", _comparison(data), "",
-        _image("decay_vs_k.png", "Certified robust decay rate against k with (f1, f2) held, for "
-               "the synthesized and guideline (f1, f2); dots mark the k used."),
-        "", _h2("areas"), "",
-        _image("area_map.png", "Fig. 6 map for this robot. Areas with a star are recommended "
-               "by the paper; hatched: f1 below line a at K_min, where the zero dynamics are "
-               "unstable at K_min. Star: synthesized gains; plus signs: guideline gains. The "
-               "right panel is sheared (height above line c) to open the thin areas near the "
-               "point where b, c, d and e meet; its inset zooms on that point."),
-        "", "### The ten areas", "",
-        "Complex rigid-mode zeros give A1-A4, split by the Eq. 29 arrival angle alpha1 at the "
-        "upper zero z1. Real zeros give six areas, one per left-to-right ordering of z2, z1, "
-        "p2 and p3 (p1 > 0 is always rightmost). The areas depend on (f1, f2) only, not on K. "
-        "Angles: alpha1 in (-90, 270] degrees; for complex zeros alpha2 = -alpha1 "
-        "(the zeros are a conjugate pair).",
-        "", _areas_table(data), "",
-        "**Letter assignment.** " + LETTER_NOTE + " (More in `docs/areas.md`.)",
-        "", _h2("root-loci"), "",
-        _image("zero_dynamics_loci.png", "Zero-dynamics locus (Eq. 21) over K from 0 (x, Eq. "
-               "22) to infinity (o, Eq. 23) at one representative point of each area; arrows "
-               "point towards increasing K; red triangles: the roots at the Eq. 30 stiffness, "
-               "where one root crosses s = 0."),
-        "",
-        _image("closed_loop_loci.png", "Closed-loop locus (Eq. 31) over k at K_min and K_max, "
-               "for the synthesized (f1, f2) and the best guideline (f1, f2): k -> 0 at Eq. 32 "
-               "(x), k -> infinity at the zero dynamics (o); arrows point towards increasing k; "
-               "diamonds: the k used."),
-        "", _h2("model"), "",
-        "synth uses the linearised plant of Eq. 14 with a2 = (Mgl - K)/J; the paper prints the "
-        "opposite sign in Eq. 13. The derivation and its checks are in "
-        f"[{DERIVATION_DOC}]({derivation_link}).", "",
-    ]
-    for sec in extra_sections:
-        parts += [f"## {sec.title} {{#{sec.id}}}", "", sec.markdown.strip(), ""]
-        for name, cap in sec.images:
-            parts += [_image(name, cap), ""]
-    files = list(REPORT_FILES) + [n for s in extra_sections for n, _ in s.images]
-    parts += ["## Files {#files}", "", "This report consists of:", ""]
-    parts += [f"- [`{n}`]({n})" for n in files]
-    return "\n".join(parts) + "\n"
+    from synth.analysis.sampled_certificate import METHOD
+
+    v = data.period
+    if v is None:
+        raise ParameterError("the report has no sampled-data view (no [implementation]).")
+    links = links or {}
+    imp = data.problem.implementation
+    doc = links.get("docs/sampled_data.md", "docs/sampled_data.md")
+    cd = v.continuous_design_gains
+    rows = ["| T [ms] | recommended gains [1/s] | continuous design [1/s] | |",
+            "|---|---|---|---|"]
+    for P, mine, cont in v.table:
+        at = P == v.design_period
+        rows.append(f"| {1e3 * P:.4g} | {fmt_rate(mine)} | {fmt_rate(cont)} | "
+                    f"{'**design period, certified**' if at else 'gridded'} |")
+    md = (
+        f"The controller runs at period T = {1e3 * imp.period:.4g} ms with a computation delay "
+        f"of {imp.delay_ratio:.3g} T and a zero-order hold ({imp.describe()}). Rates at the "
+        f"design period are certified for every K in the interval with ball arithmetic "
+        f"(method `{METHOD}`, {doc}); the other rows and the curves are gridded (the sampled "
+        "loop's eigenvalues on a K grid, not certified).\n\n"
+        f"- **Recommended gains** (the sampled-data design for this period): certified "
+        f"{fmt_rate(v.certified)} 1/s at T = {1e3 * v.design_period:.4g} ms; stable up to "
+        f"T = {1e3 * v.max_stable_period:.5g} ms (certified; proven unstable at "
+        f"{1e3 * v.max_stable_refuted:.5g} ms).\n"
+        f"- **Continuous design at this period** (the synthesis without [implementation], "
+        f"f1 = `{cd.f1!r}`, f2 = `{cd.f2!r}`, k = `{cd.k!r}`): certified "
+        f"{fmt_rate(v.continuous_design_rate)} 1/s at T = {1e3 * v.design_period:.4g} ms, "
+        f"against {fmt_rate(v.continuous_time_rate)} 1/s in continuous time. The sampled-data "
+        f"design keeps {v.certified / v.continuous_design_rate:.3g} x its rate."
+        "\n\n" + "\n".join(rows) + "\n")
+    return ReportSection(title="Sampled-data implementation", markdown=md,
+                         images=(("sampled_data_period.png",
+                                  "Decay rate against the control period; the design period "
+                                  "marked"),), id="sampled-data")
 
 
-
+# --------------------------------------------------------------------------------------------
+# HTML
+# --------------------------------------------------------------------------------------------
 
 _ANCHOR = re.compile(r"^(#{1,6} .*?) \{#[A-Za-z0-9_-]+\}$", re.M)
 
@@ -892,9 +245,10 @@ _ANCHOR = re.compile(r"^(#{1,6} .*?) \{#[A-Za-z0-9_-]+\}$", re.M)
 def markdown_to_html(md: str, *, images: dict[str, str] | None = None) -> str:
     """Convert the report's Markdown to HTML body text with the ``markdown`` package.
 
-    Extensions: ``tables``, ``attr_list`` (heading anchors ``{#id}``) and ``sane_lists``.
-    Tables are wrapped in a scrolling ``div`` so that a narrow window scrolls the table, not
-    the page.
+    Extensions: ``tables``, ``attr_list`` (heading anchors ``{#id}``) and ``sane_lists``. Raw
+    HTML is switched off (the block and inline HTML processors are removed): any ``<`` in the
+    text is shown, never interpreted. Tables are wrapped in a scrolling ``div`` so that a
+    narrow window scrolls the table, not the page.
 
     Parameters
     ----------
@@ -911,8 +265,11 @@ def markdown_to_html(md: str, *, images: dict[str, str] | None = None) -> str:
     """
     import markdown
 
-    body = markdown.markdown(md, extensions=["tables", "attr_list", "sane_lists"],
+    conv = markdown.Markdown(extensions=["tables", "attr_list", "sane_lists"],
                              output_format="html")
+    conv.preprocessors.deregister("html_block")
+    conv.inlinePatterns.deregister("html")
+    body = conv.convert(md)
     for name, src in (images or {}).items():
         body = body.replace(f'src="{html.escape(name)}"', f'src="{src}"')
     body = body.replace("<table>", '<div class="table"><table>').replace(
@@ -923,108 +280,351 @@ def markdown_to_html(md: str, *, images: dict[str, str] | None = None) -> str:
 _CSS = """
 body { font-family: system-ui, sans-serif; max-width: 1250px; margin: 1.5em auto;
        padding: 0 1em; line-height: 1.45; color: #222; overflow-wrap: break-word; }
-h1 { border-bottom: 2px solid #ccc; padding-bottom: .2em; }
+h1 { border-bottom: 2px solid #ccc; padding-bottom: .2em; font-size: 1.7em; }
 h2 { border-bottom: 1px solid #ddd; margin-top: 1.6em; }
+h2#summary + p { background: #fff8e1; border-left: 5px solid #e69f00; padding: .6em .9em; }
 div.table { max-width: 100%; overflow-x: auto; margin: .8em 0; }
 table { border-collapse: collapse; font-size: .86em; }
 th, td { border: 1px solid #ccc; padding: .25em .45em; text-align: left; vertical-align: top; }
 th { background: #f2f2f2; }
 tr:nth-child(even) td { background: #fafafa; }
-td code { word-break: break-all; }
-code { background: #f4f4f4; padding: 0 .2em; border-radius: 3px; font-size: .92em; }
+code { background: #f4f4f4; padding: 0 .2em; border-radius: 3px; font-size: .92em;
+       white-space: nowrap; }
 pre { background: #f7f7f7; padding: .6em .8em; overflow-x: auto; border-radius: 4px; }
+pre code { white-space: pre; background: none; }
 img { max-width: 100%; height: auto; border: 1px solid #eee; margin-top: .6em; }
 a img { cursor: zoom-in; }
 em { color: #555; }
+@media (max-width: 600px) { body { padding: 0 .5em; } h1 { font-size: 1.35em; }
+  ul { padding-left: 1.2em; } }
 """
 
 
-def _derivation_link(out: Path) -> str:
-    doc = _REPO_ROOT / DERIVATION_DOC
+def _page(title: str, body: str) -> str:
+    return ("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
+            "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n"
+            f"<title>synth report: {html.escape(title)}</title>\n<style>{_CSS}</style>\n"
+            f"</head>\n<body>\n{body}\n</body>\n</html>\n")
+
+
+# --------------------------------------------------------------------------------------------
+# Links and provenance
+# --------------------------------------------------------------------------------------------
+
+
+def _inside_repo(out: Path) -> bool:
     try:
         out.resolve().relative_to(_REPO_ROOT)
     except ValueError:
-        return doc.as_uri() if doc.is_file() else DERIVATION_DOC
-    return Path(os.path.relpath(doc, out.resolve())).as_posix()
+        return False
+    return (_REPO_ROOT / "pyproject.toml").is_file()
+
+
+def repo_links(out: Path, problem: Problem | None = None) -> dict[str, str]:
+    """Markdown links to repository files, relative to the report folder.
+
+    Only when the report folder lies inside the repository (then the links keep working when
+    the repository is shared or moved); otherwise each path is named as plain text, never as
+    a ``file://`` link.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The report folder.
+    problem : Problem, optional
+        The problem (to say whether the safer design is for the same robot).
+
+    Returns
+    -------
+    dict
+        Repository path -> Markdown text; ``"same_robot"`` -> ``"yes"`` when
+        ``problems/paper_deployable.toml`` states this problem's robot and interval.
+    """
+    links: dict[str, str] = {}
+    inside = _inside_repo(out)
+    for rel in LINKED:
+        target = _REPO_ROOT / rel
+        if inside and target.is_file():
+            href = Path(os.path.relpath(target, out.resolve())).as_posix()
+            links[rel] = f"[{rel}]({href})"
+        elif rel.startswith(("docs/", "problems/")):
+            links[rel] = f"{rel} (in the synth repository)"
+    dep = _REPO_ROOT / "problems" / "paper_deployable.toml"
+    if problem is not None and dep.is_file():
+        from synth.problem import load_problem
+
+        try:
+            other = load_problem(dep)
+        except SynthInputError:
+            other = None
+        if other is not None and other.robot == problem.robot \
+                and other.interval == problem.interval:
+            links["same_robot"] = "yes"
+    return links
+
+
+def _git(*args: str) -> str | None:
+    try:
+        out = subprocess.run(["git", "-C", str(_REPO_ROOT), *args], capture_output=True,
+                             text=True, timeout=5, check=False)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() if out.returncode == 0 else None
+
+
+_DEPENDENCIES = ("numpy", "scipy", "matplotlib", "control", "casadi", "cvxpy", "clarabel",
+                 "python-flint", "gmpy2", "markdown")
+
+
+def provenance_lines(data: ReportData) -> list[str]:
+    """The "Reproduce" lines: synth version and commit, date, Python, dependencies, timings.
+
+    Parameters
+    ----------
+    data : ReportData
+        The report's numbers (for the step timings).
+
+    Returns
+    -------
+    list of str
+        Markdown bullet lines.
+    """
+    from importlib.metadata import PackageNotFoundError, version
+
+    from synth.version import __version__
+
+    commit = _git("rev-parse", "HEAD") if (_REPO_ROOT / ".git").exists() else None
+    dirty = _git("status", "--porcelain", "--", "synth", "problems") if commit else None
+    when = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
+    deps = []
+    for name in _DEPENDENCIES:
+        try:
+            deps.append(f"{name} {version(name)}")
+        except PackageNotFoundError:
+            continue
+    total = sum(t for _, t in data.timings)
+    steps = "; ".join(f"{user_text(what)} {t:.1f} s" for what, t in data.timings if t >= 0.05)
+    rev = "not a git checkout" if commit is None else (
+        f"`{commit[:12]}`" + (" with uncommitted changes in synth/ or problems/" if dirty
+                              else ""))
+    return [
+        f"- synth {__version__}, commit {rev}",
+        f"- generated {when} on Python {platform.python_version()} ({platform.system()} "
+        f"{platform.machine()})",
+        "- dependencies: " + ", ".join(deps),
+        f"- computing took {total:.1f} s: {steps}",
+        "- the gains files [gains.json](gains.json) (read by `synth check PROBLEM --gains "
+        "gains.json` and `synth.load_gains`) and [gains.toml](gains.toml) hold the recommended "
+        "gains at full precision; [figures.json](figures.json) lists every text each figure "
+        "draws.",
+    ]
+
+
+# --------------------------------------------------------------------------------------------
+# Figures
+# --------------------------------------------------------------------------------------------
+
+
+def _titles(data: ReportData) -> dict[str, str]:
+    pr = data.problem
+    iv = pr.interval
+    syn = data.synthesized
+    rate = fmt_rate(data.rate)
+    t: dict[str, str] = {}
+    runs = [r for r in data.pushes if r.label == "synthesized" and r.model == "linear"
+            and r.case == "push"]
+    if runs:
+        worst = max(runs, key=lambda r: r.response.metrics.peak_zmp_front)
+        slow = max(runs, key=lambda r: r.response.metrics.settling_time)
+        t["time_response.png"] = (
+            f"Push of {data.push:g} rad/s: recommended ZMP peaks at "
+            f"{1e3 * worst.response.metrics.peak_zmp_front:.0f} mm (K = {worst.K:g}), theta "
+            f"settles within {slow.response.metrics.settling_time:.2g} s"
+            + ("" if "WITHOUT" not in simulated_loop(pr) else " (continuous-time simulation)"))
+    oc = data.outside[0]
+    soft = ("" if oc.boundary_K is None else f"; stable down to K = {oc.boundary_K:.5g}")
+    wK = data.decay_K.worst_case_K
+    t["decay_vs_K.png"] = (f"Certified {rate} 1/s over {data.scope}"
+                           + (f"; worst at K = {wK:.6g}" if wK is not None else "") + soft)
+    sw = data.sweeps[0]
+    peak = float(sw.k[int(max(range(len(sw.rate)), key=lambda i: sw.rate[i]))])
+    where = ("the peak of its (f1, f2)" if abs(math.log(peak / sw.chosen_k)) < 0.05
+             else f"below the peak at k = {peak:.4g}")
+    t["decay_vs_k.png"] = f"k = {sw.chosen_k:.4g} is {where}; certified {rate} 1/s"
+    pm, pm_K, dm, _dm_K = data.margins["synthesized"].worst()
+    t["margins.png"] = (f"Smallest phase margin {pm:.1f} deg at K = {pm_K:.5g}: an extra delay "
+                        f"of {1e3 * dm:.1f} ms destabilises (gridded, not certified)")
+    area = syn.area.area if syn.area is not None else "outside the map"
+    t["area_map.png"] = (f"The recommended gains lie in area {area}"
+                         + (" (recommended by the paper)" if syn.area is not None
+                            and syn.area.recommended else ""))
+    t["zero_dynamics_loci.png"] = ("Zero dynamics over K: in every area one root crosses "
+                                   "s = 0 at the Eq. 30 stiffness (triangles); "
+                                   f"recommended f1 crosses at K = "
+                                   f"{syn.zero_dynamics.K_boundary:.5g} < K_min = {iv.K_min:g}")
+    t["closed_loop_loci.png"] = (f"At the k used every root of the loop that runs lies left of "
+                                 f"Re s = -{rate} (certified over {data.scope})")
+    if data.period is not None:
+        v = data.period
+        t["sampled_data_period.png"] = (
+            f"At T = {1e3 * v.design_period:.4g} ms: certified {fmt_rate(v.certified)} 1/s "
+            f"against {fmt_rate(v.continuous_design_rate)} 1/s for the continuous design; "
+            f"stable up to {1e3 * v.max_stable_period:.4g} ms")
+    return t
+
+
+def _draw_figures(data: ReportData, out: Path) -> dict[str, list[str]]:
+    from synth.analysis.roots import loop_description, poles_at
+    from synth.report import figures as figs
+
+    pr = data.problem
+    robot, iv = pr.robot, pr.interval
+    titles = _titles(data)
+    sets = data.gain_sets()
+    colours = figs.gain_colours([label for label, _ in sets])
+    texts: dict[str, list[str]] = {}
+
+    def save(name: str, fig: Any) -> None:
+        texts[name] = figs.figure_texts(fig)
+        figs.save_figure(fig, out / name)
+
+    strong = ["synthesized"] + [r.label for r in data.rows[1:] if r.rate >= 0.1 * data.rate]
+    save("time_response.png", figs.plot_push_responses(
+        data.pushes, colours=colours, foot=pr.foot, focus=strong,
+        title=titles.get("time_response.png", "")))
+    save("decay_vs_K.png", figs.plot_decay_vs_K(data.decay_K, data.outside, colours=colours,
+                                                title=titles["decay_vs_K.png"]))
+    sweeps = [figs_sweep(s, colours.get(r.label)) for s, r in zip(data.sweeps, data.rows,
+                                                                  strict=True)]
+    ub = data.analysis.upper_bound if pr.implementation is None else None
+    headline = data.rate if data.analysis.certificate.decay_rate != data.rate else None
+    kind = "certified" if data.decay_K.certified_each else "gridded (loop that runs)"
+    save("decay_vs_k.png", figs.plot_decay_vs_k(
+        sweeps, upper_bound=ub, k_max=pr.bounds.k_max, headline=headline,
+        headline_label=f"certified {fmt_rate(data.rate)} 1/s over {data.scope}",
+        title=titles["decay_vs_k.png"], rate_label=f"robust decay rate,\n{kind}  [1/s]"))
+    save("margins.png", figs.plot_margins(data.margins, colours=colours,
+                                          title=titles["margins.png"]))
+    marks = [figs.MapMark(label, gs.f1, gs.f2, "*" if label == "synthesized" else "P",
+                          colours[label]) for label, gs in sets]
+    save("area_map.png", figs.plot_area_map(figs.area_map_data(
+        robot, data.representatives, K=(math.inf, iv.K_min), marks=marks,
+        title=titles["area_map.png"])))
+    loci = figs.zero_dynamics_loci_data(robot, data.representatives)
+    save("zero_dynamics_loci.png", figs.plot_zero_dynamics_loci(
+        loci, data.representatives, title=titles["zero_dynamics_loci.png"]))
+    Ks = [iv.K_min] if iv.nominal else [iv.K_min, iv.K_max]
+    running = pr.implementation is not None or not pr.loop.quartic
+    rows = []
+    best = data.best_guideline()
+    for r in [data.synthesized] + ([best] if best is not None else []):
+        zeta = r.certified_damping
+        rows.append(figs.LociRow(
+            r.label, figs.closed_loop_loci_data(robot, r.gains, Ks),
+            decay=r.rate if r is data.synthesized else None,
+            damping=zeta if r is data.synthesized else None,
+            running=tuple(poles_at(pr, r.gains, K).roots for K in Ks) if running else (),
+            running_label=f"roots of the loop that runs ({loop_description(pr)})"))
+    save("closed_loop_loci.png", figs.plot_closed_loop_loci(
+        rows, title=titles["closed_loop_loci.png"],
+        decay_label=f"Re s = -{fmt_rate(data.rate)}: certified decay rate",
+        damping_label=(f"certified worst damping {data.synthesized.certified_damping:.3g}"
+                       if data.synthesized.certified_damping is not None else "")))
+    if data.period is not None:
+        save("sampled_data_period.png", figs.plot_period(
+            data.period, title=titles["sampled_data_period.png"]))
+    return texts
+
+
+def figs_sweep(s: Any, colour: str | None) -> Any:
+    """A k sweep with its figure colour.
+
+    Parameters
+    ----------
+    s : KSweep
+        The sweep.
+    colour : str or None
+        Colour.
+
+    Returns
+    -------
+    KSweep
+        A copy with the colour.
+    """
+    from dataclasses import replace
+
+    return replace(s, colour=colour)
+
+
+# --------------------------------------------------------------------------------------------
+# Writing
+# --------------------------------------------------------------------------------------------
+
+
+def _write(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
 
 
 def write_report(
     data: ReportData, out_dir: str | Path, *, extra_sections: Sequence[ReportSection] = ()
 ) -> tuple[Path, ...]:
-    """Draw the figures and write ``index.html`` and ``report.md`` into ``out_dir``.
+    """Draw the figures and write the report's files into ``out_dir``.
 
     Parameters
     ----------
     data : ReportData
-        From :func:`compute_report`.
+        From :func:`synth.report.data.compute_report`.
     out_dir : str or pathlib.Path
         Output folder; created if missing (see :func:`prepare_output_dir`).
     extra_sections : sequence of ReportSection, optional
-        Sections appended to the report; their image files must already be in ``out_dir``.
+        Sections appended to the report (after its own design-goals and sampled-data
+        sections); their image files must already be in ``out_dir``.
 
     Returns
     -------
     tuple of pathlib.Path
         Every file written or referenced, in the order of the report's file list.
     """
-    from synth.report import figures as figs
+    from synth.report.summary import synthesis_record
 
     out = prepare_output_dir(out_dir)
     for sec in extra_sections:
         for name, _ in sec.images:
             if not (out / name).is_file():
                 raise ParameterError(f"section {sec.title!r} lists {name!r}, missing in {out}.")
-    pr, res = data.problem, data.result
-    robot, iv = pr.robot, pr.interval
-    sets = data.gain_sets()
-    colours = figs.gain_colours([label for label, _ in sets])
-    strong = ["synthesized"] + [f"guideline {g.area}" for g in data.guidelines
-                                if g.certificate is not None
-                                and g.certificate.decay_rate >= 0.1 * res.certified_decay_rate]
-    figs.save_figure(figs.plot_push_responses(data.pushes, colours=colours,
-                                              foot=getattr(pr, "foot", None), focus=strong),
-                     out / "time_response.png")
-    figs.save_figure(figs.plot_decay_vs_K(figs.decay_vs_K_data(pr, res.gains), data.outside,
-                                          colours=colours), out / "decay_vs_K.png")
-    sweeps = [figs.KSweep("synthesized (f1, f2)", data.k_sweep, data.k_rates, res.gains.k,
-                          res.certified_decay_rate, colours["synthesized"])]
-    for gl in data.guidelines:
-        if gl.gains is not None:
-            sweeps.append(figs.KSweep(f"guideline {gl.area} (f1, f2)", gl.k_sweep, gl.k_rates,
-                                      gl.gains.k, gl.certificate.decay_rate,
-                                      colours[f"guideline {gl.area}"]))
-    figs.save_figure(figs.plot_decay_vs_k(sweeps, upper_bound=res.upper_bound,
-                                          k_max=pr.bounds.k_max), out / "decay_vs_k.png")
-    marks = [figs.MapMark(label, gs.f1, gs.f2, "*" if label == "synthesized" else "P",
-                          colours[label]) for label, gs in sets]
-    K_lines = (math.inf, iv.K_min)
-    figs.save_figure(figs.plot_area_map(figs.area_map_data(robot, data.representatives, K=K_lines,
-                                                           marks=marks)), out / "area_map.png")
-    loci = figs.zero_dynamics_loci_data(robot, data.representatives)
-    figs.save_figure(figs.plot_zero_dynamics_loci(loci, data.representatives),
-                     out / "zero_dynamics_loci.png")
-    Ks = [iv.K_min] if iv.nominal else [iv.K_min, iv.K_max]
-    cl = [("synthesized", figs.closed_loop_loci_data(robot, res.gains, Ks))]
-    best = _best_guideline(data)
-    if best is not None:
-        cl.append((f"guideline {best.area}", figs.closed_loop_loci_data(robot, best.gains, Ks)))
-    figs.save_figure(figs.plot_closed_loop_loci(cl), out / "closed_loop_loci.png")
-    md = report_markdown(data, extra_sections=extra_sections,
-                         derivation_link=_derivation_link(out))
-    (out / "report.md").write_text(_ANCHOR.sub(r"\1", md), encoding="utf-8")
-    names = list(REPORT_FILES[2:]) + [n for s in extra_sections for n, _ in s.images]
+    pr = data.problem
+    links = repo_links(out, pr)
+    own: list[ReportSection] = []
+    reg = data.analysis.regions
+    if pr.goals is not None and reg is not None:
+        own.append(goals_section(reg, links=links))
+    if data.period is not None:
+        own.append(sampled_data_section_from(data, links=links))
+    sections = (*own, *extra_sections)
+    texts = _draw_figures(data, out)
+    rec = synthesis_record(data.result)
+    _write(out / "gains.json", json.dumps(rec, indent=2, allow_nan=True) + "\n")
+    _write(out / "gains.toml", gains_toml(
+        data.result.gains, problem=pr.name,
+        comment=(f"Recommended gains of synth report for problem {pr.name}\n"
+                 f"certified decay rate {data.rate!r} 1/s over {data.scope}\n"
+                 "read with synth.load_gains(path)")))
+    _write(out / "figures.json", json.dumps(texts, indent=2, ensure_ascii=False) + "\n")
+    figures = [n for n in FIGURES] + [n for s in own for n, _ in s.images]
+    extra_images = [n for s in extra_sections for n, _ in s.images]
+    files = [*REPORT_FILES[:5], *figures, *extra_images]
+    md = report_markdown(data, extra_sections=sections, links=links,
+                         provenance=provenance_lines(data), files=files)
+    _write(out / "report.md", _ANCHOR.sub(r"\1", md))
     uris = {}
-    for name in names:
+    for name in figures + extra_images:
         kind = "svg+xml" if name.endswith(".svg") else "png"
         uris[name] = (f"data:image/{kind};base64,"
                       + base64.b64encode((out / name).read_bytes()).decode("ascii"))
-    body = markdown_to_html(md, images=uris)
-    page = ("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
-            "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n"
-            f"<title>synth report: {html.escape(pr.name)}</title>\n<style>{_CSS}</style>\n"
-            f"</head>\n<body>\n{body}\n</body>\n</html>\n")
-    (out / "index.html").write_text(page, encoding="utf-8")
-    return tuple(out / n for n in ("index.html", "report.md", *names))
+    _write(out / "index.html", _page(pr.name, markdown_to_html(md, images=uris)))
+    return tuple(out / n for n in files)
 
 
 def build_report(
@@ -1033,6 +633,7 @@ def build_report(
     *,
     command: str = "",
     extra_sections: Sequence[ReportSection] = (),
+    progress: Callable[[str], None] | None = None,
 ) -> tuple[Path, ...]:
     """Synthesize, analyse and write the report in one call.
 
@@ -1046,6 +647,8 @@ def build_report(
         The command that regenerates the report, printed in it.
     extra_sections : sequence of ReportSection, optional
         Extra sections (for example from a study).
+    progress : callable, optional
+        Called with a short description at the start of each step.
 
     Returns
     -------
@@ -1053,39 +656,7 @@ def build_report(
         The files of the report.
     """
     check_report(problem, out_dir)
-    data = compute_report(problem, command=command)
-    own: list[ReportSection] = []
-    goals = data.result.analysis.regions
-    if problem.goals is not None and goals is not None:
-        own.append(goals_section(goals))
-    if problem.implementation is not None:
-        from synth.report.sampled_data import sampled_data_section
-
-        own.append(sampled_data_section(problem, out_dir))
-    return write_report(data, out_dir, extra_sections=(*own, *extra_sections))
-
-
-def goals_section(goals: GoalAnalysis) -> ReportSection:
-    """The design-goals section: each goal of the problem, its certified value and method.
-
-    Parameters
-    ----------
-    goals : GoalAnalysis
-        The goal analysis of the synthesized gains.
-
-    Returns
-    -------
-    ReportSection
-        Titled "Design goals" (``id="goals"``).
-    """
-    rows = ["| goal | required | certified | holds | method |", "|---|---:|---:|---|---|"]
-    for c in goals.goals:
-        cert = "none" if c.certified is None else f"{c.certified:.6g}"
-        rows.append(f"| {c.name} | {c.required:.6g} | {cert} | {'yes' if c.holds else 'NO'} "
-                    f"| {c.method} |")
-    over = (f" Every certified number holds for every gain within +-{100 * goals.tolerance:g} % "
-            "of the printed value and every K in the interval." if goals.tolerance else "")
-    md = ("The goals of the problem file, each proven over the whole stiffness interval (exact "
-          "re-check on the printed floats; the methods are described in docs/goals.md)." + over
-          + "\n\n" + "\n".join(rows))
-    return ReportSection(title="Design goals", markdown=md, id="goals")
+    data = compute_report(problem, command=command, progress=progress)
+    if progress is not None:
+        progress("drawing the figures and writing the files")
+    return write_report(data, out_dir, extra_sections=extra_sections)

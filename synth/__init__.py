@@ -52,6 +52,9 @@ _EXPORTS = {
     "Disturbance": "synth.analysis.time_response",
     "FootLimits": "synth.analysis.time_response",
     "Foot": "synth.problem.foot",
+    "load_gains": "synth.problem.gains_file",
+    "closed_loop": "synth.analysis.closed_loop",
+    "loop_transfer": "synth.analysis.closed_loop",
 }
 
 __all__ = [*sorted(_EXPORTS), "__version__"]
@@ -60,6 +63,7 @@ if TYPE_CHECKING:
     from synth.analysis.analyze import Analysis, analyze
     from synth.analysis.box_certificate import BoxCertificate, certify_box
     from synth.analysis.certificate import IntervalCertificate, certify_interval
+    from synth.analysis.closed_loop import closed_loop, loop_transfer
     from synth.analysis.conditions import check_zero_dynamics
     from synth.analysis.goals import GoalAnalysis, goal_analysis
     from synth.analysis.sampled_certificate import (
@@ -77,6 +81,7 @@ if TYPE_CHECKING:
     from synth.model.parameters import Gains, Robot, StiffnessInterval
     from synth.problem import GainBounds, Problem, SolverOptions, load_problem
     from synth.problem.foot import Foot
+    from synth.problem.gains_file import load_gains
     from synth.problem.goals import Goals
     from synth.problem.implementation import Implementation
     from synth.problem.uncertainty import UncertaintyBox

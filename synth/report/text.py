@@ -546,7 +546,8 @@ def _gains_section(data: ReportData) -> list[str]:
         used |= {a.regions.damping.method, a.regions.frequency.method}
     out += ["", "What the method names mean:", "",
             "| method | what it proves, and how |", "|---|---|"]
-    out += [f"| `{m}` | {METHODS.get(m, 'see docs/')} |" for m in sorted(used)]
+    out += [f"| `{m}` | {METHODS.get(m, 'see docs/').replace('|', chr(92) + '|')} |"
+            for m in sorted(used)]
     return out
 
 

@@ -41,7 +41,7 @@ from synth.problem import Problem
 if TYPE_CHECKING:
     import control
 
-__all__ = ["INPUTS", "OUTPUTS", "closed_loop", "loop_transfer"]
+__all__ = ["INPUTS", "OUTPUTS", "closed_loop", "loop_polynomials", "loop_transfer"]
 
 INPUTS: tuple[str, ...] = ("push", "torque")
 """Inputs of :func:`closed_loop`."""
@@ -196,6 +196,56 @@ def closed_loop(problem: Problem, gains: Gains, K: float, *,
                       name=_name(problem, "sampled_closed_loop"))
 
 
+def _loop_matrices(problem: Problem, gains: Gains, K: float,
+                   parameters: Mapping[str, float] | None
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, Loop]:
+    """``(A, B, C, dt, loop)`` of the loop broken at the actuator (``dt = 0``: continuous)."""
+    loop, K = _resolve(problem, gains, K, parameters)
+    A, B = loop.open_loop_matrices(K)
+    C = gains.k * loop.output_matrix(gains)
+    imp = problem.implementation
+    if imp is None:
+        return A, B, C, 0.0, loop
+    Phi, G0, G1 = hold_matrices(loop.robot, K, imp)
+    n = loop.order
+    Ad = np.zeros((n + 1, n + 1))
+    Ad[:n, :n], Ad[:n, n:] = Phi, G1
+    Bd = np.vstack([G0, [[1.0]]])
+    Cd = np.hstack([C, [[0.0]]])
+    return Ad, Bd, Cd, imp.period, loop
+
+
+def loop_polynomials(problem: Problem, gains: Gains, K: float, *,
+                     parameters: Mapping[str, float] | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, float]:
+    """``L = N / D`` of :func:`loop_transfer` as polynomials (fast: no system object).
+
+    By the matrix determinant lemma ``det(x I - A + B C) = det(x I - A) (1 + L(x))`` for the
+    rank-one loop, so ``D = det(x I - A)`` and ``N = det(x I - (A - B C)) - D``.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    gains : Gains
+        Controller gains.
+    K : float
+        Sole stiffness, N m/rad.
+    parameters : mapping, optional
+        Values of interval parameters, as for :func:`closed_loop`.
+
+    Returns
+    -------
+    num, den : numpy.ndarray
+        Coefficients in s (or z), highest power first, same length.
+    dt : float
+        0 for continuous time, else the period T, s.
+    """
+    A, B, C, dt, _ = _loop_matrices(problem, gains, K, parameters)
+    den = np.poly(A)
+    return np.poly(A - B @ C) - den, den, dt
+
+
 def loop_transfer(problem: Problem, gains: Gains, K: float, *,
                   parameters: Mapping[str, float] | None = None) -> control.StateSpace:
     """The loop broken at the actuator command: ``L`` with ``u = -L u`` closing it.
@@ -223,20 +273,9 @@ def loop_transfer(problem: Problem, gains: Gains, K: float, *,
     """
     import control
 
-    loop, K = _resolve(problem, gains, K, parameters)
-    A, B = loop.open_loop_matrices(K)
-    C = gains.k * loop.output_matrix(gains)
-    imp = problem.implementation
-    if imp is None:
+    A, B, C, dt, loop = _loop_matrices(problem, gains, K, parameters)
+    if not dt:
         return control.ss(A, B, C, [[0.0]], states=list(loop.states), inputs=["u_cmd"],
                           outputs=["k_y"], name=_name(problem, "loop"))
-    Phi, G0, G1 = hold_matrices(loop.robot, K, imp)
-    n = loop.order
-    Ad = np.zeros((n + 1, n + 1))
-    Ad[:n, :n], Ad[:n, n:] = Phi, G1
-    Bd = np.vstack([G0, [[1.0]]])
-    Cd = np.hstack([C, [[0.0]]])
-    return control.ss(Ad, Bd, Cd, [[0.0]], dt=imp.period, states=[*loop.states, "u_prev"],
-                      inputs=["u_cmd"], outputs=["k_y"],
-                      name=_name(problem, "sampled_loop"))
-
+    return control.ss(A, B, C, [[0.0]], dt=dt, states=[*loop.states, "u_prev"],
+                      inputs=["u_cmd"], outputs=["k_y"], name=_name(problem, "sampled_loop"))

@@ -5,7 +5,9 @@ continuous time with the problem's lags, or the exact discretisation of the samp
 with its hold and delay). On a grid of K:
 
 - **phase margin** and **delay margin**: the gain crossovers ``|L(j w)| = 1`` are located on a
-  dense frequency grid of python-control's frequency response and refined by Brent's method on
+  dense frequency grid of the loop's frequency response (the polynomials of
+  :func:`synth.analysis.closed_loop.loop_polynomials`; python-control's
+  :func:`control.stability_margins` gives the same on the continuous loop) and refined by Brent's method on
   ``log |L|``; the phase margin is ``180 deg + arg L`` at the crossover, the delay margin the
   extra input delay ``PM / w_c`` (s) that the loop tolerates at that crossover; the smallest over
   the crossovers is kept. In discrete time the frequencies stop at the Nyquist frequency
@@ -28,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from synth.analysis.closed_loop import loop_transfer
+from synth.analysis.closed_loop import loop_polynomials
 from synth.errors import ParameterError
 from synth.model.loop import polynomial_roots
 from synth.model.parameters import Gains
@@ -106,27 +108,21 @@ class LoopMargins:
 
 
 class _Polys:
-    """``L = N / D`` of a SISO system as polynomials, evaluated fast on many frequencies."""
+    """``L = N / D`` as polynomials, evaluated fast on many frequencies."""
 
-    def __init__(self, sys: object) -> None:
-        import control
-
-        tf = control.ss2tf(sys)
-        self.num = np.asarray(tf.num[0][0], dtype=float)
-        self.den = np.asarray(tf.den[0][0], dtype=float)
-        self.dt = float(getattr(sys, "dt", 0) or 0.0)
+    def __init__(self, num: np.ndarray, den: np.ndarray, dt: float) -> None:
+        self.num, self.den, self.dt = num, den, dt
 
     def __call__(self, w: np.ndarray) -> np.ndarray:
         x = np.exp(1j * w * self.dt) if self.dt else 1j * w
         return np.polyval(self.num, x) / np.polyval(self.den, x)
 
 
-def _crossovers(sys: object, w_max: float) -> list[tuple[float, float]]:
+def _crossovers(L: _Polys, w_max: float) -> list[tuple[float, float]]:
     """``(w_c, phase margin deg)`` at every gain crossover up to ``w_max``."""
     from scipy.optimize import brentq
 
-    L = _Polys(sys)
-    w = np.geomspace(1e-3, w_max, 4000)
+    w = np.geomspace(1e-3, w_max, 2500)
     with np.errstate(divide="ignore", invalid="ignore"):
         f = np.log(np.abs(L(w)))
     out = []
@@ -230,8 +226,8 @@ def loop_margins(problem: Problem, gains: Gains, *, n: int = 40) -> LoopMargins:
     w_max = 0.999 * math.pi / imp.period if imp is not None else 1e4
     pm, wc, dm = [], [], []
     for K in Ks:
-        sys = loop_transfer(problem, gains, float(K), parameters=params)
-        cross = _crossovers(sys, w_max)
+        cross = _crossovers(_Polys(*loop_polynomials(problem, gains, float(K),
+                                                     parameters=params)), w_max)
         if not cross:
             pm.append(math.nan)
             wc.append(math.nan)

@@ -185,12 +185,22 @@ def _sort_branches(loci: np.ndarray) -> np.ndarray:
     import itertools
 
     n, deg = loci.shape
-    perms = np.array(list(itertools.permutations(range(deg))))
-    out = loci.copy()
-    for i in range(1, n):
-        cost = np.abs(out[i][perms] - out[i - 1][None, :]).sum(axis=1)
-        out[i] = out[i][perms[int(np.argmin(cost))]]
-    return out
+    perms = [list(p) for p in itertools.permutations(range(deg))]
+    rows = loci.tolist()
+    prev = rows[0]
+    out = [prev]
+    for row in rows[1:]:
+        best = min(perms, key=lambda p: sum(abs(row[p[j]] - prev[j]) for j in range(deg)))
+        prev = [row[j] for j in best]
+        out.append(prev)
+    return np.array(out, dtype=complex).reshape(n, deg)
+
+
+def _set_jump(loci: np.ndarray) -> np.ndarray:
+    """How far each row's root set is from the next (largest nearest-root distance); the same
+    for any order of the roots within a row."""
+    d = np.abs(loci[:-1, :, None] - loci[1:, None, :])
+    return np.maximum(d.min(axis=2).max(axis=1), d.min(axis=1).max(axis=1))
 
 
 def _trace(numerator: np.ndarray, denominator: np.ndarray, extra: np.ndarray
@@ -198,13 +208,14 @@ def _trace(numerator: np.ndarray, denominator: np.ndarray, extra: np.ndarray
     """Gains ``extra``, refined where the roots jump, and the loci sorted into branches.
 
     The same computation as python-control's ``root_locus_map`` (roots of ``D + g N`` for each
-    gain, branches sorted for continuity), vectorised: a report draws 14 loci.
+    gain, branches sorted for continuity), vectorised: a report draws 14 loci. The refinement
+    measures jumps between root sets (no sorting), so the branches are sorted once.
     """
     gains = np.unique(extra[extra > 0.0])
     for _ in range(_REFINE_PASSES):
-        loci = _sort_branches(_roots(numerator, denominator, gains))
+        loci = _roots(numerator, denominator, gains)
         scale = np.maximum(np.abs(loci[:-1]), np.abs(loci[1:])).max(axis=1)
-        jump = np.abs(np.diff(loci, axis=0)).max(axis=1)
+        jump = _set_jump(loci)
         bad = np.nonzero(jump > 0.05 * np.minimum(scale, np.median(np.abs(loci)) * 4 + 1e-12))[0]
         if bad.size == 0:
             break

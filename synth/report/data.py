@@ -657,26 +657,119 @@ def _period_view(problem: Problem, result: SynthesisResult, step: Callable[[str]
                       table=tuple(rows))
 
 
-def _pushes(problem: Problem, rows: Sequence[GainRow], push: float, limits: Any
-            ) -> tuple[PushRun, ...]:
+def _pushes(problem: Problem, row: GainRow, push: float, limits: Any) -> list[PushRun]:
     iv = problem.interval
     Ks = (iv.K_min,) if iv.nominal else (iv.K_min, iv.K_max)
     runs = []
-    for r in rows:
-        for K in Ks:
-            for model in ("linear", "nonlinear"):
-                resp = simulate(problem, r.gains, K, disturbance=Disturbance(push=push),
-                                model=model, duration=PUSH_DURATION)
-                runs.append(PushRun(r.label, r.gains, K, model, push, resp))
+    for K in Ks:
+        for model in ("linear", "nonlinear"):
+            resp = simulate(problem, row.gains, K, disturbance=Disturbance(push=push),
+                            model=model, duration=PUSH_DURATION)
+            runs.append(PushRun(row.label, row.gains, K, model, push, resp))
     if limits is not None and limits.max_push > 0.0:
         edge = limits.binding("push")
         v = edge.direction * edge.limit
-        for r in rows:
-            for model in ("linear", "nonlinear"):
-                resp = simulate(problem, r.gains, edge.K, disturbance=Disturbance(push=v),
-                                model=model, duration=PUSH_DURATION)
-                runs.append(PushRun(r.label, r.gains, edge.K, model, v, resp, "binding"))
-    return tuple(runs)
+        for model in ("linear", "nonlinear"):
+            resp = simulate(problem, row.gains, edge.K, disturbance=Disturbance(push=v),
+                            model=model, duration=PUSH_DURATION)
+            runs.append(PushRun(row.label, row.gains, edge.K, model, v, resp, "binding"))
+    return runs
+
+
+def fork_pool(workers: int) -> Any:
+    """A pool of forked worker processes (None for ``workers <= 1`` or without fork).
+
+    The report's independent pieces (the guideline rows, each row's views, each figure) run
+    in it: on a 2-core machine two at a time.
+
+    Parameters
+    ----------
+    workers : int
+        Processes.
+
+    Returns
+    -------
+    concurrent.futures.ProcessPoolExecutor or None
+        The pool.
+    """
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    if workers <= 1:
+        return None
+    try:
+        ctx = multiprocessing.get_context("fork")
+    except ValueError:
+        return None
+    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+
+
+def default_workers() -> int:
+    """Worker processes of a report: 2 where at least 2 cores are available, else 1.
+
+    Returns
+    -------
+    int
+        The count.
+    """
+    import os
+
+    try:
+        n = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        n = os.cpu_count() or 1
+    return 2 if n >= 2 else 1
+
+
+def _guideline_job(problem: Problem, n_grid: int) -> tuple[tuple[GuidelinePoint, ...],
+                                                           list[GainRow]]:
+    guides = guideline_gains(problem)
+    rows = [_guideline_row(problem, f"guideline {gl.area}", gl.gains, n_grid)
+            for gl in guides if gl.gains is not None]
+    return guides, rows
+
+
+@dataclass(frozen=True, slots=True)
+class _Views:
+    outside: OutsideCurve
+    sweep: KSweep
+    margins: LoopMargins
+    pushes: tuple[PushRun, ...]
+
+
+def _views_job(problem: Problem, row: GainRow, gl: GuidelinePoint | None, first: bool,
+               limits: Any, push: float) -> _Views:
+    from synth.analysis.decay import nominal_optimum
+
+    cheap = _exact_each(problem)
+    outside = outside_curve(problem, row.gains, label=row.label, certify=cheap or first,
+                            n=240 if cheap else 120)
+    if gl is not None and cheap and problem.loop.quartic:
+        ks, kr = gl.k_sweep, gl.k_rates  # certified on this very loop already
+    else:
+        k_ref = nominal_optimum(problem.robot, problem.interval.K_min).k
+        ks = _sweep_values([row.gains.k], k_ref, problem.bounds.k_max)
+        kr = _robust_rates_over_k(problem, row.gains.f1, row.gains.f2, ks)
+    # the marker: the certified rate of these (nominal) gains on the loop that runs
+    chosen = row.analysis.certificate.decay_rate if row.analysis is not None else row.rate
+    sweep = KSweep(f"{row.label} (f1, f2)", np.asarray(ks), np.asarray(kr), row.gains.k, chosen)
+    margins = loop_margins(problem, row.gains, n=40 if first else 16)
+    return _Views(outside, sweep, margins, tuple(_pushes(problem, row, push, limits)))
+
+
+def _run(pool: Any, fn: Callable[..., Any], *args: Any) -> Any:
+    """``fn(*args)`` in the pool (a future) or now (a finished value)."""
+    if pool is None:
+        return _Done(fn(*args))
+    return pool.submit(fn, *args)
+
+
+class _Done:
+    def __init__(self, value: Any) -> None:
+        self.value = value
+
+    def result(self) -> Any:
+        return self.value
 
 
 def compute_report(
@@ -685,19 +778,23 @@ def compute_report(
     result: SynthesisResult | None = None,
     command: str = "",
     progress: Callable[[str], None] | None = None,
+    workers: int | None = None,
 ) -> ReportData:
     """Synthesize (unless given a result) and compute every number of the report.
 
     Parameters
     ----------
     problem : Problem
-        The problem; :func:`synth.report.document.report_refusal` must accept it.
+        The problem; :func:`report_refusal` must accept it.
     result : SynthesisResult, optional
         A synthesis of ``problem`` to use instead of running :func:`synth.synthesize`.
     command : str, optional
         The command that regenerates the report, printed in it.
     progress : callable, optional
         Called with a short description at the start of each step (for progress output).
+    workers : int, optional
+        Worker processes for the independent pieces (default :func:`default_workers`; 1
+        computes everything in this process).
 
     Returns
     -------
@@ -709,6 +806,12 @@ def compute_report(
     reason = report_refusal(problem)
     if reason is not None:
         raise ParameterError(reason)
+    if workers is None:
+        workers = default_workers()
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ParameterError(f"workers must be an integer >= 1, got {workers!r}.")
+    if result is not None and result.problem != problem:
+        raise ParameterError("the synthesis result given is for another problem.")
     timings: list[tuple[str, float]] = []
     clock = [time.perf_counter(), "start"]
 
@@ -719,72 +822,59 @@ def compute_report(
         if progress is not None:
             progress(what)
 
-    if result is None:
-        step("synthesizing the gains")
-        result = synthesize(problem)
-    elif result.problem != problem:
-        raise ParameterError("the synthesis result given is for another problem.")
-    step("certifying damping, |s| and fragility of the synthesized gains")
-    result = result.with_regions()
-    a = result.analysis
-    goals = problem.goals
-    tol = goals.gain_tolerance if goals is not None and a.regions is not None else None
-    scope = scope_text(problem, gain_tolerance=tol)
     iv = problem.interval
     n_grid = 160 if problem.implementation is not None else 400
-    step("guideline gains (the paper's rules, on its continuous-time loop)")
-    guides = guideline_gains(problem)
-    step("certifying the guideline gains on the loop the problem states")
-    rows = [_row_from_analysis(problem, "synthesized", a, n_grid)]
-    rows += [_guideline_row(problem, f"guideline {gl.area}", gl.gains, n_grid)
-             for gl in guides if gl.gains is not None]
-    step("roots, damping and decay beyond the interval")
-    K_worst = rows[0].worst_K
-    Ks = [iv.K_min] if iv.nominal else [iv.K_min, iv.K_max]
-    if (K_worst is not None and math.isfinite(K_worst) and not iv.nominal
-            and all(abs(K_worst - K) > 1e-6 * K for K in Ks)):
-        Ks.insert(1, K_worst)
-    poles = tuple(poles_at(problem, result.gains, K) for K in Ks)
-    cheap = _exact_each(problem)
-    outside = tuple(outside_curve(problem, r.gains, label=r.label, certify=cheap or i == 0,
-                                  n=240 if cheap else 120)
-                    for i, r in enumerate(rows))
-    decay_K = _decay_K(problem, result, scope, 160 if cheap else 120)
-    step("decay rate against k")
-    from synth.analysis.decay import nominal_optimum
-
-    k_ref = nominal_optimum(problem.robot, iv.K_min).k
-    sweeps = []
-    for r, gl in zip(rows, [None, *[g for g in guides if g.gains is not None]], strict=True):
-        if gl is not None and cheap and problem.loop.quartic:
-            ks, kr = gl.k_sweep, gl.k_rates  # certified on this very loop already
-        else:
-            ks = _sweep_values([r.gains.k], k_ref, problem.bounds.k_max)
-            kr = _robust_rates_over_k(problem, r.gains.f1, r.gains.f2, ks)
-        # the dot: the certified rate of these (nominal) gains on the loop that runs
-        chosen = r.analysis.certificate.decay_rate if r.analysis is not None else r.rate
-        sweeps.append(KSweep(f"{r.label} (f1, f2)", np.asarray(ks), np.asarray(kr), r.gains.k,
-                             chosen))
-    step("gain, phase and delay margins over K")
-    margins = {r.label: loop_margins(problem, r.gains, n=40 if i == 0 else 16)
-               for i, r in enumerate(rows)}
-    limits = None
-    push = REPORT_PUSH
-    if problem.foot is not None:
-        step("largest push and tilt kept on the foot")
-        if FOOT_LIMITS_PROBLEM:
-            limits = foot_limits(problem, result.gains)
-        else:
-            limits = foot_limits(problem.robot, result.gains, iv, problem.foot)
-    step("time responses")
-    pushes = _pushes(problem, rows, push, limits)
-    period = None
-    if problem.implementation is not None:
-        step("decay rate against the control period")
-        period = _period_view(problem, result, step)
+    pool = fork_pool(workers)
+    try:
+        # the paper's guideline rows do not depend on the synthesis: start them first
+        guide_job = _run(pool, _guideline_job, problem, n_grid)
+        if result is None:
+            step("synthesizing the gains (guideline rows alongside)")
+            result = synthesize(problem)
+        step("certifying damping, |s| and fragility of the synthesized gains")
+        result = result.with_regions()
+        a = result.analysis
+        goals = problem.goals
+        tol = goals.gain_tolerance if goals is not None and a.regions is not None else None
+        scope = scope_text(problem, gain_tolerance=tol)
+        synth_row = _row_from_analysis(problem, "synthesized", a, n_grid)
+        limits = None
+        push = REPORT_PUSH
+        if problem.foot is not None:
+            step("largest push and tilt kept on the foot")
+            if FOOT_LIMITS_PROBLEM:
+                limits = foot_limits(problem, result.gains)
+            else:
+                limits = foot_limits(problem.robot, result.gains, iv, problem.foot)
+        step("guideline gains, certified on the loop the problem states")
+        guides, guide_rows = guide_job.result()
+        rows = [synth_row, *guide_rows]
+        step("decay beyond the interval, rate against k, margins and time responses per row")
+        gls = [None, *[g for g in guides if g.gains is not None]]
+        jobs = [_run(pool, _views_job, problem, r, gl, i == 0, limits, push)
+                for i, (r, gl) in enumerate(zip(rows, gls, strict=True))]
+        step("roots of the recommended gains and their decay rate against K")
+        K_worst = synth_row.worst_K
+        Ks = [iv.K_min] if iv.nominal else [iv.K_min, iv.K_max]
+        if (K_worst is not None and math.isfinite(K_worst) and not iv.nominal
+                and all(abs(K_worst - K) > 1e-6 * K for K in Ks)):
+            Ks.insert(1, K_worst)
+        poles = tuple(poles_at(problem, result.gains, K) for K in Ks)
+        decay_K = _decay_K(problem, result, scope, 160 if _exact_each(problem) else 120)
+        period = None
+        if problem.implementation is not None:
+            step("decay rate against the control period")
+            period = _period_view(problem, result, step)
+        step("waiting for the per-row views")
+        views = [j.result() for j in jobs]
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
     step("done")
     return ReportData(problem=problem, result=result, scope=scope, rows=tuple(rows),
                       guidelines=guides, representatives=representative_points(problem.robot),
-                      poles=poles, outside=outside, decay_K=decay_K, sweeps=tuple(sweeps),
-                      margins=margins, pushes=pushes, foot_limits=limits, push=push,
-                      period=period, timings=tuple(timings[1:]), command=command)
+                      poles=poles, outside=tuple(v.outside for v in views), decay_K=decay_K,
+                      sweeps=tuple(v.sweep for v in views),
+                      margins={r.label: v.margins for r, v in zip(rows, views, strict=True)},
+                      pushes=tuple(p for v in views for p in v.pushes), foot_limits=limits,
+                      push=push, period=period, timings=tuple(timings[1:]), command=command)

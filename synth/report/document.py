@@ -473,7 +473,8 @@ def _titles(data: ReportData) -> dict[str, str]:
     return t
 
 
-def _draw_figures(data: ReportData, out: Path) -> dict[str, list[str]]:
+def _figures(data: ReportData, out: Path) -> dict[str, Callable[[], Any]]:
+    """Figure name -> a function drawing it (a new matplotlib figure)."""
     from synth.analysis.roots import loop_description, poles_at
     from synth.report import figures as figs
 
@@ -482,58 +483,105 @@ def _draw_figures(data: ReportData, out: Path) -> dict[str, list[str]]:
     titles = _titles(data)
     sets = data.gain_sets()
     colours = figs.gain_colours([label for label, _ in sets])
-    texts: dict[str, list[str]] = {}
-
-    def save(name: str, fig: Any) -> None:
-        texts[name] = figs.figure_texts(fig)
-        figs.save_figure(fig, out / name)
-
     strong = ["synthesized"] + [r.label for r in data.rows[1:] if r.rate >= 0.1 * data.rate]
-    save("time_response.png", figs.plot_push_responses(
-        data.pushes, colours=colours, foot=pr.foot, focus=strong,
-        title=titles.get("time_response.png", "")))
-    save("decay_vs_K.png", figs.plot_decay_vs_K(data.decay_K, data.outside, colours=colours,
-                                                title=titles["decay_vs_K.png"]))
-    sweeps = [figs_sweep(s, colours.get(r.label)) for s, r in zip(data.sweeps, data.rows,
-                                                                  strict=True)]
-    ub = data.analysis.upper_bound if pr.implementation is None else None
-    headline = data.rate if data.analysis.certificate.decay_rate != data.rate else None
-    kind = "certified" if data.decay_K.certified_each else "gridded (loop that runs)"
-    save("decay_vs_k.png", figs.plot_decay_vs_k(
-        sweeps, upper_bound=ub, k_max=pr.bounds.k_max, headline=headline,
-        headline_label=f"certified {fmt_rate(data.rate)} 1/s over {data.scope}",
-        title=titles["decay_vs_k.png"], rate_label=f"robust decay rate,\n{kind}  [1/s]"))
-    save("margins.png", figs.plot_margins(data.margins, colours=colours,
-                                          title=titles["margins.png"]))
-    marks = [figs.MapMark(label, gs.f1, gs.f2, "*" if label == "synthesized" else "P",
-                          colours[label]) for label, gs in sets]
-    save("area_map.png", figs.plot_area_map(figs.area_map_data(
-        robot, data.representatives, K=(math.inf, iv.K_min), marks=marks,
-        title=titles["area_map.png"])))
-    loci = figs.zero_dynamics_loci_data(robot, data.representatives)
-    save("zero_dynamics_loci.png", figs.plot_zero_dynamics_loci(
-        loci, data.representatives, title=titles["zero_dynamics_loci.png"]))
-    Ks = [iv.K_min] if iv.nominal else [iv.K_min, iv.K_max]
-    running = pr.implementation is not None or not pr.loop.quartic
-    rows = []
-    best = data.best_guideline()
-    for r in [data.synthesized] + ([best] if best is not None else []):
-        zeta = r.certified_damping
-        rows.append(figs.LociRow(
-            r.label, figs.closed_loop_loci_data(robot, r.gains, Ks),
-            decay=r.rate if r is data.synthesized else None,
-            damping=zeta if r is data.synthesized else None,
-            running=tuple(poles_at(pr, r.gains, K).roots for K in Ks) if running else (),
-            running_label=f"roots of the loop that runs ({loop_description(pr)})"))
-    save("closed_loop_loci.png", figs.plot_closed_loop_loci(
-        rows, title=titles["closed_loop_loci.png"],
-        decay_label=f"Re s = -{fmt_rate(data.rate)}: certified decay rate",
-        damping_label=(f"certified worst damping {data.synthesized.certified_damping:.3g}"
-                       if data.synthesized.certified_damping is not None else "")))
+
+    def push() -> Any:
+        return figs.plot_push_responses(data.pushes, colours=colours, foot=pr.foot,
+                                        focus=strong, title=titles.get("time_response.png", ""))
+
+    def decay_K() -> Any:
+        return figs.plot_decay_vs_K(data.decay_K, data.outside, colours=colours,
+                                    title=titles["decay_vs_K.png"])
+
+    def decay_k() -> Any:
+        sweeps = [figs_sweep(s, colours.get(r.label))
+                  for s, r in zip(data.sweeps, data.rows, strict=True)]
+        ub = data.analysis.upper_bound if pr.implementation is None else None
+        headline = data.rate if data.analysis.certificate.decay_rate != data.rate else None
+        kind = "certified" if data.decay_K.certified_each else "gridded (loop that runs)"
+        return figs.plot_decay_vs_k(
+            sweeps, upper_bound=ub, k_max=pr.bounds.k_max, headline=headline,
+            headline_label=f"certified {fmt_rate(data.rate)} 1/s over {data.scope}",
+            title=titles["decay_vs_k.png"], rate_label=f"robust decay rate,\n{kind}  [1/s]")
+
+    def margins() -> Any:
+        return figs.plot_margins(data.margins, colours=colours, title=titles["margins.png"])
+
+    def area_map() -> Any:
+        marks = [figs.MapMark(label, gs.f1, gs.f2, "*" if label == "synthesized" else "P",
+                              colours[label]) for label, gs in sets]
+        return figs.plot_area_map(figs.area_map_data(
+            robot, data.representatives, K=(math.inf, iv.K_min), marks=marks,
+            title=titles["area_map.png"]))
+
+    def zero_dynamics() -> Any:
+        loci = figs.zero_dynamics_loci_data(robot, data.representatives)
+        return figs.plot_zero_dynamics_loci(loci, data.representatives,
+                                            title=titles["zero_dynamics_loci.png"])
+
+    def closed_loop() -> Any:
+        Ks = [iv.K_min] if iv.nominal else [iv.K_min, iv.K_max]
+        running = pr.implementation is not None or not pr.loop.quartic
+        rows = []
+        best = data.best_guideline()
+        for r in [data.synthesized] + ([best] if best is not None else []):
+            first = r is data.synthesized
+            rows.append(figs.LociRow(
+                r.label, figs.closed_loop_loci_data(robot, r.gains, Ks),
+                decay=r.rate if first else None,
+                damping=r.certified_damping if first else None,
+                running=tuple(poles_at(pr, r.gains, K).roots for K in Ks) if running else (),
+                running_label=f"roots of the loop that runs ({loop_description(pr)})"))
+        zeta = data.synthesized.certified_damping
+        return figs.plot_closed_loop_loci(
+            rows, title=titles["closed_loop_loci.png"],
+            decay_label=f"Re s = -{fmt_rate(data.rate)}: certified decay rate",
+            damping_label=(f"certified worst damping {zeta:.3g}" if zeta is not None else ""))
+
+    jobs = {"time_response.png": push, "decay_vs_K.png": decay_K, "decay_vs_k.png": decay_k,
+            "margins.png": margins, "area_map.png": area_map,
+            "zero_dynamics_loci.png": zero_dynamics, "closed_loop_loci.png": closed_loop}
     if data.period is not None:
-        save("sampled_data_period.png", figs.plot_period(
-            data.period, title=titles["sampled_data_period.png"]))
+        jobs["sampled_data_period.png"] = lambda: figs.plot_period(
+            data.period, title=titles["sampled_data_period.png"])
+    return jobs
+
+
+_JOB: dict[str, Any] = {}
+"""The figures being drawn (read by the forked workers of :func:`_draw_figures`)."""
+
+
+def _draw_one(name: str) -> list[str]:
+    from synth.report import figures as figs
+
+    fig = _JOB["jobs"][name]()
+    texts = figs.figure_texts(fig)
+    figs.save_figure(fig, _JOB["out"] / name)
     return texts
+
+
+def _draw_figures(data: ReportData, out: Path, *, workers: int = 1) -> dict[str, list[str]]:
+    """Draw every figure into ``out`` (in forked workers when ``workers > 1``); their texts."""
+    from synth.report.data import fork_pool
+
+    jobs = _figures(data, out)
+    # the largest first, so that two workers finish together
+    order = sorted(jobs, key=lambda n: -_WEIGHT.get(n, 1))
+    _JOB.update(jobs=jobs, out=out)
+    try:
+        pool = fork_pool(min(workers, len(jobs)))
+        if pool is None:
+            texts = {n: _draw_one(n) for n in order}
+        else:
+            with pool:
+                texts = dict(zip(order, pool.map(_draw_one, order), strict=True))
+    finally:
+        _JOB.clear()
+    return {n: texts[n] for n in jobs}
+
+
+_WEIGHT = {"zero_dynamics_loci.png": 5, "area_map.png": 4, "closed_loop_loci.png": 3,
+           "time_response.png": 2}
 
 
 def figs_sweep(s: Any, colour: str | None) -> Any:
@@ -568,7 +616,8 @@ def _write(path: Path, text: str) -> None:
 
 
 def write_report(
-    data: ReportData, out_dir: str | Path, *, extra_sections: Sequence[ReportSection] = ()
+    data: ReportData, out_dir: str | Path, *, extra_sections: Sequence[ReportSection] = (),
+    workers: int | None = None,
 ) -> tuple[Path, ...]:
     """Draw the figures and write the report's files into ``out_dir``.
 
@@ -581,6 +630,9 @@ def write_report(
     extra_sections : sequence of ReportSection, optional
         Sections appended to the report (after its own design-goals and sampled-data
         sections); their image files must already be in ``out_dir``.
+    workers : int, optional
+        Processes drawing the figures (default
+        :func:`synth.report.data.default_workers`).
 
     Returns
     -------
@@ -603,7 +655,9 @@ def write_report(
     if data.period is not None:
         own.append(sampled_data_section_from(data, links=links))
     sections = (*own, *extra_sections)
-    texts = _draw_figures(data, out)
+    from synth.report.data import default_workers
+
+    texts = _draw_figures(data, out, workers=default_workers() if workers is None else workers)
     rec = synthesis_record(data.result)
     _write(out / "gains.json", json.dumps(rec, indent=2, allow_nan=True) + "\n")
     _write(out / "gains.toml", gains_toml(
@@ -634,6 +688,7 @@ def build_report(
     command: str = "",
     extra_sections: Sequence[ReportSection] = (),
     progress: Callable[[str], None] | None = None,
+    workers: int | None = None,
 ) -> tuple[Path, ...]:
     """Synthesize, analyse and write the report in one call.
 
@@ -649,6 +704,8 @@ def build_report(
         Extra sections (for example from a study).
     progress : callable, optional
         Called with a short description at the start of each step.
+    workers : int, optional
+        Worker processes (default :func:`synth.report.data.default_workers`).
 
     Returns
     -------
@@ -656,7 +713,7 @@ def build_report(
         The files of the report.
     """
     check_report(problem, out_dir)
-    data = compute_report(problem, command=command, progress=progress)
+    data = compute_report(problem, command=command, progress=progress, workers=workers)
     if progress is not None:
         progress("drawing the figures and writing the files")
-    return write_report(data, out_dir, extra_sections=extra_sections)
+    return write_report(data, out_dir, extra_sections=extra_sections, workers=workers)

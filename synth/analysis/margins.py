@@ -7,8 +7,8 @@ with its hold and delay). On a grid of K:
 - **phase margin** and **delay margin**: the gain crossovers ``|L(j w)| = 1`` are located on a
   dense frequency grid of the loop's frequency response (the polynomials of
   :func:`synth.analysis.closed_loop.loop_polynomials`; python-control's
-  :func:`control.stability_margins` gives the same on the continuous loop) and refined by Brent's method on
-  ``log |L|``; the phase margin is ``180 deg + arg L`` at the crossover, the delay margin the
+  :func:`control.stability_margins` gives the same on the continuous loop) and refined by
+  Brent's method on ``log |L|``; the phase margin is ``180 deg + arg L`` at the crossover, the delay margin the
   extra input delay ``PM / w_c`` (s) that the loop tolerates at that crossover; the smallest over
   the crossovers is kept. In discrete time the frequencies stop at the Nyquist frequency
   ``pi / T`` and the delay margin is in seconds of continuous time.

@@ -8,8 +8,8 @@ with its hold and delay). On a grid of K:
   dense frequency grid of the loop's frequency response (the polynomials of
   :func:`synth.analysis.closed_loop.loop_polynomials`; python-control's
   :func:`control.stability_margins` gives the same on the continuous loop) and refined by
-  Brent's method on ``log |L|``; the phase margin is ``180 deg + arg L`` at the crossover, the delay margin the
-  extra input delay ``PM / w_c`` (s) that the loop tolerates at that crossover; the smallest over
+  Brent's method on ``log |L|``; the phase margin is ``180 deg + arg L`` at the crossover, the
+  delay margin the extra input delay ``PM / w_c`` (s) that the loop tolerates at that crossover; the smallest over
   the crossovers is kept. In discrete time the frequencies stop at the Nyquist frequency
   ``pi / T`` and the delay margin is in seconds of continuous time.
 - **gain margins** (a factor on the loop gain k, that is on ``L``): the largest factor below 1
@@ -31,10 +31,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from synth.analysis.closed_loop import loop_polynomials
+from synth.analysis.roots import decay_rate_function
 from synth.errors import ParameterError
-from synth.model.loop import polynomial_roots
 from synth.model.parameters import Gains
-from synth.model.sampled import delta_polynomial_data
 from synth.problem import Problem
 
 __all__ = ["GAIN_RANGE", "LoopMargins", "loop_margins"]
@@ -143,30 +142,10 @@ def _crossovers(L: _Polys, w_max: float) -> list[tuple[float, float]]:
 
 def _scaled_rates(problem: Problem, gains: Gains, K: np.ndarray
                   ) -> Callable[[float], np.ndarray]:
-    """``alpha -> decay rates at each K`` of the loop with k scaled by alpha (floating point).
-
-    The characteristic polynomial is affine in ``(k f1, k f2, k)``, so its pieces are built
-    once per K (for a sampled loop :func:`synth.model.sampled.delta_polynomial_data`)."""
-    imp = problem.implementation
-    if imp is None:
-        loop = problem.loop
-
-        def rates(alpha: float) -> np.ndarray:
-            return loop.decay_rates(Gains(gains.f1, gains.f2, gains.k * alpha), K)
-
-        return rates
-    data = [delta_polynomial_data(problem.robot, float(Ki), imp) for Ki in K]
-    base = np.stack([d.base for d in data])
-    n = np.stack([d.n for d in data])
-    v = np.array([gains.k * gains.f1, gains.k * gains.f2, gains.k])
-    T = imp.period
-
-    def sampled(alpha: float) -> np.ndarray:
-        w = polynomial_roots(base + np.einsum("j,kjc->kc", alpha * v, n))
-        t = 2.0 * T * w.real + T * T * np.abs(w) ** 2  # |1 + T w|^2 - 1
-        return -np.max(np.log1p(np.maximum(t, -1.0 + 2.0**-52)), axis=-1) / (2.0 * T)
-
-    return sampled
+    """``alpha -> decay rates at each K`` of the loop with k scaled by alpha (floating point;
+    :func:`synth.analysis.roots.decay_rate_function`)."""
+    rates = decay_rate_function(problem, K)
+    return lambda alpha: rates(Gains(gains.f1, gains.f2, gains.k * alpha))
 
 
 def _gain_factor(rates: Callable[[float], np.ndarray], K: np.ndarray, up: bool

@@ -22,15 +22,20 @@ Damping ratios follow the one convention of :func:`synth.model.loop.damping_rati
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from synth.errors import ParameterError
-from synth.model.loop import damping_ratios
+from synth.model.loop import damping_ratios, polynomial_roots
 from synth.model.parameters import Gains, StiffnessInterval
-from synth.model.sampled import sampled_decay_rates, sampled_delta_matrix
+from synth.model.sampled import (
+    delta_polynomial_data,
+    sampled_decay_rates,
+    sampled_delta_matrix,
+)
 from synth.problem import Problem
 
 __all__ = [
@@ -38,6 +43,7 @@ __all__ = [
     "OutsideCurve",
     "PoleData",
     "certified_rate_over",
+    "decay_rate_function",
     "loop_decay_rates",
     "loop_description",
     "loop_roots",
@@ -160,6 +166,48 @@ def loop_decay_rates(problem: Problem, gains: Gains, K: Any) -> np.ndarray:
         return sampled_decay_rates(problem.robot, gains, Ks.ravel(),
                                    problem.implementation).reshape(Ks.shape)
     return problem.loop.decay_rates(gains, Ks)
+
+
+def decay_rate_function(problem: Problem, K: Any, *, implementation: Any = None
+                        ) -> Callable[[Gains], np.ndarray]:
+    """``gains -> decay rates at each K`` of the loop that runs, built once for many gains.
+
+    The characteristic polynomial is affine in ``(k f1, k f2, k)`` for fixed K, so its pieces
+    are computed once per K (for a sampled loop the matrix exponentials of
+    :func:`synth.model.sampled.delta_polynomial_data`), and each set of gains costs one batch of
+    polynomial roots. Floating point, gridded.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    K : array_like
+        Stiffness values, N m/rad.
+    implementation : Implementation, optional
+        Another period and delay than the problem's (for period sweeps).
+
+    Returns
+    -------
+    callable
+        ``rates(gains) -> numpy.ndarray`` of shape ``(len(K),)``, 1/s.
+    """
+    Ks = np.atleast_1d(np.asarray(K, dtype=float))
+    imp = implementation if implementation is not None else problem.implementation
+    if imp is None:
+        loop = problem.loop
+        return lambda gains: np.atleast_1d(loop.decay_rates(gains, Ks))
+    data = [delta_polynomial_data(problem.robot, float(Ki), imp) for Ki in Ks]
+    base = np.stack([d.base for d in data])
+    n = np.stack([d.n for d in data])
+    T = imp.period
+
+    def rates(gains: Gains) -> np.ndarray:
+        v = np.array([gains.k * gains.f1, gains.k * gains.f2, gains.k])
+        w = polynomial_roots(base + np.einsum("j,kjc->kc", v, n))
+        t = 2.0 * T * w.real + T * T * np.abs(w) ** 2  # |1 + T w|^2 - 1, no cancellation
+        return -np.max(np.log1p(np.maximum(t, -1.0 + 2.0**-52)), axis=-1) / (2.0 * T)
+
+    return rates
 
 
 @dataclass(frozen=True, slots=True)

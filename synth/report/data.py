@@ -31,6 +31,7 @@ from synth.analysis.roots import (
     DampingSample,
     OutsideCurve,
     PoleData,
+    decay_rate_function,
     loop_decay_rates,
     outside_curve,
     poles_at,
@@ -602,14 +603,12 @@ def _robust_rates_over_k(problem: Problem, f1: float, f2: float, ks: np.ndarray)
         return np.array([certify_interval(loop, Gains(f1, f2, float(k)), iv).decay_rate
                          for k in ks])
     Ks = np.array([iv.K_min]) if iv.nominal else np.geomspace(iv.K_min, iv.K_max, 40)
-    return np.array([float(np.min(loop_decay_rates(problem, Gains(f1, f2, float(k)), Ks)))
-                     for k in ks])
+    rates = decay_rate_function(problem, Ks)
+    return np.array([float(np.min(rates(Gains(f1, f2, float(k))))) for k in ks])
 
 
 def _period_view(problem: Problem, result: SynthesisResult, step: Callable[[str], None]
                  ) -> PeriodView:
-    from synth.model.sampled import sampled_decay_rates
-
     imp = problem.implementation
     design = result.continuous_design
     if design is None:
@@ -627,17 +626,17 @@ def _period_view(problem: Problem, result: SynthesisResult, step: Callable[[str]
         bracket = s.max_stable_period
     T = imp.period
     top = max(bracket.upper if math.isfinite(bracket.upper) else 4 * T, 2.0 * T)
-    periods = np.unique(np.concatenate([np.geomspace(min(1e-4, T / 10), 1.25 * top, 36), [T]]))
+    periods = np.unique(np.concatenate([np.geomspace(min(1e-4, T / 10), 1.25 * top, 28), [T]]))
     iv = problem.interval
     Ks = np.array([iv.K_min]) if iv.nominal else np.unique(np.concatenate(
-        [np.geomspace(iv.K_min, iv.K_max, 32), np.linspace(iv.K_min, iv.K_max, 8)]))
+        [np.geomspace(iv.K_min, iv.K_max, 24), np.linspace(iv.K_min, iv.K_max, 6)]))
 
-    def rates(gains: Gains) -> np.ndarray:
-        return np.array([float(np.min(sampled_decay_rates(problem.robot, gains, Ks,
-                                                          imp.at_period(float(P)))))
-                         for P in periods])
-
-    mine, cont = rates(result.gains), rates(design.gains)
+    mine, cont = [], []
+    for P in periods:
+        rates = decay_rate_function(problem, Ks, implementation=imp.at_period(float(P)))
+        mine.append(float(np.min(rates(result.gains))))
+        cont.append(float(np.min(rates(design.gains))))
+    mine, cont = np.array(mine), np.array(cont)
     rows = []
     for P in sorted({1e-3, 2e-3, T, 2 * T, 0.5 * bracket.lower, 0.9 * bracket.lower} - {0.0}):
         if P <= 0.0 or P > 1.25 * top:

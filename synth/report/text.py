@@ -10,7 +10,6 @@ grid of K (floating point, not certified); "sampled-data" means the digital cont
 
 from __future__ import annotations
 
-import html
 import math
 import re
 from collections.abc import Sequence
@@ -97,8 +96,8 @@ def user_text(s: Any) -> str:
     str
         Escaped text.
     """
-    text = html.escape(str(s), quote=True)
-    text = re.sub(r"([\\`*_{}\[\]()#+\-.!|~>])", r"\\\1", text)
+    text = re.sub(r"([\\`*_{}\[\]()#+\-.!|])", r"\\\1", str(s))
+    text = text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
     return text.replace("\n", " ").replace("\r", " ")
 
 

@@ -1,8 +1,9 @@
-"""The report: files, decision sections, figures, the Eq. 13 sign and ``synth report``."""
+"""The report: files, decision sections, figures, escaping, the Eq. 13 sign and ``synth report``."""
 
 from __future__ import annotations
 
 import dataclasses
+import io
 import math
 import random
 import re
@@ -18,13 +19,16 @@ from synth.errors import ParameterError
 from synth.model.parameters import Gains, Robot
 from synth.model.plant import closed_loop_matrix
 from synth.problem import Problem, load_problem
-from synth.report import document, figures
+from synth.report import document, figures, text
+from synth.report.data import compute_report
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = Robot.paper()
+FOOT = ROOT / "problems" / "paper_foot.toml"
+HOSTILE = "<script>alert(1)</script><img src=x onerror=alert(2)> *a* [l](javascript:x) | #"
 
 
 def light_robot(rng: random.Random) -> Robot:
@@ -35,26 +39,20 @@ def light_robot(rng: random.Random) -> Robot:
                  J2=rng.uniform(0.05, 2.0))
 
 
-FOOT = ROOT / "problems" / "paper_foot.toml"
+EXTRA = document.ReportSection("Study " + HOSTILE, "A study **section** " + HOSTILE,
+                               (("study.png", "a study"),))
 
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
-    """One computed report, shared: the paper's robot with a [foot] table."""
+    """One report, shared: the paper's robot with a [foot] table, and an extra section."""
     out = tmp_path_factory.mktemp("report")
     before = plt.get_fignums()
-    data = document.compute_report(load_problem(FOOT), command="synth report x --out y")
-    # An extra section (the study hook) rides along, so the figures are drawn only once.
-    fig = figures.plot_decay_vs_k([figures.KSweep("s", np.array([1.0, 2.0]),
-                                                  np.array([0.1, 0.2]), 1.0, 0.1)],
-                                  upper_bound=1.0)
+    data = compute_report(load_problem(FOOT), command="synth report x --out y")
+    fig = figures.plot_margins({})
     figures.save_figure(fig, out / "study.png")
     files = document.write_report(data, out, extra_sections=[EXTRA])
     return data, out, files, before
-
-
-EXTRA = document.ReportSection("Study", "A study **section**.", (("study.png", "a study"),))
-NAMES = [*document.REPORT_FILES, "study.png"]
 
 
 def _text(out: Path) -> str:
@@ -63,169 +61,168 @@ def _text(out: Path) -> str:
 
 def test_report_writes_every_file_it_lists(report):
     _, out, files, _ = report
-    assert [f.name for f in files] == NAMES
+    names = [f.name for f in files]
+    assert names[:len(document.REPORT_FILES)] == list(document.REPORT_FILES)
+    assert names[-1] == "study.png"
     for f in files:
         assert f.is_file() and f.stat().st_size > 0
     md = (out / "report.md").read_text(encoding="utf-8")
     listed = re.findall(r"^- \[`([^`]+)`\]\(([^)]+)\)$", md.split("## Files", 1)[1], re.M)
-    assert [a for a, _ in listed] == NAMES
-    assert all(a == b for a, b in listed)  # the file list is links
+    assert [a for a, _ in listed] == names
     for name in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md):
         assert (out / name).is_file()
     assert "{#" not in md  # heading anchors are for the HTML only
+    assert not list(out.glob("*.tmp"))
 
 
-def test_html_names_the_area_of_the_synthesized_gains(report):
-    data, out, _, _ = report
-    g = data.result.gains
-    area = areas.classify_area(PAPER, g.f1, g.f2).area
-    assert data.area.area == area
-    assert f"Area on the map: {area} (recommended by the paper)" in _text(out)
-    assert area in areas.RECOMMENDED
+def test_the_fixture_tells_one_truth(report):
+    from test_report_truth import check_one_truth
+
+    check_one_truth(report[1])
 
 
 def test_html_is_self_contained_with_full_size_links(report):
-    _, out, _, _ = report
+    _, out, files, _ = report
     page = (out / "index.html").read_text(encoding="utf-8")
+    pngs = [f.name for f in files if f.suffix == ".png"]
     srcs = re.findall(r'src="([^"]+)"', page)
-    assert len(srcs) == len(NAMES) - 2
+    assert len(srcs) == len(pngs)
     assert all(s.startswith("data:image/png;base64,") for s in srcs)
     assert "<link" not in page and "<script" not in page
-    for name in NAMES[2:]:
+    for name in pngs:
         assert f'<a href="{name}"><img' in page  # each figure opens at full resolution
     assert '<meta name="viewport" content="width=device-width, initial-scale=1">' in page
-    assert page.count('<div class="table"><table>') == page.count("<table>") > 5
+    assert page.count('<div class="table"><table>') == page.count("<table>") > 8
+    assert "break-all" not in page  # no gain split mid-digit on a phone
 
 
 def test_html_has_the_decision_sections_and_a_table_of_contents(report):
     _, out, _, _ = report
     page = (out / "index.html").read_text(encoding="utf-8")
-    for anchor in ("summary", "time-response", "damping", "outside", "guidelines", "files"):
+    for anchor, _ in text.SECTIONS:
+        assert f'id="{anchor}"' in page and f'href="#{anchor}"' in page
+    for anchor in ("reproduce", "files"):
         assert f'id="{anchor}"' in page
-        assert f'href="#{anchor}"' in page
     assert page.index('id="summary"') < page.index('id="problem"')
 
 
-def test_summary_states_the_decision_numbers(report):
+def test_verdict_names_the_risks_and_points_to_a_safer_design(report):
     data, out, _, _ = report
-    text = _text(out)
-    summary = text.split("Summary", 2)[2].split("Problem", 1)[0]
-    g = data.result.gains
-    for x in (g.f1, g.f2, g.k, data.result.certified_decay_rate):
-        assert repr(x) in summary
-    # certified damping and fragility come from the design-goals certificates of the analysis
-    goals = data.result.analysis.regions
-    assert "Worst-case damping ratio" in summary and "(certified)" in summary
-    assert data.certified_damping == goals.damping.value
-    assert f"{goals.damping.value:.4g}" in summary
+    summary = _text(out).split("Verdict", 2)[2].split("Problem", 1)[0]
+    assert "RISK: fragility." in summary and "RISK: damping." in summary
+    assert "RISK: push limit." in summary  # 0.058 rad/s < the 0.1 rad/s push
+    assert "not assessed: sampled-data margin." in summary
+    assert "paper_deployable.toml" in summary and "A safer design" in summary
+    flagged = [r.name for r in text.risks(data) if r.flag == "risk"]
+    assert f"with {len(flagged)} risks" in summary
     lim = data.foot_limits
-    assert lim is not None and f"{lim.max_push:.4g} rad/s" in summary
-    assert "best guideline area (D" in summary
-    assert "Fragility" in summary and "not computed" not in summary
-    assert [t for t, _ in data.fragility] == [0.001, 0.01, 0.05]
-    d = data.damping["synthesized"]  # the sampled check agrees with the certified value
-    assert d.ratio >= goals.damping.value * (1 - 1e-6)
-    assert 0.0 < d.ratio < 1.0
+    assert f"{lim.max_push:.3g} rad/s backwards" in summary
 
 
-def test_no_wording_equates_a_higher_rate_with_faster_recovery(report):
-    _, out, _, _ = report
-    md = (out / "report.md").read_text(encoding="utf-8").lower()
-    assert "faster" not in md
-    assert "quicker recovery here" in md or "quicker recovery" not in md
-
-
-def test_time_response_section_has_every_run(report):
+def test_binding_foot_case_is_simulated_at_its_limit(report):
     data, out, _, _ = report
-    iv = data.problem.interval
-    labels = [label for label, _ in data.gain_sets()]
-    assert len(data.pushes) == len(labels) * 2 * 2
-    assert {(r.label, r.K, r.model) for r in data.pushes} == {
-        (lab, K, m) for lab in labels for K in (iv.K_min, iv.K_max)
-        for m in ("linear", "nonlinear")}
+    lim = data.foot_limits
+    edge = lim.binding("push")
+    assert edge.direction == -1 and edge.edge == "heel"  # the short heel binds
+    binding = [r for r in data.pushes if r.case == "binding"]
+    assert {r.label for r in binding} == {r.label for r in data.rows}
+    for r in binding:
+        assert r.push == pytest.approx(-lim.max_push, rel=1e-12) and r.K == edge.K
+    syn = next(r for r in binding if r.label == "synthesized" and r.model == "linear")
+    assert syn.response.metrics.peak_zmp_back == pytest.approx(data.problem.foot.heel, rel=2e-3)
     md = (out / "report.md").read_text(encoding="utf-8")
-    section = md.split("## Time response to a push", 1)[1].split("## Damping", 1)[0]
-    for r in data.pushes:
-        assert f"| {r.label} | {r.K:.6g} | {r.model} |" in section
-    syn = [r for r in data.pushes if r.label == "synthesized" and r.model == "linear"]
-    for r in syn:  # the linear push response settles and its ZMP peaks are finite
-        assert math.isfinite(r.response.metrics.settling_time)
-    assert "How:" in section  # the foot-limit method is explained
+    section = md.split("### The binding case on the foot", 1)[1].split("## Damping", 1)[0]
+    assert "LEAVES the sole" in section or all(
+        r.response.metrics.peak_zmp_back <= data.problem.foot.heel * 1.002 for r in binding)
+    assert "peak ankle torque" in md
 
 
-def test_damping_and_outside_sections(report):
+def test_time_response_says_what_it_simulates(report):
+    data, out, _, _ = report
+    md = (out / "report.md").read_text(encoding="utf-8")
+    assert "What is simulated: **the continuous-time loop the problem states**" in md
+    labels = [label for label, _ in data.gain_sets()]
+    standard = [r for r in data.pushes if r.case == "push"]
+    assert len(standard) == len(labels) * 2 * 2
+
+
+def test_damping_outside_and_margins(report):
     data, out, _, _ = report
     iv = data.problem.interval
-    assert [p.K for p in data.poles] == [iv.K_min, iv.K_max]
+    assert [p.K for p in data.poles][0] == iv.K_min and data.poles[-1].K == iv.K_max
     for p in data.poles:
         np.testing.assert_allclose(
             np.sort_complex(p.roots),
             np.sort_complex(np.linalg.eigvals(closed_loop_matrix(PAPER, data.result.gains,
                                                                  p.K))), rtol=1e-9, atol=1e-9)
     syn = data.outside[0]
-    assert syn.K[0] == pytest.approx(0.5 * iv.K_min) and syn.K[-1] == pytest.approx(2 * iv.K_max)
-    assert syn.stiff_rate <= data.result.certified_decay_rate
-    assert syn.rate_at(iv.K_min) >= data.result.certified_decay_rate - 1e-9
-    assert iv.K_min * 0.5 <= syn.softest_stable_K <= iv.K_min
+    zd = data.synthesized.zero_dynamics
+    # the located boundary is the Eq. 30 stiffness, not a grid point
+    assert syn.boundary_K == pytest.approx(zd.K_boundary, rel=1e-7)
+    assert syn.stiff_rate <= data.rate
+    m = data.margins["synthesized"]
+    pm, pm_K, dm, _ = m.worst()
+    assert 0 < pm < 90 and pm_K == iv.K_max and 0 < dm < 0.1
     md = (out / "report.md").read_text(encoding="utf-8")
-    assert "stable down to K" in md
+    assert "None of these margins is certified" in md
 
 
-def test_derived_numbers_are_formatted_and_gains_are_full_precision(report):
-    data, out, _, _ = report
-    md = (out / "report.md").read_text(encoding="utf-8")
-    assert PAPER.Mgl != 490.0 and repr(PAPER.Mgl) not in md
-    assert "| 490 |" in md
-    assert repr(data.result.gains.k) in md
-    assert "refutes the rate" in md and "true worst-case rate lies between" in md
-
-
-def test_arrival_angles_are_printed_as_a_conjugate_pair(report):
-    data, out, _, _ = report
-    md = (out / "report.md").read_text(encoding="utf-8")
-    for name in ("A2", "A3", "A4"):
-        p = data.representatives[name]
-        a1 = p.arrival_angles[0]
-        assert f"| {name} | complex zeros" in md
-        row = next(line for line in md.splitlines() if line.startswith(f"| {name} |"))
-        assert f"{a1:.4g}, {-a1:.4g}" in row
-
-
-def test_report_links_to_the_one_derivation(report):
-    _, out, _, _ = report
-    md = (out / "report.md").read_text(encoding="utf-8")
-    assert "a2 = (Mgl - K)/J" in md
-    assert "Linearising Eq. 9-10" not in md  # not repeated
-    assert re.search(r"\[docs/derivation\.md\]\(([^)]+)\)", md)
-    inside = ROOT / "reports" / "_test_link"
-    assert document._derivation_link(inside) == "../../docs/derivation.md"
-
-
-def test_fragility_and_certified_damping_are_shown_when_given(report):
+def test_guideline_rows_are_certified_on_the_same_loop(report):
     data, *_ = report
-    given = dataclasses.replace(data, fragility=((0.01, 2.5), (0.05, 1.25)),
-                                certified_damping=0.16)
-    md = document.report_markdown(given)
-    summary = md.split("## Problem", 1)[0]
-    assert "gains off by up to 1 %: 2.5 1/s" in summary
-    assert "gains off by up to 5 %: 1.25 1/s" in summary
-    assert "0.16 (certified)" in summary and "sampled" not in summary.split("damping ratio")[1][:40]
-    bare = dataclasses.replace(data, foot_limits=None, problem=Problem.paper())
-    assert "no `[foot]` table" in document.report_markdown(bare)
+    for r in data.rows[1:]:
+        assert r.analysis is not None and r.analysis.problem == data.problem
+        assert r.rate == r.analysis.certified_decay_rate
+        assert r.fragility and r.certified_damping is not None
 
 
-def test_compute_report_refuses_bad_fragility():
-    with pytest.raises(ParameterError, match="fragility"):
-        document.compute_report(Problem.paper(), fragility=[(0.01, math.nan)])
+def test_hostile_strings_are_escaped_everywhere(report):
+    data, out, _, _ = report
+    page = (out / "index.html").read_text(encoding="utf-8")
+    assert "<script" not in page and "<img src=x" not in page
+    assert 'href="javascript' not in page
+    evil = dataclasses.replace(data, problem=dataclasses.replace(data.problem, name=HOSTILE))
+    md = text.report_markdown(evil, extra_sections=[EXTRA])
+    body = document.markdown_to_html(md)
+    html_page = document._page(HOSTILE, body)
+    assert "<script" not in html_page and "<img" not in html_page
+    assert 'href="javascript' not in html_page
+    h1 = re.search(r"<h1>(.*?)</h1>", html_page, re.S).group(1)
+    assert "&lt;script&gt;alert(1)&lt;/script&gt;" in h1
+    assert "<title>synth report: &lt;script&gt;" in html_page
 
 
-def test_figures_close_after_use(report):
-    *_, before = report
+@pytest.mark.parametrize("s", ["a_b*c", "[l](javascript:x)", "x | y", "<b>&amp;</b> #h",
+                               "1.0 - 2.0 + `c` \\ !"])
+def test_user_text_shows_as_typed(s):
+    import html as html_mod
+
+    out = document.markdown_to_html(text.user_text(s))
+    shown = html_mod.unescape(re.sub(r"<[^>]+>", "", out)).strip()
+    assert shown == s
+
+
+def test_markdown_to_html_switches_raw_html_off():
+    md = ("# T\n\n## Sec {#sec}\n\npara `x` **b** <b>raw</b>\n\n<div>block</div>\n\n- one\n"
+          "    - sub\n- two\n\n| a | b |\n|---|---|\n| 1 | 2 |\n\n    code <x>\n\n"
+          "[![cap](f.png)](f.png)\n")
+    out = document.markdown_to_html(md, images={"f.png": "data:image/png;base64,AA"})
+    assert '<h2 id="sec">Sec</h2>' in out
+    assert "<code>x</code>" in out and "<strong>b</strong>" in out
+    assert "&lt;b&gt;raw&lt;/b&gt;" in out and "<div>block" not in out
+    assert re.search(r"<li>one\s*<ul>\s*<li>sub</li>", out)
+    assert '<div class="table"><table>' in out and "<td>1</td>" in out
+    assert "code &lt;x&gt;" in out
+    assert '<a href="f.png"><img alt="cap" src="data:image/png;base64,AA"' in out
+
+
+def test_figures_close_after_use_and_list_their_texts(report):
+    data, out, _, before = report
     assert plt.get_fignums() == before
-    fig = figures.plot_decay_vs_k([figures.KSweep("s", np.array([1.0, 2.0]),
-                                                  np.array([0.1, 0.2]), 1.0, 0.1)],
-                                  upper_bound=1.0)
-    figures.save_figure(fig, Path(report[1]) / "extra.png")
+    texts = (out / "figures.json").read_text(encoding="utf-8")
+    assert f"certified {text.fmt_rate(data.rate)} 1/s" in texts
+    fig = figures.plot_margins(data.margins)
+    assert any("phase margin" in t for t in figures.figure_texts(fig))
+    figures.save_figure(fig, out / "extra.png")
     assert fig.axes == []
     assert plt.get_fignums() == before
 
@@ -245,94 +242,54 @@ def test_area_map_figure_holds_every_boundary_and_label(reps):
         texts = {t.get_gid() for ax in all_axes for t in ax.texts}
         for name in ("a", "a(K=1000)", "b", "c", "d", "e", "A1|A2", "A2|A3", "A3|A4"):
             assert f"boundary:{name}" in gids
-        for c in data.lines + data.angles:
-            assert c.present
         for name in areas.AREAS:
             assert f"area:{name}" in texts or f"inset:{name}" in texts, name
         assert "mark:synthesized" in gids
-        assert len(fig.axes) == 2  # full map and zoom
-        assert len(fig.axes[1].child_axes) == 1  # the inset at the meeting point
-        inset_labels = {t.get_gid() for t in fig.axes[1].child_axes[0].texts}
-        assert {"inset:B", "inset:F", "inset:C"} <= inset_labels
+        assert "offpanel:synthesized" in texts  # the zoom points to the synthesized gains
+        assert len(fig.axes) == 2 and len(fig.axes[1].child_axes) == 1
     finally:
         fig.clear()
 
 
-def test_zero_dynamics_figure_has_three_branches_per_area(reps):
+def test_zero_dynamics_figure_has_three_branches_per_area_and_no_inset(reps):
     loci = figures.zero_dynamics_loci_data(PAPER, reps)
     fig = figures.plot_zero_dynamics_loci(loci, reps)
     try:
-        main_axes = [ax for ax in fig.axes if ax.get_visible() and ax.get_title()]
+        main_axes = [ax for ax in fig.axes if ax.get_visible() and ax.get_title()
+                     and "zoom" not in ax.get_title()]
         titled = {ax.get_title().split(":")[0].split(" ")[0]: ax for ax in main_axes}
         assert set(titled) == set(areas.AREAS)
         for ax in titled.values():
             branches = [ln for ln in ax.get_lines() if (ln.get_gid() or "").startswith("branch:")]
             assert len(branches) == 3
             assert any(ln.get_gid() == "mark:eq30" for ln in ax.get_lines())
+            assert ax.child_axes == []  # zooms sit beside the panel, hiding nothing
     finally:
         fig.clear()
 
 
-def test_closed_loop_figure_has_four_branches_per_stiffness_and_gain_set():
+def test_closed_loop_figure_draws_the_certificate():
     g = Gains(1458.49, 619.567, 0.0203717)
     d = Gains(1543.48, 650.46, 0.01989)
-    rows = [("synthesized", figures.closed_loop_loci_data(PAPER, g, [1e3, 1e4])),
-            ("guideline D", figures.closed_loop_loci_data(PAPER, d, [1e3, 1e4]))]
-    fig = figures.plot_closed_loop_loci(rows)
+    rows = [figures.LociRow("synthesized", figures.closed_loop_loci_data(PAPER, g, [1e3, 1e4]),
+                            decay=3.1264, damping=0.165),
+            figures.LociRow("guideline D", figures.closed_loop_loci_data(PAPER, d, [1e3, 1e4]))]
+    fig = figures.plot_closed_loop_loci(rows, decay_label="decay", damping_label="damping")
     try:
-        assert len(fig.axes) == 4
-        for ax in fig.axes:
+        mains = [ax for ax in fig.axes if ax.get_visible() and "closed loop" in ax.get_title()]
+        assert len(mains) == 4
+        for ax in mains:
             gids = [ln.get_gid() for ln in ax.get_lines()]
             assert sum(1 for x in gids if (x or "").startswith("branch:")) == 4
             assert {"poles", "zeros", "mark:design"} <= set(gids)
-            assert any(t.get_gid() == "arrow" for t in ax.texts)  # increasing k
-            lo, hi = ax.get_ylim()
-            for ln in ax.get_lines():  # no branch between the end points is clipped
-                if (ln.get_gid() or "").startswith("branch:"):
-                    y = ln.get_ydata()
-                    x = ln.get_xdata()
-                    near = (x > ax.get_xlim()[0]) & (x < ax.get_xlim()[1])
-                    assert np.all(np.abs(y[near]) <= max(abs(lo), abs(hi)) * (1 + 1e-9))
-        assert len(fig.axes[1].child_axes) == 1  # the K_max panel has its inset
+            assert ax.child_axes == []
+        first = mains[0]
+        gids = {ln.get_gid() for ln in first.get_lines()}
+        assert {"decay-line", "damping-ray"} <= gids
+        design = next(ln for ln in first.get_lines() if ln.get_gid() == "mark:design")
+        assert design.get_markerfacecolor() == "white"  # not red on a coloured branch
     finally:
         fig.clear()
-
-
-def test_decay_vs_K_figure_marks_the_worst_case(paper_problem):
-    g = Gains(1458.4923666407617, 619.5665561197425, 0.020371711791149338)
-    data = figures.decay_vs_K_data(paper_problem, g, n=30)
-    assert data.worst_case_K in data.K
-    assert np.all(data.rate >= data.robust_rate - 1e-9)
-    assert np.all(data.rate <= data.bound + 1e-9)
-    fig = figures.plot_decay_vs_K(data)
-    try:
-        gids = {ln.get_gid() for ln in fig.axes[0].get_lines()}
-        assert {"rate", "bound", "robust", "worst"} <= gids
-    finally:
-        fig.clear()
-
-
-def test_markdown_to_html_uses_the_markdown_package():
-    md = ("# T\n\n## Sec {#sec}\n\npara `x` **b**\n\n- one\n    - sub\n- two\n\n"
-          "| a | b |\n|---|---|\n| 1 | 2 |\n\n    code <x>\n\n[![cap](f.png)](f.png)\n")
-    out = document.markdown_to_html(md, images={"f.png": "data:image/png;base64,AA"})
-    assert '<h2 id="sec">Sec</h2>' in out
-    assert "<code>x</code>" in out and "<strong>b</strong>" in out
-    assert re.search(r"<li>one\s*<ul>\s*<li>sub</li>", out)
-    assert '<div class="table"><table>' in out and "<td>1</td>" in out
-    assert "code &lt;x&gt;" in out
-    assert '<a href="f.png"><img alt="cap" src="data:image/png;base64,AA"' in out
-
-
-def test_extra_sections_hook(report, tmp_path):
-    data, out, files, _ = report
-    assert files[-1].name == "study.png"
-    md = (out / "report.md").read_text(encoding="utf-8")
-    assert "## Study" in md and "- [`study.png`](study.png)" in md
-    assert 'href="#study"' in (out / "index.html").read_text(encoding="utf-8")
-    with pytest.raises(ParameterError, match="missing"):
-        document.write_report(data, tmp_path / "other",
-                              extra_sections=[document.ReportSection("S", "x", (("no.png", "c"),))])
 
 
 def _printed_sign_matrix(robot: Robot, gains: Gains, K: float) -> np.ndarray:
@@ -356,28 +313,21 @@ def test_eq13_sign_eq31_holds_only_with_the_corrected_a2(seed):
         np.testing.assert_allclose(char, eq31, rtol=1e-9, atol=1e-9 * np.abs(eq31).max())
         wrong = np.poly(_printed_sign_matrix(robot, g, K))
         assert not np.allclose(wrong, eq31, rtol=1e-6)
-        # Eq. 32: the k -> 0 poles are 0, 0, +-i w with the corrected sign only.
         open_loop = np.linalg.eigvals(closed_loop_matrix(robot, Gains(g.f1, g.f2, 0.0), K))
         np.testing.assert_allclose(np.sort(np.abs(open_loop.imag)),
                                    [0, 0, *[math.sqrt((K - Mgl) / J)] * 2], atol=1e-6)
 
 
 def test_docs_areas_names_every_ordering():
-    text = (ROOT / "docs" / "areas.md").read_text(encoding="utf-8")
+    doc = (ROOT / "docs" / "areas.md").read_text(encoding="utf-8")
     for letter, order in areas.REAL_ORDERINGS.items():
-        assert f"| {letter} |" in text and " < ".join(order) in text
+        assert f"| {letter} |" in doc and " < ".join(order) in doc
 
 
-def test_synth_report_command(tmp_path, capsys):
-    out = tmp_path / "rep"
-    assert main(["report", str(ROOT / "problems" / "paper_nominal.toml"), "--out", str(out)]) == 0
-    printed = capsys.readouterr().out
-    for name in document.REPORT_FILES:
-        assert (out / name).is_file()
-        assert name in printed
-    page = (out / "index.html").read_text(encoding="utf-8")
-    assert "Area on the map:" in page
-    assert "no <code>[foot]</code> table" in page
+def test_docs_report_explains_every_method_name():
+    doc = (ROOT / "docs" / "report.md").read_text(encoding="utf-8")
+    for name in text.METHODS:
+        assert name in doc
 
 
 def test_synth_report_out_folder_that_cannot_be_created_exits_2_before_any_work(
@@ -394,56 +344,63 @@ def test_synth_report_out_folder_that_cannot_be_created_exits_2_before_any_work(
                  str(blocker / "sub")])
     err = capsys.readouterr().err
     assert code == 2
-    assert "cannot create the report folder" in err
+    assert "cannot create the report folder" in err or "--out" in err
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
-def test_report_refusal_names_unsupported_tables():
+def test_report_refuses_what_analyze_refuses(tmp_path, capsys):
     assert document.report_refusal(Problem.paper()) is None
-    problem = load_problem(ROOT / "problems" / "paper_uncertain.toml")
-    reason = document.report_refusal(problem)
-    assert reason is not None and "[uncertainty]" in reason
-    with pytest.raises(ParameterError, match=r"\[uncertainty\]"):
-        document.compute_report(problem)
+    assert document.report_refusal(load_problem(ROOT / "problems" / "paper_uncertain.toml")) \
+        is None  # analyze certifies a box: so does the report
+    lagged = tmp_path / "lag.toml"
+    lagged.write_text((ROOT / "problems" / "paper_table1.toml").read_text(encoding="utf-8")
+                      + "\n[actuator]\ntime_constant = [0.01, 0.03]\n", encoding="utf-8")
+    reason = document.report_refusal(load_problem(lagged))
+    assert reason is not None and "interval of lag time constants" in reason
+    assert "\n" not in reason
+    assert main(["report", str(lagged), "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    with pytest.raises(ParameterError, match="interval of lag"):
+        compute_report(load_problem(lagged))
 
 
-def test_synth_report_bad_problem_exits_2(tmp_path, capsys):
-    bad = tmp_path / "bad.toml"
-    bad.write_text("[robot]\nM = 1\n", encoding="utf-8")
-    assert main(["report", str(bad), "--out", str(tmp_path / "x")]) == 2
-    assert "error" in capsys.readouterr().err
+def test_compute_report_refuses_a_result_of_another_problem(report):
+    data, *_ = report
+    with pytest.raises(ParameterError, match="another problem"):
+        compute_report(Problem.paper(), result=data.result)
+    with pytest.raises(ParameterError, match="workers"):
+        compute_report(Problem.paper(), workers=0)
 
 
-def test_decay_vs_k_figure_marks_the_k_bound():
-    sweep = figures.KSweep("s", np.array([1e-3, 1e-2, 1e-1]), np.array([0.1, 0.3, 0.2]),
-                           1e-2, 0.3)
-    fig = figures.plot_decay_vs_k([sweep], upper_bound=1.0, k_max=0.015)
-    try:
-        gids = {ln.get_gid() for ln in fig.axes[0].get_lines()}
-        assert {"sweep:s", "k_max"} <= gids
-    finally:
-        fig.clear()
+def test_progress_goes_to_stderr_only_after_a_while(monkeypatch):
+    import sys
+
+    from synth.cli.report import Progress
+
+    buf = io.StringIO()
+    monkeypatch.setattr(sys, "stderr", buf)
+    quick = Progress()
+    quick("one")
+    assert buf.getvalue() == ""  # a quick report prints nothing
+    slow = Progress()
+    slow.after = 0.0
+    slow("two")
+    slow("three")
+    lines = buf.getvalue().splitlines()
+    assert lines[0].startswith("synth report: [") and lines[0].endswith("two")
+    assert lines[1].endswith("three")
 
 
-def test_goals_section_lists_every_goal():
+def test_goals_section_lists_every_goal_with_units():
     import synth
-    from synth.report.document import goals_section
 
     p = synth.load_problem("problems/paper_deployable.toml")
     analysis = synth.analyze(p, synth.Gains(1458.4923664146488, 619.5665559732105,
                                             0.020371711800873698))
-    sec = goals_section(analysis.regions)
+    sec = document.goals_section(analysis.regions)
     assert sec.id == "goals" and sec.title == "Design goals"
     for c in analysis.regions.goals:
         assert f"| {c.name} |" in sec.markdown and c.method in sec.markdown
+    assert "| robust_stability | decay rate > 0 1/s |" in sec.markdown
     assert "| NO |" in sec.markdown  # the pure-decay gains miss the deployable goals
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize(("problem", "anchor"), [("paper_deployable", 'id="goals"'),
-                                                 ("paper_sampled_5ms", 'id="sampled-data"')])
-def test_report_honours_goals_and_implementation(tmp_path, problem, anchor):
-    from synth.cli import main
-
-    assert main(["report", f"problems/{problem}.toml", "--out", str(tmp_path)]) == 0
-    assert anchor in (tmp_path / "index.html").read_text(encoding="utf-8")

@@ -149,7 +149,7 @@ def test_time_response_says_what_it_simulates(report):
 def test_damping_outside_and_margins(report):
     data, out, _, _ = report
     iv = data.problem.interval
-    assert [p.K for p in data.poles][0] == iv.K_min and data.poles[-1].K == iv.K_max
+    assert data.poles[0].K == iv.K_min and data.poles[-1].K == iv.K_max
     for p in data.poles:
         np.testing.assert_allclose(
             np.sort_complex(p.roots),

@@ -10,8 +10,8 @@ with its hold and delay). On a grid of K:
   :func:`control.stability_margins` gives the same on the continuous loop) and refined by
   Brent's method on ``log |L|``; the phase margin is ``180 deg + arg L`` at the crossover, the
   delay margin the extra input delay ``PM / w_c`` (s) that the loop tolerates at that
-  crossover; the smallest over the crossovers is kept. In discrete time the frequencies stop at the Nyquist frequency
-  ``pi / T`` and the delay margin is in seconds of continuous time.
+  crossover; the smallest over the crossovers is kept. In discrete time the frequencies stop
+  at the Nyquist frequency ``pi / T`` and the delay margin is in seconds of continuous time.
 - **gain margins** (a factor on the loop gain k, that is on ``L``): the largest factor below 1
   and the smallest above 1 at which some grid K loses stability, by bisection on the factor of
   the floating-point decay rate of the closed loop (the characteristic polynomial is affine in the

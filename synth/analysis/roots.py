@@ -29,13 +29,9 @@ from typing import Any
 import numpy as np
 
 from synth.errors import ParameterError
-from synth.model.loop import damping_ratios, polynomial_roots
+from synth.model.loop import damping_ratios
 from synth.model.parameters import Gains, StiffnessInterval
-from synth.model.sampled import (
-    delta_polynomial_data,
-    sampled_decay_rates,
-    sampled_delta_matrix,
-)
+from synth.model.sampled import _float_blocks, _v, sampled_decay_rates
 from synth.problem import Problem
 
 __all__ = [
@@ -87,13 +83,12 @@ def loop_description(problem: Problem) -> str:
     Returns
     -------
     str
-        For example ``"sampled-data loop (T = 5 ms, delay = 5 ms, zoh), equivalent roots
-        s = ln(z)/T"``.
+        For example ``"sampled-data loop (T = 5 ms, delay = 5 ms, zoh; roots s = ln(z)/T)"``.
     """
     parts = []
     imp = problem.implementation
     if imp is not None:
-        parts.append(f"sampled-data loop ({imp.describe()}), equivalent roots s = ln(z)/T")
+        parts.append(f"sampled-data loop ({imp.describe()}; roots s = ln(z)/T)")
     else:
         parts.append("continuous-time loop")
     lags = [lag.describe() for lag in (problem.actuator, problem.sensor) if lag is not None]
@@ -104,15 +99,24 @@ def loop_description(problem: Problem) -> str:
     return ", ".join(parts)
 
 
+def _sampled_w(problem: Problem, gains: Gains, Ks: np.ndarray,
+               implementation: Any = None) -> np.ndarray:
+    """Eigenvalues ``w = (z - 1)/T`` of the delta-form sampled loop at each K (batched)."""
+    imp = implementation if implementation is not None else problem.implementation
+    flat = Ks.ravel()
+    out = []
+    for i0 in range(0, flat.size, 256):
+        M0, gv, _, _, sc = _float_blocks(problem.robot, flat[i0:i0 + 256], imp)
+        out.append(np.linalg.eigvals(M0 - gv @ _v(gains, sc)))
+    return np.concatenate(out).reshape(*Ks.shape, -1)
+
+
 def _sampled_roots(problem: Problem, gains: Gains, Ks: np.ndarray) -> np.ndarray:
-    imp = problem.implementation
-    T = imp.period
-    w = np.array([np.linalg.eigvals(sampled_delta_matrix(problem.robot, gains, float(K), imp))
-                  for K in Ks.ravel()])
+    T = problem.implementation.period
+    w = _sampled_w(problem, gains, Ks)
     with np.errstate(divide="ignore", invalid="ignore"):
         s = np.log1p(T * w.astype(complex)) / T  # z = 1 + T w, principal branch
-    s = np.where(np.isfinite(s), s, -np.inf + 0j)
-    return s.reshape(*Ks.shape, w.shape[-1])
+    return np.where(np.isfinite(s), s, -np.inf + 0j)
 
 
 def loop_roots(problem: Problem, gains: Gains, K: Any) -> np.ndarray:
@@ -172,10 +176,9 @@ def decay_rate_function(problem: Problem, K: Any, *, implementation: Any = None
                         ) -> Callable[[Gains], np.ndarray]:
     """``gains -> decay rates at each K`` of the loop that runs, built once for many gains.
 
-    The characteristic polynomial is affine in ``(k f1, k f2, k)`` for fixed K, so its pieces
-    are computed once per K (for a sampled loop the matrix exponentials of
-    :func:`synth.model.sampled.delta_polynomial_data`), and each set of gains costs one batch of
-    polynomial roots. Floating point, gridded.
+    For a sampled loop the matrix exponentials of the exact discretisation do not depend on
+    the gains: they are computed once for the whole grid (batched), and each set of gains costs
+    one batch of 5 x 5 eigenvalue problems. Floating point, gridded.
 
     Parameters
     ----------
@@ -196,16 +199,17 @@ def decay_rate_function(problem: Problem, K: Any, *, implementation: Any = None
     if imp is None:
         loop = problem.loop
         return lambda gains: np.atleast_1d(loop.decay_rates(gains, Ks))
-    data = [delta_polynomial_data(problem.robot, float(Ki), imp) for Ki in Ks]
-    base = np.stack([d.base for d in data])
-    n = np.stack([d.n for d in data])
     T = imp.period
+    blocks = [_float_blocks(problem.robot, Ks[i0:i0 + 256], imp)
+              for i0 in range(0, Ks.size, 256)]
 
     def rates(gains: Gains) -> np.ndarray:
-        v = np.array([gains.k * gains.f1, gains.k * gains.f2, gains.k])
-        w = polynomial_roots(base + np.einsum("j,kjc->kc", v, n))
-        t = 2.0 * T * w.real + T * T * np.abs(w) ** 2  # |1 + T w|^2 - 1, no cancellation
-        return -np.max(np.log1p(np.maximum(t, -1.0 + 2.0**-52)), axis=-1) / (2.0 * T)
+        out = []
+        for M0, gv, _, _, sc in blocks:
+            w = np.linalg.eigvals(M0 - gv @ _v(gains, sc))
+            t = 2.0 * T * w.real + T * T * np.abs(w) ** 2  # |1 + T w|^2 - 1, no cancellation
+            out.append(-np.max(np.log1p(np.maximum(t, -1.0 + 2.0**-52)), axis=-1) / (2.0 * T))
+        return np.concatenate(out)
 
     return rates
 

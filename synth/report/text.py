@@ -327,7 +327,16 @@ def _safer_design(data: ReportData, links: dict[str, str]) -> str | None:
             "min_damping = 0.3)")
     if rep:
         text += f"; its report: {rep}"
-    return text + ". Add such a [goals] table to this problem to get them."
+    from dataclasses import replace as _replace
+
+    from synth.problem.goals import Goals
+    from synth.report.data import report_refusal
+
+    trial = _replace(data.problem, goals=Goals(gain_tolerance=0.01, min_damping=0.3))
+    if report_refusal(trial) is None:
+        return text + ". Add such a [goals] table to this problem to get them."
+    return (text + ". This problem's tables cannot take such a [goals] table yet ("
+            + user_text(report_refusal(trial)) + ").")
 
 
 def _bracket_text(data: ReportData) -> str:

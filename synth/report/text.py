@@ -335,8 +335,8 @@ def _safer_design(data: ReportData, links: dict[str, str]) -> str | None:
     trial = _replace(data.problem, goals=Goals(gain_tolerance=0.01, min_damping=0.3))
     if report_refusal(trial) is None:
         return text + ". Add such a [goals] table to this problem to get them."
-    return (text + ". This problem's tables cannot take such a [goals] table yet ("
-            + user_text(report_refusal(trial)) + ").")
+    return (text + ". This problem's other tables cannot be combined with [goals] yet: no "
+            "synthesis method honours them together.")
 
 
 def _bracket_text(data: ReportData) -> str:

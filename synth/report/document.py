@@ -425,7 +425,20 @@ def provenance_lines(data: ReportData) -> list[str]:
 # --------------------------------------------------------------------------------------------
 
 
+_TITLE_WIDTH = {"closed_loop_loci.png": 140, "zero_dynamics_loci.png": 130,
+                "area_map.png": 140, "time_response.png": 110}
+"""Characters per title line of each figure (the others: 88); longer titles wrap."""
+
+
 def _titles(data: ReportData) -> dict[str, str]:
+    import textwrap
+
+    raw = _raw_titles(data)
+    return {name: "\n".join(textwrap.wrap(t, _TITLE_WIDTH.get(name, 88)))
+            for name, t in raw.items()}
+
+
+def _raw_titles(data: ReportData) -> dict[str, str]:
     pr = data.problem
     iv = pr.interval
     syn = data.synthesized

@@ -741,7 +741,12 @@ def _outside(data: ReportData) -> list[str]:
                 f"{_f(zd.K_boundary, 7)} N m/rad)")
     cert = (f" and are certified at {fmt_rate(syn.stiff_rate)} 1/s up to 2 K_max"
             if syn.stiff_rate is not None else "")
-    out += [f"For the recommended gains {soft}{cert}. Their decay rate is "
+    who = "the recommended gains"
+    if data.decay_K.nominal_rate is not None:
+        who += " (the nominal gains, without the gain box of the headline)"
+    if pr.uncertainty is not None:
+        who += " (the nominal robot; the certified column covers the box)"
+    out += [f"For {who} {soft}{cert}. Their decay rate is "
             f"{fmt_rate(syn.rate_at(0.9 * iv.K_min))} 1/s at 0.9 K_min and "
             f"{fmt_rate(syn.rate_at(iv.K_min))} 1/s at K_min (gridded).", "",
             _image("decay_vs_K.png", "Decay rate against the stiffness K; the shaded band is "

@@ -166,6 +166,8 @@ class AreaMapData:
         Area name -> :class:`AreaPoint` used for the labels.
     marks : tuple of MapMark
         Gain points to mark.
+    title : str, optional
+        The figure's title (its conclusion).
     """
 
     robot: Robot

@@ -247,7 +247,8 @@ def markdown_to_html(md: str, *, images: dict[str, str] | None = None) -> str:
 
     Extensions: ``tables``, ``attr_list`` (heading anchors ``{#id}``) and ``sane_lists``. Raw
     HTML is switched off (the block and inline HTML processors are removed): any ``<`` in the
-    text is shown, never interpreted. Tables are wrapped in a scrolling ``div`` so that a
+    text is shown, never interpreted; links and images keep only relative and http(s)
+    targets (``javascript:`` and other schemes become ``#``). Tables are wrapped in a scrolling ``div`` so that a
     narrow window scrolls the table, not the page.
 
     Parameters
@@ -269,12 +270,25 @@ def markdown_to_html(md: str, *, images: dict[str, str] | None = None) -> str:
                              output_format="html")
     conv.preprocessors.deregister("html_block")
     conv.inlinePatterns.deregister("html")
-    body = conv.convert(md)
+    body = _SAFE_URL.sub(_neutralise, conv.convert(md))
     for name, src in (images or {}).items():
         body = body.replace(f'src="{html.escape(name)}"', f'src="{src}"')
     body = body.replace("<table>", '<div class="table"><table>').replace(
         "</table>", "</table></div>")
     return body
+
+
+_SAFE_URL = re.compile(r'\b(href|src)="([^"]*)"')
+_SCHEME = re.compile(r"^\s*([A-Za-z][A-Za-z0-9+.\-]*):")
+
+
+def _neutralise(m: re.Match[str]) -> str:
+    """A link or image source from the Markdown, kept only if it is relative or http(s)."""
+    attr, url = m.group(1), m.group(2)
+    scheme = _SCHEME.match(html.unescape(url))
+    if scheme is None or scheme.group(1).lower() in ("http", "https"):
+        return m.group(0)
+    return f'{attr}="#"'
 
 
 _CSS = """

@@ -248,8 +248,8 @@ def markdown_to_html(md: str, *, images: dict[str, str] | None = None) -> str:
     Extensions: ``tables``, ``attr_list`` (heading anchors ``{#id}``) and ``sane_lists``. Raw
     HTML is switched off (the block and inline HTML processors are removed): any ``<`` in the
     text is shown, never interpreted; links and images keep only relative and http(s)
-    targets (``javascript:`` and other schemes become ``#``). Tables are wrapped in a scrolling ``div`` so that a
-    narrow window scrolls the table, not the page.
+    targets (``javascript:`` and other schemes become ``#``). Tables are wrapped in a
+    scrolling ``div`` so that a narrow window scrolls the table, not the page.
 
     Parameters
     ----------

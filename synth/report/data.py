@@ -656,7 +656,8 @@ def _period_view(problem: Problem, result: SynthesisResult, step: Callable[[str]
                       table=tuple(rows))
 
 
-def _pushes(problem: Problem, row: GainRow, push: float, limits: Any) -> list[PushRun]:
+def _pushes(problem: Problem, row: GainRow, push: float) -> list[PushRun]:
+    """The standard push at the ends of the interval, linear and nonlinear."""
     iv = problem.interval
     Ks = (iv.K_min,) if iv.nominal else (iv.K_min, iv.K_max)
     runs = []
@@ -665,9 +666,17 @@ def _pushes(problem: Problem, row: GainRow, push: float, limits: Any) -> list[Pu
             resp = simulate(problem, row.gains, K, disturbance=Disturbance(push=push),
                             model=model, duration=PUSH_DURATION)
             runs.append(PushRun(row.label, row.gains, K, model, push, resp))
-    if limits is not None and limits.max_push > 0.0:
-        edge = limits.binding("push")
-        v = edge.direction * edge.limit
+    return runs
+
+
+def _binding_pushes(problem: Problem, rows: Sequence[GainRow], limits: Any) -> list[PushRun]:
+    """Every row pushed with the foot's binding push at its worst K."""
+    if limits is None or not limits.max_push > 0.0:
+        return []
+    edge = limits.binding("push")
+    v = edge.direction * edge.limit
+    runs = []
+    for row in rows:
         for model in ("linear", "nonlinear"):
             resp = simulate(problem, row.gains, edge.K, disturbance=Disturbance(push=v),
                             model=model, duration=PUSH_DURATION)
@@ -720,12 +729,10 @@ def default_workers() -> int:
     return 2 if n >= 2 else 1
 
 
-def _guideline_job(problem: Problem, n_grid: int) -> tuple[tuple[GuidelinePoint, ...],
-                                                           list[GainRow]]:
-    guides = guideline_gains(problem)
-    rows = [_guideline_row(problem, f"guideline {gl.area}", gl.gains, n_grid)
-            for gl in guides if gl.gains is not None]
-    return guides, rows
+def _limits_job(problem: Problem, gains: Gains) -> Any:
+    if FOOT_LIMITS_PROBLEM:
+        return foot_limits(problem, gains)
+    return foot_limits(problem.robot, gains, problem.interval, problem.foot)
 
 
 @dataclass(frozen=True, slots=True)
@@ -737,7 +744,7 @@ class _Views:
 
 
 def _views_job(problem: Problem, row: GainRow, gl: GuidelinePoint | None, first: bool,
-               limits: Any, push: float) -> _Views:
+               push: float) -> _Views:
     from synth.analysis.decay import nominal_optimum
 
     cheap = _exact_each(problem)
@@ -753,7 +760,13 @@ def _views_job(problem: Problem, row: GainRow, gl: GuidelinePoint | None, first:
     chosen = row.analysis.certificate.decay_rate if row.analysis is not None else row.rate
     sweep = KSweep(f"{row.label} (f1, f2)", np.asarray(ks), np.asarray(kr), row.gains.k, chosen)
     margins = loop_margins(problem, row.gains, n=40 if first else 16)
-    return _Views(outside, sweep, margins, tuple(_pushes(problem, row, push, limits)))
+    return _Views(outside, sweep, margins, tuple(_pushes(problem, row, push)))
+
+
+def _guideline_row_job(problem: Problem, gl: GuidelinePoint, n_grid: int, push: float
+                       ) -> tuple[GainRow, _Views]:
+    row = _guideline_row(problem, f"guideline {gl.area}", gl.gains, n_grid)
+    return row, _views_job(problem, row, gl, False, push)
 
 
 def _run(pool: Any, fn: Callable[..., Any], *args: Any) -> Any:
@@ -825,10 +838,10 @@ def compute_report(
     n_grid = 160 if problem.implementation is not None else 400
     pool = fork_pool(workers)
     try:
-        # the paper's guideline rows do not depend on the synthesis: start them first
-        guide_job = _run(pool, _guideline_job, problem, n_grid)
+        # the paper's guideline gains do not depend on the synthesis: start them first
+        guide_job = _run(pool, guideline_gains, problem)
         if result is None:
-            step("synthesizing the gains (guideline rows alongside)")
+            step("synthesizing the gains (guideline gains alongside)")
             result = synthesize(problem)
         step("certifying damping, |s| and fragility of the synthesized gains")
         result = result.with_regions()
@@ -837,22 +850,16 @@ def compute_report(
         tol = goals.gain_tolerance if goals is not None and a.regions is not None else None
         scope = scope_text(problem, gain_tolerance=tol)
         synth_row = _row_from_analysis(problem, "synthesized", a, n_grid)
-        limits = None
         push = REPORT_PUSH
-        if problem.foot is not None:
-            step("largest push and tilt kept on the foot")
-            if FOOT_LIMITS_PROBLEM:
-                limits = foot_limits(problem, result.gains)
-            else:
-                limits = foot_limits(problem.robot, result.gains, iv, problem.foot)
-        step("guideline gains, certified on the loop the problem states")
-        guides, guide_rows = guide_job.result()
-        rows = [synth_row, *guide_rows]
-        step("decay beyond the interval, rate against k, margins and time responses per row")
-        gls = [None, *[g for g in guides if g.gains is not None]]
-        jobs = [_run(pool, _views_job, problem, r, gl, i == 0, limits, push)
-                for i, (r, gl) in enumerate(zip(rows, gls, strict=True))]
-        step("roots of the recommended gains and their decay rate against K")
+        limits_job = (_run(pool, _limits_job, problem, result.gains)
+                      if problem.foot is not None else None)
+        step("guideline gains (the paper's rules)")
+        guides = guide_job.result()
+        step("guideline rows certified on the loop the problem states, with their views")
+        row_jobs = [_run(pool, _guideline_row_job, problem, gl, n_grid, push)
+                    for gl in guides if gl.gains is not None]
+        step("views of the recommended gains: beyond the interval, against k, margins, pushes")
+        synth_views = _views_job(problem, synth_row, None, True, push)
         K_worst = synth_row.worst_K
         Ks = [iv.K_min] if iv.nominal else [iv.K_min, iv.K_max]
         if (K_worst is not None and math.isfinite(K_worst) and not iv.nominal
@@ -864,8 +871,16 @@ def compute_report(
         if problem.implementation is not None:
             step("decay rate against the control period")
             period = _period_view(problem, result, step)
-        step("waiting for the per-row views")
-        views = [j.result() for j in jobs]
+        step("waiting for the guideline rows")
+        done = [j.result() for j in row_jobs]
+        rows = [synth_row, *(r for r, _ in done)]
+        views = [synth_views, *(v for _, v in done)]
+        limits = None
+        binding: list[PushRun] = []
+        if limits_job is not None:
+            step("largest push and tilt kept on the foot, and the binding push of every row")
+            limits = limits_job.result()
+            binding = _binding_pushes(problem, rows, limits)
     finally:
         if pool is not None:
             pool.shutdown(cancel_futures=True)
@@ -875,5 +890,6 @@ def compute_report(
                       poles=poles, outside=tuple(v.outside for v in views), decay_K=decay_K,
                       sweeps=tuple(v.sweep for v in views),
                       margins={r.label: v.margins for r, v in zip(rows, views, strict=True)},
-                      pushes=tuple(p for v in views for p in v.pushes), foot_limits=limits,
+                      pushes=(*(p for v in views for p in v.pushes), *binding),
+                      foot_limits=limits,
                       push=push, period=period, timings=tuple(timings[1:]), command=command)

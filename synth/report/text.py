@@ -568,10 +568,18 @@ def _leaves(data: ReportData, m: Any) -> str:
     foot = data.problem.foot
     if foot is None:
         return ""
-    if m.peak_zmp_front > foot.toe or m.peak_zmp_back > foot.heel:
-        edge = "toe" if m.peak_zmp_front / foot.toe >= m.peak_zmp_back / foot.heel else "heel"
-        return f"**LEAVES the sole ({edge})**"
-    return "on the sole"
+    use = max(m.peak_zmp_front / foot.toe, m.peak_zmp_back / foot.heel)
+    edge = "toe" if m.peak_zmp_front / foot.toe >= m.peak_zmp_back / foot.heel else "heel"
+    if use > 1.0 + _EDGE_TOL:
+        return f"**LEAVES the sole ({edge}, {100 * use:.0f} %)**"
+    if use >= 1.0 - _EDGE_TOL:
+        return f"at the {edge} ({100 * use:.1f} % of it)"
+    return f"on the sole ({100 * use:.0f} % of the {edge})"
+
+
+_EDGE_TOL = 3e-3
+"""A ZMP peak within this fraction of an edge is "at the edge" (the sampled time responses
+and the refined limits differ by up to about 0.1 %)."""
 
 
 def _push_table(data: ReportData, case: str) -> list[str]:

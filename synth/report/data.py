@@ -170,7 +170,9 @@ def simulated_loop(problem: Problem) -> str:
         One phrase.
     """
     if SIMULATES_PROBLEM:
-        return "the loop the problem states (" + scope_text(problem) + ")"
+        from synth.analysis.roots import loop_description
+
+        return "the loop the problem states: the " + loop_description(problem)
     missing = []
     if problem.implementation is not None:
         missing.append(f"the sampled-data implementation ({problem.implementation.describe()})")

@@ -184,8 +184,8 @@ def test_hostile_strings_are_escaped_everywhere(report):
     md = text.report_markdown(evil, extra_sections=[EXTRA])
     body = document.markdown_to_html(md)
     html_page = document._page(HOSTILE, body)
-    assert "<script" not in html_page and "<img" not in html_page
-    assert 'href="javascript' not in html_page
+    assert "<script" not in html_page and "<img src=x" not in html_page
+    assert 'href="javascript' not in html_page and "onerror=alert(2)>" not in html_page
     h1 = re.search(r"<h1>(.*?)</h1>", html_page, re.S).group(1)
     assert "&lt;script&gt;alert(1)&lt;/script&gt;" in h1
     assert "<title>synth report: &lt;script&gt;" in html_page

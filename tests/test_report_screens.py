@@ -91,7 +91,7 @@ def overflow(page: Path, width: int, tmp: Path) -> dict:
     frame = tmp / f"frame_{page.parent.name}_{width}.html"
     frame.write_text(_FRAME.format(src=probe.name, width=width, height=900), encoding="utf-8")
     out = subprocess.run([chromium(), *FLAGS, f"--window-size={max(width, 500) + 40},1000",
-                          "--virtual-time-budget=10000", "--dump-dom", frame.as_uri()],
+                          "--virtual-time-budget=10000", "--dump-dom", frame.resolve().as_uri()],
                          capture_output=True, text=True, timeout=180, check=False)
     m = re.search(r'<pre id="overflow-probe">(.*?)</pre>', out.stdout, re.S)
     assert m, f"chromium gave no probe result for {page} at {width} px: {out.stderr[-500:]}"
@@ -118,10 +118,10 @@ def screenshot(page: Path, width: int, out: Path, height: int = 2400) -> Path:
         ``out``.
     """
     frame = out.with_suffix(".html")
-    frame.write_text(_FRAME.format(src=page.as_uri(), width=width, height=height),
+    frame.write_text(_FRAME.format(src=page.resolve().as_uri(), width=width, height=height),
                      encoding="utf-8")
     subprocess.run([chromium(), *FLAGS, f"--window-size={max(width, 500)},{height}",
-                    f"--screenshot={out}", frame.as_uri()], capture_output=True, timeout=180,
+                    f"--screenshot={out}", frame.resolve().as_uri()], capture_output=True, timeout=180,
                    check=False)
     return out
 

@@ -358,7 +358,10 @@ def repo_links(out: Path, problem: Problem | None = None) -> dict[str, str]:
     inside = _inside_repo(out)
     for rel in LINKED:
         target = _REPO_ROOT / rel
-        if inside and target.is_file():
+        # the committed report of a shipped problem is linked even while it is regenerated
+        made = rel.startswith("reports/") and (_REPO_ROOT / "problems" / (
+            Path(rel).parent.name + ".toml")).is_file()
+        if inside and (target.is_file() or made):
             href = Path(os.path.relpath(target, out.resolve())).as_posix()
             links[rel] = f"[{rel}]({href})"
         elif rel.startswith(("docs/", "problems/")):

@@ -121,8 +121,8 @@ def screenshot(page: Path, width: int, out: Path, height: int = 2400) -> Path:
     frame.write_text(_FRAME.format(src=page.resolve().as_uri(), width=width, height=height),
                      encoding="utf-8")
     subprocess.run([chromium(), *FLAGS, f"--window-size={max(width, 500)},{height}",
-                    f"--screenshot={out}", frame.resolve().as_uri()], capture_output=True, timeout=180,
-                   check=False)
+                    f"--screenshot={out}", frame.resolve().as_uri()], capture_output=True,
+                   timeout=180, check=False)
     return out
 
 

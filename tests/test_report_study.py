@@ -41,8 +41,10 @@ def test_report_refuses_a_folder_without_a_study(tmp_path, capsys):
     assert "not a study results folder" in capsys.readouterr().err
 
 
-def test_report_refuses_an_uncertain_problem(tmp_path, capsys):
-    code = main(["report", str(ROOT / "problems" / "paper_uncertain.toml"), "--out",
-                 str(tmp_path / "r")])
+def test_report_refuses_what_analyze_refuses(tmp_path, capsys):
+    lagged = tmp_path / "lag.toml"
+    lagged.write_text(PAPER.read_text(encoding="utf-8")
+                      + "\n[actuator]\ntime_constant = [0.01, 0.03]\n", encoding="utf-8")
+    code = main(["report", str(lagged), "--out", str(tmp_path / "r")])
     assert code == 2
-    assert "[uncertainty]" in capsys.readouterr().err
+    assert "lag time constants" in capsys.readouterr().err

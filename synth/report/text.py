@@ -876,16 +876,21 @@ def _comparison(data: ReportData) -> list[str]:
             lines.append(f"- Area {gl.area}: {user_text(gl.note)}.")
         elif r is not None and r.rate < 0.1 * rate:
             zd = r.zero_dynamics
+            verdict = (f"the certified rate is only {fmt_rate(r.rate)} 1/s" if r.rate > 0 else
+                       f"it is not certified stable over {data.scope} (rate "
+                       f"{fmt_rate(r.rate)} 1/s)")
             lines.append(
                 f"- Area {gl.area} meets Eq. 20 at K_min only in a thin wedge: its best point has "
                 f"f1 only {_f(zd.f1_margin, 4)} N m/rad above the Eq. 20 bound "
                 f"{_f(zd.f1_bound, 7)} N m/rad, so the zero dynamics are barely stable at K_min "
-                f"and the certified rate is only {fmt_rate(r.rate)} 1/s.")
+                f"and {verdict}.")
     sw = data.sweeps[0]
     i = int(np.argmax(sw.rate))
     k_peak, r_peak = float(sw.k[i]), float(sw.rate[i])
     k_max = data.problem.bounds.k_max
     kind = "certified" if data.decay_K.certified_each else "gridded"
+    if data.decay_K.nominal_rate is not None:
+        kind += " (nominal gains, no gain box)"
     if math.isfinite(k_max) and k_peak > k_max * (1.0 + 1e-9):
         lines.append(
             f"- \"k as big as possible\" is cut short by the bound k <= {_f(k_max, 6)}: the "

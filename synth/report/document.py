@@ -374,8 +374,8 @@ def repo_links(out: Path, problem: Problem | None = None) -> dict[str, str]:
             other = load_problem(dep)
         except SynthInputError:
             other = None
-        if other is not None and other.robot == problem.robot \
-                and other.interval == problem.interval:
+        if other is not None and problem.uncertainty is None \
+                and other.robot == problem.robot and other.interval == problem.interval:
             links["same_robot"] = "yes"
     return links
 

@@ -372,6 +372,9 @@ def _summary(data: ReportData, links: dict[str, str]) -> list[str]:
                "`synth run --json` record, for `synth check` and `synth.load_gains`) · "
                "[gains.toml](gains.toml).")
     what = loop_description(pr)
+    if pr.uncertainty is not None:
+        what = what.replace("nominal robot of the [uncertainty] box",
+                            "for every robot of the [uncertainty] box")
     line = (f"- **Certified decay rate: {fmt_rate(rate)} 1/s** over {data.scope}: every root "
             f"of the {what} has real part at most -{fmt_rate(rate)} 1/s (method "
             f"{_method(row.method)}, see [the certificate](#gains)).")

@@ -264,7 +264,9 @@ def risks(data: ReportData) -> list[Risk]:
         zeta = min(max(z, 0.0), 0.999999)
         overshoot = 100.0 * math.exp(-math.pi * zeta / math.sqrt(1.0 - zeta**2))
         text = (f"worst damping ratio {_f(z, 3)} ({how}{over}): the least damped root pair "
-                f"overshoots by about {overshoot:.0f} % per swing")
+                f"overshoots by about {overshoot:.0f} % per swing" if z < 0.999 else
+                f"worst damping ratio {_f(z, 3)} ({how}{over}): every root is real, nothing "
+                "oscillates")
         if z < floor:
             whose = ("the [goals] floor" if pr.goals and pr.goals.min_damping
                      else "the floor of problems/paper_deployable.toml")

@@ -110,7 +110,7 @@ def test_closed_loop_matches_the_time_response():
     from synth.analysis.time_response import Disturbance, time_response
 
     K = 1000.0
-    r = time_response(TABLE1.robot, G, K, disturbance=Disturbance(push=0.1), model="linear",
+    r = time_response(TABLE1, G, K, disturbance=Disturbance(push=0.1), model="linear",
                       duration=3.0, samples=601)
     out = control.initial_response(synth.closed_loop(TABLE1, G, K), T=r.t,
                                    X0=[0.0, 0.1, 0.0, 0.0]).outputs

@@ -11,7 +11,6 @@ of *the loop that runs*: sampled-data with its hold and delay, with its lags, ov
 
 from __future__ import annotations
 
-import inspect
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -51,7 +50,6 @@ __all__ = [
     "PUSH_DURATION",
     "REPORTED_TABLES",
     "REPORT_PUSH",
-    "SIMULATES_PROBLEM",
     "DecayKData",
     "GainRow",
     "KSweep",
@@ -110,25 +108,9 @@ def report_refusal(problem: Problem) -> str | None:
 
 
 
-def _first_parameter(fn: Callable[..., Any]) -> str:
-    try:
-        return next(iter(inspect.signature(fn).parameters))
-    except (TypeError, ValueError, StopIteration):
-        return ""
-
-
-SIMULATES_PROBLEM = _first_parameter(time_response) == "problem"
-"""Whether :func:`synth.analysis.time_response.time_response` takes the problem first and so
-simulates the loop the problem states (sampled data, delay, lags). Until it does, the report
-simulates the continuous-time loop of the robot and says so."""
-
-FOOT_LIMITS_PROBLEM = _first_parameter(foot_limits) == "problem"
-"""Whether :func:`synth.analysis.time_response.foot_limits` takes the problem first."""
-
-
 def simulate(problem: Problem, gains: Gains, K: float, *, disturbance: Disturbance,
              model: str, duration: float) -> Any:
-    """One time response of the loop the problem states (see :data:`SIMULATES_PROBLEM`).
+    """One time response of the loop the problem states (sampled data, delay, lags).
 
     Parameters
     ----------
@@ -150,9 +132,7 @@ def simulate(problem: Problem, gains: Gains, K: float, *, disturbance: Disturban
     TimeResponse
         The response.
     """
-    # The one line that switches to the loop that runs once time_response is problem-first.
-    plant = problem if SIMULATES_PROBLEM else problem.robot
-    return time_response(plant, gains, K, disturbance=disturbance, model=model,
+    return time_response(problem, gains, K, disturbance=disturbance, model=model,
                          duration=duration)
 
 
@@ -169,22 +149,9 @@ def simulated_loop(problem: Problem) -> str:
     str
         One phrase.
     """
-    if SIMULATES_PROBLEM:
-        from synth.analysis.roots import loop_description
+    from synth.analysis.roots import loop_description
 
-        return "the loop the problem states: the " + loop_description(problem)
-    missing = []
-    if problem.implementation is not None:
-        missing.append(f"the sampled-data implementation ({problem.implementation.describe()})")
-    for lag in (problem.actuator, problem.sensor):
-        if lag is not None:
-            missing.append(lag.describe())
-    if problem.uncertainty is not None:
-        missing.append("the [uncertainty] box (nominal robot only)")
-    if not missing:
-        return "the continuous-time loop the problem states"
-    return ("the continuous-time loop of the nominal robot, WITHOUT " + " and ".join(missing)
-            + ": synth's time responses cannot simulate it yet")
+    return "the loop the problem states: the " + loop_description(problem)
 
 
 @dataclass(frozen=True, slots=True)
@@ -732,9 +699,7 @@ def default_workers() -> int:
 
 
 def _limits_job(problem: Problem, gains: Gains) -> Any:
-    if FOOT_LIMITS_PROBLEM:
-        return foot_limits(problem, gains)
-    return foot_limits(problem.robot, gains, problem.interval, problem.foot)
+    return foot_limits(problem, gains)
 
 
 @dataclass(frozen=True, slots=True)

@@ -8,6 +8,13 @@ Layout of a results directory ``DIR``::
     DIR/results.parquet            every row, sorted by case, once the study is complete
     DIR/.lock                      held while a run writes to DIR
 
+Every part and ``results.parquet`` carry the study's fingerprint in their Parquet metadata
+(key ``synth.fingerprint``). A part whose fingerprint, case numbers or inputs do not match the
+study in ``study.json`` (a part copied in from another study, another seed, a hand-made file)
+does not belong: readers skip it, and the next run moves it aside as ``*.foreign`` and runs its
+cases again. Parts written before fingerprints were recorded are accepted when their inputs
+match the study's cases.
+
 Why Parquet and not CSV
 -----------------------
 * **A kill never leaves a broken file.** Each chunk is written to a temporary name, flushed,
@@ -36,7 +43,10 @@ import datetime as _dt
 import fcntl
 import json
 import os
+import re
+import stat
 import uuid
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -47,12 +57,16 @@ import pyarrow.parquet as pq
 from synth.errors import ExecutionError, ProblemFileError
 
 __all__ = [
+    "FINGERPRINT_KEY",
     "FORMAT",
+    "INPUTS",
     "SCHEMA",
     "STATUSES",
     "ResultStore",
+    "atomic_write",
     "read_metadata",
     "read_results",
+    "safe_name",
     "study_complete",
 ]
 
@@ -60,7 +74,8 @@ FORMAT = "synth-study-results/1"
 """Format tag written to ``study.json``."""
 
 STATUSES: tuple[str, ...] = (
-    "certified", "limited", "unstable", "failed", "infeasible", "invalid", "error", "crashed",
+    "certified", "limited", "unstable", "failed", "infeasible", "invalid", "error", "timeout",
+    "crashed",
 )
 """Row statuses.
 
@@ -70,9 +85,16 @@ hit its iteration limit (only with ``allow_limited``). ``unstable``: ``evaluate`
 fixed gains are not robustly stable (the certified rate is <= 0). ``failed``: the synthesis
 found no certified gains (:class:`~synth.errors.SolverError`). ``infeasible``:
 ``K_min <= M g l``, so no gains exist. ``invalid``: other unusable inputs (e.g.
-``K_min > K_max``). ``error``: any other exception; its text is in ``error``. ``crashed``: the
-case killed its worker process (a crash in native code, the out-of-memory killer) when run in a
-chunk, and again when retried alone; ``error`` says how the worker died.
+``K_min > K_max``). ``error``: any other exception; its text is in ``error``. ``timeout``: the
+case ran longer than the study's per-case time limit and was stopped; ``wall_time`` is the time
+it ran. ``crashed``: the case killed its worker process (a crash in native code, the
+out-of-memory killer) when run in a chunk, and again when retried alone; ``error`` says how the
+worker died.
+
+Two of these words are also :class:`~synth.status.SolverStatus` values with other meanings
+(``limited`` and ``failed`` describe a whole case here, one solve there; the solve's own
+outcome is in the ``solver_status`` column). They are kept so that results folders written
+before stay readable and resumable.
 """
 
 SCHEMA = pa.schema([
@@ -119,10 +141,45 @@ f2 N m s/rad, k rad/(N m s^2), rates and upper_bound 1/s (``upper_bound = w(K_mi
 are NaN when the case produced none.
 """
 
+INPUTS: tuple[str, ...] = ("M", "g", "l", "J1", "J2", "K_min", "K_max", "period", "delay")
+"""Input columns of a row: together with ``case`` they say which case of the study it is."""
+
+FINGERPRINT_KEY = b"synth.fingerprint"
+"""Parquet metadata key that holds the study's fingerprint in every part and results file."""
+
 _RESULTS = "results.parquet"
 _PARTS = "parts"
 _META = "study.json"
 _LOCK = ".lock"
+_MAX_META_BYTES = 1 << 20
+_MAX_NAME = 200
+_SAFE = re.compile(r"[^A-Za-z0-9._-]+")
+
+
+def safe_name(text: str, *, limit: int = 60) -> str:
+    """A file-name-safe form of a user string (a study name, say), never a path.
+
+    Parameters
+    ----------
+    text : str
+        Any text.
+    limit : int, optional
+        Longest result, characters (default 60).
+
+    Returns
+    -------
+    str
+        Letters, digits, ``.``, ``_`` and ``-`` only, not starting with ``.`` or ``-``, at most
+        ``limit`` characters, never empty (``"study"``). When ``text`` had to be changed, a
+        short hash of it is appended so that two different names stay different.
+    """
+    clean = _SAFE.sub("_", str(text)).lstrip(".-_")[:limit].rstrip("._-")
+    if clean == text and clean:
+        return clean
+    import hashlib
+
+    digest = hashlib.sha256(str(text).encode("utf-8", "surrogatepass")).hexdigest()[:8]
+    return f"{clean or 'study'}-{digest}"
 
 
 def _fsync_dir(path: Path) -> None:
@@ -133,16 +190,29 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
-def _atomic_write(path: Path, write: Any) -> None:
-    """Write through ``write(tmp_path)`` to a temporary name, fsync, and rename to ``path``.
+def atomic_write(path: Path, write: Callable[[Path], Any]) -> None:
+    """Write a file through ``write(tmp_path)`` to a temporary name, fsync, rename to ``path``.
+
+    A reader sees the old file or the new one, never a part. A symbolic link at ``path`` is
+    replaced, never written through.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file to write.
+    write : callable
+        ``write(tmp_path)`` writes the contents to ``tmp_path``.
 
     Raises
     ------
     ExecutionError
-        If the file cannot be written (disk full, permissions, folder removed).
+        If the file cannot be written (disk full, permissions, folder removed, ``path`` is a
+        directory).
     """
     tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
     try:
+        if path.is_dir() and not path.is_symlink():
+            raise IsADirectoryError(21, "it is a directory")
         write(tmp)
         with open(tmp, "rb+") as fh:
             os.fsync(fh.fileno())
@@ -159,8 +229,55 @@ def _atomic_write(path: Path, write: Any) -> None:
             tmp.unlink()
 
 
+def _not_a_record(path: Path, why: str) -> ProblemFileError:
+    return ProblemFileError(
+        f"{str(path.parent)!r} is not a synth study results folder: {path.name} {why}. Give the "
+        "--out folder of a `synth study` run (or delete this folder and run the study again)."
+    )
+
+
+def _check_metadata_record(meta: object, path: Path) -> dict[str, Any]:
+    """Refuse a ``study.json`` that synth did not write: wrong shape, type or range."""
+    from synth.studies.spec import _MAX_CASES, MODES, PARAMETERS
+
+    if not isinstance(meta, dict):
+        raise _not_a_record(path, f"holds a JSON {type(meta).__name__}, not an object")
+    for key in ("fingerprint", "n_cases"):
+        if key not in meta:
+            raise _not_a_record(path, f"has no {key!r}")
+    fp, n = meta["fingerprint"], meta["n_cases"]
+    if not isinstance(fp, str) or not re.fullmatch(r"[0-9A-Za-z]{1,128}", fp):
+        raise _not_a_record(path, f"has a fingerprint that is not a hex digest ({fp!r:.40})")
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= _MAX_CASES:
+        raise _not_a_record(path, f"has n_cases = {n!r:.40}, expected a whole number in "
+                                  f"[1, {_MAX_CASES}]")
+    if "format" in meta and meta["format"] != FORMAT:
+        raise _not_a_record(path, f"has format {meta['format']!r:.40}; this synth reads "
+                                  f"{FORMAT!r}")
+    for key in ("name", "source", "description", "created"):
+        if key in meta and not isinstance(meta[key], str):
+            raise _not_a_record(path, f"has a {key} that is not text ({meta[key]!r:.40})")
+    if len(meta.get("name", "")) > _MAX_NAME:
+        raise _not_a_record(path, f"has a name longer than {_MAX_NAME} characters")
+    if "mode" in meta and meta["mode"] not in MODES:
+        raise _not_a_record(path, f"has mode {meta['mode']!r:.40}, expected one of "
+                                  f"{', '.join(MODES)}")
+    if "method" in meta and meta["method"] not in ("grid", "monte_carlo"):
+        raise _not_a_record(path, f"has method {meta['method']!r:.40}, expected grid or "
+                                  "monte_carlo")
+    varied = meta.get("varied", [])
+    if (not isinstance(varied, list) or len(set(map(str, varied))) != len(varied)
+            or not all(isinstance(v, str) and v in PARAMETERS for v in varied)):
+        raise _not_a_record(path, f"has varied = {varied!r:.60}, expected a list of distinct "
+                                  f"parameter names ({', '.join(PARAMETERS)})")
+    seed = meta.get("seed")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
+        raise _not_a_record(path, f"has seed = {seed!r:.40}, expected a whole number")
+    return meta
+
+
 def read_metadata(out_dir: str | Path) -> dict[str, Any]:
-    """Read ``study.json`` of a results directory.
+    """Read and check ``study.json`` of a results directory.
 
     Parameters
     ----------
@@ -175,44 +292,151 @@ def read_metadata(out_dir: str | Path) -> dict[str, Any]:
     Raises
     ------
     ProblemFileError
-        If the directory holds no study results.
+        If the directory holds no study results, or a ``study.json`` that synth did not write
+        (not a JSON object, a missing fingerprint or case count, a wrong type or value).
     """
     path = Path(out_dir) / _META
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
+        info = os.stat(path)
+        if not stat.S_ISREG(info.st_mode):
+            raise _not_a_record(path, "is not a regular file")
+        if info.st_size > _MAX_META_BYTES:
+            raise _not_a_record(path, f"is larger than {_MAX_META_BYTES // 1024} KiB")
+        with open(path, "rb") as fh:
+            raw = fh.read(_MAX_META_BYTES + 1)
+        if len(raw) > _MAX_META_BYTES:
+            raise _not_a_record(path, f"is larger than {_MAX_META_BYTES // 1024} KiB")
+        meta = json.loads(raw.decode("utf-8"))
     except FileNotFoundError:
-        raise ProblemFileError(f"{str(out_dir)!r} holds no study results (no {_META}).") from None
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ProblemFileError(f"cannot read {path}: {exc}.") from None
+        raise ProblemFileError(f"{str(out_dir)!r} holds no study results (no {_META}). Give "
+                               "the --out folder of a `synth study` run.") from None
+    except NotADirectoryError:
+        raise ProblemFileError(f"{str(out_dir)!r} is not a folder. Give the --out folder of a "
+                               "`synth study` run.") from None
+    except OSError as exc:
+        raise ProblemFileError(f"cannot read {str(path)!r}: {exc.strerror or exc}.") from None
+    except UnicodeDecodeError:
+        raise _not_a_record(path, "is not UTF-8 text") from None
+    except (ValueError, RecursionError):  # JSONDecodeError, huge integers, deep nesting
+        raise _not_a_record(path, "is not valid JSON") from None
+    return _check_metadata_record(meta, path)
 
 
 def _part_files(out_dir: Path) -> list[Path]:
     parts = out_dir / _PARTS
-    return sorted(parts.glob("part-*.parquet")) if parts.is_dir() else []
+    if not parts.is_dir() or parts.is_symlink():
+        return []
+    return sorted(f for f in parts.glob("part-*.parquet") if f.is_file() and not f.is_symlink())
 
 
-def _read_parts(files: list[Path]) -> tuple[pa.Table, list[Path]]:
-    """Read part files; return the table and the files that could not be read."""
-    tables, bad = [], []
+def _read_file(path: Path) -> tuple[pa.Table, bytes | None]:
+    """Read a results file with :data:`SCHEMA`; return it and its fingerprint (or None)."""
+    table = pq.read_table(path, schema=SCHEMA)
+    meta = pq.read_schema(path).metadata or {}
+    return table, meta.get(FINGERPRINT_KEY)
+
+
+def _same_inputs(table: pa.Table, expected: Sequence[Sequence[float]]) -> bool:
+    """Whether each row's inputs are bit for bit those of its case (NaN equal to NaN)."""
+    import numpy as np
+
+    cases = np.asarray(table.column("case").to_numpy(zero_copy_only=False), dtype=np.int64)
+    got = np.column_stack([np.asarray(table.column(c).to_numpy(zero_copy_only=False),
+                                      dtype=float) for c in INPUTS])
+    want = np.asarray(expected, dtype=float)[cases].reshape(got.shape)
+    return bool(np.all((got == want) | (np.isnan(got) & np.isnan(want))))
+
+
+def _foreign(table: pa.Table, fingerprint: bytes | None, meta: dict[str, Any],
+             expected: Sequence[Sequence[float]] | None) -> str | None:
+    """Why the rows of one file do not belong to the study of ``meta`` (None: they do)."""
+    if fingerprint is not None and fingerprint.decode("utf-8", "replace") != meta["fingerprint"]:
+        return "written by another study (its fingerprint differs)"
+    cases = table.column("case").to_pylist()
+    n = int(meta["n_cases"])
+    if any(c is None or not 0 <= c < n for c in cases):
+        return f"has case numbers outside 0..{n - 1}"
+    if len(set(cases)) != len(cases):
+        return "holds a case twice"
+    if not set(table.column("status").to_pylist()) <= set(STATUSES):
+        return "has row statuses synth does not write"
+    if expected is not None and not _same_inputs(table, expected):
+        return "has inputs that are not this study's cases"
+    return None
+
+
+@dataclass(frozen=True, slots=True)
+class _Scan:
+    table: pa.Table
+    corrupt: tuple[Path, ...]
+    foreign: tuple[tuple[Path, str], ...]
+    duplicate: tuple[Path, ...]
+
+
+def _scan_parts(files: list[Path], meta: dict[str, Any],
+                expected: Sequence[Sequence[float]] | None) -> _Scan:
+    """Read parts; keep those that belong, in file order, and no case twice."""
+    tables, corrupt, foreign, duplicate = [], [], [], []
+    seen: set[int] = set()
     for f in files:
         try:
-            tables.append(pq.read_table(f, schema=SCHEMA))
-        except (OSError, pa.ArrowException):
-            bad.append(f)
+            table, fp = _read_file(f)
+        except (OSError, pa.ArrowException, ValueError):
+            corrupt.append(f)
+            continue
+        why = _foreign(table, fp, meta, expected)
+        if why is not None:
+            foreign.append((f, why))
+            continue
+        cases = set(table.column("case").to_pylist())
+        if cases & seen:
+            duplicate.append(f)
+            continue
+        seen |= cases
+        tables.append(table)
     table = pa.concat_tables(tables) if tables else SCHEMA.empty_table()
-    return table, bad
+    return _Scan(table, tuple(corrupt), tuple(foreign), tuple(duplicate))
 
 
 def _sorted(table: pa.Table) -> pa.Table:
     return table.sort_by("case") if table.num_rows else table
 
 
+def _final_problem(out: Path, meta: dict[str, Any],
+                   expected: Sequence[Sequence[float]] | None) -> tuple[pa.Table | None, str]:
+    """Read ``results.parquet``; return ``(table, "")`` or ``(None, why it is unusable)``."""
+    final = out / _RESULTS
+    try:
+        table, fp = _read_file(final)
+    except (OSError, pa.ArrowException, ValueError):
+        return None, "cannot be read (truncated or not a Parquet file)"
+    why = _foreign(table, fp, meta, expected)
+    if why is None and table.num_rows != int(meta["n_cases"]):
+        why = f"has {table.num_rows} rows for {meta['n_cases']} cases"
+    return (None, why) if why is not None else (table, "")
+
+
+def _final_kind(out: Path) -> str:
+    """``"file"``, ``"none"`` or ``"other"`` (a directory, a FIFO, a dangling link...)."""
+    final = out / _RESULTS
+    if final.is_symlink():
+        return "other"
+    try:
+        mode = os.stat(final).st_mode
+    except FileNotFoundError:
+        return "none"
+    except OSError:
+        return "other"
+    return "file" if stat.S_ISREG(mode) else "other"
+
+
 def read_results(out_dir: str | Path) -> pa.Table:
     """All rows written so far, sorted by case.
 
     Works on a complete study (``results.parquet``) and on one that is running or was
-    interrupted (the finished parts). Parts that cannot be read are skipped; the next run
-    quarantines them and redoes their cases.
+    interrupted (the finished parts). Parts that cannot be read, or that do not belong to this
+    study (another fingerprint, case numbers out of range, a case already read from another
+    part), are skipped; the next run sets them aside and redoes their cases.
 
     Parameters
     ----------
@@ -227,15 +451,26 @@ def read_results(out_dir: str | Path) -> pa.Table:
     Raises
     ------
     ProblemFileError
-        If the directory holds no study results.
+        If the directory holds no study results, or its ``results.parquet`` is damaged or
+        belongs to another study.
     """
     out = Path(out_dir)
-    read_metadata(out)
-    final = out / _RESULTS
-    if final.exists():
-        return pq.read_table(final, schema=SCHEMA)
-    table, _ = _read_parts(_part_files(out))
-    return _sorted(table)
+    meta = read_metadata(out)
+    kind = _final_kind(out)
+    if kind == "other":
+        raise ProblemFileError(
+            f"{str(out / _RESULTS)!r} is not a regular file. Remove it and run the same "
+            "`synth study` command again to rebuild it."
+        )
+    if kind == "file":
+        table, why = _final_problem(out, meta, None)
+        if table is None:
+            raise ProblemFileError(
+                f"{str(out / _RESULTS)!r} {why}. Run the same `synth study` command again: it "
+                "sets the file aside and runs the study's cases again."
+            )
+        return table
+    return _sorted(_scan_parts(_part_files(out), meta, None).table)
 
 
 def study_complete(out_dir: str | Path) -> bool:
@@ -251,7 +486,15 @@ def study_complete(out_dir: str | Path) -> bool:
     bool
         True once every case has a row and the parts were merged.
     """
-    return (Path(out_dir) / _RESULTS).exists()
+    return _final_kind(Path(out_dir)) == "file"
+
+
+def _set_aside(path: Path, suffix: str) -> Path:
+    target = path.with_name(f"{path.name}.{suffix}")
+    if target.exists() or target.is_symlink():
+        target = path.with_name(f"{path.name}.{uuid.uuid4().hex[:8]}.{suffix}")
+    path.rename(target)
+    return target
 
 
 @dataclass
@@ -265,19 +508,28 @@ class ResultStore:
     metadata : dict
         Metadata of the study to write; must contain ``fingerprint`` and ``n_cases``. If the
         directory already holds a study, its fingerprint must match (then the run resumes).
+    expected : array_like, optional
+        The inputs (:data:`INPUTS`) of every case, by case number, shape ``(n_cases, 9)``
+        (a numpy array is used without a copy). When given, a stored row whose inputs differ
+        from its case's does not belong to this study.
 
     Notes
     -----
     Only the process that runs the study writes; workers return rows to it. Opening the store
-    removes temporary files left by a killed writer and moves unreadable parts aside
-    (``*.parquet.corrupt``) so that their cases run again.
+    removes temporary files left by a killed writer and moves aside the files whose rows cannot
+    be used, so that their cases run again: unreadable ones as ``*.corrupt``, parts of another
+    study as ``*.foreign``, a part repeating cases of another part as ``*.duplicate``.
+    :attr:`notices` says what was moved.
     """
 
     out_dir: Path
     metadata: dict[str, Any]
+    expected: Sequence[Sequence[float]] | None = None
     done: frozenset[int] = field(default=frozenset(), init=False)
     quarantined: tuple[Path, ...] = field(default=(), init=False)
+    notices: tuple[str, ...] = field(default=(), init=False)
     _lock: IO[str] | None = field(default=None, init=False, repr=False)
+    _meta: dict[str, Any] = field(default_factory=dict, init=False, repr=False)
     _new: set[int] = field(default_factory=set, init=False, repr=False)
 
     def __enter__(self) -> ResultStore:
@@ -293,15 +545,27 @@ class ResultStore:
         Raises
         ------
         ProblemFileError
-            If the directory holds a different study.
+            If the directory holds a different study, or files synth cannot use in place of
+            its own (a ``parts`` or ``results.parquet`` that is a link or a directory).
         ExecutionError
             If the directory cannot be created or written, or another run holds its lock.
         """
         out = Path(self.out_dir)
+        if str(self.out_dir) == "":
+            raise ProblemFileError("the results folder is empty text. Give a folder name, for "
+                                   "example --out out/my_study.")
+        for sub in (_PARTS, _RESULTS, _META, _LOCK):
+            if (out / sub).is_symlink():
+                raise ProblemFileError(
+                    f"{str(out / sub)!r} is a symbolic link; synth writes only inside the "
+                    "results folder. Remove the link, or use another --out."
+                )
         try:
             out.mkdir(parents=True, exist_ok=True)
             (out / _PARTS).mkdir(exist_ok=True)
-            lock = open(out / _LOCK, "w")  # noqa: SIM115 - held until close()
+            fd = os.open(out / _LOCK, os.O_WRONLY | os.O_CREAT | os.O_CLOEXEC
+                         | getattr(os, "O_NOFOLLOW", 0), 0o644)
+            lock = os.fdopen(fd, "w")
         except OSError as exc:
             raise ExecutionError(
                 f"cannot create the results folder {str(out)!r}: {exc.strerror or exc}. Give "
@@ -325,7 +589,7 @@ class ResultStore:
 
     def _check_metadata(self, out: Path) -> None:
         meta_path = out / _META
-        if meta_path.exists():
+        if meta_path.exists() or meta_path.is_symlink():
             old = read_metadata(out)
             if old.get("fingerprint") != self.metadata["fingerprint"]:
                 raise ProblemFileError(
@@ -333,32 +597,59 @@ class ResultStore:
                     f"{old.get('n_cases')} cases, other inputs). Use another --out, or delete "
                     "that directory to start again."
                 )
+            self._meta = old
             return
         meta = {"format": FORMAT, **self.metadata,
                 "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")}
-        _atomic_write(meta_path, lambda p: p.write_text(json.dumps(meta, indent=2) + "\n",
-                                                         encoding="utf-8"))
+        atomic_write(meta_path, lambda p: p.write_text(json.dumps(meta, indent=2) + "\n",
+                                                        encoding="utf-8"))
+        self._meta = meta
+
+    def _remove_temporaries(self, folder: Path) -> None:
+        for tmp in folder.glob(".*.tmp"):
+            if tmp.is_file() and not tmp.is_symlink():
+                with contextlib.suppress(OSError):
+                    tmp.unlink()
 
     def _scan(self, out: Path) -> None:
-        for tmp in out.glob(".*.tmp"):
-            tmp.unlink()
-        for tmp in (out / _PARTS).glob(".*.tmp"):
-            tmp.unlink()
-        if (out / _RESULTS).exists():
-            # A merge finished; leftover parts (a kill between merge and clean-up) are copies.
-            for f in _part_files(out):
-                f.unlink()
-            table = pq.read_table(out / _RESULTS, columns=["case"])
-        else:
-            table, bad = _read_parts(_part_files(out))
-            for f in bad:
-                f.rename(f.with_name(f.name + ".corrupt"))
-            self.quarantined = tuple(bad)
-        cases = table.column("case").to_pylist()
-        if len(set(cases)) != len(cases):
-            raise ProblemFileError(f"{str(out)!r} has duplicate rows; it was not written by "
-                                   "synth study. Delete it and run again.")
-        self.done = frozenset(cases)
+        self._remove_temporaries(out)
+        self._remove_temporaries(out / _PARTS)
+        notices: list[str] = []
+        kind = _final_kind(out)
+        if kind == "other":
+            raise ProblemFileError(
+                f"{str(out / _RESULTS)!r} is not a regular file (a directory?), so synth "
+                "cannot write the merged results there. Remove it and run the same command "
+                "again, or use another --out."
+            )
+        table = None
+        if kind == "file":
+            table, why = _final_problem(out, self._meta, self.expected)
+            if table is None:
+                moved = _set_aside(out / _RESULTS, "corrupt" if "cannot be read" in why
+                                   else "foreign")
+                notices.append(f"{_RESULTS} {why}; moved it aside as {moved.name} and running "
+                               "its cases again")
+            else:
+                # A merge finished; leftover parts (a kill between merge and clean-up) are
+                # copies.
+                for f in _part_files(out):
+                    f.unlink()
+        if table is None:
+            scan = _scan_parts(_part_files(out), self._meta, self.expected)
+            table = scan.table
+            for f in scan.corrupt:
+                notices.append(f"part {f.name} cannot be read; moved it aside as "
+                               f"{_set_aside(f, 'corrupt').name} and running its cases again")
+            for f, why in scan.foreign:
+                notices.append(f"part {f.name} {why}; moved it aside as "
+                               f"{_set_aside(f, 'foreign').name} and running its cases again")
+            for f in scan.duplicate:
+                notices.append(f"part {f.name} repeats cases of another part; moved it aside "
+                               f"as {_set_aside(f, 'duplicate').name}")
+            self.quarantined = scan.corrupt
+        self.notices = tuple(notices)
+        self.done = frozenset(table.column("case").to_pylist())
 
     def write(self, rows: list[dict[str, Any]]) -> Path | None:
         """Write one chunk of rows as a new part, atomically.
@@ -388,11 +679,16 @@ class ResultStore:
             seen.add(c)
         if clash:
             raise ExecutionError(f"refusing to write duplicate rows for cases {sorted(clash)}.")
-        table = pa.Table.from_pylist(rows, schema=SCHEMA)
+        table = self._stamp(pa.Table.from_pylist(rows, schema=SCHEMA))
         path = Path(self.out_dir) / _PARTS / f"part-{min(cases):09d}-{uuid.uuid4().hex[:8]}.parquet"
-        _atomic_write(path, lambda p: pq.write_table(table, p))
+        atomic_write(path, lambda p: pq.write_table(table, p))
         self._new.update(cases)
         return path
+
+    def _stamp(self, table: pa.Table) -> pa.Table:
+        fp = str(self.metadata["fingerprint"]).encode("utf-8")
+        return table.replace_schema_metadata({**(table.schema.metadata or {}),
+                                              FINGERPRINT_KEY: fp})
 
     @property
     def n_done(self) -> int:
@@ -408,15 +704,17 @@ class ResultStore:
             True if the study is complete (merged now or before).
         """
         out = Path(self.out_dir)
-        if (out / _RESULTS).exists():
+        if _final_kind(out) == "file":
             return True
-        if self.n_done < int(self.metadata["n_cases"]):
+        n = int(self.metadata["n_cases"])
+        if self.n_done < n:
             return False
-        table, bad = _read_parts(_part_files(out))
-        if bad or table.num_rows != int(self.metadata["n_cases"]):
+        scan = _scan_parts(_part_files(out), self._meta, self.expected)
+        table = scan.table
+        if scan.corrupt or scan.foreign or scan.duplicate or table.num_rows != n:
             return False
-        table = _sorted(table)
-        _atomic_write(out / _RESULTS, lambda p: pq.write_table(table, p))
+        table = self._stamp(_sorted(table))
+        atomic_write(out / _RESULTS, lambda p: pq.write_table(table, p))
         for f in _part_files(out):
             f.unlink()
         return True

@@ -47,6 +47,7 @@ import json
 import math
 import tomllib
 import zlib
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
@@ -66,13 +67,16 @@ from synth.problem import GainBounds, Problem, SolverOptions, problem_from_dict
 
 __all__ = [
     "DISTRIBUTIONS",
+    "MAX_CASE_TIMEOUT",
     "MODES",
     "PARAMETERS",
+    "RUN_OPTIONS",
     "Case",
     "Distribution",
     "GridAxis",
     "StudySpec",
     "case_problem",
+    "check_case_timeout",
     "grid_cases",
     "load_study",
     "monte_carlo_cases",
@@ -102,8 +106,15 @@ _PROBLEM_TABLES = ("robot", "stiffness", "bounds", "solver", "uncertainty", "goa
                    "implementation", "foot")
 """Problem tables a study file may give inline (each overrides the base problem's table)."""
 _TOP_KEYS = ("name", "description", "mode", "base", "allow_limited", *_PROBLEM_TABLES, "gains",
-             "grid", "monte_carlo")
-_MAX_CASES = 10_000_000
+             "grid", "monte_carlo", "run")
+_MAX_CASES = 1_000_000
+"""Most cases in one study. Counted before any value is made: a study generates all its cases
+(and their fingerprint) before it runs, about 40 s and 1.5 GB per million cases."""
+RUN_OPTIONS: tuple[str, ...] = ("case_timeout",)
+"""Keys of a study file's ``[run]`` table: how cases run, not what they compute."""
+MAX_CASE_TIMEOUT = 1e6
+"""Longest per-case time limit, s (11.6 days)."""
+_MAX_NAME = 200
 
 
 @dataclass(frozen=True, slots=True)
@@ -329,6 +340,10 @@ class StudySpec:
         Free text.
     source : str, optional
         The file the study came from.
+    case_timeout : float or None, optional
+        Per-case time limit, s (``[run] case_timeout``); a case that runs longer is stopped
+        and recorded with status ``timeout``. None (default): no limit. How cases run, not
+        what they compute: it is not part of :meth:`fingerprint`, so a resume may change it.
     """
 
     name: str
@@ -342,8 +357,10 @@ class StudySpec:
     allow_limited: bool = False
     description: str = ""
     source: str = ""
+    case_timeout: float | None = None
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "case_timeout", check_case_timeout(self.case_timeout))
         if self.mode not in MODES:
             raise ProblemFileError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}.")
         if self.method not in ("grid", "monte_carlo"):
@@ -377,9 +394,72 @@ class StudySpec:
             "bounds": [getattr(b.bounds, f.name).hex() for f in fields(GainBounds)],
             "tables": {t: repr(getattr(b, t)) for t in b.tables},
             "solver": [repr(getattr(b.solver, f.name)) for f in fields(SolverOptions)],
-            "cases": [[float(x).hex() for x in c.as_tuple()[1:]] for c in self.cases],
         }
-        return hashlib.sha256(json.dumps(payload).encode()).hexdigest()
+        # The digest of json.dumps({**payload, "cases": [[x.hex() for x in inputs], ...]}),
+        # streamed: the same bytes without building the whole text (a million cases).
+        text = json.dumps(payload)
+        digest = hashlib.sha256(text[:-1].encode())
+        digest.update(b', "cases": [')
+        cache: dict[float, str] = {}
+        buf: list[str] = []
+        for i, c in enumerate(self.cases):
+            hexes = []
+            for x in (c.M, c.g, c.l, c.J1, c.J2, c.K_min, c.K_max, c.period, c.delay):
+                h = cache.get(x) if x else None  # 0.0 and -0.0 compare equal: never cached
+                if h is None:
+                    h = float(x).hex()
+                    if x:
+                        cache[x] = h
+                hexes.append(h)
+            buf.append(('["' if i == 0 else ', ["') + '", "'.join(hexes) + '"]')
+            if len(buf) >= 4096:
+                digest.update("".join(buf).encode())
+                buf.clear()
+        digest.update(("".join(buf) + "]}").encode())
+        return digest.hexdigest()
+
+
+def check_case_timeout(value: object, *, where: str = "[run] case_timeout") -> float | None:
+    """Validate a per-case time limit.
+
+    Parameters
+    ----------
+    value : object
+        The limit, s, or None for no limit.
+    where : str, optional
+        Where it came from, for the message.
+
+    Returns
+    -------
+    float or None
+        The limit, s.
+
+    Raises
+    ------
+    ParameterError
+        Unless ``value`` is None or a number in ``(0, MAX_CASE_TIMEOUT]``.
+    """
+    if value is None:
+        return None
+    x = as_real("case_timeout", value, where=where)
+    if not 0.0 < x <= MAX_CASE_TIMEOUT:
+        raise ParameterError(
+            f"{where} = {x!r} is out of range; give a time limit per case in seconds, "
+            f"> 0 and <= {MAX_CASE_TIMEOUT:g} (for example case_timeout = 30.0)."
+        )
+    return x
+
+
+def _check_text(where: str, key: str, value: object, *, one_line: bool) -> str:
+    if not isinstance(value, str):
+        raise ProblemFileError(f"{where}: {key} must be text, got {value!r:.60}.")
+    if one_line and (len(value) > _MAX_NAME
+                     or any(not ch.isprintable() for ch in value)):
+        raise ProblemFileError(
+            f"{where}: {key} must be one line of printable text of at most {_MAX_NAME} "
+            f"characters, got {value!r:.80}. Shorten it or drop the control characters."
+        )
+    return value
 
 
 def _check_name(name: str, table: str) -> None:
@@ -426,6 +506,9 @@ def _range_values(name: str, spec: dict[str, Any]) -> tuple[float, ...]:
             raise ProblemFileError(f"{where}: num must be an integer, got {num!r}.")
         if num < 1:
             raise ProblemFileError(f"{where}: empty range (num = {num}). Give num >= 1.")
+        if num > _MAX_CASES:
+            raise ProblemFileError(f"{where}: num = {num} values; a study has at most "
+                                   f"{_MAX_CASES} cases. Give fewer values.")
         if num > 1 and start == stop:
             raise ProblemFileError(
                 f"{where}: empty range, start = stop = {start!r} with num = {num}. Give "
@@ -450,7 +533,14 @@ def _range_values(name: str, spec: dict[str, Any]) -> tuple[float, ...]:
         raise ProblemFileError(
             f"{where}: empty range, stop = {stop!r} is below start = {start!r}."
         )
-    n = math.floor((stop - start) / step * (1 + 1e-12)) + 1
+    span = (stop - start) / step * (1 + 1e-12)  # counted before any value is made
+    if not span < _MAX_CASES:  # also inf
+        raise ProblemFileError(
+            f"{where}: start = {start!r}, stop = {stop!r}, step = {step!r} make "
+            f"{'too many' if math.isinf(span) else f'{span + 1:.3g}'} values; a study has at "
+            f"most {_MAX_CASES} cases. Give a larger step."
+        )
+    n = math.floor(span) + 1
     return tuple(start + i * step for i in range(n))
 
 
@@ -461,6 +551,9 @@ def _axis(name: str, value: object) -> GridAxis:
     if isinstance(value, list):
         if not value:
             raise ProblemFileError(f"[grid] {name}: empty list of values. Give at least one.")
+        if len(value) > _MAX_CASES:
+            raise ProblemFileError(f"[grid] {name}: {len(value)} values; a study has at most "
+                                   f"{_MAX_CASES} cases.")
         return GridAxis(name, tuple(value))
     return GridAxis(name, (value,))
 
@@ -478,28 +571,42 @@ def _check_varied(names: list[str], table: str) -> None:
                                f"{', '.join(PARAMETERS)}.")
 
 
-def _resolve(base: Problem, index: int, values: dict[str, float]) -> Case:
+def _resolve_all(base: Problem, names: list[str],
+                 rows: Iterable[Sequence[float]]) -> tuple[Case, ...]:
+    """Cases from the varied values (one sequence per case, in the order of ``names``); the
+    base problem fills every parameter not varied."""
     r, iv = base.robot, base.interval
-    d = {"M": r.M, "g": r.g, "l": r.l, "J1": r.J1, "J2": r.J2,
-         "K_min": iv.K_min, "K_max": iv.K_max}
-    for key in (*_ROBOT_KEYS, "K_min", "K_max"):
-        if key in values:
-            d[key] = float(values[key])
-    if "K_centre" in values or "K_width" in values:
-        c = float(values.get("K_centre", 0.5 * (iv.K_min + iv.K_max)))
-        w = float(values.get("K_width", iv.K_max - iv.K_min))
-        d["K_min"], d["K_max"] = c - 0.5 * w, c + 0.5 * w
+    fixed = {"M": r.M, "g": r.g, "l": r.l, "J1": r.J1, "J2": r.J2,
+             "K_min": iv.K_min, "K_max": iv.K_max}
     imp = getattr(base, "implementation", None)
-    period = float(values.get("period", imp.period if imp is not None else math.nan))
-    delay = float(values.get("delay", imp.delay if imp is not None else 0.0))
-    if math.isnan(period) and "delay" in values:
+    base_period = imp.period if imp is not None else math.nan
+    base_delay = imp.delay if imp is not None else 0.0
+    if math.isnan(base_period) and "delay" in names and "period" not in names:
         raise ProblemFileError(
             "a study that varies delay needs a period: vary period too, or give the base "
             "problem an [implementation] table with period = ... (s)."
         )
-    if math.isnan(period):
-        delay = math.nan
-    return Case(index=index, **d, period=period, delay=delay)
+    at = {n: i for i, n in enumerate(names)}
+    direct = [(key, at[key]) for key in (*_ROBOT_KEYS, "K_min", "K_max") if key in at]
+    ic, iw = at.get("K_centre"), at.get("K_width")
+    centre0, width0 = 0.5 * (iv.K_min + iv.K_max), iv.K_max - iv.K_min
+    ip, idl = at.get("period"), at.get("delay")
+    cases = []
+    for index, vals in enumerate(rows):
+        d = dict(fixed)
+        for key, k in direct:
+            d[key] = float(vals[k])
+        if ic is not None or iw is not None:
+            c = float(vals[ic]) if ic is not None else centre0
+            w = float(vals[iw]) if iw is not None else width0
+            d["K_min"], d["K_max"] = c - 0.5 * w, c + 0.5 * w
+        period = float(vals[ip]) if ip is not None else base_period
+        delay = float(vals[idl]) if idl is not None else base_delay
+        if math.isnan(period):
+            delay = math.nan
+        cases.append(Case(index, d["M"], d["g"], d["l"], d["J1"], d["J2"], d["K_min"],
+                          d["K_max"], period, delay))
+    return tuple(cases)
 
 
 def grid_cases(base: Problem, axes: tuple[GridAxis, ...]) -> tuple[Case, ...]:
@@ -523,10 +630,11 @@ def grid_cases(base: Problem, axes: tuple[GridAxis, ...]) -> tuple[Case, ...]:
         raise ProblemFileError("[grid] names a parameter twice.")
     n = math.prod(len(a.values) for a in axes)
     if n > _MAX_CASES:
-        raise ProblemFileError(f"[grid] has {n} cases; the limit is {_MAX_CASES}.")
-    combos = itertools.product(*(a.values for a in axes))
-    return tuple(_resolve(base, i, dict(zip(names, c, strict=True)))
-                 for i, c in enumerate(combos))
+        raise ProblemFileError(
+            f"[grid] has {' x '.join(str(len(a.values)) for a in axes)} = {n} cases; a study "
+            f"has at most {_MAX_CASES}. Use fewer values, or split the study."
+        )
+    return _resolve_all(base, names, itertools.product(*(a.values for a in axes)))
 
 
 def monte_carlo_cases(base: Problem, distributions: tuple[Distribution, ...], *, samples: int,
@@ -567,8 +675,7 @@ def monte_carlo_cases(base: Problem, distributions: tuple[Distribution, ...], *,
                 f"not a valid {name} ({_UNITS[name]}); {bad.size} of {samples} draws are. "
                 "Truncate the distribution with low = ... (and high = ...)."
             )
-    return tuple(_resolve(base, i, {n: float(draws[n][i]) for n in names})
-                 for i in range(samples))
+    return _resolve_all(base, names, zip(*(draws[n].tolist() for n in names), strict=True))
 
 
 def _table(data: dict[str, Any], key: str, where: str) -> dict[str, Any]:
@@ -631,6 +738,18 @@ def _check_box(base: Problem, varied: tuple[str, ...], where: str) -> None:
             f"already gives as an interval {list(box.range(both[0]))!r}. Vary it in one place: "
             f"drop it from the study, or give {both[0]} a fixed value in [robot]."
         )
+    gravity = ("M", "g", "l")
+    via = [n for n in box.uncertain if n in gravity]
+    if via:
+        both = [n for n in varied if n in gravity]
+        if both:
+            raise ProblemFileError(
+                f"{where}: the study varies {both[0]}, but the base problem's [uncertainty] "
+                f"box makes Mgl = M g l uncertain (through {', '.join(via)}: Mgl in "
+                f"{list(box.Mgl)!r} N m/rad), and {both[0]} enters the loop only through Mgl. "
+                f"Vary it in one place: drop {both[0]} from the study, or fix "
+                f"{', '.join(via)} in [robot]."
+            )
 
 
 def case_problem(base: Problem, case: tuple[Any, ...]) -> Problem:
@@ -700,6 +819,18 @@ def _gains(data: dict[str, Any], mode: str, where: str) -> Gains | None:
                  k=as_real("k", t["k"], where=f"{where} [gains]"))
 
 
+def _run_options(data: dict[str, Any], where: str) -> float | None:
+    """The ``[run]`` table: ``case_timeout`` (s)."""
+    if "run" not in data:
+        return None
+    t = _table(data, "run", where)
+    unknown = sorted(set(t) - set(RUN_OPTIONS))
+    if unknown:
+        raise ProblemFileError(f"{where}: unknown key {unknown[0]!r} in [run]. Allowed: "
+                               f"{', '.join(RUN_OPTIONS)}.")
+    return check_case_timeout(t.get("case_timeout"), where=f"{where} [run] case_timeout")
+
+
 def _check_cases(cases: tuple[Case, ...], where: str) -> None:
     seen: set[tuple[float, ...]] = set()
     for c in cases:
@@ -749,10 +880,12 @@ def study_from_dict(data: dict[str, Any], *, where: str = "study",
     allow_limited = data.get("allow_limited", False)
     if not isinstance(allow_limited, bool):
         raise ProblemFileError(f"{where}: allow_limited must be true or false.")
-    name = data.get("name", Path(where).stem if where != "study" else "study")
-    description = data.get("description", "")
-    if not isinstance(name, str) or not isinstance(description, str):
-        raise ProblemFileError(f"{where}: name and description must be strings.")
+    name = _check_text(where, "name",
+                       data.get("name", Path(where).stem if where != "study" else "study"),
+                       one_line=True)
+    description = _check_text(where, "description", data.get("description", ""),
+                              one_line=False)
+    case_timeout = _run_options(data, where)
     has_grid, has_mc = "grid" in data, "monte_carlo" in data
     if has_grid == has_mc:
         raise ProblemFileError(
@@ -800,7 +933,7 @@ def study_from_dict(data: dict[str, Any], *, where: str = "study",
     _check_cases(cases, where)
     return StudySpec(name=name, mode=mode, base=base, method=method, varied=varied,
                      cases=cases, gains=gains, seed=seed, allow_limited=allow_limited,
-                     description=description, source=where)
+                     description=description, source=where, case_timeout=case_timeout)
 
 
 def load_study(path: str | Path) -> StudySpec:

@@ -41,6 +41,8 @@ chunk on disk and re-running the same call does the rest.
 from __future__ import annotations
 
 import collections
+import contextlib
+import functools
 import math
 import os
 import pickle
@@ -90,6 +92,9 @@ class ChunkTask:
     cases : tuple of tuple
         ``(index, M, g, l, J1, J2, K_min, K_max, period, delay)`` per case (units as in
         :class:`~synth.studies.spec.Case`; period and delay NaN for a continuous controller).
+    case_timeout : float or None, optional
+        Time limit per case, s; None (default) for none. A case that runs longer gets a row
+        with status ``timeout`` (see :func:`run_chunk`).
     """
 
     mode: str
@@ -97,6 +102,7 @@ class ChunkTask:
     base: Problem
     gains: tuple[float, float, float] | None
     cases: tuple[tuple[Any, ...], ...]
+    case_timeout: float | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -242,11 +248,133 @@ CaseRunner = Callable[[ChunkTask, tuple[Any, ...]], dict[str, Any]]
 """Signature of a case runner: ``(task, case) -> row``, see :func:`run_chunk`."""
 
 
+class _CaseTimeout(BaseException):
+    """Raised inside a case's thread when the case runs past its time limit.
+
+    A BaseException, so that no ``except Exception`` in the code the case runs swallows it.
+    """
+
+
+def _async_raise(thread_id: int, exc: type[BaseException] | None) -> None:
+    """Raise ``exc`` in another thread at its next Python instruction (None: cancel)."""
+    import ctypes
+
+    ctypes.pythonapi.PyThreadState_SetAsyncExc(
+        ctypes.c_ulong(thread_id), ctypes.py_object(exc) if exc is not None else None)
+
+
+class _Watchdog:
+    """One daemon thread per process that stops cases which run past their time limit.
+
+    :meth:`arm` starts a deadline for the calling thread; when it passes, the watchdog raises
+    :class:`_CaseTimeout` in that thread, which happens at the thread's next Python
+    instruction (a native call such as one IPOPT solve finishes first). :meth:`disarm` ends
+    the deadline and says whether it fired.
+    """
+
+    def __init__(self) -> None:
+        self._cond = threading.Condition()
+        self._armed: dict[int, tuple[float, int]] = {}
+        self._fired: set[int] = set()
+        self._count = 0
+        self._thread: threading.Thread | None = None
+
+    def arm(self, limit: float) -> int:
+        with self._cond:
+            self._count += 1
+            token = self._count
+            self._armed[token] = (time.monotonic() + limit, threading.get_ident())
+            if self._thread is None or not self._thread.is_alive():
+                self._thread = threading.Thread(target=self._watch, name="synth-case-timeout",
+                                                daemon=True)
+                self._thread.start()
+            self._cond.notify()
+        return token
+
+    def disarm(self, token: int) -> bool:
+        with self._cond:
+            self._armed.pop(token, None)
+            fired = token in self._fired
+            if fired:
+                self._fired.discard(token)
+                _async_raise(threading.get_ident(), None)  # cancel it if not raised yet
+        return fired
+
+    def _watch(self) -> None:
+        with self._cond:
+            while True:
+                now = time.monotonic()
+                for token, (deadline, thread_id) in list(self._armed.items()):
+                    if deadline <= now:
+                        del self._armed[token]
+                        self._fired.add(token)
+                        _async_raise(thread_id, _CaseTimeout)
+                nxt = min((d for d, _ in self._armed.values()), default=None)
+                self._cond.wait(None if nxt is None else max(0.0, nxt - time.monotonic()))
+
+
+_WATCHDOG = _Watchdog()
+_GUARDED = threading.local()
+"""``depth``: > 0 while this thread runs a case under a time limit (a case runner that calls
+:func:`run_chunk` itself does not start a second limit)."""
+
+
+def _timeout_row(case: tuple[Any, ...], limit: float, wall: float, cpu: float,
+                 worker: str | None = None) -> dict[str, Any]:
+    row = _nan_row(case)
+    row.update(status="timeout", wall_time=wall, cpu_time=cpu,
+               error=f"the case ran longer than its time limit of {limit:g} s and was stopped "
+                     f"after {wall:.3g} s")
+    if worker is not None:
+        row["worker"] = worker
+    return row
+
+
+def _run_limited(run: CaseRunner, task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
+    """Run one case under ``task.case_timeout``; a ``timeout`` row if it runs past it."""
+    limit = task.case_timeout
+    if limit is None or getattr(_GUARDED, "depth", 0):
+        return run(task, case)
+    t0, c0 = time.perf_counter(), time.thread_time()
+    fired = False
+    _GUARDED.depth = 1
+    try:
+        token = _WATCHDOG.arm(limit)
+        try:
+            row = run(task, case)
+        finally:
+            fired = _WATCHDOG.disarm(token)
+    except _CaseTimeout:
+        fired = True
+    except Exception:
+        if not fired:  # a case runner that raises on its own; else our stop, re-wrapped
+            raise
+    finally:
+        _GUARDED.depth = 0
+    if fired:
+        return _timeout_row(case, limit, time.perf_counter() - t0, time.thread_time() - c0)
+    return row
+
+
+def _run_cases(task: ChunkTask, case_runner: CaseRunner | None,
+               on_case: Callable[[int], None] | None = None) -> list[dict[str, Any]]:
+    run = _run_case if case_runner is None else case_runner
+    rows = []
+    for c in task.cases:
+        if on_case is not None:
+            on_case(int(c[0]))
+        rows.append(_run_limited(run, task, c))
+    return rows
+
+
 def run_chunk(task: ChunkTask, *, case_runner: CaseRunner | None = None) -> list[dict[str, Any]]:
     """Run every case of a chunk; one row per case, failures included.
 
     This is the function workers execute. It never raises for a failing case: the row records
-    the status and the error text.
+    the status and the error text. With ``task.case_timeout``, a case still running at its
+    limit is stopped at its next Python instruction and gets a ``timeout`` row (on the local
+    pool and under Dask, a case stuck in one native call is also ended, by its worker process
+    being stopped, shortly after the limit).
 
     Parameters
     ----------
@@ -262,8 +390,7 @@ def run_chunk(task: ChunkTask, *, case_runner: CaseRunner | None = None) -> list
     list of dict
         Rows with the columns of :data:`synth.studies.results.SCHEMA`, in case order.
     """
-    run = _run_case if case_runner is None else case_runner
-    return [run(task, c) for c in task.cases]
+    return _run_cases(task, case_runner)
 
 
 def _chunk_size(mode: str, n_pending: int, workers: int, requested: int | None) -> int:
@@ -305,7 +432,7 @@ def make_tasks(spec: StudySpec, *, skip: frozenset[int] = frozenset(),
         if taper > 0:
             size = min(size, max(tail, math.ceil((len(pending) - i) / (2 * taper))))
         tasks.append(ChunkTask(spec.mode, spec.allow_limited, spec.base, gains,
-                               tuple(pending[i:i + size])))
+                               tuple(pending[i:i + size]), spec.case_timeout))
         i += size
     return tasks
 
@@ -320,6 +447,18 @@ _MAX_START_FAILURES = 3
 _MAX_CRASHES_BEFORE_A_ROW = 3
 """Cases recorded ``crashed`` before any case succeeded, before the pool gives up: then the
 workers are broken, not the cases."""
+_IDLE_EXIT_S = 300.0
+"""A worker started for Dask ends itself after waiting this long for work (its pool retires
+it after half that, so a worker never ends while handed a task)."""
+
+
+def _hard_limit(limit: float) -> float:
+    """Seconds after a case starts at which its worker process is stopped, s.
+
+    The worker stops the case itself at ``limit`` (at its next Python instruction); this is
+    for a case stuck in one native call.
+    """
+    return limit + max(1.0, 0.25 * limit)
 
 
 def _die_with_parent(parent_pid: int, *, pdeathsig: bool = True) -> None:
@@ -350,28 +489,45 @@ def _die_with_parent(parent_pid: int, *, pdeathsig: bool = True) -> None:
     threading.Thread(target=watch, name="synth-parent-watch", daemon=True).start()
 
 
-def _worker_main(conn: Any, parent_pid: int, case_runner: CaseRunner | None) -> None:
-    """Body of a local worker process: run the chunks it receives until told to stop."""
+def _worker_main(conn: Any, parent_pid: int, case_runner: CaseRunner | None,
+                 idle_exit: float | None = None) -> None:
+    """Body of a local worker process: run the chunks it receives until told to stop.
+
+    It says ``("start", case)`` before each case, so that the parent knows which case a
+    worker that dies (or runs past the time limit) was running.
+    """
     # Ctrl-C reaches the whole process group; the parent handles it and stops the workers.
+    # The parent started this process with SIGINT blocked (so that a Ctrl-C while it imports
+    # prints nothing); once ignored, it is unblocked and a pending one is dropped.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     # SIG_IGN and blocked signals survive fork and exec: a parent started with SIGTERM ignored
     # (nohup-like launchers, some job runners) would hand that on. SIGTERM must end a worker.
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGTERM})
     _die_with_parent(parent_pid)
-    conn.send(("ready", os.getpid()))
+
+    def send(message: tuple[str, Any]) -> None:
+        try:
+            conn.send(message)
+        except OSError:  # the parent is gone
+            os._exit(1)
+
+    send(("ready", os.getpid()))
     while True:
         try:
+            if idle_exit is not None and not conn.poll(idle_exit):
+                return
             task = conn.recv()
         except (EOFError, OSError):  # the parent is gone
             return
         if task is None:
             return
         try:
-            reply = ("rows", run_chunk(task, case_runner=case_runner))
+            reply = ("rows", _run_cases(task, case_runner, lambda i: send(("start", i))))
         except Exception as exc:  # a case runner that raises: report, do not die silently
             reply = ("error", f"{type(exc).__name__}: {exc}")
-        conn.send(reply)
+        send(reply)
 
 
 def _describe_exit(code: int | None) -> str:
@@ -391,99 +547,201 @@ class _Worker:
     conn: Any
     ready: bool = False
     unit: tuple[ChunkTask, int] | None = None
+    case: int | None = None
+    """The case it runs now (from its last ``start``), None between chunks."""
+    since: float = 0.0
+    """``time.monotonic()`` when that case started, or when the worker last became idle."""
 
 
-def _crashed_row(case: tuple[Any, ...], why: str, worker: str) -> dict[str, Any]:
+def _crashed_row(case: tuple[Any, ...], error: str, worker: str) -> dict[str, Any]:
     row = _nan_row(case)
-    row.update(status="crashed", worker=worker,
-               error=f"worker process died ({why}) twice running this case alone")
+    row.update(status="crashed", worker=worker, error=error)
     return row
 
 
-def _local(tasks: list[ChunkTask], workers: int,
-           case_runner: CaseRunner | None) -> Generator[list[dict[str, Any]], None, None]:
-    """Run chunks on ``workers`` spawned processes; isolate cases that kill their worker.
+@contextlib.contextmanager
+def _starting_worker() -> Generator[None, None, None]:
+    """Start a worker process with SIGINT blocked, and allowed in a daemonic process.
 
-    A worker runs one chunk at a time, so a dead worker names the chunk it was running. That
-    chunk's cases are queued again one by one (first in line); a single case that kills its
-    worker is retried once, then yields a ``crashed`` row. A new worker replaces each dead one.
+    The mask is inherited: a Ctrl-C while the new worker still imports stays pending there
+    until the worker ignores SIGINT, instead of printing a KeyboardInterrupt traceback from
+    multiprocessing's start-up code. In this process a Ctrl-C waits the few milliseconds of
+    the start. Dask runs its workers as daemonic processes, which multiprocessing does not
+    let have children; synth's workers end with their parent by themselves (see
+    :func:`_die_with_parent`), so the flag is lifted while one starts.
     """
     import multiprocessing
-    from multiprocessing.connection import wait
 
-    ctx = multiprocessing.get_context("spawn")
-    # (task, deaths): deaths counts workers this single-case task has killed already.
-    queue: collections.deque[tuple[ChunkTask, int]] = collections.deque((t, 0) for t in tasks)
-    pool: list[_Worker] = []
-    start_failures = n_crashed = n_rows = 0
-
-    def spawn() -> None:
-        parent, child = ctx.Pipe(duplex=True)
-        # Not daemonic, so that a case may start processes of its own; the finally clause
-        # below, PR_SET_PDEATHSIG and the parent watcher end every worker.
-        proc = ctx.Process(target=_worker_main, args=(child, os.getpid(), case_runner),
-                           name="synth-study-worker")
-        proc.start()
-        child.close()
-        pool.append(_Worker(proc, parent))
-
-    def busy() -> int:
-        return sum(w.unit is not None for w in pool)
-
-    def feed(w: _Worker) -> bool:
-        """Send ``w`` the next unit; False if ``w`` is gone (the unit stays queued)."""
-        if queue:
-            unit = queue.popleft()
-            try:
-                w.conn.send(unit[0])
-            except OSError:
-                queue.appendleft(unit)
-                return False
-            w.unit = unit
-        return True
-
-    def bury(w: _Worker) -> list[dict[str, Any]]:
-        """Handle the death of ``w``; return the rows of cases it proved to crash."""
-        nonlocal start_failures, n_crashed
-        pool.remove(w)
-        w.proc.join(_STOP_TIMEOUT_S)
-        why = _describe_exit(w.proc.exitcode)
-        w.conn.close()
-        rows: list[dict[str, Any]] = []
-        if not w.ready:
-            start_failures += 1
-            if start_failures >= _MAX_START_FAILURES:
-                raise ExecutionError(
-                    f"worker processes die while starting ({why}, {start_failures} times). "
-                    "Check that synth imports in a fresh python; a script that starts a study "
-                    "must guard it with if __name__ == '__main__':. Finished chunks are saved; "
-                    "run again to resume, or use --workers 0."
-                )
-        elif w.unit is not None:
-            task, deaths = w.unit
-            if len(task.cases) > 1:  # find the case: run this chunk's cases one by one
-                queue.extendleft(
-                    (replace(task, cases=(c,)), 0) for c in reversed(task.cases))
-            elif deaths == 0:  # retry once
-                queue.appendleft((task, 1))
-            else:
-                rows.append(_crashed_row(task.cases[0], why,
-                                         f"{socket.gethostname()}:{w.proc.pid}"))
-                n_crashed += 1
-        if queue and len(pool) < workers:
-            spawn()
-        return rows
-
-    finished = False
+    config = getattr(multiprocessing.current_process(), "_config", {})
+    daemonic = bool(config.get("daemon"))
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    if daemonic:
+        config["daemon"] = False
     try:
-        for _ in range(min(workers, len(queue))):
-            spawn()
+        yield
+    finally:
+        if daemonic:
+            config["daemon"] = True
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+class _Pool:
+    """Worker processes (``spawn``) that run chunks and isolate the cases that kill them.
+
+    A worker runs one chunk at a time and says which case it starts, so a dead worker names
+    its case: that case is queued alone (first in line) and the rest of its chunk after it; a
+    single case that kills its worker is retried once, then yields a ``crashed`` row. A case
+    that runs past ``_hard_limit(case_timeout)`` has its worker stopped and yields a
+    ``timeout`` row. A new worker replaces each dead one. Workers stay up between calls of
+    :meth:`run` until :meth:`close`.
+    """
+
+    def __init__(self, size: int, case_runner: CaseRunner | None, *,
+                 idle_exit: float | None = None) -> None:
+        import multiprocessing
+
+        self._ctx = multiprocessing.get_context("spawn")
+        self.size = size
+        self.case_runner = case_runner
+        self.idle_exit = idle_exit
+        self.workers: list[_Worker] = []
+        self.start_failures = 0
+
+    def _spawn(self) -> None:
+        parent, child = self._ctx.Pipe(duplex=True)
+        # Not daemonic, so that a case may start processes of its own; close(),
+        # PR_SET_PDEATHSIG and the parent watcher end every worker.
+        proc = self._ctx.Process(target=_worker_main,
+                                 args=(child, os.getpid(), self.case_runner, self.idle_exit),
+                                 name="synth-study-worker")
+        with _starting_worker():
+            proc.start()
+        child.close()
+        self.workers.append(_Worker(proc, parent, since=time.monotonic()))
+
+    def _drop(self, w: _Worker, *, kill: bool = False) -> None:
+        self.workers.remove(w)
+        if kill and w.proc.is_alive():
+            w.proc.kill()
+        w.proc.join(_STOP_TIMEOUT_S)
+        w.conn.close()
+
+    def _overdue(self, w: _Worker, now: float) -> bool:
+        if w.unit is None or w.case is None or w.unit[0].case_timeout is None:
+            return False
+        return now - w.since > _hard_limit(w.unit[0].case_timeout)
+
+    def _next_deadline(self, now: float) -> float | None:
+        waits = [w.since + _hard_limit(w.unit[0].case_timeout) - now for w in self.workers
+                 if w.unit is not None and w.case is not None
+                 and w.unit[0].case_timeout is not None]
+        return max(0.0, min(waits)) + 0.01 if waits else None
+
+    def run(self, tasks: list[ChunkTask]) -> Generator[list[dict[str, Any]], None, None]:
+        """Run ``tasks``; yield the rows of each chunk (or of each crashed or stopped case)."""
+        from multiprocessing.connection import wait
+
+        # (task, deaths): deaths counts workers this single-case task has killed already.
+        queue: collections.deque[tuple[ChunkTask, int]] = collections.deque(
+            (t, 0) for t in tasks)
+        n_crashed = n_rows = 0
+        host = socket.gethostname()
+        for w in list(self.workers):  # idle workers of an earlier call
+            idle = time.monotonic() - w.since
+            if not w.proc.is_alive() or (self.idle_exit is not None
+                                         and idle > 0.5 * self.idle_exit):
+                with contextlib.suppress(OSError):
+                    w.conn.send(None)
+                self._drop(w, kill=not w.proc.is_alive())
+
+        def busy() -> int:
+            return sum(w.unit is not None for w in self.workers)
+
+        def feed(w: _Worker) -> bool:
+            """Send ``w`` the next unit; False if ``w`` is gone (the unit stays queued)."""
+            if queue:
+                unit = queue.popleft()
+                try:
+                    w.conn.send(unit[0])
+                except OSError:
+                    queue.appendleft(unit)
+                    return False
+                w.unit, w.case = unit, None
+            return True
+
+        def requeue_around(task: ChunkTask, index: int) -> tuple[Any, ...]:
+            """Queue the other cases of ``task`` first in line; return case ``index``."""
+            case = next(c for c in task.cases if c[0] == index)
+            rest = tuple(c for c in task.cases if c[0] != index)
+            if rest:
+                queue.appendleft((replace(task, cases=rest), 0))
+            return case
+
+        def bury(w: _Worker) -> list[dict[str, Any]]:
+            """Handle the death of ``w``; return the rows of cases it proved to crash."""
+            nonlocal n_crashed
+            self._drop(w)
+            why = _describe_exit(w.proc.exitcode)
+            rows: list[dict[str, Any]] = []
+            if not w.ready:
+                self.start_failures += 1
+                if self.start_failures >= _MAX_START_FAILURES:
+                    raise ExecutionError(
+                        f"worker processes die while starting ({why}, {self.start_failures} "
+                        "times). Check that synth imports in a fresh python; a script that "
+                        "starts a study must guard it with if __name__ == '__main__':. "
+                        "Finished chunks are saved; run again to resume, or use --workers 0."
+                    )
+            elif w.unit is not None:
+                task, deaths = w.unit
+                if len(task.cases) > 1:
+                    if w.case is not None:  # it names its case: that one alone, first
+                        case = requeue_around(task, w.case)
+                        queue.appendleft((replace(task, cases=(case,)), 0))
+                    else:  # find the case: run this chunk's cases one by one
+                        queue.extendleft(
+                            (replace(task, cases=(c,)), 0) for c in reversed(task.cases))
+                elif deaths == 0:  # retry once
+                    queue.appendleft((task, 1))
+                else:
+                    rows.append(_crashed_row(
+                        task.cases[0], f"worker process died ({why}) twice running this case "
+                        "alone", f"{host}:{w.proc.pid}"))
+                    n_crashed += 1
+            if queue and len(self.workers) < self.size:
+                self._spawn()
+            return rows
+
+        def expire(w: _Worker, now: float) -> list[dict[str, Any]]:
+            """Stop ``w``, whose case ran past its hard limit; return that case's row."""
+            if w.unit is None or w.case is None:  # not running a case: nothing to stop
+                return []
+            task, elapsed = w.unit[0], now - w.since
+            self._drop(w, kill=True)
+            case = requeue_around(task, w.case)
+            if queue and len(self.workers) < self.size:
+                self._spawn()
+            return [_timeout_row(case, float(task.case_timeout or 0.0), elapsed, math.nan,
+                                 f"{host}:{w.proc.pid}")]
+
+        while len(self.workers) < min(self.size, len(queue)):
+            self._spawn()
+        for w in self.workers:
+            if w.ready and w.unit is None and not feed(w):
+                break
         while queue or busy():
-            if not pool:
-                spawn()
-            ready = wait([w.conn for w in pool] + [w.proc.sentinel for w in pool])
-            for w in list(pool):
-                if w not in pool or (w.conn not in ready and w.proc.sentinel not in ready):
+            if not self.workers:
+                self._spawn()
+            ready = wait([w.conn for w in self.workers] + [w.proc.sentinel for w in self.workers],
+                         self._next_deadline(time.monotonic()))
+            now = time.monotonic()
+            for w in list(self.workers):
+                if w.conn not in ready and w.proc.sentinel not in ready and self._overdue(w, now):
+                    rows = expire(w, now)
+                    n_rows += len(rows)
+                    yield rows
+            for w in list(self.workers):
+                if w not in self.workers or (w.conn not in ready and w.proc.sentinel not in ready):
                     continue
                 try:
                     kind, payload = w.conn.recv()
@@ -500,15 +758,18 @@ def _local(tasks: list[ChunkTask], workers: int,
                                 "--workers 0 to see the crash. The crashed cases are saved."
                             ) from None
                     continue
+                if kind == "start":
+                    w.case, w.since = int(payload), time.monotonic()
+                    continue
                 if kind == "error":
                     raise ExecutionError(
                         f"a worker process failed running a chunk ({payload}): the case "
                         "runner raised instead of recording the case. Finished chunks are "
                         "saved; run the same command again to resume.")
                 if kind == "ready":
-                    w.ready, start_failures = True, 0
+                    w.ready, self.start_failures = True, 0
                 else:
-                    w.unit = None
+                    w.unit, w.case, w.since = None, None, time.monotonic()
                 # Keep the worker busy while the rows are written.
                 alive = feed(w)
                 if kind == "rows":
@@ -516,10 +777,11 @@ def _local(tasks: list[ChunkTask], workers: int,
                     yield payload
                 if not alive:
                     bury(w)
-        finished = True
-    finally:
-        for w in pool:
-            if finished and w.proc.is_alive():
+
+    def close(self, *, graceful: bool) -> None:
+        """Stop every worker: ask idle ones to end (``graceful``), terminate the others."""
+        for w in self.workers:
+            if graceful and w.proc.is_alive() and w.unit is None:
                 try:
                     w.conn.send(None)
                 except OSError:
@@ -528,17 +790,131 @@ def _local(tasks: list[ChunkTask], workers: int,
                 # Interrupted or failed: stop now instead of finishing queued chunks (their
                 # rows would be thrown away anyway).
                 w.proc.terminate()
-        for w in pool:
+        for w in self.workers:
             w.proc.join(_STOP_TIMEOUT_S)
             if w.proc.is_alive():
                 w.proc.kill()
                 w.proc.join()
             w.conn.close()
+        self.workers.clear()
+
+
+def _local(tasks: list[ChunkTask], workers: int,
+           case_runner: CaseRunner | None) -> Generator[list[dict[str, Any]], None, None]:
+    """Run chunks on ``workers`` spawned processes (:class:`_Pool`), stopped at the end."""
+    pool = _Pool(workers, case_runner)
+    finished = False
+    try:
+        yield from pool.run(tasks)
+        finished = True
+    finally:
+        pool.close(graceful=finished)
 
 
 # ---------------------------------------------------------------- Dask
 
 _CONNECT_TIMEOUT = "10s"
+_CLOSE_TIMEOUT_S = 2.0
+_OWN_POOL = threading.local()
+"""``pool``: the :class:`_Pool` of one worker process that this Dask worker thread runs its
+chunks in."""
+_OWN_POOLS: list[_Pool] = []
+_OWN_POOLS_LOCK = threading.Lock()
+
+
+def _close_own_pools() -> None:
+    with _OWN_POOLS_LOCK:
+        pools = list(_OWN_POOLS)
+        _OWN_POOLS.clear()
+    for pool in pools:
+        with contextlib.suppress(Exception):
+            pool.close(graceful=True)
+
+
+def _forget_pool(pool: _Pool) -> None:
+    with _OWN_POOLS_LOCK:
+        if pool in _OWN_POOLS:
+            _OWN_POOLS.remove(pool)
+    if getattr(_OWN_POOL, "pool", None) is pool:
+        _OWN_POOL.pool = None
+
+
+def _dask_chunk(task: ChunkTask, case_runner: CaseRunner | None = None) -> list[dict[str, Any]]:
+    """Body of a Dask task: run a chunk in a worker process of this Dask worker thread's own.
+
+    The cases never run in the Dask worker itself, so a case that crashes ends only that
+    process: the chunk's cases are isolated exactly as on the local pool (the case alone,
+    retried once, then a ``crashed`` row), and Dask never sees a dead worker or retries the
+    task. A case past its time limit has that process stopped too. The process stays up for
+    the thread's next task (solvers are built once) and ends with the Dask worker.
+    """
+    pool = getattr(_OWN_POOL, "pool", None)
+    if pool is not None and pool.case_runner is not case_runner:
+        _forget_pool(pool)
+        pool.close(graceful=True)
+        pool = None
+    if pool is None:
+        import atexit
+
+        pool = _Pool(1, case_runner, idle_exit=_IDLE_EXIT_S)
+        with _OWN_POOLS_LOCK:
+            if not _OWN_POOLS:
+                atexit.register(_close_own_pools)  # before multiprocessing joins children
+            _OWN_POOLS.append(pool)
+        _OWN_POOL.pool = pool
+    rows: list[dict[str, Any]] = []
+    try:
+        for chunk in pool.run([task]):
+            rows.extend(chunk)
+    except BaseException:
+        _forget_pool(pool)
+        pool.close(graceful=False)
+        raise
+    return rows
+
+
+def _check_address(address: str) -> None:
+    """Refuse a scheduler address that cannot be one (before any connection attempt)."""
+    from distributed.comm import registry
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    try:
+        if not address.strip():
+            raise ValueError("it is empty")
+        scheme, location = parse_address(address, strict=True)
+        if scheme not in registry.backends:
+            raise ValueError(f"unknown scheme {scheme!r}; known: "
+                             f"{', '.join(sorted(registry.backends))}")
+        if scheme in ("tcp", "tls", "ws", "wss", "ucx"):
+            _, port = parse_host_port(location)
+            if not 0 < int(port) < 65536:
+                raise ValueError(f"port {port} is not in 1-65535")
+    except (ValueError, TypeError) as exc:
+        reason = str(exc).rstrip(".") or type(exc).__name__
+        raise ParameterError(
+            f"the Dask scheduler address {address!r} is not valid ({reason}). Give one like "
+            "tcp://127.0.0.1:8786, or drop --scheduler to run on local processes."
+        ) from None
+
+
+@functools.lru_cache(maxsize=1)
+def _client_class() -> type:
+    from distributed import Client
+
+    class _StudyClient(Client):
+        """A Client that, if it cannot connect, stops at once: a plain Client would try to
+        close in ``__del__`` and print a TimeoutError 20 s later."""
+
+        def start(self, **kwargs: Any) -> Any:
+            try:
+                return super().start(**kwargs)
+            except BaseException:
+                with contextlib.suppress(Exception):
+                    self.status = "closed"
+                    self._loop_runner.stop()
+                raise
+
+    return _StudyClient
 
 
 def _connect(scheduler: Any) -> tuple[Any, bool]:
@@ -546,8 +922,12 @@ def _connect(scheduler: Any) -> tuple[Any, bool]:
 
     if isinstance(scheduler, Client):
         return scheduler, False
+    if not isinstance(scheduler, str):
+        raise ParameterError(f"scheduler must be an address such as tcp://127.0.0.1:8786 or a "
+                             f"distributed.Client, got {type(scheduler).__name__}.")
+    _check_address(scheduler)
     try:
-        return Client(scheduler, set_as_default=False, timeout=_CONNECT_TIMEOUT), True
+        return _client_class()(scheduler, set_as_default=False, timeout=_CONNECT_TIMEOUT), True
     except (OSError, TimeoutError, ValueError) as exc:
         raise ExecutionError(
             f"cannot reach the Dask scheduler at {scheduler!r} ({type(exc).__name__}: {exc}). "
@@ -557,16 +937,55 @@ def _connect(scheduler: Any) -> tuple[Any, bool]:
         ) from None
 
 
+def _close_client(client: Any) -> None:
+    with contextlib.suppress(Exception):
+        client.close(timeout=_CLOSE_TIMEOUT_S)
+
+
+def _killed_worker() -> type[BaseException]:
+    try:
+        from distributed.scheduler import KilledWorker
+    except ImportError:  # pragma: no cover - moved in some future version
+        from distributed import KilledWorker  # type: ignore[attr-defined,no-redef]
+    return KilledWorker
+
+
 def _dask(tasks: list[ChunkTask], client: Any,
           case_runner: CaseRunner | None) -> Generator[list[dict[str, Any]], None, None]:
+    import asyncio
+
     from distributed import as_completed
 
-    futures = client.map(run_chunk, tasks, case_runner=case_runner, pure=False)
+    killed = _killed_worker()
+    futures = client.map(_dask_chunk, tasks, case_runner=case_runner, pure=False)
+    task_of = {f.key: t for f, t in zip(futures, tasks, strict=True)}
+    live = list(futures)
+    done = as_completed(futures, loop=client.loop)
     try:
-        for fut in as_completed(futures, loop=client.loop):
+        for fut in done:
+            task = task_of.pop(fut.key)
             try:
                 rows = fut.result()
-            except Exception as exc:  # raised on the worker, e.g. synth missing there
+            except killed as exc:
+                # The Dask worker itself died (not synth's process inside it), as often as
+                # the scheduler allows: find the case alone, then record it.
+                if len(task.cases) > 1:
+                    singles = [replace(task, cases=(c,)) for c in task.cases]
+                    more = client.map(_dask_chunk, singles, case_runner=case_runner,
+                                      pure=False)
+                    task_of.update((f.key, t) for f, t in zip(more, singles, strict=True))
+                    live += more
+                    done.update(more)
+                    continue
+                rows = [_crashed_row(task.cases[0], f"Dask workers died running this case "
+                                     f"alone (KilledWorker: {exc})", "dask")]
+            except (Exception, asyncio.CancelledError) as exc:  # raised on the worker, or lost
+                if client.status not in ("running", "connecting"):
+                    raise ExecutionError(
+                        f"lost the Dask scheduler at {client.scheduler.address} "
+                        f"({type(exc).__name__}). Finished chunks are saved; check the "
+                        "cluster and run the same command again to resume."
+                    ) from None
                 raise ExecutionError(
                     f"a Dask task failed on the cluster ({type(exc).__name__}: {exc}). Finished "
                     "chunks are saved; check that the workers have synth installed and that "
@@ -574,7 +993,9 @@ def _dask(tasks: list[ChunkTask], client: Any,
                 ) from None
             yield rows
     finally:
-        client.cancel(futures)
+        if client.status == "running":
+            with contextlib.suppress(Exception):
+                client.cancel(live)
 
 
 def _inline(tasks: list[ChunkTask],
@@ -608,6 +1029,8 @@ def run_study(
     progress: Callable[[int], None] | None = None,
     on_start: Callable[[int, int], None] | None = None,
     case_runner: CaseRunner | None = None,
+    case_timeout: float | None = None,
+    on_notice: Callable[[str], None] | None = None,
 ) -> StudyRun:
     """Run the pending cases of a study and stream their rows to ``out_dir``.
 
@@ -632,6 +1055,12 @@ def run_study(
     case_runner : callable, optional
         ``case_runner(task, case) -> row`` instead of synth's own case runner (see
         :func:`run_chunk`); an importable module-level function unless ``workers=0``.
+    case_timeout : float, optional
+        Time limit per case, s, instead of the study's own (``spec.case_timeout``, from
+        ``[run] case_timeout``). A case that runs longer gets a row with status ``timeout``.
+    on_notice : callable, optional
+        Called with one line of text for each file of ``out_dir`` that was set aside (a
+        damaged part, a part of another study); by default a :class:`UserWarning`.
 
     Returns
     -------
@@ -643,7 +1072,8 @@ def run_study(
     ProblemFileError
         If ``out_dir`` holds another study.
     ParameterError
-        For a bad ``workers``, ``chunk_size`` or ``case_runner``.
+        For a bad ``workers``, ``chunk_size``, ``case_timeout``, ``case_runner`` or scheduler
+        address, or an empty ``out_dir``.
     ExecutionError
         If ``out_dir`` is locked by another run or cannot be written, the Dask scheduler is
         unreachable, a Dask task fails, or local workers cannot start (finished chunks stay
@@ -659,6 +1089,17 @@ def run_study(
                                 or (name == "chunk_size" and val == 0)):
             kind = "positive" if name == "chunk_size" else "non-negative"
             raise ParameterError(f"{name} must be a {kind} integer, got {val!r}.")
+    if str(out_dir).strip() == "":
+        raise ParameterError("the results folder is empty text. Give a folder name, for "
+                             "example --out out/my_study.")
+    from synth.studies.spec import check_case_timeout
+
+    limit = check_case_timeout(case_timeout if case_timeout is not None else spec.case_timeout,
+                               where="case_timeout")
+    if limit != spec.case_timeout:
+        spec = replace(spec, case_timeout=limit)
+    import numpy as np
+
     from synth.studies.results import ResultStore  # not at the top: workers need no pyarrow
 
     t0 = time.perf_counter()
@@ -672,7 +1113,15 @@ def run_study(
     client, own_client = _connect(scheduler) if scheduler is not None else (None, False)
     n_crashed = 0
     try:
-        with ResultStore(out, meta) as store:
+        expected = np.array([c.as_tuple()[1:] for c in spec.cases], dtype=float)
+        with ResultStore(out, meta, expected=expected) as store:
+            for note in store.notices:
+                if on_notice is not None:
+                    on_notice(note)
+                else:
+                    import warnings
+
+                    warnings.warn(f"{out}: {note}", UserWarning, stacklevel=2)
             skip = store.done
             n_pending = spec.n_cases - len(skip)
             if client is not None:
@@ -707,7 +1156,7 @@ def run_study(
             complete = store.finalize()
     finally:
         if own_client:
-            client.close()
+            _close_client(client)
     return StudyRun(out_dir=out, n_cases=spec.n_cases, n_skipped=len(skip), n_run=n_run,
                     complete=complete, executor=executor, chunk_size=size, n_tasks=len(tasks),
                     wall_time=time.perf_counter() - t0, n_crashed=n_crashed)

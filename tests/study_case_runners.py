@@ -86,3 +86,28 @@ def exit_twice_on_case_3(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, An
                 fh.flush()
                 os._exit(5)
     return _real(task, case)
+
+
+SLOW_CASE = 2
+"""The case that :func:`spin_on_case_2` and :func:`sleep_on_case_2` never finish."""
+
+
+def spin_on_case_2(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
+    """Run Python code for ten minutes on case 2 (stoppable at any instruction)."""
+    if case[0] == SLOW_CASE:
+        end = time.monotonic() + 600.0
+        while time.monotonic() < end:
+            time.sleep(0.01)
+    return _real(task, case)
+
+
+def sleep_on_case_2(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
+    """Sit in one native call for ten minutes on case 2 (only stopping the process ends it)."""
+    if case[0] == SLOW_CASE:
+        time.sleep(600.0)
+    return _real(task, case)
+
+
+def exit_on_case_3_once_per_process(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
+    """Like :func:`exit_on_case_3`; for Dask tests, where the runner travels by name."""
+    return exit_on_case_3(task, case)

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 import shlex
-import shutil
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -83,22 +82,15 @@ def study_section(study_dir: Path, out_dir: Path) -> ReportSection:
         If ``study_dir`` holds no study results.
     """
     from synth.errors import ProblemFileError
-    from synth.report.document import ReportSection
-    from synth.studies.summary import study_report_section, summarize_dir
+    from synth.report.document import ReportSection, prepare_output_dir
+    from synth.studies.summary import report_parts
 
     if not (study_dir / "study.json").is_file() and not (study_dir / "parts").is_dir():
         raise ProblemFileError(
             f"--study {str(study_dir)!r} is not a study results folder (no study.json or "
             "parts/). Give the --out folder of a `synth study` run."
         )
-    from synth.report.document import prepare_output_dir
-
-    name = summarize_dir(study_dir).name
-    markdown, _, figures = study_report_section(study_dir, embed=False, heading=False)
     prepare_output_dir(out_dir)
-    images = []
-    for fig in figures:
-        target = f"study_{name}_{fig.name}"
-        shutil.copyfile(fig, out_dir / target)
-        images.append((target, f"Study {name}: {fig.stem.replace('_', ' ')}"))
-    return ReportSection(title=f"Study: {name}", markdown=markdown, images=tuple(images))
+    # The figures are drawn into out_dir under safe names; the study folder is only read.
+    title, markdown, images, anchor = report_parts(study_dir, out_dir)
+    return ReportSection(title=title, markdown=markdown, images=images, id=anchor)

@@ -30,6 +30,36 @@ def _positive(text: str) -> int:
     return n
 
 
+def _seconds(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a time in seconds, got {text!r}") from None
+    if not 0.0 < x <= 1e6:  # also NaN
+        raise argparse.ArgumentTypeError(f"expected a time in seconds, > 0 and <= 1e6, got "
+                                         f"{text!r}")
+    return x
+
+
+def _folder(text: str) -> str:
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a folder name, got empty text (give for "
+                                         "example --out out/my_study)")
+    return text
+
+
+def _quiet_dask_logs() -> None:
+    """Keep distributed's own log records (tracebacks of a lost connection) off stderr: the
+    run ends with one message that says what happened."""
+    import logging
+
+    import distributed  # noqa: F401 - configures its loggers
+
+    for name in list(logging.root.manager.loggerDict):
+        if name.split(".")[0] in ("distributed", "tornado"):
+            logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Declare the arguments of ``synth study``.
 
@@ -39,7 +69,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         The subcommand's parser.
     """
     parser.add_argument("study", help="study file (TOML), e.g. problems/studies/*.toml")
-    parser.add_argument("--out", metavar="DIR", required=True,
+    parser.add_argument("--out", metavar="DIR", required=True, type=_folder,
                         help="results directory (re-use it to resume an interrupted study)")
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--workers", metavar="N", type=_count, default=None,
@@ -48,6 +78,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                        help="run on an existing Dask cluster, e.g. tcp://127.0.0.1:8786")
     parser.add_argument("--chunk-size", metavar="N", type=_positive, default=None,
                         help="cases per task (default: chosen so that no task is tiny)")
+    parser.add_argument("--case-timeout", metavar="SECONDS", type=_seconds, default=None,
+                        help="time limit per case; a case that runs longer gets status "
+                             "'timeout' (default: [run] case_timeout of the study file, or none)")
     parser.add_argument("--no-figures", action="store_true", help="skip the summary figures")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -67,10 +100,13 @@ def run(args: argparse.Namespace) -> int:
     Returns
     -------
     int
-        0 once every case has a row (failed and crashed cases included); 1 if some case still
-        has no row; 130 if interrupted. Execution failures (results folder locked or not
-        writable, Dask scheduler unreachable or a Dask task failed, workers that cannot start)
-        raise :class:`~synth.errors.ExecutionError`, which :func:`synth.cli.main` turns into 3.
+        0 once every case has a row (failed, timed-out and crashed cases included); 1 if some
+        case still has no row; 130 if interrupted. Execution failures (results folder locked
+        or not writable, Dask scheduler unreachable or lost, a Dask task failed, workers that
+        cannot start) raise :class:`~synth.errors.ExecutionError`, which
+        :func:`synth.cli.main` turns into 3. Bad input (the study file, the options, a
+        malformed scheduler address, a results folder synth did not write) raises
+        :class:`~synth.errors.SynthInputError`: exit 2.
     """
     import signal
 
@@ -93,11 +129,17 @@ def run(args: argparse.Namespace) -> int:
                         disable=args.no_progress or n_pending == 0, file=sys.stderr,
                         smoothing=0.1))
 
+    def on_notice(text: str) -> None:
+        print(f"synth: warning: {text}", file=sys.stderr)
+
+    if args.scheduler is not None:
+        _quiet_dask_logs()
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         result = run_study(spec, args.out, workers=args.workers, scheduler=args.scheduler,
                            chunk_size=args.chunk_size, on_start=on_start,
-                           progress=lambda n: bar[0].update(n))
+                           progress=lambda n: bar[0].update(n),
+                           case_timeout=args.case_timeout, on_notice=on_notice)
     except KeyboardInterrupt:
         for b in bar:
             b.close()
@@ -128,6 +170,10 @@ def run(args: argparse.Namespace) -> int:
     if result.n_crashed:
         print(f"synth: {result.n_crashed} cases killed their worker process twice and are "
               "recorded with status 'crashed' (see their error column).", file=sys.stderr)
+    if result.n_timeout:
+        print(f"synth: {result.n_timeout} cases ran past the time limit of "
+              f"{result.case_timeout:g} s and are recorded with status 'timeout'.",
+              file=sys.stderr)
     if not result.complete:
         print(f"synth: {spec.n_cases - result.n_skipped - result.n_run} cases have no row yet; "
               "run the same command again to finish.", file=sys.stderr)

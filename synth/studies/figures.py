@@ -9,6 +9,7 @@ as it is saved.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -16,8 +17,8 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from synth.errors import ExecutionError
-from synth.studies.results import read_metadata, read_results
+from synth.errors import ProblemFileError
+from synth.studies.results import atomic_write, read_metadata, read_results
 
 __all__ = [
     "FigureData",
@@ -34,6 +35,7 @@ _LABELS = {
     "J1": "link inertia J1 (kg m^2)", "J2": "foot inertia J2 (kg m^2)",
     "K_min": "K_min (N m/rad)", "K_max": "K_max (N m/rad)",
     "K_centre": "interval centre (N m/rad)", "K_width": "interval width K_max - K_min (N m/rad)",
+    "period": "sampling period (s)", "delay": "delay (s)",
 }
 
 
@@ -81,7 +83,8 @@ class FigureData:
 
 
 def _col(table: pa.Table, name: str) -> np.ndarray:
-    return np.asarray(table.column(name).to_numpy(zero_copy_only=False), dtype=float)
+    x = np.asarray(table.column(name).to_numpy(zero_copy_only=False), dtype=float)
+    return np.where(np.isfinite(x), x, np.nan)  # no study writes inf; never plot it
 
 
 def figure_data(table: pa.Table, metadata: dict[str, Any]) -> FigureData:
@@ -134,16 +137,19 @@ def _figure(width: float = 6.4, height: float = 4.2) -> Any:
 
 
 def _save(fig: Any, path: Path) -> Path:
+    """Write ``fig`` as PNG, atomically (a reader never sees half a file)."""
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=120)
-    except OSError as exc:
-        raise ExecutionError(f"cannot write the figure {str(path)!r}: {exc.strerror or exc}. "
-                             "Check the free space and permissions, or use --no-figures."
-                             ) from None
+        with warnings.catch_warnings():  # e.g. a glyph of the name missing from the font
+            warnings.simplefilter("ignore")
+            atomic_write(path, lambda p: fig.savefig(p, dpi=120, format="png"))
     finally:
         fig.clear()
     return path
+
+
+def _title(ax: Any, text: str) -> None:
+    """A title that is plain text: a study name is never read as mathtext (``$...$``)."""
+    ax.set_title(text, fontsize="medium", parse_math=False)
 
 
 def plot_histogram(data: FigureData, path: str | Path) -> Path:
@@ -182,8 +188,8 @@ def plot_histogram(data: FigureData, path: str | Path) -> Path:
         ax.text(0.5, 0.5, "no certified decay rates", ha="center", transform=ax.transAxes)
     ax.set_xlabel("decay rate (1/s)")
     ax.set_ylabel("cases")
-    ax.set_title(f"{data.name}: certified decay rate ({int(np.isfinite(data.decay).sum())} of "
-                 f"{data.n} cases)", fontsize="medium")
+    _title(ax, f"{data.name}: certified decay rate ({int(np.isfinite(data.decay).sum())} of "
+               f"{data.n} cases)")
     return _save(fig, Path(path))
 
 
@@ -227,7 +233,7 @@ def plot_against(data: FigureData, name: str, path: str | Path) -> Path:
         ax.axhline(0.0, color="tab:gray", linewidth=0.8)
     ax.set_xlabel(_LABELS.get(name, name))
     ax.set_ylabel("decay rate (1/s)")
-    ax.set_title(f"{data.name}: decay rate against {name}", fontsize="medium")
+    _title(ax, f"{data.name}: decay rate against {name}")
     ax.legend(fontsize="small")
     return _save(fig, Path(path))
 
@@ -272,14 +278,15 @@ def plot_tradeoff(data: FigureData, path: str | Path) -> Path | None:
     ax.set_xlabel(_LABELS["K_width"])
     ax.set_ylabel("decay rate (1/s)")
     ax.set_ylim(bottom=min(0.0, float(np.nanmin(np.append(ds, 0.0)))))
-    ax.set_title(f"{data.name}: trade-off against interval width", fontsize="medium")
+    _title(ax, f"{data.name}: trade-off against interval width")
     ax.legend(fontsize="small", loc="lower left")
     return _save(fig, Path(path))
 
 
 def write_figures(out_dir: str | Path, *, table: pa.Table | None = None,
-                  metadata: dict[str, Any] | None = None) -> tuple[Path, ...]:
-    """Draw every summary figure of a study into ``out_dir/figures``.
+                  metadata: dict[str, Any] | None = None, into: str | Path | None = None,
+                  prefix: str = "") -> tuple[Path, ...]:
+    """Draw every summary figure of a study into ``out_dir/figures`` (or ``into``).
 
     Parameters
     ----------
@@ -289,21 +296,62 @@ def write_figures(out_dir: str | Path, *, table: pa.Table | None = None,
         Rows; read from ``out_dir`` if omitted.
     metadata : dict, optional
         ``study.json``; read from ``out_dir`` if omitted.
+    into : str or pathlib.Path, optional
+        An existing folder to draw into instead of ``out_dir/figures`` (``synth report``
+        draws a study's figures into its own folder and leaves the study's folder alone).
+    prefix : str, optional
+        Put before each file name; letters, digits, ``.``, ``_`` and ``-`` only (see
+        :func:`~synth.studies.results.safe_name`).
 
     Returns
     -------
     tuple of pathlib.Path
         ``decay_histogram.png``, one ``decay_vs_<parameter>.png`` per varied parameter and,
-        when the interval width varies, ``tradeoff_width.png``.
+        when the interval width varies, ``tradeoff_width.png``. Each is written atomically.
+
+    Raises
+    ------
+    ProblemFileError
+        If ``out_dir/figures`` is a symbolic link or not a folder (synth writes only inside
+        the results folder), or ``prefix`` holds other characters.
+    ExecutionError
+        If a figure cannot be written.
     """
+    import re
+
+    if not re.fullmatch(r"([A-Za-z0-9_-][A-Za-z0-9._-]*)?", prefix):
+        raise ProblemFileError(f"figure prefix {prefix!r} is not a plain file name part.")
     out = Path(out_dir)
     meta = read_metadata(out) if metadata is None else metadata
     data = figure_data(read_results(out) if table is None else table, meta)
-    figs = out / "figures"
-    paths = [plot_histogram(data, figs / "decay_histogram.png")]
-    paths += [plot_against(data, name, figs / f"decay_vs_{name}.png") for name in data.varied
-              if np.unique(data.params[name]).size > 1]
-    trade = plot_tradeoff(data, figs / "tradeoff_width.png")
+    if into is None:
+        figs = out / "figures"
+        if figs.is_symlink() or (figs.exists() and not figs.is_dir()):
+            raise ProblemFileError(
+                f"{str(figs)!r} is {'a symbolic link' if figs.is_symlink() else 'not a folder'}"
+                "; synth writes figures only into a folder of its own inside the results "
+                "folder. Remove it, or use --no-figures."
+            )
+        try:
+            figs.mkdir(exist_ok=True)
+        except OSError as exc:
+            from synth.errors import ExecutionError
+
+            raise ExecutionError(f"cannot create {str(figs)!r}: {exc.strerror or exc}. Check "
+                                 "the permissions, or use --no-figures.") from None
+    else:
+        figs = Path(into)
+    try:
+        paths = [plot_histogram(data, figs / f"{prefix}decay_histogram.png")]
+        paths += [plot_against(data, name, figs / f"{prefix}decay_vs_{name}.png")
+                  for name in data.varied if np.unique(data.params[name]).size > 1]
+        trade = plot_tradeoff(data, figs / f"{prefix}tradeoff_width.png")
+    except (ValueError, ArithmeticError) as exc:  # numbers no study run writes (inf, 1e308)
+        raise ProblemFileError(
+            f"cannot draw the figures of {str(out)!r} from its rows ({type(exc).__name__}: "
+            f"{' '.join(str(exc).split())[:200]}); they hold numbers synth does not write. "
+            "Delete the folder and run the study again, or use --no-figures."
+        ) from None
     if trade is not None:
         paths.append(trade)
     return tuple(paths)

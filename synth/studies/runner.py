@@ -131,6 +131,10 @@ class StudyRun:
         Wall-clock time of the call, s.
     n_crashed : int
         Cases of this call recorded as ``crashed``: they killed their worker process twice.
+    n_timeout : int
+        Cases of this call recorded as ``timeout``: they ran past ``case_timeout``.
+    case_timeout : float or None
+        The time limit per case of this call, s (None: none).
     """
 
     out_dir: Path
@@ -143,6 +147,8 @@ class StudyRun:
     n_tasks: int
     wall_time: float
     n_crashed: int = 0
+    n_timeout: int = 0
+    case_timeout: float | None = None
 
     @property
     def rate(self) -> float:
@@ -513,6 +519,7 @@ def _worker_main(conn: Any, parent_pid: int, case_runner: CaseRunner | None,
         except OSError:  # the parent is gone
             os._exit(1)
 
+    _warm_up()
     send(("ready", os.getpid()))
     while True:
         try:
@@ -526,8 +533,17 @@ def _worker_main(conn: Any, parent_pid: int, case_runner: CaseRunner | None,
         try:
             reply = ("rows", _run_cases(task, case_runner, lambda i: send(("start", i))))
         except Exception as exc:  # a case runner that raises: report, do not die silently
-            reply = ("error", f"{type(exc).__name__}: {exc}")
+            reply = ("error", _one_line(exc))
         send(reply)
+
+
+def _warm_up() -> None:
+    """Import what a case needs before the worker says it is ready, so that the first case's
+    time (and time limit) does not include the imports."""
+    import synth.analysis.analyze
+    import synth.report.summary
+    import synth.studies.spec
+    import synth.synthesis  # noqa: F401
 
 
 def _describe_exit(code: int | None) -> str:
@@ -930,7 +946,7 @@ def _connect(scheduler: Any) -> tuple[Any, bool]:
         return _client_class()(scheduler, set_as_default=False, timeout=_CONNECT_TIMEOUT), True
     except (OSError, TimeoutError, ValueError) as exc:
         raise ExecutionError(
-            f"cannot reach the Dask scheduler at {scheduler!r} ({type(exc).__name__}: {exc}). "
+            f"cannot reach the Dask scheduler at {scheduler!r} ({_one_line(exc)}). "
             "Check the address (for example tcp://127.0.0.1:8786) and that `dask scheduler` "
             "runs there and is reachable from here, or drop --scheduler to run on local "
             "processes."
@@ -940,6 +956,12 @@ def _connect(scheduler: Any) -> tuple[Any, bool]:
 def _close_client(client: Any) -> None:
     with contextlib.suppress(Exception):
         client.close(timeout=_CLOSE_TIMEOUT_S)
+
+
+def _one_line(exc: BaseException, limit: int = 300) -> str:
+    """``Type: message`` of an exception on one line, at most ``limit`` characters."""
+    text = " ".join(f"{type(exc).__name__}: {exc}".split())
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def _killed_worker() -> type[BaseException]:
@@ -957,6 +979,7 @@ def _dask(tasks: list[ChunkTask], client: Any,
     from distributed import as_completed
 
     killed = _killed_worker()
+    address = client.scheduler.address
     futures = client.map(_dask_chunk, tasks, case_runner=case_runner, pure=False)
     task_of = {f.key: t for f, t in zip(futures, tasks, strict=True)}
     live = list(futures)
@@ -977,17 +1000,17 @@ def _dask(tasks: list[ChunkTask], client: Any,
                     live += more
                     done.update(more)
                     continue
-                rows = [_crashed_row(task.cases[0], f"Dask workers died running this case "
-                                     f"alone (KilledWorker: {exc})", "dask")]
+                rows = [_crashed_row(task.cases[0], "Dask workers died running this case "
+                                     f"alone ({_one_line(exc)})", "dask")]
             except (Exception, asyncio.CancelledError) as exc:  # raised on the worker, or lost
-                if client.status not in ("running", "connecting"):
+                if isinstance(exc, asyncio.CancelledError) or client.status != "running":
                     raise ExecutionError(
-                        f"lost the Dask scheduler at {client.scheduler.address} "
-                        f"({type(exc).__name__}). Finished chunks are saved; check the "
-                        "cluster and run the same command again to resume."
+                        f"lost the Dask scheduler at {address} ({_one_line(exc)}). Finished "
+                        "chunks are saved; check the cluster and run the same command again "
+                        "to resume."
                     ) from None
                 raise ExecutionError(
-                    f"a Dask task failed on the cluster ({type(exc).__name__}: {exc}). Finished "
+                    f"a Dask task failed on the cluster ({_one_line(exc)}). Finished "
                     "chunks are saved; check that the workers have synth installed and that "
                     "none ran out of memory, then run the same command again to resume."
                 ) from None
@@ -1111,7 +1134,7 @@ def run_study(
             "description": spec.description}
     out = Path(out_dir)
     client, own_client = _connect(scheduler) if scheduler is not None else (None, False)
-    n_crashed = 0
+    n_crashed = n_timeout = 0
     try:
         expected = np.array([c.as_tuple()[1:] for c in spec.cases], dtype=float)
         with ResultStore(out, meta, expected=expected) as store:
@@ -1148,6 +1171,7 @@ def run_study(
                     for rows in stream:
                         store.write(rows)
                         n_crashed += sum(r["status"] == "crashed" for r in rows)
+                        n_timeout += sum(r["status"] == "timeout" for r in rows)
                         if progress is not None:
                             progress(len(rows))
                 finally:
@@ -1159,4 +1183,5 @@ def run_study(
             _close_client(client)
     return StudyRun(out_dir=out, n_cases=spec.n_cases, n_skipped=len(skip), n_run=n_run,
                     complete=complete, executor=executor, chunk_size=size, n_tasks=len(tasks),
-                    wall_time=time.perf_counter() - t0, n_crashed=n_crashed)
+                    wall_time=time.perf_counter() - t0, n_crashed=n_crashed,
+                    n_timeout=n_timeout, case_timeout=spec.case_timeout)

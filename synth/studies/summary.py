@@ -3,16 +3,22 @@
 :func:`summarize` computes (no I/O, no plotting); :func:`format_summary`,
 :func:`summary_markdown` and :func:`summary_html` render; :func:`write_summary` writes
 ``summary.md`` and ``summary.json`` into the results directory; and
-:func:`study_report_section` is the hook for ``synth report``: it returns a Markdown and an
-HTML section and the figure files to go with them.
+:func:`study_report_section` and :func:`report_parts` are the hooks for ``synth report``: a
+Markdown and an HTML section and the figure files to go with them.
+
+Every user string (the study name above all) is text, never markup: it is escaped for HTML and
+for Markdown, and it becomes part of a file name only through
+:func:`~synth.studies.results.safe_name`.
 """
 
 from __future__ import annotations
 
+import hashlib
 import html as _html
 import json
 import math
 import os
+import re
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -21,12 +27,21 @@ import numpy as np
 import pyarrow as pa
 
 from synth.errors import ExecutionError
-from synth.studies.results import STATUSES, read_metadata, read_results, study_complete
+from synth.studies.results import (
+    STATUSES,
+    atomic_write,
+    read_metadata,
+    read_results,
+    safe_name,
+    study_complete,
+)
 
 __all__ = [
     "Distribution",
     "StudySummary",
     "format_summary",
+    "markdown_text",
+    "report_parts",
     "study_report_section",
     "summarize",
     "summarize_dir",
@@ -208,6 +223,30 @@ def summarize_dir(out_dir: str | Path) -> StudySummary:
                      complete=study_complete(out_dir))
 
 
+_MD_SPECIAL = re.compile(r"([\\`*_{}\[\]()#+\-.!|])")
+
+
+def markdown_text(text: str) -> str:
+    """``text`` as Markdown that renders as exactly that text (no markup, no HTML).
+
+    Parameters
+    ----------
+    text : str
+        Any text, for example a study name.
+
+    Returns
+    -------
+    str
+        One line: ``&``, ``<`` and ``>`` as entities, Markdown punctuation backslash-escaped,
+        line breaks and other control characters as spaces.
+    """
+    flat = "".join(ch if ch.isprintable() else " " for ch in str(text))
+    escaped = _html.escape(flat, quote=False)
+    # Escape punctuation outside the entities just made (their & and ; stay as they are).
+    return re.sub(r"(&[#a-z0-9]+;)|" + _MD_SPECIAL.pattern,
+                  lambda m: m.group(1) or "\\" + m.group(2), escaped)
+
+
 def _g(x: float) -> str:
     return "nan" if not math.isfinite(x) else f"{x:.5g}"
 
@@ -228,9 +267,11 @@ def _rows(s: StudySummary) -> tuple[list[list[str]], list[list[str]]]:
     return counts, dist
 
 
-def _header(s: StudySummary) -> str:
+def _header(s: StudySummary, *, markdown: bool = False) -> str:
     state = "complete" if s.complete else f"INCOMPLETE ({s.n_rows} of {s.n_cases} rows)"
-    return (f"Study {s.name!r}: {s.mode}, {s.n_cases} cases, varied "
+    name = f"'{markdown_text(s.name)}'" if markdown else repr(s.name)
+    # mode and varied are words of synth's own (read_metadata checks them)
+    return (f"Study {name}: {s.mode}, {s.n_cases} cases, varied "
             f"{', '.join(s.varied) or 'nothing'}; {state}.")
 
 
@@ -281,15 +322,16 @@ def summary_markdown(summary: StudySummary, *, figures: tuple[str, ...] = (),
     """
     counts, dist = _rows(summary)
     h = "#" * level
-    out = [f"{h} Study: {summary.name}", ""] if heading else []
-    out += [_header(summary), "", "| status | cases | share |", "|---|---:|---:|"]
+    out = [f"{h} Study: {markdown_text(summary.name)}", ""] if heading else []
+    out += [_header(summary, markdown=True), "", "| status | cases | share |",
+            "|---|---:|---:|"]
     out += [f"| {a} | {b} | {c} |" for a, b, c in counts]
     if dist:
         out += ["", "| quantity | unit | n | " + " | ".join(h for h, _ in _STATS) + " |",
                 "|---|---|---:|" + "---:|" * len(_STATS)]
         out += ["| " + " | ".join(r) + " |" for r in dist]
     out += [""]
-    out += [f"![{Path(f).stem}]({f})" for f in figures]
+    out += [f"![{markdown_text(Path(f).stem)}](<{f}>)" for f in figures]
     return "\n".join(out).rstrip() + "\n"
 
 
@@ -357,13 +399,13 @@ def write_summary(out_dir: str | Path, *, figures: tuple[str, ...] = ()) -> tupl
     s = summarize_dir(out)
     md, js = out / "summary.md", out / "summary.json"
     try:
-        md.write_text(summary_markdown(s, figures=figures, level=1), encoding="utf-8")
-        js.write_text(json.dumps({**s.as_dict(), "figures": list(figures)}, indent=2) + "\n",
-                      encoding="utf-8")
-    except OSError as exc:
-        raise ExecutionError(f"cannot write the summary into {str(out)!r}: "
-                             f"{exc.strerror or exc}. Check the free space and permissions."
-                             ) from None
+        atomic_write(md, lambda p: p.write_text(summary_markdown(s, figures=figures, level=1),
+                                                encoding="utf-8"))
+        atomic_write(js, lambda p: p.write_text(
+            json.dumps({**s.as_dict(), "figures": list(figures)}, indent=2) + "\n",
+            encoding="utf-8"))
+    except ExecutionError as exc:
+        raise ExecutionError(f"cannot write the summary into {str(out)!r}: {exc}") from None
     return md, js
 
 
@@ -412,3 +454,51 @@ def study_report_section(out_dir: str | Path, *, relative_to: str | Path | None 
     return (summary_markdown(summary, figures=links, level=level, heading=heading),
             summary_html(summary, figures=links, level=level, heading=heading), tuple(paths))
 
+
+
+def report_parts(study_dir: str | Path, report_dir: str | Path
+                 ) -> tuple[str, str, tuple[tuple[str, str], ...], str]:
+    """What ``synth report --study`` shows of a study: title, body, figures and anchor.
+
+    The figures are drawn straight into ``report_dir`` (atomically); the study's own folder is
+    only read. Their file names start with ``study_``, the study name made safe
+    (:func:`~synth.studies.results.safe_name`) and a short hash of the study folder, so two
+    studies of one name in one report keep their own figures.
+
+    Parameters
+    ----------
+    study_dir : str or pathlib.Path
+        Results folder of a study (complete or interrupted).
+    report_dir : str or pathlib.Path
+        The report's folder; must exist.
+
+    Returns
+    -------
+    title : str
+        Section title, as Markdown (the name escaped).
+    markdown : str
+        Section body, without a heading.
+    images : tuple of (str, str)
+        ``(file name in report_dir, caption as Markdown)`` per figure.
+    anchor : str
+        An HTML id for the section, made of ``[a-z0-9-]`` only.
+
+    Raises
+    ------
+    ProblemFileError
+        If ``study_dir`` holds no results of a synth study (see
+        :func:`~synth.studies.results.read_metadata`).
+    """
+    from synth.studies.figures import write_figures
+
+    src = Path(study_dir)
+    table, meta = read_results(src), read_metadata(src)
+    summary = summarize(table, meta, complete=study_complete(src))
+    where = hashlib.sha256(str(src.resolve()).encode("utf-8", "surrogatepass")).hexdigest()[:6]
+    stem = f"study_{safe_name(summary.name, limit=40)}_{where}_"
+    paths = write_figures(src, table=table, metadata=meta, into=report_dir, prefix=stem)
+    name = markdown_text(summary.name)
+    images = tuple((p.name, f"Study {name}: "
+                    f"{markdown_text(p.name[len(stem):-4].replace('_', ' '))}") for p in paths)
+    anchor = re.sub(r"[^a-z0-9]+", "-", f"study {summary.name} {where}".lower()).strip("-")
+    return (f"Study: {name}", summary_markdown(summary, heading=False), images, anchor)

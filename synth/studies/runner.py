@@ -587,7 +587,11 @@ def _starting_worker() -> Generator[None, None, None]:
     :func:`_die_with_parent`), so the flag is lifted while one starts.
     """
     import multiprocessing
+    from multiprocessing import resource_tracker
 
+    # Started on the first start of a process, the resource tracker unblocks SIGINT when it is
+    # up: start it first, outside the blocked stretch (it ignores SIGINT itself).
+    resource_tracker.ensure_running()
     config = getattr(multiprocessing.current_process(), "_config", {})
     daemonic = bool(config.get("daemon"))
     old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})

@@ -13,38 +13,43 @@ import sys
 HELP = "run a batch study (grid or Monte Carlo) locally or on a Dask cluster, resumably"
 
 
-def _count(text: str) -> int:
+def _count(option: str, text: str | None, *, least: int) -> int | None:
+    """A whole-number option, checked when the command runs (one-line message, exit 2)."""
+    from synth.errors import ParameterError
+
+    if text is None:
+        return None
     try:
         n = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {n}")
+        raise ParameterError(f"{option} expects a whole number, got {text!r}.") from None
+    if not least <= n <= 1_000_000:
+        raise ParameterError(f"{option} expects a number in [{least}, 1000000], got {text!r}.")
     return n
 
 
-def _positive(text: str) -> int:
-    n = _count(text)
-    if n == 0:
-        raise argparse.ArgumentTypeError("expected a number >= 1, got 0")
-    return n
+def _seconds(option: str, text: str | None) -> float | None:
+    from synth.errors import ParameterError
 
-
-def _seconds(text: str) -> float:
+    if text is None:
+        return None
     try:
         x = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a time in seconds, got {text!r}") from None
+        raise ParameterError(f"{option} expects a time in seconds, got {text!r}; give for "
+                             f"example {option} 30.") from None
     if not 0.0 < x <= 1e6:  # also NaN
-        raise argparse.ArgumentTypeError(f"expected a time in seconds, > 0 and <= 1e6, got "
-                                         f"{text!r}")
+        raise ParameterError(f"{option} expects a time in seconds, > 0 and <= 1e6, got "
+                             f"{text!r}.")
     return x
 
 
 def _folder(text: str) -> str:
-    if not text.strip():
-        raise argparse.ArgumentTypeError("expected a folder name, got empty text (give for "
-                                         "example --out out/my_study)")
+    from synth.errors import ParameterError
+
+    if not text.strip() or "\x00" in text:
+        raise ParameterError(f"--out expects a folder name, got {text!r}; give for example "
+                             "--out out/my_study.")
     return text
 
 
@@ -69,16 +74,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         The subcommand's parser.
     """
     parser.add_argument("study", help="study file (TOML), e.g. problems/studies/*.toml")
-    parser.add_argument("--out", metavar="DIR", required=True, type=_folder,
+    parser.add_argument("--out", metavar="DIR", required=True,
                         help="results directory (re-use it to resume an interrupted study)")
     where = parser.add_mutually_exclusive_group()
-    where.add_argument("--workers", metavar="N", type=_count, default=None,
+    where.add_argument("--workers", metavar="N", default=None,
                        help="local worker processes (default: all cores; 0 = in this process)")
     where.add_argument("--scheduler", metavar="ADDRESS", default=None,
                        help="run on an existing Dask cluster, e.g. tcp://127.0.0.1:8786")
-    parser.add_argument("--chunk-size", metavar="N", type=_positive, default=None,
+    parser.add_argument("--chunk-size", metavar="N", default=None,
                         help="cases per task (default: chosen so that no task is tiny)")
-    parser.add_argument("--case-timeout", metavar="SECONDS", type=_seconds, default=None,
+    parser.add_argument("--case-timeout", metavar="SECONDS", default=None,
                         help="time limit per case; a case that runs longer gets status "
                              "'timeout' (default: [run] case_timeout of the study file, or none)")
     parser.add_argument("--no-figures", action="store_true", help="skip the summary figures")
@@ -118,6 +123,10 @@ def run(args: argparse.Namespace) -> int:
     from synth.studies.spec import load_study
     from synth.studies.summary import format_summary, summarize_dir, write_summary
 
+    out = _folder(args.out)
+    workers = _count("--workers", args.workers, least=0)
+    chunk_size = _count("--chunk-size", args.chunk_size, least=1)
+    case_timeout = _seconds("--case-timeout", args.case_timeout)
     spec = load_study(args.study)  # every study-file error is raised here, before any work
     bar: list[tqdm] = []
 
@@ -136,10 +145,10 @@ def run(args: argparse.Namespace) -> int:
         _quiet_dask_logs()
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        result = run_study(spec, args.out, workers=args.workers, scheduler=args.scheduler,
-                           chunk_size=args.chunk_size, on_start=on_start,
+        result = run_study(spec, out, workers=workers, scheduler=args.scheduler,
+                           chunk_size=chunk_size, on_start=on_start,
                            progress=lambda n: bar[0].update(n),
-                           case_timeout=args.case_timeout, on_notice=on_notice)
+                           case_timeout=case_timeout, on_notice=on_notice)
     except KeyboardInterrupt:
         for b in bar:
             b.close()

@@ -317,7 +317,11 @@ def read_metadata(out_dir: str | Path) -> dict[str, Any]:
         raise ProblemFileError(f"cannot read {str(path)!r}: {exc.strerror or exc}.") from None
     except UnicodeDecodeError:
         raise _not_a_record(path, "is not UTF-8 text") from None
-    except (ValueError, RecursionError):  # JSONDecodeError, huge integers, deep nesting
+    except ValueError as exc:
+        if "null" in str(exc):  # os.stat of a path with a NUL character
+            raise ProblemFileError(f"{str(out_dir)!r} is not a valid path.") from None
+        raise _not_a_record(path, "is not valid JSON") from None
+    except RecursionError:  # deep nesting
         raise _not_a_record(path, "is not valid JSON") from None
     return _check_metadata_record(meta, path)
 

@@ -1116,9 +1116,9 @@ def run_study(
                                 or (name == "chunk_size" and val == 0)):
             kind = "positive" if name == "chunk_size" else "non-negative"
             raise ParameterError(f"{name} must be a {kind} integer, got {val!r}.")
-    if str(out_dir).strip() == "":
-        raise ParameterError("the results folder is empty text. Give a folder name, for "
-                             "example --out out/my_study.")
+    if str(out_dir).strip() == "" or "\x00" in str(out_dir):
+        raise ParameterError(f"the results folder {str(out_dir)!r} is not a folder name. Give "
+                             "one, for example --out out/my_study.")
     from synth.studies.spec import check_case_timeout
 
     limit = check_case_timeout(case_timeout if case_timeout is not None else spec.case_timeout,

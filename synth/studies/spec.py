@@ -45,6 +45,8 @@ import hashlib
 import itertools
 import json
 import math
+import os
+import stat
 import tomllib
 import zlib
 from collections.abc import Iterable, Sequence
@@ -115,6 +117,8 @@ RUN_OPTIONS: tuple[str, ...] = ("case_timeout",)
 MAX_CASE_TIMEOUT = 1e6
 """Longest per-case time limit, s (11.6 days)."""
 _MAX_NAME = 200
+_MAX_FILE_BYTES = 16 << 20
+_MAX_SEED = 2**128
 
 
 @dataclass(frozen=True, slots=True)
@@ -224,7 +228,7 @@ class Distribution:
                 f"{where}: distribution {self.kind!r} needs {missing[0]!r} "
                 f"(keys: {', '.join(required)})."
             )
-        args = {k: as_real(k, v, where=where) for k, v in args.items()}
+        args = {k: _real(k, v, where=where) for k, v in args.items()}
         self._validate(where, args)
         object.__setattr__(self, "args", tuple(args.items()))
 
@@ -419,6 +423,17 @@ class StudySpec:
         return digest.hexdigest()
 
 
+def _real(name: str, value: object, *, where: str) -> float:
+    """:func:`~synth.model.parameters.as_real`, and an integer too large for a float refused
+    with a message instead of an OverflowError."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 1e308:
+        raise ParameterError(
+            f"{name} in {where} is an integer of about {int(value.bit_length() * 0.30103)} "
+            "digits, beyond the range of a float (about 1.8e308). Give a number in range."
+        )
+    return as_real(name, value, where=where)
+
+
 def check_case_timeout(value: object, *, where: str = "[run] case_timeout") -> float | None:
     """Validate a per-case time limit.
 
@@ -441,7 +456,7 @@ def check_case_timeout(value: object, *, where: str = "[run] case_timeout") -> f
     """
     if value is None:
         return None
-    x = as_real("case_timeout", value, where=where)
+    x = _real("case_timeout", value, where=where)
     if not 0.0 < x <= MAX_CASE_TIMEOUT:
         raise ParameterError(
             f"{where} = {x!r} is out of range; give a time limit per case in seconds, "
@@ -470,7 +485,7 @@ def _check_name(name: str, table: str) -> None:
 
 
 def _check_value(name: str, value: object, table: str) -> float:
-    x = as_real(name, value, where=f"[{table}]")
+    x = _real(name, value, where=f"[{table}]")
     if name in ("K_width", "delay"):
         if x < 0.0:
             raise ParameterError(
@@ -526,7 +541,7 @@ def _range_values(name: str, spec: dict[str, Any]) -> tuple[float, ...]:
         return tuple(float(v) for v in vals)
     if spacing != "linear":
         raise ProblemFileError(f"{where}: step works with linear spacing only; use num for log.")
-    step = as_real("step", spec["step"], where=where)
+    step = _real("step", spec["step"], where=where)
     if step <= 0.0:
         raise ProblemFileError(f"{where}: step must be positive, got {step!r}.")
     if stop < start:
@@ -686,10 +701,29 @@ def _table(data: dict[str, Any], key: str, where: str) -> dict[str, Any]:
 
 
 def _read_toml(path: Path, what: str) -> dict[str, Any]:
+    """Read a TOML file: a regular file of at most ``_MAX_FILE_BYTES``, UTF-8, not nested or
+    numbered beyond what :mod:`tomllib` can carry; every failure a :class:`ProblemFileError`."""
     try:
-        text = path.read_text(encoding="utf-8")
+        info = os.stat(path)
+        if not stat.S_ISREG(info.st_mode):
+            raise ProblemFileError(
+                f"{what} {str(path)!r} is not a regular file (a folder, a device or a pipe). "
+                "Give a TOML file."
+            )
+        if info.st_size > _MAX_FILE_BYTES:
+            raise ProblemFileError(f"{what} {str(path)!r} is larger than "
+                                   f"{_MAX_FILE_BYTES >> 20} MiB; a study file is small text.")
+        with open(path, "rb") as fh:
+            raw = fh.read(_MAX_FILE_BYTES + 1)
     except OSError as exc:
         raise ProblemFileError(f"cannot read {what} {str(path)!r}: {exc.strerror}.") from None
+    except ValueError:  # a NUL character in the path
+        raise ProblemFileError(f"{what} {str(path)!r} is not a valid path.") from None
+    if len(raw) > _MAX_FILE_BYTES:
+        raise ProblemFileError(f"{what} {str(path)!r} is larger than "
+                               f"{_MAX_FILE_BYTES >> 20} MiB; a study file is small text.")
+    try:
+        text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ProblemFileError(
             f"{path}: not a UTF-8 text file (byte {exc.start} cannot be decoded). Save the "
@@ -699,6 +733,12 @@ def _read_toml(path: Path, what: str) -> dict[str, Any]:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ProblemFileError(f"{path}: not valid TOML ({exc}).") from None
+    except RecursionError:
+        raise ProblemFileError(f"{path}: values nested too deeply to read; a {what} needs a "
+                               "few levels of tables and lists.") from None
+    except ValueError as exc:  # an integer of more digits than Python converts
+        raise ProblemFileError(f"{path}: a value synth cannot read "
+                               f"({' '.join(str(exc).split())[:120]}).") from None
 
 
 def _base_problem(data: dict[str, Any], where: str, root: Path) -> Problem:
@@ -814,9 +854,9 @@ def _gains(data: dict[str, Any], mode: str, where: str) -> Gains | None:
     for key in ("f1", "f2", "k"):
         if key not in t:
             raise ProblemFileError(f"{where}: missing key {key!r} in [gains].")
-    return Gains(f1=as_real("f1", t["f1"], where=f"{where} [gains]"),
-                 f2=as_real("f2", t["f2"], where=f"{where} [gains]"),
-                 k=as_real("k", t["k"], where=f"{where} [gains]"))
+    return Gains(f1=_real("f1", t["f1"], where=f"{where} [gains]"),
+                 f2=_real("f2", t["f2"], where=f"{where} [gains]"),
+                 k=_real("k", t["k"], where=f"{where} [gains]"))
 
 
 def _run_options(data: dict[str, Any], where: str) -> float | None:
@@ -913,8 +953,9 @@ def study_from_dict(data: dict[str, Any], *, where: str = "study",
         if samples < 1 or samples > _MAX_CASES:
             raise ProblemFileError(f"{where}: [monte_carlo] samples must be in [1, "
                                    f"{_MAX_CASES}], got {samples}.")
-        if seed < 0:
-            raise ProblemFileError(f"{where}: [monte_carlo] seed must be >= 0, got {seed}.")
+        if not 0 <= seed < _MAX_SEED:
+            raise ProblemFileError(f"{where}: [monte_carlo] seed must be in [0, 2**128), got "
+                                   f"{seed if seed.bit_length() < 200 else 'a huge number'}.")
         dists = []
         for key, val in mc.items():
             _check_name(key, "monte_carlo")

@@ -108,6 +108,9 @@ def sleep_on_case_2(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
     return _real(task, case)
 
 
-def exit_on_case_3_once_per_process(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
-    """Like :func:`exit_on_case_3`; for Dask tests, where the runner travels by name."""
-    return exit_on_case_3(task, case)
+def kill_dask_worker_on_case_3(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
+    """On case 3, kill the process that started this one (under Dask: the Dask worker)."""
+    if case[0] == CRASH_CASE:
+        os.kill(os.getppid(), signal.SIGKILL)
+        time.sleep(60.0)
+    return _real(task, case)

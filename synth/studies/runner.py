@@ -1027,6 +1027,8 @@ def _dask(tasks: list[ChunkTask], client: Any,
 
 def _inline(tasks: list[ChunkTask],
             case_runner: CaseRunner | None) -> Generator[list[dict[str, Any]], None, None]:
+    if any(t.case_timeout is not None for t in tasks):
+        _warm_up()  # the first case's limit should not pay for the imports
     for t in tasks:
         yield run_chunk(t, case_runner=case_runner)
 

@@ -4,16 +4,25 @@ Executors
 ---------
 * **local** (default): ``workers`` processes (default: every core this process may use),
   started with ``spawn`` so that no solver state or thread is inherited from the parent. Each
-  runs one chunk at a time over its own pipe, so a worker that dies (a crash in native code,
-  the kernel's out-of-memory killer) names the chunk it was running: that chunk's cases are
-  run again one by one in a new worker, a case that kills its worker is retried once and then
-  recorded with status ``crashed``, and the rest of the study goes on. Workers end with the
+  runs one chunk at a time over its own pipe and says which case it starts, so a worker that
+  dies (a crash in native code, the kernel's out-of-memory killer) names its case: that case
+  runs again alone in a new worker, is retried once and then recorded with status
+  ``crashed``, and the rest of its chunk and of the study goes on. Workers end with the
   process that started them, even on ``kill -9`` (``PR_SET_PDEATHSIG`` on Linux, and a thread
   that watches the parent everywhere).
 * **dask**: ``scheduler="tcp://host:8786"`` submits the same chunks to an existing
   ``dask.distributed`` cluster and collects them with ``as_completed``. The workers need
-  ``synth`` installed; nothing else changes.
+  ``synth`` installed. Each Dask worker thread runs its chunks in a synth worker process of
+  its own (:func:`_dask_chunk`), so crashes and hung cases are isolated exactly as on the
+  local pool and never kill the Dask worker.
 * **inline**: ``workers=0`` runs the chunks in the calling process (debugging, benchmarks).
+
+Time limits
+-----------
+With ``case_timeout`` (``[run] case_timeout`` of the study file), a case still running at
+the limit is stopped at its next Python instruction by a watchdog thread and gets a row with
+status ``timeout``; on the local pool and under Dask a worker stuck in one native call is
+also stopped by its parent shortly after (:func:`_hard_limit`).
 
 What travels
 ------------

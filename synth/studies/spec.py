@@ -23,6 +23,9 @@ draw over some of the parameters ``M, g, l, J1, J2, K_min, K_max`` -- or ``K_cen
     M = { distribution = "normal", mean = 50.0, std = 5.0, low = 35.0, high = 65.0 }
     l = { distribution = "uniform", low = 0.85, high = 1.15 }
 
+A ``[run]`` table says how cases run, not what they compute: ``case_timeout = 30.0`` (s)
+stops a case that runs longer and records it with status ``timeout``.
+
 Distributions: ``uniform(low, high)``, ``loguniform(low, high)``, ``normal(mean, std)`` and
 ``lognormal(median, sigma)``; the last two accept optional truncation bounds ``low`` and
 ``high`` (resampled, not clipped). Each parameter draws from its own stream, seeded from

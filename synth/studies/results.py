@@ -307,6 +307,8 @@ def read_metadata(out_dir: str | Path) -> dict[str, Any]:
         if len(raw) > _MAX_META_BYTES:
             raise _not_a_record(path, f"is larger than {_MAX_META_BYTES // 1024} KiB")
         meta = json.loads(raw.decode("utf-8"))
+    except ProblemFileError:
+        raise
     except FileNotFoundError:
         raise ProblemFileError(f"{str(out_dir)!r} holds no study results (no {_META}). Give "
                                "the --out folder of a `synth study` run.") from None

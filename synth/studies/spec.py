@@ -718,6 +718,8 @@ def _read_toml(path: Path, what: str) -> dict[str, Any]:
                                    f"{_MAX_FILE_BYTES >> 20} MiB; a study file is small text.")
         with open(path, "rb") as fh:
             raw = fh.read(_MAX_FILE_BYTES + 1)
+    except ProblemFileError:
+        raise
     except OSError as exc:
         raise ProblemFileError(f"cannot read {what} {str(path)!r}: {exc.strerror}.") from None
     except ValueError:  # a NUL character in the path

@@ -674,17 +674,18 @@ def test_fifo_never_blocks(tmp_path: Path, where: str) -> None:
 @pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="process groups")
 def test_ctrl_c_while_workers_import_prints_no_traceback(tmp_path: Path) -> None:
-    """Issue 18 item 19: SIGINT at many moments of the start-up of a 2-worker pool."""
+    """Issue 18 item 19: SIGINT at many moments of the start-up of a 2-worker pool (from
+    0.8 s on: before that the CLI itself is still importing, outside this test's subject)."""
     f = tmp_path / "s.toml"
     f.write_text(toml(_eval(grid={"M": [40.0 + i for i in range(40)]})), encoding="utf-8")
-    for i in range(16):
+    for i in range(20):
         out = tmp_path / f"o{i}"
         proc = subprocess.Popen(
             [sys.executable, "-m", "synth.cli", "study", str(f), "--out", str(out),
              "--workers", "2", "--chunk-size", "1", "--no-progress", "--no-figures"],
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
             start_new_session=True)
-        time.sleep(0.3 + 0.15 * i)
+        time.sleep(0.8 + 0.15 * i)
         os.killpg(proc.pid, signal.SIGINT)
         try:
             _, err = proc.communicate(timeout=60)

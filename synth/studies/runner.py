@@ -586,14 +586,18 @@ def _crashed_row(case: tuple[Any, ...], error: str, worker: str) -> dict[str, An
 
 @contextlib.contextmanager
 def _starting_worker() -> Generator[None, None, None]:
-    """Start a worker process with SIGINT blocked, and allowed in a daemonic process.
+    """Start a worker process with SIGINT blocked in it, undisturbed by Ctrl-C here, and
+    allowed in a daemonic process.
 
-    The mask is inherited: a Ctrl-C while the new worker still imports stays pending there
-    until the worker ignores SIGINT, instead of printing a KeyboardInterrupt traceback from
-    multiprocessing's start-up code. In this process a Ctrl-C waits the few milliseconds of
-    the start. Dask runs its workers as daemonic processes, which multiprocessing does not
-    let have children; synth's workers end with their parent by themselves (see
-    :func:`_die_with_parent`), so the flag is lifted while one starts.
+    The new process inherits the signal mask: a Ctrl-C while it still imports stays pending
+    there until the worker ignores SIGINT (:func:`_worker_main`), instead of printing a
+    KeyboardInterrupt traceback from multiprocessing's start-up code. In this process (main
+    thread), SIGINT and SIGTERM that arrive during the start are held and handled right after
+    it: any thread may receive them, and an interruption halfway through starting a process
+    would leave it waiting for data that never comes (and print a traceback). Dask runs its
+    workers as daemonic processes, which multiprocessing does not let have children; synth's
+    workers end with their parent by themselves (:func:`_die_with_parent`), so the flag is
+    lifted while one starts.
     """
     import multiprocessing
     from multiprocessing import resource_tracker
@@ -601,6 +605,13 @@ def _starting_worker() -> Generator[None, None, None]:
     # Started on the first start of a process, the resource tracker unblocks SIGINT when it is
     # up: start it first, outside the blocked stretch (it ignores SIGINT itself).
     resource_tracker.ensure_running()
+    held: list[int] = []
+    previous: dict[int, Any] = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            handler = signal.getsignal(sig)
+            if callable(handler):
+                previous[sig] = signal.signal(sig, lambda signum, frame: held.append(signum))
     config = getattr(multiprocessing.current_process(), "_config", {})
     daemonic = bool(config.get("daemon"))
     old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
@@ -612,6 +623,10 @@ def _starting_worker() -> Generator[None, None, None]:
         if daemonic:
             config["daemon"] = True
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        for sig in dict.fromkeys(held):  # now handle what arrived meanwhile
+            previous[sig](sig, None)
 
 
 class _Pool:
@@ -645,8 +660,8 @@ class _Pool:
                                  name="synth-study-worker")
         with _starting_worker():
             proc.start()
-        child.close()
-        self.workers.append(_Worker(proc, parent, since=time.monotonic()))
+            child.close()
+            self.workers.append(_Worker(proc, parent, since=time.monotonic()))
 
     def _drop(self, w: _Worker, *, kill: bool = False) -> None:
         self.workers.remove(w)

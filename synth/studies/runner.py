@@ -1009,27 +1009,35 @@ def _dask(tasks: list[ChunkTask], client: Any,
     killed = _killed_worker()
     address = client.scheduler.address
     futures = client.map(_dask_chunk, tasks, case_runner=case_runner, pure=False)
-    task_of = {f.key: t for f, t in zip(futures, tasks, strict=True)}
+    # key -> (task, deaths): deaths counts KilledWorker of this single-case task already
+    task_of = {f.key: (t, 0) for f, t in zip(futures, tasks, strict=True)}
     live = list(futures)
     done = as_completed(futures, loop=client.loop)
+
+    def submit(units: list[tuple[ChunkTask, int]]) -> None:
+        more = client.map(_dask_chunk, [t for t, _ in units], case_runner=case_runner,
+                          pure=False)
+        task_of.update((f.key, u) for f, u in zip(more, units, strict=True))
+        live.extend(more)
+        done.update(more)
+
     try:
         for fut in done:
-            task = task_of.pop(fut.key)
+            task, deaths = task_of.pop(fut.key)
             try:
                 rows = fut.result()
             except killed as exc:
                 # The Dask worker itself died (not synth's process inside it), as often as
-                # the scheduler allows: find the case alone, then record it.
+                # the scheduler allows: find the case alone, retry it once alone (a case
+                # queued on a dying worker dies with it), then record it.
                 if len(task.cases) > 1:
-                    singles = [replace(task, cases=(c,)) for c in task.cases]
-                    more = client.map(_dask_chunk, singles, case_runner=case_runner,
-                                      pure=False)
-                    task_of.update((f.key, t) for f, t in zip(more, singles, strict=True))
-                    live += more
-                    done.update(more)
+                    submit([(replace(task, cases=(c,)), 0) for c in task.cases])
+                    continue
+                if deaths == 0:
+                    submit([(task, 1)])
                     continue
                 rows = [_crashed_row(task.cases[0], "Dask workers died running this case "
-                                     f"alone ({_one_line(exc)})", "dask")]
+                                     f"alone, twice ({_one_line(exc)})", "dask")]
             except (Exception, asyncio.CancelledError) as exc:  # raised on the worker, or lost
                 if isinstance(exc, asyncio.CancelledError) or client.status != "running":
                     raise ExecutionError(

@@ -169,3 +169,18 @@ def test_dask_worker_killed_by_a_case_gives_a_crashed_row(tmp_path: Path) -> Non
     assert rows[runners.CRASH_CASE]["status"] == "crashed"
     assert "KilledWorker" in rows[runners.CRASH_CASE]["error"]
     assert all(r["status"] == "certified" for r in rows if r["case"] != runners.CRASH_CASE)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_fault_bench_holds(capsys: pytest.CaptureFixture[str]) -> None:
+    """bench/bench_study_faults.py --quick: workers and the parent killed during a study,
+    then resumed: one row per case, backed by the exact test, equal to a clean run where
+    not crashed, a foreign part set aside, no worker outliving a killed parent."""
+    import importlib.util
+
+    path = ROOT / "bench" / "bench_study_faults.py"
+    spec = importlib.util.spec_from_file_location("bench_study_faults", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    assert bench.main(["--quick", "--cases", "24"]) == 0, capsys.readouterr().out

@@ -528,8 +528,8 @@ def _worker_main(conn: Any, parent_pid: int, case_runner: CaseRunner | None,
         except OSError:  # the parent is gone
             os._exit(1)
 
-    _warm_up()
     send(("ready", os.getpid()))
+    _warm_up()  # while the parent sends the first chunk; before any case's clock starts
     while True:
         try:
             if idle_exit is not None and not conn.poll(idle_exit):
@@ -547,8 +547,8 @@ def _worker_main(conn: Any, parent_pid: int, case_runner: CaseRunner | None,
 
 
 def _warm_up() -> None:
-    """Import what a case needs before the worker says it is ready, so that the first case's
-    time (and time limit) does not include the imports."""
+    """Import what a case needs before a worker takes its first case, so that the first
+    case's time (and time limit) does not include the imports."""
     import synth.analysis.analyze
     import synth.report.summary
     import synth.studies.spec

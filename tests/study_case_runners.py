@@ -109,8 +109,13 @@ def sleep_on_case_2(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
 
 
 def kill_dask_worker_on_case_3(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
-    """On case 3, kill the process that started this one (under Dask: the Dask worker)."""
+    """On case 3, kill the process that started this one if that is a Dask worker (itself a
+    multiprocessing child); anywhere else (the study's own machine), exit with code 7."""
     if case[0] == CRASH_CASE:
-        os.kill(os.getppid(), signal.SIGKILL)
-        time.sleep(60.0)
+        with open(f"/proc/{os.getppid()}/cmdline", "rb") as fh:
+            parent = fh.read()
+        if b"multiprocessing" in parent:
+            os.kill(os.getppid(), signal.SIGKILL)
+            time.sleep(60.0)
+        os._exit(7)
     return _real(task, case)

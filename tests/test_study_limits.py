@@ -155,8 +155,8 @@ def test_dask_case_past_its_limit_gets_a_timeout_row(tmp_path: Path, cluster,
 @pytest.mark.slow
 def test_dask_worker_killed_by_a_case_gives_a_crashed_row(tmp_path: Path) -> None:
     """A case that kills the Dask worker process itself (not synth's process in it): the
-    chunk's KilledWorker is split into single cases, and the case's own KilledWorker is
-    recorded as ``crashed``."""
+    chunk's KilledWorker is split into single cases; the case's own KilledWorker is retried
+    alone on this machine, where it crashes again and is recorded as ``crashed``."""
     import dask
 
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}), \
@@ -167,7 +167,8 @@ def test_dask_worker_killed_by_a_case_gives_a_crashed_row(tmp_path: Path) -> Non
     assert run.complete and run.n_crashed == 1
     rows = read_results(tmp_path / "o").to_pylist()
     assert rows[runners.CRASH_CASE]["status"] == "crashed"
-    assert "KilledWorker" in rows[runners.CRASH_CASE]["error"]
+    error = rows[runners.CRASH_CASE]["error"]
+    assert "KilledWorker" in error and "(exit code 7) running this case alone on this" in error
     assert all(r["status"] == "certified" for r in rows if r["case"] != runners.CRASH_CASE)
 
 

@@ -681,13 +681,19 @@ class _Pool:
                  and w.unit[0].case_timeout is not None]
         return max(0.0, min(waits)) + 0.01 if waits else None
 
-    def run(self, tasks: list[ChunkTask]) -> Generator[list[dict[str, Any]], None, None]:
-        """Run ``tasks``; yield the rows of each chunk (or of each crashed or stopped case)."""
+    def run(self, tasks: list[ChunkTask], *,
+            retries: int = 1) -> Generator[list[dict[str, Any]], None, None]:
+        """Run ``tasks``; yield the rows of each chunk (or of each crashed or stopped case).
+
+        ``retries``: times a single case that killed its worker is run again before its row
+        says ``crashed`` (1, or 0 for a case known to have killed a worker elsewhere).
+        """
         from multiprocessing.connection import wait
 
         # (task, deaths): deaths counts workers this single-case task has killed already.
+        first = 1 - retries
         queue: collections.deque[tuple[ChunkTask, int]] = collections.deque(
-            (t, 0) for t in tasks)
+            (t, first if len(t.cases) == 1 else 0) for t in tasks)
         n_crashed = n_rows = 0
         host = socket.gethostname()
         for w in list(self.workers):  # idle workers of an earlier call
@@ -749,8 +755,9 @@ class _Pool:
                     queue.appendleft((task, 1))
                 else:
                     rows.append(_crashed_row(
-                        task.cases[0], f"worker process died ({why}) twice running this case "
-                        "alone", f"{host}:{w.proc.pid}"))
+                        task.cases[0], f"worker process died ({why}) "
+                        f"{'twice ' if retries else ''}running this case alone",
+                        f"{host}:{w.proc.pid}"))
                     n_crashed += 1
             if queue and len(self.workers) < self.size:
                 self._spawn()
@@ -1009,7 +1016,6 @@ def _dask(tasks: list[ChunkTask], client: Any,
     killed = _killed_worker()
     address = client.scheduler.address
     futures = client.map(_dask_chunk, tasks, case_runner=case_runner, pure=False)
-    # key -> (task, deaths): deaths counts KilledWorker of this single-case task already
     task_of = {f.key: (t, 0) for f, t in zip(futures, tasks, strict=True)}
     live = list(futures)
     done = as_completed(futures, loop=client.loop)
@@ -1021,23 +1027,28 @@ def _dask(tasks: list[ChunkTask], client: Any,
         live.extend(more)
         done.update(more)
 
+    here: _Pool | None = None
     try:
         for fut in done:
-            task, deaths = task_of.pop(fut.key)
+            task, _ = task_of.pop(fut.key)
             try:
                 rows = fut.result()
             except killed as exc:
                 # The Dask worker itself died (not synth's process inside it), as often as
-                # the scheduler allows: find the case alone, retry it once alone (a case
-                # queued on a dying worker dies with it), then record it.
+                # the scheduler allows. Find the case alone; a single case is retried once
+                # more, alone, here in a worker process of this machine (on the cluster it
+                # could again share a dying worker with the case that kills it), and
+                # recorded crashed if it kills that process too.
                 if len(task.cases) > 1:
                     submit([(replace(task, cases=(c,)), 0) for c in task.cases])
                     continue
-                if deaths == 0:
-                    submit([(task, 1)])
-                    continue
-                rows = [_crashed_row(task.cases[0], "Dask workers died running this case "
-                                     f"alone, twice ({_one_line(exc)})", "dask")]
+                if here is None:
+                    here = _Pool(1, case_runner)
+                rows = [r for chunk in here.run([task], retries=0) for r in chunk]
+                for r in rows:
+                    if r["status"] == "crashed":
+                        r["error"] = (f"Dask workers died running this case alone "
+                                      f"({_one_line(exc)}), and {r['error']} on this machine")
             except (Exception, asyncio.CancelledError) as exc:  # raised on the worker, or lost
                 if isinstance(exc, asyncio.CancelledError) or client.status != "running":
                     raise ExecutionError(
@@ -1052,6 +1063,8 @@ def _dask(tasks: list[ChunkTask], client: Any,
                 ) from None
             yield rows
     finally:
+        if here is not None:
+            here.close(graceful=True)
         if client.status == "running":
             with contextlib.suppress(Exception):
                 client.cancel(live)

@@ -694,6 +694,8 @@ def test_ctrl_c_while_workers_import_prints_no_traceback(tmp_path: Path) -> None
                 os.killpg(proc.pid, signal.SIGKILL)
         if proc.returncode == 0:  # finished before the signal
             continue
-        assert proc.returncode == 130, err
+        # 130, or (rarely, a signal while the CLI itself is still setting up) killed by
+        # SIGINT, which a shell also reports as 130
+        assert proc.returncode in (130, -signal.SIGINT), err
         assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
         assert len(err.strip().splitlines()) == 1, err

@@ -183,5 +183,6 @@ def test_fault_bench_holds(capsys: pytest.CaptureFixture[str]) -> None:
     path = ROOT / "bench" / "bench_study_faults.py"
     spec = importlib.util.spec_from_file_location("bench_study_faults", path)
     bench = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = bench  # dataclasses look their module up
     spec.loader.exec_module(bench)
     assert bench.main(["--quick", "--cases", "24"]) == 0, capsys.readouterr().out

@@ -11,8 +11,8 @@ through ``synth study`` as a separate process, five ways:
    turn) once a few more parts are on disk, then the same command is run again, until the
    study is complete; after every SIGKILL the bench checks how long its workers outlive it;
 4. **both**: workers killed all along and the parent killed and resumed;
-5. **foreign part**: a part of the same study with another seed is copied into an
-   interrupted folder before the resume.
+5. **foreign part**: a part of the same study with another seed is copied into the study's
+   results folder before it runs (then the parent is killed once and the study resumed).
 
 After each, the results folder must hold exactly one row per case (no case missing, none
 twice), every row must be backed by the exact test (synth.studies.verify.recertify), and every
@@ -314,12 +314,20 @@ def main(argv: list[str] | None = None) -> int:
         foreign_rows = read_results(d / "other").to_pylist()[:chunk]
         foreign_meta = read_metadata(d / "other")
 
+        from synth.studies.spec import load_study
+
+        mine = load_study(study)
+
         def copy_foreign(out: Path) -> None:
+            """A results folder of this study holding only a part of the other seed's."""
             scratch = d / "scratch"
             shutil.rmtree(scratch, ignore_errors=True)
             with ResultStore(scratch, {k: foreign_meta[k] for k in
                                        ("fingerprint", "n_cases", "name")}) as store:
                 part = store.write(foreign_rows)
+            with ResultStore(out, {"fingerprint": mine.fingerprint(), "n_cases": mine.n_cases,
+                                   "name": mine.name}):
+                pass
             shutil.copyfile(part, out / "parts" / ("part-000000000-foreign0.parquet"))
 
         for label, kill_every, n_faults, hook in (
@@ -328,6 +336,9 @@ def main(argv: list[str] | None = None) -> int:
                 ("both", every, faults, None),
                 ("foreign part", None, 1, copy_foreign)):
             out = d / label.replace(" ", "_")
+            if hook is not None:  # before the first run: no timing involved
+                hook(out)
+                hook = None
             o = run_scenario(label, study, out, chunk=chunk, kill_every=kill_every,
                              parent_faults=n_faults, fault_after_parts=2, timeout=timeout,
                              before_resume=hook, min_age=min_age)

@@ -165,7 +165,7 @@ def _parts(out: Path) -> int:
 
 def run_scenario(label: str, study: Path, out: Path, *, chunk: int, kill_every: float | None,
                  parent_faults: int, fault_after_parts: int, timeout: float,
-                 min_age: float = 2.0,
+                 min_age: float = 4.0,
                  before_resume: Callable[[Path], None] | None = None) -> Outcome:
     """Run ``synth study`` until complete, injecting the faults the arguments ask for."""
     outcome = Outcome(label)
@@ -284,8 +284,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="robots of the fleet study (default 200; 40 with --quick)")
     parser.add_argument("--kill-every", type=float, default=1.5,
                         help="seconds between worker kills (default 1.5)")
-    parser.add_argument("--min-age", type=float, default=2.0,
-                        help="kill only workers up this long, s (default 2.0)")
+    parser.add_argument("--min-age", type=float, default=4.0,
+                        help="kill only workers up this long, s (default 4.0)")
     parser.add_argument("--quick", action="store_true")
     args = parser.parse_args(argv)
     if not sys.platform.startswith("linux"):

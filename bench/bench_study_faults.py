@@ -23,10 +23,12 @@ Usage::
 
     .venv/bin/python bench/bench_study_faults.py [--cases N] [--kill-every S] [--quick]
 
-``--quick`` (used by the slow test) runs 40 cases and fewer faults, and kills a worker at most
-every 4 s once it is 5 s old (with the 1.5 s of the full run, a heavily loaded machine can
-kill every worker before it finishes one case; synth then stops with "the workers are
-broken, not the cases", exit 3, which the bench reports as a failure).
+``--quick`` (used by the slow test) runs 40 cases and fewer faults. The kill rate must leave a
+new worker time to start, build its solvers and finish a case: if every case so far has
+killed its worker (3 of them), synth stops with "the workers are broken, not the cases"
+(exit 3), which the bench reports as a failure. The defaults (a kill every 3 s, of a worker
+up 6 s) hold on a loaded 2-core machine; ``--kill-every 1.5 --min-age 2`` is the rate of the
+original fault campaign and needs a quiet one.
 """
 
 from __future__ import annotations
@@ -165,7 +167,7 @@ def _parts(out: Path) -> int:
 
 def run_scenario(label: str, study: Path, out: Path, *, chunk: int, kill_every: float | None,
                  parent_faults: int, fault_after_parts: int, timeout: float,
-                 min_age: float = 4.0,
+                 min_age: float = 6.0,
                  before_resume: Callable[[Path], None] | None = None) -> Outcome:
     """Run ``synth study`` until complete, injecting the faults the arguments ask for."""
     outcome = Outcome(label)
@@ -282,10 +284,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=None,
                         help="robots of the fleet study (default 200; 40 with --quick)")
-    parser.add_argument("--kill-every", type=float, default=1.5,
-                        help="seconds between worker kills (default 1.5)")
-    parser.add_argument("--min-age", type=float, default=4.0,
-                        help="kill only workers up this long, s (default 4.0)")
+    parser.add_argument("--kill-every", type=float, default=3.0,
+                        help="seconds between worker kills (default 3.0)")
+    parser.add_argument("--min-age", type=float, default=6.0,
+                        help="kill only workers up this long, s (default 6.0)")
     parser.add_argument("--quick", action="store_true")
     args = parser.parse_args(argv)
     if not sys.platform.startswith("linux"):

@@ -346,13 +346,13 @@ def main(argv: list[str] | None = None) -> int:
                              before_resume=hook, min_age=min_age)
             check(o, out, cases, base)
             outcomes.append(o)
-    print(f"{'scenario':<16}{'runs':>5}{'worker':>8}{'parent':>16}{'orphan s':>9}{'rows':>6}"
+    print(f"{'scenario':<16}{'runs':>5}{'worker':>8}{'parent':>20}{'orphan s':>9}{'rows':>6}"
           f"{'unique':>7}{'certified':>10}{'crashed':>8}{'same':>10}{'backed':>7}"
           f"{'wall s':>8}{'x clean':>8}")
     for o in outcomes:
         parent = ",".join(f"{k[3:]}{v}" for k, v in sorted(o.parent_kills.items())) or "-"
         same = f"{o.same_as_clean}/{o.compared}" if o.compared else "-"
-        print(f"{o.label:<16}{o.runs:>5}{o.worker_kills:>8}{parent:>16}{o.orphan_s:>9.2f}"
+        print(f"{o.label:<16}{o.runs:>5}{o.worker_kills:>8}{parent:>20}{o.orphan_s:>9.2f}"
               f"{o.rows:>6}{o.unique:>7}{o.statuses.get('certified', 0):>10}"
               f"{o.statuses.get('crashed', 0):>8}{same:>10}{'yes' if o.backed else 'NO':>7}"
               f"{o.wall:>8.1f}{o.wall / clean.wall:>8.2f}")

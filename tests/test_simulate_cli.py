@@ -167,7 +167,7 @@ def test_argparse_rejects_non_numbers(tmp_path):
 
 
 @pytest.mark.parametrize(("foot", "match"), [
-    ("heel = -0.05\ntoe = 0.15", r"heel must be a distance in \(0, 5\] m"),
+    ("heel = -0.05\ntoe = 0.15", r"heel must be a distance in \[0.001, 5\] m"),
     ("heel = 0.05", "missing key 'toe' in \\[foot\\]"),
     ("heel = 0.05\ntoe = 0.15\nwidth = 0.1", "unknown key 'width' in \\[foot\\]"),
 ])

@@ -12,7 +12,9 @@ from dataclasses import dataclass
 from synth.errors import InfeasibleIntervalError, ParameterError
 
 __all__ = [
+    "GAIN_LIMIT",
     "GAIN_PARAMETERS",
+    "K_GAIN_LIMIT",
     "K_MAX_RATIO",
     "PARAMETERS",
     "ROBOT_PARAMETERS",
@@ -22,7 +24,17 @@ __all__ = [
     "Robot",
     "StiffnessInterval",
     "as_real",
+    "format_number",
+    "format_range",
 ]
+
+
+def _short(value: object, limit: int = 60) -> str:
+    """``repr(value)``, cut to ``limit`` characters (a hostile value stays one short line)."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**limit:
+        return f"an integer of {len(str(abs(value)))} digits"
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def as_real(name: str, value: object, *, where: str = "") -> float:
@@ -33,7 +45,8 @@ def as_real(name: str, value: object, *, where: str = "") -> float:
     name : str
         Name of the quantity, used in the message.
     value : object
-        The value to check. ``bool`` and strings are refused.
+        The value to check. ``bool`` and strings are refused, and so are integers too large for
+        a float (beyond about 1.8e308).
     where : str, optional
         Where the value came from (for example a file and table), used in the message.
 
@@ -45,18 +58,72 @@ def as_real(name: str, value: object, *, where: str = "") -> float:
     place = f" in {where}" if where else ""
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ParameterError(
-            f"{name}{place} must be a number, got {value!r} ({type(value).__name__}). "
+            f"{name}{place} must be a number, got {_short(value)} ({type(value).__name__}). "
             f"Write it as a plain number, for example {name} = 50.0."
         )
-    x = float(value)
+    try:
+        x = float(value)
+    except OverflowError:
+        raise ParameterError(
+            f"{name}{place} is {_short(value)}, too large for a floating-point number (at most "
+            "about 1.8e308), and far outside its supported range (docs/input.md)."
+        ) from None
     if not math.isfinite(x):
         raise ParameterError(f"{name}{place} must be finite, got {value!r}. Give a finite number.")
     return x
 
 
+def format_number(x: float) -> str:
+    """A short form of a range end: ``1e6``, ``1e-9``, ``0.001``, ``-1e18``.
+
+    Parameters
+    ----------
+    x : float
+        The number.
+
+    Returns
+    -------
+    str
+        ``format(x, "g")`` without the exponent's sign and leading zeros.
+    """
+    text = f"{x:g}"
+    if x != 0.0 and "e" not in text and abs(x) >= 1e4:
+        text = f"{x:.5e}"
+    if "e" in text:
+        mant, exp = text.split("e")
+        if "." in mant:
+            mant = mant.rstrip("0").rstrip(".")
+        sign = "-" if exp.startswith("-") else ""
+        text = f"{mant}e{sign}{exp.lstrip('+-').lstrip('0') or '0'}"
+    return text
+
+
+def format_range(lower: float, upper: float, unit: str = "") -> str:
+    """A closed range for messages and docs: ``"[0.001, 1e+05] kg"``.
+
+    Parameters
+    ----------
+    lower, upper : float
+        The ends.
+    unit : str, optional
+        Unit appended after the range.
+
+    Returns
+    -------
+    str
+        The range.
+    """
+    text = f"[{format_number(lower)}, {format_number(upper)}]"
+    return f"{text} {unit}" if unit else text
+
+
 @dataclass(frozen=True, slots=True)
 class ParameterSpec:
-    """Name, unit and valid range of one parameter: declared once, used by every reader.
+    """Name, unit and supported range of one parameter: declared once, used by every reader.
+
+    The range is chosen so that every computation downstream (floats, the exact rational
+    certificates, the CasADi scaling, matrix exponentials) stays finite; it is listed in
+    docs/input.md and named in every message that refuses a value.
 
     Parameters
     ----------
@@ -66,17 +133,30 @@ class ParameterSpec:
         SI unit, for messages.
     description : str
         What it is.
-    upper : float, optional
-        Largest allowed value (default: any finite number). Every parameter is positive.
+    lower : float
+        Smallest supported value (included).
+    upper : float
+        Largest supported value (included).
     """
 
     name: str
     unit: str
     description: str
-    upper: float = math.inf
+    lower: float
+    upper: float
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.lower) and math.isfinite(self.upper)
+                and self.lower < self.upper):
+            raise ValueError(f"ParameterSpec {self.name}: need finite lower < upper.")
+
+    @property
+    def range_text(self) -> str:
+        """The supported range with its unit, for messages: ``"[0.001, 1e+05] kg"``."""
+        return format_range(self.lower, self.upper, self.unit)
 
     def check(self, value: object, *, label: str = "", where: str = "") -> float:
-        """Return ``value`` as a float in the valid range, or raise a :class:`ParameterError`.
+        """Return ``value`` as a float in the supported range, or raise a :class:`ParameterError`.
 
         Parameters
         ----------
@@ -93,27 +173,41 @@ class ParameterSpec:
             The value.
         """
         name = label or self.name
+        if (isinstance(value, int) and not isinstance(value, bool)
+                and not self.lower <= value <= self.upper):
+            raise self._out_of_range(name, value, where)
         x = as_real(name, value, where=where)
-        place = f" in {where}" if where else ""
-        if not 0.0 < x <= self.upper:
-            limit = f" and at most {self.upper:g}" if math.isfinite(self.upper) else ""
-            raise ParameterError(
-                f"{name}{place} must be positive{limit} ({self.description}, {self.unit}), "
-                f"got {x!r}. Give a value in that range."
-            )
+        if not self.lower <= x <= self.upper:
+            raise self._out_of_range(name, x, where)
         return x
+
+    def _out_of_range(self, name: str, value: float | int, where: str) -> ParameterError:
+        at = f" in {where}" if where else ""
+        got = _short(value) if isinstance(value, int) else repr(value)
+        if value <= 0.0 < self.lower:
+            return ParameterError(
+                f"{name} must be positive ({self.description}, supported range "
+                f"{self.range_text}), got {got}{at}. Give a value in that range."
+            )
+        return ParameterError(
+            f"{name} must be in {self.range_text} ({self.description}), got {got}{at}. Give a "
+            "value in that range."
+        )
 
 
 ROBOT_PARAMETERS: tuple[ParameterSpec, ...] = (
-    ParameterSpec("M", "kg", "total mass"),
-    ParameterSpec("g", "m/s^2", "gravitational acceleration"),
-    ParameterSpec("l", "m", "height of the centre of mass above the ankle"),
-    ParameterSpec("J1", "kg m^2", "inertia of the link about the ankle"),
-    ParameterSpec("J2", "kg m^2", "inertia of the foot"),
+    ParameterSpec("M", "kg", "total mass", 1e-3, 1e5),
+    ParameterSpec("g", "m/s^2", "gravitational acceleration", 1e-3, 1e3),
+    ParameterSpec("l", "m", "height of the centre of mass above the ankle", 1e-3, 1e2),
+    ParameterSpec("J1", "kg m^2", "inertia of the link about the ankle", 1e-6, 1e6),
+    ParameterSpec("J2", "kg m^2", "inertia of the foot", 1e-9, 1e6),
 )
-"""The robot's parameters (seed Table 1), in the order of :class:`Robot`."""
+"""The robot's parameters (seed Table 1), in the order of :class:`Robot`, with their supported
+ranges: from a 1 g, 1 mm toy to a 100 t machine, any gravity from an asteroid's to 100 times
+Earth's. Within them ``Mgl`` lies in [1e-9, 1e10] N m/rad and every closed-loop frequency below
+about 1e11 rad/s, which floats, the exact rationals and the NLP scaling all carry."""
 
-STIFFNESS = ParameterSpec("K", "N m/rad", "sole stiffness", upper=1e15)
+STIFFNESS = ParameterSpec("K", "N m/rad", "sole stiffness", 1e-6, 1e15)
 """The sole stiffness. Beyond 1e15 N m/rad the sole is rigid for every gain that matters, and
 the certificates' floating-point screening would overflow."""
 
@@ -121,12 +215,23 @@ K_MAX_RATIO = 1e9
 """Largest ``K_max / K_min`` of a stiffness interval (a wider one is a rigid sole at its top
 end; split it into several problems)."""
 
+GAIN_LIMIT = 1e18
+"""Largest ``|f1|`` (N m/rad) and ``|f2|`` (N m s/rad) accepted."""
+
+K_GAIN_LIMIT = 1e9
+"""Largest ``|k|`` accepted, rad/(N m s^2)."""
+
 GAIN_PARAMETERS: tuple[ParameterSpec, ...] = (
-    ParameterSpec("f1", "N m/rad", "angle gain of the desired ZMP"),
-    ParameterSpec("f2", "N m s/rad", "angular-rate gain of the desired ZMP"),
-    ParameterSpec("k", "rad/(N m s^2)", "ZMP compensation gain"),
+    ParameterSpec("f1", "N m/rad", "angle gain of the desired ZMP", -GAIN_LIMIT, GAIN_LIMIT),
+    ParameterSpec("f2", "N m s/rad", "angular-rate gain of the desired ZMP", -GAIN_LIMIT,
+                  GAIN_LIMIT),
+    ParameterSpec("k", "rad/(N m s^2)", "ZMP compensation gain", -K_GAIN_LIMIT, K_GAIN_LIMIT),
 )
-"""The controller gains (seed Eq. 15-18)."""
+"""The controller gains (seed Eq. 15-18). Any sign is accepted (the certificates then say
+whether the loop is stable); the magnitudes are bounded so that the closed-loop coefficients,
+about ``k f1 K / J``, stay below 1e50 and their Hurwitz minors below 1e160 over every
+supported robot and stiffness. The optima of supported robots lie well inside (``k`` near
+``1/J``, ``f1`` near ``K``)."""
 
 PARAMETERS: dict[str, ParameterSpec] = {
     p.name: p for p in (*ROBOT_PARAMETERS, STIFFNESS, *GAIN_PARAMETERS)}
@@ -277,8 +382,8 @@ class Gains:
     k: float
 
     def __post_init__(self) -> None:
-        for name in ("f1", "f2", "k"):
-            object.__setattr__(self, name, as_real(name, getattr(self, name)))
+        for spec in GAIN_PARAMETERS:
+            object.__setattr__(self, spec.name, spec.check(getattr(self, spec.name)))
 
     def as_tuple(self) -> tuple[float, float, float]:
         """The gains as a tuple.

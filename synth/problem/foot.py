@@ -21,14 +21,19 @@ from typing import Any
 
 from synth.errors import ParameterError, ProblemFileError
 from synth.model.parameters import as_real
+from synth.problem.tables import check_keys, short_repr
 
-__all__ = ["FOOT_KEYS", "MAX_EDGE", "Foot"]
+__all__ = ["FOOT_KEYS", "MAX_EDGE", "MIN_EDGE", "Foot"]
 
 FOOT_KEYS: tuple[str, ...] = ("heel", "toe")
 """Keys of the ``[foot]`` table (both required)."""
 
 MAX_EDGE = 5.0
 """Largest accepted distance from the ankle to a sole edge, m (a larger one is a unit slip)."""
+
+MIN_EDGE = 1e-3
+"""Smallest accepted distance from the ankle to a sole edge, m (1 mm). The largest push is
+proportional to it; below 1 mm it is lost in the tolerances of the time responses."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -38,9 +43,9 @@ class Foot:
     Parameters
     ----------
     heel : float
-        Distance from the ankle back to the heel edge, m; in (0, 5].
+        Distance from the ankle back to the heel edge, m; in [0.001, 5].
     toe : float
-        Distance from the ankle forward to the toe edge, m; in (0, 5].
+        Distance from the ankle forward to the toe edge, m; in [0.001, 5].
     """
 
     heel: float
@@ -49,9 +54,10 @@ class Foot:
     def __post_init__(self) -> None:
         for name in FOOT_KEYS:
             x = as_real(name, getattr(self, name), where="[foot]")
-            if not 0.0 < x <= MAX_EDGE:
+            if not MIN_EDGE <= x <= MAX_EDGE:
                 raise ParameterError(
-                    f"[foot] {name} must be a distance in (0, {MAX_EDGE:g}] m from the ankle to "
+                    f"[foot] {name} must be a distance in [{MIN_EDGE:g}, {MAX_EDGE:g}] m from "
+                    "the ankle to "
                     f"the sole's {'back' if name == 'heel' else 'front'} edge, got {x!r}. "
                     "Give it in metres, for example heel = 0.05."
                 )
@@ -98,16 +104,12 @@ class Foot:
         ProblemFileError
             If the table is not a table, or has an unknown or a missing key.
         ParameterError
-            If a value is not a number in (0, 5] m.
+            If a value is not a number in [0.001, 5] m.
         """
         if not isinstance(table, dict):
-            raise ProblemFileError(f"{where}: [foot] must be a table, got {table!r}.")
-        unknown = sorted(set(table) - set(FOOT_KEYS))
-        if unknown:
-            raise ProblemFileError(
-                f"{where}: unknown key {unknown[0]!r} in [foot]. Allowed keys: "
-                f"{', '.join(FOOT_KEYS)} (m, from the ankle to the back and front edges)."
-            )
+            raise ProblemFileError(f"{where}: [foot] must be a table, got {short_repr(table)}.")
+        check_keys(table, FOOT_KEYS, table_name="foot", where=where,
+                   hint="(m, from the ankle to the back and front edges)")
         for key in FOOT_KEYS:
             if key not in table:
                 raise ProblemFileError(

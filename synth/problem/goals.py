@@ -15,30 +15,40 @@ Every certified number of a problem with ``gain_tolerance`` holds for every gain
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 from typing import Any
 
 from synth.errors import ParameterError, ProblemFileError
+from synth.model.parameters import as_real
+from synth.problem.tables import check_keys, short_repr
 
-__all__ = ["OBJECTIVES", "Goals"]
+__all__ = ["GOAL_RANGES", "OBJECTIVES", "Goals"]
 
 OBJECTIVES = ("decay", "tolerance")
 """Objectives a ``[goals]`` table may name."""
 
 _MAX_TOLERANCE = 0.5
 
+GOAL_RANGES: dict[str, tuple[float, float]] = {
+    "max_frequency": (1e-6, 1e12),
+    "min_decay": (1e-9, 1e12),
+}
+"""Supported ranges of the goals measured in 1/s and rad/s (ends included); gain_tolerance is in
+(0, 0.5] and min_damping in (0, 1). A min_decay is also at most w(K_min) (checked by
+:class:`~synth.problem.problem.Problem`)."""
+
 
 def _number(name: str, value: object, where: str) -> float:
     place = f"{where}: " if where else ""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ParameterError(
-            f"{place}goal {name} must be a number, got {value!r} ({type(value).__name__})."
-        )
-    x = float(value)
-    if not math.isfinite(x):
-        raise ParameterError(f"{place}goal {name} must be finite, got {value!r}.")
-    return x
+    try:
+        return as_real(f"goal {name}", value)
+    except ParameterError as exc:
+        raise ParameterError(f"{place}{exc}") from None
+
+
+def _within(name: str, x: float) -> bool:
+    lo, hi = GOAL_RANGES[name]
+    return lo <= x <= hi
 
 
 @dataclass(frozen=True, slots=True)
@@ -53,13 +63,14 @@ class Goals:
     min_damping : float or None, optional
         Smallest damping ratio in (0, 1) allowed for any closed-loop root.
     max_frequency : float or None, optional
-        Largest modulus |s| of any closed-loop root, rad/s (> 0).
+        Largest modulus |s| of any closed-loop root, rad/s, in [1e-6, 1e12].
     objective : str, optional
         ``"decay"`` (default): maximise the certified worst-case decay rate subject to the
         goals. ``"tolerance"``: maximise the certified gain tolerance subject to
         ``decay >= min_decay`` and the other goals.
     min_decay : float or None, optional
-        Smallest worst-case decay rate allowed, 1/s (> 0). Required by ``"tolerance"``.
+        Smallest worst-case decay rate allowed, 1/s, in [1e-9, 1e12]. Required by
+        ``"tolerance"``.
     """
 
     gain_tolerance: float | None = None
@@ -77,8 +88,8 @@ class Goals:
             ("gain_tolerance", lambda x: 0.0 < x <= _MAX_TOLERANCE,
              f"in (0, {_MAX_TOLERANCE}] (a relative error: 0.01 is +-1 %)"),
             ("min_damping", lambda x: 0.0 < x < 1.0, "in (0, 1) (a damping ratio)"),
-            ("max_frequency", lambda x: x > 0.0, "> 0 rad/s"),
-            ("min_decay", lambda x: x > 0.0, "> 0 1/s"),
+            ("max_frequency", lambda x: _within("max_frequency", x), "> 0 rad/s, in [1e-6, 1e12]"),
+            ("min_decay", lambda x: _within("min_decay", x), "> 0 1/s, in [1e-9, 1e12]"),
         )
         for name, ok, text in checks:
             v = getattr(self, name)
@@ -91,7 +102,7 @@ class Goals:
         if self.objective not in OBJECTIVES:
             raise ParameterError(
                 f"{place}goal objective must be one of {', '.join(map(repr, OBJECTIVES))}, "
-                f"got {self.objective!r}."
+                f"got {short_repr(self.objective)}."
             )
         if self.objective == "tolerance":
             if self.min_decay is None:
@@ -130,19 +141,13 @@ class Goals:
             For a value out of range.
         """
         if not isinstance(table, dict):
-            raise ProblemFileError(f"{where}: [goals] must be a table, got {table!r}.")
-        allowed = tuple(f.name for f in fields(cls))
-        unknown = sorted(set(table) - set(allowed))
-        if unknown:
-            raise ProblemFileError(
-                f"{where}: unknown key {unknown[0]!r} in [goals]. Allowed keys: "
-                f"{', '.join(allowed)}."
-            )
+            raise ProblemFileError(f"{where}: [goals] must be a table, got {short_repr(table)}.")
+        check_keys(table, tuple(f.name for f in fields(cls)), table_name="goals", where=where)
         objective = table.get("objective", "decay")
         if not isinstance(objective, str):
             raise ParameterError(
                 f"{where}: goal objective must be a string (\"decay\" or \"tolerance\"), got "
-                f"{objective!r}."
+                f"{short_repr(objective)}."
             )
         values = {}
         for name in ("gain_tolerance", "min_damping", "max_frequency", "min_decay"):

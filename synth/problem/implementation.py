@@ -19,14 +19,22 @@ from dataclasses import dataclass
 from typing import Any
 
 from synth.errors import ParameterError, ProblemFileError
-from synth.model.parameters import as_real
+from synth.model.parameters import ParameterSpec, as_real
+from synth.problem.tables import check_keys, short_repr
 
-__all__ = ["HOLDS", "Implementation"]
+__all__ = ["HOLDS", "IMPLEMENTATION_KEYS", "PERIOD", "Implementation"]
 
 HOLDS = ("zoh",)
 """Supported holds: the zero-order hold only."""
 
-_KEYS = ("period", "delay", "hold")
+IMPLEMENTATION_KEYS: tuple[str, ...] = ("period", "delay", "hold")
+"""Keys of the ``[implementation]`` table."""
+
+PERIOD = ParameterSpec("period", "s", "control period", 1e-6, 1.0)
+"""Supported control periods: 1 us (1 MHz) to 1 s (1 Hz). A balance controller runs at 100 Hz
+to a few kHz; a period given in ms instead of s (``period = 5``) is refused with a hint."""
+
+_KEYS = IMPLEMENTATION_KEYS
 
 
 @dataclass(frozen=True, slots=True)
@@ -36,7 +44,7 @@ class Implementation:
     Parameters
     ----------
     period : float
-        Control period T, s; positive.
+        Control period T, s; in [1e-6, 1] (:data:`PERIOD`).
     delay : float, optional
         Computation delay from the sample to the application of the new input, s;
         ``0 <= delay <= period`` (default 0).
@@ -50,10 +58,14 @@ class Implementation:
 
     def __post_init__(self) -> None:
         T = as_real("period", self.period)
-        if not T > 0.0:
+        if not PERIOD.lower <= T <= PERIOD.upper:
+            hint = (f" Periods are in seconds: did you mean {T:g} ms (period = {T * 1e-3:g})?"
+                    if 1.0 < T <= 1000.0 else "")
             raise ParameterError(
-                f"the control period must be positive (s), got period = {T!r}. Give the "
-                "sampling period of the controller, for example period = 0.005 for 200 Hz."
+                f"the control period must be positive, in {PERIOD.range_text}, got period = "
+                f"{T!r}. Give "
+                "the sampling period of the controller, for example period = 0.005 for 200 Hz."
+                + hint
             )
         d = as_real("delay", self.delay)
         if not 0.0 <= d <= T:
@@ -63,7 +75,7 @@ class Implementation:
             )
         if not isinstance(self.hold, str) or self.hold not in HOLDS:
             raise ParameterError(
-                f"hold must be one of {', '.join(map(repr, HOLDS))}, got {self.hold!r}."
+                f"hold must be one of {', '.join(map(repr, HOLDS))}, got {short_repr(self.hold)}."
             )
         object.__setattr__(self, "period", T)
         object.__setattr__(self, "delay", d)
@@ -113,13 +125,10 @@ class Implementation:
             For values out of range.
         """
         if not isinstance(table, dict):
-            raise ProblemFileError(f"{where}: [implementation] must be a table, got {table!r}.")
-        unknown = sorted(set(table) - set(_KEYS))
-        if unknown:
             raise ProblemFileError(
-                f"{where}: unknown key {unknown[0]!r} in [implementation]. Allowed keys: "
-                f"{', '.join(_KEYS)}."
+                f"{where}: [implementation] must be a table, got {short_repr(table)}."
             )
+        check_keys(table, _KEYS, table_name="implementation", where=where)
         if "period" not in table:
             raise ProblemFileError(
                 f"{where}: missing key 'period' in [implementation]. Add the control period "

@@ -22,25 +22,109 @@ Unknown tables and keys are refused with an error that names them.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
 from synth.errors import ParameterError, ProblemFileError
 from synth.model.parameters import (
+    GAIN_PARAMETERS,
     ROBOT_PARAMETERS,
+    STIFFNESS,
     Gains,
+    ParameterSpec,
     Robot,
     StiffnessInterval,
     as_real,
+    format_number,
 )
 from synth.problem.foot import FOOT_KEYS, Foot
 from synth.problem.goals import Goals
-from synth.problem.implementation import Implementation
+from synth.problem.implementation import IMPLEMENTATION_KEYS, Implementation
+from synth.problem.reading import load_toml
+from synth.problem.tables import check_keys, read_table, short_repr
 from synth.problem.uncertainty import UncertaintyBox, box_from_tables
 
-__all__ = ["GainBounds", "Problem", "SolverOptions", "load_problem", "problem_from_dict"]
+__all__ = [
+    "BOUND_SPECS",
+    "MAX_NAME_LENGTH",
+    "MAX_PERIOD_FREQUENCY",
+    "STUDY_KEYS",
+    "GainBounds",
+    "Problem",
+    "SolverOptions",
+    "check_name",
+    "load_problem",
+    "problem_from_dict",
+]
+
+_GAIN_SPECS = {p.name: p for p in GAIN_PARAMETERS}
+
+BOUND_SPECS: dict[str, ParameterSpec] = {
+    f"{g}_{end}": ParameterSpec(f"{g}_{end}", _GAIN_SPECS[g].unit,
+                                f"{'lower' if end == 'min' else 'upper'} bound on {g}",
+                                _GAIN_SPECS[g].lower, _GAIN_SPECS[g].upper)
+    for g in ("f1", "f2", "k") for end in ("min", "max")
+}
+"""Supported range of each ``[bounds]`` key: a finite bound lies in the range of its gain
+(``|f1|, |f2| <= 1e18``, ``|k| <= 1e9``); an omitted bound is unbounded."""
+
+MAX_PERIOD_FREQUENCY = 100.0
+"""Largest control period accepted, in radians of the sole's fastest mode: ``period *
+sqrt(K_max / J) <= 100``. Beyond, the sampled-data matrix exponentials lose their accuracy; a
+stabilising period is below about 1 radian (the paper's robot: 19 ms, 0.26 rad)."""
+
+MAX_NAME_LENGTH = 200
+"""Longest problem name accepted, characters."""
+
+STUDY_KEYS: tuple[str, ...] = ("base", "grid", "monte_carlo", "mode", "gains", "seed",
+                               "allow_limited", "description")
+"""Top-level keys of a study file that a problem file never has: their presence means the file
+given as a problem is a study file."""
+
+
+def check_name(name: object, *, where: str, key: str = "name") -> str:
+    """A name is one line of plain text: a string of at most 200 printable characters.
+
+    Names reach terminals, figure titles and file contents; they are never read as markup.
+
+    Parameters
+    ----------
+    name : object
+        The value.
+    where : str
+        Source named in messages.
+    key : str, optional
+        The key that held it.
+
+    Returns
+    -------
+    str
+        The name.
+
+    Raises
+    ------
+    ProblemFileError
+        If it is not a string, is empty or too long, or holds a control character (a line
+        break, a tab, an escape sequence).
+    """
+    if not isinstance(name, str):
+        raise ProblemFileError(
+            f"{where}: {key} must be a string, got {type(name).__name__}. Write it in quotes, "
+            f"for example {key} = \"my_robot\"."
+        )
+    if not name.strip() or len(name) > MAX_NAME_LENGTH:
+        raise ProblemFileError(
+            f"{where}: {key} must be 1 to {MAX_NAME_LENGTH} characters of text, got "
+            f"{len(name)} characters. Give a short label, for example {key} = \"my_robot\"."
+        )
+    bad = next((c for c in name if not c.isprintable()), None)
+    if bad is not None:
+        raise ProblemFileError(
+            f"{where}: {key} must be one line of printable text; it holds the control "
+            f"character {bad!r}. Remove it."
+        )
+    return name
 
 
 def _range(name: str, lo: float, hi: float) -> None:
@@ -77,11 +161,14 @@ class GainBounds:
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
+            if isinstance(v, float) and math.isinf(v) and v == f.default:
+                continue  # the default: unbounded on this side
+            spec = BOUND_SPECS[f.name]
             if isinstance(v, bool) or not isinstance(v, int | float):
                 raise ParameterError(
-                    f"bound {f.name} must be a number, got {v!r} ({type(v).__name__})."
+                    f"bound {f.name} must be a number, got {short_repr(v)} ({type(v).__name__})."
                 )
-            object.__setattr__(self, f.name, float(v))
+            object.__setattr__(self, f.name, spec.check(v, where="[bounds]"))
         for name in ("f1", "f2", "k"):
             _range(name, getattr(self, f"{name}_min"), getattr(self, f"{name}_max"))
         if self.k_max <= 0.0 or self.f2_max <= 0.0:
@@ -136,6 +223,10 @@ class GainBounds:
         )
 
 
+_TOL_RANGE = (1e-14, 0.1)
+"""Supported range of the IPOPT tolerance ``tol`` (below 1e-14 a double cannot resolve it)."""
+
+
 @dataclass(frozen=True, slots=True)
 class SolverOptions:
     """Options of the synthesis NLP.
@@ -147,7 +238,7 @@ class SolverOptions:
     max_iter : int, optional
         IPOPT iteration limit per solve (default 300).
     tol : float, optional
-        IPOPT tolerance (default 1e-10).
+        IPOPT tolerance, in [1e-14, 0.1] (default 1e-10).
     exchange_rounds : int, optional
         Rounds of the exchange loop that add the certificate's worst stiffness as a node
         (default 8).
@@ -164,11 +255,14 @@ class SolverOptions:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
                 raise ParameterError(
-                    f"solver option {name} must be an integer in [{lo}, {hi}], got {v!r}."
+                    f"solver option {name} must be an integer in [{lo}, {hi}], got {short_repr(v)}."
                 )
         tol = as_real("tol", self.tol)
-        if not 0.0 < tol < 1.0:
-            raise ParameterError(f"solver option tol must be in (0, 1), got {tol!r}.")
+        if not _TOL_RANGE[0] <= tol <= _TOL_RANGE[1]:
+            raise ParameterError(
+                f"solver option tol must be in [{format_number(_TOL_RANGE[0])}, "
+                f"{format_number(_TOL_RANGE[1])}], got {tol!r}."
+            )
         object.__setattr__(self, "tol", tol)
 
 
@@ -248,6 +342,29 @@ class Problem:
             raise ParameterError(
                 f"Problem.goals must be a Goals or None, got {type(self.goals).__name__}."
             )
+        self._check_scales()
+
+    def _check_scales(self) -> None:
+        """Refuse combinations of tables that no arithmetic can serve (docs/input.md)."""
+        goals, imp = self.goals, self.implementation
+        if goals is not None and goals.min_decay is not None and imp is None:
+            bound = self.decay_bound
+            if goals.min_decay > bound:
+                raise ParameterError(
+                    f"[goals] min_decay = {goals.min_decay!r} 1/s exceeds w(K_min) = "
+                    f"{bound:.6g} 1/s, the largest worst-case decay rate any gains reach on "
+                    "this interval (docs/theory.md section 3). Give min_decay below it."
+                )
+        if imp is not None:
+            J = self.robot.J if self.uncertainty is None else self.uncertainty.J[0]
+            w_max = math.sqrt(self.interval.K_max / J)
+            if imp.period * w_max > MAX_PERIOD_FREQUENCY:
+                raise ParameterError(
+                    f"[implementation] period = {imp.period!r} s is {imp.period * w_max:.3g} "
+                    f"radians of the sole's fastest mode (sqrt(K_max/J) = {w_max:.4g} rad/s); "
+                    f"at most {MAX_PERIOD_FREQUENCY:g} is supported, and a stabilising period "
+                    "is far shorter. Periods are in seconds: 5 ms is period = 0.005."
+                )
 
     @property
     def tables(self) -> tuple[str, ...]:
@@ -304,7 +421,7 @@ _TABLES: dict[str, tuple[str, ...]] = {
     "solver": tuple(f.name for f in fields(SolverOptions)),
     "uncertainty": tuple(p.name for p in ROBOT_PARAMETERS),
     "foot": FOOT_KEYS,
-    "implementation": ("period", "delay", "hold"),
+    "implementation": IMPLEMENTATION_KEYS,
     "goals": tuple(f.name for f in fields(Goals)),
 }
 _REQUIRED = ("robot", "stiffness")
@@ -312,32 +429,30 @@ _TOP_KEYS = ("name",)
 
 
 def _table(data: dict[str, Any], name: str, where: str) -> dict[str, Any]:
-    table = data.get(name, {})
-    if not isinstance(table, dict):
-        raise ProblemFileError(f"{where}: [{name}] must be a table, got {table!r}.")
-    allowed = _TABLES[name]
-    unknown = sorted(set(table) - set(allowed))
-    if unknown:
-        raise ProblemFileError(
-            f"{where}: unknown key {unknown[0]!r} in [{name}]. Allowed keys: "
-            f"{', '.join(allowed)}."
-        )
-    return table
+    return read_table(data, name, _TABLES[name], where=where, hint=_HINTS.get(name, ""))
 
 
-def _numbers(table: dict[str, Any], keys: tuple[str, ...], name: str, where: str,
+_HINTS = {"uncertainty": "(K stays in [stiffness])",
+          "foot": "(m, from the ankle to the back and front edges)"}
+
+
+def _numbers(table: dict[str, Any], specs: dict[str, ParameterSpec], name: str, where: str,
              *, required: bool) -> dict[str, float]:
     out = {}
-    for key in keys:
+    for key, spec in specs.items():
         if key not in table:
             if required:
                 raise ProblemFileError(
                     f"{where}: missing key {key!r} in [{name}]. Add it, for example "
-                    f"{key} = 1.0."
+                    f"{key} = 1.0 ({spec.unit}, supported range {spec.range_text})."
                 )
             continue
-        out[key] = as_real(key, table[key], where=f"{where} [{name}]")
+        out[key] = spec.check(table[key], label=key, where=f"{where} [{name}]")
     return out
+
+
+_ROBOT_SPECS = {p.name: p for p in ROBOT_PARAMETERS}
+_STIFFNESS_SPECS = {"K_min": STIFFNESS, "K_max": STIFFNESS}
 
 
 def problem_from_dict(data: dict[str, Any], *, where: str = "problem") -> Problem:
@@ -364,12 +479,17 @@ def problem_from_dict(data: dict[str, Any], *, where: str = "problem") -> Proble
     ParameterError
         For values out of range, including ``K_min <= Mgl``.
     """
-    unknown = sorted(set(data) - set(_TABLES) - set(_TOP_KEYS))
-    if unknown:
+    if not isinstance(data, dict):
+        raise ProblemFileError(f"{where}: a problem file holds tables, got "
+                               f"{type(data).__name__}.")
+    study = [k for k in STUDY_KEYS if k in data]
+    if study:
         raise ProblemFileError(
-            f"{where}: unknown table or key {unknown[0]!r}. Allowed: "
-            f"{', '.join((*_TABLES, *_TOP_KEYS))}."
+            f"{where} is a study file, not a problem file (it has {study[0]!r}): use "
+            "`synth study FILE --out DIR` to run it."
         )
+    check_keys(data, (*_TABLES, *_TOP_KEYS), table_name="", where=where,
+               hint="Each table is written [name] on its own line.")
     for name in _REQUIRED:
         if name not in data:
             raise ProblemFileError(f"{where}: missing table [{name}].")
@@ -378,23 +498,24 @@ def problem_from_dict(data: dict[str, Any], *, where: str = "problem") -> Proble
         robot, uncertainty = box_from_tables(_table(data, "robot", where),
                                              _table(data, "uncertainty", where), where=where)
     else:
-        robot = Robot(**_numbers(_table(data, "robot", where), _TABLES["robot"], "robot", where,
+        robot = Robot(**_numbers(_table(data, "robot", where), _ROBOT_SPECS, "robot", where,
                                  required=True))
-    interval = StiffnessInterval(**_numbers(_table(data, "stiffness", where),
-                                            _TABLES["stiffness"], "stiffness", where,
-                                            required=True))
-    bounds = GainBounds(**_numbers(_table(data, "bounds", where), _TABLES["bounds"], "bounds",
+    interval = StiffnessInterval(**_numbers(_table(data, "stiffness", where), _STIFFNESS_SPECS,
+                                            "stiffness", where, required=True))
+    bounds = GainBounds(**_numbers(_table(data, "bounds", where), BOUND_SPECS, "bounds",
                                    where, required=False))
     solver_table = _table(data, "solver", where)
-    solver = SolverOptions(**solver_table)
-    foot = Foot.from_table(_table(data, "foot", where), where=where) if "foot" in data else None
+    try:
+        solver = SolverOptions(**solver_table)
+    except ParameterError as exc:
+        raise ParameterError(f"{where} [solver]: {exc}") from None
+    foot = Foot.from_table(data["foot"], where=where) if "foot" in data else None
     implementation = None
     if "implementation" in data:
         implementation = Implementation.from_table(data["implementation"], where=where)
     goals = Goals.from_table(data["goals"], where=where) if "goals" in data else None
-    name = data.get("name", Path(where).stem if where != "problem" else "problem")
-    if not isinstance(name, str):
-        raise ProblemFileError(f"{where}: name must be a string, got {name!r}.")
+    default = Path(where).stem if where != "problem" else "problem"
+    name = check_name(data.get("name", default[:MAX_NAME_LENGTH] or "problem"), where=where)
     return Problem(robot=robot, interval=interval, bounds=bounds, solver=solver, name=name,
                    uncertainty=uncertainty, foot=foot, implementation=implementation,
                    goals=goals)
@@ -416,22 +537,11 @@ def load_problem(path: str | Path) -> Problem:
     Raises
     ------
     ProblemFileError
-        If the file is missing, is not valid TOML, or has a missing or unknown key.
+        If the file is missing, is not a regular file, is larger than 1 MiB, is not valid TOML
+        (or nests deeper than 32 levels), is a study file, or has a missing or unknown key.
     ParameterError
-        If a value is out of range.
+        If a value is outside its supported range (docs/input.md).
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ProblemFileError(f"cannot read problem file {str(p)!r}: {exc.strerror}.") from None
-    except UnicodeDecodeError as exc:
-        raise ProblemFileError(
-            f"{p}: not a UTF-8 text file (byte {exc.start} cannot be decoded). Problem files are "
-            "TOML, which is UTF-8; save it as UTF-8 text."
-        ) from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ProblemFileError(f"{p}: not valid TOML ({exc}).") from None
+    data = load_toml(p, what="problem file")  # regular files of at most 1 MiB only
     return problem_from_dict(data, where=str(p))

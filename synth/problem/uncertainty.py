@@ -33,6 +33,7 @@ from typing import Any
 from synth.errors import InfeasibleIntervalError, ParameterError, ProblemFileError
 from synth.model.parameters import ROBOT_PARAMETERS as _ROBOT_SPECS
 from synth.model.parameters import Robot, StiffnessInterval, as_real
+from synth.problem.tables import check_keys, short_repr
 
 __all__ = [
     "COORDINATES",
@@ -49,22 +50,23 @@ COORDINATES: tuple[str, ...] = ("K", "Mgl", "J1", "J2")
 """Coordinates of the parameter box the closed loop depends on, in this order."""
 
 _UNITS = {p.name: p.unit for p in _ROBOT_SPECS}
+_SPECS = {p.name: p for p in _ROBOT_SPECS}
 
 
 def _interval(name: str, value: object, *, where: str = "") -> tuple[float, float]:
     place = f" in {where}" if where else ""
-    if (
-        isinstance(value, str | bytes)
-        or not hasattr(value, "__len__")
-        or not hasattr(value, "__getitem__")
-        or len(value) != 2  # type: ignore[arg-type]
-    ):
+    if not isinstance(value, list | tuple) or len(value) != 2:
         raise ParameterError(
             f"uncertain parameter {name}{place} must be an interval [lo, hi] of two numbers, "
-            f"got {value!r}. Write it as {name} = [lo, hi] ({_UNITS.get(name, '')})."
+            f"got {short_repr(value)}. Write it as {name} = [lo, hi] ({_UNITS.get(name, '')})."
         )
-    lo = as_real(f"{name}[0]", value[0], where=where)  # type: ignore[index]
-    hi = as_real(f"{name}[1]", value[1], where=where)  # type: ignore[index]
+    spec = _SPECS.get(name)
+    if spec is None:
+        lo = as_real(f"{name}[0]", value[0], where=where)
+        hi = as_real(f"{name}[1]", value[1], where=where)
+    else:
+        lo = spec.check(value[0], label=f"{name}[0]", where=where)
+        hi = spec.check(value[1], label=f"{name}[1]", where=where)
     if lo > hi:
         raise ParameterError(
             f"the interval for {name}{place} is inverted: [{lo!r}, {hi!r}]. Give [lo, hi] with "
@@ -117,9 +119,11 @@ class UncertaintyBox:
             value = getattr(self, name)
             if not isinstance(value, tuple) or len(value) != 2:
                 raise ParameterError(
-                    f"UncertaintyBox.{name} must be a tuple (lo, hi), got {value!r}."
+                    f"UncertaintyBox.{name} must be a tuple (lo, hi), got {short_repr(value)}."
                 )
-            lo, hi = as_real(f"{name}[0]", value[0]), as_real(f"{name}[1]", value[1])
+            spec = _SPECS[name]
+            lo = spec.check(value[0], label=f"UncertaintyBox.{name}[0]")
+            hi = spec.check(value[1], label=f"UncertaintyBox.{name}[1]")
             if not 0.0 < lo <= hi:
                 raise ParameterError(
                     f"UncertaintyBox.{name} must satisfy 0 < lo <= hi ({_UNITS[name]}), got "
@@ -337,12 +341,8 @@ def box_from_tables(
     ParameterError
         An interval that is not two numbers, is empty or inverted, or is not positive.
     """
-    unknown = sorted(set(uncertainty_table) - set(ROBOT_PARAMETERS))
-    if unknown:
-        raise ProblemFileError(
-            f"{where}: unknown key {unknown[0]!r} in [uncertainty]. Allowed keys: "
-            f"{', '.join(ROBOT_PARAMETERS)} (K stays in [stiffness])."
-        )
+    check_keys(uncertainty_table, ROBOT_PARAMETERS, table_name="uncertainty", where=where,
+               hint="(K stays in [stiffness])")
     if not uncertainty_table:
         raise ProblemFileError(
             f"{where}: [uncertainty] is empty. Give at least one interval, for example "
@@ -351,8 +351,9 @@ def box_from_tables(
     both = [n for n in ROBOT_PARAMETERS if n in robot_table and n in uncertainty_table]
     if both:
         raise ProblemFileError(
-            f"{where}: {both[0]} is given both in [robot] ({robot_table[both[0]]!r}) and in "
-            f"[uncertainty] ({uncertainty_table[both[0]]!r}). Keep it in one place: [robot] for "
+            f"{where}: {both[0]} is given both in [robot] ({short_repr(robot_table[both[0]])}) "
+            f"and in [uncertainty] ({short_repr(uncertainty_table[both[0]])}). Keep it in one "
+            "place: [robot] for "
             "a fixed value, [uncertainty] for an interval."
         )
     values: dict[str, tuple[float, float]] = {}
@@ -360,11 +361,7 @@ def box_from_tables(
         if name in uncertainty_table:
             values[name] = _interval(name, uncertainty_table[name], where=f"{where} [uncertainty]")
         elif name in robot_table:
-            v = as_real(name, robot_table[name], where=f"{where} [robot]")
-            if v <= 0.0:
-                raise ParameterError(
-                    f"{name} in {where} [robot] must be positive ({_UNITS[name]}), got {v!r}."
-                )
+            v = _SPECS[name].check(robot_table[name], where=f"{where} [robot]")
             values[name] = (v, v)
         else:
             raise ProblemFileError(

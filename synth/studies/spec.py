@@ -45,7 +45,6 @@ import hashlib
 import itertools
 import json
 import math
-import tomllib
 import zlib
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
@@ -579,19 +578,9 @@ def _table(data: dict[str, Any], key: str, where: str) -> dict[str, Any]:
 
 
 def _read_toml(path: Path, what: str) -> dict[str, Any]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ProblemFileError(f"cannot read {what} {str(path)!r}: {exc.strerror}.") from None
-    except UnicodeDecodeError as exc:
-        raise ProblemFileError(
-            f"{path}: not a UTF-8 text file (byte {exc.start} cannot be decoded). Save the "
-            f"{what} as UTF-8 text."
-        ) from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ProblemFileError(f"{path}: not valid TOML ({exc}).") from None
+    from synth.problem.reading import load_toml
+
+    return load_toml(path, what=what)  # regular files of at most 1 MiB, bounded nesting
 
 
 def _base_problem(data: dict[str, Any], where: str, root: Path) -> Problem:
@@ -739,10 +728,9 @@ def study_from_dict(data: dict[str, Any], *, where: str = "study",
     ParameterError
         For a value out of range (for example a negative mass or width).
     """
-    unknown = sorted(set(data) - set(_TOP_KEYS))
-    if unknown:
-        raise ProblemFileError(f"{where}: unknown key or table {unknown[0]!r}. Allowed: "
-                               f"{', '.join(_TOP_KEYS)}.")
+    from synth.problem.tables import check_keys
+
+    check_keys(data, _TOP_KEYS, table_name="", where=where)
     mode = data.get("mode", "synthesize")
     if mode not in MODES:
         raise ProblemFileError(f"{where}: mode must be one of {', '.join(MODES)}, got {mode!r}.")

@@ -36,11 +36,14 @@ class GoalReport:
         One line per goal (robust stability first): verdict, certified and required value.
     message : str
         The failing goals, one per line (empty if all hold).
+    decay_rate : float, optional
+        The certified robust decay rate, 1/s (NaN when no certificate gives it).
     """
 
     holds: bool
     lines: tuple[str, ...]
     message: str
+    decay_rate: float = float("nan")
 
 
 def check_goals(problem: Problem, gains: Gains) -> GoalReport:
@@ -77,13 +80,15 @@ def check_goals(problem: Problem, gains: Gains) -> GoalReport:
         line = (f"robust_stability {'holds' if ok else 'FAILS'}: certified decay rate "
                 f"{a.certified_decay_rate!r} {'>' if ok else '<='} required 0.0 over the "
                 f"[uncertainty] box ({a.method})")
-        return GoalReport(ok, (line,), "" if ok else line)
+        return GoalReport(ok, (line,), "" if ok else line, a.certified_decay_rate)
     from synth.analysis.goals import goal_analysis
 
     ga = goal_analysis(problem, gains, fragility=False)
     where = f" over the gain box +-{ga.tolerance!r}" if ga.tolerance > 0 else ""
     lines = tuple(f"{g.describe()}{where} ({g.method})" for g in ga.goals)
-    return GoalReport(ga.holds, lines, ga.message())
+    rate = next((g.certified for g in ga.goals if g.name == "robust_stability"), None)
+    return GoalReport(ga.holds, lines, ga.message(),
+                      float("nan") if rate is None else float(rate))
 
 
 def assert_goals(problem: Problem, gains: Gains) -> None:

@@ -427,9 +427,14 @@ def goals_lines(rec: dict[str, Any]) -> list[str]:
             f"({rec['goal_certificates']['decay_rate']['method']}); the refuted rate and "
             f"worst-case K are those of the nominal gains, certified at "
             f"{rec['nominal_certified_decay_rate']!r} 1/s")
+    if z is None:  # a positive certified rate is robust stability: the two lines must agree
+        stable = rec.get("robustly_stable") and rec.get("certified_decay_rate", 0.0) > 0.0
+        z_text = ("not certified (the roots are too close to the imaginary axis for the "
+                  "damping certificate)" if stable and not t else "none (not robustly stable)")
+    else:
+        z_text = f"{z!r} (certified)"
     lines += [
-        f"  worst damping ratio{over}: "
-        + ("none (not robustly stable)" if z is None else f"{z!r} (certified)"),
+        f"  worst damping ratio{over}: {z_text}",
         f"  largest |s|{over}: " + ("none" if w is None else f"{w!r} rad/s (certified)"),
     ]
     if rec.get("fragility"):

@@ -36,15 +36,38 @@ def run(args: argparse.Namespace) -> int:
         0 once the certificate is computed (stable or not; the summary says which).
     """
     from synth.analysis.analyze import analyze
-    from synth.cli.common import gains_from_args, output_file
-    from synth.problem import load_problem
-    from synth.report.summary import analysis_record, format_record, write_json
+    from synth.cli.common import (
+        emit,
+        gains_outside_bounds,
+        gains_source,
+        load,
+        prepare_outputs,
+        record_json,
+        usefulness_line,
+        warn,
+        write_text,
+    )
+    from synth.report.summary import analysis_record, format_record
 
-    problem = load_problem(args.problem)
-    gains = gains_from_args(args)
-    out = output_file(args.json) if args.json else None
+    problem = load(args.problem)
+    gains, _, gfile = gains_source(args)
+    if gfile is not None:
+        plant, name = gfile.differences(problem)
+        if plant or name:
+            warn(f"--gains {args.gains!r} was written for another problem: "
+                 f"{'; '.join(plant + name)}. Certifying the gains for {problem.name} as given.")
+    outside = gains_outside_bounds(problem, gains)
+    if outside:
+        warn(f"the gains lie outside [bounds] of {problem.name}: {', '.join(outside)}; "
+             "certifying them as given.")
+    out = prepare_outputs(args)
     rec = analysis_record(analyze(problem, gains))
-    print(format_record(rec))
+    text = format_record(rec)
+    useless = usefulness_line(rec)
+    if useless is not None:
+        rec["useful_certificate"] = False
+        text += "\n" + useless
     if out is not None:
-        write_json(rec, out)
+        write_text(out, record_json(rec), option="--json")
+    emit(text)
     return 0

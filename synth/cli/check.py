@@ -8,7 +8,6 @@ certified and required value), 2 for bad input. For a robot team's CI.
 from __future__ import annotations
 
 import argparse
-import sys
 
 HELP = "certify that given gains meet robust stability and every goal of a problem file"
 
@@ -42,20 +41,52 @@ def run(args: argparse.Namespace) -> int:
     """
     import time
 
-    from synth.cli.common import gains_from_args
-    from synth.problem import load_problem
+    from synth.cli.common import (
+        emit,
+        gains_outside_bounds,
+        gains_source,
+        load,
+        real_stderr,
+        usefulness_line,
+        warn,
+    )
+    from synth.errors import ParameterError
     from synth.testing import check_goals
 
-    problem = load_problem(args.problem)
-    gains = gains_from_args(args)
+    problem = load(args.problem)
+    gains, _, gfile = gains_source(args)
+    if gfile is not None:
+        plant, name = gfile.differences(problem)
+        if plant:
+            raise ParameterError(
+                f"--gains {args.gains!r} was written for another plant: {'; '.join(plant)}. "
+                f"Checking them against {problem.name} would test gains designed for another "
+                "robot or sole; give them as --f1 F1 --f2 F2 --k K to check them anyway."
+            )
+        if name:
+            warn(f"--gains {args.gains!r} was written for {name[0]}; same robot and stiffness, "
+                 "checking them against this problem's goals.")
     t0 = time.perf_counter()
     report = check_goals(problem, gains)
     elapsed = time.perf_counter() - t0
-    print(f"synth check: {problem.name}, gains (f1, f2, k) = {gains.as_tuple()!r}")
-    for line in report.lines:
-        print(f"  {line}")
-    if report.holds:
-        print(f"  all goals hold (certified in {1e3 * elapsed:.0f} ms)")
+    lines = list(report.lines)
+    failures = [report.message.replace("\n", "; ")] if report.message else []
+    outside = gains_outside_bounds(problem, gains)
+    if outside:
+        line = f"bounds FAILS: {', '.join(outside)} ([bounds] of the problem)"
+        lines.append(line)
+        failures.append(line)
+    useless = usefulness_line({"certified_decay_rate": report.decay_rate,
+                               "upper_bound": problem.decay_bound})
+    if useless is not None:
+        lines.append(useless.strip())
+    text = [f"synth check: {problem.name}, gains (f1, f2, k) = {gains.as_tuple()!r}"]
+    text += [f"  {line}" for line in lines]
+    if not failures:
+        text.append(f"  all goals hold (certified in {1e3 * elapsed:.0f} ms)")
+        emit("\n".join(text))
         return 0
-    print(f"synth check: FAILED:\n{report.message}", file=sys.stderr)
+    emit("\n".join(text))
+    print(f"synth check: FAILED: {'; '.join(failures)}", file=real_stderr())
     return 1
+

@@ -6,7 +6,6 @@ from __future__ import annotations
 import argparse
 import shlex
 import shutil
-import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -44,10 +43,11 @@ def run(args: argparse.Namespace) -> int:
     int
         0 when the report was written.
     """
-    from synth.problem import load_problem
-    from synth.report.document import build_report, check_report
+    from synth.cli.common import emit, load, output_dir
+    from synth.report.document import REPORT_FILES, build_report, check_report
 
-    problem = load_problem(args.problem)
+    problem = load(args.problem)
+    output_dir(args.out, files=REPORT_FILES)  # also --out "": never the current folder
     check_report(problem, args.out)  # refused tables and an unusable folder: before any work
     studies = args.study or []
     argv = [args.problem, "--out", args.out]
@@ -56,9 +56,8 @@ def run(args: argparse.Namespace) -> int:
     sections = tuple(study_section(Path(d), Path(args.out)) for d in studies)
     files = build_report(problem, args.out, command="synth report " + shlex.join(argv),
                          extra_sections=sections)
-    sys.stdout.write(f"synth report: {problem.name}: wrote {len(files)} files to {args.out}\n")
-    for f in files:
-        sys.stdout.write(f"  {f}\n")
+    emit("\n".join([f"synth report: {problem.name}: wrote {len(files)} files to {args.out}",
+                    *(f"  {f}" for f in files)]))
     return 0
 
 

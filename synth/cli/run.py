@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
 HELP = "synthesize certified robust gains for a problem file"
 
@@ -38,17 +37,27 @@ def run(args: argparse.Namespace) -> int:
         0 when the gains are certified for everything the problem states, 1 when the
         certificate does not prove them robustly stable.
     """
-    from synth.cli.common import output_file
-    from synth.problem import load_problem
-    from synth.report.summary import format_record, synthesis_record, write_json
+    from synth.cli.common import (
+        emit,
+        load,
+        prepare_outputs,
+        record_json,
+        usefulness_line,
+        write_text,
+    )
+    from synth.report.summary import format_record, synthesis_record
     from synth.synthesis import synthesize, synthesize_limited
 
-    problem = load_problem(args.problem)
-    out = output_file(args.json) if args.json else None  # refuse a bad path before solving
+    problem = load(args.problem)
+    out = prepare_outputs(args)  # refuse a bad path (also --json "") before solving
     result = (synthesize_limited if args.allow_limited else synthesize)(problem)
     rec = synthesis_record(result)
-    print(format_record(rec))
+    text = format_record(rec)
+    useless = usefulness_line(rec)
+    if useless is not None:
+        rec["useful_certificate"] = False
+        text += "\n" + useless
     if out is not None:
-        write_json(rec, out)
-    sys.stdout.flush()
+        write_text(out, record_json(rec), option="--json")  # files first: a closed pipe
+    emit(text)                                              # cannot lose them
     return 0 if result.analysis.robustly_stable else 1

@@ -14,6 +14,7 @@ Non-finite numbers (a settling time not reached within the run) are written as n
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 from pathlib import Path
 from typing import Any
@@ -24,14 +25,13 @@ DEFAULT_PUSH = 0.1
 """Push used when neither --push, --tilt nor --torque is given, rad/s."""
 
 
-def _number(text: str) -> float:
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(x):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    return x
+MAX_RADIANS = 1e5
+"""Largest ``duration x max |s|`` (radians of the fastest closed-loop mode) simulated with the
+nonlinear model or used for the [foot] limits: beyond, the adaptive integrator needs millions
+of steps. The paper's robot at K_max over 10 s: about 190."""
+
+REFUSED_WITH_GAINS = ("implementation", "goals", "uncertainty")
+"""Tables of a problem whose loop ``synth simulate`` cannot simulate yet for given gains."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -42,23 +42,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser : argparse.ArgumentParser
         The subcommand's parser.
     """
+    from synth.cli.common import add_gain_arguments, finite_number
+
     parser.add_argument("problem", help="problem file (TOML); a [foot] table adds the limits")
-    parser.add_argument("--f1", type=_number, help="angle gain f1, N m/rad (with --f2, --k)")
-    parser.add_argument("--f2", type=_number, help="rate gain f2, N m s/rad")
-    parser.add_argument("--k", type=_number, help="ZMP gain k, rad/(N m s^2)")
-    parser.add_argument("--gains", metavar="RESULT.json",
-                        help="read the gains from a `synth run --json` file instead")
-    parser.add_argument("--push", type=_number, metavar="RAD_PER_S",
+    add_gain_arguments(parser, required=False)
+    parser.add_argument("--push", type=finite_number, metavar="RAD_PER_S",
                         help=f"initial body rate, rad/s (default {DEFAULT_PUSH} if no "
                         "disturbance is given)")
-    parser.add_argument("--tilt", type=_number, metavar="RAD", help="initial body angle, rad")
-    parser.add_argument("--torque", type=_number, metavar="N_M",
+    parser.add_argument("--tilt", type=finite_number, metavar="RAD",
+                        help="initial body angle, rad")
+    parser.add_argument("--torque", type=finite_number, metavar="N_M",
                         help="step of external torque on the body, N m")
-    parser.add_argument("--K", type=_number, nargs="+", metavar="K",
-                        help="stiffnesses to simulate, N m/rad (default K_min and K_max)")
+    parser.add_argument("--K", type=finite_number, nargs="+", action="extend", metavar="K",
+                        help="stiffnesses to simulate, N m/rad, each above Mgl (default K_min "
+                        "and K_max; repeatable: --K 1000 --K 5000)")
     parser.add_argument("--nonlinear", action="store_true",
                         help="add runs of the nonlinear model (Eq. 9-10) beside the linear ones")
-    parser.add_argument("--duration", type=_number, default=10.0, metavar="S",
+    parser.add_argument("--duration", type=finite_number, default=10.0, metavar="S",
                         help="simulated time, s (default 10)")
     parser.add_argument("--out", required=True, metavar="DIR",
                         help="output folder (created if missing); files in it are overwritten")
@@ -71,15 +71,9 @@ def _input_error(message: str) -> Exception:
     return SynthInputError(message)
 
 
-def _prepare_out(out: str) -> Path:
-    path = Path(out)
-    if path.exists() and not path.is_dir():
-        raise _input_error(f"--out {out!r} exists and is not a folder. Give a folder path.")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise _input_error(f"cannot create the --out folder {out!r}: {exc.strerror}.") from None
-    return path
+FILES = {"trajectories": "trajectories.csv", "figure": "responses.png",
+         "summary": "summary.json"}
+"""The files written into ``--out``."""
 
 
 def read_gains_file(path: str) -> Any:
@@ -101,27 +95,9 @@ def read_gains_file(path: str) -> Any:
     SynthInputError
         If the file is missing, unreadable, not JSON, or lacks numeric gains.
     """
-    import json
+    from synth.cli.common import read_gains_file as read
 
-    from synth.errors import SynthInputError
-    from synth.model.parameters import Gains
-
-    try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise SynthInputError(f"cannot read --gains file {path!r}: {exc.strerror}.") from None
-    except ValueError as exc:
-        raise SynthInputError(f"--gains file {path!r} is not valid JSON ({exc}).") from None
-    gains = data.get("gains") if isinstance(data, dict) else None
-    if not isinstance(gains, dict) or not all(key in gains for key in ("f1", "f2", "k")):
-        raise SynthInputError(
-            f"--gains file {path!r} has no gains.f1, gains.f2 and gains.k. Give the file "
-            "`synth run --json OUT` writes, or --f1 F1 --f2 F2 --k K."
-        )
-    try:
-        return Gains(f1=gains["f1"], f2=gains["f2"], k=gains["k"])
-    except SynthInputError as exc:
-        raise SynthInputError(f"--gains file {path!r}: {exc}") from None
+    return read(path).gains
 
 
 def _finite(x: Any) -> Any:
@@ -134,22 +110,27 @@ def _finite(x: Any) -> Any:
     return x
 
 
-def _write_csv(path: Path, responses: list[Any]) -> None:
+def _csv_text(responses: list[Any]) -> str:
     import csv
+    import io
 
     names = ("t", "theta", "phi", "zmp", "acceleration", "ankle_torque")
-    with path.open("w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(("run", "K", "model", "push", "tilt", "torque", *names))
-        for i, r in enumerate(responses):
-            cols = r.columns()
-            d = r.disturbance
-            head = (i, repr(r.K), r.model, repr(d.push), repr(d.tilt), repr(d.torque))
-            for j in range(r.t.size):
-                w.writerow((*head, *(repr(float(cols[n][j])) for n in names)))
+    fh = io.StringIO(newline="")
+    w = csv.writer(fh)
+    w.writerow(("run", "K", "model", "push", "tilt", "torque", *names))
+    for i, r in enumerate(responses):
+        cols = r.columns()
+        d = r.disturbance
+        head = (i, repr(r.K), r.model, repr(d.push), repr(d.tilt), repr(d.torque))
+        for j in range(r.t.size):
+            w.writerow((*head, *(repr(float(cols[n][j])) for n in names)))
+    return fh.getvalue()
 
 
 def _write_png(path: Path, responses: list[Any], foot: Any, title: str) -> None:
+    import os
+    import tempfile
+
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -160,8 +141,86 @@ def _write_png(path: Path, responses: list[Any], foot: Any, title: str) -> None:
     for r in responses:
         r.plot(ax=axes, quantities=("theta", "zmp"), foot=foot,
                color=f"C{Ks.index(r.K) % 10}")
-    fig.suptitle(title, fontsize=9)
-    fig.savefig(path, dpi=130)
+    fig.suptitle(title, fontsize=9, parse_math=False)  # a name is text, never mathtext
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fig.savefig(fh, dpi=130, format="png")
+        os.replace(tmp, path)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise _input_error(f"--out: cannot write {str(path)!r} ({exc.strerror}).") from None
+
+
+def _check_arguments(args: argparse.Namespace) -> None:
+    if not 0.0 < args.duration <= 1e4:
+        raise _input_error(f"--duration must be in (0, 10000] s, got {args.duration!r}.")
+    if args.K is not None:
+        from synth.model.parameters import STIFFNESS
+
+        for K in args.K:
+            if K <= 0.0:
+                raise _input_error(f"--K values must be positive stiffnesses (N m/rad), got "
+                                   f"{args.K}.")
+            STIFFNESS.check(K, label="--K")
+
+
+def _check_problem(problem: Any, args: argparse.Namespace, given: bool) -> None:
+    """Refuse what ``synth simulate`` cannot simulate: the loop of these tables, K <= Mgl."""
+    tables = [t for t in REFUSED_WITH_GAINS if t in problem.tables]
+    if "implementation" in tables:
+        raise _input_error(
+            f"{problem.name}: synth simulate runs the continuous-time loop, and this problem "
+            "states [implementation] (a sampled-data controller): its responses would not be "
+            "those of the loop that runs. Remove [implementation] to simulate the continuous "
+            "loop of the same gains."
+        )
+    if given and tables:
+        raise _input_error(
+            f"{problem.name}: synth simulate cannot yet simulate given gains on a problem with "
+            f"[{tables[0]}] (it would simulate the nominal continuous loop and ignore "
+            f"[{tables[0]}]). Remove [{tables[0]}] from a copy of the file to simulate the "
+            "nominal loop, or omit the gains to simulate the synthesized ones."
+        )
+    if args.K:
+        box = problem.uncertainty
+        Mgl = box.Mgl[1] if box is not None else problem.robot.Mgl
+        low = [K for K in args.K if K <= Mgl]
+        if low:
+            raise _input_error(
+                f"--K {low[0]!r} is not above Mgl = {Mgl:.6g} N m/rad: no gains stabilise a "
+                "sole that soft, and the response only diverges. Give stiffnesses above Mgl."
+            )
+
+
+def _eigenvalues(problem: Any, gains: Any, Ks: list[float]) -> Any:
+    import numpy as np
+
+    from synth.model.plant import closed_loop_matrix
+
+    return np.array([np.linalg.eigvals(closed_loop_matrix(problem.robot, gains, float(K)))
+                     for K in Ks])
+
+
+def _foot_budget(problem: Any, gains: Any) -> str | None:
+    """Why the [foot] limits cannot be computed in bounded time, or None."""
+    import numpy as np
+
+    iv = problem.interval
+    Ks = [iv.K_min] if iv.nominal else list(np.geomspace(iv.K_min, iv.K_max, 201))
+    eig = _eigenvalues(problem, gains, Ks)
+    decay = float(-eig.real.max())
+    if not decay > 0.0:
+        return None  # foot_limits reports 0 at once
+    horizon = max(3.0, 12.0 / decay)
+    fastest = float(np.abs(eig).max())
+    if horizon > 1e4 or horizon * fastest > MAX_RADIANS:
+        return (f"the slowest mode decays at {decay:.3g} 1/s and the fastest turns at "
+                f"{fastest:.3g} rad/s: the responses would need {horizon:.3g} s and "
+                f"{horizon * fastest:.3g} radians, beyond the {MAX_RADIANS:g} simulated in "
+                "bounded time")
+    return None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -178,36 +237,39 @@ def run(args: argparse.Namespace) -> int:
         0 once every run is simulated and written.
     """
     import json
-    import sys
 
-    given = [name for name in ("f1", "f2", "k") if getattr(args, name) is not None]
-    if given and len(given) < 3:
-        missing = sorted({"f1", "f2", "k"} - set(given))
-        raise _input_error(
-            f"give all three gains or none: --{' --'.join(missing)} missing (or use --gains)."
-        )
-    if given and args.gains:
-        raise _input_error("give either --f1/--f2/--k or --gains RESULT.json, not both.")
-    if not 0.0 < args.duration <= 1e4:
-        raise _input_error(f"--duration must be in (0, 10000] s, got {args.duration!r}.")
-    if args.K is not None and any(K <= 0.0 for K in args.K):
-        raise _input_error(f"--K values must be positive stiffnesses (N m/rad), got {args.K}.")
-    if args.json:
-        parent = Path(args.json).resolve().parent
-        if not parent.is_dir():
-            raise _input_error(f"--json {args.json!r}: folder {str(parent)!r} does not exist.")
-    out = _prepare_out(args.out)
+    from synth.cli.common import (
+        emit,
+        gains_outside_bounds,
+        gains_source,
+        load,
+        output_dir,
+        output_file,
+        warn,
+        write_text,
+    )
+
+    _check_arguments(args)
+    problem = load(args.problem)
+    source_info = gains_source(args)  # bad gains and gains files: before any work
+    _check_problem(problem, args, given=source_info is not None)
+    json_out = output_file(args.json, create=False) if args.json is not None else None
+    out = output_dir(args.out, files=tuple(FILES.values()))
 
     from synth.analysis.time_response import Disturbance, foot_limits, time_response
-    from synth.model.parameters import Gains
-    from synth.problem import load_problem
 
-    problem = load_problem(args.problem)
     decay = None
-    if given:
-        gains, source = Gains(f1=args.f1, f2=args.f2, k=args.k), "command line"
-    elif args.gains:
-        gains, source = read_gains_file(args.gains), f"file {args.gains}"
+    if source_info is not None:
+        gains, source, gfile = source_info
+        if gfile is not None:
+            plant, name = gfile.differences(problem)
+            if plant or name:
+                warn(f"--gains {args.gains!r} was written for another problem: "
+                     f"{'; '.join(plant + name)}.")
+        outside = gains_outside_bounds(problem, gains)
+        if outside:
+            warn(f"the gains lie outside [bounds] of {problem.name}: {', '.join(outside)}; "
+                 "simulating them as given.")
     else:
         from synth import synthesize
 
@@ -221,14 +283,26 @@ def run(args: argparse.Namespace) -> int:
                            torque=args.torque or 0.0)
     iv = problem.interval
     Ks = list(dict.fromkeys(args.K if args.K else (iv.K_min, iv.K_max)))
+    eig = _eigenvalues(problem, gains, Ks)
+    fastest = float(abs(eig).max())
+    if args.nonlinear and args.duration * fastest > MAX_RADIANS:
+        raise _input_error(
+            f"--nonlinear over --duration {args.duration:g} s is {args.duration * fastest:.3g} "
+            f"radians of the fastest closed-loop mode ({fastest:.4g} rad/s), more than the "
+            f"{MAX_RADIANS:g} the integrator runs in bounded time. Give --duration "
+            f"{MAX_RADIANS / fastest:.3g} or less."
+        )
     models = ("linear", "nonlinear") if args.nonlinear else ("linear",)
     responses = [time_response(problem.robot, gains, K, disturbance=dist, model=m,
                                duration=args.duration)
                  for K in Ks for m in models]
+    stable = {K: bool(e.real.max() < 0.0) for K, e in zip(Ks, eig, strict=True)}
     foot = problem.foot
     runs = []
     for r in responses:
         rec = r.summary()
+        rec["stable"] = stable[r.K]
+        rec["in_interval"] = bool(iv.K_min <= r.K <= iv.K_max)
         if foot is not None:
             rec["inside_foot"] = bool(r.metrics.peak_zmp_front <= foot.toe
                                       and r.metrics.peak_zmp_back <= foot.heel)
@@ -243,34 +317,51 @@ def run(args: argparse.Namespace) -> int:
         "runs": runs,
     }
     limits = None
+    skipped = None
     if foot is not None:
-        limits = foot_limits(problem.robot, gains, iv, foot)
-        rec = limits.as_dict()
-        for key in ("max_push", "max_push_K", "max_tilt", "max_tilt_K"):
-            summary[key] = rec.pop(key)
-        summary["foot_limits"] = rec
-    files = {"trajectories": "trajectories.csv", "figure": "responses.png",
-             "summary": "summary.json"}
-    summary["files"] = files
-    _write_csv(out / files["trajectories"], responses)
+        skipped = _foot_budget(problem, gains)
+        if skipped is None:
+            limits = foot_limits(problem.robot, gains, iv, foot)
+            rec = limits.as_dict()
+            for key in ("max_push", "max_push_K", "max_tilt", "max_tilt_K"):
+                summary[key] = rec.pop(key)
+            summary["foot_limits"] = rec
+        else:
+            summary["foot_limits_skipped"] = skipped
+    summary["files"] = dict(FILES)
+    text = json.dumps(_finite(summary), indent=2, allow_nan=False) + "\n"
+    write_text(out / FILES["trajectories"], _csv_text(responses), option="--out")
     title = (f"{problem.name}: f1 = {gains.f1:.6g}, f2 = {gains.f2:.6g}, k = {gains.k:.6g}; "
              f"push {dist.push:g} rad/s, tilt {dist.tilt:g} rad, torque {dist.torque:g} N m")
-    _write_png(out / files["figure"], responses, foot, title)
-    text = json.dumps(_finite(summary), indent=2, allow_nan=False) + "\n"
-    (out / files["summary"]).write_text(text, encoding="utf-8")
-    if args.json:
-        Path(args.json).write_text(text, encoding="utf-8")
+    _write_png(out / FILES["figure"], responses, foot, title)
+    write_text(out / FILES["summary"], text, option="--out")
+    if json_out is not None:
+        write_text(json_out, text, option="--json")
 
     lines = [f"synth simulate: {problem.name}, gains {source}: f1 = {gains.f1!r}, "
              f"f2 = {gains.f2!r}, k = {gains.k!r}",
              f"  disturbance: push {dist.push:g} rad/s, tilt {dist.tilt:g} rad, "
              f"torque {dist.torque:g} N m; {args.duration:g} s",
              "  K [N m/rad]  model      settle [s]  overshoot  ZMP front [m]  ZMP back [m]"
-             "  |u| [rad/s^2]"]
+             "  |u| [rad/s^2]  flags"]
     for rec in runs:
+        flags = []
+        if not rec["stable"]:
+            flags.append("UNSTABLE")
+        if foot is not None and not rec["inside_foot"]:
+            flags.append("ZMP OFF THE SOLE")
+        if not rec["in_interval"]:
+            flags.append("outside [K_min, K_max]")
         lines.append(f"  {rec['K']:<11.6g}  {rec['model']:<9}  {rec['settling_time']:>10.4g}  "
                      f"{rec['overshoot']:>9.3%}  {rec['peak_zmp_front']:>13.5g}  "
-                     f"{rec['peak_zmp_back']:>12.5g}  {rec['peak_acceleration']:>13.5g}")
+                     f"{rec['peak_zmp_back']:>12.5g}  {rec['peak_acceleration']:>13.5g}  "
+                     f"{', '.join(flags) or '-'}")
+    if any(not r["stable"] for r in runs):
+        lines.append("  UNSTABLE: the closed loop has a root with Re s >= 0 at that K; its "
+                     "response diverges and its numbers only describe this run's length")
+    if foot is not None and any(not r["inside_foot"] for r in runs):
+        lines.append(f"  ZMP OFF THE SOLE: the ZMP leaves [-{foot.heel:g}, {foot.toe:g}] m; the "
+                     "foot would tip, which the models here do not follow")
     if limits is not None:
         lines.append(f"  [foot] heel {foot.heel:g} m, toe {foot.toe:g} m: largest push "
                      f"{limits.max_push:.6g} rad/s (worst K {limits.max_push_K:.6g}), largest "
@@ -281,8 +372,10 @@ def run(args: argparse.Namespace) -> int:
             if use is not None:
                 lines.append(f"    nonlinear model at the {kind} limit: ZMP reaches "
                              f"{100 * use:.4f} % of the way to the sole's edge")
+    if skipped is not None:
+        lines.append(f"  [foot] limits not computed: {skipped}")
     if problem.uncertainty is not None:
         lines.append("  the robot simulated is the nominal one of [uncertainty] (the box centre)")
-    lines.append(f"  wrote {', '.join(files.values())} to {out}")
-    sys.stdout.write("\n".join(lines) + "\n")
+    lines.append(f"  wrote {', '.join(FILES.values())} to {out}")
+    emit("\n".join(lines))
     return 0

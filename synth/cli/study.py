@@ -8,7 +8,6 @@ Re-running the same command resumes an interrupted study.
 from __future__ import annotations
 
 import argparse
-import sys
 
 HELP = "run a batch study (grid or Monte Carlo) locally or on a Dask cluster, resumably"
 
@@ -21,6 +20,24 @@ def _count(text: str) -> int:
     if n < 0:
         raise argparse.ArgumentTypeError(f"expected a number >= 0, got {n}")
     return n
+
+
+MAX_WORKERS = 256
+"""Most local worker processes ``--workers`` starts."""
+
+
+def _workers(text: str) -> int:
+    n = _count(text)
+    if n > MAX_WORKERS:
+        raise argparse.ArgumentTypeError(f"expected at most {MAX_WORKERS} workers, got {n}")
+    return n
+
+
+def _address(text: str) -> str:
+    if not text.strip() or any(c.isspace() for c in text) or len(text) > 300:
+        raise argparse.ArgumentTypeError(
+            f"expected a Dask scheduler address such as tcp://127.0.0.1:8786, got {text[:60]!r}")
+    return text
 
 
 def _positive(text: str) -> int:
@@ -42,9 +59,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", metavar="DIR", required=True,
                         help="results directory (re-use it to resume an interrupted study)")
     where = parser.add_mutually_exclusive_group()
-    where.add_argument("--workers", metavar="N", type=_count, default=None,
+    where.add_argument("--workers", metavar="N", type=_workers, default=None,
                        help="local worker processes (default: all cores; 0 = in this process)")
-    where.add_argument("--scheduler", metavar="ADDRESS", default=None,
+    where.add_argument("--scheduler", metavar="ADDRESS", type=_address, default=None,
                        help="run on an existing Dask cluster, e.g. tcp://127.0.0.1:8786")
     parser.add_argument("--chunk-size", metavar="N", type=_positive, default=None,
                         help="cases per task (default: chosen so that no task is tiny)")
@@ -76,21 +93,25 @@ def run(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
-    from synth.errors import SynthInputError
+    from synth.cli.common import emit, real_stderr
+    from synth.errors import ParameterError, SynthInputError
     from synth.studies.figures import write_figures
     from synth.studies.runner import run_study
     from synth.studies.spec import load_study
     from synth.studies.summary import format_summary, summarize_dir, write_summary
 
+    if not args.out.strip():
+        raise ParameterError("--out is empty: give the results folder, e.g. --out runs/study.")
     spec = load_study(args.study)  # every study-file error is raised here, before any work
+    err = real_stderr()
     bar: list[tqdm] = []
 
     def on_start(n_pending: int, n_done: int) -> None:
         if n_done:
             print(f"resuming {spec.name!r}: {n_done} of {spec.n_cases} cases already in "
-                  f"{args.out}", file=sys.stderr)
+                  f"{args.out}", file=err)
         bar.append(tqdm(total=n_pending, unit="case", desc=spec.name, dynamic_ncols=True,
-                        disable=args.no_progress or n_pending == 0, file=sys.stderr,
+                        disable=args.no_progress or n_pending == 0, file=err,
                         smoothing=0.1))
 
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
@@ -106,7 +127,7 @@ def run(args: argparse.Namespace) -> int:
         except SynthInputError:
             done = 0
         print(f"synth: interrupted; {done} of {spec.n_cases} cases are saved in {args.out}. "
-              "Run the same command again to resume.", file=sys.stderr)
+              "Run the same command again to resume.", file=err)
         return 130
     finally:
         signal.signal(signal.SIGTERM, previous)
@@ -114,22 +135,20 @@ def run(args: argparse.Namespace) -> int:
             b.close()
     figures = () if args.no_figures else write_figures(args.out)
     md, js = write_summary(args.out, figures=tuple(f"figures/{p.name}" for p in figures))
-    print(format_summary(summarize_dir(args.out)))
-    print()
+    lines = [format_summary(summarize_dir(args.out)), ""]
     ran = (f"ran {result.n_run} cases in {result.wall_time:.1f} s ({result.rate:.1f} cases/s) on "
            f"{result.executor}, {result.n_tasks} tasks of <= {result.chunk_size}")
     if result.n_skipped:
         ran += f"; {result.n_skipped} were already done"
-    print(ran)
-    print(f"results: {args.out}/results.parquet; summary: {md}, {js}")
-    for p in figures:
-        print(f"figure: {p}")
-    sys.stdout.flush()
+    lines.append(ran)
+    lines.append(f"results: {args.out}/results.parquet; summary: {md}, {js}")
+    lines += [f"figure: {p}" for p in figures]
+    emit("\n".join(lines))
     if result.n_crashed:
         print(f"synth: {result.n_crashed} cases killed their worker process twice and are "
-              "recorded with status 'crashed' (see their error column).", file=sys.stderr)
+              "recorded with status 'crashed' (see their error column).", file=err)
     if not result.complete:
         print(f"synth: {spec.n_cases - result.n_skipped - result.n_run} cases have no row yet; "
-              "run the same command again to finish.", file=sys.stderr)
+              "run the same command again to finish.", file=err)
         return 1
     return 0

@@ -132,6 +132,12 @@ class _Sink(io.TextIOBase):
         return "".join(self.parts)
 
 
+def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                  file: TextIO | None = None, line: str | None = None) -> None:
+    text = warnings.formatwarning(message, category, filename, lineno, line)
+    real_stderr().write(text)
+
+
 class Capture:
     """Hold warnings and library output (solver, numpy, scipy, CasADi) while a command runs.
 
@@ -160,16 +166,19 @@ class Capture:
         self._saved = dict(_STATE)
         _STATE["stderr"] = sys.stderr
         _STATE["quiet"] = self.quiet
-        if not self.verbose:
-            self._warnings = warnings.catch_warnings(record=True)
-            self.recorded = self._warnings.__enter__()
+        self._warnings = warnings.catch_warnings(record=not self.verbose)
+        recorded = self._warnings.__enter__()
+        if self.verbose:  # shown as they happen, on the terminal, whoever else listens
+            warnings.showwarning = _show_warning
+        else:
+            self.recorded = recorded
             sys.stderr = self.sink
         return self
 
     def __exit__(self, *exc: object) -> None:
         if not self.verbose:
             sys.stderr = _STATE["stderr"]
-            self._warnings.__exit__(None, None, None)
+        self._warnings.__exit__(None, None, None)
         closed = _STATE["stdout_closed"]
         _STATE.update(self._saved)
         _STATE["stdout_closed"] = closed and self._saved.get("stdout_closed", False)
@@ -284,6 +293,9 @@ def output_file(path: str | os.PathLike[str], *, option: str = "--json",
         raise _input_error(f"{option} is empty: give a file name, e.g. {option} result.json.")
     p = Path(text)
     shown = repr(text if len(text) <= 200 else text[:197] + "...")
+    if text.endswith(("/", os.sep)):
+        raise _input_error(f"{option} {shown} names a folder; give a file name, e.g. "
+                           f"{str(p / 'result.json')!r}.")
     target = Path(os.path.realpath(p))
     try:
         st = os.stat(target)
@@ -617,7 +629,7 @@ def gains_source(args: argparse.Namespace) -> tuple[Any, str, GainsFile | None] 
         try:
             return Gains(**direct), "command line", None
         except ParameterError as exc:
-            raise _input_error(f"{exc} (from --f1/--f2/--k)") from None
+            raise _input_error(f"--f1/--f2/--k: {exc}") from None
     if args._gains_required:
         raise _input_error("no gains given: add --f1 F1 --f2 F2 --k K, or --gains RESULT.json.")
     return None
@@ -706,7 +718,7 @@ def usefulness_line(rec: dict[str, Any]) -> str | None:
         return None
     return (f"  NOT A USEFUL CERTIFICATE: the certified rate {rate:.3g} 1/s is "
             f"{rate / bound:.2g} of the bound w(K_min) = {bound:.6g} 1/s (below "
-            f"{USEFUL_RATE:g}): the slowest root sits on the imaginary axis to within rounding. "
+            f"{USEFUL_RATE:.0e}): the slowest root sits on the imaginary axis to within rounding. "
             "Raise K_min further above Mgl, or choose other gains.")
 
 

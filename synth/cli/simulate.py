@@ -153,9 +153,18 @@ def _write_png(path: Path, responses: list[Any], foot: Any, title: str) -> None:
         raise _input_error(f"--out: cannot write {str(path)!r} ({exc.strerror}).") from None
 
 
+DISTURBANCE_LIMITS = {"push": (100.0, "rad/s"), "tilt": (1.5, "rad"), "torque": (1e12, "N m")}
+"""Largest ``|--push|``, ``|--tilt|`` and ``|--torque|`` accepted (a tilt of 1.5 rad is a robot
+lying down)."""
+
+
 def _check_arguments(args: argparse.Namespace) -> None:
     if not 0.0 < args.duration <= 1e4:
         raise _input_error(f"--duration must be in (0, 10000] s, got {args.duration!r}.")
+    for name, (limit, unit) in DISTURBANCE_LIMITS.items():
+        v = getattr(args, name)
+        if v is not None and abs(v) > limit:
+            raise _input_error(f"--{name} must be in [-{limit:g}, {limit:g}] {unit}, got {v!r}.")
     if args.K is not None:
         from synth.model.parameters import STIFFNESS
 

@@ -28,13 +28,14 @@ OBJECTIVES = ("decay", "tolerance")
 """Objectives a ``[goals]`` table may name."""
 
 _MAX_TOLERANCE = 0.5
+_MIN_GOAL = 1e-9  # smaller tolerances and damping ratios are lost in rounding
 
 GOAL_RANGES: dict[str, tuple[float, float]] = {
     "max_frequency": (1e-6, 1e12),
     "min_decay": (1e-9, 1e12),
 }
 """Supported ranges of the goals measured in 1/s and rad/s (ends included); gain_tolerance is in
-(0, 0.5] and min_damping in (0, 1). A min_decay is also at most w(K_min) (checked by
+[1e-9, 0.5] and min_damping in [1e-9, 1). A min_decay is also at most w(K_min) (checked by
 :class:`~synth.problem.problem.Problem`)."""
 
 
@@ -58,10 +59,10 @@ class Goals:
     Parameters
     ----------
     gain_tolerance : float or None, optional
-        Relative error t in (0, 0.5] that each of f1, f2 and k may carry independently; every
+        Relative error t in [1e-9, 0.5] that each of f1, f2 and k may carry independently; every
         certified number then holds over the gain box ``g (1 +- t)``.
     min_damping : float or None, optional
-        Smallest damping ratio in (0, 1) allowed for any closed-loop root.
+        Smallest damping ratio in [1e-9, 1) allowed for any closed-loop root.
     max_frequency : float or None, optional
         Largest modulus |s| of any closed-loop root, rad/s, in [1e-6, 1e12].
     objective : str, optional
@@ -85,9 +86,10 @@ class Goals:
     def _validate(self, where: str) -> None:
         place = f"{where}: " if where else ""
         checks = (
-            ("gain_tolerance", lambda x: 0.0 < x <= _MAX_TOLERANCE,
-             f"in (0, {_MAX_TOLERANCE}] (a relative error: 0.01 is +-1 %)"),
-            ("min_damping", lambda x: 0.0 < x < 1.0, "in (0, 1) (a damping ratio)"),
+            ("gain_tolerance", lambda x: _MIN_GOAL <= x <= _MAX_TOLERANCE,
+             f"in (0, {_MAX_TOLERANCE}] (a relative error: 0.01 is +-1 %), at least 1e-9"),
+            ("min_damping", lambda x: _MIN_GOAL <= x < 1.0,
+             "in (0, 1) (a damping ratio), at least 1e-9"),
             ("max_frequency", lambda x: _within("max_frequency", x), "> 0 rad/s, in [1e-6, 1e12]"),
             ("min_decay", lambda x: _within("min_decay", x), "> 0 1/s, in [1e-9, 1e12]"),
         )

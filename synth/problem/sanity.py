@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from synth.problem.problem import Problem
 
-__all__ = ["G_RANGE", "K_MGL_RATIO", "SLOW_PERIOD", "unit_warnings"]
+__all__ = ["G_RANGE", "K_MGL_RATIO", "NEAR_MGL", "SLOW_PERIOD", "unit_warnings"]
 
 G_RANGE = (0.1, 30.0)
 """Surface gravities of the bodies a robot stands on lie in this range, m/s^2 (Ceres 0.28,
@@ -21,6 +21,9 @@ Pluto 0.62, Moon 1.62, Earth 9.81, Jupiter 24.8)."""
 K_MGL_RATIO = 1000.0
 """A K_min this many times Mgl is a nearly rigid sole: more likely N m/rad typed for another
 unit, or a robot far lighter than meant."""
+
+NEAR_MGL = 1e-6
+"""A K_min less than this (relative) above Mgl leaves a bound w(K_min) lost in rounding."""
 
 SLOW_PERIOD = 0.1
 """A control period at or above this, s, is slower than any balance controller (10 Hz)."""
@@ -55,6 +58,12 @@ def unit_warnings(problem: Problem) -> tuple[str, ...]:
         out.append(
             f"K_min = {K_min!r} N m/rad is {K_min / Mgl:.3g} times Mgl = {Mgl:.6g} N m/rad: a "
             "nearly rigid sole. Check the units (K in N m/rad, M in kg, l in m)."
+        )
+    if K_min < (1.0 + NEAR_MGL) * Mgl:
+        out.append(
+            f"K_min = {K_min!r} N m/rad is only {K_min / Mgl - 1.0:.2g} above Mgl = {Mgl!r} "
+            f"N m/rad (relative): no gains beat w(K_min) = {problem.decay_bound:.3g} 1/s, and "
+            "a rate that small is lost in rounding. Check K_min and the robot."
         )
     imp = problem.implementation
     if imp is not None and imp.period >= SLOW_PERIOD:

@@ -311,7 +311,7 @@ _VALID = {("bounds", "f1_min", "zero"), ("bounds", "f1_min", "negative"),
           ("bounds", "k_min", "zero"), ("bounds", "k_min", "negative"),
           ("bounds", "k_min", "denormal"), ("bounds", "f1_max", "zero"),
           ("bounds", "f1_max", "denormal"), ("bounds", "f2_max", "denormal"),
-          ("bounds", "k_max", "denormal"),
+          ("bounds", "k_max", "denormal"), ("bounds", "f1_max", "negative"),
           ("implementation", "delay", "zero"), ("implementation", "delay", "denormal")}
 
 
@@ -751,6 +751,8 @@ def test_corpus_through_every_command(tmp_path, monkeypatch, command, name):
 @pytest.mark.parametrize("command", ["analyze", "check", "simulate"])
 def test_gains_corpus_through_every_command(tmp_path, monkeypatch, command, name):
     codes = {0, 1} if name in GAINS_ACCEPTED else {2}
+    if name == "other_robot.json" and command != "check":
+        codes = {0}  # a warning on stderr, then the work; check refuses another plant
     argv = [command, str(PAPER), "--gains", str(HOSTILE / "gains" / name)]
     if command == "simulate":
         argv += ["--duration", "2", "--out", "out"]

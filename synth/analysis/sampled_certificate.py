@@ -77,6 +77,8 @@ map of the radius-r disk to the left half plane, Lienard-Chipart on ball coeffic
 _PREC = 64
 _SCREEN = 96
 _MAX_PIECES = 6000
+_PIECE_BUDGET = 8000  # per certify_sampled or max_stable_period call: bounded time
+_SPENT: list[int] = []  # pieces spent by the call in progress (a stack: calls may nest)
 _MIN_REL_WIDTH = 2.0**-36
 
 
@@ -472,6 +474,7 @@ def _test(enc: _Enclosure, interval: StiffnessInterval, alpha: float, *,
     while stack:
         a, b = stack.pop()
         pieces += 1
+        _charge()
         verdict = _verdict(enc.piece(a, b), R)
         if verdict == 1:
             continue
@@ -482,6 +485,33 @@ def _test(enc: _Enclosure, interval: StiffnessInterval, alpha: float, *,
             return _Outcome(0, mid, pieces)
         stack += [(mid, b), (a, mid)]
     return _Outcome(1, math.nan, pieces)
+
+
+def _charge() -> None:
+    """Count one piece against the budget of the call in progress (bounded time, always)."""
+    if _SPENT:
+        _SPENT[-1] += 1
+        if _SPENT[-1] > _PIECE_BUDGET:
+            raise CertificateError(
+                f"the ball-arithmetic test of the sampled-data loop found no verdict within "
+                f"{_PIECE_BUDGET} pieces of the stiffness interval: the loop's slowest roots lie "
+                "within rounding of the circle the test draws (gains at the edge of stability, "
+                "such as zero feedback). These gains are not certifiably stable at this period.")
+
+
+def _budgeted(fn: Any) -> Any:
+    """Give each call of ``fn`` its own piece budget (see :func:`_charge`)."""
+    import functools
+
+    @functools.wraps(fn)
+    def call(*args: Any, **kwargs: Any) -> Any:
+        _SPENT.append(0)
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            _SPENT.pop()
+
+    return call
 
 
 def _point_refutes(enc: _Enclosure, K: float, alpha: float) -> bool:
@@ -616,6 +646,7 @@ def _check(robot: Robot, gains: Gains, interval: StiffnessInterval,
     interval.check_feasible(robot)
 
 
+@_budgeted
 def certify_sampled(robot: Robot, gains: Gains, interval: StiffnessInterval,
                     implementation: Implementation, *, rtol: float = 1e-6,
                     bisections: int = 6) -> SampledCertificate:
@@ -738,6 +769,7 @@ def _stable_at(robot: Robot, gains: Gains, interval: StiffnessInterval, ratio: f
     return _test(enc, interval, 0.0).verdict == 1, K
 
 
+@_budgeted
 def max_stable_period(robot: Robot, gains: Gains, interval: StiffnessInterval,
                       delay_ratio: float, *, rtol: float = 1e-3, t_max: float = 10.0
                       ) -> PeriodBracket:

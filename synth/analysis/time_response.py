@@ -621,6 +621,7 @@ def time_response(robot: Robot, gains: Gains, K: float, *, disturbance: Disturba
 
 _KINDS = ("push", "tilt")
 _SCAN_SAMPLES = 20001
+_MAX_REFINED = 16  # sample maxima refined between samples per peak (the highest ones)
 """Most samples per scanned response (a very slow loop gets a coarser step, not more memory)."""
 _UNIT = {"push": "rad/s", "tilt": "rad"}
 
@@ -913,7 +914,9 @@ class _Scanner:
                 best = max(float(y.max()), 0.0)
                 # candidates: interior local maxima within 1e-3 of the best sample
                 interior = np.flatnonzero((y[1:-1] >= y[:-2]) & (y[1:-1] >= y[2:])) + 1
-                for j in interior[y[interior] >= best - 1e-3 * abs(best)]:
+                near = interior[y[interior] >= best - 1e-3 * abs(best)] if best > 0.0 else []
+                # bounded work: a response flat at rounding level has thousands of such maxima
+                for j in sorted(near, key=lambda i: -y[i])[:_MAX_REFINED]:
                     lo, hi = (j - 1) * self.dt, (j + 1) * self.dt
 
                     def neg(s: float, sign: float = sign, dist: Disturbance = dist) -> float:

@@ -681,19 +681,28 @@ def _log_uniform(lo: float, hi: float):
 
 
 @settings(max_examples=60, deadline=None)
-@given(f1=st.floats(-2e18, 2e18), f2=st.floats(-2e18, 2e18), k=st.floats(-2e9, 2e9))
+@given(f1=st.floats(-2e19, 2e19), f2=st.floats(-2e19, 2e19), k=st.floats(-2e10, 2e10))
 def test_any_gains_in_range_give_a_finite_certificate(f1, f2, k):
+    """Gains in range are accepted, and certify finitely even at the headroom of Gains."""
     from synth.analysis.certificate import certify_interval
-    from synth.model.parameters import Robot, StiffnessInterval
+    from synth.model.parameters import GAIN_HEADROOM, Robot, StiffnessInterval, check_gains
 
     specs = {s.name: s for s in GAIN_PARAMETERS}
-    inside = all(specs[n].lower <= v <= specs[n].upper for n, v in
-                 (("f1", f1), ("f2", f2), ("k", k)))
-    if not inside:
+    values = (("f1", f1), ("f2", f2), ("k", k))
+    inside = all(specs[n].lower <= v <= specs[n].upper for n, v in values)
+    hard = all(GAIN_HEADROOM * specs[n].lower <= v <= GAIN_HEADROOM * specs[n].upper
+               for n, v in values)
+    if not hard:
         with pytest.raises(SynthInputError):
             Gains(f1, f2, k)
         return
-    c = certify_interval(Robot.paper(), Gains(f1, f2, k), StiffnessInterval(1000.0, 1e4))
+    gains = Gains(f1, f2, k)
+    if inside:
+        check_gains(gains)
+    else:
+        with pytest.raises(SynthInputError, match="must be in"):
+            check_gains(gains)
+    c = certify_interval(Robot.paper(), gains, StiffnessInterval(1000.0, 1e4))
     assert math.isfinite(c.decay_rate)
 
 

@@ -549,7 +549,7 @@ def read_gains_file(path: str) -> GainsFile:
         If it lacks numeric gains, or a gain is outside its supported range.
     """
     from synth.errors import ParameterError
-    from synth.model.parameters import Gains
+    from synth.model.parameters import Gains, check_gains
     from synth.problem.reading import load_json
 
     data = load_json(path, what="--gains file")
@@ -560,7 +560,7 @@ def read_gains_file(path: str) -> GainsFile:
                            "Give the file `synth run --json OUT` writes, or --f1 F1 --f2 F2 "
                            "--k K.")
     try:
-        gains = Gains(f1=g["f1"], f2=g["f2"], k=g["k"])
+        gains = check_gains(Gains(f1=g["f1"], f2=g["f2"], k=g["k"]))
     except ParameterError as exc:
         raise _input_error(f"--gains file {shown}: {exc}") from None
     problem = data.get("problem")
@@ -612,7 +612,7 @@ def gains_source(args: argparse.Namespace) -> tuple[Any, str, GainsFile | None] 
         As :func:`gains_from_args`.
     """
     from synth.errors import ParameterError
-    from synth.model.parameters import Gains
+    from synth.model.parameters import Gains, check_gains
 
     direct = {n: getattr(args, n) for n in ("f1", "f2", "k")}
     given = [n for n, v in direct.items() if v is not None]
@@ -627,7 +627,7 @@ def gains_source(args: argparse.Namespace) -> tuple[Any, str, GainsFile | None] 
                            f"{missing}), or use --gains FILE.")
     if given:
         try:
-            return Gains(**direct), "command line", None
+            return check_gains(Gains(**direct)), "command line", None
         except ParameterError as exc:
             raise _input_error(f"--f1/--f2/--k: {exc}") from None
     if args._gains_required:

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from synth.errors import InfeasibleIntervalError, ParameterError
 
 __all__ = [
+    "GAIN_HEADROOM",
     "GAIN_LIMIT",
     "GAIN_PARAMETERS",
     "K_GAIN_LIMIT",
@@ -24,6 +25,7 @@ __all__ = [
     "Robot",
     "StiffnessInterval",
     "as_real",
+    "check_gains",
     "format_number",
     "format_range",
 ]
@@ -227,11 +229,46 @@ GAIN_PARAMETERS: tuple[ParameterSpec, ...] = (
                   GAIN_LIMIT),
     ParameterSpec("k", "rad/(N m s^2)", "ZMP compensation gain", -K_GAIN_LIMIT, K_GAIN_LIMIT),
 )
-"""The controller gains (seed Eq. 15-18). Any sign is accepted (the certificates then say
-whether the loop is stable); the magnitudes are bounded so that the closed-loop coefficients,
-about ``k f1 K / J``, stay below 1e50 and their Hurwitz minors below 1e160 over every
-supported robot and stiffness. The optima of supported robots lie well inside (``k`` near
-``1/J``, ``f1`` near ``K``)."""
+"""The controller gains (seed Eq. 15-18) and the range supported for gains a user gives. Any
+sign is accepted (the certificates then say whether the loop is stable); the magnitudes are
+bounded so that the closed-loop coefficients, about ``k f1 K / J``, stay below about 1e50 and
+the Hurwitz minors the certificate evaluates below about 1e170 over every supported robot and
+stiffness. The optima of supported robots lie well inside (``k`` near ``1/J``, ``f1`` near
+``K``). :func:`check_gains` holds given gains to this range; :class:`Gains` itself accepts
+:data:`GAIN_HEADROOM` times more, so that gain boxes and fragility around gains at the edge of
+the range can be built."""
+
+GAIN_HEADROOM = 10.0
+"""Factor by which :class:`Gains` accepts magnitudes beyond :data:`GAIN_PARAMETERS` (for the
+gain boxes ``g (1 +- t)`` the certificates build around given gains)."""
+
+_GAIN_HARD = tuple(ParameterSpec(p.name, p.unit, p.description, GAIN_HEADROOM * p.lower,
+                                 GAIN_HEADROOM * p.upper) for p in GAIN_PARAMETERS)
+
+
+def check_gains(gains: Gains, *, where: str = "") -> Gains:
+    """Hold gains a user gives to the supported range of :data:`GAIN_PARAMETERS`.
+
+    Parameters
+    ----------
+    gains : Gains
+        The gains.
+    where : str, optional
+        Where they came from, for the message.
+
+    Returns
+    -------
+    Gains
+        ``gains``.
+
+    Raises
+    ------
+    ParameterError
+        If a gain lies outside its supported range.
+    """
+    for spec in GAIN_PARAMETERS:
+        spec.check(getattr(gains, spec.name), where=where)
+    return gains
 
 PARAMETERS: dict[str, ParameterSpec] = {
     p.name: p for p in (*ROBOT_PARAMETERS, STIFFNESS, *GAIN_PARAMETERS)}
@@ -382,7 +419,7 @@ class Gains:
     k: float
 
     def __post_init__(self) -> None:
-        for spec in GAIN_PARAMETERS:
+        for spec in _GAIN_HARD:
             object.__setattr__(self, spec.name, spec.check(getattr(self, spec.name)))
 
     def as_tuple(self) -> tuple[float, float, float]:

@@ -22,7 +22,7 @@ from synth.errors import ParameterError, ProblemFileError
 from synth.model.parameters import ParameterSpec, as_real
 from synth.problem.tables import check_keys, short_repr
 
-__all__ = ["HOLDS", "IMPLEMENTATION_KEYS", "PERIOD", "Implementation"]
+__all__ = ["HOLDS", "IMPLEMENTATION_KEYS", "PERIOD", "Implementation", "check_period"]
 
 HOLDS = ("zoh",)
 """Supported holds: the zero-order hold only."""
@@ -37,6 +37,37 @@ to a few kHz; a period given in ms instead of s (``period = 5``) is refused with
 _KEYS = IMPLEMENTATION_KEYS
 
 
+def check_period(period: float) -> float:
+    """Hold a control period of a problem to the supported range :data:`PERIOD`.
+
+    Parameters
+    ----------
+    period : float
+        Control period, s.
+
+    Returns
+    -------
+    float
+        ``period``.
+
+    Raises
+    ------
+    ParameterError
+        Outside [1e-6, 1] s; a period that looks like milliseconds typed as seconds gets a
+        hint.
+    """
+    T = as_real("period", period)
+    if not PERIOD.lower <= T <= PERIOD.upper:
+        hint = (f" Periods are in seconds: did you mean {T:g} ms (period = {T * 1e-3:g})?"
+                if 1.0 < T <= 1000.0 else "")
+        raise ParameterError(
+            f"the control period must be positive, in {PERIOD.range_text}, got period = {T!r}. "
+            "Give the sampling period of the controller, for example period = 0.005 for "
+            "200 Hz." + hint
+        )
+    return T
+
+
 @dataclass(frozen=True, slots=True)
 class Implementation:
     """Sampled-data implementation of the controller.
@@ -44,7 +75,8 @@ class Implementation:
     Parameters
     ----------
     period : float
-        Control period T, s; in [1e-6, 1] (:data:`PERIOD`).
+        Control period T, s; positive (a problem's period lies in [1e-6, 1], :data:`PERIOD`;
+        the certificates use others, such as the largest stable period).
     delay : float, optional
         Computation delay from the sample to the application of the new input, s;
         ``0 <= delay <= period`` (default 0).
@@ -58,14 +90,10 @@ class Implementation:
 
     def __post_init__(self) -> None:
         T = as_real("period", self.period)
-        if not PERIOD.lower <= T <= PERIOD.upper:
-            hint = (f" Periods are in seconds: did you mean {T:g} ms (period = {T * 1e-3:g})?"
-                    if 1.0 < T <= 1000.0 else "")
+        if not T > 0.0:
             raise ParameterError(
-                f"the control period must be positive, in {PERIOD.range_text}, got period = "
-                f"{T!r}. Give "
-                "the sampling period of the controller, for example period = 0.005 for 200 Hz."
-                + hint
+                f"the control period must be positive (s), got period = {T!r}. Give the "
+                "sampling period of the controller, for example period = 0.005 for 200 Hz."
             )
         d = as_real("delay", self.delay)
         if not 0.0 <= d <= T:
@@ -136,6 +164,10 @@ class Implementation:
             )
         place = f"{where} [implementation]"
         period = as_real("period", table["period"], where=place)
+        try:
+            check_period(period)
+        except ParameterError as exc:
+            raise ParameterError(f"{place}: {exc}") from None
         delay = as_real("delay", table.get("delay", 0.0), where=place)
         hold = table.get("hold", "zoh")
         try:

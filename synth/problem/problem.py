@@ -40,7 +40,7 @@ from synth.model.parameters import (
 )
 from synth.problem.foot import FOOT_KEYS, Foot
 from synth.problem.goals import Goals
-from synth.problem.implementation import IMPLEMENTATION_KEYS, Implementation
+from synth.problem.implementation import IMPLEMENTATION_KEYS, Implementation, check_period
 from synth.problem.reading import load_toml
 from synth.problem.tables import check_keys, read_table, short_repr
 from synth.problem.uncertainty import UncertaintyBox, box_from_tables
@@ -356,6 +356,7 @@ class Problem:
                     "this interval (docs/theory.md section 3). Give min_decay below it."
                 )
         if imp is not None:
+            check_period(imp.period)
             J = self.robot.J if self.uncertainty is None else self.uncertainty.J[0]
             w_max = math.sqrt(self.interval.K_max / J)
             if imp.period * w_max > MAX_PERIOD_FREQUENCY:

@@ -72,14 +72,17 @@ def check_goals(problem: Problem, gains: Gains) -> GoalReport:
         raise ParameterError(f"check_goals expects a synth.Problem, got {type(problem).__name__}.")
     if not isinstance(gains, Gains):
         raise ParameterError(f"check_goals expects synth.Gains, got {type(gains).__name__}.")
-    if problem.uncertainty is not None and problem.goals is None:
+    if problem.goals is None and (problem.uncertainty is not None
+                                  or problem.implementation is not None):
         from synth.analysis.analyze import analyze
 
         a = analyze(problem, gains)
         ok = a.robustly_stable
+        over = ("the [uncertainty] box" if problem.uncertainty is not None else
+                f"the sampled-data loop ({problem.implementation.describe()})")
         line = (f"robust_stability {'holds' if ok else 'FAILS'}: certified decay rate "
-                f"{a.certified_decay_rate!r} {'>' if ok else '<='} required 0.0 over the "
-                f"[uncertainty] box ({a.method})")
+                f"{a.certified_decay_rate!r} {'>' if ok else '<='} required 0.0 over "
+                f"{over} ({a.method})")
         return GoalReport(ok, (line,), "" if ok else line, a.certified_decay_rate)
     from synth.analysis.goals import goal_analysis
 

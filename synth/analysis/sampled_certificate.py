@@ -814,16 +814,20 @@ def max_stable_period(robot: Robot, gains: Gains, interval: StiffnessInterval,
             proven = _stable_at(robot, gains, interval, ratio, lo, rigorous=True)[0]
             return PeriodBracket(lower=lo if proven else 0.0, upper=math.inf,
                                  delay_ratio=ratio, method=METHOD)
+        screened_stable = lo > 0.0
         if lo == 0.0:
             lo = hi / 1024.0
         while hi - lo > rtol * hi:
             mid = 0.5 * (lo + hi)
             if _stable_at(robot, gains, interval, ratio, mid, rigorous=False)[0]:
-                lo = mid
+                lo, screened_stable = mid, True
             else:
                 hi = mid
+        if not (screened_stable
+                or _stable_at(robot, gains, interval, ratio, lo, rigorous=False)[0]):
+            lo = 0.0  # no period screened stable: nothing to prove (bounded time)
         # rigorous ends: move down until proven, up until refuted
-        for _ in range(30):
+        for _ in range(30 if lo > 0.0 else 0):
             if _stable_at(robot, gains, interval, ratio, lo, rigorous=True)[0]:
                 break
             lo *= 1.0 - 4.0 * rtol

@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
+import re
 import sys
 from collections.abc import Sequence
 
@@ -29,7 +30,13 @@ EXIT_PIPE = 141
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with a one-line usage error: ``synth: error: synth run: ... (see --help)``."""
+    """argparse with a one-line usage error (``synth: error: synth run: ... (see --help)``) that
+    reads ``-1e18``, ``-inf`` and ``-nan`` as numbers, not as options."""
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        self._negative_number_matcher = re.compile(
+            r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
 
     def error(self, message: str) -> None:  # type: ignore[override]
         text = " ".join(message.split())

@@ -329,7 +329,7 @@ def test_every_key_refuses_every_hostile_value_quick(tmp_path, monkeypatch):
         path.write_text(_table_text(table, key, HOSTILE_VALUES[value]), encoding="utf-8")
         o = run_case(Case(path.name, ["run", str(path)], timeout=20), tmp_path, monkeypatch)
         if table in ("robot", "stiffness", "uncertainty") and value in ("huge", "int400"):
-            assert "must be in [" in o.err, o.err  # the message names the supported range
+            assert "supported range [" in o.err, o.err  # the message names the range
     assert time.perf_counter() - t0 < 30
 
 
@@ -700,7 +700,7 @@ def test_any_gains_in_range_give_a_finite_certificate(f1, f2, k):
     if inside:
         check_gains(gains)
     else:
-        with pytest.raises(SynthInputError, match="must be in"):
+        with pytest.raises(SynthInputError, match="supported range"):
             check_gains(gains)
     c = certify_interval(Robot.paper(), gains, StiffnessInterval(1000.0, 1e4))
     assert math.isfinite(c.decay_rate)

@@ -85,9 +85,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     int
         The exit code.
     """
+    from synth.cli.common import Capture, real_stderr, stdout_closed
+
     parser, modules = _parser()
-    args = parser.parse_args(argv)
-    from synth.cli.common import Capture, real_stderr
+    try:
+        args = parser.parse_args(argv)
+    except BrokenPipeError:  # `synth --help | head -1`
+        stdout_closed()
+        return EXIT_OK
 
     verbose = bool(getattr(args, "verbose", False))
     capture = Capture(verbose, quiet=bool(getattr(args, "quiet", False)))

@@ -299,11 +299,8 @@ def output_file(path: str | os.PathLike[str], *, option: str = "--json",
     target = Path(os.path.realpath(p))
     try:
         st = os.stat(target)
-    except FileNotFoundError:
+    except (OSError, ValueError):  # missing, or under a file: creating its folder says why
         st = None
-    except (OSError, ValueError) as exc:
-        reason = getattr(exc, "strerror", None) or str(exc)
-        raise _input_error(f"{option} {shown}: cannot use it ({reason}).") from None
     if st is not None and stat.S_ISDIR(st.st_mode):
         raise _input_error(f"{option} {shown} is a folder; give a file name, e.g. "
                            f"{str(p / 'result.json')!r}.")

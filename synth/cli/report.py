@@ -44,11 +44,14 @@ def run(args: argparse.Namespace) -> int:
         0 when the report was written.
     """
     from synth.cli.common import emit, load, output_dir
+    from synth.errors import ParameterError
     from synth.report.document import REPORT_FILES, build_report, check_report
 
     problem = load(args.problem)
-    output_dir(args.out, files=REPORT_FILES)  # also --out "": never the current folder
+    if not args.out.strip():  # never the current folder
+        raise ParameterError("--out is empty: give the report folder, e.g. --out report.")
     check_report(problem, args.out)  # refused tables and an unusable folder: before any work
+    output_dir(args.out, files=REPORT_FILES)  # files it will overwrite: regular files only
     studies = args.study or []
     argv = [args.problem, "--out", args.out]
     for d in studies:

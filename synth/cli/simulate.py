@@ -30,6 +30,9 @@ MAX_RADIANS = 1e5
 nonlinear model or used for the [foot] limits: beyond, the adaptive integrator needs millions
 of steps. The paper's robot at K_max over 10 s: about 190."""
 
+MAX_K_VALUES = 100
+"""Most stiffnesses one ``synth simulate`` runs (each is a separate simulation)."""
+
 REFUSED_WITH_GAINS = ("implementation", "goals", "uncertainty")
 """Tables of a problem whose loop ``synth simulate`` cannot simulate yet for given gains."""
 
@@ -168,6 +171,9 @@ def _check_arguments(args: argparse.Namespace) -> None:
     if args.K is not None:
         from synth.model.parameters import STIFFNESS
 
+        if len(args.K) > MAX_K_VALUES:
+            raise _input_error(f"--K takes at most {MAX_K_VALUES} stiffnesses, got "
+                               f"{len(args.K)}. Simulate fewer, or run a study.")
         for K in args.K:
             if K <= 0.0:
                 raise _input_error(f"--K values must be positive stiffnesses (N m/rad), got "

@@ -187,13 +187,14 @@ class ParameterSpec:
         at = f" in {where}" if where else ""
         got = _short(value) if isinstance(value, int) else repr(value)
         if value <= 0.0 < self.lower:
-            return ParameterError(
-                f"{name} must be positive ({self.description}, supported range "
-                f"{self.range_text}), got {got}{at}. Give a value in that range."
-            )
+            bound = "positive"
+        elif value > self.upper:
+            bound = f"at most {self.upper:g}"
+        else:
+            bound = f"at least {self.lower:g}"
         return ParameterError(
-            f"{name} must be in {self.range_text} ({self.description}), got {got}{at}. Give a "
-            "value in that range."
+            f"{name} must be {bound} ({self.description}; supported range {self.range_text}), "
+            f"got {got}{at}. Give a value in that range."
         )
 
 

@@ -107,7 +107,8 @@ def read_text(path: str | os.PathLike[str], *, what: str = "input file",
         st = os.stat(p)
     except (OSError, ValueError) as exc:
         reason = getattr(exc, "strerror", None) or str(exc)
-        raise ProblemFileError(f"cannot read {what} {name}: {reason}.") from None
+        raise ProblemFileError(f"cannot read {what} {name}: {reason} (check the path; synth "
+                               "cannot read it as given).") from None
     if not stat.S_ISREG(st.st_mode):
         raise ProblemFileError(
             f"{what} {name} is {file_kind(st.st_mode)}, not a regular file; synth reads input "

@@ -39,8 +39,8 @@ def check_keys(table: Mapping[str, Any], allowed: Iterable[str], *, table_name: 
     ------
     ProblemFileError
         ``"{where}: unknown key 'x' in [table]. Allowed keys: a, b, c."`` (at the top level:
-        ``"unknown table or key 'x'. Allowed: ..."``) for the first unknown key in sorted
-        order.
+        ``"unknown key or table 'x' at the top level. Allowed: ..."``) for the first unknown
+        key in sorted order.
     """
     allowed = tuple(allowed)
     unknown = sorted(str(k) for k in set(table) - set(allowed))
@@ -51,7 +51,8 @@ def check_keys(table: Mapping[str, Any], allowed: Iterable[str], *, table_name: 
     extra = f" {hint}" if hint else ""
     if not table_name:
         raise ProblemFileError(
-            f"{where}: unknown table or key {unknown[0]!r}. Allowed: {listed}.{extra}"
+            f"{where}: unknown key or table {unknown[0]!r} at the top level. Allowed: "
+            f"{listed}.{extra}"
         )
     raise ProblemFileError(
         f"{where}: unknown key {unknown[0]!r} in [{table_name}]. Allowed keys: {listed}.{extra}"

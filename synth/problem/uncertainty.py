@@ -61,12 +61,12 @@ def _interval(name: str, value: object, *, where: str = "") -> tuple[float, floa
             f"got {short_repr(value)}. Write it as {name} = [lo, hi] ({_UNITS.get(name, '')})."
         )
     spec = _SPECS.get(name)
-    if spec is None:
-        lo = as_real(f"{name}[0]", value[0], where=where)
-        hi = as_real(f"{name}[1]", value[1], where=where)
-    else:
-        lo = spec.check(value[0], label=f"{name}[0]", where=where)
-        hi = spec.check(value[1], label=f"{name}[1]", where=where)
+    for i, v in enumerate(value):
+        if (spec is not None and isinstance(v, int) and not isinstance(v, bool)
+                and abs(v) >= 2**1024):
+            spec.check(v, label=f"{name}[{i}]", where=where)  # beyond a float: name the range
+    lo = as_real(f"{name}[0]", value[0], where=where)
+    hi = as_real(f"{name}[1]", value[1], where=where)
     if lo > hi:
         raise ParameterError(
             f"the interval for {name}{place} is inverted: [{lo!r}, {hi!r}]. Give [lo, hi] with "
@@ -82,6 +82,9 @@ def _interval(name: str, value: object, *, where: str = "") -> tuple[float, floa
             f"the interval for {name}{place} must lie above zero ({_UNITS.get(name, '')}), got "
             f"[{lo!r}, {hi!r}]. Every robot parameter is positive."
         )
+    if spec is not None:  # the supported range of [robot] holds for both ends
+        spec.check(value[0], label=f"{name}[0]", where=where)
+        spec.check(value[1], label=f"{name}[1]", where=where)
     return lo, hi
 
 

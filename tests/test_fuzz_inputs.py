@@ -806,3 +806,35 @@ def test_corner_robots_run_analyze_and_simulate(tmp_path, monkeypatch, robot, ra
         run_case(Case("simulate", ["simulate", str(path), *gains, "--nonlinear", "--quiet",
                                    "--out", "sim"], codes={0, 2}, outputs=("sim",),
                       timeout=300), tmp_path, monkeypatch)
+
+
+# ---------------------------------------------------------------------------------------------
+# What ships stays inside the supported ranges
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "problems").glob("*.toml")), ids=lambda p: p.name)
+def test_shipped_problems_are_inside_the_ranges_without_warnings(path):
+    from synth.problem import load_problem
+    from synth.problem.sanity import unit_warnings
+
+    assert unit_warnings(load_problem(path)) == ()
+
+
+def test_shipped_studies_load():
+    from synth.studies.spec import load_study
+
+    for path in sorted((ROOT / "problems" / "studies").glob("*.toml")):
+        assert load_study(path).n_cases > 0
+
+
+def test_random_robots_of_the_tests_are_inside_the_ranges():
+    import random
+
+    from conftest import random_problem
+
+    from synth.problem.sanity import unit_warnings
+
+    rng = random.Random(18)
+    for _ in range(500):
+        p = random_problem(rng, max_ratio=1000.0)  # constructing it checks every range
+        assert unit_warnings(p) == ()

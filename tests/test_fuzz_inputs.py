@@ -207,7 +207,7 @@ def test_hostile_problem_files_are_refused(tmp_path, monkeypatch, name):
     run_case(Case(name, ["run", path], timeout=20), tmp_path, monkeypatch)
 
 
-@pytest.mark.parametrize("name", sorted(ACCEPTED))
+@pytest.mark.parametrize("name", ["markup_name.toml", "mathtext_name.toml", "path_name.toml"])
 def test_hostile_names_are_text(tmp_path, monkeypatch, name):
     """Odd names are plain text: checked, and simulated (the figure title is not mathtext)."""
     path = str(HOSTILE / "problems" / name)

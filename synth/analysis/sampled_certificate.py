@@ -76,6 +76,8 @@ map of the radius-r disk to the left half plane, Lienard-Chipart on ball coeffic
 _PREC = 64
 _SCREEN = 96
 _MAX_PIECES = 6000
+_PIECE_BUDGET = 8000  # per certify_sampled or max_stable_period call: bounded time
+_SPENT: list[int] = []  # pieces spent by the call in progress (a stack: calls may nest)
 _MIN_REL_WIDTH = 2.0**-36
 
 
@@ -471,6 +473,7 @@ def _test(enc: _Enclosure, interval: StiffnessInterval, alpha: float, *,
     while stack:
         a, b = stack.pop()
         pieces += 1
+        _charge()
         verdict = _verdict(enc.piece(a, b), R)
         if verdict == 1:
             continue
@@ -481,6 +484,33 @@ def _test(enc: _Enclosure, interval: StiffnessInterval, alpha: float, *,
             return _Outcome(0, mid, pieces)
         stack += [(mid, b), (a, mid)]
     return _Outcome(1, math.nan, pieces)
+
+
+def _charge() -> None:
+    """Count one piece against the budget of the call in progress (bounded time, always)."""
+    if _SPENT:
+        _SPENT[-1] += 1
+        if _SPENT[-1] > _PIECE_BUDGET:
+            raise CertificateError(
+                f"the ball-arithmetic test of the sampled-data loop found no verdict within "
+                f"{_PIECE_BUDGET} pieces of the stiffness interval: the loop's slowest roots lie "
+                "within rounding of the circle the test draws (gains at the edge of stability, "
+                "such as zero feedback). These gains are not certifiably stable at this period.")
+
+
+def _budgeted(fn: Any) -> Any:
+    """Give each call of ``fn`` its own piece budget (see :func:`_charge`)."""
+    import functools
+
+    @functools.wraps(fn)
+    def call(*args: Any, **kwargs: Any) -> Any:
+        _SPENT.append(0)
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            _SPENT.pop()
+
+    return call
 
 
 def _point_refutes(enc: _Enclosure, K: float, alpha: float) -> bool:
@@ -615,6 +645,7 @@ def _check(robot: Robot, gains: Gains, interval: StiffnessInterval,
     interval.check_feasible(robot)
 
 
+@_budgeted
 def certify_sampled(robot: Robot, gains: Gains, interval: StiffnessInterval,
                     implementation: Implementation, *, rtol: float = 1e-6,
                     bisections: int = 6) -> SampledCertificate:
@@ -737,6 +768,7 @@ def _stable_at(robot: Robot, gains: Gains, interval: StiffnessInterval, ratio: f
     return _test(enc, interval, 0.0).verdict == 1, K
 
 
+@_budgeted
 def max_stable_period(robot: Robot, gains: Gains, interval: StiffnessInterval,
                       delay_ratio: float, *, rtol: float = 1e-3, t_max: float = 10.0
                       ) -> PeriodBracket:
@@ -781,16 +813,20 @@ def max_stable_period(robot: Robot, gains: Gains, interval: StiffnessInterval,
             proven = _stable_at(robot, gains, interval, ratio, lo, rigorous=True)[0]
             return PeriodBracket(lower=lo if proven else 0.0, upper=math.inf,
                                  delay_ratio=ratio, method=METHOD)
+        screened_stable = lo > 0.0
         if lo == 0.0:
             lo = hi / 1024.0
         while hi - lo > rtol * hi:
             mid = 0.5 * (lo + hi)
             if _stable_at(robot, gains, interval, ratio, mid, rigorous=False)[0]:
-                lo = mid
+                lo, screened_stable = mid, True
             else:
                 hi = mid
+        if not (screened_stable
+                or _stable_at(robot, gains, interval, ratio, lo, rigorous=False)[0]):
+            lo = 0.0  # no period screened stable: nothing to prove (bounded time)
         # rigorous ends: move down until proven, up until refuted
-        for _ in range(30):
+        for _ in range(30 if lo > 0.0 else 0):
             if _stable_at(robot, gains, interval, ratio, lo, rigorous=True)[0]:
                 break
             lo *= 1.0 - 4.0 * rtol

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 import shlex
-import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -43,11 +42,15 @@ def run(args: argparse.Namespace) -> int:
     int
         0 when the report was written.
     """
-    from synth.problem import load_problem
-    from synth.report.document import build_report, check_report
+    from synth.cli.common import emit, load, output_dir
+    from synth.errors import ParameterError
+    from synth.report.document import REPORT_FILES, build_report, check_report
 
-    problem = load_problem(args.problem)
+    problem = load(args.problem)
+    if not args.out.strip():  # never the current folder
+        raise ParameterError("--out is empty: give the report folder, e.g. --out report.")
     check_report(problem, args.out)  # refused tables and an unusable folder: before any work
+    output_dir(args.out, files=REPORT_FILES)  # files it will overwrite: regular files only
     studies = args.study or []
     argv = [args.problem, "--out", args.out]
     for d in studies:
@@ -55,9 +58,8 @@ def run(args: argparse.Namespace) -> int:
     sections = tuple(study_section(Path(d), Path(args.out)) for d in studies)
     files = build_report(problem, args.out, command="synth report " + shlex.join(argv),
                          extra_sections=sections, progress=Progress())
-    sys.stdout.write(f"synth report: {problem.name}: wrote {len(files)} files to {args.out}\n")
-    for f in files:
-        sys.stdout.write(f"  {f}\n")
+    emit("\n".join([f"synth report: {problem.name}: wrote {len(files)} files to {args.out}",
+                    *(f"  {f}" for f in files)]))
     return 0
 
 
@@ -86,12 +88,9 @@ class Progress:
         self._pending.append(step)
         if elapsed < self.after:
             return
-        try:
-            from synth.cli.common import real_stderr  # the terminal's stderr (issue 18 front)
-        except ImportError:
-            stream = sys.stderr
-        else:
-            stream = real_stderr()
+        from synth.cli.common import real_stderr  # the terminal's stderr
+
+        stream = real_stderr()
         for what in self._pending[:-1]:
             stream.write(f"synth report: done: {what}\n")
         stream.write(f"synth report: [{elapsed:5.1f} s] {self._pending[-1]}\n")

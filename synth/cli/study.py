@@ -8,7 +8,6 @@ Re-running the same command resumes an interrupted study.
 from __future__ import annotations
 
 import argparse
-import sys
 
 HELP = "run a batch study (grid or Monte Carlo) locally or on a Dask cluster, resumably"
 
@@ -26,6 +25,10 @@ def _count(option: str, text: str | None, *, least: int) -> int | None:
     if not least <= n <= 1_000_000:
         raise ParameterError(f"{option} expects a number in [{least}, 1000000], got {text!r}.")
     return n
+
+
+MAX_WORKERS = 256
+"""Most local worker processes ``--workers`` starts."""
 
 
 def _seconds(option: str, text: str | None) -> float | None:
@@ -117,7 +120,8 @@ def run(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
-    from synth.errors import SynthInputError
+    from synth.cli.common import emit, real_stderr
+    from synth.errors import ParameterError, SynthInputError
     from synth.studies.figures import write_figures
     from synth.studies.runner import run_study
     from synth.studies.spec import load_study
@@ -125,21 +129,25 @@ def run(args: argparse.Namespace) -> int:
 
     out = _folder(args.out)
     workers = _count("--workers", args.workers, least=0)
+    if workers is not None and workers > MAX_WORKERS:
+        raise ParameterError(f"--workers expects at most {MAX_WORKERS} worker processes, got "
+                             f"{workers}.")
     chunk_size = _count("--chunk-size", args.chunk_size, least=1)
     case_timeout = _seconds("--case-timeout", args.case_timeout)
     spec = load_study(args.study)  # every study-file error is raised here, before any work
+    err = real_stderr()
     bar: list[tqdm] = []
 
     def on_start(n_pending: int, n_done: int) -> None:
         if n_done:
             print(f"resuming {spec.name!r}: {n_done} of {spec.n_cases} cases already in "
-                  f"{args.out}", file=sys.stderr)
+                  f"{args.out}", file=err)
         bar.append(tqdm(total=n_pending, unit="case", desc=spec.name, dynamic_ncols=True,
-                        disable=args.no_progress or n_pending == 0, file=sys.stderr,
+                        disable=args.no_progress or n_pending == 0, file=err,
                         smoothing=0.1))
 
     def on_notice(text: str) -> None:
-        print(f"synth: warning: {text}", file=sys.stderr)
+        print(f"synth: warning: {text}", file=err)
 
     if args.scheduler is not None:
         _quiet_dask_logs()
@@ -157,7 +165,7 @@ def run(args: argparse.Namespace) -> int:
         except SynthInputError:
             done = 0
         print(f"synth: interrupted; {done} of {spec.n_cases} cases are saved in {args.out}. "
-              "Run the same command again to resume.", file=sys.stderr)
+              "Run the same command again to resume.", file=err)
         return 130
     finally:
         signal.signal(signal.SIGTERM, previous)
@@ -165,26 +173,24 @@ def run(args: argparse.Namespace) -> int:
             b.close()
     figures = () if args.no_figures else write_figures(args.out)
     md, js = write_summary(args.out, figures=tuple(f"figures/{p.name}" for p in figures))
-    print(format_summary(summarize_dir(args.out)))
-    print()
+    lines = [format_summary(summarize_dir(args.out)), ""]
     ran = (f"ran {result.n_run} cases in {result.wall_time:.1f} s ({result.rate:.1f} cases/s) on "
            f"{result.executor}, {result.n_tasks} tasks of <= {result.chunk_size}")
     if result.n_skipped:
         ran += f"; {result.n_skipped} were already done"
-    print(ran)
-    print(f"results: {args.out}/results.parquet; summary: {md}, {js}")
-    for p in figures:
-        print(f"figure: {p}")
-    sys.stdout.flush()
+    lines.append(ran)
+    lines.append(f"results: {args.out}/results.parquet; summary: {md}, {js}")
+    lines += [f"figure: {p}" for p in figures]
+    emit("\n".join(lines))
     if result.n_crashed:
         print(f"synth: {result.n_crashed} cases killed their worker process twice and are "
-              "recorded with status 'crashed' (see their error column).", file=sys.stderr)
+              "recorded with status 'crashed' (see their error column).", file=err)
     if result.n_timeout:
         print(f"synth: {result.n_timeout} cases ran past the time limit of "
               f"{result.case_timeout:g} s and are recorded with status 'timeout'.",
-              file=sys.stderr)
+              file=err)
     if not result.complete:
         print(f"synth: {spec.n_cases - result.n_skipped - result.n_run} cases have no row yet; "
-              "run the same command again to finish.", file=sys.stderr)
+              "run the same command again to finish.", file=err)
         return 1
     return 0

@@ -22,6 +22,7 @@ from typing import Any
 from synth.errors import ParameterError, ProblemFileError
 from synth.model.loop import ACTUATOR_LAG, SENSOR_LAG
 from synth.model.parameters import ParameterSpec, as_real
+from synth.problem.tables import check_keys
 
 __all__ = ["LAG_TABLES", "MAX_TIME_CONSTANT", "MIN_TIME_CONSTANT", "Lag"]
 
@@ -151,11 +152,7 @@ class Lag:
         """
         if not isinstance(table, dict):
             raise ProblemFileError(f"{where}: [{name}] must be a table, got {table!r}.")
-        unknown = sorted(set(table) - set(_KEYS))
-        if unknown:
-            raise ProblemFileError(
-                f"{where}: unknown key {unknown[0]!r} in [{name}]. Allowed keys: "
-                f"{', '.join(_KEYS)}.")
+        check_keys(table, _KEYS, table_name=name, where=where)
         if "time_constant" not in table:
             raise ProblemFileError(
                 f"{where}: missing key 'time_constant' in [{name}]. Add the lag's time constant "

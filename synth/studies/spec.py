@@ -48,9 +48,6 @@ import hashlib
 import itertools
 import json
 import math
-import os
-import stat
-import tomllib
 import zlib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, fields, replace
@@ -704,46 +701,9 @@ def _table(data: dict[str, Any], key: str, where: str) -> dict[str, Any]:
 
 
 def _read_toml(path: Path, what: str) -> dict[str, Any]:
-    """Read a TOML file: a regular file of at most ``_MAX_FILE_BYTES``, UTF-8, not nested or
-    numbered beyond what :mod:`tomllib` can carry; every failure a :class:`ProblemFileError`."""
-    try:
-        info = os.stat(path)
-        if not stat.S_ISREG(info.st_mode):
-            raise ProblemFileError(
-                f"{what} {str(path)!r} is not a regular file (a folder, a device or a pipe). "
-                "Give a TOML file."
-            )
-        if info.st_size > _MAX_FILE_BYTES:
-            raise ProblemFileError(f"{what} {str(path)!r} is larger than "
-                                   f"{_MAX_FILE_BYTES >> 20} MiB; a study file is small text.")
-        with open(path, "rb") as fh:
-            raw = fh.read(_MAX_FILE_BYTES + 1)
-    except ProblemFileError:
-        raise
-    except OSError as exc:
-        raise ProblemFileError(f"cannot read {what} {str(path)!r}: {exc.strerror}.") from None
-    except ValueError:  # a NUL character in the path
-        raise ProblemFileError(f"{what} {str(path)!r} is not a valid path.") from None
-    if len(raw) > _MAX_FILE_BYTES:
-        raise ProblemFileError(f"{what} {str(path)!r} is larger than "
-                               f"{_MAX_FILE_BYTES >> 20} MiB; a study file is small text.")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise ProblemFileError(
-            f"{path}: not a UTF-8 text file (byte {exc.start} cannot be decoded). Save the "
-            f"{what} as UTF-8 text."
-        ) from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ProblemFileError(f"{path}: not valid TOML ({exc}).") from None
-    except RecursionError:
-        raise ProblemFileError(f"{path}: values nested too deeply to read; a {what} needs a "
-                               "few levels of tables and lists.") from None
-    except ValueError as exc:  # an integer of more digits than Python converts
-        raise ProblemFileError(f"{path}: a value synth cannot read "
-                               f"({' '.join(str(exc).split())[:120]}).") from None
+    from synth.problem.reading import load_toml
+
+    return load_toml(path, what=what)  # regular files of at most 1 MiB, bounded nesting
 
 
 def _base_problem(data: dict[str, Any], where: str, root: Path) -> Problem:
@@ -915,10 +875,9 @@ def study_from_dict(data: dict[str, Any], *, where: str = "study",
     ParameterError
         For a value out of range (for example a negative mass or width).
     """
-    unknown = sorted(set(data) - set(_TOP_KEYS))
-    if unknown:
-        raise ProblemFileError(f"{where}: unknown key or table {unknown[0]!r}. Allowed: "
-                               f"{', '.join(_TOP_KEYS)}.")
+    from synth.problem.tables import check_keys
+
+    check_keys(data, _TOP_KEYS, table_name="", where=where)
     mode = data.get("mode", "synthesize")
     if mode not in MODES:
         raise ProblemFileError(f"{where}: mode must be one of {', '.join(MODES)}, got {mode!r}.")

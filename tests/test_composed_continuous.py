@@ -178,9 +178,9 @@ def test_any_loop_model_matrix_quartic_matches_the_compliant_sole():
         return [[z, z + 1, z, z], [-k * f1, -k * f2, -k + z, z], [z, z, z, z + 1],
                 [a1 - b1 * k * f1, -b1 * k * f2, a2 - b1 * k, z]]
 
-    specs = (ParameterSpec("Mgl", "N m/rad", "gravity stiffness"),
-             ParameterSpec("iJ", "1/(kg m^2)", "inverse inertia"),
-             ParameterSpec("bJ", "1", "J1 / J"))
+    specs = (ParameterSpec("Mgl", "N m/rad", "gravity stiffness", 1e-9, 1e12),
+             ParameterSpec("iJ", "1/(kg m^2)", "inverse inertia", 1e-9, 1e9),
+             ParameterSpec("bJ", "1", "J1 / J", 1e-9, 1.0))
     model = MatrixModel(name="paper-matrix", state_names=("th", "thd", "tau", "taud"),
                         parameter_specs=specs, matrix=matrix, K_degree_bound=1)
     user = Loop.of(model, {"Mgl": r.Mgl, "iJ": 1.0 / r.J, "bJ": r.J1 / r.J})
@@ -198,7 +198,7 @@ def test_a_coordinate_that_is_not_multi_affine_is_refused():
         return [[z, z + 1], [-(K + c * c) - k * f1, -k * f2]]
 
     model = MatrixModel(name="square", state_names=("x", "v"),
-                        parameter_specs=(ParameterSpec("c", "1", "a coefficient"),),
+                        parameter_specs=(ParameterSpec("c", "1", "a coefficient", 1e-9, 1e9),),
                         matrix=matrix, K_degree_bound=1)
     loop = Loop.of(model, {"c": 1.0})
     with pytest.raises(ParameterError, match="degree 2 in c"):

@@ -468,16 +468,17 @@ def test_study_file_given_to_run(tmp_path, monkeypatch):
     assert "study file" in o.err and "synth study" in o.err
 
 
-@pytest.mark.parametrize("problem,table", [
-    ("paper_sampled_5ms.toml", "[implementation]"),
-    ("paper_deployable.toml", "[goals]"),
-    ("paper_uncertain.toml", "[uncertainty]"),
+@pytest.mark.parametrize("problem,said", [
+    ("paper_sampled_5ms.toml", "sampled T = 5 ms, delay = 5 ms"),
+    ("paper_deployable.toml", "continuous controller"),
+    ("paper_uncertain.toml", "nominal robot of [uncertainty]"),
 ])
-def test_simulate_with_given_gains_refuses_tables_it_cannot_simulate(tmp_path, monkeypatch,
-                                                                     problem, table):
+def test_simulate_with_given_gains_simulates_the_loop_the_problem_states(tmp_path, monkeypatch,
+                                                                         problem, said):
     o = run_case(Case("sim", ["simulate", str(ROOT / "problems" / problem), *GAINS, "--out",
-                              "o"]), tmp_path, monkeypatch)
-    assert table in o.err and not (tmp_path / "o").exists()
+                              "o"], codes={0}, outputs=("o",)), tmp_path, monkeypatch)
+    assert "loop simulated: " in o.out and said in o.out
+    assert (tmp_path / "o" / "summary.json").is_file()
 
 
 def test_gains_outside_bounds(tmp_path, monkeypatch):

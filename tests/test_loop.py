@@ -223,8 +223,9 @@ def _order3_model() -> MatrixModel:
                 [-k * f1 * K, -k * f2 - p, -k - q * K]]
 
     return MatrixModel(name="user-third-order", state_names=("x1", "x2", "x3"),
-                       parameter_specs=(ParameterSpec("p", "1/s", "a damping"),
-                                        ParameterSpec("q", "1/(N m s)", "a stiffness leak")),
+                       parameter_specs=(
+                           ParameterSpec("p", "1/s", "a damping", 1e-6, 1e6),
+                           ParameterSpec("q", "1/(N m s)", "a stiffness leak", 1e-9, 1.0)),
                        matrix=matrix, K_degree_bound=1)
 
 

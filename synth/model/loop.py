@@ -66,12 +66,12 @@ __all__ = [
 ]
 
 ACTUATOR_LAG = ParameterSpec("ta", "s", "time constant of the actuator's first-order lag",
-                             upper=10.0)
+                             1e-6, 1.0)
 """Actuator lag: ``ta u_dot = u_cmd - u`` between the commanded and the actual body
 acceleration."""
 
 SENSOR_LAG = ParameterSpec("ts", "s", "time constant of the torque sensor's first-order low-pass",
-                           upper=10.0)
+                           1e-6, 1.0)
 """Sensor low-pass: ``ts tau_m_dot = tau - tau_m`` on the measured ankle torque (the ZMP)."""
 
 

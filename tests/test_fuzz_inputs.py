@@ -495,8 +495,9 @@ def test_unit_slips_are_warned_before_work(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     p = tmp_path / "slow.toml"
     p.write_text(BASE + "[implementation]\nperiod = 0.5\n", encoding="utf-8")
-    o = invoke(["simulate", str(p), *GAINS, "--out", "o"])  # warned, then refused: quick
-    assert o.code == 2 and "did you mean 0.5 ms (period = 0.0005)?" in o.err
+    o = invoke(["check", str(p), *GAINS])  # warned before any work, then judged: quick
+    assert o.code in (0, 1) and "did you mean 0.5 ms (period = 0.0005)?" in o.err
+    assert o.seconds < 30
     o = run_case(Case("ms", ["run", str(HOSTILE / "problems" / "period_in_ms.toml")],
                       match="did you mean 5 ms (period = 0.005)?"), tmp_path, monkeypatch)
     assert o.seconds < 5

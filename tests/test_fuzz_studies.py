@@ -229,6 +229,9 @@ HOSTILE_NAMES = ["<script>alert(1)</script><img src=x onerror=alert(2)>", "/../.
 
 @pytest.mark.parametrize("name", HOSTILE_NAMES)
 def test_hostile_names_are_text_and_never_paths(tmp_path: Path, name: str) -> None:
+    if not name:  # an empty name is refused with the problem file's rule, in one line
+        run_study_cli(tmp_path, _eval(name=name), expected=2)
+        return
     run_study_cli(tmp_path, _eval(name=name), expected=0)
     md = (tmp_path / "out" / "run" / "summary.md").read_text(encoding="utf-8")
     assert "<script>" not in md and "<img" not in md

@@ -140,7 +140,7 @@ def test_binding_foot_case_is_simulated_at_its_limit(report):
 def test_time_response_says_what_it_simulates(report):
     data, out, _, _ = report
     md = (out / "report.md").read_text(encoding="utf-8")
-    assert "What is simulated: **the continuous-time loop the problem states**" in md
+    assert "What is simulated: **the loop the problem states: the continuous-time loop**" in md
     labels = [label for label, _ in data.gain_sets()]
     standard = [r for r in data.pushes if r.case == "push"]
     assert len(standard) == len(labels) * 2 * 2

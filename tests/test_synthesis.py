@@ -135,11 +135,20 @@ def test_infeasible_bounds_raise_solver_error(paper_problem):
         synth.synthesize(p)
 
 
-def test_limited_solve_policy(paper_problem):
-    """With a tiny iteration limit, synthesize raises; synthesize_limited returns a certified,
-    not-converged result (the rockit failure policy)."""
+def test_limited_solve_policy(paper_problem, monkeypatch):
+    """When every solve hits its limit (escalation included), synthesize raises;
+    synthesize_limited returns a certified, not-converged result (the rockit failure policy)."""
+    import synth.synthesis.interval as interval_mod
+
+    real = interval_mod._IntervalExchange.solve
+
+    def limited(self, points, gains, a, *, max_iter=None):
+        sol = real(self, points, gains, a, max_iter=3)
+        return replace(sol, status=SolverStatus.LIMITED) if sol.gains is not None else sol
+
+    monkeypatch.setattr(interval_mod._IntervalExchange, "solve", limited)
     p = replace(paper_problem, solver=SolverOptions(max_iter=3, starts=1, exchange_rounds=0))
-    with pytest.raises(SolverError):
+    with pytest.raises(SolverError, match="no certified"):
         synth.synthesize(p)
     try:
         res = synth.synthesize_limited(p)
@@ -147,6 +156,28 @@ def test_limited_solve_policy(paper_problem):
         return  # an iterate that is not even robustly stable is also a failure
     assert not res.converged and res.stats.status is SolverStatus.LIMITED
     assert certify_interval(p.robot, res.gains, p.interval).decay_rate == res.certified_decay_rate
+
+
+def test_limits_escalate_on_their_own(paper_problem, monkeypatch):
+    """A first stage that only hits its limit is not a failure: the method escalates (every
+    start, ten times the default iterations) and reports a converged, certified result
+    (issue 16: escalate before any failure)."""
+    import synth.synthesis.interval as interval_mod
+
+    real = interval_mod._IntervalExchange.solve
+
+    def first_stage_limited(self, points, gains, a, *, max_iter=None):
+        sol = real(self, points, gains, a, max_iter=max_iter)
+        if (max_iter or 0) < 3000 and sol.gains is not None:
+            return replace(sol, status=SolverStatus.LIMITED)
+        return sol
+
+    monkeypatch.setattr(interval_mod._IntervalExchange, "solve", first_stage_limited)
+    res = synth.synthesize(paper_problem)
+    assert res.converged
+    assert res.certified_decay_rate >= 3.126413 - 1e-6
+    assert certify_interval(paper_problem.robot, res.gains,
+                            paper_problem.interval).decay_rate == res.certified_decay_rate
 
 
 @pytest.mark.parametrize(
@@ -201,7 +232,7 @@ def test_polish_recovers_a_double_root_optimum():
     the polish of the certified rate then recovers it."""
     from synth.formulations.robust_nlp import NLPSolution
     from synth.synthesis.exchange import Candidate, Evaluation
-    from synth.synthesis.interval import _polish
+    from synth.synthesis.interval import _IntervalExchange, _polish
 
     robot = Robot(M=1e-3, g=9.8, l=1e-3, J1=1e-6, J2=1e-7)
     problem = Problem(robot, StiffnessInterval(1e-5, 1e-3))
@@ -213,8 +244,10 @@ def test_polish_recovers_a_double_root_optimum():
     assert res.certified_decay_rate - cert.decay_rate > 1e-9 * cert.upper_bound
     sol = NLPSolution(gains=shaken, decay_rate=res.certified_decay_rate, status=res.stats.status,
                       return_status=res.stats.return_status, iterations=0)
-    polished, source = _polish(problem, Candidate(sol, Evaluation(cert.decay_rate, None, cert),
-                                                  res.points))
+    ix = _IntervalExchange(problem)
+    judged = ix.judge(shaken)
+    polished, source = _polish(problem, ix, Candidate(sol, Evaluation(cert.decay_rate, None,
+                                                                      judged), res.points))
     assert source == "nlp+polish"
     assert polished.evaluation.rate >= res.certified_decay_rate * (1 - 1e-8)
     assert polished.evaluation.rate > cert.decay_rate

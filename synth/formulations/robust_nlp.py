@@ -25,6 +25,15 @@ inequalities, it stays regular where roots meet at the optimum (a double root is
 assumed: the synthesis algorithms (:mod:`synth.synthesis`) certify the result and add the worst
 point as a scenario when the certificate falls short (an exchange loop).
 
+**Any order.** For a loop of order n (:class:`synth.model.loop.Loop`: actuator and sensor lags,
+user loops) the coefficients come from the loop's own formulas
+(``loop.model.numerators`` on CasADi symbols), a scenario is a point of the loop's coordinates
+(``loop.model.coordinates``: ``K, Mgl, J1, J2`` and ``ta``, ``ts`` when present), and the
+shifted polynomial, made monic and scaled by ``w0``, is a product of ``floor(n/2)`` quadratics
+times ``(z + c)`` for odd n, all coefficients nonnegative: again exactly the closure of the
+Hurwitz polynomials of degree n. The paper's quartic keeps its hand-written coefficients (the
+fast path; identical numbers).
+
 Further constraints: ``c0 >= 0`` at every scenario (Eq. 20: ``f1 > Mgl K / (K - Mgl)``),
 ``k > 0``, ``f2 > 0`` and optional ranges on f1, f2 and k. The objective is ``-alpha``. Scenario
 data, scales and bounds are solver inputs, so one solver per scenario count serves every problem
@@ -40,8 +49,9 @@ from typing import Any
 
 import numpy as np
 
+from synth.model.loop import CompliantSole, Loop, LoopModel
 from synth.model.parameters import Gains, Robot, StiffnessInterval
-from synth.model.polynomials import closed_loop_coefficients, shift_coefficients
+from synth.model.polynomials import closed_loop_coefficients, shift_coefficients, taylor_shift
 from synth.status import SolverStatus, from_ipopt
 
 __all__ = [
@@ -49,11 +59,15 @@ __all__ = [
     "NLPScaling",
     "NLPSolution",
     "decay_nlp",
+    "factor_count",
+    "factor_product",
     "factor_residuals",
     "ipopt_options",
+    "polynomial_factors",
     "quadratic_factors",
     "range_bounds",
     "range_constraints",
+    "scaled_shifted",
     "variable_bounds",
 ]
 
@@ -105,6 +119,76 @@ class NLPScaling:
         w0 = robot.foot_mode(interval.K_min)
         return cls(w0, w0 * w0 * robot.J / (interval.K_min * robot.J1), robot.Mgl)
 
+    @classmethod
+    def for_loop(cls, loop: Loop, interval: StiffnessInterval) -> NLPScaling:
+        """Scales for a loop: those of its robot for compliant-sole loops (lags included),
+        unit scales for a loop without a robot.
+
+        Parameters
+        ----------
+        loop : Loop
+            The loop.
+        interval : StiffnessInterval
+            Stiffness interval.
+
+        Returns
+        -------
+        NLPScaling
+            The scales.
+        """
+        if isinstance(loop.model, CompliantSole):
+            return cls.for_robot(loop.robot, interval)
+        return cls(1.0, 1.0, 1.0)
+
+
+def factor_count(order: int) -> tuple[int, int]:
+    """How a degree-``order`` polynomial is factored: ``(quadratics, linear factors)``.
+
+    Parameters
+    ----------
+    order : int
+        Degree n >= 1.
+
+    Returns
+    -------
+    tuple of int
+        ``(n // 2, n % 2)``.
+    """
+    return order // 2, order % 2
+
+
+def factor_product(factors: list[Any], order: int) -> list[Any]:
+    """Coefficients ``[q_1, ..., q_n]`` (leading 1 omitted) of
+    ``prod_i (z^2 + b_i z + e_i) * (z + c)`` for ``factors = [b1, e1, b2, e2, ..., (c)]``.
+
+    Parameters
+    ----------
+    factors : list
+        ``2 (n // 2)`` quadratic coefficients, then ``c`` for odd n.
+    order : int
+        Degree n.
+
+    Returns
+    -------
+    list
+        ``n`` coefficients, highest power first after the leading 1.
+    """
+    quads, lin = factor_count(order)
+    poly: list[Any] = [1.0]
+    for i in range(quads):
+        poly = _polymul(poly, [1.0, factors[2 * i], factors[2 * i + 1]])
+    if lin:
+        poly = _polymul(poly, [1.0, factors[2 * quads]])
+    return poly[1:]
+
+
+def _polymul(p: list[Any], q: list[Any]) -> list[Any]:
+    out: list[Any] = [0.0] * (len(p) + len(q) - 1)
+    for i, a in enumerate(p):
+        for j, b in enumerate(q):
+            out[i + j] = out[i + j] + a * b
+    return out
+
 
 @dataclass(frozen=True, slots=True)
 class NLPSolution:
@@ -131,11 +215,50 @@ class NLPSolution:
     return_status: str
     iterations: int
 
+def polynomial_factors(q: tuple[float, ...]) -> list[float]:
+    """Split a monic polynomial of degree n into quadratics ``z^2 + b z + e`` (and ``z + c``
+    for odd n); return ``[b1, e1, b2, e2, ..., (c)]``.
+
+    Complex roots are paired with their conjugates, real roots with their neighbours; for odd
+    n the leftmost real root forms the linear factor. Used only to build starting points; the
+    result is clipped to be nonnegative.
+
+    Parameters
+    ----------
+    q : tuple of float
+        ``(q_{n-1}, ..., q_0)``: the coefficients after the leading 1.
+
+    Returns
+    -------
+    list of float
+        Factor coefficients, each at least a small positive number.
+    """
+    n = len(q)
+    roots = np.roots([1.0, *q]) if n else np.zeros(0)
+    if not np.all(np.isfinite(roots)):
+        roots = -np.ones(n)
+    cplx = sorted((r for r in roots if r.imag > 1e-12 * max(1.0, abs(r))), key=lambda r: r.real)
+    real = sorted(r.real for r in roots if abs(r.imag) <= 1e-12 * max(1.0, abs(r)))
+    quads, lin = factor_count(n)
+    linear = None
+    if lin and real:
+        linear = real.pop(0)
+    pairs = [(r, r.conjugate()) for r in cplx]
+    pairs += [(complex(real[i]), complex(real[i + 1])) for i in range(0, len(real) - 1, 2)]
+    out: list[float] = []
+    for r1, r2 in pairs[:quads]:
+        out += [max(float(-(r1 + r2).real), 1e-6), max(float((r1 * r2).real), 1e-6)]
+    while len(out) < 2 * quads:
+        out += [1e-6, 1e-6]
+    if lin:
+        out.append(max(-linear, 1e-6) if linear is not None else 1e-6)
+    return out
+
+
 def quadratic_factors(q: tuple[float, float, float, float]) -> list[float]:
     """Split a monic quartic into quadratics ``s^2 + b s + e``; return ``[b1, e1, b2, e2]``.
 
-    Complex roots are paired with their conjugates, real roots with their neighbours. Used only
-    to build starting points; the result is clipped to be nonnegative.
+    The quartic case of :func:`polynomial_factors`.
 
     Parameters
     ----------
@@ -147,37 +270,66 @@ def quadratic_factors(q: tuple[float, float, float, float]) -> list[float]:
     list of float
         Factor coefficients, each at least a small positive number.
     """
-    roots = np.roots([1.0, *q])
-    cplx = sorted((r for r in roots if r.imag > 1e-12 * max(1.0, abs(r))), key=lambda r: r.real)
-    real = sorted(r.real for r in roots if abs(r.imag) <= 1e-12 * max(1.0, abs(r)))
-    pairs = [(r, r.conjugate()) for r in cplx]
-    pairs += [(complex(real[i]), complex(real[i + 1])) for i in range(0, len(real) - 1, 2)]
-    out: list[float] = []
-    for r1, r2 in pairs[:2]:
-        out += [max(float(-(r1 + r2).real), 1e-6), max(float((r1 * r2).real), 1e-6)]
-    while len(out) < 4:
-        out += [1e-6, 1e-6]
-    return out
+    return polynomial_factors(tuple(q))
 
 
 def factor_residuals(q: list[Any], factors: list[Any]) -> list[Any]:
-    """Equalities ``q = (z^2 + b1 z + e1)(z^2 + b2 z + e2)`` for scaled ``q = [q3, q2, q1, q0]``.
+    """Equalities ``q = prod (z^2 + b_i z + e_i) (z + c)`` for scaled monic ``q``.
 
     Parameters
     ----------
     q : list
-        Scaled shifted coefficients (CasADi expressions).
+        Scaled shifted coefficients after the leading 1 (CasADi expressions), n of them.
     factors : list
-        ``[b1, e1, b2, e2]`` (CasADi variables, bounded below by 0).
+        ``[b1, e1, b2, e2, ..., (c)]`` (CasADi variables, bounded below by 0), n of them.
 
     Returns
     -------
     list
-        Four residuals, zero at a feasible point.
+        n residuals, zero at a feasible point.
     """
-    b1, e1, b2, e2 = factors
-    return [q[0] - (b1 + b2), q[1] - (e1 + e2 + b1 * b2), q[2] - (b1 * e2 + b2 * e1),
-            q[3] - e1 * e2]
+    if len(q) == 4:
+        b1, e1, b2, e2 = factors
+        return [q[0] - (b1 + b2), q[1] - (e1 + e2 + b1 * b2), q[2] - (b1 * e2 + b2 * e1),
+                q[3] - e1 * e2]
+    return [qi - pi for qi, pi in zip(q, factor_product(factors, len(q)), strict=True)]
+
+
+def scaled_shifted(model: LoopModel | None, x: dict[str, Any], kf1: Any, kf2: Any, k: Any,
+                   a: Any, w0: Any) -> tuple[list[Any], Any]:
+    """The shifted characteristic polynomial, monic in ``z = s / w0``, and the scaled constant
+    coefficient of the unshifted one.
+
+    Parameters
+    ----------
+    model : LoopModel or None
+        The loop's structure (None: the paper's quartic).
+    x : dict
+        A value per coordinate (for the quartic: ``K, Mgl, J1, J``).
+    kf1, kf2, k : number
+        Gain products and the gain.
+    a : number
+        Shift, 1/s.
+    w0 : number
+        Frequency scale, 1/s.
+
+    Returns
+    -------
+    q : list
+        ``n`` coefficients of ``P(w0 z - a) / (lead w0^n)`` after the leading 1.
+    c0 : number
+        ``P(0) / (lead w0^n)``.
+    """
+    if model is None or model.quartic:
+        c = closed_loop_coefficients(x["Mgl"], x["J"], x["J1"], kf1, kf2, k, x["K"])
+        q = [qi / w0 ** (i + 1) for i, qi in enumerate(shift_coefficients(*c, a))]
+        return q, c[3] / w0**4
+    num = model.numerators(x, kf1, kf2, k)
+    n = len(num) - 1
+    lead = num[0]
+    sh = taylor_shift(tuple(num), a)
+    q = [sh[i] / (lead * w0**i) for i in range(1, n + 1)]
+    return q, num[n] / (lead * w0**n)
 
 
 def range_constraints(kf1: Any, kf2: Any, k: Any, Mgl_ref: Any) -> list[Any]:
@@ -288,6 +440,9 @@ class DecayNLP:
     ----------
     n : int
         Number of scenarios (1 for a nominal design).
+    model : LoopModel, optional
+        The loop's structure (default: the paper's quartic; scenarios ``(K, Mgl, J1, J2)``).
+        For another model a scenario is a point of ``model.coordinates``.
     max_iter : int, optional
         IPOPT iteration limit (default 300).
     tol : float, optional
@@ -296,15 +451,21 @@ class DecayNLP:
         Options for re-solves from a nearly optimal point (see :func:`ipopt_options`).
     """
 
-    def __init__(self, n: int, *, max_iter: int = 300, tol: float = 1e-10,
-                 warm: bool = False) -> None:
+    def __init__(self, n: int, *, model: LoopModel | None = None, max_iter: int = 300,
+                 tol: float = 1e-10, warm: bool = False) -> None:
         import casadi as ca
 
         self.n = int(n)
         self.max_iter = int(max_iter)
         self.tol = float(tol)
-        x = ca.SX.sym("x", _N_GAIN + 4 * self.n)
-        p = ca.SX.sym("p", _N_REF + _N_SCEN * self.n)
+        self.model = None if model is None or model.quartic else model
+        self.coordinates = ("K", "Mgl", "J1", "J2") if self.model is None \
+            else tuple(self.model.coordinates)
+        self.order = 4 if self.model is None else self.model.order
+        nc, nf = len(self.coordinates), self.order
+        self._nc, self._nf = nc, nf
+        x = ca.SX.sym("x", _N_GAIN + nf * self.n)
+        p = ca.SX.sym("p", _N_REF + nc * self.n)
         y1, y3, yk, alpha = (x[i] for i in range(_N_GAIN))
         w0, ks, Mref = p[0], p[1], p[2]
         kf1, kf2, k = y1 * w0 * w0, y3 * w0, yk * ks
@@ -312,15 +473,52 @@ class DecayNLP:
         g = []
         c0s = []
         for j in range(self.n):
-            K, Mgl, J1, J = (p[_N_REF + _N_SCEN * j + i] for i in range(_N_SCEN))
-            c = closed_loop_coefficients(Mgl, J, J1, kf1, kf2, k, K)
-            q = [qi / w0 ** (i + 1) for i, qi in enumerate(shift_coefficients(*c, a))]
-            g += factor_residuals(q, [x[_N_GAIN + 4 * j + i] for i in range(4)])
-            c0s.append(c[3] / w0**4)
+            vals = [p[_N_REF + nc * j + i] for i in range(nc)]
+            if self.model is None:
+                K, Mgl, J1, J = vals  # the quartic takes J = J1 + J2 (computed outside)
+                xs = {"K": K, "Mgl": Mgl, "J1": J1, "J": J}
+            else:
+                xs = dict(zip(self.coordinates, vals, strict=True))
+            q, c0 = scaled_shifted(self.model, xs, kf1, kf2, k, a, w0)
+            g += factor_residuals(q, [x[_N_GAIN + nf * j + i] for i in range(nf)])
+            c0s.append(c0)
         g += [*c0s, *range_constraints(kf1, kf2, k, Mref)]
-        self._solver = ca.nlpsol(f"decay_{self.n}", "ipopt",
+        name = f"decay_{self.n}" if self.model is None else f"decay_{self.model.name}_{self.n}"
+        self._solver = ca.nlpsol(name.replace("+", "_").replace("-", "_"), "ipopt",
                                  {"x": x, "p": p, "f": -alpha, "g": ca.vertcat(*g)},
                                  ipopt_options(self.max_iter, self.tol, warm=warm))
+
+    def _scenario(self, point: Any) -> tuple[list[float], dict[str, float]]:
+        """Parameter entries of one scenario and its coordinates for the start's factors."""
+        vals = [float(v) for v in point]
+        if self.model is None:
+            K, Mgl, J1, J2 = vals
+            return [K, Mgl, J1, J1 + J2], {"K": K, "Mgl": Mgl, "J1": J1, "J": J1 + J2}
+        return vals, dict(zip(self.coordinates, vals, strict=True))
+
+    def start_factors(self, point: Any, gains: Gains, a0: float, w0: float) -> list[float]:
+        """Factor variables of one scenario for starting gains and rate.
+
+        Parameters
+        ----------
+        point : sequence of float
+            The scenario's coordinates.
+        gains : Gains
+            Starting gains.
+        a0 : float
+            Starting rate, 1/s.
+        w0 : float
+            Frequency scale, 1/s.
+
+        Returns
+        -------
+        list of float
+            ``order`` factor coefficients.
+        """
+        _, xs = self._scenario(point)
+        kf1, kf2, k = gains.k * gains.f1, gains.k * gains.f2, gains.k
+        q, _ = scaled_shifted(self.model, xs, kf1, kf2, k, a0, w0)
+        return polynomial_factors(tuple(float(v) for v in q))
 
     def solve(
         self,
@@ -338,7 +536,8 @@ class DecayNLP:
         Parameters
         ----------
         points : numpy.ndarray
-            Shape (n, 4): K (N m/rad), Mgl (N m/rad), J1 and J2 (kg m^2) per scenario.
+            Shape (n, c): one row of coordinates per scenario (the quartic: K in N m/rad, Mgl
+            in N m/rad, J1 and J2 in kg m^2; otherwise ``model.coordinates``).
         start : Gains
             Starting gains.
         a0 : float
@@ -357,21 +556,21 @@ class DecayNLP:
         NLPSolution
             Gains, the solver's rate and its status.
         """
-        pts = np.asarray(points, dtype=float).reshape(self.n, 4)
+        pts = np.asarray(points, dtype=float).reshape(self.n, self._nc)
         if not (math.isfinite(a0) and np.all(np.isfinite(pts))):
             return NLPSolution(None, math.nan, SolverStatus.FAILED, "non-finite start", 0)
         w0, k_scale = scaling.w0, scaling.k_scale
         kf1, kf2, k = start.k * start.f1, start.k * start.f2, start.k
         x0 = [kf1 / w0**2, kf2 / w0, k / k_scale, a0 / w0]
         par = [w0, k_scale, scaling.Mgl_ref]
-        for K, Mgl, J1, J2 in pts:
-            J = J1 + J2
-            par += [K, Mgl, J1, J]
-            q = shift_coefficients(*closed_loop_coefficients(Mgl, J, J1, kf1, kf2, k, K), a0)
-            x0 += quadratic_factors(tuple(qi / w0 ** (i + 1) for i, qi in enumerate(q)))
-        lbx, ubx = variable_bounds(4 * self.n, k_range, k_scale)
+        for point in pts:
+            entries, _ = self._scenario(point)
+            par += entries
+            x0 += self.start_factors(point, start, a0, w0)
+        nf = self._nf
+        lbx, ubx = variable_bounds(nf * self.n, k_range, k_scale)
         lo, hi = range_bounds(f1_range, f2_range, scaling.Mgl_ref)
-        eq = [0.0] * (4 * self.n)
+        eq = [0.0] * (nf * self.n)
         lbg = [*eq, *([0.0] * self.n), *lo]
         ubg = [*eq, *([math.inf] * self.n), *hi]
         sol = self._solver(x0=x0, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
@@ -390,13 +589,17 @@ class DecayNLP:
 
 
 @functools.lru_cache(maxsize=128)
-def decay_nlp(n: int, *, max_iter: int = 300, tol: float = 1e-10, warm: bool = False) -> DecayNLP:
-    """The process-wide :class:`DecayNLP` for this scenario count and options.
+def decay_nlp(n: int, *, model: LoopModel | None = None, max_iter: int = 300,
+              tol: float = 1e-10, warm: bool = False) -> DecayNLP:
+    """The process-wide :class:`DecayNLP` for this scenario count, model and options.
 
     Parameters
     ----------
     n : int
         Number of scenarios.
+    model : LoopModel, optional
+        The loop's structure (default: the paper's quartic). Models are compared by value
+        (:class:`~synth.model.loop.CompliantSole` with the same lags share one solver).
     max_iter : int, optional
         IPOPT iteration limit.
     tol : float, optional
@@ -409,4 +612,6 @@ def decay_nlp(n: int, *, max_iter: int = 300, tol: float = 1e-10, warm: bool = F
     DecayNLP
         A cached solver; building costs tens of milliseconds, a solve a few.
     """
-    return DecayNLP(n, max_iter=max_iter, tol=tol, warm=warm)
+    if model is not None and model.quartic:
+        model = None
+    return DecayNLP(n, model=model, max_iter=max_iter, tol=tol, warm=warm)

@@ -141,6 +141,13 @@ class Exchange:
     screen : callable or None, optional
         Like ``solve``, with a small iteration cap: the first solve of every start after the
         first, at the first run's final points. None solves every start like the first.
+    settled : callable or None, optional
+        ``settled(candidates) -> bool``: whether the candidates so far already answer the
+        problem, so that the remaining starts are skipped (they are the escalation of an
+        unsettled run). None runs every start.
+    rerun : bool, optional
+        When nothing settles, run the full exchanges of the other starts as well (default True;
+        a method with its own polish turns it off).
     """
 
     initial_points: tuple[Point, ...]
@@ -151,6 +158,8 @@ class Exchange:
     tolerance: float
     rounds: int
     screen: Callable[[tuple[Point, ...], Gains, float], NLPSolution] | None = None
+    settled: Callable[[list[Candidate]], bool] | None = None
+    rerun: bool = True
 
 
 @dataclass(frozen=True, slots=True)
@@ -220,14 +229,16 @@ def multi_start(ex: Exchange, starts: list[Gains]) -> ExchangeRun:
     counts = [0, 0]
     statuses: list[str] = []
     for i, start in enumerate(starts):
+        if i > 0 and ex.settled is not None and ex.settled(out):
+            break
         best = max(out, key=lambda c: c.evaluation.rate, default=None)
         if i == 0 or ex.screen is None or best is None:
             _exchange(ex, start, ex.initial_points, ex.solve, out, counts, statuses)
         else:
             _exchange(ex, start, best.points, ex.screen, out, counts, statuses)
     best = max(out, key=lambda c: c.evaluation.rate, default=None)
-    if ex.screen is not None and (best is None or best.solution.decay_rate - best.evaluation.rate
-                                  > ex.tolerance):
+    if ex.rerun and ex.screen is not None and (
+            best is None or best.solution.decay_rate - best.evaluation.rate > ex.tolerance):
         # Nothing settled (the evaluation still falls short of the NLP): run the other starts'
         # full exchanges as well; their different roundings of the same optimum often certify
         # higher where roots coalesce.

@@ -2,9 +2,15 @@
 
 A method's NLP holds stiffness nodes, starting at ``K_min`` and ``K_max``; the evaluation of
 each solution names the worst K, which joins the nodes (:mod:`synth.synthesis.exchange`).
+A node is a scenario of the problem's loop (:attr:`synth.problem.Problem.loop`): its
+coordinates ``(K, Mgl, J1, J2)``, then ``ta`` and ``ts`` when the loop has lags. With a lag
+stated as an interval (``[actuator] time_constant = [lo, hi]``) the nodes start at every
+corner of the K interval times the lag intervals, and the worst ``(K, ta)`` joins them.
 """
 
 from __future__ import annotations
+
+import itertools
 
 from synth.problem import Problem
 from synth.synthesis.exchange import Evaluation, Point
@@ -14,6 +20,7 @@ __all__ = ["StiffnessNodes"]
 _NODE_MERGE = 0.02
 _NARROW = 1e-13
 _MAX_NODES = 10
+_MAX_LAG_NODES = 16
 
 
 class StiffnessNodes:
@@ -21,45 +28,62 @@ class StiffnessNodes:
 
     Nodes start at ``K_min`` and ``K_max`` (one node for an interval narrower than 1e-13
     relative: two nodes one ulp apart would make the NLP singular, and the certificate still
-    covers the whole interval). A worst K the evaluation names joins the nodes, or replaces an
-    interior node within ``merge`` of it (in ``t = (K - K_min)/(K_max - K_min)``), up to
-    ``max_nodes``; one that repeats a node stops the loop. Methods subclass it and add their
-    ``solve`` and ``evaluate``.
+    covers the whole interval), times the ends of every lag interval. A worst point the
+    evaluation names joins the nodes, or replaces a node added earlier within ``merge`` of it
+    (in ``t = (K - K_min)/(K_max - K_min)`` and the same for each lag interval, largest
+    difference), up to ``max_nodes``; one that repeats a node stops the loop. Methods subclass
+    it and add their ``solve`` and ``evaluate``.
 
     Parameters
     ----------
     problem : Problem
-        The problem (its robot, interval and solver options are used).
+        The problem (its loop, interval, lag ranges and solver options are used).
     merge : float, optional
-        Distance in t within which a new node replaces an interior one (default 0.02).
+        Distance in t within which a new node replaces an added one (default 0.02).
     max_nodes : int, optional
-        Most nodes (default 10).
+        Most nodes (default 10; 16 with lag intervals).
     """
 
     def __init__(self, problem: Problem, *, merge: float = _NODE_MERGE,
-                 max_nodes: int = _MAX_NODES) -> None:
-        self.problem, self.merge, self.max_nodes = problem, merge, max_nodes
+                 max_nodes: int | None = None) -> None:
+        self.problem, self.merge = problem, merge
+        self.loop = problem.loop
+        self.coordinates = tuple(self.loop.model.coordinates)
+        self.lag_ranges = dict(problem.lag_ranges)
+        if max_nodes is None:
+            max_nodes = _MAX_LAG_NODES if self.lag_ranges else _MAX_NODES
+        self.max_nodes = max_nodes
         iv = problem.interval
-        self.upper = problem.robot.foot_mode(iv.K_min)
+        self.upper = self.loop.rate_scale(iv)
         self.narrow = iv.K_max - iv.K_min <= _NARROW * iv.K_min
         nodes = (iv.K_min,) if self.narrow else (iv.K_min, iv.K_max)
-        self.initial_points = tuple(self.point(K) for K in nodes)
+        corners = [dict(zip(self.lag_ranges, c, strict=True)) for c in
+                   itertools.product(*self.lag_ranges.values())] or [{}]
+        self.initial_points = tuple(self.point(K, lags) for K in nodes for lags in corners)
 
-    def point(self, K: float) -> Point:
-        """The scenario of stiffness ``K`` for the problem's robot.
+    def point(self, K: float, lags: dict[str, float] | None = None) -> Point:
+        """The scenario of stiffness ``K`` (and lag time constants) for the problem's loop.
 
         Parameters
         ----------
         K : float
             Stiffness, N m/rad.
+        lags : dict, optional
+            Lag time constants by coordinate name (``"ta"``, ``"ts"``), s; default: the
+            loop's nominal values.
 
         Returns
         -------
         tuple of float
-            ``(K, Mgl, J1, J2)``.
+            The loop's coordinates, ``(K, Mgl, J1, J2)`` first.
         """
-        r = self.problem.robot
-        return (float(K), r.Mgl, r.J1, r.J2)
+        if self.loop.quartic:
+            r = self.problem.robot
+            return (float(K), r.Mgl, r.J1, r.J2)
+        x = self.loop.coordinates(float(K))
+        if lags:
+            x.update({n: float(v) for n, v in lags.items()})
+        return tuple(float(x[c]) for c in self.coordinates)
 
     def t(self, K: float) -> float:
         """Position of ``K`` in the interval, 0 at ``K_min`` and 1 at ``K_max``.
@@ -77,6 +101,14 @@ class StiffnessNodes:
         iv = self.problem.interval
         return (K - iv.K_min) / (iv.K_max - iv.K_min)
 
+    def _position(self, p: Point) -> tuple[float, ...]:
+        """Normalised position of a node: K, then each lag interval, in [0, 1]."""
+        out = [self.t(p[0]) if not self.narrow else 0.0]
+        for name, (lo, hi) in self.lag_ranges.items():
+            v = p[self.coordinates.index(name)]
+            out.append((v - lo) / (hi - lo) if hi > lo else 0.0)
+        return tuple(out)
+
     def add_point(self, points: tuple[Point, ...], ev: Evaluation) -> tuple[Point, ...] | None:
         """The next nodes after an evaluation, or None to stop.
 
@@ -85,23 +117,28 @@ class StiffnessNodes:
         points : tuple of tuple of float
             Current nodes.
         ev : Evaluation
-            Evaluation of the last solve; ``ev.point`` is its worst K or None.
+            Evaluation of the last solve; ``ev.point`` is its worst point or None.
 
         Returns
         -------
         tuple of tuple of float or None
-            The nodes, sorted by K.
+            The nodes, sorted.
         """
-        if ev.point is None or self.narrow or any(
-                abs(ev.point[0] - p[0]) <= _NARROW * p[0] for p in points):
+        if ev.point is None or (self.narrow and not self.lag_ranges):
             return None
-        t_new = self.t(ev.point[0])
-        interior = [p for p in points if 0.0 < self.t(p[0]) < 1.0]
-        near = [p for p in interior if abs(self.t(p[0]) - t_new) < self.merge]
+        new = tuple(float(v) for v in ev.point)
+        if any(all(abs(a - b) <= _NARROW * max(abs(b), 1e-300) for a, b in zip(new, p,
+                                                                             strict=True))
+               for p in points):
+            return None
+        pos = self._position(new)
+        added = [p for p in points if p not in self.initial_points]
+        near = [p for p in added if max(abs(a - b) for a, b in
+                                        zip(self._position(p), pos, strict=True)) < self.merge]
         if near:
-            out = [ev.point if p == near[0] else p for p in points]
+            out = [new if p == near[0] else p for p in points]
         elif len(points) < self.max_nodes:
-            out = [*points, ev.point]
+            out = [*points, new]
         else:
             return None
         return tuple(sorted(out))

@@ -1,5 +1,10 @@
 """Decay rates at one stiffness, the foot-mode bound and its closed-form optimum.
 
+The closed forms (:func:`nominal_optimum`, :func:`declustered_optimum`,
+:func:`gains_for_coefficients`) are the paper's quartic theory: they take a :class:`Robot` (the
+paper's loop of it) or a :class:`~synth.model.loop.Loop` whose model is that quartic, and refuse
+any other loop (an actuator or sensor lag, a user's loop) with a message.
+
 The decay rate of a stable loop is ``-max Re(closed-loop roots)``, 1/s. At one stiffness K no gains
 exceed the foot-mode frequency ``w = sqrt((K - Mgl)/J)``; it is reached only by a quadruple root at
 ``-w``, with the gains of :func:`nominal_optimum` (proof: ``docs/theory.md``).
@@ -9,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from synth.errors import ParameterError
+from synth.model.loop import Loop
 from synth.model.parameters import Gains, Robot, StiffnessInterval
 from synth.model.plant import closed_loop_matrix
 from synth.model.polynomials import closed_loop_coefficients, plant_coefficients
@@ -20,6 +27,7 @@ __all__ = [
     "gains_for_coefficients",
     "nominal_optimum",
     "polynomial_decay_rates",
+    "quartic_robot",
     "upper_bound",
 ]
 
@@ -107,13 +115,46 @@ def upper_bound(robot: Robot, interval: StiffnessInterval) -> float:
     return robot.foot_mode(interval.K_min)
 
 
-def nominal_optimum(robot: Robot, K: float) -> Gains:
+def quartic_robot(plant: Robot | Loop, by: str) -> Robot:
+    """The robot of the paper's quartic loop, or a refusal for any other loop.
+
+    Parameters
+    ----------
+    plant : Robot or Loop
+        A robot (its paper loop) or a loop.
+    by : str
+        The function asking, for the message.
+
+    Returns
+    -------
+    Robot
+        The robot.
+
+    Raises
+    ------
+    ParameterError
+        For a loop that is not the paper's quartic, or another type.
+    """
+    if isinstance(plant, Robot):
+        return plant
+    if isinstance(plant, Loop):
+        if not plant.quartic:
+            raise ParameterError(
+                f"{by} is the paper's quartic theory (a quadruple root at -w(K) of the "
+                f"4th-order loop); loop {plant.model.name!r} has order {plant.order}. Use "
+                "synth.synthesize(problem), which designs any loop, or pass the Robot for the "
+                "paper's loop.")
+        return plant.robot
+    raise ParameterError(f"{by} expects a Robot or a Loop, got {type(plant).__name__}.")
+
+
+def nominal_optimum(robot: Robot | Loop, K: float) -> Gains:
     """Gains that place a quadruple closed-loop root at ``-w(K)``: the best decay at one K.
 
     Parameters
     ----------
-    robot : Robot
-        Robot parameters.
+    robot : Robot or Loop
+        Robot parameters (a Loop must be the paper's quartic; others are refused).
     K : float
         Sole stiffness, N m/rad; must exceed Mgl.
 
@@ -122,12 +163,14 @@ def nominal_optimum(robot: Robot, K: float) -> Gains:
     Gains
         ``k = 4 w^4 J / (K (J1 w^2 + Mgl))``, ``f2 = 4 w / k``, ``f1 = (5 w^2 - k J1 K / J) / k``.
     """
+    robot = quartic_robot(robot, "nominal_optimum")
     w = robot.foot_mode(K)
     # (s + w)^4: c3 = 4 w, c2 = 6 w^2, c0 = w^4 (and c1 = 4 w^3 = c3 w^2 follows)
     return gains_for_coefficients(robot, K, c3=4.0 * w, c2=6.0 * w**2, c0=w**4)
 
 
-def gains_for_coefficients(robot: Robot, K: float, *, c3: float, c2: float, c0: float) -> Gains:
+def gains_for_coefficients(robot: Robot | Loop, K: float, *, c3: float, c2: float,
+                           c0: float) -> Gains:
     """The gains whose closed loop at stiffness K has the coefficients ``c3``, ``c2``, ``c0``.
 
     Eq. 31 gives ``c3 = k f2``, ``c2 = k f1 - a2 + k b1`` and ``c0 = k a1 - a2 k f1`` with the
@@ -137,8 +180,8 @@ def gains_for_coefficients(robot: Robot, K: float, *, c3: float, c2: float, c0: 
 
     Parameters
     ----------
-    robot : Robot
-        Robot parameters.
+    robot : Robot or Loop
+        Robot parameters (a Loop must be the paper's quartic; others are refused).
     K : float
         Sole stiffness, N m/rad.
     c3, c2, c0 : float
@@ -149,6 +192,7 @@ def gains_for_coefficients(robot: Robot, K: float, *, c3: float, c2: float, c0: 
     Gains
         The unique gains with these coefficients.
     """
+    robot = quartic_robot(robot, "gains_for_coefficients")
     a1, a2, b1 = plant_coefficients(robot.Mgl, robot.J, robot.J1, K)
     k = (c0 + a2 * (c2 + a2)) / (a1 + a2 * b1)
     kf1 = c2 + a2 - b1 * k
@@ -156,7 +200,7 @@ def gains_for_coefficients(robot: Robot, K: float, *, c3: float, c2: float, c0: 
 
 
 def declustered_optimum(
-    robot: Robot, K: float, *, shortfall: float, split: float = 3.0
+    robot: Robot | Loop, K: float, *, shortfall: float, split: float = 3.0
 ) -> Gains:
     """Gains with distinct root pairs ``-a +- i b1``, ``-a +- i b2``, ``a = w (1 - shortfall)``.
 
@@ -169,8 +213,8 @@ def declustered_optimum(
 
     Parameters
     ----------
-    robot : Robot
-        Robot parameters.
+    robot : Robot or Loop
+        Robot parameters (a Loop must be the paper's quartic; others are refused).
     K : float
         Sole stiffness, N m/rad; must exceed Mgl.
     shortfall : float
@@ -183,6 +227,7 @@ def declustered_optimum(
     Gains
         Gains whose closed loop at K is ``(s^2 + 2 a s + a^2 + b1^2)(s^2 + 2 a s + a^2 + b2^2)``.
     """
+    robot = quartic_robot(robot, "declustered_optimum")
     w = robot.foot_mode(K)
     a = w * (1.0 - shortfall)
     total = 2.0 * (w * w - a * a)

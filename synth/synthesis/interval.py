@@ -15,10 +15,12 @@ the worst ``(K, ta)`` joins the nodes. The reported certificate is :func:`synth.
 **Starts and escalation.** The first start is the closed-form single-K optimum at
 ``K = K_min (K_max/K_min)^0.25`` (on 120 random problems the most dependable single start;
 :data:`INTERVAL_START_FRACTIONS`), or for a loop with lags the paper-loop design of the same
-robot. When its exchange settles (a converged solve whose certificate meets the NLP's value),
-the other starts are skipped; otherwise they run, then all eight closed-form starts with ten
-times the iteration limit (:func:`escalated_iterations`: a limit set below IPOPT's default is
-kept), then a global phase (a differential evolution of the sampled
+robot. For the paper's loop, when its exchange settles (a converged solve whose certificate
+meets the NLP's value) the other starts are skipped; otherwise, and always for a loop with lags
+(at least four closed-form starts there, each with its full exchange: lags make the landscape
+multimodal), they run; then all eight closed-form starts with ten times the iteration limit
+(:func:`escalated_iterations`: a limit set below IPOPT's default is kept), then a global phase
+(a differential evolution of the sampled
 worst-case rate over log-gains) whose best gains start one more exchange. Only when all of
 that finds no certified stabilising gains does the method fail.
 
@@ -47,8 +49,8 @@ from synth.formulations.robust_nlp import NLPScaling, NLPSolution, decay_nlp
 from synth.model.loop import Loop
 from synth.model.parameters import Gains
 from synth.problem import Problem
-from synth.problem.problem import SolverOptions
 from synth.problem.honour import refuse_unhonoured
+from synth.problem.problem import SolverOptions
 from synth.status import CONVERGED, SolverStats, SolverStatus
 from synth.synthesis.exchange import (
     Candidate,
@@ -91,6 +93,7 @@ _ESCALATE_ITER = 3000
 _LAG_SAMPLES = 5
 """Lag time constants per lag interval at which the search certifies a candidate (the ends and
 evenly spaced interior values)."""
+_LAG_STARTS = 4
 _GLOBAL_POP = 24
 _GLOBAL_GEN = 60
 _GLOBAL_K = 48
@@ -191,7 +194,8 @@ class _IntervalExchange(StiffnessNodes):
             initial_points=self.initial_points, solve=solve, evaluate=self.evaluate,
             add_point=self.add_point, start_rate=self.start_rate,
             tolerance=_EXCHANGE_RTOL * self.upper, rounds=self.problem.solver.exchange_rounds,
-            screen=self.screen if screen else None, settled=self.settled, rerun=False,
+            screen=self.screen if (screen and self.loop.quartic) else None,
+            settled=self.settled if self.loop.quartic else None, rerun=False,
         )
 
 
@@ -383,9 +387,11 @@ def _merge(a: ExchangeRun | None, b: ExchangeRun) -> ExchangeRun:
 
 
 def _starts(problem: Problem, ix: _IntervalExchange, count: int) -> list[Gains]:
-    starts = closed_form_starts(problem, INTERVAL_START_FRACTIONS[:count])
     if ix.loop.quartic:
-        return starts
+        return closed_form_starts(problem, INTERVAL_START_FRACTIONS[:count])
+    # lags make the landscape multimodal (on the paper's robot with ta in [0.01, 0.03] s half
+    # the closed-form starts end at 1.688 1/s, half at 1.789): every start runs
+    starts = closed_form_starts(problem, INTERVAL_START_FRACTIONS[:max(count, _LAG_STARTS)])
     # a loop with lags: the paper-loop design of the same robot first (its gains are close for
     # short lags, and a continuation start for long ones), then the closed forms
     base = replace(problem, actuator=None, sensor=None)

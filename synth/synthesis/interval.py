@@ -12,10 +12,9 @@ corners of the K interval times the lag intervals, each candidate is certified o
 interval at the lag interval's ends and interior points (a search measure, never reported), and
 the worst ``(K, ta)`` joins the nodes. The reported certificate is :func:`synth.analyze`'s.
 
-**Starts and escalation.** The first start is the closed-form single-K optimum at
-``K = K_min (K_max/K_min)^0.25`` (on 120 random problems the most dependable single start;
-:data:`INTERVAL_START_FRACTIONS`), or for a loop with lags the paper-loop design of the same
-robot. For the paper's loop, when its exchange settles (a converged solve whose certificate
+**Starts and escalation.** The first start is the closed-form single-K optimum at ``K_min``,
+the second at ``K = K_min (K_max/K_min)^0.25`` (:data:`INTERVAL_START_FRACTIONS`); for a loop
+with lags the paper-loop design of the same robot comes first. For the paper's loop, when its exchange settles (a converged solve whose certificate
 meets the NLP's value) the other starts are skipped; otherwise, and always for a loop with lags
 (at least four closed-form starts there, each with its full exchange: lags make the landscape
 multimodal), they run; then all eight closed-form starts with ten times the iteration limit
@@ -74,11 +73,13 @@ TABLES: frozenset[str] = frozenset({"foot", "actuator", "sensor"})
 """Optional problem tables this method honours (``[foot]`` concerns validation only;
 ``[actuator]`` and ``[sensor]`` add their lag to the loop, as a value or an interval)."""
 
-INTERVAL_START_FRACTIONS: tuple[float, ...] = (0.25, 0.1, 0.0, 0.4, 0.02, 0.7, 1.0, 0.05)
-"""Starts: closed-form single-K optima at ``K = K_min (K_max/K_min)^t`` for these ``t``, the
-most dependable first (measured on 120 random problems with ``K_max/K_min`` up to 100: a
-single start at ``t = 0.25`` never trailed the best of all eight by more than 1e-6; at
-``t = 0`` it did three times)."""
+INTERVAL_START_FRACTIONS: tuple[float, ...] = (0.0, 0.25, 0.1, 0.4, 0.02, 0.7, 1.0, 0.05)
+"""Starts: closed-form single-K optima at ``K = K_min (K_max/K_min)^t`` for these ``t``.
+Measured on 120 random problems with ``K_max/K_min`` up to 100, each start alone with its full
+exchange: ``t = 0.25`` never trailed the best of all eight by more than 1e-6, ``t = 0`` did
+three times, twice without settling (so the next start runs) and once settled at a local
+optimum 1.7e-4 below (as the previous default of three starts did). ``t = 0`` stays first: it
+reproduces the paper case's gains to the last bit."""
 
 _SHORTFALLS = (1e-6, 3e-7, 1e-7, 3e-8, 1e-8)
 _SPLITS = (1.5, 3.0, 6.0, 20.0)

@@ -25,8 +25,8 @@ __all__ = ["POLISH_STEPS", "polish_candidates", "quartic_pass", "quartic_rates"]
 POLISH_STEPS = (1e-8, 1e-9, 1e-10, 1e-11, 1e-12, 1e-13, 1e-14, 1e-15)
 """Relative steps of the compass polish."""
 
-_RANDOM = 64
-_ROUNDS = 4
+_RANDOM = 16
+_ROUNDS = 3
 
 
 def _coefficients(robot: Robot, G: np.ndarray, K: float) -> tuple[np.ndarray, ...]:
@@ -68,12 +68,12 @@ def quartic_pass(lo: tuple[np.ndarray, ...], hi: tuple[np.ndarray, ...], a: np.n
 
 
 def quartic_rates(robot: Robot, gains: np.ndarray, interval: StiffnessInterval, *,
-                  lower: float, upper: float, rounds: int = 4, grid: int = 64) -> np.ndarray:
+                  lower: float, upper: float, rounds: int = 6, grid: int = 16) -> np.ndarray:
     """Worst-case decay rates of a batch of gains by a float grid search in ``[lower, upper]``.
 
     Each round tests ``grid`` evenly spaced shifts inside every bracket at once and keeps the
-    last that passes before the first that fails; four rounds of 64 narrow a bracket by
-    ``65^4 ~ 2e7``. Not a certificate. Gains failing at ``lower`` get ``lower - |lower|``.
+    last that passes before the first that fails; six rounds of 16 narrow a bracket by
+    ``17^6 ~ 2e7``. Not a certificate. Gains failing at ``lower`` get ``lower - |lower|``.
 
     Parameters
     ----------

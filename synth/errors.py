@@ -9,6 +9,7 @@ from __future__ import annotations
 __all__ = [
     "CertificateError",
     "ExecutionError",
+    "GoalsNotMetError",
     "InfeasibleIntervalError",
     "ParameterError",
     "ProblemFileError",
@@ -52,6 +53,25 @@ class SolverError(SynthError, RuntimeError):
     def __init__(self, message: str, *, status: object = None) -> None:
         super().__init__(message)
         self.status = status
+
+
+class GoalsNotMetError(SolverError):
+    """No gains were found that meet every design goal; the message and :attr:`achievable` say
+    what is achievable (each failing goal optimised with the other goals held, certified).
+
+    Parameters
+    ----------
+    message : str
+        What failed, the best achievable values, and what to relax.
+    achievable : tuple, optional
+        One record per failing goal (:class:`synth.synthesis.goals.Achievable`).
+    status : object, optional
+        The solver status.
+    """
+
+    def __init__(self, message: str, *, achievable: tuple = (), status: object = None) -> None:
+        super().__init__(message, status=status)
+        self.achievable = achievable
 
 
 class CertificateError(SynthError, RuntimeError):

@@ -1,57 +1,176 @@
-"""Synthesis with design goals: the goal NLP, an exchange loop over scenarios, exact goals.
+"""Synthesis with design goals: the goal NLP, an exchange loop over scenarios, exact goals, and
+an answer when the goals cannot be met.
 
-Registered in :mod:`synth.synthesis.methods` for problems with a ``[goals]`` table. Starts are
-closed-form single-K optima (:func:`synth.synthesis.exchange.start_gains`). Each start solves
-:class:`~synth.formulations.goal_nlp.GoalNLP` on the 8 gain-box corners (or the nominal gains)
-at both ends of the interval; the worst sampled point of the box and interval (corners, centre
+Registered in :mod:`synth.synthesis.methods` for problems with a ``[goals]`` table.
+
+**Starts that respect the goals.** The reference design is the problem's decay-rate design
+without goals (:func:`synth.synthesis.interval.interval_search`, robustly stable by its
+certificate); with ``min_damping`` a damping-feasible family of closed forms is added (at one
+stiffness K, ``(s^2 + 2 zeta w s + w^2)^2`` with ``w = w(K)`` is reachable by the gains, since
+``c1 = c3 w^2``: its roots have damping ``zeta`` exactly); then the closed-form single-K optima.
+
+**Search.** Each start solves :class:`~synth.formulations.goal_nlp.GoalNLP` on the 8 gain-box
+corners (or the nominal gains) at both ends of the interval (and every corner of a lag
+interval or an Mgl range); the worst sampled point of the box and interval (corners, centre
 and random interior gains on a stiffness grid) is added as a scenario while it falls short of
-the solver's values (an exchange). The best candidates are then certified by
-:func:`synth.analysis.goals.goal_analysis` (exact); the reported numbers are the certificate's,
-never the solver's. NLP goals carry a small margin (1e-6 relative, then 1e-4, then 1e-2), so
-that the exact certificate of the rounded solution meets them.
+the solver's values (an exchange). The gain variables stay within a factor 1000 of the
+reference design's, which keeps the NLP away from the edges of the gain space. Candidates are
+ranked by a sampled check and the best judged by the exact certificates
+(:func:`synth.analysis.goals.goal_analysis`). The NLP's goals carry a margin (1e-6 relative,
+then 1e-4, then 1e-2) so that the exact certificate of the rounded solution meets them; a
+candidate that misses a pole-region goal narrowly is solved again from its own gains with the
+margin raised past the miss.
+
+**Escalation.** When no candidate holds: more starts and iterations, then a global phase (a
+differential evolution of the sampled objective with the goals as penalties), whose best gains
+start the NLP again and are judged themselves.
+
+**When the goals cannot be met** the method raises :class:`~synth.errors.GoalsNotMetError`
+(``synth run`` exits 1) with, for each failing goal, the best certified value reached with the
+other goals held (that goal maximised by the NLP, the others kept) and the certified decay rate
+there. It never reports gains that are not robustly stable while stabilising gains exist.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
 from synth.analysis.analyze import analyze
-from synth.analysis.certificate import certify_interval
+from synth.analysis.decay import gains_for_coefficients, nominal_optimum
 from synth.analysis.goals import GoalAnalysis, fragility_certificates, goal_analysis, mgl_range
 from synth.analysis.pole_regions import mgl_robots, roots_on_grid
-from synth.errors import SolverError
-from synth.formulations.goal_nlp import GoalNLPSolution, Scenario, corner_scenarios, goal_nlp
-from synth.model.parameters import Gains
+from synth.errors import CertificateError, GoalsNotMetError, ParameterError, SolverError
+from synth.formulations.goal_nlp import (
+    GoalNLPSolution,
+    Scenario,
+    corner_scenarios,
+    goal_nlp,
+)
+from synth.model.loop import Loop
+from synth.model.parameters import Gains, Robot
 from synth.problem import Problem
+from synth.problem.goals import Goals
 from synth.problem.honour import refuse_unhonoured
 from synth.status import CONVERGED, USABLE, SolverStats, SolverStatus
-from synth.synthesis.exchange import start_gains
 from synth.synthesis.result import SynthesisResult
 
-__all__ = ["METHOD", "TABLES", "GoalCandidate", "goal_candidates", "synthesize_goals"]
+__all__ = ["METHOD", "TABLES", "Achievable", "GoalCandidate", "GoalSearch", "goal_candidates",
+           "goal_search", "synthesize_goals"]
 
 METHOD = "goal-nlp-exchange"
 """Name of the method, as reported in ``result.method``."""
 
-TABLES: frozenset[str] = frozenset({"goals", "foot", "uncertainty"})
+TABLES: frozenset[str] = frozenset({"goals", "foot", "uncertainty", "actuator", "sensor"})
 """Optional problem tables this method honours (``[foot]`` concerns validation only).
 ``[uncertainty]`` is honoured for boxes in M, g and l (Mgl is one more multi-affine coordinate;
-boxes with uncertain J1 or J2 are refused); ``[implementation]`` is refused: the goal
-certificates are for the continuous-time loop."""
+boxes with uncertain J1 or J2 are refused); ``[actuator]`` and ``[sensor]`` add their lag to
+the loop (judged by :func:`synth.analyze`'s certificates, which refuse what they do not model);
+``[implementation]`` is refused: the goal certificates are for the continuous-time loop."""
 
 _MARGINS = (1e-6, 1e-4, 1e-2)
 _INTERIOR = 24
-_GRID = 129
+_GRID = 97
 _ROUNDS = 6
 _ENOUGH = 2  # starts that reach a converged, sampled-feasible design before the rest are skipped
 _MAX_ITER = 200
+_GAIN_BOX = 1e3
 _POLISH_K = 32
 _POLISH_MARGIN = 1e-4
-_POLISH_EVALUATIONS = 300
+_POLISH_EVALUATIONS = 120
+_GLOBAL_POP = 8
+_GLOBAL_GEN = 40
+_GLOBAL_K = 24
+_LAG_SAMPLES = 3
+
+
+# --------------------------------------------------------------------------------------------
+# What the problem asks, in the search's terms
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Spec:
+    problem: Problem
+    goals: Goals
+    robots: tuple[Robot, ...]
+    mgls: tuple[float | None, ...]
+    loops: tuple[tuple[Loop, float | None, tuple[tuple[str, float], ...]], ...]
+    lag_corners: tuple[tuple[tuple[str, float], ...], ...]
+    model: Any
+    quartic: bool
+    reference: Gains | None = None
+    reference_rate: float = math.nan
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def tolerance_objective(self) -> bool:
+        return self.goals.objective == "tolerance"
+
+
+def _spec(problem: Problem) -> _Spec:
+    goals = problem.goals
+    robots = tuple(mgl_robots(problem.robot, mgl_range(problem)))
+    mgls: tuple[float | None, ...] = (None,) if len(robots) == 1 else tuple(
+        rb.Mgl for rb in robots)
+    loop = problem.loop
+    ranges = problem.lag_ranges
+    fixed = {n: v for n, v in loop.values if n in ("ta", "ts")}
+    if ranges:
+        grids = {n: np.linspace(lo, hi, _LAG_SAMPLES) for n, (lo, hi) in ranges.items()}
+        import itertools
+
+        lag_grid = [dict(zip(grids, c, strict=True)) for c in itertools.product(
+            *grids.values())]
+        corners = [dict(zip(ranges, c, strict=True)) for c in itertools.product(
+            *ranges.values())]
+    else:
+        lag_grid, corners = [{}], [{}]
+
+    def lag_tuple(d: dict) -> tuple[tuple[str, float], ...]:
+        full = {**fixed, **d}
+        return tuple((n, float(full[n])) for n in loop.model.coordinates if n in full)
+
+    loops = []
+    for rb, m in zip(robots, mgls, strict=True):
+        for lv in lag_grid:
+            lt = lag_tuple(lv)
+            d = dict(lt)
+            loops.append((Loop.compliant_sole(rb, actuator=d.get("ta"), sensor=d.get("ts")),
+                          m, lt))
+    return _Spec(problem=problem, goals=goals, robots=robots, mgls=mgls, loops=tuple(loops),
+                 lag_corners=tuple(lag_tuple(c) for c in corners), model=loop.model,
+                 quartic=loop.quartic)
+
+
+def _roots(spec: _Spec, gains_list: list[Gains], K: np.ndarray) -> np.ndarray:
+    """Roots of every sampling loop for every gain set and stiffness: (L, G, nK, n)."""
+    out = []
+    for lp, _, _ in spec.loops:
+        if lp.quartic:
+            r = roots_on_grid(lp.robot, gains_list, K).reshape(len(gains_list), len(K), 4)
+        else:
+            r = np.stack([lp.roots(g, K) for g in gains_list])
+        out.append(r)
+    return np.stack(out)
+
+
+def _grid(problem: Problem, n: int) -> np.ndarray:
+    iv = problem.interval
+    if iv.nominal:
+        return np.array([iv.K_min])
+    K = np.geomspace(iv.K_min, iv.K_max, n)
+    K[0], K[-1] = iv.K_min, iv.K_max
+    return K
+
+
+# --------------------------------------------------------------------------------------------
+# Candidates
+# --------------------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,7 +180,8 @@ class GoalCandidate:
     Parameters
     ----------
     solution : GoalNLPSolution
-        The NLP's final solve.
+        The NLP's final solve (or the polish's or global phase's gains with the status of the
+        solve they came from).
     analysis : GoalAnalysis
         Exact certificates of ``solution.gains``.
     scenarios : tuple of Scenario
@@ -97,65 +217,98 @@ class GoalCandidate:
         return -math.inf if d is None else d
 
 
-def _worst(problem: Problem, gains: Gains, t: float, rng: np.random.Generator) -> dict:
+@dataclass(frozen=True, slots=True)
+class _Solved:
+    """An NLP answer before exact judging."""
+
+    solution: GoalNLPSolution
+    scenarios: tuple[Scenario, ...]
+    ok: bool  # sampled-feasible
+    score: float  # sampled objective
+    solves: int
+    iterations: int
+
+
+def _worst(spec: _Spec, gains: Gains, t: float, rng: np.random.Generator,
+           n_K: int = _GRID) -> dict:
     """Worst sampled scenario per quantity: ``{name: (value, Scenario)}``."""
-    iv = problem.interval
+    iv = spec.problem.interval
     es = [(0.0, 0.0, 0.0)]
     if t > 0:
         es += [(s1, s2, s3) for s1 in (-1.0, 1.0) for s2 in (-1.0, 1.0) for s3 in (-1.0, 1.0)]
         es += [tuple(v) for v in rng.uniform(-1.0, 1.0, size=(_INTERIOR, 3))]
-    if iv.nominal:
-        K = np.array([iv.K_min])
-    else:
-        K = np.geomspace(iv.K_min, iv.K_max, _GRID)
-        K[0], K[-1] = iv.K_min, iv.K_max
+    K = _grid(spec.problem, n_K)
     pts = [Gains(gains.f1 * (1 + e[0] * t), gains.f2 * (1 + e[1] * t), gains.k * (1 + e[2] * t))
            for e in es]
-    robots = mgl_robots(problem.robot, mgl_range(problem))
-    mgls = [None] if len(robots) == 1 else [rb.Mgl for rb in robots]
-    es = [e for _ in robots for e in es]
-    r = np.concatenate([roots_on_grid(rb, pts, K) for rb in robots]).reshape(len(es), len(K), 4)
-    decay = np.min(-r.real, axis=2)
+    r = _roots(spec, pts, K)  # (L, G, nK, n)
+    decay = np.min(-r.real, axis=-1)
     mod = np.abs(r)
-    damping = np.min(-r.real / np.where(mod > 0, mod, 1.0), axis=2)
-    freq = np.max(mod, axis=2)
+    damping = np.min(np.where(mod > 0, -r.real / np.where(mod > 0, mod, 1.0), 0.0), axis=-1)
+    freq = np.max(mod, axis=-1)
     width = iv.K_max - iv.K_min
     out = {}
     for name, arr, pick in (("decay", decay, np.argmin), ("damping", damping, np.argmin),
                             ("frequency", freq, np.argmax)):
-        i, j = np.unravel_index(pick(arr), arr.shape)
-        tau = 0.0 if iv.nominal else float((K[j] - iv.K_min) / width)
-        m = mgls[i // (len(es) // len(mgls))]
-        out[name] = (float(arr[i, j]), Scenario(min(max(tau, 0.0), 1.0), tuple(es[i]), m))
+        li, gi, ki = np.unravel_index(pick(arr), arr.shape)
+        tau = 0.0 if iv.nominal else float((K[ki] - iv.K_min) / width)
+        _, m, lags = spec.loops[li]
+        out[name] = (float(arr[li, gi, ki]),
+                     Scenario(min(max(tau, 0.0), 1.0), tuple(es[gi]), m,
+                              lags if not spec.quartic else ()))
     return out
 
 
-def _solve_start(problem: Problem, start: Gains, margin: float, rng: np.random.Generator,
-                 counter: list[int]) -> tuple[GoalNLPSolution, tuple[Scenario, ...]] | None:
-    goals = problem.goals
+def _sampled_ok(spec: _Spec, w: dict, *, margin: float = 0.0) -> bool:
+    goals = spec.goals
+    ok = w["decay"][0] > 0
+    if goals.min_damping is not None:
+        ok = ok and w["damping"][0] >= goals.min_damping * (1 + margin)
+    if goals.max_frequency is not None:
+        ok = ok and w["frequency"][0] <= goals.max_frequency * (1 - margin)
+    if goals.min_decay is not None:
+        ok = ok and w["decay"][0] >= goals.min_decay * (1 + margin)
+    return ok
+
+
+def _solve_start(spec: _Spec, start: Gains, margin: float, rng: np.random.Generator,
+                 counter: list[int], *, max_iter: int | None = None,
+                 objective: str | None = None, goals: Goals | None = None,
+                 decay_floor: float | None = None) -> tuple[GoalNLPSolution,
+                                                            tuple[Scenario, ...]] | None:
+    """The goal NLP and its sampled exchange from one start (``objective`` overrides the
+    problem's: ``"damping"`` / ``"frequency"`` for the best-achievable report)."""
+    problem = spec.problem
+    goals = goals or spec.goals
     iv, b, opts = problem.interval, problem.bounds, problem.solver
-    tolerance_objective = goals.objective == "tolerance"
+    objective = objective or goals.objective
+    tolerance_objective = objective == "tolerance"
     t_fixed = goals.tolerance * (1 + margin)
     box = tolerance_objective or t_fixed > 0
     taus = (0.0,) if iv.nominal else (0.0, 1.0)
-    robots = mgl_robots(problem.robot, mgl_range(problem))
-    scenarios = corner_scenarios(taus, box, (None,) if len(robots) == 1
-                                 else tuple(rb.Mgl for rb in robots))
+    scenarios = corner_scenarios(taus, box, spec.mgls,
+                                 spec.lag_corners if not spec.quartic else ((),))
     zeta = None if goals.min_damping is None else min(goals.min_damping * (1 + margin), 0.999)
     omega = None if goals.max_frequency is None else goals.max_frequency * (1 - margin)
-    decay = None if not tolerance_objective else goals.min_decay * (1 + margin)
-    cert0 = certify_interval(robots[-1], start, iv)
-    a = cert0.decay_rate - 0.05 * abs(cert0.decay_rate) if not tolerance_objective else decay
+    decay = None
+    if tolerance_objective:
+        decay = goals.min_decay * (1 + margin)
+    elif objective in ("damping", "frequency"):
+        decay = decay_floor
+    start_rate = _sampled_worst_decay(spec, start)
+    a = start_rate - 0.05 * abs(start_rate) if not tolerance_objective else decay
     t = t_fixed if not tolerance_objective else 0.005
     gains = start
     best = None
+    cap = min(max_iter or opts.max_iter, max_iter or _MAX_ITER)
     for _ in range(_ROUNDS):
-        nlp = goal_nlp(len(scenarios), max_iter=min(opts.max_iter, _MAX_ITER), tol=opts.tol)
+        nlp = goal_nlp(len(scenarios), model=spec.model, max_iter=cap, tol=opts.tol)
         x0 = nlp.start(problem.robot, iv, scenarios, gains, a, t)
-        sol = nlp.solve(problem.robot, iv, scenarios, x0, objective=goals.objective,
+        sol = nlp.solve(problem.robot, iv, scenarios, x0, objective=objective,
                         decay=decay, tolerance=t_fixed, min_damping=zeta, max_frequency=omega,
                         f1_range=(b.f1_min, b.f1_max), f2_range=(b.f2_min, b.f2_max),
-                        k_range=(b.k_min, b.k_max))
+                        k_range=(b.k_min, b.k_max),
+                        gain_box=None if spec.reference is None else (spec.reference,
+                                                                      _GAIN_BOX))
         counter[0] += 1
         counter[1] += max(sol.iterations, 0)
         if sol.status not in USABLE:
@@ -163,14 +316,16 @@ def _solve_start(problem: Problem, start: Gains, margin: float, rng: np.random.G
         sol = replace(sol, gains=b.clip(sol.gains))
         best = (sol, scenarios)
         t_sol = sol.tolerance
-        worst = _worst(problem, sol.gains, t_sol, rng)
+        worst = _worst(spec, sol.gains, t_sol, rng)
         slack = 1e-9 * max(1.0, abs(sol.decay_rate))
         new = []
         if worst["decay"][0] < sol.decay_rate - slack:
             new.append(worst["decay"][1])
-        if zeta is not None and worst["damping"][0] < goals.min_damping:
+        target_zeta = sol.damping if objective == "damping" else goals.min_damping
+        if target_zeta is not None and worst["damping"][0] < target_zeta * (1 - 1e-9):
             new.append(worst["damping"][1])
-        if omega is not None and worst["frequency"][0] > goals.max_frequency:
+        target_omega = sol.frequency if objective == "frequency" else goals.max_frequency
+        if target_omega is not None and worst["frequency"][0] > target_omega * (1 + 1e-9):
             new.append(worst["frequency"][1])
         new = [s for s in new if s not in scenarios]
         if not new:
@@ -180,131 +335,611 @@ def _solve_start(problem: Problem, start: Gains, margin: float, rng: np.random.G
     return best
 
 
-def _sampled_score(problem: Problem, sol: GoalNLPSolution, rng: np.random.Generator
+def _sampled_worst_decay(spec: _Spec, gains: Gains) -> float:
+    K = _grid(spec.problem, 33)
+    r = _roots(spec, [gains], K)
+    return float(np.min(-r.real))
+
+
+def _sampled_score(spec: _Spec, sol: GoalNLPSolution, rng: np.random.Generator
                    ) -> tuple[bool, float]:
-    goals = problem.goals
+    goals = spec.goals
     t = sol.tolerance if goals.objective == "tolerance" else goals.tolerance
-    w = _worst(problem, sol.gains, t, rng)
-    ok = w["decay"][0] > 0
+    w = _worst(spec, sol.gains, t, rng)
+    return _sampled_ok(spec, w), (t if goals.objective == "tolerance" else w["decay"][0])
+
+
+# --------------------------------------------------------------------------------------------
+# Exact judging
+# --------------------------------------------------------------------------------------------
+
+
+def _judge(spec: _Spec, gains: Gains, goals: Goals | None = None) -> GoalAnalysis | None:
+    """The full exact certificates (fragility off) of ``gains`` for ``goals`` (default: the
+    problem's); None if they cannot be computed for these gains."""
+    problem = spec.problem if goals is None else replace(spec.problem, goals=goals)
+    try:
+        return goal_analysis(problem, gains, fragility=False)
+    except (CertificateError, ZeroDivisionError, OverflowError):
+        return None
+
+
+# --------------------------------------------------------------------------------------------
+# Starts
+# --------------------------------------------------------------------------------------------
+
+
+def damped_closed_form(robot: Robot, K: float, zeta: float) -> Gains:
+    """Gains placing the closed loop at stiffness K at ``(s^2 + 2 zeta w s + w^2)^2``,
+    ``w = w(K)``: every root has damping ratio ``zeta`` and decay ``zeta w``.
+
+    Reachable for every zeta: Eq. 31 fixes ``c1 = c3 w^2`` for all gains, and this polynomial
+    has ``c3 = 4 zeta w``, ``c1 = 4 zeta w^3``.
+
+    Parameters
+    ----------
+    robot : Robot
+        Robot parameters (the paper's loop).
+    K : float
+        Stiffness, N m/rad; must exceed Mgl.
+    zeta : float
+        Damping ratio in (0, 1].
+
+    Returns
+    -------
+    Gains
+        The gains.
+    """
+    w = robot.foot_mode(K)
+    return gains_for_coefficients(robot, K, c3=4.0 * zeta * w,
+                                  c2=(2.0 + 4.0 * zeta * zeta) * w * w, c0=w**4)
+
+
+def _reference(problem: Problem, spec: _Spec) -> tuple[Gains | None, float, SolverStatus]:
+    """The decay-rate design of the problem without goals (the heaviest robot of an Mgl box),
+    its search rate and the status of the solve that produced it."""
+    from synth.synthesis.interval import interval_search
+
+    base = replace(problem, goals=None, uncertainty=None, robot=spec.robots[-1])
+    try:
+        found = interval_search(base, strict=False)
+    except (SolverError, ParameterError):
+        return None, math.nan, SolverStatus.FAILED
+    return found.gains, found.decay_rate, found.candidate.solution.status
+
+
+def _starts(spec: _Spec) -> list[Gains]:
+    problem, goals = spec.problem, spec.goals
+    robot = spec.robots[-1]
+    iv = problem.interval
+    rho = iv.K_max / iv.K_min
+    fr = (0.0,) if iv.nominal else (0.0, 0.25)
+    out: list[Gains] = []
+    if spec.reference is not None:
+        out.append(spec.reference)
     if goals.min_damping is not None:
-        ok = ok and w["damping"][0] >= goals.min_damping
-    if goals.max_frequency is not None:
-        ok = ok and w["frequency"][0] <= goals.max_frequency
-    if goals.min_decay is not None:
-        ok = ok and w["decay"][0] >= goals.min_decay
-    return ok, (t if goals.objective == "tolerance" else w["decay"][0])
+        zeta = min(goals.min_damping * 1.05 + 0.02, 0.95)
+        for t in ((0.0,) if iv.nominal else (0.0, 0.25, 0.5)):
+            try:
+                out.append(damped_closed_form(robot, iv.K_min * rho**t, zeta))
+            except (ParameterError, ZeroDivisionError):
+                continue
+    for t in fr:
+        out.append(nominal_optimum(robot, iv.K_min * rho**t))
+    return [g for g in out if problem.bounds.contains(g)] or out
 
 
-def _polish(problem: Problem, gains: Gains) -> Gains:
+# --------------------------------------------------------------------------------------------
+# Polish and the global phase
+# --------------------------------------------------------------------------------------------
+
+
+def _penalised(spec: _Spec, K: np.ndarray, t: float, *, margin: float,
+               objective: str = "decay") -> Any:
+    goals = spec.goals
+    corners = [(a, b, c) for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)] if t > 0 \
+        else [(0, 0, 0)]
+    zeta = None if goals.min_damping is None else goals.min_damping * (1 + margin)
+    omega = None if goals.max_frequency is None else goals.max_frequency * (1 - margin)
+    floor = None if goals.min_decay is None else goals.min_decay * (1 + margin)
+    scale = min(rb.foot_mode(spec.problem.interval.K_min) for rb in spec.robots)
+    bounds = spec.problem.bounds
+
+    def value(x: np.ndarray) -> float:
+        f1, f2, k = np.exp(x)
+        g = Gains(float(f1), float(f2), float(k))
+        if not bounds.contains(g):
+            return 1e6
+        pts = [Gains(f1 * (1 + a * t), f2 * (1 + b * t), k * (1 + c * t)) for a, b, c in corners]
+        r = _roots(spec, pts, K)
+        mod = np.abs(r)
+        d = float(np.min(-r.real))
+        z = float(np.min(np.where(mod > 0, -r.real / np.where(mod > 0, mod, 1.0), 0.0)))
+        w = float(np.max(mod))
+        pen = 0.0
+        if zeta is not None:
+            pen += 100.0 * max(0.0, zeta - z)
+        if omega is not None:
+            pen += 100.0 * max(0.0, w / omega - 1.0)
+        if floor is not None:
+            pen += 100.0 * max(0.0, floor - d) / scale
+        return -(d / scale - pen)
+
+    return value
+
+
+def _polish(spec: _Spec, gains: Gains) -> Gains:
     """Nelder-Mead on the log-gains: maximise the sampled worst-case decay rate over the
     gain-box corners and a stiffness grid, with the pole-region goals as penalties (margin
     1e-4 relative). The goal NLP has local optima when a gain box meets a damping or |s|
-    goal; this derivative-free step leaves them (it is certified like any candidate)."""
+    goal; this derivative-free step leaves them (it is judged like any candidate)."""
     from scipy.optimize import minimize
 
-    goals, iv = problem.goals, problem.interval
-    t = goals.tolerance
-    K = np.array([iv.K_min]) if iv.nominal else np.geomspace(iv.K_min, iv.K_max, _POLISH_K)
-    corners = [(a, b, c) for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)] if t > 0 \
-        else [(0, 0, 0)]
-    robots = mgl_robots(problem.robot, mgl_range(problem))
-    zeta = None if goals.min_damping is None else goals.min_damping * (1 + _POLISH_MARGIN)
-    omega = None if goals.max_frequency is None else goals.max_frequency * (1 - _POLISH_MARGIN)
-
-    def objective(x: np.ndarray) -> float:
-        f1, f2, k = np.exp(x)
-        pts = [Gains(f1 * (1 + a * t), f2 * (1 + b * t), k * (1 + c * t)) for a, b, c in corners]
-        r = np.concatenate([roots_on_grid(rb, pts, K) for rb in robots])
-        mod = np.abs(r)
-        value = float(np.min(-r.real))
-        if zeta is not None:
-            value -= 100.0 * max(0.0, zeta - float(np.min(-r.real / mod)))
-        if omega is not None:
-            value -= 100.0 * max(0.0, float(np.max(mod)) / omega - 1.0)
-        return -value
-
+    objective = _penalised(spec, _grid(spec.problem, _POLISH_K), spec.goals.tolerance,
+                           margin=_POLISH_MARGIN)
     x0 = np.log(gains.as_tuple())
     simplex = np.vstack([x0, *(x0 + 0.05 * e for e in np.eye(3))])
     res = minimize(objective, x0, method="Nelder-Mead", options={
         "initial_simplex": simplex, "maxfev": _POLISH_EVALUATIONS, "xatol": 1e-10,
         "fatol": 1e-12})
-    return problem.bounds.clip(Gains(*(float(v) for v in np.exp(res.x))))
+    return spec.problem.bounds.clip(Gains(*(float(v) for v in np.exp(res.x))))
+
+
+def _global(spec: _Spec, starts: list[Gains], *, margin: float = 1e-3, seed: int = 0
+            ) -> Gains | None:
+    """A global phase: differential evolution of the penalised sampled objective over
+    log-gains (a box spanning the starts, widened 30 times each way)."""
+    from scipy.optimize import differential_evolution
+
+    if spec.tolerance_objective:
+        return None
+    objective = _penalised(spec, _grid(spec.problem, _GLOBAL_K), spec.goals.tolerance,
+                           margin=margin)
+    logs = np.log([g.as_tuple() for g in starts])
+    w = math.log(30.0)
+    box = [(float(lo - w), float(hi + w)) for lo, hi in zip(logs.min(axis=0), logs.max(axis=0),
+                                                            strict=True)]
+    res = differential_evolution(objective, box, popsize=_GLOBAL_POP, maxiter=_GLOBAL_GEN,
+                                 seed=seed, tol=1e-8, polish=False, init="sobol",
+                                 x0=np.log(starts[0].as_tuple()))
+    if not np.all(np.isfinite(res.x)):
+        return None
+    return spec.problem.bounds.clip(Gains(*(float(v) for v in np.exp(res.x))))
+
+
+# --------------------------------------------------------------------------------------------
+# The search
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class Achievable:
+    """The best certified value of a goal that cannot be met, the other goals held.
+
+    Parameters
+    ----------
+    goal : str
+        ``"min_damping"``, ``"max_frequency"``, ``"min_decay"``, ``"robust_stability"`` or
+        ``"gain_tolerance"``.
+    required : float
+        The goal's required value.
+    value : float or None
+        The best certified value found (None: no robustly stable design with the other goals).
+    decay_rate : float or None
+        Certified worst-case decay rate of those gains over the box, 1/s.
+    gains : Gains or None
+        The gains.
+    held : str
+        The other goals that were held, in words.
+    """
+
+    goal: str
+    required: float
+    value: float | None
+    decay_rate: float | None
+    gains: Gains | None
+    held: str
+
+    def describe(self, tolerance: float) -> str:
+        """One line for the failure message.
+
+        Parameters
+        ----------
+        tolerance : float
+            The gain tolerance of the problem (0: none).
+
+        Returns
+        -------
+        str
+            For example ``"min_damping: largest certified damping at gain tolerance 0.01:
+            0.247 (certified decay there 0.61 1/s)"``.
+        """
+        what = {"min_damping": "largest certified damping",
+                "max_frequency": "smallest certified largest |s| (rad/s)",
+                "min_decay": "largest certified decay rate (1/s)",
+                "robust_stability": "largest certified decay rate (1/s)",
+                "gain_tolerance": "largest certified gain tolerance"}[self.goal]
+        where = f" at gain tolerance {tolerance!r}" if tolerance > 0 else ""
+        held = f", {self.held} held" if self.held else ""
+        if self.value is None:
+            return (f"{self.goal} (required {self.required!r}): no robustly stable gains found"
+                    f"{where}{held}")
+        dec = "" if self.decay_rate is None else \
+            f" (certified decay there {self.decay_rate!r} 1/s)"
+        return f"{self.goal} (required {self.required!r}): {what}{where}{held}: " \
+               f"{self.value!r}{dec}"
+
+
+@dataclass(frozen=True, slots=True)
+class GoalSearch:
+    """Everything the goal search found.
+
+    Parameters
+    ----------
+    candidates : tuple of GoalCandidate
+        Exactly judged candidates, best first (those meeting every goal first).
+    achievable : tuple of Achievable
+        For goals that no candidate meets: the best certified value of each (empty when the
+        goals are met).
+    solves : int
+        IPOPT solves.
+    iterations : int
+        IPOPT iterations.
+    stages : tuple of str
+        Stages run (``"local"``, ``"margins"``, ``"global"``, ``"achievable"``).
+    """
+
+    candidates: tuple[GoalCandidate, ...]
+    achievable: tuple[Achievable, ...]
+    solves: int
+    iterations: int
+    stages: tuple[str, ...]
+
+    def best(self, strict: bool) -> GoalCandidate | None:
+        """The best candidate meeting every goal (from a converged solve, with ``strict``).
+
+        Parameters
+        ----------
+        strict : bool
+            Only candidates from converged solves.
+
+        Returns
+        -------
+        GoalCandidate or None
+            The candidate.
+        """
+        for c in self.candidates:
+            if c.analysis.holds and (c.solution.status in CONVERGED or not strict):
+                return c
+        return None
+
+
+def _candidate(spec: _Spec, solved: _Solved) -> GoalCandidate | None:
+    analysis = _judge(spec, solved.solution.gains)
+    if analysis is None:
+        return None
+    return GoalCandidate(solved.solution, analysis, solved.scenarios, solved.solves,
+                         solved.iterations)
+
+
+def _shortfall(spec: _Spec, analysis: GoalAnalysis) -> float | None:
+    """Relative amount by which the failing pole-region or floor goals miss (None if another
+    goal fails, or by more than 2 %): a margin that large would make them hold."""
+    goals = spec.goals
+    worst = 0.0
+    for g in analysis.failures:
+        if g.certified is None or g.name not in ("min_damping", "max_frequency", "min_decay"):
+            return None
+        worst = max(worst, abs(g.certified - g.required) / max(abs(g.required), 1e-300))
+    del goals
+    return worst if 0.0 < worst <= 0.02 else None
+
+
+def _run_starts(spec: _Spec, starts: list[Gains], margin: float, rng: np.random.Generator,
+                totals: list[int], *, max_iter: int | None = None) -> list[_Solved]:
+    solved: list[_Solved] = []
+    good = 0
+    for start in starts:
+        if good >= _ENOUGH:
+            break
+        counter = [0, 0]
+        res = _solve_start(spec, start, margin, rng, counter, max_iter=max_iter)
+        totals[0] += counter[0]
+        totals[1] += counter[1]
+        if res is None or not spec.problem.bounds.contains(res[0].gains):
+            continue
+        ok, score = _sampled_score(spec, res[0], rng)
+        solved.append(_Solved(res[0], res[1], ok, score, counter[0], counter[1]))
+        good += ok and res[0].status in CONVERGED
+    solved.sort(key=lambda s: (s.ok, s.solution.status in CONVERGED, s.score), reverse=True)
+    return solved
+
+
+def _judge_ranked(spec: _Spec, solved: list[_Solved], out: list[GoalCandidate],
+                  certify: int, *, margin: float = 0.0, rng: np.random.Generator | None = None,
+                  totals: list[int] | None = None) -> bool:
+    """Judge the best sampled-feasible answers in order until one holds; True if one did.
+
+    A candidate whose exact certificates miss a pole-region goal or the decay floor narrowly
+    (rounding, or the worst case between the NLP's scenarios) is solved again from its own
+    gains with the margin raised past the miss, and judged again (twice at most)."""
+    for tried, s in enumerate(solved):
+        if tried >= certify or (not s.ok and tried > 0):
+            break
+        cand = _candidate(spec, s)
+        for _ in range(2):
+            if cand is None or cand.analysis.holds or rng is None:
+                break
+            miss = _shortfall(spec, cand.analysis)
+            if miss is None:
+                break
+            out.append(cand)
+            margin = max(10.0 * margin, 3.0 * miss, 1e-5)
+            counter = [0, 0]
+            res = _solve_start(spec, cand.solution.gains, margin, rng, counter)
+            if totals is not None:
+                totals[0] += counter[0]
+                totals[1] += counter[1]
+            if res is None or res[0].status not in CONVERGED:
+                cand = None
+                break
+            cand = _candidate(spec, _Solved(res[0], res[1], True, 0.0, s.solves + counter[0],
+                                            s.iterations + counter[1]))
+        if cand is not None:
+            out.append(cand)
+            if cand.analysis.holds:
+                return True
+    return False
+
+
+def goal_search(problem: Problem, *, certify: int = 3) -> GoalSearch:
+    """Search for gains that meet every goal and optimise the objective; when none exist,
+    the best certified value of each failing goal.
+
+    Parameters
+    ----------
+    problem : Problem
+        A problem with goals.
+    certify : int, optional
+        Candidates judged exactly per stage at most (default 3).
+
+    Returns
+    -------
+    GoalSearch
+        The judged candidates and, when no candidate meets every goal, what is achievable.
+    """
+    spec = _spec(problem)
+    goals = problem.goals
+    ref, ref_rate, ref_status = _reference(problem, spec)
+    spec = replace(spec, reference=ref, reference_rate=ref_rate)
+    rng = np.random.default_rng(0)
+    totals = [0, 0]
+    out: list[GoalCandidate] = []
+    stages = ["local"]
+    starts = _starts(spec)
+    pole = goals.min_damping is not None or goals.max_frequency is not None
+    # the reference design itself may already meet the goals (a cheap sampled check first)
+    if ref is not None and not spec.tolerance_objective:
+        w = _worst(spec, ref, goals.tolerance, rng)
+        if _sampled_ok(spec, w, margin=1e-6):
+            sol = GoalNLPSolution(ref, w["decay"][0], goals.tolerance, ref_status,
+                                  "reference design (no goals)", 0)
+            cand = _candidate(spec, _Solved(sol, (), True, w["decay"][0], 0, 0))
+            if cand is not None:
+                out.append(cand)
+    found = False
+    for i, margin in enumerate(_MARGINS):
+        if i > 0:
+            stages.append("margins") if "margins" not in stages else None
+        solved = _run_starts(spec, starts, margin, rng, totals)
+        found = _judge_ranked(spec, solved, out, certify, margin=margin, rng=rng,
+                              totals=totals)
+        if found and any(c.analysis.holds and c.solution.status in CONVERGED for c in out):
+            break
+        if not any(s.ok for s in solved) and i > 0:
+            break  # the goals miss by more than a margin could fix: escalate
+    holds = [c for c in out if c.analysis.holds]
+    if holds and pole and goals.tolerance > 0 and not spec.tolerance_objective:
+        # the NLP has local optima where a gain box meets a pole-region goal: polish
+        best = max(holds, key=lambda c: c.score(goals.objective))
+        gains = _polish(spec, best.solution.gains)
+        s = _Solved(replace(best.solution, gains=gains), best.scenarios, True, 0.0, 0, 0)
+        cand = _candidate(spec, s)
+        if cand is not None:
+            out.append(cand)
+    if not any(c.analysis.holds for c in out):
+        # escalate: more iterations from every start, then a global phase
+        stages.append("global")
+        solved = _run_starts(spec, starts, _MARGINS[1], rng, totals, max_iter=1000)
+        _judge_ranked(spec, solved, out, certify, margin=_MARGINS[1], rng=rng, totals=totals)
+        if not any(c.analysis.holds for c in out):
+            g = _global(spec, [*starts, *(c.solution.gains for c in out)])
+            if g is not None:
+                sol = GoalNLPSolution(g, math.nan, goals.tolerance, SolverStatus.LIMITED,
+                                      "global phase", 0)
+                cand = _candidate(spec, _Solved(sol, (), True, 0.0, 0, 0))
+                if cand is not None:
+                    out.append(cand)
+                solved = _run_starts(spec, [g], _MARGINS[1], rng, totals)
+                _judge_ranked(spec, solved, out, certify, margin=_MARGINS[1], rng=rng,
+                              totals=totals)
+    out.sort(key=lambda c: (c.analysis.holds, c.solution.status in CONVERGED,
+                            c.score(goals.objective)), reverse=True)
+    achievable: tuple[Achievable, ...] = ()
+    if not any(c.analysis.holds for c in out):
+        stages.append("achievable")
+        achievable = _achievable(spec, out, rng, totals)
+    return GoalSearch(tuple(out), achievable, totals[0], totals[1], tuple(stages))
 
 
 def goal_candidates(problem: Problem, *, certify: int = 3,
                     totals: list[int] | None = None) -> list[GoalCandidate]:
-    """Solve the goal NLP from every start (and margin) and certify the best few exactly.
-
-    Candidates are ranked by a sampled estimate; the best ``certify`` are certified in that
-    order until one meets every goal.
+    """The judged candidates of :func:`goal_search`, best first (those meeting every goal
+    first).
 
     Parameters
     ----------
     problem : Problem
         A problem with ``goals``.
     certify : int, optional
-        Candidates certified at most (default 3).
+        Candidates judged exactly per stage at most (default 3).
     totals : list of int, optional
         ``[solves, iterations]`` accumulated over every solve (updated in place).
 
     Returns
     -------
     list of GoalCandidate
-        The certified candidates, best first (those meeting every goal first).
+        The candidates.
+    """
+    search = goal_search(problem, certify=certify)
+    if totals is not None:
+        totals[0] += search.solves
+        totals[1] += search.iterations
+    return list(search.candidates)
+
+
+# --------------------------------------------------------------------------------------------
+# Best achievable
+# --------------------------------------------------------------------------------------------
+
+
+def _failing(spec: _Spec, cands: list[GoalCandidate]) -> list[str]:
+    goals = spec.goals
+    names = []
+    best = max(cands, key=lambda c: (c.analysis.decay.value or -math.inf), default=None)
+    if best is not None:
+        names = [g.name for g in best.analysis.failures]
+    else:
+        names = [n for n, v in (("min_damping", goals.min_damping),
+                                ("max_frequency", goals.max_frequency),
+                                ("min_decay", goals.min_decay)) if v is not None]
+        names = names or ["robust_stability"]
+    if goals.objective == "tolerance" and "gain_tolerance" in names and len(names) > 1:
+        names.remove("gain_tolerance")
+    return names
+
+
+def _held(goals: Goals, skip: str) -> str:
+    parts = []
+    if goals.min_damping is not None and skip != "min_damping":
+        parts.append(f"min_damping {goals.min_damping!r}")
+    if goals.max_frequency is not None and skip != "max_frequency":
+        parts.append(f"max_frequency {goals.max_frequency!r} rad/s")
+    if goals.min_decay is not None and skip not in ("min_decay", "robust_stability"):
+        parts.append(f"min_decay {goals.min_decay!r} 1/s")
+    return ", ".join(parts)
+
+
+def _achievable(spec: _Spec, cands: list[GoalCandidate], rng: np.random.Generator,
+                totals: list[int]) -> tuple[Achievable, ...]:
+    """For each failing goal: that goal optimised with the others held, judged exactly."""
+    goals = spec.goals
+    out = []
+    starts = _starts(spec) + [c.solution.gains for c in cands
+                              if c.analysis.decay.value is not None
+                              and c.analysis.decay.value > 0][:2]
+    floor_scale = 1e-3 * min(rb.foot_mode(spec.problem.interval.K_min) for rb in spec.robots)
+    for name in _failing(spec, cands):
+        if name in ("min_damping", "max_frequency"):
+            relaxed = replace(goals, **{name: None})
+            objective = "damping" if name == "min_damping" else "frequency"
+            floor = goals.min_decay if goals.min_decay is not None else floor_scale
+            best: tuple[float, GoalAnalysis, Gains] | None = None
+            for start in starts[:4]:
+                counter = [0, 0]
+                res = _solve_start(spec, start, 1e-6, rng, counter, objective=objective,
+                                   goals=relaxed, decay_floor=floor)
+                totals[0] += counter[0]
+                totals[1] += counter[1]
+                if res is None:
+                    continue
+                a = _judge(spec, res[0].gains, relaxed)
+                if a is None or not a.holds:
+                    continue
+                v = a.damping.value if name == "min_damping" else a.frequency.value
+                if v is None:
+                    continue
+                key = v if name == "min_damping" else -v
+                if best is None or key > best[0]:
+                    best = (key, a, res[0].gains)
+            # the judged candidates themselves (robustly stable, other goals held)
+            for c in cands:
+                a = _judge(spec, c.solution.gains, relaxed)
+                if a is None or not a.holds:
+                    continue
+                v = a.damping.value if name == "min_damping" else a.frequency.value
+                if v is None:
+                    continue
+                key = v if name == "min_damping" else -v
+                if best is None or key > best[0]:
+                    best = (key, a, c.solution.gains)
+            required = goals.min_damping if name == "min_damping" else goals.max_frequency
+            if best is None:
+                out.append(Achievable(name, required, None, None, None, _held(goals, name)))
+            else:
+                _, a, g = best
+                v = a.damping.value if name == "min_damping" else a.frequency.value
+                out.append(Achievable(name, required, v, a.decay.value, g, _held(goals, name)))
+        elif name in ("min_decay", "robust_stability"):
+            relaxed = replace(goals, min_decay=None, objective="decay",
+                              gain_tolerance=goals.gain_tolerance)
+            sub = replace(spec.problem, goals=relaxed)
+            inner = goal_search(sub) if relaxed != goals else None
+            best_c = None if inner is None else inner.best(strict=False)
+            required = goals.min_decay if name == "min_decay" and goals.min_decay is not None \
+                else 0.0
+            if best_c is None:
+                out.append(Achievable(name, required, None, None, None, _held(goals, name)))
+            else:
+                d = best_c.analysis.decay.value
+                out.append(Achievable(name, required, d, d, best_c.solution.gains,
+                                      _held(goals, name)))
+                totals[0] += inner.solves
+                totals[1] += inner.iterations
+        elif name == "gain_tolerance":
+            out.append(Achievable(name, 0.0, 0.0, None, None, _held(goals, name)))
+    return tuple(out)
+
+
+# --------------------------------------------------------------------------------------------
+# The method
+# --------------------------------------------------------------------------------------------
+
+
+def not_met_message(problem: Problem, search: GoalSearch) -> str:
+    """The failure message: each failing goal's best certified value, the others held.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    search : GoalSearch
+        The search's answer.
+
+    Returns
+    -------
+    str
+        The message.
     """
     goals = problem.goals
-    heaviest = mgl_robots(problem.robot, mgl_range(problem))[-1]
-    starts = start_gains(heaviest, problem.interval, problem.solver.starts)
-    rng = np.random.default_rng(0)
-    totals = [0, 0] if totals is None else totals
-    out: list[GoalCandidate] = []
-    relaxed_solved = []
-    if goals.min_damping is not None or goals.max_frequency is not None:
-        # the design without the pole-region goals is a candidate if it happens to meet them;
-        # the pole-region NLP itself starts best from the stiffest closed-form optimum
-        relaxed = replace(problem, goals=replace(goals, min_damping=None, max_frequency=None))
-        counter = totals
-        res = _solve_start(relaxed, starts[0], 0.0, rng, counter)
-        if res is not None and problem.bounds.contains(res[0].gains):
-            ok, score = _sampled_score(problem, res[0], rng)
-            if ok:
-                relaxed_solved.append((ok, res[0].status in CONVERGED, score, res, list(counter)))
-        starts = starts[::-1]
-    for margin in _MARGINS:
-        solved = list(relaxed_solved)
-        good = 0
-        for start in starts:
-            if good >= _ENOUGH:
-                break
-            counter = [0, 0]
-            res = _solve_start(problem, start, margin, rng, counter)
-            totals[0] += counter[0]
-            totals[1] += counter[1]
-            if res is None or not problem.bounds.contains(res[0].gains):
-                continue
-            ok, score = _sampled_score(problem, res[0], rng)
-            solved.append((ok, res[0].status in CONVERGED, score, res, counter))
-            good += ok and res[0].status in CONVERGED
-        solved.sort(key=lambda x: (x[0], x[1], x[2]), reverse=True)
-        for _, _, _, (sol, scenarios), counter in solved[:certify]:
-            analysis = goal_analysis(problem, sol.gains, fragility=False)
-            out.append(GoalCandidate(sol, analysis, scenarios, counter[0], counter[1]))
-            if analysis.holds:
-                break
-        if any(c.analysis.holds and c.solution.status in CONVERGED for c in out):
-            break
-        if not any(ok for ok, *_ in solved):
-            break  # the goals miss by more than a margin could fix: infeasible from here
-    polish = (goals.objective == "decay" and goals.tolerance > 0
-              and (goals.min_damping is not None or goals.max_frequency is not None))
-    if polish and out:
-        best = max(out, key=lambda c: (c.analysis.holds, c.score(goals.objective)))
-        gains = _polish(problem, best.solution.gains)
-        analysis = goal_analysis(problem, gains, fragility=False)
-        out.append(GoalCandidate(replace(best.solution, gains=gains), analysis, best.scenarios,
-                                 0, 0))
-    out.sort(key=lambda c: (c.analysis.holds, c.score(goals.objective)), reverse=True)
-    return out
+    lines = [f"no gains found that meet every goal of {problem.name!r} (local search from "
+             "the goal-respecting starts, every margin, more iterations and a global phase "
+             "were tried). Best achievable, each failing goal optimised with the others held "
+             "(certified):"]
+    for a in search.achievable:
+        lines.append("  " + a.describe(goals.tolerance))
+    stable = [c for c in search.candidates if c.analysis.decay.value is not None
+              and c.analysis.decay.value > 0]
+    if stable:
+        best = max(stable, key=lambda c: c.analysis.decay.value)
+        lines.append(f"The best robustly stable candidate (f1, f2, k) = "
+                     f"{best.solution.gains.as_tuple()!r} misses:")
+        lines.append(best.analysis.message())
+    remedy = "Relax the failing goals to at most the values above"
+    if problem.bounds.active:
+        remedy += ", or widen the gain bounds"
+    lines.append(remedy + ".")
+    return "\n".join(lines)
 
 
 def synthesize_goals(problem: Problem, *, strict: bool = True) -> SynthesisResult:
@@ -326,43 +961,29 @@ def synthesize_goals(problem: Problem, *, strict: bool = True) -> SynthesisResul
     ------
     ParameterError
         If the problem has no ``[goals]``, or a table this method cannot honour.
-    SolverError
-        If no candidate meets every goal; the message names each failing goal with its
-        certified and required value.
+    GoalsNotMetError
+        If no candidate meets every goal; the message names each failing goal with the best
+        certified value reached with the other goals held, and the decay rate there.
     """
     refuse_unhonoured(problem, TABLES, by="synthesize_goals",
                       use="synth.synthesize(problem), which picks the method from the problem")
     mgl_range(problem)  # refuses boxes with uncertain J1 or J2
     if problem.goals is None:
-        from synth.errors import ParameterError
-
         raise ParameterError(
             f"synthesize_goals needs a [goals] table in {problem.name!r}; use "
             "synth.synthesize(problem) for a pure decay-rate design.")
     t0 = time.perf_counter()
-    totals = [0, 0]
-    cands = goal_candidates(problem, totals=totals)
-    pool = [c for c in cands if c.analysis.holds
-            and (c.solution.status in CONVERGED or not strict)]
-    solves, iterations = totals
-    if not pool:
-        if not cands:
-            raise SolverError(
-                f"synthesis with goals found no usable solve for {problem.name!r}; the goals "
-                "may be infeasible together. Relax min_damping, max_frequency or "
-                "gain_tolerance.", status=SolverStatus.FAILED)
-        best = cands[0]
-        raise SolverError(
-            f"no gains found that meet every goal of {problem.name!r}. The best candidate "
-            f"(f1, f2, k) = {best.solution.gains.as_tuple()!r} misses:\n"
-            f"{best.analysis.message()}\nRelax the failing goals (or widen the gain bounds).",
-            status=best.solution.status)
-    best = pool[0]
-    goals = replace(best.analysis, fragility=fragility_certificates(
+    search = goal_search(problem)
+    best = search.best(strict)
+    if best is None:
+        raise GoalsNotMetError(not_met_message(problem, search), achievable=search.achievable,
+                               status=SolverStatus.FAILED)
+    regions = replace(best.analysis, fragility=fragility_certificates(
         problem, best.solution.gains, reuse=best.analysis.decay))
-    analysis = analyze(problem, best.solution.gains, regions=goals)
+    analysis = analyze(problem, best.solution.gains, regions=regions)
     stats = SolverStats(status=best.solution.status, return_status=best.solution.return_status,
-                        solves=solves, iterations=iterations, wall_time=time.perf_counter() - t0)
+                        solves=search.solves, iterations=search.iterations,
+                        wall_time=time.perf_counter() - t0)
     iv = problem.interval
     r = problem.robot
     points = tuple((iv.K_min + s.tau * (iv.K_max - iv.K_min), r.Mgl, r.J1, r.J2)

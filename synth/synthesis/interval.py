@@ -14,14 +14,15 @@ the worst ``(K, ta)`` joins the nodes. The reported certificate is :func:`synth.
 
 **Starts and escalation.** The first start is the closed-form single-K optimum at ``K_min``,
 the second at ``K = K_min (K_max/K_min)^0.25`` (:data:`INTERVAL_START_FRACTIONS`); for a loop
-with lags the paper-loop design of the same robot comes first. For the paper's loop, when its exchange settles (a converged solve whose certificate
-meets the NLP's value) the other starts are skipped; otherwise, and always for a loop with lags
-(at least four closed-form starts there, each with its full exchange: lags make the landscape
-multimodal), they run; then all eight closed-form starts with ten times the iteration limit
+with lags the paper-loop design of the same robot comes first. For the paper's loop, when the
+first exchange settles (a converged solve whose certificate meets the NLP's value) the other
+starts are skipped; otherwise, and always for a loop with lags (at least four closed-form
+starts there, each with its full exchange: lags make the landscape multimodal), they run. Then
+all eight closed-form starts with ten times the iteration limit
 (:func:`escalated_iterations`: a limit set below IPOPT's default is kept), then a global phase
-(a differential evolution of the sampled
-worst-case rate over log-gains) whose best gains start one more exchange. Only when all of
-that finds no certified stabilising gains does the method fail.
+(a differential evolution of the sampled worst-case rate over log-gains) whose best gains start
+one more exchange. Only when all of that finds no certified stabilising gains does the method
+fail.
 
 Failure policy (the rockit habit): with ``strict=True`` the method raises
 :class:`~synth.errors.SolverError` unless a solve converged and its gains are certified robustly

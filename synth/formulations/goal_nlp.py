@@ -67,7 +67,8 @@ OBJECTIVES = ("decay", "tolerance", "damping", "frequency")
 
 _N_VAR = 7  # y1, y3, yk, alpha, t, zeta, omega_inv
 _N_PAR = 8  # Mgl, J, J1, K_min, K_max, w_alpha, w_t, w_zeta
-_N_SC = 5  # per scenario: tau, e1, e2, e3, Mgl (then the lag values)
+_SCALE_SPAN = 10.0
+_N_SC = 6  # per scenario: tau, e1, e2, e3, Mgl, factor scale (then the lag values)
 
 
 @dataclass(frozen=True, slots=True)
@@ -197,7 +198,7 @@ class GoalNLP:
         inf = math.inf
         for j in range(n):
             base = _N_PAR + nsc * j
-            tau, e1, e2, e3, mgl_j = (p[base + i] for i in range(_N_SC))
+            tau, e1, e2, e3, mgl_j, sf = (p[base + i] for i in range(_N_SC))
             K = K_lo + tau * (K_hi - K_lo)
             m1, m2, m3 = 1 + e1 * t, 1 + e2 * t, 1 + e3 * t
             if self.model is None:
@@ -206,7 +207,10 @@ class GoalNLP:
                 xs = {"K": K, "Mgl": mgl_j, "J1": J1, "J2": J - J1}
                 xs.update({name: p[base + _N_SC + i] for i, name in enumerate(self.lag_names)})
             q, _ = scaled_shifted(self.model, xs, kf1 * m1 * m3, kf2 * m2 * m3, k * m3, a, w0)
-            fac = [x[_N_VAR + nf * j + i] for i in range(nf)]
+            # factor variables scaled by the scenario's own frequency (z^2 + sf b' z + sf^2 e')
+            raw = [x[_N_VAR + nf * j + i] for i in range(nf)]
+            fac = [raw[i] * (sf if i % 2 == 0 or i == 2 * quads else sf * sf)
+                   for i in range(nf)]
             eq += factor_residuals(q, fac)
             for i in range(quads):
                 b, e = fac[2 * i], fac[2 * i + 1]
@@ -232,9 +236,11 @@ class GoalNLP:
         self._solver = ca.nlpsol(name.replace("+", "_").replace("-", "_"), "ipopt", nlp,
                                  ipopt_options(max_iter, tol))
 
-    def _scenario_values(self, robot: Robot, sc: Scenario) -> list[float]:
+    def _scenario_values(self, robot: Robot, interval: StiffnessInterval,
+                         sc: Scenario) -> list[float]:
         lags = dict(sc.lags)
-        out = [sc.tau, *sc.e, robot.Mgl if sc.mgl is None else sc.mgl]
+        out = [sc.tau, *sc.e, robot.Mgl if sc.mgl is None else sc.mgl,
+               self.factor_scale(robot, interval, sc)]
         for name in self.lag_names:
             if name not in lags:
                 raise ValueError(f"scenario {sc!r} gives no value for the lag {name!r}.")
@@ -280,8 +286,36 @@ class GoalNLP:
                 xs = {"K": K, "Mgl": mgl, "J1": robot.J1, "J2": robot.J2, **dict(sc.lags)}
             q, _ = scaled_shifted(self.model, xs, k * gains.f1 * m1, k * gains.f2 * m2, k, a,
                                   w0)
-            x += polynomial_factors(tuple(float(v) for v in q))
+            fac = polynomial_factors(tuple(float(v) for v in q))
+            sf = self.factor_scale(robot, interval, sc)
+            quads, _ = factor_count(self.order)
+            x += [v / (sf if i % 2 == 0 or i == 2 * quads else sf * sf)
+                  for i, v in enumerate(fac)]
         return x
+
+    def factor_scale(self, robot: Robot, interval: StiffnessInterval, sc: Scenario) -> float:
+        """Scale of a scenario's factor variables: its foot-mode frequency over ``w(K_min)``
+        when the interval spans more than a decade of it (1 otherwise, as before).
+
+        Parameters
+        ----------
+        robot : Robot
+            Robot parameters.
+        interval : StiffnessInterval
+            Stiffness interval.
+        sc : Scenario
+            The scenario.
+
+        Returns
+        -------
+        float
+            The scale (at least 1).
+        """
+        w_lo = robot.foot_mode(interval.K_min)
+        if robot.foot_mode(interval.K_max) <= _SCALE_SPAN * w_lo:
+            return 1.0
+        K = interval.K_min + sc.tau * (interval.K_max - interval.K_min)
+        return max(1.0, math.sqrt(max(K - robot.Mgl, 0.0) / robot.J) / w_lo)
 
     def solve(
         self,
@@ -378,7 +412,7 @@ class GoalNLP:
         ubg = [0.0] * self.n_eq + self._ineq_hi + [math.inf, *hi]
         p = [Mgl, robot.J, robot.J1, interval.K_min, interval.K_max, w_alpha, w_t, w_zeta]
         for sc in scenarios:
-            p += self._scenario_values(robot, sc)
+            p += self._scenario_values(robot, interval, sc)
         x0 = list(x0)
         x0[4] = min(max(x0[4], t_lo), t_hi)
         if objective == "tolerance":

@@ -297,13 +297,16 @@ def _solve_start(spec: _Spec, start: Gains, margin: float, rng: np.random.Genera
     start_rate = _sampled_worst_decay(spec, start)
     a = start_rate - 0.05 * abs(start_rate) if not tolerance_objective else decay
     t = t_fixed if not tolerance_objective else 0.005
+    if tolerance_objective and start_rate < decay:
+        t = 0.0  # the start misses the floor: grow the box from nothing
     gains = start
     best = None
     cap = min(max_iter or opts.max_iter, max_iter or _MAX_ITER)
     for _ in range(_ROUNDS):
-        nlp = goal_nlp(len(scenarios), model=spec.model, max_iter=cap, tol=opts.tol)
-        x0 = nlp.start(problem.robot, iv, scenarios, gains, a, t)
-        sol = nlp.solve(problem.robot, iv, scenarios, x0, objective=objective,
+        padded = _padded(scenarios)
+        nlp = goal_nlp(len(padded), model=spec.model, max_iter=cap, tol=opts.tol)
+        x0 = nlp.start(problem.robot, iv, padded, gains, a, t)
+        sol = nlp.solve(problem.robot, iv, padded, x0, objective=objective,
                         decay=decay, tolerance=t_fixed, min_damping=zeta, max_frequency=omega,
                         f1_range=(b.f1_min, b.f1_max), f2_range=(b.f2_min, b.f2_max),
                         k_range=(b.k_min, b.k_max),
@@ -333,6 +336,57 @@ def _solve_start(spec: _Spec, start: Gains, margin: float, rng: np.random.Genera
         scenarios = (*scenarios, *new)
         gains, a, t = sol.gains, sol.decay_rate, t_sol
     return best
+
+
+def _padded(scenarios: tuple[Scenario, ...]) -> tuple[Scenario, ...]:
+    """Scenarios padded (repeating the last) to a multiple of 8 beyond the first 16, so that
+    a handful of NLP sizes serve every exchange (building a solver costs a solve's time)."""
+    n = len(scenarios)
+    if n <= 16:
+        return scenarios
+    m = 16 + 8 * math.ceil((n - 16) / 8)
+    return scenarios + (scenarios[-1],) * (m - n)
+
+
+def _floor(spec: _Spec, margin: float) -> float:
+    """The decay rate a feasibility phase keeps: the floor, or a small positive rate."""
+    goals = spec.goals
+    if goals.min_decay is not None:
+        return goals.min_decay * (1 + margin)
+    return 1e-3 * min(rb.foot_mode(spec.problem.interval.K_min) for rb in spec.robots)
+
+
+def _two_phase(spec: _Spec, start: Gains, margin: float, rng: np.random.Generator,
+               counter: list[int], *, max_iter: int | None = None
+               ) -> tuple[GoalNLPSolution, tuple[Scenario, ...]] | None:
+    """A start made to respect the goals first. Phase 1 is always feasible: it maximises the
+    damping level (or minimises the |s| level) at the nominal gains, the decay rate kept
+    above the floor; when that reaches the goal, phase 2 solves the problem's own NLP from
+    there (a gain box then grows from a design that already meets the pole-region goals, and
+    with objective "tolerance" the fixed decay rate is reachable)."""
+    goals = spec.goals
+    nominal = replace(goals, gain_tolerance=None, objective="decay", min_decay=None)
+    floor = _floor(spec, margin)
+    if goals.min_damping is not None:
+        first = _solve_start(spec, start, margin, rng, counter, max_iter=max_iter,
+                             objective="damping", goals=replace(nominal, min_damping=None),
+                             decay_floor=floor)
+        if first is None or first[0].status not in CONVERGED or not (
+                first[0].damping >= goals.min_damping * (1 + margin)):
+            return None
+    elif goals.max_frequency is not None:
+        first = _solve_start(spec, start, margin, rng, counter, max_iter=max_iter,
+                             objective="frequency", goals=replace(nominal, max_frequency=None),
+                             decay_floor=floor)
+        if first is None or first[0].status not in CONVERGED or not (
+                first[0].frequency <= goals.max_frequency * (1 - margin)):
+            return None
+    else:
+        first = _solve_start(spec, start, margin, rng, counter, max_iter=max_iter,
+                             goals=nominal)
+        if first is None or first[0].status not in CONVERGED or first[0].decay_rate < floor:
+            return None
+    return _solve_start(spec, first[0].gains, margin, rng, counter, max_iter=max_iter)
 
 
 def _sampled_worst_decay(spec: _Spec, gains: Gains) -> float:
@@ -639,16 +693,29 @@ def _run_starts(spec: _Spec, starts: list[Gains], margin: float, rng: np.random.
                 totals: list[int], *, max_iter: int | None = None) -> list[_Solved]:
     solved: list[_Solved] = []
     good = 0
+    goals = spec.goals
+    staged = (goals.min_damping is not None or goals.max_frequency is not None
+              or goals.objective == "tolerance" or goals.tolerance > 0)
     for start in starts:
         if good >= _ENOUGH:
             break
         counter = [0, 0]
         res = _solve_start(spec, start, margin, rng, counter, max_iter=max_iter)
+        ok, score = (False, -math.inf)
+        if res is not None and spec.problem.bounds.contains(res[0].gains):
+            ok, score = _sampled_score(spec, res[0], rng)
+        if staged and not (ok and res[0].status in CONVERGED):
+            # not there from this start directly: respect the goals first, then the rest
+            res2 = _two_phase(spec, start, margin, rng, counter, max_iter=max_iter)
+            if res2 is not None and spec.problem.bounds.contains(res2[0].gains):
+                ok2, score2 = _sampled_score(spec, res2[0], rng)
+                if (ok2, res2[0].status in CONVERGED, score2) > (
+                        ok, res is not None and res[0].status in CONVERGED, score):
+                    res, ok, score = res2, ok2, score2
         totals[0] += counter[0]
         totals[1] += counter[1]
         if res is None or not spec.problem.bounds.contains(res[0].gains):
             continue
-        ok, score = _sampled_score(spec, res[0], rng)
         solved.append(_Solved(res[0], res[1], ok, score, counter[0], counter[1]))
         good += ok and res[0].status in CONVERGED
     solved.sort(key=lambda s: (s.ok, s.solution.status in CONVERGED, s.score), reverse=True)
@@ -718,15 +785,15 @@ def goal_search(problem: Problem, *, certify: int = 3) -> GoalSearch:
     stages = ["local"]
     starts = _starts(spec)
     pole = goals.min_damping is not None or goals.max_frequency is not None
-    # the reference design itself may already meet the goals (a cheap sampled check first)
+    # the reference design itself may already meet the goals: judged only if no NLP answer
+    # does (it is the first start, so the NLP from it can only improve on it)
+    fallback: _Solved | None = None
     if ref is not None and not spec.tolerance_objective:
         w = _worst(spec, ref, goals.tolerance, rng)
         if _sampled_ok(spec, w, margin=1e-6):
             sol = GoalNLPSolution(ref, w["decay"][0], goals.tolerance, ref_status,
-                                  "reference design (no goals)", 0)
-            cand = _candidate(spec, _Solved(sol, (), True, w["decay"][0], 0, 0))
-            if cand is not None:
-                out.append(cand)
+                                  "reference design (no goals)", -1)
+            fallback = _Solved(sol, (), True, w["decay"][0], 0, 0)
     found = False
     for i, margin in enumerate(_MARGINS):
         if i > 0:
@@ -738,6 +805,10 @@ def goal_search(problem: Problem, *, certify: int = 3) -> GoalSearch:
             break
         if not any(s.ok for s in solved) and i > 0:
             break  # the goals miss by more than a margin could fix: escalate
+    if fallback is not None and not any(c.analysis.holds for c in out):
+        cand = _candidate(spec, fallback)
+        if cand is not None:
+            out.append(cand)
     holds = [c for c in out if c.analysis.holds]
     if holds and pole and goals.tolerance > 0 and not spec.tolerance_objective:
         # the NLP has local optima where a gain box meets a pole-region goal: polish
@@ -747,12 +818,16 @@ def goal_search(problem: Problem, *, certify: int = 3) -> GoalSearch:
         cand = _candidate(spec, s)
         if cand is not None:
             out.append(cand)
-    if not any(c.analysis.holds for c in out):
-        # escalate: more iterations from every start, then a global phase
-        stages.append("global")
+    nlp_holds = any(c.analysis.holds and c.solution.status in CONVERGED
+                    and c.solution.iterations > 0 for c in out)
+    if not nlp_holds:
+        # escalate: more iterations from every start (also when only the reference design or
+        # an unconverged solve holds: the NLP did not get to an optimum), then a global phase
+        stages.append("iterations")
         solved = _run_starts(spec, starts, _MARGINS[1], rng, totals, max_iter=1000)
         _judge_ranked(spec, solved, out, certify, margin=_MARGINS[1], rng=rng, totals=totals)
         if not any(c.analysis.holds for c in out):
+            stages.append("global")
             g = _global(spec, [*starts, *(c.solution.gains for c in out)])
             if g is not None:
                 sol = GoalNLPSolution(g, math.nan, goals.tolerance, SolverStatus.LIMITED,

@@ -76,6 +76,7 @@ _MARGINS = (1e-6, 1e-4, 1e-2)
 _INTERIOR = 24
 _GRID = 97
 _ROUNDS = 6
+_TRIES = 3  # starts tried before giving up on a stage when none gets near
 _ENOUGH = 2  # starts that reach a converged, sampled-feasible design before the rest are skipped
 _MAX_ITER = 200
 _GAIN_BOX = 1e3
@@ -356,6 +357,31 @@ def _floor(spec: _Spec, margin: float) -> float:
     return 1e-3 * min(rb.foot_mode(spec.problem.interval.K_min) for rb in spec.robots)
 
 
+def _probe(spec: _Spec, goal: str, res: tuple[GoalNLPSolution, tuple[Scenario, ...]] | None
+           ) -> None:
+    """Remember a feasibility phase's level (the NLP's best damping or |s| from one start)."""
+    if res is None or res[0].status not in CONVERGED:
+        return
+    level = res[0].damping if goal == "min_damping" else res[0].frequency
+    if math.isfinite(level):
+        spec.extra.setdefault(goal, []).append((level, res[0].gains))
+
+
+def _reachable(spec: _Spec) -> bool | None:
+    """Whether the feasibility phases reached every pole-region goal from some start (None:
+    no phase ran)."""
+    goals = spec.goals
+    verdicts = []
+    for goal, req in (("min_damping", goals.min_damping), ("max_frequency",
+                                                           goals.max_frequency)):
+        probes = spec.extra.get(goal)
+        if req is None or not probes:
+            continue
+        best = max(p[0] for p in probes) if goal == "min_damping" else min(p[0] for p in probes)
+        verdicts.append(best >= req if goal == "min_damping" else best <= req)
+    return None if not verdicts else all(verdicts)
+
+
 def _two_phase(spec: _Spec, start: Gains, margin: float, rng: np.random.Generator,
                counter: list[int], *, max_iter: int | None = None
                ) -> tuple[GoalNLPSolution, tuple[Scenario, ...]] | None:
@@ -371,6 +397,7 @@ def _two_phase(spec: _Spec, start: Gains, margin: float, rng: np.random.Generato
         first = _solve_start(spec, start, margin, rng, counter, max_iter=max_iter,
                              objective="damping", goals=replace(nominal, min_damping=None),
                              decay_floor=floor)
+        _probe(spec, "min_damping", first)
         if first is None or first[0].status not in CONVERGED or not (
                 first[0].damping >= goals.min_damping * (1 + margin)):
             return None
@@ -378,6 +405,7 @@ def _two_phase(spec: _Spec, start: Gains, margin: float, rng: np.random.Generato
         first = _solve_start(spec, start, margin, rng, counter, max_iter=max_iter,
                              objective="frequency", goals=replace(nominal, max_frequency=None),
                              decay_floor=floor)
+        _probe(spec, "max_frequency", first)
         if first is None or first[0].status not in CONVERGED or not (
                 first[0].frequency <= goals.max_frequency * (1 - margin)):
             return None
@@ -594,6 +622,17 @@ class Achievable:
     gains: Gains | None
     held: str
 
+    @property
+    def meets(self) -> bool:
+        """Whether the value reached meets the goal (the search then has a feasible start)."""
+        if self.value is None:
+            return False
+        if self.goal == "max_frequency":
+            return self.value <= self.required
+        if self.goal == "robust_stability":
+            return self.value > 0.0
+        return self.value >= self.required
+
     def describe(self, tolerance: float) -> str:
         """One line for the failure message.
 
@@ -696,8 +735,8 @@ def _run_starts(spec: _Spec, starts: list[Gains], margin: float, rng: np.random.
     goals = spec.goals
     staged = (goals.min_damping is not None or goals.max_frequency is not None
               or goals.objective == "tolerance" or goals.tolerance > 0)
-    for start in starts:
-        if good >= _ENOUGH:
+    for i, start in enumerate(starts):
+        if good >= _ENOUGH or (i >= _TRIES and not any(s.ok for s in solved)):
             break
         counter = [0, 0]
         res = _solve_start(spec, start, margin, rng, counter, max_iter=max_iter)
@@ -794,17 +833,61 @@ def goal_search(problem: Problem, *, certify: int = 3) -> GoalSearch:
             sol = GoalNLPSolution(ref, w["decay"][0], goals.tolerance, ref_status,
                                   "reference design (no goals)", -1)
             fallback = _Solved(sol, (), True, w["decay"][0], 0, 0)
-    found = False
-    for i, margin in enumerate(_MARGINS):
-        if i > 0:
-            stages.append("margins") if "margins" not in stages else None
-        solved = _run_starts(spec, starts, margin, rng, totals)
-        found = _judge_ranked(spec, solved, out, certify, margin=margin, rng=rng,
+    def nlp_holds() -> bool:
+        return any(c.analysis.holds and c.solution.status in CONVERGED
+                   and c.solution.iterations >= 0 for c in out)
+
+    solved = _run_starts(spec, starts, _MARGINS[0], rng, totals)
+    _judge_ranked(spec, solved, out, certify, margin=_MARGINS[0], rng=rng, totals=totals)
+    limited = any(s.solution.status not in CONVERGED for s in solved)
+    achievable: tuple[Achievable, ...] = ()
+    if not nlp_holds():
+        # escalate while it can help. First each failing goal optimised with the others held
+        # (the answer to report if nothing holds, and a feasible start if one reaches its goal)
+        stages.append("achievable")
+        achievable = _achievable(spec, out, rng, totals)
+        met = [a.gains for a in achievable if a.gains is not None and a.meets]
+        near = met + [s.solution.gains for s in solved if s.ok][:2]
+        if near:
+            stages.append("margins")
+            for margin in _MARGINS[1:]:
+                solved = _run_starts(spec, near, margin, rng, totals)
+                _judge_ranked(spec, solved, out, certify, margin=margin, rng=rng,
                               totals=totals)
-        if found and any(c.analysis.holds and c.solution.status in CONVERGED for c in out):
-            break
-        if not any(s.ok for s in solved) and i > 0:
-            break  # the goals miss by more than a margin could fix: escalate
+                limited = limited or any(s.solution.status not in CONVERGED for s in solved)
+                if nlp_holds():
+                    break
+        if not nlp_holds() and limited:
+            stages.append("iterations")
+            solved = _run_starts(spec, (near or starts)[:3], _MARGINS[1], rng, totals,
+                                 max_iter=1000)
+            _judge_ranked(spec, solved, out, certify, margin=_MARGINS[1], rng=rng,
+                          totals=totals)
+        lost = not achievable or any(a.value is None for a in achievable)
+        if not any(c.analysis.holds for c in out) and (met or lost):
+            # the local search found nothing stable to report, or a goal looked reachable:
+            # a global phase
+            stages.append("global")
+            g = _global(spec, [*starts, *(c.solution.gains for c in out)])
+            if g is not None:
+                solved = _run_starts(spec, [g], _MARGINS[1], rng, totals)
+                _judge_ranked(spec, solved, out, certify, margin=_MARGINS[1], rng=rng,
+                              totals=totals)
+                if not any(c.analysis.holds for c in out):
+                    sol = GoalNLPSolution(g, math.nan, goals.tolerance, SolverStatus.LIMITED,
+                                          "global phase", 0)
+                    cand = _candidate(spec, _Solved(sol, (), True, 0.0, 0, 0))
+                    if cand is not None:
+                        out.append(cand)
+                if lost and not any(c.analysis.holds for c in out):
+                    achievable = _achievable(spec, out, rng, totals)
+        for a in achievable:
+            if a.gains is not None and a.meets and not any(c.analysis.holds for c in out):
+                cand = _candidate(spec, _Solved(GoalNLPSolution(
+                    a.gains, math.nan, goals.tolerance, SolverStatus.SOLVED,
+                    "best achievable", 0), (), True, 0.0, 0, 0))
+                if cand is not None:
+                    out.append(cand)
     if fallback is not None and not any(c.analysis.holds for c in out):
         cand = _candidate(spec, fallback)
         if cand is not None:
@@ -818,32 +901,10 @@ def goal_search(problem: Problem, *, certify: int = 3) -> GoalSearch:
         cand = _candidate(spec, s)
         if cand is not None:
             out.append(cand)
-    nlp_holds = any(c.analysis.holds and c.solution.status in CONVERGED
-                    and c.solution.iterations > 0 for c in out)
-    if not nlp_holds:
-        # escalate: more iterations from every start (also when only the reference design or
-        # an unconverged solve holds: the NLP did not get to an optimum), then a global phase
-        stages.append("iterations")
-        solved = _run_starts(spec, starts, _MARGINS[1], rng, totals, max_iter=1000)
-        _judge_ranked(spec, solved, out, certify, margin=_MARGINS[1], rng=rng, totals=totals)
-        if not any(c.analysis.holds for c in out):
-            stages.append("global")
-            g = _global(spec, [*starts, *(c.solution.gains for c in out)])
-            if g is not None:
-                sol = GoalNLPSolution(g, math.nan, goals.tolerance, SolverStatus.LIMITED,
-                                      "global phase", 0)
-                cand = _candidate(spec, _Solved(sol, (), True, 0.0, 0, 0))
-                if cand is not None:
-                    out.append(cand)
-                solved = _run_starts(spec, [g], _MARGINS[1], rng, totals)
-                _judge_ranked(spec, solved, out, certify, margin=_MARGINS[1], rng=rng,
-                              totals=totals)
     out.sort(key=lambda c: (c.analysis.holds, c.solution.status in CONVERGED,
                             c.score(goals.objective)), reverse=True)
-    achievable: tuple[Achievable, ...] = ()
-    if not any(c.analysis.holds for c in out):
-        stages.append("achievable")
-        achievable = _achievable(spec, out, rng, totals)
+    if any(c.analysis.holds for c in out):
+        achievable = ()
     return GoalSearch(tuple(out), achievable, totals[0], totals[1], tuple(stages))
 
 
@@ -907,8 +968,14 @@ def _held(goals: Goals, skip: str) -> str:
 
 def _achievable(spec: _Spec, cands: list[GoalCandidate], rng: np.random.Generator,
                 totals: list[int]) -> tuple[Achievable, ...]:
-    """For each failing goal: that goal optimised with the others held, judged exactly."""
+    """For each failing goal: that goal optimised with the others held, judged exactly.
+
+    With objective "tolerance" the goals are judged at the nominal gains (t = 0, the decay
+    floor kept): a gain tolerance exists as soon as they hold strictly there."""
     goals = spec.goals
+    if goals.objective == "tolerance":
+        goals = replace(goals, objective="decay", gain_tolerance=None)
+        spec = replace(spec, goals=goals, problem=replace(spec.problem, goals=goals))
     out = []
     starts = _starts(spec) + [c.solution.gains for c in cands
                               if c.analysis.decay.value is not None
@@ -918,9 +985,13 @@ def _achievable(spec: _Spec, cands: list[GoalCandidate], rng: np.random.Generato
         if name in ("min_damping", "max_frequency"):
             relaxed = replace(goals, **{name: None})
             objective = "damping" if name == "min_damping" else "frequency"
-            floor = goals.min_decay if goals.min_decay is not None else floor_scale
+            floor = goals.min_decay * (1 + 1e-4) if goals.min_decay is not None \
+                else floor_scale
             best: tuple[float, GoalAnalysis, Gains] | None = None
-            for start in starts[:4]:
+            probes = sorted(spec.extra.get(name, []), key=lambda p: p[0],
+                            reverse=name == "min_damping")
+            tries = [p[1] for p in probes[:2]] or starts[:3]
+            for start in tries:
                 counter = [0, 0]
                 res = _solve_start(spec, start, 1e-6, rng, counter, objective=objective,
                                    goals=relaxed, decay_floor=floor)

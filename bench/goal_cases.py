@@ -226,8 +226,8 @@ class BaselineAnswer:
     time: float
 
 
-def baseline_search(problem: Problem, objective: str, *, n_K: int = 48, popsize: int = 10,
-                    maxiter: int = 80, seed: int = 1, margin: float = 1e-3) -> Gains:
+def baseline_search(problem: Problem, objective: str, *, n_K: int = 32, popsize: int = 8,
+                    maxiter: int = 50, seed: int = 1, margin: float = 1e-3) -> Gains:
     """Differential evolution + Nelder-Mead on the sampled objective.
 
     Parameters
@@ -275,7 +275,7 @@ def baseline_search(problem: Problem, objective: str, *, n_K: int = 48, popsize:
         d, z, w = sampled_values(problem, g, 0.0, K, robots)
         if d <= 0 or penalties(d, z, w) > 0:
             return -penalties(d, z, w) - max(0.0, -d) / w0
-        for _ in range(10):
+        for _ in range(8):
             mid = 0.5 * (lo + hi) if lo > 0 else hi / 16.0
             d, z, w = sampled_values(problem, g, mid, K, robots)
             if d > 0 and penalties(d, z, w) == 0.0:
@@ -303,7 +303,7 @@ def baseline_search(problem: Problem, objective: str, *, n_K: int = 48, popsize:
     res = differential_evolution(f, _box(problem), popsize=popsize, maxiter=maxiter, seed=seed,
                                  tol=1e-10, polish=False, init="sobol")
     nm = minimize(f, res.x, method="Nelder-Mead",
-                  options={"xatol": 1e-10, "fatol": 1e-12, "maxfev": 600})
+                  options={"xatol": 1e-10, "fatol": 1e-12, "maxfev": 300})
     x = nm.x if nm.fun <= res.fun else res.x
     return Gains(*(float(v) for v in np.exp(x)))
 
@@ -326,7 +326,7 @@ def baseline_goal(problem: Problem, *, budget: str = "full") -> BaselineAnswer:
     problem : Problem
         A problem with goals.
     budget : str, optional
-        ``"full"`` (popsize 10, 80 generations) or ``"quick"`` (5, 25).
+        ``"full"`` (popsize 8, 50 generations) or ``"quick"`` (5, 20).
 
     Returns
     -------
@@ -334,7 +334,7 @@ def baseline_goal(problem: Problem, *, budget: str = "full") -> BaselineAnswer:
         The answer.
     """
     t0 = time.perf_counter()
-    popsize, maxiter = (10, 80) if budget == "full" else (5, 25)
+    popsize, maxiter = (8, 50) if budget == "full" else (5, 20)
     goals = problem.goals
     best = None
     last = None

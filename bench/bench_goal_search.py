@@ -47,13 +47,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from goal_cases import GoalCase, baseline_goal, random_goal_case  # noqa: E402
+from goal_cases import GoalCase, baseline_goal, random_goal_case
 
-from synth.analysis.goals import mgl_range  # noqa: E402
-from synth.analysis.pole_regions import mgl_robots, roots_on_grid  # noqa: E402
-from synth.errors import GoalsNotMetError, SolverError  # noqa: E402
-from synth.model.parameters import Gains  # noqa: E402
-from synth.synthesis import synthesize  # noqa: E402
+from synth.analysis.goals import mgl_range
+from synth.analysis.pole_regions import mgl_robots, roots_on_grid
+from synth.errors import GoalsNotMetError, SolverError
+from synth.model.parameters import Gains
+from synth.synthesis import synthesize
 
 QUALITY = 0.99
 SHARE = 0.99

@@ -37,6 +37,7 @@ from synth.synthesis.exchange import (
     Candidate,
     Evaluation,
     Exchange,
+    ExchangeRun,
     Point,
     multi_start,
     start_gains,
@@ -81,9 +82,10 @@ class _BoxExchange:
         t = np.array(unit_vertices(n), dtype=float).reshape(-1, n)
         self.vertices = tuple(tuple(float(v) for v in p) for p in box_points(box, iv, t, coords))
 
-    def solve(self, points: tuple[Point, ...], gains: Gains, a: float) -> NLPSolution:
+    def solve(self, points: tuple[Point, ...], gains: Gains, a: float, *,
+              max_iter: int | None = None) -> NLPSolution:
         p, b = self.problem, self.problem.bounds
-        nlp = decay_nlp(len(points), max_iter=p.solver.max_iter, tol=p.solver.tol)
+        nlp = decay_nlp(len(points), max_iter=max_iter or p.solver.max_iter, tol=p.solver.tol)
         sol = nlp.solve(np.array(points), gains, a, scaling=self.scaling,
                         f1_range=(b.f1_min, b.f1_max), f2_range=(b.f2_min, b.f2_max),
                         k_range=(b.k_min, b.k_max))
@@ -102,11 +104,57 @@ class _BoxExchange:
     def start_rate(self, ev: Evaluation) -> float:
         return ev.rate - 0.05 * abs(ev.rate) - 1e-3 * self.scaling.w0
 
-    def exchange(self) -> Exchange:
-        return Exchange(initial_points=self.vertices, solve=self.solve, evaluate=self.evaluate,
+    def exchange(self, *, max_iter: int | None = None) -> Exchange:
+        def solve(points: tuple[Point, ...], gains: Gains, a: float) -> NLPSolution:
+            return self.solve(points, gains, a, max_iter=max_iter)
+
+        return Exchange(initial_points=self.vertices, solve=solve, evaluate=self.evaluate,
                         add_point=self.add_point, start_rate=self.start_rate,
                         tolerance=1e-9 * self.scaling.w0,
                         rounds=self.problem.solver.exchange_rounds)
+
+
+def _pool(candidates: tuple[Candidate, ...], strict: bool) -> list[Candidate]:
+    stable = [c for c in candidates if c.evaluation.rate > 0]
+    converged = [c for c in stable if c.solution.status in CONVERGED]
+    return converged if (strict or converged) else stable
+
+
+def _merge(a: ExchangeRun, b: ExchangeRun) -> ExchangeRun:
+    return ExchangeRun(a.candidates + b.candidates, a.solves + b.solves,
+                       a.iterations + b.iterations, a.statuses + b.statuses)
+
+
+def _global_start(bx: _BoxExchange, starts: list[Gains], seed: int) -> Gains | None:
+    """Differential evolution of the sampled worst-case decay over the box (its vertices,
+    centre and 32 random points, times 16 stiffnesses) over log-gains."""
+    from scipy.optimize import differential_evolution
+
+    from synth.analysis.box_sampling import point_decay_rates, unit_samples
+
+    box, iv = bx.box, bx.problem.interval
+    coords = box.coordinates(iv)
+    pts = box_points(box, iv, unit_samples(len(coords), samples=32, seed=seed), coords)
+    Ks = np.geomspace(iv.K_min, iv.K_max, 16) if not iv.nominal else np.array([iv.K_min])
+    full = np.repeat(pts, len(Ks), axis=0)
+    full[:, 0] = np.tile(Ks, len(pts))
+    logs = np.log([g.as_tuple() for g in starts])
+    w = math.log(30.0)
+    bounds = [(float(lo - w), float(hi + w)) for lo, hi in zip(logs.min(axis=0),
+                                                               logs.max(axis=0), strict=True)]
+    b = bx.problem.bounds
+
+    def f(x: np.ndarray) -> float:
+        g = Gains(*(float(v) for v in np.exp(x)))
+        if not b.contains(g):
+            return 1e6
+        return -float(np.min(point_decay_rates(g, full)))
+
+    res = differential_evolution(f, bounds, popsize=8, maxiter=40, seed=seed, tol=1e-10,
+                                 polish=False, init="sobol")
+    if not np.all(np.isfinite(res.x)) or -res.fun <= 0.0:
+        return None
+    return b.clip(Gains(*(float(v) for v in np.exp(res.x))))
 
 
 def synthesize_box(problem: Problem, *, samples: int = 2000, seed: int = 0,
@@ -136,7 +184,9 @@ def synthesize_box(problem: Problem, *, samples: int = 2000, seed: int = 0,
     ParameterError
         If the problem has no uncertainty box, or a table this method cannot honour.
     SolverError
-        If no NLP solve gives gains within the bounds that are stable at the sampled points.
+        If no NLP solve gives gains within the bounds that are stable at the sampled points
+        (after escalating: every start with ten times the iterations, then a global phase),
+        or the box certificate proves neither of the two best candidates robustly stable.
     """
     refuse_unhonoured(problem, TABLES, by="synthesize_box", use="synth.synthesize(problem)")
     if problem.uncertainty is None:
@@ -148,23 +198,61 @@ def synthesize_box(problem: Problem, *, samples: int = 2000, seed: int = 0,
         )
     t0 = time.perf_counter()
     bx = _BoxExchange(problem, samples, seed)
-    starts = start_gains(heavy_robot(bx.box), problem.interval, problem.solver.starts)
+    heavy = heavy_robot(bx.box)
+    starts = start_gains(heavy, problem.interval, problem.solver.starts)
     run = multi_start(bx.exchange(), starts)
-    stable = [c for c in run.candidates if c.evaluation.rate > 0]
-    converged = [c for c in stable if c.solution.status in CONVERGED]
-    pool = converged if (strict or converged) else stable
+    pool = _pool(run.candidates, strict)
+    escalated = []
+    if not pool:
+        # escalate on our own before any failure: every start with ten times the iterations
+        escalated.append("every start, 10x iterations")
+        from synth.synthesis.interval import escalated_iterations
+
+        cap = escalated_iterations(problem.solver)
+        more = start_gains(heavy, problem.interval, 8)
+        run = _merge(run, multi_start(bx.exchange(max_iter=cap), more))
+        pool = _pool(run.candidates, strict)
+    if not pool:
+        escalated.append("a global phase")
+        g = _global_start(bx, start_gains(heavy, problem.interval, 8), seed)
+        if g is not None:
+            run = _merge(run, multi_start(bx.exchange(max_iter=escalated_iterations(
+                problem.solver)), [g]))
+            pool = _pool(run.candidates, strict)
     if not pool:
         statuses = ", ".join(sorted(set(run.statuses))) or "failed"
+        remedy = ("Widen the gain bounds in [bounds], or narrow the uncertainty intervals."
+                  if problem.bounds.active else
+                  "Narrow the uncertainty intervals: no gains may stabilise the whole box.")
         raise SolverError(
             f"box synthesis found no gains stable at the sampled points for {problem.name!r} "
-            f"(solver outcomes: {statuses}). Narrow the uncertainty intervals or the "
-            "stiffness interval, widen the gain bounds, or raise [solver] starts.",
+            f"(solver outcomes: {statuses}; tried every closed-form start with more "
+            f"iterations and a global phase). {remedy}",
             status=SolverStatus.FAILED,
         )
-    best: Candidate = max(pool, key=lambda c: c.evaluation.rate)
+    ranked = sorted(pool, key=lambda c: c.evaluation.rate, reverse=True)
+    best: Candidate = ranked[0]
+    analysis = analyze(problem, best.gains, regions=False)
+    if not analysis.robustly_stable:
+        # the box certificate could not prove these gains: the next distinct candidate once
+        other = next((c for c in ranked[1:] if c.gains != best.gains and c.evaluation.rate
+                      > 0.5 * best.evaluation.rate), None)
+        if other is not None:
+            second = analyze(problem, other.gains, regions=False)
+            if second.robustly_stable:
+                best, analysis = other, second
+    if not analysis.robustly_stable:
+        widest = max(bx.box.uncertain, key=lambda n: (getattr(bx.box, n)[1] - getattr(
+            bx.box, n)[0]) / getattr(bx.box, n)[1], default=None)
+        raise SolverError(
+            f"box synthesis for {problem.name!r} found gains {best.gains.as_tuple()!r} whose "
+            f"sampled worst-case decay over the box is {best.evaluation.rate!r} 1/s, but the "
+            f"box certificate ({analysis.certificate.method}) proves no positive rate for "
+            "them, nor for the next candidate. Narrow the uncertainty intervals (the widest "
+            f"relative one is {widest}) so that the certificate can prove them.",
+            status=SolverStatus.FAILED)
     rate, _ = worst_point_search(bx.box, problem.interval, best.gains, samples=10 * samples,
                                  polish=5, seed=seed + 1)
-    analysis = analyze(problem, best.gains, regions=False)
     sampled = min(rate, best.evaluation.rate, analysis.certificate.sampled_decay_rate)
     stats = SolverStats(status=best.solution.status, return_status=best.solution.return_status,
                         solves=run.solves, iterations=run.iterations,

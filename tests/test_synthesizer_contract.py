@@ -17,6 +17,7 @@ from synth.problem import GainBounds, Problem, SolverOptions, load_problem
 from synth.synthesis.box import synthesize_box
 from synth.synthesis.inner import inner_synthesis
 from synth.synthesis.interval import synthesize_interval
+from synth.status import CONVERGED
 from synth.synthesis.result import SynthesisResult
 
 
@@ -96,11 +97,24 @@ def test_failure_policy(name):
     marked not converged, or raises when even that is not certified (the rockit policy)."""
     fn, build, _ = SYNTHESIZERS[name]
     p = replace(build(), solver=SolverOptions(max_iter=2, starts=1, exchange_rounds=0))
-    with pytest.raises(SolverError):
-        fn(p)
+    if build().goals is not None:
+        # the goal search escalates on its own (issue 16: more iterations before a failure);
+        # a strict call then returns a design from a converged solve, or raises
+        try:
+            res = fn(p)
+        except SolverError:
+            pass
+        else:
+            assert res.converged and res.stats.status in CONVERGED
+            assert res.stats.iterations > 2
+    else:
+        with pytest.raises(SolverError):
+            fn(p)
     try:
         res = synth.synthesize_limited(p)
     except SolverError:
         return
-    assert not res.converged
+    assert res.converged == (res.stats.status in CONVERGED)  # the marker is honest
+    if build().goals is None:
+        assert not res.converged
     assert synth.analyze(p, res.gains).certified_decay_rate == res.certified_decay_rate

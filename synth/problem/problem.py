@@ -238,7 +238,10 @@ class SolverOptions:
     starts : int, optional
         Number of built starting points (1 to 8, default 3).
     max_iter : int, optional
-        IPOPT iteration limit per solve (default 300).
+        IPOPT iteration limit per solve of the first stage (default 300). When no first-stage
+        design is certified, the searches escalate on their own (more starts, more iterations,
+        a global phase) before they report a failure; a strict call still returns only designs
+        from converged solves.
     tol : float, optional
         IPOPT tolerance, in [1e-14, 0.1] (default 1e-10).
     exchange_rounds : int, optional

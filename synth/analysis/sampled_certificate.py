@@ -1,82 +1,426 @@
-"""Rigorous certificate of the sampled-data loop over a stiffness interval (ball arithmetic).
+"""Rigorous certificates of the sampled-data loop over a box (ball arithmetic).
 
-Claim certified: for every K in ``[K_min, K_max]``, every eigenvalue z of the sampled closed
-loop ``Phi_cl(K)`` (:mod:`synth.model.sampled`) satisfies ``|z| < r = exp(-alpha T)``. The
-reported ``decay_rate`` is that ``alpha``; ``alpha <= 0`` means not certified stable.
+The box: every K of the stiffness interval, every gain of the gain box
+``f1 (1 +- t) x f2 (1 +- t) x k (1 +- t)`` (``[goals] gain_tolerance``; ``t = 0``: the gains
+alone), every robot of the ``[uncertainty]`` box (M, g and l enter through ``Mgl = M g l``) and
+every lag time constant of the ``[actuator]`` and ``[sensor]`` intervals. Every claim below holds
+for every point of the box, at the implementation's period and delay.
 
-Method (``METHOD``):
+Claims (the equivalent roots are ``s = ln(z) / T``, principal branch, for the eigenvalues z of
+the sampled closed loop ``Phi_cl`` of :mod:`synth.model.sampled`; without a delay the exact
+eigenvalue ``z = 0`` of the held input is no pole and is left out):
 
-1. **Enclosure.** The K interval is split into pieces; on each piece K is an arb ball and the
-   delta-form matrix ``G = (Phi_cl - I)/T`` is enclosed with python-flint's ``arb_mat``: the
-   matrix exponential of the Van Loan block ``[[A, I], [0, 0]] t`` is rigorous (Arb's
-   exponential has guaranteed error bounds and the inclusion property: the output ball
-   contains ``exp`` of every matrix inside the input balls), and so are the products and the
-   characteristic polynomial ``g(w) = det(w I - G)``. Robot parameters, gains, T and d enter as
-   their exact binary values.
-2. **Schur test via a bilinear map.** ``|z| < r`` iff ``Re s < 0`` for ``s = (z - r)/(z + r)``.
-   With ``z = 1 + T w`` and ``sigma = 2 s / T``, the polynomial
-   ``h(sigma) = (1 - T sigma/2)^5 g(w(sigma))``, ``w = ((1 - T beta/2) sigma - beta) /
-   (1 - T sigma/2)``, ``beta = -expm1(-alpha T)/T``, has its roots left of the imaginary axis
-   iff every z lies inside the radius r (and ``h`` keeps degree 5). The map is close to the
-   shift ``sigma = w + alpha``, so no cancellation arises as T -> 0.
-3. **Lienard-Chipart on ball coefficients.** ``h`` (quintic) is Hurwitz iff all coefficients
-   have the sign of the leading one and the Hurwitz determinants ``D2, D4 > 0``. Evaluated in
-   ball arithmetic, "> 0" means the whole ball is positive, so the conclusion holds for every
-   polynomial in the coefficient enclosure, hence for every K of the piece. A piece whose test
-   is undecided is split in two (refinement where the test fails); a piece where some
-   condition is proven negative *refutes* the rate.
-4. **Bisection on alpha.** Floating-point eigenvalues on a K grid (screening) give a candidate;
-   the rigorous test confirms the lower end of the final bracket and refutes the upper end
-   (at a single K, as a point ball). Enclosures of ``g`` do not depend on alpha and are
-   cached across bisection steps.
+- **decay rate** ``alpha``: every ``|z| < exp(-alpha T)``, i.e. every ``Re s < -alpha``
+  (:func:`certify_sampled`, ``METHOD``);
+- **damping ratio** ``zeta``: every equivalent root has ``-Re s / |s| >= zeta``
+  (:func:`certify_sampled_damping`, ``METHOD_DAMPING``);
+- **modulus** ``omega``: every equivalent root has ``|s| <= omega``
+  (:func:`certify_sampled_frequency`, ``METHOD_FREQUENCY``).
 
-No claim rests on sampling: the grid only chooses which alpha to test.
+Method:
+
+1. **Enclosure.** The box is split into pieces (64 pieces in K to start). On each piece every
+   coordinate that varies is an Arb ball (python-flint); robot parameters, gains, lags, T and d
+   that are fixed enter as their exact binary values. The delta-form matrix
+   ``G = (Phi_cl - I)/T`` is enclosed with ``arb_mat``: the matrix exponential of the Van Loan
+   block ``[[A, I], [0, 0]] t`` is rigorous (Arb's exponential has guaranteed error bounds and
+   the inclusion property), and so are the products and the characteristic polynomial
+   ``g(w) = det(w I - G)``.
+2. **Mean-value form in every coordinate that varies.** ``g`` is enclosed at the piece's
+   midpoint (point balls) and its gradient over the whole piece by forward-mode
+   differentiation in ball arithmetic (the derivative of an exponential is the corner block of
+   ``exp([[V, dV], [0, V]])``, again Van Loan; the gains enter only through the rank-one
+   feedback row). Every quantity ``q`` below is enclosed as ``q(m) + sum_i q_i'([box])
+   ([x_i] - m_i)``, intersected with its direct enclosure (both contain every value, so the
+   intersection does).
+3. **Decay: bilinear map and Lienard-Chipart.** ``|z| < r`` iff ``Re sigma < 0`` for the
+   bilinear image ``h(sigma) = (1 - T sigma/2)^N g(w(sigma))``,
+   ``w = ((1 - T beta/2) sigma - beta)/(1 - T sigma/2)``, ``beta = -expm1(-alpha T)/T``; ``h``
+   is Hurwitz iff its coefficients have the sign of the leading one and the Lienard-Chipart
+   Hurwitz determinants are positive, each proven on ball enclosures (a piece that stays
+   undecided is split along the coordinate that contributes most; a piece where a condition is
+   proven negative refutes the rate). Floating-point eigenvalues on a grid of the box name the
+   rate to test; the rigorous test proves the lower end of the final bracket and refutes the
+   upper end at one point.
+4. **Damping and modulus: Pellet root clusters and a ball logarithm.** On each piece the
+   coefficient enclosure of ``g`` (step 2) covers every polynomial of the piece. Around
+   approximate roots, discs ``|w - c| < rho`` are proven to hold exactly ``m`` roots of every
+   such polynomial by Pellet's theorem on the Taylor coefficients ``b_k`` at ``c`` (Rouche:
+   ``|b_m| rho^m > sum_(k != m) |b_k| rho^k``, in ball arithmetic); roots that coalesce (at an
+   optimum they do) share one cluster disc. Pairwise disjoint discs whose counts sum to the
+   degree hold every root. Each disc maps to ``z = 1 + T w`` and its logarithm is bounded in
+   ball arithmetic (modulus range ``|z0| +- T rho``, argument range
+   ``arg z0 +- asin(T rho / |z0|)``, or the whole branch range ``|Im s| <= pi / T`` if the disc
+   meets the negative real axis); damping and modulus are then bounded on that annular sector.
+   A branch and bound refines the piece with the worst bound until it is within a tolerance of
+   the worst floating-point value seen (an upper bound of the true worst case).
+
+No claim rests on sampling: the grids only choose which levels to test and where to refine.
 """
 
 from __future__ import annotations
 
+import heapq
+import itertools
 import math
 import time
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
+from synth.analysis.goals import FRAGILITY_TOLERANCES, GoalAnalysis, GoalCheck
+from synth.analysis.pole_regions import RegionCertificate
 from synth.errors import CertificateError, ParameterError
+from synth.model.loop import Loop
 from synth.model.parameters import Gains, Robot, StiffnessInterval
 from synth.model.sampled import (
     _assemble,
-    _scales,
-    plant_entries,
-    sampled_decay_rate,
+    as_loop,
+    delta_matrices,
+    equivalent_roots,
     sampled_decay_rates,
+    sampled_order,
+    sampled_state_scales,
 )
 from synth.problem.implementation import Implementation
 
 try:  # python-flint: Arb ball arithmetic (a dependency; imported here, not in hot loops)
-    from flint import arb, arb_mat, arb_poly, ctx
+    from flint import acb, arb, arb_mat, arb_poly, ctx
 except ImportError:  # pragma: no cover - reported when the certificate is used
-    arb = arb_mat = arb_poly = ctx = None
+    acb = arb = arb_mat = arb_poly = ctx = None
 
 __all__ = [
     "METHOD",
+    "METHOD_DAMPING",
+    "METHOD_FREQUENCY",
     "PeriodBracket",
     "SampledAnalysis",
     "SampledCertificate",
+    "SampledGoalAnalysis",
+    "SampledScope",
     "analyze_sampled",
     "certify_sampled",
+    "certify_sampled_damping",
+    "certify_sampled_frequency",
     "max_stable_period",
+    "sampled_goal_analysis",
+    "sampled_level_holds",
+    "sampled_regions_sample",
     "screen_sampled",
 ]
 
 METHOD = "arb-ball-expm+bilinear+lienard-chipart"
-"""Name of the method: Arb ball enclosure of the exact discretisation over K pieces, bilinear
-map of the radius-r disk to the left half plane, Lienard-Chipart on ball coefficients."""
+"""Decay rate: Arb ball enclosure of the exact discretisation over pieces of the box (mean-value
+form in every coordinate), bilinear map of the radius-r disk to the left half plane,
+Lienard-Chipart on ball coefficients."""
+
+METHOD_DAMPING = "arb-ball-expm+pellet-clusters+ball-log/sector"
+"""Damping ratio of the equivalent roots: Pellet cluster discs of the ball characteristic
+polynomial, mapped through a ball logarithm, branch and bound over the box."""
+
+METHOD_FREQUENCY = "arb-ball-expm+pellet-clusters+ball-log/modulus"
+"""Largest modulus of the equivalent roots: as :data:`METHOD_DAMPING`, bounding ``|s|``."""
 
 _PREC = 64
 _SCREEN = 96
 _MAX_PIECES = 6000
 _MIN_REL_WIDTH = 2.0**-36
+_GAINS = ("f1", "f2", "k")
+_REGION_TOL = 1e-6
+_REGION_BUDGET = 3000
+_TOL_RTOL = 1e-3
+
+
+# --------------------------------------------------------------------------------------------
+# What a certificate covers
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class SampledScope:
+    """The set a sampled-data certificate covers, besides the gains.
+
+    Parameters
+    ----------
+    loop : Loop
+        The nominal loop (its model says which lags exist; its values are the nominal
+        parameters, the box centre and the middle of a lag interval).
+    interval : StiffnessInterval
+        Stiffness interval, N m/rad.
+    implementation : Implementation
+        Period, delay and hold.
+    ranges : tuple of (str, float, float)
+        Parameters given as intervals, ``(name, lo, hi)``: any of ``M, g, l, J1, J2`` (the
+        ``[uncertainty]`` box) and ``ta, ts`` (lag intervals). Parameters not listed take the
+        loop's value exactly.
+    """
+
+    loop: Loop
+    interval: StiffnessInterval
+    implementation: Implementation
+    ranges: tuple[tuple[str, float, float], ...] = ()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "loop", as_loop(self.loop))
+        if not isinstance(self.interval, StiffnessInterval):
+            raise ParameterError(
+                f"interval must be a StiffnessInterval, got {type(self.interval).__name__}.")
+        if not isinstance(self.implementation, Implementation):
+            raise ParameterError(f"implementation must be an Implementation, got "
+                                 f"{type(self.implementation).__name__}.")
+        names = [p.name for p in self.loop.model.parameters]
+        out = []
+        for item in self.ranges:
+            name, lo, hi = item
+            if name not in names:
+                raise ParameterError(
+                    f"loop {self.loop.model.name!r} has no parameter {name!r} to range over; "
+                    f"its parameters are {', '.join(names)}.")
+            lo, hi = float(lo), float(hi)
+            if not 0.0 < lo <= hi or not math.isfinite(hi):
+                raise ParameterError(f"the range of {name} must satisfy 0 < lo <= hi, got "
+                                     f"[{lo!r}, {hi!r}].")
+            if lo < hi:
+                out.append((name, lo, hi))
+        object.__setattr__(self, "ranges", tuple(sorted(out, key=lambda r: names.index(r[0]))))
+        self._mgl_feasible()
+
+    def _mgl_feasible(self) -> None:
+        r = dict((n, (lo, hi)) for n, lo, hi in self.ranges)
+        top = 1.0
+        for p in ("M", "g", "l"):
+            top *= r.get(p, (0.0, self.loop.value(p)))[1]
+        if self.interval.K_min <= top:
+            raise ParameterError(
+                f"K_min = {self.interval.K_min!r} N m/rad is not above the largest Mgl = "
+                f"{top!r} N m/rad of the box: no gains stabilise K <= Mgl.")
+
+    @classmethod
+    def of(cls, plant: Robot | Loop, interval: StiffnessInterval,
+           implementation: Implementation, *, uncertainty: Any = None,
+           lags: Mapping[str, tuple[float, float]] | None = None) -> SampledScope:
+        """A scope from a plant, an optional uncertainty box and lag intervals.
+
+        Parameters
+        ----------
+        plant : Robot or Loop
+            The nominal loop (a Robot: its paper loop).
+        interval : StiffnessInterval
+            Stiffness interval, N m/rad.
+        implementation : Implementation
+            Period and delay.
+        uncertainty : UncertaintyBox, optional
+            Box of robot parameters (its uncertain ones become ranges).
+        lags : mapping, optional
+            ``{"ta": (lo, hi), "ts": (lo, hi)}``, s.
+
+        Returns
+        -------
+        SampledScope
+            The scope.
+        """
+        ranges: list[tuple[str, float, float]] = []
+        if uncertainty is not None:
+            ranges += [(n, *uncertainty.range(n)) for n in uncertainty.uncertain]
+        ranges += [(n, lo, hi) for n, (lo, hi) in (lags or {}).items()]
+        return cls(as_loop(plant), interval, implementation, tuple(ranges))
+
+    @classmethod
+    def from_problem(cls, problem: Any, *, implementation: Implementation | None = None
+                     ) -> SampledScope:
+        """The scope a problem states: its loop, interval, box, lag intervals and period.
+
+        Parameters
+        ----------
+        problem : Problem
+            A problem with an ``[implementation]`` table (or give ``implementation``).
+        implementation : Implementation, optional
+            Use this period and delay instead of the problem's.
+
+        Returns
+        -------
+        SampledScope
+            The scope.
+        """
+        imp = implementation or problem.implementation
+        if imp is None:
+            raise ParameterError("a sampled-data scope needs an [implementation] table.")
+        return cls.of(problem.loop, problem.interval, imp, uncertainty=problem.uncertainty,
+                      lags=problem.lag_ranges)
+
+    def at(self, implementation: Implementation) -> SampledScope:
+        """The same scope at another period and delay.
+
+        Parameters
+        ----------
+        implementation : Implementation
+            Period and delay.
+
+        Returns
+        -------
+        SampledScope
+            The copy.
+        """
+        return replace(self, implementation=implementation)
+
+    @property
+    def robot(self) -> Robot:
+        """The nominal robot."""
+        return self.loop.robot
+
+    @property
+    def range_dict(self) -> dict[str, tuple[float, float]]:
+        """``{name: (lo, hi)}`` of :attr:`ranges`."""
+        return {n: (lo, hi) for n, lo, hi in self.ranges}
+
+    def parameter_range(self, name: str) -> tuple[float, float]:
+        """The range of one loop parameter (a fixed one: its value twice).
+
+        Parameters
+        ----------
+        name : str
+            Parameter name.
+
+        Returns
+        -------
+        tuple of float
+            ``(lo, hi)``.
+        """
+        r = self.range_dict
+        if name in r:
+            return r[name]
+        v = self.loop.value(name)
+        return (v, v)
+
+    def coordinate_ranges(self) -> dict[str, tuple[float, float]]:
+        """Floating-point ranges of the loop coordinates that vary (K first), outward rounded.
+
+        Returns
+        -------
+        dict
+            ``{"K": (K_min, K_max), "Mgl": ..., "J1": ..., "ta": ...}`` for the coordinates
+            with a nonzero width.
+        """
+        iv = self.interval
+        out: dict[str, tuple[float, float]] = {}
+        if iv.K_min < iv.K_max:
+            out["K"] = (iv.K_min, iv.K_max)
+        r = self.range_dict
+        if any(p in r for p in ("M", "g", "l")):
+            old = ctx.prec
+            ctx.prec = _PREC
+            try:
+                lo = hi = arb(1)
+                for p in ("M", "g", "l"):
+                    a, b = self.parameter_range(p)
+                    lo, hi = lo * arb(a), hi * arb(b)
+                out["Mgl"] = (_down(lo.lower()), _up(hi.upper()))
+            finally:
+                ctx.prec = old
+        for name in ("J1", "J2", "ta", "ts"):
+            if name in r:
+                out[name] = r[name]
+        return out
+
+    def corner_coordinates(self) -> list[dict[str, float]]:
+        """Loop coordinates (without K) at every corner of the parameter box and at its centre.
+
+        Returns
+        -------
+        list of dict
+            Coordinate values (``Mgl``, ``J1``, ``J2``, ``ta``, ``ts`` as varying); the centre
+            last. A single empty dict without ranges.
+        """
+        names = [n for n, _, _ in self.ranges]
+        if not names:
+            return [{}]
+        out = []
+        for corner in itertools.product((0, 1), repeat=len(names)):
+            vals = {p.name: self.loop.value(p.name) for p in self.loop.model.parameters}
+            for n, c in zip(names, corner, strict=True):
+                vals[n] = self.parameter_range(n)[c]
+            out.append(self._coords(vals))
+        vals = {p.name: self.loop.value(p.name) for p in self.loop.model.parameters}
+        for n in names:
+            lo, hi = self.parameter_range(n)
+            vals[n] = 0.5 * (lo + hi)
+        out.append(self._coords(vals))
+        return out
+
+    def _coords(self, vals: Mapping[str, float]) -> dict[str, float]:
+        x = self.loop.model.coordinate_values(vals, 1.0)
+        x.pop("K")
+        return {n: float(v) for n, v in x.items()}
+
+    def describe(self) -> str:
+        """One line: over what a certificate of this scope holds.
+
+        Returns
+        -------
+        str
+            For example ``"K in [1000, 10000] N m/rad, ta in [0.01, 0.03] s, T = 5 ms, ..."``.
+        """
+        iv = self.interval
+        parts = [f"K = {iv.K_min:.6g} N m/rad" if iv.nominal
+                 else f"K in [{iv.K_min:.6g}, {iv.K_max:.6g}] N m/rad"]
+        parts += [f"{n} in [{lo:.6g}, {hi:.6g}]" for n, lo, hi in self.ranges]
+        for name, what in (("ta", "actuator lag"), ("ts", "sensor low-pass")):
+            if name in dict((p.name, 0) for p in self.loop.model.parameters) and \
+                    name not in self.range_dict:
+                parts.append(f"{what} {self.loop.value(name) * 1e3:.6g} ms")
+        imp = self.implementation
+        parts.append(f"T = {imp.period * 1e3:.6g} ms, delay = {imp.delay * 1e3:.6g} ms, "
+                     f"{imp.hold}")
+        return ", ".join(parts)
+
+
+def _down(x: Any) -> float:
+    v = float(x.mid())
+    return v if arb(v) <= x else math.nextafter(v, -math.inf)
+
+
+def _up(x: Any) -> float:
+    v = float(x.mid())
+    return v if arb(v) >= x else math.nextafter(v, math.inf)
+
+
+def _scope(plant: Any, interval: StiffnessInterval | None,
+           implementation: Implementation | None, uncertainty: Any,
+           lags: Mapping[str, tuple[float, float]] | None) -> SampledScope:
+    if isinstance(plant, SampledScope):
+        if interval is not None or implementation is not None or uncertainty is not None \
+                or lags:
+            raise ParameterError("give either a SampledScope or a plant, interval and "
+                                 "implementation, not both.")
+        return plant
+    if not isinstance(plant, Robot | Loop):
+        raise ParameterError(f"expected a Robot, a Loop or a SampledScope, got "
+                             f"{type(plant).__name__}.")
+    if not isinstance(interval, StiffnessInterval):
+        raise ParameterError(
+            f"interval must be a StiffnessInterval, got {type(interval).__name__}.")
+    if not isinstance(implementation, Implementation):
+        raise ParameterError(f"implementation must be an Implementation, got "
+                             f"{type(implementation).__name__}.")
+    loop = as_loop(plant)
+    loop.check_feasible(interval)
+    return SampledScope.of(loop, interval, implementation, uncertainty=uncertainty, lags=lags)
+
+
+def _check_gains(gains: Any, tolerance: float) -> float:
+    if not isinstance(gains, Gains):
+        raise ParameterError(f"gains must be a Gains, got {type(gains).__name__}.")
+    t = float(tolerance)
+    if not 0.0 <= t <= 0.5:
+        raise ParameterError(f"gain tolerance must lie in [0, 0.5], got {tolerance!r}.")
+    return t
+
+
+# --------------------------------------------------------------------------------------------
+# Ball arithmetic with gradients
+# --------------------------------------------------------------------------------------------
 
 
 def _arb(x: Any) -> Any:
@@ -119,8 +463,11 @@ class _ArbOps:
 
     const = staticmethod(_arb)
     eye = staticmethod(_eye)
-    block = staticmethod(_split)
     stack = staticmethod(_join)
+
+    @staticmethod
+    def is_zero(x: Any) -> bool:
+        return _arb(x).is_zero()
 
     @staticmethod
     def mat(rows: list[list[Any]]) -> Any:
@@ -143,10 +490,6 @@ class _ArbOps:
         return X * Y
 
     @staticmethod
-    def expm(X: Any) -> Any:
-        return X.exp()
-
-    @staticmethod
     def vanloan(A: Any, t: Any) -> tuple[Any, Any]:
         n = A.nrows()
         V = arb_mat(2 * n, 2 * n)
@@ -160,116 +503,127 @@ class _ArbOps:
         return _split(X, 0, n, 0, n), _split(X, 0, n, n, 2 * n)
 
 
-class _Dual:
-    """A ball and its derivative with respect to K (forward mode)."""
+class _Grad:
+    """A ball and its gradient (a list of balls) in the coordinates that vary (forward mode)."""
 
     __slots__ = ("d", "x")
 
-    def __init__(self, x: Any, d: Any) -> None:
+    def __init__(self, x: Any, d: list[Any]) -> None:
         self.x, self.d = x, d
 
-    def __neg__(self) -> _Dual:
-        return _Dual(-self.x, -self.d)
+    def __neg__(self) -> _Grad:
+        return _Grad(-self.x, [-a for a in self.d])
 
-    def __add__(self, o: Any) -> _Dual:
-        if isinstance(o, _Dual):
-            return _Dual(self.x + o.x, self.d + o.d)
-        return _Dual(self.x + o, self.d)
+    def __add__(self, o: Any) -> _Grad:
+        if isinstance(o, _Grad):
+            return _Grad(self.x + o.x, [a + b for a, b in zip(self.d, o.d, strict=True)])
+        return _Grad(self.x + o, self.d)
 
     __radd__ = __add__
 
-    def __sub__(self, o: Any) -> _Dual:
-        return self + (-o)
+    def __sub__(self, o: Any) -> _Grad:
+        if isinstance(o, _Grad):
+            return _Grad(self.x - o.x, [a - b for a, b in zip(self.d, o.d, strict=True)])
+        return _Grad(self.x - o, self.d)
 
-    def __rsub__(self, o: Any) -> _Dual:
-        return (-self) + o
+    def __rsub__(self, o: Any) -> _Grad:
+        return _Grad(o - self.x, [-a for a in self.d])
 
-    def __mul__(self, o: Any) -> _Dual:
-        if isinstance(o, _Dual):
-            return _Dual(self.x * o.x, self.x * o.d + self.d * o.x)
-        return _Dual(self.x * o, self.d * o)
+    def __mul__(self, o: Any) -> _Grad:
+        if isinstance(o, _Grad):
+            return _Grad(self.x * o.x, [self.x * b + a * o.x
+                                        for a, b in zip(self.d, o.d, strict=True)])
+        return _Grad(self.x * o, [a * o for a in self.d])
 
     __rmul__ = __mul__
 
-    def __truediv__(self, o: Any) -> _Dual:
-        if isinstance(o, _Dual):
-            raise TypeError("division by a K-dependent quantity is not needed here")
-        return _Dual(self.x / o, self.d / o)
+    def __truediv__(self, o: Any) -> _Grad:
+        if isinstance(o, _Grad):
+            q = self.x / o.x
+            return _Grad(q, [(a - q * b) / o.x for a, b in zip(self.d, o.d, strict=True)])
+        return _Grad(self.x / o, [a / o for a in self.d])
+
+    def __rtruediv__(self, o: Any) -> _Grad:
+        q = o / self.x
+        return _Grad(q, [-(q * a) / self.x for a in self.d])
+
+    def is_zero(self) -> bool:
+        return _arb(self.x).is_zero() and all(_arb(a).is_zero() for a in self.d)
 
 
-class _DualOps:
-    """Back end of :func:`synth.model.sampled._assemble` on (value, d/dK) pairs of ball
-    matrices; the exponential's derivative is the Van Loan block ``exp([[V, dV], [0, V]])``."""
+class _GradOps:
+    """Back end of :func:`synth.model.sampled._assemble` on (value, [d/dx_i]) pairs of ball
+    matrices; the exponential's derivative in each direction is the Van Loan block
+    ``exp([[V, dV], [0, V]])``."""
 
-    @staticmethod
-    def const(x: Any) -> _Dual:
-        if isinstance(x, _Dual):
-            return x
-        return _Dual(_arb(x), _arb(0.0))
+    def __init__(self, p: int) -> None:
+        self.p = p
 
-    @staticmethod
-    def mat(rows: list[list[Any]]) -> tuple[Any, Any]:
-        rows = [[_DualOps.const(x) for x in row] for row in rows]
-        return (arb_mat([[x.x for x in row] for row in rows]),
-                arb_mat([[x.d for x in row] for row in rows]))
-
-    @staticmethod
-    def eye(n: int) -> tuple[Any, Any]:
-        return _eye(n), arb_mat(n, n)
-
-    @staticmethod
-    def zeros(r: int, c: int) -> tuple[Any, Any]:
-        return arb_mat(r, c), arb_mat(r, c)
+    def const(self, x: Any) -> Any:
+        return x
 
     @staticmethod
-    def add(X: tuple, Y: tuple) -> tuple[Any, Any]:
-        return X[0] + Y[0], X[1] + Y[1]
+    def is_zero(x: Any) -> bool:
+        return x.is_zero() if isinstance(x, _Grad) else _arb(x).is_zero()
+
+    def mat(self, rows: list[list[Any]]) -> tuple[Any, list[Any]]:
+        X = arb_mat([[_arb(x.x if isinstance(x, _Grad) else x) for x in row] for row in rows])
+        dX = []
+        for i in range(self.p):
+            dX.append(arb_mat([[_arb(x.d[i]) if isinstance(x, _Grad) else arb(0) for x in row]
+                               for row in rows]))
+        return X, dX
+
+    def eye(self, n: int) -> tuple[Any, list[Any]]:
+        return _eye(n), [arb_mat(n, n) for _ in range(self.p)]
+
+    def zeros(self, r: int, c: int) -> tuple[Any, list[Any]]:
+        return arb_mat(r, c), [arb_mat(r, c) for _ in range(self.p)]
 
     @staticmethod
-    def scale(X: tuple, t: Any) -> tuple[Any, Any]:
-        if isinstance(t, _Dual):
-            return X[0] * t.x, X[1] * t.x + X[0] * t.d
-        return X[0] * t, X[1] * t
+    def add(X: tuple, Y: tuple) -> tuple[Any, list[Any]]:
+        return X[0] + Y[0], [a + b for a, b in zip(X[1], Y[1], strict=True)]
 
     @staticmethod
-    def mul(X: tuple, Y: tuple) -> tuple[Any, Any]:
-        return X[0] * Y[0], X[0] * Y[1] + X[1] * Y[0]
+    def scale(X: tuple, t: Any) -> tuple[Any, list[Any]]:
+        if isinstance(t, _Grad):
+            return X[0] * t.x, [a * t.x + X[0] * b for a, b in zip(X[1], t.d, strict=True)]
+        return X[0] * t, [a * t for a in X[1]]
 
     @staticmethod
-    def expm(X: tuple) -> tuple[Any, Any]:
-        n = X[0].nrows()
-        E = _join([[X[0], X[1]], [arb_mat(n, n), X[0]]]).exp()
-        return _split(E, 0, n, 0, n), _split(E, 0, n, n, 2 * n)
+    def mul(X: tuple, Y: tuple) -> tuple[Any, list[Any]]:
+        return X[0] * Y[0], [X[0] * b + a * Y[0] for a, b in zip(X[1], Y[1], strict=True)]
 
-    @staticmethod
-    def block(X: tuple, r0: int, r1: int, c0: int, c1: int) -> tuple[Any, Any]:
-        return _split(X[0], r0, r1, c0, c1), _split(X[1], r0, r1, c0, c1)
-
-    @staticmethod
-    def vanloan(A: tuple, t: Any) -> tuple[tuple[Any, Any], tuple[Any, Any]]:
-        # exp of [[V, dV], [0, V]] with V = [[A t, I t], [0, 0]]: blocks of e^{At}, W(t) and
-        # their K-derivatives
+    def vanloan(self, A: tuple, t: Any) -> tuple[tuple[Any, list[Any]], tuple[Any, list[Any]]]:
         n = A[0].nrows()
         m = 2 * n
-        V = arb_mat(2 * m, 2 * m)
-        for i in range(n):
-            for j in range(n):
-                x, dx = A[0][i, j], A[1][i, j]
-                if not x.is_zero():
-                    V[i, j] = x * t
-                    V[m + i, m + j] = x * t
-                if not dx.is_zero():
-                    V[i, m + j] = dx * t
-            V[i, n + i] = t
-            V[m + i, m + n + i] = t
-        X = V.exp()
-        return ((_split(X, 0, n, 0, n), _split(X, 0, n, m, m + n)),
-                (_split(X, 0, n, n, m), _split(X, 0, n, m + n, 2 * m)))
+        if self.p == 0:
+            E, W = _ArbOps.vanloan(A[0], t)
+            return (E, []), (W, [])
+        dE, dW = [], []
+        E = W = None
+        for i in range(self.p):
+            V = arb_mat(2 * m, 2 * m)
+            for r in range(n):
+                for c in range(n):
+                    x, dx = A[0][r, c], A[1][i][r, c]
+                    if not x.is_zero():
+                        V[r, c] = x * t
+                        V[m + r, m + c] = x * t
+                    if not dx.is_zero():
+                        V[r, m + c] = dx * t
+                V[r, n + r] = t
+                V[m + r, m + n + r] = t
+            X = V.exp()
+            if E is None:
+                E, W = _split(X, 0, n, 0, n), _split(X, 0, n, n, m)
+            dE.append(_split(X, 0, n, m, m + n))
+            dW.append(_split(X, 0, n, m + n, 2 * m))
+        return (E, dE), (W, dW)
 
-    @staticmethod
-    def stack(grid: list[list[tuple]]) -> tuple[Any, Any]:
+    def stack(self, grid: list[list[tuple]]) -> tuple[Any, list[Any]]:
         return (_join([[b[0] for b in line] for line in grid]),
-                _join([[b[1] for b in line] for line in grid]))
+                [_join([[b[1][i] for b in line] for line in grid]) for i in range(self.p)])
 
 
 def _ball(lo: float, hi: float) -> Any:
@@ -287,89 +641,326 @@ def _balance(X: Any, dvec: tuple[float, ...]) -> Any:
     return Y
 
 
-def _dual_charpoly(X: Any, dX: Any) -> tuple[list[Any], list[Any]]:
-    """Faddeev-LeVerrier on (value, derivative) ball matrices: coefficients low to high."""
+def _grad_charpoly(X: Any, dX: list[Any]) -> tuple[list[Any], list[list[Any]]]:
+    """Faddeev-LeVerrier on a ball matrix and its derivatives: coefficients low to high."""
     n = X.nrows()
-    N, dN = _eye(n), X * 0
-    c, dc = [_arb(1.0)], [_arb(0.0)]
+    N, dN = _eye(n), [X * 0 for _ in dX]
+    c, dc = [_arb(1.0)], [[_arb(0.0)] for _ in dX]
     for k in range(1, n + 1):
         MN = X * N
-        dMN = X * dN + dX * N
+        dMN = [X * b + a * N for a, b in zip(dX, dN, strict=True)]
         ck = -MN.trace() / k
-        dck = -dMN.trace() / k
         c.append(ck)
-        dc.append(dck)
         N = MN + _eye(n) * ck
-        dN = dMN + _eye(n) * dck
-    return c[::-1], dc[::-1]
+        for i, M in enumerate(dMN):
+            dck = -M.trace() / k
+            dc[i].append(dck)
+            dN[i] = M + _eye(n) * dck
+    return c[::-1], [d[::-1] for d in dc]
 
 
-class _Enclosure:
-    """Ball data of one problem: robot, gains and implementation as exact arb points."""
+def _tight(mid: Any, grads: Sequence[Any], deltas: Sequence[Any], direct: Any) -> Any:
+    """Mean-value enclosure ``mid + sum grads_i deltas_i``, intersected with ``direct``."""
+    mv = mid
+    for g, d in zip(grads, deltas, strict=True):
+        mv = mv + g * d
+    return mv.intersection(direct) if mv.overlaps(direct) else mv
 
-    def __init__(self, robot: Robot, gains: Gains, interval: StiffnessInterval,
-                 implementation: Implementation) -> None:
+
+# --------------------------------------------------------------------------------------------
+# The encloser: ball coefficients of det(w I - G) over a piece of the box
+# --------------------------------------------------------------------------------------------
+
+
+Piece = tuple[tuple[float, float], ...]
+"""A piece of the box: ``(lo, hi)`` for each coordinate that varies, in the encloser's order."""
+
+
+@dataclass(frozen=True, slots=True)
+class _Coefficients:
+    """Ball coefficients (low to high) of ``det(w I - G)`` on a piece."""
+
+    mid: list[Any]  # at the piece's midpoint
+    box: list[Any] | None  # over the piece (mean-value form intersected with direct), or None
+    grad: list[list[Any]]  # per coordinate: d coefficient / d x_i over the piece
+    delta: list[Any]  # per coordinate: [x_i] - m_i
+
+
+class _Encloser:
+    """Ball data of one certificate: scope and gains as exact arb points, the coordinates that
+    vary with their ranges, and caches of the enclosures per piece."""
+
+    def __init__(self, scope: SampledScope, gains: Gains, tolerance: float) -> None:
         from scipy.linalg import matrix_balance
 
-        from synth.model.sampled import sampled_delta_matrix
-
-        self.robot = robot
-        self.p = tuple(arb(x) for x in (robot.M, robot.g, robot.l, robot.J1, robot.J2))
-        self.T = arb(implementation.period)
-        self.d = arb(implementation.delay)
+        loop = scope.loop
+        self.scope, self.gains, self.tolerance = scope, gains, tolerance
+        self.model = loop.model
+        imp = scope.implementation
+        self.T = arb(imp.period)
+        self.d = arb(imp.delay)
         self.Tmd = self.T - self.d
-        self.zero = implementation.delay == 0.0
-        self.full = implementation.delay == implementation.period
-        self.n = 4 if self.zero else 5
-        K_ref = math.sqrt(interval.K_min * interval.K_max)
-        self.s = _scales(robot, K_ref)
-        f1, f2, k = (arb(x) for x in gains.as_tuple())
-        v = arb_mat(1, 5)
-        v[0, 0] = k * f1 * self.s[0]
-        v[0, 1] = k * f2 * self.s[1]
-        v[0, 2] = k * self.s[2]
-        self.v = v
-        G = sampled_delta_matrix(robot, gains, K_ref, implementation)
+        self.zero = imp.delay == 0.0
+        self.full = imp.delay == imp.period
+        self.n_loop = loop.order
+        self.n = sampled_order(loop, imp)
+        iv = scope.interval
+        K_ref = math.sqrt(iv.K_min * iv.K_max)
+        self.s = sampled_state_scales(loop, K_ref)
+        self.out = loop.states.index("tau_m") if "tau_m" in loop.states else loop.states.index(
+            "tau")
+        # exact balls of the fixed coordinates (Mgl = M g l in ball arithmetic)
+        self.fixed = loop.coordinates(arb(iv.K_min), convert=arb)
+        ranges = scope.coordinate_ranges()
+        self.plant_coords = [c for c in self.model.coordinates if c in ranges]
+        self.coords = list(self.plant_coords)
+        self.lo = [ranges[c][0] for c in self.plant_coords]
+        self.hi = [ranges[c][1] for c in self.plant_coords]
+        self.gain_box = tolerance > 0.0
+        g0 = gains.as_tuple()
+        if self.gain_box:
+            for name, g in zip(_GAINS, g0, strict=True):
+                lo_b, hi_b = arb(g) * (1 - arb(tolerance)), arb(g) * (1 + arb(tolerance))
+                lo_b, hi_b = (lo_b, hi_b) if g > 0 else (hi_b, lo_b)
+                self.coords.append(name)
+                self.lo.append(_down(lo_b.lower()))
+                self.hi.append(_up(hi_b.upper()))
+        self.fixed_gains = tuple(arb(g) for g in g0)
+        self.p_plant = len(self.plant_coords)
+        self.p = len(self.coords)
+        # balancing similarity of G at the nominal point (powers of two)
+        G = delta_matrices(loop, gains, [K_ref], imp)[0]
         _, (D, _) = matrix_balance(G, permute=False, separate=True)
         self.dvec = tuple(float(x) for x in D)
-        self.cache: dict[tuple[float, float], list[Any]] = {}
+        self.plant_cache: dict[Piece, Any] = {}
+        self.affine_cache: dict[Piece, Any] = {}
+        self.cache: dict[Piece, _Coefficients] = {}
+        # feedback components of the balanced row v~ D: (index, s_j d_j) for k f1, k f2, k
+        self._vsc = tuple((j, self.s[j] * self.dvec[j]) for j in (0, 1, self.out))
 
-    def _G(self, ops: Any, K: Any) -> Any:
-        a = plant_entries(*self.p, K)
-        M0, gv, _, _ = _assemble(ops, a, self.s, self.T, self.d, self.Tmd, self.zero, self.full,
-                                 want_phi=False)
-        n = 4 if self.zero else 5  # delay 0: the held input adds the exact eigenvalue z = 0
-        if ops is _ArbOps:
-            return _balance(_split(M0 - gv * self.v, 0, n, 0, n), self.dvec[:n])
-        G, dG = _DualOps.add(M0, _DualOps.scale(_DualOps.mul(gv, (self.v, self.v * 0)),
-                                                _arb(-1.0)))
-        return (_balance(_split(G, 0, n, 0, n), self.dvec[:n]),
-                _balance(_split(dG, 0, n, 0, n), self.dvec[:n]))
+    # pieces ---------------------------------------------------------------------------------
 
-    def piece(self, lo: float, hi: float) -> tuple[Any, ...]:
-        """``(g(m), g([lo, hi]), g'([lo, hi]), [lo, hi] - m)``: ball coefficients (low to high)
-        of ``det(w I - G)`` at the midpoint m, and value and K-derivative enclosures over the
-        piece (``None`` for a single K)."""
-        key = (lo, hi)
-        got = self.cache.get(key)
+    def initial_pieces(self, n0: int = 64) -> list[Piece]:
+        """The box cut into ``n0`` pieces along K (when K varies), whole in the rest."""
+        rest = tuple(zip(self.lo, self.hi, strict=True))
+        if not self.coords or self.coords[0] != "K":
+            return [rest]
+        lo, hi = self.lo[0], self.hi[0]
+        edges = [lo + (hi - lo) * i / n0 for i in range(n0 + 1)]
+        edges[-1] = hi
+        return [((edges[i], edges[i + 1]), *rest[1:]) for i in range(n0)]
+
+    def point(self, values: Mapping[str, float]) -> Piece:
+        """The point piece at the given coordinate values (missing ones: the box centre)."""
+        out = []
+        for c, lo, hi in zip(self.coords, self.lo, self.hi, strict=True):
+            v = float(values.get(c, 0.5 * (lo + hi)))
+            v = min(max(v, lo), hi)
+            out.append((v, v))
+        return tuple(out)
+
+    def midpoint(self, piece: Piece) -> dict[str, float]:
+        """Coordinate values at the midpoint of a piece."""
+        return {c: 0.5 * (a + b) for c, (a, b) in zip(self.coords, piece, strict=True)}
+
+    def can_split(self, piece: Piece, i: int) -> bool:
+        a, b = piece[i]
+        mid = 0.5 * (a + b)
+        width = _MIN_REL_WIDTH * max(self.hi[i] - self.lo[i], abs(self.hi[i]))
+        return b - a > width and a < mid < b
+
+    @staticmethod
+    def split(piece: Piece, i: int) -> tuple[Piece, Piece]:
+        a, b = piece[i]
+        mid = 0.5 * (a + b)
+        left = (*piece[:i], (a, mid), *piece[i + 1:])
+        right = (*piece[:i], (mid, b), *piece[i + 1:])
+        return left, right
+
+    # enclosures -----------------------------------------------------------------------------
+
+    def _x(self, values: Sequence[Any]) -> dict[str, Any]:
+        x = dict(self.fixed)
+        for c, v in zip(self.plant_coords, values, strict=True):
+            x[c] = v
+        return x
+
+    def _blocks(self, ops: Any, x: Mapping[str, Any]) -> tuple[Any, Any]:
+        A, B = self.model.open_loop(x)
+        M0, gv, _, _ = _assemble(ops, A, B, self.s, self.T, self.d, self.Tmd, self.zero,
+                                 self.full, want_phi=False)
+        return M0, gv
+
+    def _plant(self, pkey: Piece) -> tuple[Any, ...]:
+        got = self.plant_cache.get(pkey)
         if got is not None:
             return got
-        if lo == hi:
-            out = (self._G(_ArbOps, _arb(lo)).charpoly().coeffs(), None, None, None)
+        mid = [arb(0.5 * (a + b)) for a, b in pkey]
+        M0m, gvm = self._blocks(_ArbOps, self._x(mid))
+        if all(a == b for a, b in pkey):
+            out = (M0m, gvm, None, [])
         else:
-            m = 0.5 * (lo + hi)
-            at_m = self._G(_ArbOps, _arb(m)).charpoly().coeffs()
-            G, dG = self._G(_DualOps, _Dual(_ball(lo, hi), _arb(1.0)))
-            c, dc = _dual_charpoly(G, dG)
-            delta = _ball(lo, hi) - m
-            # values over the piece: the mean-value form, intersected with the direct enclosure
-            tight = []
-            for x, naive, dx in zip(at_m, c, dc, strict=True):
-                mv = x + dx * delta
-                tight.append(mv.intersection(naive) if mv.overlaps(naive) else mv)
-            out = (at_m, tight, dc, delta)
-        self.cache[key] = out
+            p = self.p_plant
+            vals = []
+            for i, (a, b) in enumerate(pkey):
+                d = [arb(0)] * p
+                if a != b:
+                    d[i] = arb(1)
+                vals.append(_Grad(_ball(a, b), d))
+            M0, gv = self._blocks(_GradOps(p), self._x(vals))
+            deltas = [_ball(a, b) - 0.5 * (a + b) for a, b in pkey]
+            out = (M0m, gvm, (M0, gv), deltas)
+        if len(self.plant_cache) > 20000:
+            self.plant_cache.clear()
+        self.plant_cache[pkey] = out
         return out
+
+    def _vrow(self, f1: Any, f2: Any, k: Any) -> Any:
+        v = arb_mat(1, self.n_loop + 1)
+        v[0, 0] = k * f1 * self.s[0]
+        v[0, 1] = k * f2 * self.s[1]
+        v[0, self.out] = k * self.s[self.out]
+        return v
+
+    def _restrict(self, X: Any) -> Any:
+        n = self.n
+        if X.nrows() != n:
+            X = _split(X, 0, n, 0, n)
+        return _balance(X, self.dvec[:n])
+
+    def _affine(self, pkey: Piece) -> tuple[Any, ...]:
+        """``det(w I - G0) + sum_j gamma_j n_j(w)`` data of a plant piece (``gamma = (k f1,
+        k f2, k)``): at the midpoint ``(base, n)``, over the piece ``(base, n, dbase, dn)``
+        (gradients per plant coordinate), coefficients low to high."""
+        got = self.affine_cache.get(pkey)
+        if got is not None:
+            return got
+        M0m, gvm, box, pdeltas = self._plant(pkey)
+        at_m = _affine_poly(self._restrict(M0m), self._restrict_col(gvm), [], [], self._vsc)
+        if box is None:
+            out = (at_m, None, pdeltas)
+        else:
+            (M0b, dM0), (gvb, dgv) = box
+            bb, nb, dbb, dnb = _affine_poly(self._restrict(M0b), self._restrict_col(gvb),
+                                            [self._restrict(a) for a in dM0],
+                                            [self._restrict_col(a) for a in dgv], self._vsc)
+            # values over the piece: mean-value form intersected with the direct enclosure
+            bm, nm = at_m
+            bb = [_tight(x, [d[i] for d in dbb], pdeltas, y)
+                  for i, (x, y) in enumerate(zip(bm, bb, strict=True))]
+            nb = [[_tight(x, [d[j][i] for d in dnb], pdeltas, y)
+                   for i, (x, y) in enumerate(zip(nm[j], nb[j], strict=True))]
+                  for j in range(len(nm))]
+            out = (at_m, (bb, nb, dbb, dnb), pdeltas)
+        if len(self.affine_cache) > 20000:
+            self.affine_cache.clear()
+        self.affine_cache[pkey] = out
+        return out
+
+    def _restrict_col(self, X: Any) -> Any:
+        n = self.n
+        Y = arb_mat(n, 1)
+        for i in range(n):
+            Y[i, 0] = X[i, 0] / self.dvec[i] if self.dvec[i] != 1.0 else X[i, 0]
+        return Y
+
+    def coefficients(self, piece: Piece) -> _Coefficients:
+        """Ball coefficients (low to high) of ``det(w I - G)`` at the midpoint and over the
+        piece, with their gradients in every coordinate that varies."""
+        got = self.cache.get(piece)
+        if got is not None:
+            return got
+        out = self._coefficients_box(piece) if self.gain_box else self._coefficients_fixed(piece)
+        if len(self.cache) > 40000:
+            self.cache.clear()
+        self.cache[piece] = out
+        return out
+
+    def _coefficients_fixed(self, piece: Piece) -> _Coefficients:
+        """Fixed gains: the characteristic polynomial of ``G`` itself."""
+        M0m, gvm, box, pdeltas = self._plant(piece)
+        vm = self._vrow(*self.fixed_gains)
+        at_m = self._restrict(M0m - gvm * vm).charpoly().coeffs()
+        if box is None:
+            return _Coefficients(at_m, None, [], [])
+        (M0b, dM0), (gvb, dgv) = box
+        Gb = self._restrict(M0b - gvb * vm)
+        dG = [self._restrict(a - b * vm) for a, b in zip(dM0, dgv, strict=True)]
+        c, dc = _grad_charpoly(Gb, dG)
+        tight = [_tight(x, [d[j] for d in dc], pdeltas, naive)
+                 for j, (x, naive) in enumerate(zip(at_m, c, strict=True))]
+        return _Coefficients(at_m, tight, dc, list(pdeltas))
+
+    def _coefficients_box(self, piece: Piece) -> _Coefficients:
+        """A gain box: ``base + (k f1) n1 + (k f2) n2 + k n3`` with the gains as balls (the
+        polynomial is affine in the gain products, so their gradients are exact algebra)."""
+        pp = self.p_plant
+        (bm, nm), over, pdeltas = self._affine(piece[:pp])
+        gkey = piece[pp:]
+        f1m, f2m, km = (arb(0.5 * (a + b)) for a, b in gkey)
+        gam_m = (km * f1m, km * f2m, km)
+        at_m = [x + sum((gj * nj[i] for gj, nj in zip(gam_m, nm, strict=True)), arb(0))
+                for i, x in enumerate(bm)]
+        f1, f2, k = (_ball(a, b) for a, b in gkey)
+        gam = (k * f1, k * f2, k)
+        gdeltas = [_ball(a, b) - 0.5 * (a + b) for a, b in gkey]
+        if over is None:
+            bb, nb, dbb, dnb = bm, nm, [], []
+        else:
+            bb, nb, dbb, dnb = over
+        N = len(bm)
+        naive = [bb[i] + sum((gj * nj[i] for gj, nj in zip(gam, nb, strict=True)), arb(0))
+                 for i in range(N)]
+        grad = [[db[i] + sum((gj * nj[i] for gj, nj in zip(gam, dn, strict=True)), arb(0))
+                 for i in range(N)] for db, dn in zip(dbb, dnb, strict=True)]
+        grad.append([k * nb[0][i] for i in range(N)])
+        grad.append([k * nb[1][i] for i in range(N)])
+        grad.append([f1 * nb[0][i] + f2 * nb[1][i] + nb[2][i] for i in range(N)])
+        deltas = [*pdeltas, *gdeltas]
+        tight = [_tight(x, [g[i] for g in grad], deltas, naive[i])
+                 for i, x in enumerate(at_m)]
+        tight[-1] = at_m[-1]  # monic: exactly 1
+        return _Coefficients(at_m, tight, grad, deltas)
+
+
+def _affine_poly(M: Any, gv: Any, dM: list[Any], dgv: list[Any], vsc: tuple[tuple[int, float],
+                 ...]) -> tuple[Any, ...]:
+    """Faddeev-LeVerrier on ``M`` with the adjugate column ``adj(w I - M) gv``: the charpoly
+    (low to high) and, for each feedback component ``(index, scale)`` of ``vsc``, the
+    polynomial ``scale (adj(w I - M) gv)_index``; with derivatives ``dM``, ``dgv`` also their
+    gradients. Returns ``(base, n)`` without derivatives, ``(base, n, dbase, dn)`` with."""
+    n = M.nrows()
+    p = len(dM)
+    N, dN = _eye(n), [M * 0 for _ in range(p)]
+    c, dc = [_arb(1.0)], [[_arb(0.0)] for _ in range(p)]
+    us, dus = [gv], [[b for b in dgv]]
+    for k in range(1, n + 1):
+        MN = M * N
+        dMN = [M * b + a * N for a, b in zip(dM, dN, strict=True)]
+        ck = -MN.trace() / k
+        c.append(ck)
+        N = MN + _eye(n) * ck
+        for i, X in enumerate(dMN):
+            dck = -X.trace() / k
+            dc[i].append(dck)
+            dN[i] = X + _eye(n) * dck
+        if k < n:
+            us.append(N * gv)
+            dus.append([dN[i] * gv + N * dgv[i] for i in range(p)])
+    base = c[::-1]
+    # coefficient of w^i (low to high) in adj(wI - M) gv is N_(n-1-i) gv; w^n: 0
+    polys = [[us[n - 1 - i][idx, 0] * sc for i in range(n)] + [arb(0)] for idx, sc in vsc]
+    if not p:
+        return base, polys
+    dbase = [d[::-1] for d in dc]
+    dpolys = [[[dus[n - 1 - i][j][idx, 0] * sc for i in range(n)] + [arb(0)]
+               for idx, sc in vsc] for j in range(p)]
+    return base, polys, dbase, dpolys
+
+
+# --------------------------------------------------------------------------------------------
+# Decay: bilinear map and Lienard-Chipart
+# --------------------------------------------------------------------------------------------
 
 
 def _mobius(T: Any, alpha: float, n: int) -> list[list[Any]]:
@@ -395,34 +986,70 @@ def _apply(R: list[list[Any]], g: list[Any]) -> list[Any]:
     return [sum((g[j] * R[j][i] for j in range(n + 1)), arb(0)) for i in range(n + 1)]
 
 
+def _det(M: list[list[Any]]) -> Any:
+    """Determinant by Laplace expansion over column subsets (division-free, any ring type;
+    structural zeros, given as None, are skipped)."""
+    n = len(M)
+    memo: dict[tuple[int, ...], Any] = {}
+
+    def minor(row: int, cols: tuple[int, ...]) -> Any:
+        if row == n:
+            return 1
+        got = memo.get(cols)
+        if got is not None:
+            return got
+        total = None
+        for idx, c in enumerate(cols):
+            x = M[row][c]
+            if x is None:
+                continue
+            sub = minor(row + 1, cols[:idx] + cols[idx + 1:])
+            if isinstance(sub, int) and sub == 0:
+                continue
+            term = x * sub
+            if idx % 2:
+                term = -term
+            total = term if total is None else total + term
+        out = 0 if total is None else total
+        memo[cols] = out
+        return out
+
+    return minor(0, tuple(range(n)))
+
+
 def _conditions(a: list[Any]) -> list[Any]:
-    """Lienard-Chipart quantities of ``sum a_i sigma^i`` (degree 4 or 5), for any number type:
-    the polynomial is Hurwitz iff all are positive, given a positive leading coefficient."""
+    """Lienard-Chipart quantities of ``sum a_i sigma^i`` (any degree >= 1), for any number
+    type: the polynomial is Hurwitz iff all are positive, given a positive leading coefficient.
+    Coefficients ``c_1..c_n`` and the Hurwitz determinants ``Delta_(n-1), Delta_(n-3), ...``
+    (closed forms for degrees 4 and 5)."""
     n = len(a) - 1
     c = [a[n - i] for i in range(n + 1)]  # c0 s^n + c1 s^(n-1) + ...
     if n == 4:
         d3 = c[1] * c[2] * c[3] - c[1] * c[1] * c[4] - c[0] * c[3] * c[3]
         return [*c[1:], d3]
-    d2 = c[1] * c[2] - c[0] * c[3]
-    e = c[1] * c[4] - c[0] * c[5]
-    d4 = d2 * (c[3] * c[4] - c[2] * c[5]) - e * e
-    return [*c[1:], d2, d4]
+    if n == 5:
+        d2 = c[1] * c[2] - c[0] * c[3]
+        e = c[1] * c[4] - c[0] * c[5]
+        d4 = d2 * (c[3] * c[4] - c[2] * c[5]) - e * e
+        return [*c[1:], d2, d4]
+    out = list(c[1:])
+    for k in range(n - 1, 1, -2):
+        H = [[c[2 * j - i] if 0 <= 2 * j - i <= n else None for j in range(1, k + 1)]
+             for i in range(1, k + 1)]
+        out.append(_det(H))
+    return out
 
 
-def _verdict(piece: tuple[Any, ...], R: list[list[Any]]) -> int:
-    """+1 if proven Schur (radius r) on the whole piece, -1 if refuted, 0 undecided.
-
-    Mean-value form on each Lienard-Chipart quantity ``q``: ``q(K) in q(m) + q'([K]) (K - m)``,
-    with ``q'`` enclosed by forward-mode derivatives of ball arithmetic over the piece.
-    """
-    at_m, ball, dball, delta = piece
-    h_m = _apply(R, at_m)
+def _decay_verdict(cf: _Coefficients, R: list[list[Any]], enc: _Encloser
+                   ) -> tuple[int, int | None]:
+    """``(+1, None)`` if proven Schur (radius r) on the whole piece, ``(-1, None)`` if refuted,
+    ``(0, i)`` undecided (``i``: the coordinate to split)."""
+    h_m = _apply(R, cf.mid)
     lead = h_m[-1]
-    if ball is not None:
-        h_b = _apply(R, ball)
-        dh_b = _apply(R, dball)
-        lead_b = h_b[-1].intersection(lead + dh_b[-1] * delta) if h_b[-1].overlaps(
-            lead + dh_b[-1] * delta) else lead + dh_b[-1] * delta
+    if cf.box is not None:
+        h_b = _apply(R, cf.box)
+        dh = [_apply(R, d) for d in cf.grad]
+        lead_b = _tight(lead, [d[-1] for d in dh], cf.delta, h_b[-1])
     else:
         lead_b = lead
     if lead_b > 0:
@@ -430,92 +1057,268 @@ def _verdict(piece: tuple[Any, ...], R: list[list[Any]]) -> int:
     elif lead_b < 0:
         sign = -1
     else:
-        return 0
+        return 0, _widest(enc, cf)
     q_m = _conditions([sign * x for x in h_m])
-    if ball is None:
+    if cf.box is None:
         q = q_m
+        grads: list[Any] = []
     else:
-        duals = _conditions([_Dual(sign * x, sign * dx) for x, dx in zip(h_b, dh_b,
-                                                                          strict=True)])
-        q = []
-        for qm, qd in zip(q_m, duals, strict=True):
-            mv = qm + qd.d * delta
-            q.append(mv.intersection(qd.x) if mv.overlaps(qd.x) else mv)
+        p = len(cf.delta)
+        grads = _conditions([_Grad(sign * h_b[j], [sign * dh[i][j] for i in range(p)])
+                             for j in range(len(h_b))])
+        q = [_tight(qm, qd.d, cf.delta, qd.x) for qm, qd in zip(q_m, grads, strict=True)]
     if all(x > 0 for x in q):
-        return 1
+        return 1, None
     if any(x < 0 for x in q):
-        return -1
-    return 0
+        return -1, None
+    if cf.box is None or len(cf.delta) == 1:
+        return 0, 0
+    # split the coordinate that contributes most to the undecided conditions
+    score = [0.0] * len(cf.delta)
+    for qm, qd, x in zip(q_m, grads, q, strict=True):
+        if x > 0:
+            continue
+        scale = max(abs(float(qm.mid())), float(x.rad()), 1e-300)
+        for i, (g, d) in enumerate(zip(qd.d, cf.delta, strict=True)):
+            score[i] = max(score[i], float((g * d).abs_upper()) / scale)
+    return 0, int(np.argmax(score))
+
+
+def _widest(enc: _Encloser, cf: _Coefficients) -> int:
+    if len(cf.delta) <= 1:
+        return 0
+    return int(np.argmax([float(d.rad()) / max(h - lo, 1e-300)
+                          for d, lo, h in zip(cf.delta, enc.lo, enc.hi, strict=True)]))
 
 
 @dataclass(frozen=True, slots=True)
 class _Outcome:
     verdict: int  # +1 proven, -1 refuted on a piece, 0 undecided (resolution exhausted)
-    K: float  # where it failed (nan when proven)
+    piece: Piece | None  # where it failed (None when proven)
     pieces: int
 
 
-def _test(enc: _Enclosure, interval: StiffnessInterval, alpha: float, *,
-          n0: int = 64) -> _Outcome:
-    """Rigorous test of ``rho(Phi_cl(K)) < exp(-alpha T)`` for every K in the interval."""
-    lo, hi = interval.K_min, interval.K_max
-    if lo == hi:
-        stack = [(lo, hi)]
-    else:
-        edges = [lo + (hi - lo) * i / n0 for i in range(n0 + 1)]
-        edges[-1] = hi
-        stack = [(edges[i], edges[i + 1]) for i in range(n0)][::-1]
-    min_width = _MIN_REL_WIDTH * max(hi - lo, abs(hi))
+def _test(enc: _Encloser, alpha: float, *, n0: int = 64) -> _Outcome:
+    """Rigorous test of ``rho(Phi_cl) < exp(-alpha T)`` on the whole box."""
+    stack = enc.initial_pieces(n0)[::-1]
     pieces = 0
     R = _mobius(enc.T, alpha, enc.n)
     while stack:
-        a, b = stack.pop()
+        piece = stack.pop()
         pieces += 1
-        verdict = _verdict(enc.piece(a, b), R)
+        verdict, i = _decay_verdict(enc.coefficients(piece), R, enc)
         if verdict == 1:
             continue
-        mid = 0.5 * (a + b)
         if verdict == -1:
-            return _Outcome(-1, mid, pieces)
-        if b - a <= min_width or pieces > _MAX_PIECES or not a < mid < b:
-            return _Outcome(0, mid, pieces)
-        stack += [(mid, b), (a, mid)]
-    return _Outcome(1, math.nan, pieces)
+            return _Outcome(-1, piece, pieces)
+        order = [i] + [j for j in range(len(piece)) if j != i] if i is not None else []
+        j = next((j for j in order if enc.can_split(piece, j)), None)
+        if j is None or pieces > _MAX_PIECES:
+            return _Outcome(0, piece, pieces)
+        left, right = enc.split(piece, j)
+        stack += [right, left]
+    return _Outcome(1, None, pieces)
 
 
-def _point_refutes(enc: _Enclosure, K: float, alpha: float) -> bool:
-    return _verdict(enc.piece(K, K), _mobius(enc.T, alpha, enc.n)) == -1
+def _point_refutes(enc: _Encloser, values: Mapping[str, float], alpha: float) -> bool:
+    cf = enc.coefficients(enc.point(values))
+    return _decay_verdict(cf, _mobius(enc.T, alpha, enc.n), enc)[0] == -1
+
+
+# --------------------------------------------------------------------------------------------
+# Screening (floating point: chooses the levels to test, never a claim)
+# --------------------------------------------------------------------------------------------
+
+
+def _gain_points(gains: Gains, tolerance: float, interior: int, seed: int
+                 ) -> list[tuple[float, float, float]]:
+    g = gains.as_tuple()
+    if tolerance == 0.0:
+        return [g]
+    pts = [tuple(x * (1 + e * tolerance) for x, e in zip(g, c, strict=True))
+           for c in itertools.product((-1.0, 1.0), repeat=3)]
+    pts.append(g)
+    if interior:
+        rng = np.random.default_rng(seed)
+        for e in rng.uniform(-1.0, 1.0, size=(interior, 3)):
+            pts.append(tuple(x * (1 + ei * tolerance) for x, ei in zip(g, e, strict=True)))
+    return pts
+
+
+def _grid(interval: StiffnessInterval, points: int) -> np.ndarray:
+    lo, hi = interval.K_min, interval.K_max
+    if lo == hi:
+        return np.array([lo])
+    return np.unique(np.concatenate([np.linspace(lo, hi, points // 2),
+                                     np.geomspace(lo, hi, points - points // 2)]))
+
+
+@dataclass(frozen=True, slots=True)
+class _Sample:
+    """Float equivalent roots on a grid of the box (not a certificate)."""
+
+    points: list[dict[str, float]]  # coordinate values (K, plant coordinates, gains)
+    roots: np.ndarray  # (N, m) equivalent roots, 1/s
+
+
+def _sample(scope: SampledScope, gains: Gains, tolerance: float, *, points: int = _SCREEN,
+            interior: int = 0, seed: int = 0) -> _Sample:
+    """Equivalent roots at the corners and centre of the parameter and gain boxes (and
+    ``interior`` random gain points) on a K grid."""
+    Ks = _grid(scope.interval, points)
+    corners = scope.corner_coordinates()
+    gpts = _gain_points(gains, tolerance, interior, seed)
+    rows: list[dict[str, float]] = []
+    for c in corners:
+        for g in gpts:
+            for K in Ks:
+                rows.append({"K": float(K), **c, "f1": g[0], "f2": g[1], "k": g[2]})
+    roots = _roots_at(scope, rows)
+    return _Sample(rows, roots)
+
+
+def _roots_at(scope: SampledScope, rows: list[dict[str, float]]) -> np.ndarray:
+    loop = scope.loop
+    names = [c for c in loop.model.coordinates if c != "K"]
+    K = np.array([r["K"] for r in rows])
+    G = np.array([[r["f1"], r["f2"], r["k"]] for r in rows])
+    coords = {n: np.array([r[n] for r in rows]) for n in names if n in rows[0]}
+    imp = scope.implementation
+    m = sampled_order(loop, imp)
+    out = np.empty((len(rows), m), dtype=complex)
+    for i0 in range(0, len(rows), 256):
+        sl = slice(i0, i0 + 256)
+        Gd = delta_matrices(loop, G[sl], K[sl], imp,
+                            coordinates={n: v[sl] for n, v in coords.items()})
+        out[sl] = equivalent_roots(np.linalg.eigvals(Gd[:, :m, :m]), imp.period)
+    return out
+
+
+def _rates_at(scope: SampledScope, rows: list[dict[str, float]]) -> np.ndarray:
+    return -np.max(_roots_at(scope, rows).real, axis=1)
+
+
+def screen_sampled(plant: Any, gains: Gains, interval: StiffnessInterval | None = None,
+                   implementation: Implementation | None = None, *, points: int = _SCREEN,
+                   tolerance: float = 0.0, uncertainty: Any = None,
+                   lags: Mapping[str, tuple[float, float]] | None = None
+                   ) -> tuple[float, float]:
+    """Floating-point worst case over a grid of the box, refined by a bounded search in K.
+
+    Parameters
+    ----------
+    plant : Robot, Loop or SampledScope
+        The loop (a Robot: its paper loop), or a whole scope.
+    gains : Gains
+        Controller gains.
+    interval : StiffnessInterval, optional
+        Stiffness interval, N m/rad (with a Robot or Loop).
+    implementation : Implementation, optional
+        Period, delay and hold (with a Robot or Loop).
+    points : int, optional
+        Grid size in K (default 96).
+    tolerance : float, optional
+        Relative gain error t of the gain box (default 0).
+    uncertainty : UncertaintyBox, optional
+        Box of robot parameters.
+    lags : mapping, optional
+        Lag intervals ``{"ta": (lo, hi)}``, s.
+
+    Returns
+    -------
+    tuple of float
+        ``(rate, K)``: smallest decay rate found (1/s) and where (N m/rad). Not a certificate.
+    """
+    scope = _scope(plant, interval, implementation, uncertainty, lags)
+    rate, where = _screen(scope, gains, _check_gains(gains, tolerance), points=points)
+    return rate, where["K"]
+
+
+def _screen(scope: SampledScope, gains: Gains, tolerance: float, *, points: int = _SCREEN
+            ) -> tuple[float, dict[str, float]]:
+    from scipy.optimize import minimize_scalar
+
+    iv, imp, loop = scope.interval, scope.implementation, scope.loop
+    lo, hi = iv.K_min, iv.K_max
+    g = gains.as_tuple()
+    base = {"f1": g[0], "f2": g[1], "k": g[2]}
+    if not scope.ranges and tolerance == 0.0:
+        # one loop, the gains alone: the K grid of the paper's certificate
+        if lo == hi:
+            return float(sampled_decay_rates(loop, gains, [lo], imp)[0]), {"K": lo, **base}
+        Ks = _grid(iv, points)
+        rates = sampled_decay_rates(loop, gains, Ks, imp)
+        i = int(np.argmin(rates))
+        best, K_best = float(rates[i]), float(Ks[i])
+        a, b = float(Ks[max(i - 1, 0)]), float(Ks[min(i + 1, len(Ks) - 1)])
+        if b > a:
+            res = minimize_scalar(lambda K: float(sampled_decay_rates(loop, gains, [K], imp)[0]),
+                                  bounds=(a, b), method="bounded",
+                                  options={"xatol": 1e-9 * (b - a)})
+            if res.fun < best:
+                best, K_best = float(res.fun), float(res.x)
+        return best, {"K": K_best, **base}
+    sample = _sample(scope, gains, tolerance, points=points)
+    rates = -np.max(sample.roots.real, axis=1)
+    i = int(np.argmin(rates))
+    best, where = float(rates[i]), dict(sample.points[i])
+    if lo < hi:
+        Ks = _grid(iv, points)
+        j = int(np.searchsorted(Ks, where["K"]))
+        a, b = float(Ks[max(j - 1, 0)]), float(Ks[min(j + 1, len(Ks) - 1)])
+        if b > a:
+            def f(K: float) -> float:
+                return float(_rates_at(scope, [{**where, "K": float(K)}])[0])
+
+            res = minimize_scalar(f, bounds=(a, b), method="bounded",
+                                  options={"xatol": 1e-9 * (b - a)})
+            if res.fun < best:
+                best, where = float(res.fun), {**where, "K": float(res.x)}
+    return best, where
+
+
+# --------------------------------------------------------------------------------------------
+# The decay certificate
+# --------------------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True, slots=True)
 class SampledCertificate:
-    """Proven bracket on the worst-case decay rate of the sampled-data loop over an interval.
+    """Proven bracket on the worst-case decay rate of the sampled-data loop over a box.
 
     Parameters
     ----------
     robot : Robot
-        Robot parameters the proof used (their exact binary values).
+        Nominal robot (the box centre with an uncertainty box).
     gains : Gains
-        The gains certified (their exact binary values).
+        The gains certified (their exact binary values; with ``tolerance`` the box centre).
     interval : StiffnessInterval
         Stiffness interval, N m/rad.
     implementation : Implementation
         Period, delay and hold.
     decay_rate : float
-        Certified rate alpha, 1/s: for every K, the spectral radius of ``Phi_cl(K)`` is below
-        ``exp(-alpha T)``. At most 0 when stability is not certified.
+        Certified rate alpha, 1/s: for every point of the box, the spectral radius of
+        ``Phi_cl`` is below ``exp(-alpha T)``. At most 0 when stability is not certified.
     refuted_rate : float
-        A rate proven wrong at ``worst_case_K``, 1/s (``inf`` if no refutation was found).
+        A rate proven wrong at ``worst_case``, 1/s (``inf`` if no refutation was found).
     worst_case_K : float
         Stiffness where the screening found the slowest mode, N m/rad.
     screened_rate : float
         The floating-point worst case over the screening grid, 1/s (not a certificate).
     pieces : int
-        K pieces of the final rigorous test.
+        Pieces of the box in the final rigorous test.
     method : str
         :data:`METHOD`.
     wall_time : float
         Seconds spent.
+    loop : Loop or None, optional
+        The nominal loop (None: the paper's loop of ``robot``).
+    tolerance : float, optional
+        Relative gain error t of the gain box covered (0: the gains alone).
+    ranges : tuple of (str, float, float), optional
+        Parameter intervals covered (:attr:`SampledScope.ranges`).
+    worst_case : tuple of (str, float), optional
+        Coordinates of the screened worst point (K, parameters, gains).
     """
 
     robot: Robot
@@ -529,10 +1332,20 @@ class SampledCertificate:
     pieces: int
     method: str
     wall_time: float
+    loop: Loop | None = None
+    tolerance: float = 0.0
+    ranges: tuple[tuple[str, float, float], ...] = ()
+    worst_case: tuple[tuple[str, float], ...] = ()
+
+    @property
+    def scope(self) -> SampledScope:
+        """The set covered (besides the gain box)."""
+        return SampledScope(self.loop or Loop.compliant_sole(self.robot), self.interval,
+                            self.implementation, self.ranges)
 
     @property
     def stable(self) -> bool:
-        """Whether stability is certified for every K (``decay_rate > 0``)."""
+        """Whether stability is certified for every point (``decay_rate > 0``)."""
         return self.decay_rate > 0.0
 
     @property
@@ -542,94 +1355,137 @@ class SampledCertificate:
 
     @property
     def spectral_radius_bound(self) -> float:
-        """``exp(-decay_rate T)``: proven bound on the spectral radius over the interval."""
+        """``exp(-decay_rate T)``: proven bound on the spectral radius over the box."""
         return math.exp(-self.decay_rate * self.implementation.period)
 
     @property
-    def upper_bound(self) -> float:
-        """``w(K_min)``, 1/s: the bound of the continuous loop (no gains exceed it there), the
-        limit of the sampled loop as T -> 0. For T > 0 it is a reference, not a proven bound."""
-        return self.robot.foot_mode(self.interval.K_min)
+    def upper_bound(self) -> float | None:
+        """The continuous loop's bound on any gains' worst-case rate (the limit of the sampled
+        loop as T -> 0), 1/s, where one is proven: ``w(K_min)`` for the paper's loop (its
+        smallest value over a box of M, g, l, J1, J2); None for a loop with lags. For T > 0 it
+        is a reference, not a proven bound."""
+        loop = self.loop or Loop.compliant_sole(self.robot)
+        if not loop.quartic:
+            return None
+        sc = self.scope
+        Mgl = 1.0
+        for p in ("M", "g", "l"):
+            Mgl *= sc.parameter_range(p)[1]
+        J = sc.parameter_range("J1")[1] + sc.parameter_range("J2")[1]
+        return math.sqrt((self.interval.K_min - Mgl) / J)
 
     @property
-    def gap(self) -> float:
-        """``upper_bound - decay_rate``, 1/s."""
-        return self.upper_bound - self.decay_rate
+    def gap(self) -> float | None:
+        """``upper_bound - decay_rate``, 1/s (None without a bound)."""
+        ub = self.upper_bound
+        return None if ub is None else ub - self.decay_rate
 
     @property
     def bracket_width(self) -> float:
         """``refuted_rate - decay_rate``, 1/s: the width of the proven bracket."""
         return self.refuted_rate - self.decay_rate
 
+    @property
+    def parameters(self) -> tuple[str, ...]:
+        """Coordinates the proof covers as intervals (``K``, box and lag parameters, gains)."""
+        out = ["K"] if self.interval.K_min < self.interval.K_max else []
+        out += [n for n, _, _ in self.ranges]
+        if self.tolerance > 0:
+            out += list(_GAINS)
+        return tuple(out)
 
-def screen_sampled(robot: Robot, gains: Gains, interval: StiffnessInterval,
-                   implementation: Implementation, *, points: int = _SCREEN
-                   ) -> tuple[float, float]:
-    """Floating-point worst case over a K grid, refined by a bounded scalar search.
+
+def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float,
+             bisections: int, enc: _Encloser | None = None) -> SampledCertificate:
+    t0 = time.perf_counter()
+    old = ctx.prec
+    ctx.prec = _PREC
+    try:
+        screened, where = _screen(scope, gains, tolerance)
+        if not math.isfinite(screened):
+            raise CertificateError(
+                f"the sampled loop of gains {gains.as_tuple()!r} gave a non-finite decay rate "
+                "in floating point; please report this case.")
+        enc = enc or _Encloser(scope, gains, tolerance)
+        scale = max(1.0, abs(screened))
+        # refute the upper end at the screened worst point (a point ball)
+        step = 1e-9 * scale
+        refuted = math.inf
+        for _ in range(12):
+            if _point_refutes(enc, where, screened + step):
+                refuted = screened + step
+                break
+            step *= 8.0
+        # prove the lower end, moving down until the rigorous test passes
+        step = rtol * scale
+        fail = math.inf
+        alpha = screened - step
+        for _ in range(40):
+            out = _test(enc, alpha)
+            if out.verdict == 1:
+                break
+            fail = alpha
+            if out.verdict == -1:
+                if refuted == math.inf:
+                    refuted = alpha
+                # a refuting piece: its midpoint is worse than the screened worst point
+                mid = enc.midpoint(out.piece)
+                full = {**where, **mid}
+                r_mid = float(_rates_at(scope, [full])[0])
+                if r_mid < screened:
+                    screened, where = r_mid, full
+            step *= 4.0
+            alpha = screened - step
+        else:
+            raise CertificateError(
+                f"the ball-arithmetic test proved no decay rate for gains {gains.as_tuple()!r}; "
+                "please report this case.")
+        pieces = out.pieces
+        if fail < math.inf and fail - alpha > rtol * scale:
+            lo, hi = alpha, fail
+            for _ in range(bisections):
+                mid_a = 0.5 * (lo + hi)
+                out = _test(enc, mid_a)
+                if out.verdict == 1:
+                    lo, pieces = mid_a, out.pieces
+                else:
+                    hi = mid_a
+            alpha = lo
+    finally:
+        ctx.prec = old
+    return SampledCertificate(
+        robot=scope.robot, gains=gains, interval=scope.interval,
+        implementation=scope.implementation, decay_rate=float(alpha),
+        refuted_rate=float(refuted), worst_case_K=float(where["K"]),
+        screened_rate=float(screened), pieces=int(pieces), method=METHOD,
+        wall_time=time.perf_counter() - t0, loop=scope.loop, tolerance=tolerance,
+        ranges=scope.ranges, worst_case=tuple(sorted(where.items())))
+
+
+def certify_sampled(plant: Any, gains: Gains, interval: StiffnessInterval | None = None,
+                    implementation: Implementation | None = None, *, tolerance: float = 0.0,
+                    uncertainty: Any = None,
+                    lags: Mapping[str, tuple[float, float]] | None = None,
+                    rtol: float = 1e-6, bisections: int = 6) -> SampledCertificate:
+    """Certify the worst-case decay rate of the sampled-data loop over the whole box.
 
     Parameters
     ----------
-    robot : Robot
-        Robot parameters.
+    plant : Robot, Loop or SampledScope
+        The loop (a Robot: the paper's loop of that robot; a Loop: with its lags), or a whole
+        scope (then leave ``interval``, ``implementation``, ``uncertainty`` and ``lags`` out).
     gains : Gains
-        Controller gains.
-    interval : StiffnessInterval
-        Stiffness interval, N m/rad.
-    implementation : Implementation
-        Period, delay and hold.
-    points : int, optional
-        Grid size (default 96).
-
-    Returns
-    -------
-    tuple of float
-        ``(rate, K)``: smallest decay rate found (1/s) and where (N m/rad). Not a certificate.
-    """
-    from scipy.optimize import minimize_scalar
-
-    lo, hi = interval.K_min, interval.K_max
-    if lo == hi:
-        return sampled_decay_rate(robot, gains, lo, implementation), lo
-    Ks = np.unique(np.concatenate([np.linspace(lo, hi, points // 2),
-                                   np.geomspace(lo, hi, points - points // 2)]))
-    rates = sampled_decay_rates(robot, gains, Ks, implementation)
-    i = int(np.argmin(rates))
-    best, K_best = float(rates[i]), float(Ks[i])
-    a, b = float(Ks[max(i - 1, 0)]), float(Ks[min(i + 1, len(Ks) - 1)])
-    if b > a:
-        res = minimize_scalar(lambda K: sampled_decay_rate(robot, gains, K, implementation),
-                              bounds=(a, b), method="bounded",
-                              options={"xatol": 1e-9 * (b - a)})
-        if res.fun < best:
-            best, K_best = float(res.fun), float(res.x)
-    return best, K_best
-
-
-def _check(robot: Robot, gains: Gains, interval: StiffnessInterval,
-           implementation: Implementation) -> None:
-    for name, obj, cls in (("robot", robot, Robot), ("gains", gains, Gains),
-                           ("interval", interval, StiffnessInterval),
-                           ("implementation", implementation, Implementation)):
-        if not isinstance(obj, cls):
-            raise ParameterError(f"{name} must be a {cls.__name__}, got {type(obj).__name__}.")
-    interval.check_feasible(robot)
-
-
-def certify_sampled(robot: Robot, gains: Gains, interval: StiffnessInterval,
-                    implementation: Implementation, *, rtol: float = 1e-6,
-                    bisections: int = 6) -> SampledCertificate:
-    """Certify the worst-case decay rate of the sampled-data loop over ``interval``.
-
-    Parameters
-    ----------
-    robot : Robot
-        Robot parameters.
-    gains : Gains
-        Controller gains.
-    interval : StiffnessInterval
+        Controller gains (the centre of the gain box).
+    interval : StiffnessInterval, optional
         Stiffness interval; ``K_min`` must exceed Mgl.
-    implementation : Implementation
+    implementation : Implementation, optional
         Period, delay and hold.
+    tolerance : float, optional
+        Relative gain error t: certify every gain of ``g (1 +- t)`` (default 0).
+    uncertainty : UncertaintyBox, optional
+        Box of robot parameters (its uncertain M, g, l, J1, J2 are balls).
+    lags : mapping, optional
+        Lag intervals ``{"ta": (lo, hi), "ts": (lo, hi)}``, s (the loop must have the lag).
     rtol : float, optional
         Distance of the first rate tried below the screened worst case, relative to
         ``max(1, |rate|)`` (default 1e-6).
@@ -646,62 +1502,845 @@ def certify_sampled(robot: Robot, gains: Gains, interval: StiffnessInterval,
     CertificateError
         If no rate at all could be proven or refuted (it should not happen).
     """
-    _check(robot, gains, interval, implementation)
-    t0 = time.perf_counter()
+    scope = _scope(plant, interval, implementation, uncertainty, lags)
+    t = _check_gains(gains, tolerance)
+    return _certify(scope, gains, t, rtol=rtol, bisections=bisections)
+
+
+# --------------------------------------------------------------------------------------------
+# Damping and modulus: Pellet cluster discs and a ball logarithm
+# --------------------------------------------------------------------------------------------
+
+
+def _taylor(coeffs: list[Any], c: Any) -> list[Any]:
+    """Coefficients (low to high) of ``p(c + y)`` in complex ball arithmetic."""
+    b = [acb(x) for x in coeffs]
+    n = len(b) - 1
+    for k in range(n):
+        for j in range(n - 1, k - 1, -1):
+            b[j] = b[j] + c * b[j + 1]
+    return b
+
+
+def _pellet(b: list[Any], m: int, rho_max: float) -> float | None:
+    """Smallest radius (about) with ``|b_m| rho^m > sum_(k != m) |b_k| rho^k``, proven in
+    ball arithmetic, at most ``rho_max``; None if none was found."""
+    up = [float(x.abs_upper()) * (1 + 1e-12) for x in b]
+    lo_m = float(b[m].abs_lower()) * (1 - 1e-12)
+    if not lo_m > 0 or not all(math.isfinite(u) for u in up):
+        return None
+    n = len(b) - 1
+
+    def phi(r: float) -> float:
+        # lo_m - sum_(k != m) up_k r^(k - m), in logs to avoid overflow
+        total = 0.0
+        lr = math.log(r)
+        for k in range(n + 1):
+            if k != m and up[k] > 0:
+                e = math.log(up[k]) + (k - m) * lr
+                if e > 700:
+                    return -math.inf
+                total += math.exp(e)
+        return lo_m - total
+
+    # below r_a a single lower term exceeds |b_m|; above r_b a single upper term does
+    r_a = max([(up[k] / lo_m) ** (1.0 / (m - k)) for k in range(m) if up[k] > 0] or [1e-300])
+    r_b = min([(lo_m / up[k]) ** (1.0 / (k - m)) for k in range(m + 1, n + 1) if up[k] > 0]
+              or [math.inf])
+    top = min(r_b, rho_max)
+    if not math.isfinite(top):
+        top = r_a * 1e12 + 1e-300
+    if not r_a < top:
+        return None
+    la, lb = math.log(r_a), math.log(top)
+    hit = None
+    prev = la
+    for i in range(1, 25):
+        x = la + (lb - la) * i / 24
+        if phi(math.exp(x)) > 0:
+            hit = x
+            break
+        prev = x
+    if hit is None:
+        return None
+    lo_x, hi_x = prev, hit
+    for _ in range(40):
+        if hi_x - lo_x < 1e-7:
+            break
+        mid = 0.5 * (lo_x + hi_x)
+        if phi(math.exp(mid)) > 0:
+            hi_x = mid
+        else:
+            lo_x = mid
+    hi_r = math.exp(hi_x)
+    for rho in (hi_r * (1 + 1e-9), hi_r * 1.001, hi_r * 1.1):
+        if rho > rho_max:
+            return None
+        r = arb(rho)
+        rhs = arb(0)
+        rp = arb(1)
+        lhs = None
+        for k, x in enumerate(b):
+            term = abs(x) * rp
+            if k == m:
+                lhs = term
+            else:
+                rhs = rhs + term
+            rp = rp * r
+        if lhs - rhs > 0:
+            return rho
+    return None
+
+
+@dataclass(frozen=True, slots=True)
+class _Disc:
+    c: complex
+    rho: float
+    m: int
+
+
+def _clusters(coeffs: list[Any], approx: np.ndarray) -> list[_Disc] | None:
+    """Pairwise disjoint Pellet discs holding every root of every polynomial in the ball
+    coefficients (low to high, monic), built around the approximate roots."""
+    n = len(coeffs) - 1
+    roots = [complex(r) for r in approx]
+    groups = [[i] for i in range(n)]
+    for _ in range(n + 1):
+        discs: list[_Disc | None] = []
+        for grp in groups:
+            c = complex(np.mean([roots[i] for i in grp]))
+            if abs(c.imag) < 1e-14 * max(1.0, abs(c)):
+                c = complex(c.real, 0.0)
+            others = [abs(roots[j] - c) for j in range(n) if j not in grp]
+            rho_max = 0.5 * min(others) if others else math.inf
+            spread = max(abs(roots[i] - c) for i in grp)
+            if rho_max <= spread:
+                discs.append(None)
+                continue
+            b = _taylor(coeffs, acb(c.real, c.imag))
+            rho = _pellet(b, len(grp), rho_max)
+            discs.append(None if rho is None else _Disc(c, rho, len(grp)))
+        bad = next((i for i, d in enumerate(discs) if d is None), None)
+        if bad is None:
+            # pairwise disjoint (rigorous: exact centres, radii compared in balls)
+            clash = None
+            for i, j in itertools.combinations(range(len(discs)), 2):
+                di, dj = discs[i], discs[j]
+                dist = abs(acb(di.c.real, di.c.imag) - acb(dj.c.real, dj.c.imag))
+                if not dist > arb(di.rho) + arb(dj.rho):
+                    clash = (i, j)
+                    break
+            if clash is None:
+                return [d for d in discs if d is not None]
+            i, j = clash
+            groups[i] = groups[i] + groups[j]
+            del groups[j]
+            continue
+        if len(groups) == 1:
+            return None
+        # merge the failing group with the nearest other group
+        cb = np.mean([roots[i] for i in groups[bad]])
+        dist = [abs(np.mean([roots[i] for i in g]) - cb) if k != bad else math.inf
+                for k, g in enumerate(groups)]
+        k = int(np.argmin(dist))
+        groups[bad] = groups[bad] + groups[k]
+        del groups[k]
+    return None
+
+
+def _disc_bounds(disc: _Disc, T: Any) -> tuple[Any, Any, Any]:
+    """Bounds over the equivalent roots ``ln(1 + T w)/T`` of the disc ``|w - c| < rho``:
+    ``(sigma_hi, omega_max, sigma_lo)`` as balls: ``Re s <= sigma_hi``, ``|Im s| <=
+    omega_max``, ``Re s >= sigma_lo`` (``-inf`` when the disc reaches ``z = 0``)."""
+    zr = 1 + T * arb(disc.c.real)
+    zi = T * arb(disc.c.imag)
+    R = T * arb(disc.rho)
+    mod = (zr * zr + zi * zi).sqrt()
+    sig_hi = (mod + R).log() / T
+    sig_lo = (mod - R).log() / T if mod > R else arb.neg_inf()
+    clear = mod > R and (zr > 0 or abs(zi) > R)
+    if clear:
+        th = abs(arb.atan2(zi, zr)) + (R / mod).asin()
+        pi = arb.pi()
+        if not th < pi:
+            th = pi
+    else:
+        th = arb.pi()
+    return sig_hi, th / T, sig_lo
+
+
+def _damping_lb(sig_hi: Any, om: Any) -> float:
+    if not sig_hi < 0:
+        return -1.0
+    z = -sig_hi / (sig_hi * sig_hi + om * om).sqrt()
+    v = float(z.lower())
+    return v if arb(v) <= z else math.nextafter(v, -math.inf)
+
+
+def _modulus_ub(sig_hi: Any, om: Any, sig_lo: Any) -> float:
+    if not sig_lo.is_finite():
+        return math.inf
+    a = max(abs(sig_hi).upper(), abs(sig_lo).upper())
+    v = (a * a + om * om).sqrt().upper()
+    out = float(v)
+    return out if arb(out) >= v else math.nextafter(out, math.inf)
+
+
+def _float_roots(coeffs_mid: list[Any]) -> np.ndarray:
+    c = np.array([float(x.mid()) for x in coeffs_mid])  # low to high, monic
+    return np.roots(c[::-1])
+
+
+def _horner(coeffs: list[Any], w: Any) -> Any:
+    out = acb(0)
+    for a in reversed(coeffs):
+        out = out * w + a
+    return out
+
+
+def _horner_derivative(coeffs: list[Any], w: Any) -> Any:
+    out = acb(0)
+    n = len(coeffs) - 1
+    for j in range(n, 0, -1):
+        out = out * w + coeffs[j] * j
+    return out
+
+
+def _boundary_arcs(which: str, level: float, T: Any, Tf: float) -> list[tuple[float, float]]:
+    """Parameter ranges of the upper half of the region's boundary (see :func:`_boundary_w`)."""
+    if which == "damping":
+        return [(0.0, math.pi)]
+    if level * Tf <= math.pi:
+        return [(0.0, math.pi)]
+    phi1 = math.asin(math.pi / (level * Tf))
+    return [(0.0, phi1), (math.pi - phi1, math.pi)]
+
+
+def _boundary_w(which: str, level: Any, T: Any, lo: float, hi: float) -> Any:
+    """A complex ball holding ``w = (z - 1)/T`` for the boundary points with parameter in
+    ``[lo, hi]``: damping ``zeta``: ``z = exp((-c + i) theta)``, ``c = zeta/sqrt(1 - zeta^2)``
+    (the rays of damping ``zeta`` in s); modulus ``omega``: ``z = exp(T omega e^(i phi))``."""
+    par = _ball(lo, hi)
+    if which == "damping":
+        c = level / (1 - level * level).sqrt()
+        e = acb(-c * par, par)
+    else:
+        e = acb(par.cos(), par.sin()) * (T * level)
+    return e.expm1() / T
+
+
+def _excludes(coeffs: list[Any], which: str, level: float, T: Any, Tf: float, *,
+              n0: int = 24, depth: int = 9) -> bool:
+    """Whether no polynomial with these ball coefficients (real, low to high) has a root on
+    the boundary of the region (damping >= level, or |s| <= level) in the w-plane; the lower
+    half follows by conjugate symmetry. Adaptive subdivision of the boundary; a mean-value form
+    in w on each arc."""
+    lev = arb(level)
+    stack: list[tuple[float, float, int]] = []
+    for a, b in _boundary_arcs(which, level, T, Tf):
+        edges = [a + (b - a) * i / n0 for i in range(n0 + 1)]
+        stack += [(edges[i], edges[i + 1], 0) for i in range(n0)]
+    while stack:
+        a, b, d = stack.pop()
+        W = _boundary_w(which, lev, T, a, b)
+        w0 = acb(W.real.mid(), W.imag.mid())
+        val = _horner(coeffs, w0) + _horner_derivative(coeffs, W) * (W - w0)
+        if not (val.real.contains(0) and val.imag.contains(0)):
+            continue
+        if d >= depth:
+            return False
+        m = 0.5 * (a + b)
+        stack += [(a, m, d + 1), (m, b, d + 1)]
+    return True
+
+
+def _mean_value_bounds(cf: _Coefficients, disc: _Disc, mids: list[_Disc], T: Any
+                       ) -> tuple[float, float, int, int] | None:
+    """Second-order bounds on the damping and modulus of a simple root over a piece.
+
+    The root ``r(x)`` is simple in the disc for every point of the piece, hence analytic in
+    the coordinates, with ``dr/dx_i = -(dp/dx_i)(r) / p'(r)``, enclosed over the disc and the
+    piece. Damping ``zeta(s)`` and modulus ``|s|`` of ``s = log(1 + T r)/T`` then satisfy the
+    mean-value form ``F(x) in F(m) + sum_i F_i'([piece]) ([x_i] - m_i)``, with ``F(m)`` from the
+    midpoint's root (a tiny Pellet disc of the point coefficients). Returns
+    ``(damping_lb, modulus_ub, split_damping, split_modulus)``, or None where it does not
+    apply (the disc meets the branch cut, or p' may vanish)."""
+    inner = [m for m in mids if m.m == 1 and abs(m.c - disc.c) < disc.rho]
+    if len(inner) != 1:
+        return None
+    mdisc = inner[0]
+    if not _clear_of_cut(disc, T) or not _clear_of_cut(mdisc, T):
+        return None
+    W = acb(arb(disc.c.real, disc.rho), arb(disc.c.imag, disc.rho))
+    dp = _horner_derivative(cf.box, W)
+    if dp.real.contains(0) and dp.imag.contains(0):
+        return None
+    zW = 1 + T * W
+    den = dp * zW
+    S = zW.log() / T
+    sig, om = S.real, S.imag
+    mod2 = sig * sig + om * om
+    if mod2.contains(0):
+        return None
+    mod = mod2.sqrt()
+    mod3 = mod2 * mod
+    dz_ds, dz_dw = -(om * om) / mod3, (sig * om) / mod3
+    rm = acb(arb(mdisc.c.real, mdisc.rho), arb(mdisc.c.imag, mdisc.rho))
+    Sm = (1 + T * rm).log() / T
+    mod_m = abs(Sm)
+    z_box = -Sm.real / mod_m
+    f_box = mod_m
+    zsc, fsc = [], []
+    for g, d in zip(cf.grad, cf.delta, strict=True):
+        ds = -_horner(g, W) / den
+        gz = dz_ds * ds.real + dz_dw * ds.imag
+        gf = (sig * ds.real + om * ds.imag) / mod
+        z_box = z_box + gz * d
+        f_box = f_box + gf * d
+        zsc.append(float((gz * d).abs_upper()))
+        fsc.append(float((gf * d).abs_upper()))
+    if not (z_box.is_finite() and f_box.is_finite()):
+        return None
+    zl = float(z_box.lower())
+    zl = zl if arb(zl) <= z_box else math.nextafter(zl, -math.inf)
+    fu = float(f_box.upper())
+    fu = fu if arb(fu) >= f_box else math.nextafter(fu, math.inf)
+    return zl, fu, int(np.argmax(zsc)), int(np.argmax(fsc))
+
+
+def _clear_of_cut(disc: _Disc, T: Any) -> bool:
+    """Whether ``z = 1 + T w`` over the disc stays off the closed negative real axis."""
+    zr = 1 + T * arb(disc.c.real)
+    zi = T * arb(disc.c.imag)
+    R = T * arb(disc.rho)
+    mod = (zr * zr + zi * zi).sqrt()
+    return bool(mod > R and (zr > 0 or abs(zi) > R))
+
+
+class _RegionBounds:
+    """Per-piece bounds of damping and modulus from cluster discs (cached)."""
+
+    def __init__(self, enc: _Encloser) -> None:
+        self.enc = enc
+        self.T = enc.T
+        self.Tf = float(enc.scope.implementation.period)
+        self.cache: dict[Piece, tuple[float, float, int, complex]] = {}
+        self.mids: dict[Piece, list[_Disc] | None] = {}
+
+    def bounds(self, piece: Piece) -> tuple[float, float, int | None, int | None]:
+        """``(damping_lb, modulus_ub, split_for_damping, split_for_modulus)`` on a piece."""
+        got = self.cache.get(piece)
+        if got is not None:
+            return got
+        cf = self.enc.coefficients(piece)
+        coeffs = cf.box if cf.box is not None else cf.mid
+        approx = _float_roots(cf.mid)
+        discs = _clusters(coeffs, approx)
+        if discs is None:
+            out = (-1.0, math.inf, self._split(cf, None), self._split(cf, None))
+            self.cache[piece] = out
+            return out
+        mids = _clusters(cf.mid, approx) if cf.box is not None else discs
+        self.mids[piece] = mids
+        zmin, zsplit, fmax, fsplit = math.inf, None, -math.inf, None
+        for d in discs:
+            sh, om, sl = _disc_bounds(d, self.T)
+            z = _damping_lb(sh, om)
+            f = _modulus_ub(sh, om, sl)
+            zs = fs = None
+            if d.m == 1 and cf.box is not None and mids is not None:
+                mv = _mean_value_bounds(cf, d, mids, self.T)
+                if mv is not None:
+                    zmv, fmv, zs, fs = mv
+                    z, f = max(z, zmv), min(f, fmv)
+            if z < zmin:
+                zmin, zsplit = z, (zs if zs is not None else self._split(cf, d))
+            if f > fmax:
+                fmax, fsplit = f, (fs if fs is not None else self._split(cf, d))
+        out = (zmin, fmax, zsplit, fsplit)
+        self.cache[piece] = out
+        return out
+
+    def inside(self, piece: Piece, which: str, level: float) -> bool:
+        """Proof that every polynomial of the piece has every root in the region (damping
+        >= level, or |s| <= level): the midpoint's roots lie in it (Pellet discs of its point
+        coefficients) and no polynomial of the piece has a root on its boundary; the
+        coefficient box is connected and the degree fixed, so no root can leave."""
+        if which == "damping" and not 0.0 < level < 1.0:
+            return False
+        if which == "frequency" and not level > 0.0:
+            return False
+        cf = self.enc.coefficients(piece)
+        discs = self.mids.get(piece)
+        if discs is None:
+            discs = _clusters(cf.mid, _float_roots(cf.mid))
+        if discs is None:
+            return False
+        for d in discs:
+            sh, om, sl = _disc_bounds(d, self.T)
+            if which == "damping" and not _damping_lb(sh, om) >= level:
+                return False
+            if which == "frequency" and not _modulus_ub(sh, om, sl) <= level:
+                return False
+        coeffs = cf.box if cf.box is not None else cf.mid
+        return _excludes(coeffs, which, level, self.T, self.Tf)
+
+    def _split(self, cf: _Coefficients, disc: _Disc | None) -> int | None:
+        if cf.box is None:
+            return None
+        if len(cf.delta) == 1:
+            return 0
+        if disc is None:
+            return _widest(self.enc, cf)
+        r = abs(disc.c)
+        score = []
+        for g, d in zip(cf.grad, cf.delta, strict=True):
+            s = sum(float(gj.abs_upper()) * r**j for j, gj in enumerate(g))
+            score.append(s * float(d.rad()))
+        return int(np.argmax(score))
+
+    def sampled(self, piece: Piece) -> tuple[float, float]:
+        """Floating-point damping and modulus at the piece's midpoint (an upper bound of the
+        worst damping, a lower bound of the worst modulus)."""
+        cf = self.enc.coefficients(piece)
+        w = _float_roots(cf.mid)
+        s = equivalent_roots(w, self.Tf)
+        return _float_damping(s), float(np.max(np.abs(s)))
+
+
+def _float_damping(s: np.ndarray) -> float:
+    s = np.asarray(s)
+    fin = np.isfinite(s.real)
+    mod = np.abs(s[fin])
+    if not len(mod):
+        return 1.0
+    z = np.where(mod > 0, -s[fin].real / np.where(mod > 0, mod, 1.0), 0.0)
+    return float(np.min(z))
+
+
+@dataclass(frozen=True, slots=True)
+class _BranchResult:
+    value: float  # the certified bound
+    sampled: float  # worst floating-point value seen
+    pieces: int
+    decided: bool | None  # with a level: True proven, False refuted (float), None undecided
+
+
+def _branch(rb: _RegionBounds, which: str, *, tol: float, budget: int,
+            sampled: float, level: float | None = None, n0: int = 8) -> _BranchResult:
+    """Branch and bound on the worst damping (``which = "damping"``: a minimum) or modulus
+    (``"frequency"``: a maximum). With ``level``: stop as soon as it is proven or a sampled
+    point violates it."""
+    enc = rb.enc
+    sign = 1.0 if which == "damping" else -1.0  # heap on the bound to improve first
+    heap: list[tuple[float, int, Piece]] = []
+    tried: set[Piece] = set()
+    counter = itertools.count()
+    U = sampled
+
+    def push(piece: Piece) -> None:
+        nonlocal U
+        zb, fb, _, _ = rb.bounds(piece)
+        zs, fs = rb.sampled(piece)
+        if which == "damping":
+            U = min(U, zs)
+            heapq.heappush(heap, (zb, next(counter), piece))
+        else:
+            U = max(U, fs)
+            heapq.heappush(heap, (-fb, next(counter), piece))
+
+    for p in enc.initial_pieces(n0):
+        push(p)
+    n = len(heap)
+    while True:
+        key, _, piece = heap[0]
+        bound = sign * key
+        if level is not None:
+            if (which == "damping" and bound >= level) or (which == "frequency"
+                                                           and bound <= level):
+                return _BranchResult(bound, U, n, True)
+            if (which == "damping" and U < level) or (which == "frequency" and U > level):
+                return _BranchResult(bound, U, n, False)
+        gap = (U - bound) if which == "damping" else (bound - U)
+        if gap <= tol * (1.0 if which == "damping" else max(abs(U), 1.0)):
+            return _BranchResult(bound, U, n, None)
+        if n >= budget:
+            return _BranchResult(bound, U, n, None)
+        if piece not in tried:
+            # the disc bound is short of what is needed: prove the region directly
+            tried.add(piece)
+            target = level if level is not None else (
+                U - 0.5 * tol if which == "damping" else U + 0.5 * tol * max(abs(U), 1.0))
+            if rb.inside(piece, which, target):
+                heapq.heapreplace(heap, (sign * target, next(counter), piece))
+                continue
+        _, _, sd, sf = rb.bounds(piece)
+        i = sd if which == "damping" else sf
+        if i is None:
+            return _BranchResult(bound, U, n, None)
+        order = [i] + [j for j in range(len(piece)) if j != i]
+        j = next((j for j in order if enc.can_split(piece, j)), None)
+        if j is None:
+            return _BranchResult(bound, U, n, None)
+        heapq.heappop(heap)
+        for child in enc.split(piece, j):
+            push(child)
+            n += 1
+
+
+def sampled_regions_sample(plant: Any, gains: Gains, interval: StiffnessInterval | None = None,
+                           implementation: Implementation | None = None, *,
+                           tolerance: float = 0.0, uncertainty: Any = None,
+                           lags: Mapping[str, tuple[float, float]] | None = None,
+                           points: int = 129, interior: int = 0, seed: int = 0
+                           ) -> tuple[float, float, float]:
+    """Worst decay rate, damping and modulus of the equivalent roots over a grid of the box
+    (floating point: an estimate, not a proof).
+
+    Parameters
+    ----------
+    plant : Robot, Loop or SampledScope
+        The loop, or a whole scope.
+    gains : Gains
+        Nominal gains.
+    interval : StiffnessInterval, optional
+        Stiffness interval, N m/rad.
+    implementation : Implementation, optional
+        Period and delay.
+    tolerance : float, optional
+        Relative gain error t.
+    uncertainty : UncertaintyBox, optional
+        Box of robot parameters.
+    lags : mapping, optional
+        Lag intervals, s.
+    points : int, optional
+        K grid size (default 129).
+    interior : int, optional
+        Random interior gain points.
+    seed : int, optional
+        Seed of the interior points.
+
+    Returns
+    -------
+    tuple of float
+        ``(decay_rate 1/s, min_damping, max_frequency rad/s)``.
+    """
+    scope = _scope(plant, interval, implementation, uncertainty, lags)
+    t = _check_gains(gains, tolerance)
+    s = _sample(scope, gains, t, points=points, interior=interior, seed=seed).roots
+    return (float(np.min(-np.max(s.real, axis=1))), _float_damping(s.ravel()),
+            float(np.max(np.abs(s))))
+
+
+def _region(scope: SampledScope, gains: Gains, tolerance: float, which: str, *,
+            tol: float, budget: int, level: float | None = None,
+            enc: _Encloser | None = None) -> _BranchResult:
     old = ctx.prec
     ctx.prec = _PREC
     try:
-        screened, K_w = screen_sampled(robot, gains, interval, implementation)
-        if not math.isfinite(screened):
-            raise CertificateError(
-                f"the sampled loop of gains {gains.as_tuple()!r} gave a non-finite decay rate "
-                "in floating point; please report this case.")
-        enc = _Enclosure(robot, gains, interval, implementation)
-        scale = max(1.0, abs(screened))
-        # refute the upper end at the screened worst K (a point ball)
-        step = 1e-9 * scale
-        refuted = math.inf
-        for _ in range(12):
-            if _point_refutes(enc, K_w, screened + step):
-                refuted = screened + step
-                break
-            step *= 8.0
-        # prove the lower end, moving down until the rigorous test passes
-        step = rtol * scale
-        fail = math.inf
-        alpha = screened - step
-        for _ in range(40):
-            out = _test(enc, interval, alpha)
-            if out.verdict == 1:
-                break
-            fail = alpha
-            if out.verdict == -1 and out.K == out.K and refuted == math.inf:
-                refuted = alpha
-            step *= 4.0
-            alpha = screened - step
-        else:
-            raise CertificateError(
-                f"the ball-arithmetic test proved no decay rate for gains {gains.as_tuple()!r}; "
-                "please report this case.")
-        pieces = out.pieces
-        if fail < math.inf and fail - alpha > rtol * scale:
-            lo, hi = alpha, fail
-            for _ in range(bisections):
-                mid = 0.5 * (lo + hi)
-                out = _test(enc, interval, mid)
-                if out.verdict == 1:
-                    lo, pieces = mid, out.pieces
-                else:
-                    hi = mid
-            alpha = lo
+        enc = enc or _Encloser(scope, gains, tolerance)
+        s = _sample(scope, gains, tolerance).roots
+        sampled = _float_damping(s.ravel()) if which == "damping" else float(
+            np.max(np.abs(s)))
+        return _branch(_RegionBounds(enc), which, tol=tol, budget=budget, sampled=sampled,
+                       level=level)
     finally:
         ctx.prec = old
-    return SampledCertificate(
-        robot=robot, gains=gains, interval=interval, implementation=implementation,
-        decay_rate=float(alpha), refuted_rate=float(refuted), worst_case_K=float(K_w),
-        screened_rate=float(screened), pieces=int(pieces), method=METHOD,
-        wall_time=time.perf_counter() - t0,
-    )
+
+
+def certify_sampled_damping(plant: Any, gains: Gains, interval: StiffnessInterval | None = None,
+                            implementation: Implementation | None = None, *,
+                            tolerance: float = 0.0, uncertainty: Any = None,
+                            lags: Mapping[str, tuple[float, float]] | None = None,
+                            tol: float = _REGION_TOL, budget: int = _REGION_BUDGET
+                            ) -> RegionCertificate:
+    """Certified worst-case damping ratio of the sampled loop's equivalent roots over the box.
+
+    Every equivalent root ``s = ln(z)/T`` (principal branch) of every point of the box has
+    damping ratio ``-Re s / |s|`` at least the returned value.
+
+    Parameters
+    ----------
+    plant : Robot, Loop or SampledScope
+        The loop (a Robot: its paper loop), or a whole scope.
+    gains : Gains
+        Nominal gains.
+    interval : StiffnessInterval, optional
+        Stiffness interval, N m/rad.
+    implementation : Implementation, optional
+        Period and delay.
+    tolerance : float, optional
+        Relative gain error t of the gain box.
+    uncertainty : UncertaintyBox, optional
+        Box of robot parameters.
+    lags : mapping, optional
+        Lag intervals, s.
+    tol : float, optional
+        Stop refining when the bound is within ``tol`` of the worst sampled value.
+    budget : int, optional
+        Most pieces of the branch and bound.
+
+    Returns
+    -------
+    RegionCertificate
+        ``quantity = "min_damping"``; ``value`` None when no positive damping is proven and the
+        sampled worst is not positive (not stable).
+    """
+    scope = _scope(plant, interval, implementation, uncertainty, lags)
+    t = _check_gains(gains, tolerance)
+    res = _region(scope, gains, t, "damping", tol=tol, budget=budget)
+    return _damping_certificate(res, t)
+
+
+def _damping_certificate(res: _BranchResult, t: float) -> RegionCertificate:
+    value: float | None = res.value
+    if res.value <= 0.0:
+        value = 0.0 if res.sampled > 0.0 and res.value > -1.0 else None
+    return RegionCertificate("min_damping", value, res.sampled, METHOD_DAMPING, t, res.pieces)
+
+
+def certify_sampled_frequency(plant: Any, gains: Gains,
+                              interval: StiffnessInterval | None = None,
+                              implementation: Implementation | None = None, *,
+                              tolerance: float = 0.0, uncertainty: Any = None,
+                              lags: Mapping[str, tuple[float, float]] | None = None,
+                              tol: float = _REGION_TOL, budget: int = _REGION_BUDGET
+                              ) -> RegionCertificate:
+    """Certified largest modulus ``|s|`` of the sampled loop's equivalent roots over the box.
+
+    Parameters
+    ----------
+    plant : Robot, Loop or SampledScope
+        The loop (a Robot: its paper loop), or a whole scope.
+    gains : Gains
+        Nominal gains.
+    interval : StiffnessInterval, optional
+        Stiffness interval, N m/rad.
+    implementation : Implementation, optional
+        Period and delay.
+    tolerance : float, optional
+        Relative gain error t of the gain box.
+    uncertainty : UncertaintyBox, optional
+        Box of robot parameters.
+    lags : mapping, optional
+        Lag intervals, s.
+    tol : float, optional
+        Relative tolerance of the refinement.
+    budget : int, optional
+        Most pieces of the branch and bound.
+
+    Returns
+    -------
+    RegionCertificate
+        ``quantity = "max_frequency"``, rad/s: every equivalent root has ``|s| <= value``
+        (None if unbounded: a pole reaches ``z = 0``).
+    """
+    scope = _scope(plant, interval, implementation, uncertainty, lags)
+    t = _check_gains(gains, tolerance)
+    res = _region(scope, gains, t, "frequency", tol=tol, budget=budget)
+    return _frequency_certificate(res, t)
+
+
+def _frequency_certificate(res: _BranchResult, t: float) -> RegionCertificate:
+    value = res.value if math.isfinite(res.value) else None
+    return RegionCertificate("max_frequency", value, res.sampled, METHOD_FREQUENCY, t,
+                             res.pieces)
+
+
+def sampled_level_holds(plant: Any, gains: Gains, quantity: str, level: float, *,
+                        tolerance: float = 0.0, exact: bool = True) -> bool:
+    """Test of one level over the box (no search): decay rate, damping or modulus.
+
+    Parameters
+    ----------
+    plant : SampledScope
+        The scope.
+    gains : Gains
+        Nominal gains.
+    quantity : str
+        ``"decay_rate"``, ``"min_damping"`` or ``"max_frequency"``.
+    level : float
+        The level: a (1/s), zeta, or omega (rad/s).
+    tolerance : float, optional
+        Relative gain error t.
+    exact : bool, optional
+        Prove it in ball arithmetic (default); ``False``: floating-point screening only (not a
+        proof; for searches).
+
+    Returns
+    -------
+    bool
+        True if proven (or, with ``exact=False``, if the screening meets it).
+    """
+    scope = _scope(plant, None, None, None, None)
+    t = _check_gains(gains, tolerance)
+    if not exact:
+        rate, zeta, omega = sampled_regions_sample(scope, gains, tolerance=t, points=65)
+        return {"decay_rate": rate >= level, "min_damping": zeta >= level,
+                "max_frequency": omega <= level}[quantity]
+    if quantity == "decay_rate":
+        old = ctx.prec
+        ctx.prec = _PREC
+        try:
+            return _test(_Encloser(scope, gains, t), level).verdict == 1
+        finally:
+            ctx.prec = old
+    which = {"min_damping": "damping", "max_frequency": "frequency"}.get(quantity)
+    if which is None:
+        raise ParameterError(f"unknown quantity {quantity!r}; expected decay_rate, "
+                             "min_damping or max_frequency.")
+    res = _region(scope, gains, t, which, tol=0.0, budget=_REGION_BUDGET, level=level)
+    return res.decided is True
+
+
+# --------------------------------------------------------------------------------------------
+# Every goal of a problem on the sampled loop
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class SampledGoalAnalysis(GoalAnalysis):
+    """:class:`~synth.analysis.goals.GoalAnalysis` of the sampled loop (same interface:
+    ``goals``, ``holds``, ``failures``, ``decay``, ``damping``, ``frequency``), with the
+    ball-arithmetic decay certificate it rests on.
+
+    Parameters
+    ----------
+    certificate : SampledCertificate or None, optional
+        The decay certificate over the gain box of ``tolerance`` (and the scope).
+    scope_text : str, optional
+        Over what every number holds.
+    """
+
+    certificate: SampledCertificate | None = None
+    scope_text: str = ""
+
+
+def _level_ok(scope: SampledScope, gains: Gains, goals: Any, t: float, *, exact: bool) -> bool:
+    checks = [("decay_rate", goals.min_decay)]
+    if goals.min_damping is not None:
+        checks.append(("min_damping", goals.min_damping))
+    if goals.max_frequency is not None:
+        checks.append(("max_frequency", goals.max_frequency))
+    return all(sampled_level_holds(scope, gains, q, v, tolerance=t, exact=exact)
+               for q, v in checks)
+
+
+def _largest_tolerance(scope: SampledScope, gains: Gains, goals: Any) -> float:
+    if not _level_ok(scope, gains, goals, 0.0, exact=False):
+        return 0.0
+    lo, hi = 0.0, 0.5
+    if _level_ok(scope, gains, goals, hi, exact=False):
+        lo = hi
+    while hi - lo > _TOL_RTOL * max(lo, 1e-6) and lo < 0.5:
+        mid = 0.5 * (lo + hi) if lo > 0 else hi / 8.0
+        if _level_ok(scope, gains, goals, mid, exact=False):
+            lo = mid
+        else:
+            hi = mid
+    for _ in range(40):
+        if lo <= 1e-9:
+            return 0.0
+        if _level_ok(scope, gains, goals, lo, exact=True):
+            return lo
+        lo *= 0.99
+    return 0.0
+
+
+def _as_region(cert: SampledCertificate) -> RegionCertificate:
+    return RegionCertificate("decay_rate", cert.decay_rate, cert.screened_rate, cert.method,
+                             cert.tolerance, cert.pieces)
+
+
+def sampled_goal_analysis(problem: Any, gains: Gains, *, fragility: bool = False,
+                          certificate: SampledCertificate | None = None,
+                          scope: SampledScope | None = None) -> SampledGoalAnalysis:
+    """Certify every goal of a sampled-data problem for ``gains``, on the loop that runs.
+
+    Decay, damping and modulus are those of the equivalent roots ``ln(z)/T`` of the sampled
+    loop's poles, over the stiffness interval, the gain box of ``[goals] gain_tolerance``, the
+    ``[uncertainty]`` box and the lag intervals. With ``objective = "tolerance"``, the largest
+    certified gain tolerance keeping every goal.
+
+    Parameters
+    ----------
+    problem : Problem
+        A problem with an ``[implementation]`` table (``[goals]`` optional).
+    gains : Gains
+        The gains, used exactly as given.
+    fragility : bool, optional
+        Also certify the decay rate under +-0.1 %, +-1 % and +-5 % gain error.
+    certificate : SampledCertificate, optional
+        A decay certificate of these gains over the gain box of the goals (reused).
+    scope : SampledScope, optional
+        The scope (default: the problem's).
+
+    Returns
+    -------
+    SampledGoalAnalysis
+        The certificates and each goal's verdict.
+    """
+    t0 = time.perf_counter()
+    scope = scope or SampledScope.from_problem(problem)
+    goals = problem.goals
+    t_cert = None
+    t = 0.0
+    if goals is not None and goals.objective == "tolerance":
+        t_cert = _largest_tolerance(scope, gains, goals)
+        t = t_cert
+    elif goals is not None:
+        t = goals.tolerance
+    if certificate is not None and (certificate.gains != gains or certificate.tolerance != t):
+        certificate = None
+    old = ctx.prec
+    ctx.prec = _PREC
+    try:
+        enc = _Encloser(scope, gains, t)
+    finally:
+        ctx.prec = old
+    cert = certificate or _certify(scope, gains, t, rtol=1e-6, bisections=6, enc=enc)
+    decay = _as_region(cert)
+    need_w = goals is not None and goals.max_frequency is not None
+    damping = _damping_certificate(_region(scope, gains, t, "damping", tol=_REGION_TOL,
+                                           budget=_REGION_BUDGET, enc=enc), t)
+    freq = _frequency_certificate(_region(scope, gains, t, "frequency", tol=_REGION_TOL,
+                                          budget=_REGION_BUDGET if need_w else 400,
+                                          enc=enc), t)
+    frag: tuple[RegionCertificate, ...] = ()
+    if fragility:
+        frag = tuple(decay if tf == t else _as_region(_certify(scope, gains, tf, rtol=1e-5,
+                                                               bisections=4))
+                     for tf in FRAGILITY_TOLERANCES)
+    d = decay.value
+    checks = [GoalCheck("robust_stability", 0.0, d, bool(d is not None and d > 0.0),
+                        decay.method)]
+    if goals is not None:
+        if goals.min_decay is not None:
+            checks.append(GoalCheck("min_decay", goals.min_decay, d,
+                                    bool(d is not None and d >= goals.min_decay), decay.method))
+        if goals.min_damping is not None:
+            z = damping.value
+            checks.append(GoalCheck("min_damping", goals.min_damping, z,
+                                    bool(z is not None and z >= goals.min_damping),
+                                    damping.method))
+        if goals.max_frequency is not None:
+            w = freq.value
+            checks.append(GoalCheck("max_frequency", goals.max_frequency, w,
+                                    bool(w is not None and w <= goals.max_frequency),
+                                    freq.method))
+        if t_cert is not None:
+            checks.append(GoalCheck("gain_tolerance", 0.0, t_cert, t_cert > 0.0,
+                                    "bisection on t, ball-arithmetic box tests at the result"))
+    return SampledGoalAnalysis(gains=gains, tolerance=t, decay=decay, damping=damping,
+                               frequency=freq, fragility=frag, goals=tuple(checks),
+                               certified_gain_tolerance=t_cert,
+                               wall_time=time.perf_counter() - t0, certificate=cert,
+                               scope_text=scope.describe())
+
+
+# --------------------------------------------------------------------------------------------
+# Largest stable period
+# --------------------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True, slots=True)
@@ -711,10 +2350,11 @@ class PeriodBracket:
     Parameters
     ----------
     lower : float
-        Period proven stable over the whole interval (ball-arithmetic test at alpha = 0), s;
+        Period proven stable over the whole box (ball-arithmetic test at alpha = 0), s;
         0 if none was proven.
     upper : float
-        Period proven unstable at some K (``inf`` if none was found up to the search cap), s.
+        Period proven unstable at some point (``inf`` if none was found up to the search
+        cap), s.
     delay_ratio : float
         ``delay / period`` kept along the search.
     method : str
@@ -727,40 +2367,43 @@ class PeriodBracket:
     method: str
 
 
-def _stable_at(robot: Robot, gains: Gains, interval: StiffnessInterval, ratio: float,
-               T: float, *, rigorous: bool) -> tuple[bool, float]:
-    imp = Implementation(period=T, delay=min(ratio * T, T))
-    rate, K = screen_sampled(robot, gains, interval, imp, points=48)
+def _stable_at(scope: SampledScope, gains: Gains, ratio: float, T: float, *,
+               rigorous: bool, tolerance: float = 0.0) -> tuple[bool, dict[str, float]]:
+    sc = scope.at(Implementation(period=T, delay=min(ratio * T, T)))
+    rate, where = _screen(sc, gains, tolerance, points=48)
     if not rigorous:
-        return rate > 0.0, K
-    enc = _Enclosure(robot, gains, interval, imp)
-    return _test(enc, interval, 0.0).verdict == 1, K
+        return rate > 0.0, where
+    enc = _Encloser(sc, gains, tolerance)
+    return _test(enc, 0.0).verdict == 1, where
 
 
-def max_stable_period(robot: Robot, gains: Gains, interval: StiffnessInterval,
-                      delay_ratio: float, *, rtol: float = 1e-3, t_max: float = 10.0
-                      ) -> PeriodBracket:
+def max_stable_period(plant: Any, gains: Gains, interval: StiffnessInterval | None = None,
+                      delay_ratio: float = 0.0, *, rtol: float = 1e-3, t_max: float = 10.0,
+                      tolerance: float = 0.0) -> PeriodBracket:
     """Largest control period, at ``delay = delay_ratio * period``, keeping the loop stable.
 
     Periods grow from 0.1 ms by doubling until the floating-point screening finds an unstable
-    K; the crossing is then bisected (relative width ``rtol``), the lower end proven stable
-    over the whole interval and the upper end proven unstable at one K, both in ball
+    point; the crossing is then bisected (relative width ``rtol``), the lower end proven stable
+    over the whole box and the upper end proven unstable at one point, both in ball
     arithmetic. Stability at periods below the lower end is screened, not proven.
 
     Parameters
     ----------
-    robot : Robot
-        Robot parameters.
+    plant : Robot, Loop or SampledScope
+        The loop (a Robot: its paper loop), or a scope (its implementation is replaced; give
+        ``interval`` None).
     gains : Gains
         Controller gains.
-    interval : StiffnessInterval
-        Stiffness interval, N m/rad.
+    interval : StiffnessInterval, optional
+        Stiffness interval, N m/rad (with a Robot or Loop).
     delay_ratio : float
         ``delay / period`` in [0, 1].
     rtol : float, optional
         Relative width of the final bracket (default 1e-3).
     t_max : float, optional
         Largest period searched, s (default 10).
+    tolerance : float, optional
+        Relative gain error t of the gain box (default 0).
 
     Returns
     -------
@@ -770,28 +2413,34 @@ def max_stable_period(robot: Robot, gains: Gains, interval: StiffnessInterval,
     ratio = float(delay_ratio)
     if not 0.0 <= ratio <= 1.0:
         raise ParameterError(f"delay_ratio must lie in [0, 1], got {delay_ratio!r}.")
-    _check(robot, gains, interval, Implementation(period=1e-3, delay=ratio * 1e-3))
+    probe = Implementation(period=1e-3, delay=ratio * 1e-3)
+    if isinstance(plant, SampledScope):
+        scope = plant.at(probe)
+    else:
+        scope = _scope(plant, interval, probe, None, None)
+    t = _check_gains(gains, tolerance)
     old = ctx.prec
     ctx.prec = _PREC
     try:
         lo, hi = 0.0, 1e-4
-        while hi <= t_max and _stable_at(robot, gains, interval, ratio, hi, rigorous=False)[0]:
+        while hi <= t_max and _stable_at(scope, gains, ratio, hi, rigorous=False,
+                                         tolerance=t)[0]:
             lo, hi = hi, 2.0 * hi
         if hi > t_max:
-            proven = _stable_at(robot, gains, interval, ratio, lo, rigorous=True)[0]
+            proven = _stable_at(scope, gains, ratio, lo, rigorous=True, tolerance=t)[0]
             return PeriodBracket(lower=lo if proven else 0.0, upper=math.inf,
                                  delay_ratio=ratio, method=METHOD)
         if lo == 0.0:
             lo = hi / 1024.0
         while hi - lo > rtol * hi:
             mid = 0.5 * (lo + hi)
-            if _stable_at(robot, gains, interval, ratio, mid, rigorous=False)[0]:
+            if _stable_at(scope, gains, ratio, mid, rigorous=False, tolerance=t)[0]:
                 lo = mid
             else:
                 hi = mid
         # rigorous ends: move down until proven, up until refuted
         for _ in range(30):
-            if _stable_at(robot, gains, interval, ratio, lo, rigorous=True)[0]:
+            if _stable_at(scope, gains, ratio, lo, rigorous=True, tolerance=t)[0]:
                 break
             lo *= 1.0 - 4.0 * rtol
         else:
@@ -799,15 +2448,20 @@ def max_stable_period(robot: Robot, gains: Gains, interval: StiffnessInterval,
         upper = math.inf
         T = hi
         for _ in range(30):
-            imp = Implementation(period=T, delay=min(ratio * T, T))
-            _, K = screen_sampled(robot, gains, interval, imp, points=48)
-            if _point_refutes(_Enclosure(robot, gains, interval, imp), K, 0.0):
+            sc = scope.at(Implementation(period=T, delay=min(ratio * T, T)))
+            _, where = _screen(sc, gains, t, points=48)
+            if _point_refutes(_Encloser(sc, gains, t), where, 0.0):
                 upper = T
                 break
             T *= 1.0 + 4.0 * rtol
     finally:
         ctx.prec = old
     return PeriodBracket(lower=lo, upper=upper, delay_ratio=ratio, method=METHOD)
+
+
+# --------------------------------------------------------------------------------------------
+# The sampled-data part of synth.analyze
+# --------------------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True, slots=True)
@@ -819,22 +2473,45 @@ class SampledAnalysis:
     implementation : Implementation
         Period, delay and hold.
     certificate : SampledCertificate
-        Ball-arithmetic certificate of the analysed gains at this period and delay.
-    continuous_certificate : IntervalCertificate
-        Exact certificate of the same gains for the continuous-time loop.
+        Ball-arithmetic certificate of the analysed gains at this period and delay, over the
+        problem's box (and the gain box of ``[goals] gain_tolerance``).
+    continuous_certificate : IntervalCertificate, BoxCertificate or None
+        Certificate of the same gains for the continuous-time loop (None where no continuous
+        certificate models the problem, e.g. a lag interval).
     max_stable_period : PeriodBracket
-        Largest period, at the same delay ratio, at which the gains stay certified stable.
+        Largest period, at the same delay ratio, at which the gains stay certified stable over
+        the same box.
+    scope_text : str, optional
+        Over what the numbers hold.
     """
 
     implementation: Implementation
     certificate: SampledCertificate
     continuous_certificate: Any
     max_stable_period: PeriodBracket
+    scope_text: str = field(default="")
 
     @property
     def certified_decay_rate(self) -> float:
         """Certified sampled-data decay rate of the analysed gains, 1/s."""
         return self.certificate.decay_rate
+
+
+def _continuous_certificate(problem: Any, gains: Gains) -> Any:
+    from synth.analysis.certificate import certify_interval
+
+    if problem.lag_ranges:
+        return None
+    if problem.uncertainty is not None:
+        if not problem.loop.quartic:
+            return None
+        from synth.analysis.box_certificate import certify_box
+
+        try:
+            return certify_box(problem.uncertainty, gains, problem.interval)
+        except ParameterError:
+            return None
+    return certify_interval(problem.loop, gains, problem.interval)
 
 
 def analyze_sampled(problem: Any, gains: Gains, *,
@@ -855,28 +2532,31 @@ def analyze_sampled(problem: Any, gains: Gains, *,
     certificate : SampledCertificate, optional
         Already computed for exactly these gains, problem and implementation (reused).
     continuous_certificate : IntervalCertificate, optional
-        The exact continuous-time certificate of the gains (computed if omitted).
+        The continuous-time certificate of the gains (computed if omitted).
 
     Returns
     -------
     SampledAnalysis
         Certificates and the largest stable period.
     """
-    from synth.analysis.certificate import certify_interval
-
     imp = problem.implementation
     if imp is None:
         raise ParameterError("analyze_sampled needs a problem with an [implementation] table.")
-    robot, iv = problem.robot, problem.interval
+    scope = SampledScope.from_problem(problem)
+    goals = problem.goals
+    t = goals.tolerance if goals is not None and goals.objective == "decay" else 0.0
     if certificate is None:
-        certificate = certify_sampled(robot, gains, iv, imp)
-    elif not (certificate.gains == gains and certificate.robot == robot
-              and certificate.interval == iv and certificate.implementation == imp):
+        certificate = _certify(scope, gains, t, rtol=1e-6, bisections=6)
+    elif not (certificate.gains == gains and certificate.interval == problem.interval
+              and certificate.implementation == imp and certificate.tolerance == t
+              and certificate.ranges == scope.ranges
+              and (certificate.loop or Loop.compliant_sole(certificate.robot)) == scope.loop):
         raise ParameterError("the sampled-data certificate passed in is not one of these gains "
                              "on this problem; leave it out to compute it.")
     if continuous_certificate is None:
-        continuous_certificate = certify_interval(robot, gains, iv)
-    bracket = max_stable_period(robot, gains, iv, imp.delay_ratio)
+        continuous_certificate = _continuous_certificate(problem, gains)
+    bracket = max_stable_period(scope, gains, None, imp.delay_ratio, tolerance=t)
     return SampledAnalysis(implementation=imp, certificate=certificate,
                            continuous_certificate=continuous_certificate,
-                           max_stable_period=bracket)
+                           max_stable_period=bracket, scope_text=scope.describe())
+

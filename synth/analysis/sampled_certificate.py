@@ -126,10 +126,14 @@ METHOD_FREQUENCY = "arb-ball-expm+pellet-clusters+ball-log/modulus"
 _PREC = 64
 _SCREEN = 96
 _MAX_PIECES = 6000
+_CERT_BUDGET = 30000
+"""Pieces a decay certificate may test in all (beyond: no claim, ``decay_rate = -inf``)."""
+_CERT_BUDGET_UNSTABLE = 400
+"""The same when the screening already finds an unstable point."""
 _MIN_REL_WIDTH = 2.0**-36
 _GAINS = ("f1", "f2", "k")
 _REGION_TOL = 1e-6
-_REGION_BUDGET = 3000
+_REGION_BUDGET = 1500
 _TOL_RTOL = 1e-3
 
 
@@ -641,24 +645,6 @@ def _balance(X: Any, dvec: tuple[float, ...]) -> Any:
     return Y
 
 
-def _grad_charpoly(X: Any, dX: list[Any]) -> tuple[list[Any], list[list[Any]]]:
-    """Faddeev-LeVerrier on a ball matrix and its derivatives: coefficients low to high."""
-    n = X.nrows()
-    N, dN = _eye(n), [X * 0 for _ in dX]
-    c, dc = [_arb(1.0)], [[_arb(0.0)] for _ in dX]
-    for k in range(1, n + 1):
-        MN = X * N
-        dMN = [X * b + a * N for a, b in zip(dX, dN, strict=True)]
-        ck = -MN.trace() / k
-        c.append(ck)
-        N = MN + _eye(n) * ck
-        for i, M in enumerate(dMN):
-            dck = -M.trace() / k
-            dc[i].append(dck)
-            dN[i] = M + _eye(n) * dck
-    return c[::-1], [d[::-1] for d in dc]
-
-
 def _tight(mid: Any, grads: Sequence[Any], deltas: Sequence[Any], direct: Any) -> Any:
     """Mean-value enclosure ``mid + sum grads_i deltas_i``, intersected with ``direct``."""
     mv = mid
@@ -735,7 +721,8 @@ class _Encloser:
         self.plant_cache: dict[Piece, Any] = {}
         self.affine_cache: dict[Piece, Any] = {}
         self.cache: dict[Piece, _Coefficients] = {}
-        # feedback components of the balanced row v~ D: (index, s_j d_j) for k f1, k f2, k
+        # feedback components of the balanced row v_top D1: (index, s_j d_j) for the gain
+        # products k f1, k f2, k
         self._vsc = tuple((j, self.s[j] * self.dvec[j]) for j in (0, 1, self.out))
 
     # pieces ---------------------------------------------------------------------------------
@@ -815,128 +802,148 @@ class _Encloser:
         self.plant_cache[pkey] = out
         return out
 
-    def _vrow(self, f1: Any, f2: Any, k: Any) -> Any:
-        v = arb_mat(1, self.n_loop + 1)
-        v[0, 0] = k * f1 * self.s[0]
-        v[0, 1] = k * f2 * self.s[1]
-        v[0, self.out] = k * self.s[self.out]
-        return v
+    def _plant_polys(self, pkey: Piece) -> tuple[Any, ...]:
+        """Polynomial data of a plant piece, from the plant block ``A11`` of the delta form.
 
-    def _restrict(self, X: Any) -> Any:
-        n = self.n
-        if X.nrows() != n:
-            X = _split(X, 0, n, 0, n)
-        return _balance(X, self.dvec[:n])
+        ``G0 = [[A11, b], [0, -1/T]]`` is block triangular (the held input is the last
+        state) and the feedback is the rank-one ``gv v`` with ``v = [v_top, 0]``, so
+        (matrix determinant lemma, ``v_top = [k f1 s0, k f2 s1, k s_out]`` on its three
+        entries)::
 
-    def _affine(self, pkey: Piece) -> tuple[Any, ...]:
-        """``det(w I - G0) + sum_j gamma_j n_j(w)`` data of a plant piece (``gamma = (k f1,
-        k f2, k)``): at the midpoint ``(base, n)``, over the piece ``(base, n, dbase, dn)``
-        (gradients per plant coordinate), coefficients low to high."""
+            det(w I - G) = (w + 1/T) (det11 + v_top adj11 gv_top) + v_top adj11 b / T
+
+        with ``det11 = det(w I - A11)`` and ``adj11 = adj(w I - A11)`` from Faddeev-LeVerrier
+        on the n x n plant block alone: its eigenvalues are the plant's, not the held input's
+        ``-1/T``, which keeps the ball recursion tight. Without a delay ``b = 0`` and the
+        factor ``w + 1/T`` (the held input's ``z = 0``) is left out. Returns ``(at_mid,
+        over_piece_or_None, deltas)`` with each part ``(det11, [a_gv_j], [a_b_j])`` (and their
+        gradients over the piece)."""
         got = self.affine_cache.get(pkey)
         if got is not None:
             return got
         M0m, gvm, box, pdeltas = self._plant(pkey)
-        at_m = _affine_poly(self._restrict(M0m), self._restrict_col(gvm), [], [], self._vsc)
+        at_m = _plant_poly(*self._blocks11(M0m, gvm), [], [], [], self._vsc)
         if box is None:
             out = (at_m, None, pdeltas)
         else:
             (M0b, dM0), (gvb, dgv) = box
-            bb, nb, dbb, dnb = _affine_poly(self._restrict(M0b), self._restrict_col(gvb),
-                                            [self._restrict(a) for a in dM0],
-                                            [self._restrict_col(a) for a in dgv], self._vsc)
+            A, gt, bb = self._blocks11(M0b, gvb)
+            dblocks = [self._blocks11(a, c) for a, c in zip(dM0, dgv, strict=True)]
+            over = _plant_poly(A, gt, bb, [d[0] for d in dblocks], [d[1] for d in dblocks],
+                               [d[2] for d in dblocks], self._vsc)
             # values over the piece: mean-value form intersected with the direct enclosure
-            bm, nm = at_m
-            bb = [_tight(x, [d[i] for d in dbb], pdeltas, y)
-                  for i, (x, y) in enumerate(zip(bm, bb, strict=True))]
-            nb = [[_tight(x, [d[j][i] for d in dnb], pdeltas, y)
-                   for i, (x, y) in enumerate(zip(nm[j], nb[j], strict=True))]
-                  for j in range(len(nm))]
-            out = (at_m, (bb, nb, dbb, dnb), pdeltas)
+            vals, grads = over
+
+            def tighten(xm: list[Any], xb: list[Any], pick: Any) -> list[Any]:
+                return [_tight(x, [pick(g)[i] for g in grads], pdeltas, y)
+                        for i, (x, y) in enumerate(zip(xm, xb, strict=True))]
+
+            tight = (tighten(at_m[0], vals[0], lambda g: g[0]),
+                     [tighten(at_m[1][j], vals[1][j], lambda g, j=j: g[1][j])
+                      for j in range(len(vals[1]))],
+                     [tighten(at_m[2][j], vals[2][j], lambda g, j=j: g[2][j])
+                      for j in range(len(vals[2]))])
+            out = (at_m, (tight, grads), pdeltas)
         if len(self.affine_cache) > 20000:
             self.affine_cache.clear()
         self.affine_cache[pkey] = out
         return out
 
-    def _restrict_col(self, X: Any) -> Any:
-        n = self.n
-        Y = arb_mat(n, 1)
+    def _blocks11(self, M0: Any, gv: Any) -> tuple[Any, Any, Any]:
+        """``(A11, gv_top, b)`` balanced by ``D1 = diag(dvec[:n])``."""
+        n = self.n_loop
+        A = _balance(_split(M0, 0, n, 0, n), self.dvec[:n])
+        gt = arb_mat(n, 1)
+        b = arb_mat(n, 1)
         for i in range(n):
-            Y[i, 0] = X[i, 0] / self.dvec[i] if self.dvec[i] != 1.0 else X[i, 0]
-        return Y
+            di = self.dvec[i]
+            gt[i, 0] = gv[i, 0] / di if di != 1.0 else gv[i, 0]
+            b[i, 0] = M0[i, n] / di if di != 1.0 else M0[i, n]
+        return A, gt, b
 
     def coefficients(self, piece: Piece) -> _Coefficients:
-        """Ball coefficients (low to high) of ``det(w I - G)`` at the midpoint and over the
-        piece, with their gradients in every coordinate that varies."""
+        """Ball coefficients (low to high) of the sampled loop's polynomial at the midpoint and
+        over the piece, with their gradients in every coordinate that varies."""
         got = self.cache.get(piece)
         if got is not None:
             return got
-        out = self._coefficients_box(piece) if self.gain_box else self._coefficients_fixed(piece)
+        pp = self.p_plant
+        at_m, over, pdeltas = self._plant_polys(piece[:pp])
+        gkey = piece[pp:]
+        if self.gain_box:
+            gm = [arb(0.5 * (a + b)) for a, b in gkey]
+            gb = [_ball(a, b) for a, b in gkey]
+            gdeltas = [_ball(a, b) - 0.5 * (a + b) for a, b in gkey]
+        else:
+            gm = gb = list(self.fixed_gains)
+            gdeltas = []
+        mid = self._combine(at_m, _gamma(*gm))
+        if over is None and not self.gain_box:
+            out = _Coefficients(mid, None, [], [])
+        else:
+            vals, pgrads = over if over is not None else (at_m, [])
+            gam = _gamma(*gb)
+            naive = self._combine(vals, gam)
+            grad = [self._combine(gr, gam) for gr in pgrads]
+            if self.gain_box:
+                f1, f2, k = gb
+                zero = arb(0)
+                for dg in ((k, zero, zero), (zero, k, zero), (f1, f2, arb(1))):
+                    grad.append(self._combine(vals, dg, with_det=False))
+            deltas = [*pdeltas, *gdeltas]
+            tight = [_tight(x, [g[i] for g in grad], deltas, naive[i])
+                     for i, x in enumerate(mid)]
+            tight[-1] = mid[-1]  # monic: exactly 1
+            out = _Coefficients(mid, tight, grad, deltas)
         if len(self.cache) > 40000:
             self.cache.clear()
         self.cache[piece] = out
         return out
 
-    def _coefficients_fixed(self, piece: Piece) -> _Coefficients:
-        """Fixed gains: the characteristic polynomial of ``G`` itself."""
-        M0m, gvm, box, pdeltas = self._plant(piece)
-        vm = self._vrow(*self.fixed_gains)
-        at_m = self._restrict(M0m - gvm * vm).charpoly().coeffs()
-        if box is None:
-            return _Coefficients(at_m, None, [], [])
-        (M0b, dM0), (gvb, dgv) = box
-        Gb = self._restrict(M0b - gvb * vm)
-        dG = [self._restrict(a - b * vm) for a, b in zip(dM0, dgv, strict=True)]
-        c, dc = _grad_charpoly(Gb, dG)
-        tight = [_tight(x, [d[j] for d in dc], pdeltas, naive)
-                 for j, (x, naive) in enumerate(zip(at_m, c, strict=True))]
-        return _Coefficients(at_m, tight, dc, list(pdeltas))
-
-    def _coefficients_box(self, piece: Piece) -> _Coefficients:
-        """A gain box: ``base + (k f1) n1 + (k f2) n2 + k n3`` with the gains as balls (the
-        polynomial is affine in the gain products, so their gradients are exact algebra)."""
-        pp = self.p_plant
-        (bm, nm), over, pdeltas = self._affine(piece[:pp])
-        gkey = piece[pp:]
-        f1m, f2m, km = (arb(0.5 * (a + b)) for a, b in gkey)
-        gam_m = (km * f1m, km * f2m, km)
-        at_m = [x + sum((gj * nj[i] for gj, nj in zip(gam_m, nm, strict=True)), arb(0))
-                for i, x in enumerate(bm)]
-        f1, f2, k = (_ball(a, b) for a, b in gkey)
-        gam = (k * f1, k * f2, k)
-        gdeltas = [_ball(a, b) - 0.5 * (a + b) for a, b in gkey]
-        if over is None:
-            bb, nb, dbb, dnb = bm, nm, [], []
-        else:
-            bb, nb, dbb, dnb = over
-        N = len(bm)
-        naive = [bb[i] + sum((gj * nj[i] for gj, nj in zip(gam, nb, strict=True)), arb(0))
-                 for i in range(N)]
-        grad = [[db[i] + sum((gj * nj[i] for gj, nj in zip(gam, dn, strict=True)), arb(0))
-                 for i in range(N)] for db, dn in zip(dbb, dnb, strict=True)]
-        grad.append([k * nb[0][i] for i in range(N)])
-        grad.append([k * nb[1][i] for i in range(N)])
-        grad.append([f1 * nb[0][i] + f2 * nb[1][i] + nb[2][i] for i in range(N)])
-        deltas = [*pdeltas, *gdeltas]
-        tight = [_tight(x, [g[i] for g in grad], deltas, naive[i])
-                 for i, x in enumerate(at_m)]
-        tight[-1] = at_m[-1]  # monic: exactly 1
-        return _Coefficients(at_m, tight, grad, deltas)
+    def _combine(self, parts: tuple[Any, ...], gam: tuple[Any, Any, Any], *,
+                 with_det: bool = True) -> list[Any]:
+        """Coefficients (low to high) of the sampled loop's polynomial from plant data
+        ``(det11, [a_gv_j], [a_b_j])`` (values, or their derivatives in one coordinate) and
+        gain products ``gam`` (or their derivatives in one gain: then ``with_det`` False)."""
+        det11, agv, ab = parts
+        n = self.n_loop
+        p0 = [(det11[i] if with_det else arb(0))
+              + sum((g * a[i] for g, a in zip(gam, agv, strict=True)), arb(0))
+              for i in range(n + 1)]
+        if self.zero:
+            return p0
+        invT = 1 / self.T
+        out = [arb(0)] * (n + 2)
+        for i in range(n + 1):
+            out[i + 1] = out[i + 1] + p0[i]
+            out[i] = out[i] + invT * p0[i]
+        for i in range(n):
+            out[i] = out[i] + sum((g * a[i] for g, a in zip(gam, ab, strict=True)), arb(0)) / \
+                self.T
+        return out
 
 
-def _affine_poly(M: Any, gv: Any, dM: list[Any], dgv: list[Any], vsc: tuple[tuple[int, float],
-                 ...]) -> tuple[Any, ...]:
-    """Faddeev-LeVerrier on ``M`` with the adjugate column ``adj(w I - M) gv``: the charpoly
-    (low to high) and, for each feedback component ``(index, scale)`` of ``vsc``, the
-    polynomial ``scale (adj(w I - M) gv)_index``; with derivatives ``dM``, ``dgv`` also their
-    gradients. Returns ``(base, n)`` without derivatives, ``(base, n, dbase, dn)`` with."""
-    n = M.nrows()
-    p = len(dM)
-    N, dN = _eye(n), [M * 0 for _ in range(p)]
+def _gamma(f1: Any, f2: Any, k: Any) -> tuple[Any, Any, Any]:
+    return (k * f1, k * f2, k)
+
+
+def _plant_poly(A: Any, gt: Any, b: Any, dA: list[Any], dgt: list[Any], db: list[Any],
+                vsc: tuple[tuple[int, float], ...]) -> tuple[Any, ...]:
+    """Faddeev-LeVerrier on the plant block ``A`` (n x n) with the adjugate columns
+    ``adj(w I - A) gt`` and ``adj(w I - A) b``: returns ``(det, [a_gt_j], [a_b_j])``
+    (coefficients low to high; for each feedback component ``(index, scale)`` of ``vsc``,
+    ``scale`` times that row), and with derivatives also their gradients:
+    ``((values), [per coordinate (values)])``."""
+    n = A.nrows()
+    p = len(dA)
+    N, dN = _eye(n), [A * 0 for _ in range(p)]
     c, dc = [_arb(1.0)], [[_arb(0.0)] for _ in range(p)]
-    us, dus = [gv], [[b for b in dgv]]
+    ug, ub = [gt], [b]
+    dug = [[x for x in dgt]]
+    dub = [[x for x in db]]
     for k in range(1, n + 1):
-        MN = M * N
-        dMN = [M * b + a * N for a, b in zip(dM, dN, strict=True)]
+        MN = A * N
+        dMN = [A * y + x * N for x, y in zip(dA, dN, strict=True)]
         ck = -MN.trace() / k
         c.append(ck)
         N = MN + _eye(n) * ck
@@ -945,17 +952,22 @@ def _affine_poly(M: Any, gv: Any, dM: list[Any], dgv: list[Any], vsc: tuple[tupl
             dc[i].append(dck)
             dN[i] = X + _eye(n) * dck
         if k < n:
-            us.append(N * gv)
-            dus.append([dN[i] * gv + N * dgv[i] for i in range(p)])
-    base = c[::-1]
-    # coefficient of w^i (low to high) in adj(wI - M) gv is N_(n-1-i) gv; w^n: 0
-    polys = [[us[n - 1 - i][idx, 0] * sc for i in range(n)] + [arb(0)] for idx, sc in vsc]
+            ug.append(N * gt)
+            ub.append(N * b)
+            dug.append([dN[i] * gt + N * dgt[i] for i in range(p)])
+            dub.append([dN[i] * b + N * db[i] for i in range(p)])
+
+    def rows(us: list[Any], pick: Any) -> list[list[Any]]:
+        # coefficient of w^i (low to high) in adj(wI - A) u is N_(n-1-i) u; w^n: 0
+        return [[pick(n - 1 - i)[idx, 0] * sc for i in range(n)] + [arb(0)]
+                for idx, sc in vsc]
+
+    vals = (c[::-1], rows(ug, lambda k: ug[k]), rows(ub, lambda k: ub[k]))
     if not p:
-        return base, polys
-    dbase = [d[::-1] for d in dc]
-    dpolys = [[[dus[n - 1 - i][j][idx, 0] * sc for i in range(n)] + [arb(0)]
-               for idx, sc in vsc] for j in range(p)]
-    return base, polys, dbase, dpolys
+        return vals
+    grads = [(dc[j][::-1], rows(dug, lambda k, j=j: dug[k][j]),
+              rows(dub, lambda k, j=j: dub[k][j])) for j in range(p)]
+    return vals, grads
 
 
 # --------------------------------------------------------------------------------------------
@@ -1098,7 +1110,8 @@ class _Outcome:
     pieces: int
 
 
-def _test(enc: _Encloser, alpha: float, *, n0: int = 64) -> _Outcome:
+def _test(enc: _Encloser, alpha: float, *, n0: int = 64, max_pieces: int = _MAX_PIECES
+          ) -> _Outcome:
     """Rigorous test of ``rho(Phi_cl) < exp(-alpha T)`` on the whole box."""
     stack = enc.initial_pieces(n0)[::-1]
     pieces = 0
@@ -1113,7 +1126,7 @@ def _test(enc: _Encloser, alpha: float, *, n0: int = 64) -> _Outcome:
             return _Outcome(-1, piece, pieces)
         order = [i] + [j for j in range(len(piece)) if j != i] if i is not None else []
         j = next((j for j in order if enc.can_split(piece, j)), None)
-        if j is None or pieces > _MAX_PIECES:
+        if j is None or pieces > max_pieces:
             return _Outcome(0, piece, pieces)
         left, right = enc.split(piece, j)
         stack += [right, left]
@@ -1420,9 +1433,15 @@ def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float
         step = rtol * scale
         fail = math.inf
         alpha = screened - step
+        left = _CERT_BUDGET if screened > 0 else _CERT_BUDGET_UNSTABLE
+        proven = False
+        pieces = 0
         for _ in range(40):
-            out = _test(enc, alpha)
+            out = _test(enc, alpha, max_pieces=min(_MAX_PIECES, max(left, 1)))
+            left -= out.pieces
+            pieces = out.pieces
             if out.verdict == 1:
+                proven = True
                 break
             fail = alpha
             if out.verdict == -1:
@@ -1434,18 +1453,20 @@ def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float
                 r_mid = float(_rates_at(scope, [full])[0])
                 if r_mid < screened:
                     screened, where = r_mid, full
+            if left <= 0:
+                break
             step *= 4.0
             alpha = screened - step
-        else:
-            raise CertificateError(
-                f"the ball-arithmetic test proved no decay rate for gains {gains.as_tuple()!r}; "
-                "please report this case.")
-        pieces = out.pieces
-        if fail < math.inf and fail - alpha > rtol * scale:
+        if not proven:
+            alpha = -math.inf  # nothing proven within the budget: no claim
+        elif fail < math.inf and fail - alpha > rtol * scale:
             lo, hi = alpha, fail
             for _ in range(bisections):
+                if left <= 0:
+                    break
                 mid_a = 0.5 * (lo + hi)
-                out = _test(enc, mid_a)
+                out = _test(enc, mid_a, max_pieces=min(_MAX_PIECES, max(left, 1)))
+                left -= out.pieces
                 if out.verdict == 1:
                     lo, pieces = mid_a, out.pieces
                 else:
@@ -2042,6 +2063,10 @@ def _region(scope: SampledScope, gains: Gains, tolerance: float, which: str, *,
         s = _sample(scope, gains, tolerance).roots
         sampled = _float_damping(s.ravel()) if which == "damping" else float(
             np.max(np.abs(s)))
+        if which == "damping" and not sampled > 0.0:
+            return _BranchResult(-1.0, sampled, 0, False if level is not None else None)
+        if not np.all(np.max(s.real, axis=1) < 0.0):
+            budget = min(budget, 300)  # not stable at a sampled point: a glance only
         return _branch(_RegionBounds(enc), which, tol=tol, budget=budget, sampled=sampled,
                        level=level)
     finally:

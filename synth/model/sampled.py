@@ -681,8 +681,8 @@ def _faddeev(M: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def delta_polynomial_data(plant: Plant, K: float, implementation: Implementation, *,
-                          coordinates: Mapping[str, float] | None = None
-                          ) -> DeltaPolynomialData:
+                          coordinates: Mapping[str, float] | None = None,
+                          poles_only: bool = False) -> DeltaPolynomialData:
     """The affine structure of ``det(w I - G)`` in ``(k f1, k f2, k)`` at one point.
 
     ``G = G0 - gv v`` with ``v`` of rank one, so
@@ -698,6 +698,9 @@ def delta_polynomial_data(plant: Plant, K: float, implementation: Implementation
         Period, delay and hold.
     coordinates : mapping, optional
         Other loop coordinates (``Mgl``, ``J1``, ``J2``, ``ta``, ``ts``), overriding the loop's.
+    poles_only : bool, optional
+        Without a delay, leave out the exact factor ``w + 1/T`` of the held input (its
+        eigenvalue ``z = 0`` is no pole): degree n instead of n + 1.
 
     Returns
     -------
@@ -707,7 +710,8 @@ def delta_polynomial_data(plant: Plant, K: float, implementation: Implementation
     loop = as_loop(plant)
     x = _coordinate_arrays(loop, coordinates, K)
     M0, gv, _, _, s = _float_blocks(loop, x, implementation)
-    c, adj = _faddeev(M0[0], gv[0][:, 0])
+    m = sampled_order(loop, implementation) if poles_only else loop.order + 1
+    c, adj = _faddeev(M0[0][:m, :m], gv[0][:m, 0])
     # v = k f1 C_theta + k f2 C_theta_dot + k C_out with C the output row (f1, f2 factored out)
     out = loop.states.index("tau_m") if "tau_m" in loop.states else loop.states.index("tau")
     n = np.vstack([adj[0] * s[0], adj[1] * s[1], adj[out] * s[out]])

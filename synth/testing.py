@@ -72,6 +72,19 @@ def check_goals(problem: Problem, gains: Gains) -> GoalReport:
     from synth.analysis.analyze import analyze
     from synth.problem.scope import scope_text
 
+    if problem.implementation is not None:  # the loop that runs: sampled-data certificates
+        from synth.analysis.sampled_certificate import sampled_goal_analysis
+
+        ga = sampled_goal_analysis(problem, gains, fragility=False)
+        where = f" over {scope_text(problem, gain_tolerance=ga.tolerance)}"
+        if problem.goals is None:
+            g = ga.goals[0]
+            line = (f"robust_stability {'holds' if g.holds else 'FAILS'}: certified decay rate "
+                    f"{g.certified!r} {'>' if g.holds else '<='} required 0.0{where} "
+                    f"({g.method})")
+            return GoalReport(g.holds, (line,), "" if g.holds else line)
+        lines = tuple(f"{g.describe()}{where} ({g.method})" for g in ga.goals)
+        return GoalReport(ga.holds, lines, ga.message())
     if problem.goals is None:  # robust stability of the loop the problem states
         a = analyze(problem, gains, regions=False)
         ok = a.robustly_stable

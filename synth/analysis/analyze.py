@@ -151,6 +151,10 @@ _LAG_TABLES = ("actuator", "sensor")
 
 def _check_tables(problem: Problem) -> None:
     refuse_unhonoured(problem, ANALYSED_TABLES, by="synth.analyze")
+    if "implementation" in problem.tables:
+        # the sampled-data certificates honour every combination of the analysed tables:
+        # gain box, goals, [uncertainty], lag values and intervals (_analyze_sampled)
+        return
     for lag in (t for t in _LAG_TABLES if t in problem.tables):
         for other in ("uncertainty", "implementation", "goals"):
             refuse_combination(
@@ -164,14 +168,6 @@ def _check_tables(problem: Problem) -> None:
             f"{problem.name!r}: synth.analyze cannot yet certify an interval of lag time "
             f"constants ({names}); synth never ignores a table. Give one time constant, or "
             "certify the ends and a few interior values one by one.")
-    if "implementation" in problem.tables:
-        for other in ("goals", "uncertainty"):
-            refuse_combination(
-                problem, ("implementation", other), by="synth.analyze",
-                reason="the sampled-data certificate covers the stiffness interval of one "
-                       "robot and the decay rate only" if other == "uncertainty" else
-                       "the goal certificates (gain tolerance, damping, |s|) are "
-                       "continuous-time")
 
 
 def _regions_modelled(problem: Problem) -> bool:
@@ -220,7 +216,7 @@ def analyze(problem: Problem, gains: Gains, *,
     _check_tables(problem)
     t0 = time.perf_counter()
     if problem.implementation is not None:
-        return _analyze_sampled(problem, gains, certificate, t0)
+        return _analyze_sampled(problem, gains, certificate, t0, regions)
     cert: DecayCertificate
     expected = BoxCertificate if problem.uncertainty is not None else IntervalCertificate
     if certificate is not None:
@@ -274,13 +270,36 @@ def with_regions(analysis: Analysis) -> Analysis:
 
 
 def _analyze_sampled(problem: Problem, gains: Gains, certificate: DecayCertificate | None,
-                     t0: float) -> Analysis:
-    from synth.analysis.sampled_certificate import analyze_sampled
+                     t0: float, regions: GoalAnalysis | bool | None = None) -> Analysis:
+    """The sampled-data branch: every certificate on the loop that runs (period, delay, hold),
+    over the interval, the gain box of ``[goals]``, the ``[uncertainty]`` box and the lags.
+    ``regions`` holds the goals of the equivalent roots ``ln(z)/T`` (a
+    :class:`~synth.analysis.sampled_certificate.SampledGoalAnalysis`)."""
+    from synth.analysis.sampled_certificate import (
+        SampledGoalAnalysis,
+        analyze_sampled,
+        sampled_goal_analysis,
+    )
 
     if certificate is not None and not isinstance(certificate, SampledCertificate):
         raise ParameterError("a problem with [implementation] needs a SampledCertificate; "
                              "leave certificate out to compute it.")
+    goals = problem.goals
+    t = goals.tolerance if goals is not None and goals.objective == "decay" else 0.0
+    found: GoalAnalysis | None = None
+    if isinstance(regions, GoalAnalysis):
+        if not isinstance(regions, SampledGoalAnalysis) or regions.gains != gains:
+            raise ParameterError("the goal analysis passed to analyze is not the sampled-data "
+                                 "goal analysis of these gains; leave regions out to compute it.")
+        found = regions
+    elif goals is not None or regions is not False:
+        found = sampled_goal_analysis(problem, gains, fragility=regions is not False,
+                                      certificate=certificate)
+    if certificate is None and isinstance(found, SampledGoalAnalysis) and \
+            found.certificate is not None and found.certificate.tolerance == t:
+        certificate = found.certificate
     sampled = analyze_sampled(problem, gains, certificate=certificate)
-    zd = check_zero_dynamics(problem.robot, gains, problem.interval)
+    zd = check_zero_dynamics(worst_gravity_robot(problem), gains, problem.interval)
     return Analysis(problem=problem, gains=gains, certificate=sampled.certificate,
-                    zero_dynamics=zd, wall_time=time.perf_counter() - t0, sampled=sampled)
+                    zero_dynamics=zd, wall_time=time.perf_counter() - t0, regions=found,
+                    sampled=sampled)

@@ -105,6 +105,7 @@ __all__ = [
     "certify_sampled_damping",
     "certify_sampled_frequency",
     "max_stable_period",
+    "sample_equivalent_roots",
     "sampled_goal_analysis",
     "sampled_level_holds",
     "sampled_regions_sample",
@@ -132,7 +133,7 @@ _CERT_BUDGET_UNSTABLE = 400
 """The same when the screening already finds an unstable point."""
 _MIN_REL_WIDTH = 2.0**-36
 _GAINS = ("f1", "f2", "k")
-_REGION_TOL = 1e-6
+_REGION_TOL = 1e-5
 _REGION_BUDGET = 1500
 _TOL_RTOL = 1e-3
 
@@ -606,7 +607,15 @@ class _GradOps:
             return (E, []), (W, [])
         dE, dW = [], []
         E = W = None
+        zero = [all(A[1][i][r, c].is_zero() for r in range(n) for c in range(n))
+                for i in range(self.p)]
+        if all(zero):
+            E, W = _ArbOps.vanloan(A[0], t)
         for i in range(self.p):
+            if zero[i]:  # this coordinate is a point of the piece: no derivative
+                dE.append(arb_mat(n, n))
+                dW.append(arb_mat(n, n))
+                continue
             V = arb_mat(2 * m, 2 * m)
             for r in range(n):
                 for c in range(n):
@@ -785,7 +794,7 @@ class _Encloser:
         mid = [arb(0.5 * (a + b)) for a, b in pkey]
         M0m, gvm = self._blocks(_ArbOps, self._x(mid))
         if all(a == b for a, b in pkey):
-            out = (M0m, gvm, None, [])
+            out = (M0m, gvm, None, [arb(0)] * len(pkey))
         else:
             p = self.p_plant
             vals = []
@@ -885,6 +894,8 @@ class _Encloser:
             gam = _gamma(*gb)
             naive = self._combine(vals, gam)
             grad = [self._combine(gr, gam) for gr in pgrads]
+            if over is None:  # the plant part is a point: zero gradients in its coordinates
+                grad = [[arb(0)] * len(mid) for _ in pdeltas]
             if self.gain_box:
                 f1, f2, k = gb
                 zero = arb(0)
@@ -1188,6 +1199,41 @@ def _sample(scope: SampledScope, gains: Gains, tolerance: float, *, points: int 
                 rows.append({"K": float(K), **c, "f1": g[0], "f2": g[1], "k": g[2]})
     roots = _roots_at(scope, rows)
     return _Sample(rows, roots)
+
+
+def sample_equivalent_roots(scope: SampledScope, gains: Gains, *, tolerance: float = 0.0,
+                            points: int = _SCREEN, interior: int = 0, seed: int = 0
+                            ) -> tuple[list[dict[str, float]], np.ndarray]:
+    """Equivalent roots ``ln(z)/T`` on a grid of the box (floating point, not a certificate):
+    every corner and the centre of the parameter and lag boxes, the gain-box corners, centre
+    and ``interior`` random gains, on a K grid.
+
+    Parameters
+    ----------
+    scope : SampledScope
+        The box.
+    gains : Gains
+        Nominal gains.
+    tolerance : float, optional
+        Relative gain error t.
+    points : int, optional
+        K grid size.
+    interior : int, optional
+        Random interior gain points.
+    seed : int, optional
+        Seed of the interior points.
+
+    Returns
+    -------
+    points : list of dict
+        Coordinates of each point (``K``, the loop coordinates that vary, ``f1``, ``f2``,
+        ``k``).
+    roots : numpy.ndarray
+        Complex, shape ``(len(points), m)``, 1/s.
+    """
+    s = _sample(scope, gains, _check_gains(gains, tolerance), points=points,
+                interior=interior, seed=seed)
+    return s.points, s.roots
 
 
 def _roots_at(scope: SampledScope, rows: list[dict[str, float]]) -> np.ndarray:
@@ -1551,6 +1597,25 @@ def _pellet(b: list[Any], m: int, rho_max: float) -> float | None:
     if not lo_m > 0 or not all(math.isfinite(u) for u in up):
         return None
     n = len(b) - 1
+    if m == 1 and up[0] > 0:
+        # |b1| rho > |b0| + sum_(k>=2) |b_k| rho^k: the smallest root of the convex right
+        # side's crossing, by the monotone fixed-point iteration from |b0|/|b1|
+        rho = up[0] / lo_m
+        for _ in range(60):
+            nxt = (up[0] + sum(up[k] * rho**k for k in range(2, n + 1))) / lo_m
+            if not nxt < rho_max or not math.isfinite(nxt):
+                rho = math.inf
+                break
+            if nxt <= rho * (1 + 1e-9):
+                rho = nxt
+                break
+            rho = nxt
+        if math.isfinite(rho):
+            for r_try in (rho * (1 + 1e-6), rho * 1.01, rho * 1.5):
+                if r_try > rho_max:
+                    break
+                if _pellet_holds(b, m, r_try):
+                    return r_try
 
     def phi(r: float) -> float:
         # lo_m - sum_(k != m) up_k r^(k - m), in logs to avoid overflow
@@ -1576,8 +1641,8 @@ def _pellet(b: list[Any], m: int, rho_max: float) -> float | None:
     la, lb = math.log(r_a), math.log(top)
     hit = None
     prev = la
-    for i in range(1, 25):
-        x = la + (lb - la) * i / 24
+    for i in range(1, 17):
+        x = la + (lb - la) * i / 16
         if phi(math.exp(x)) > 0:
             hit = x
             break
@@ -1585,8 +1650,8 @@ def _pellet(b: list[Any], m: int, rho_max: float) -> float | None:
     if hit is None:
         return None
     lo_x, hi_x = prev, hit
-    for _ in range(40):
-        if hi_x - lo_x < 1e-7:
+    for _ in range(30):
+        if hi_x - lo_x < 1e-4:
             break
         mid = 0.5 * (lo_x + hi_x)
         if phi(math.exp(mid)) > 0:
@@ -1597,20 +1662,27 @@ def _pellet(b: list[Any], m: int, rho_max: float) -> float | None:
     for rho in (hi_r * (1 + 1e-9), hi_r * 1.001, hi_r * 1.1):
         if rho > rho_max:
             return None
-        r = arb(rho)
-        rhs = arb(0)
-        rp = arb(1)
-        lhs = None
-        for k, x in enumerate(b):
-            term = abs(x) * rp
-            if k == m:
-                lhs = term
-            else:
-                rhs = rhs + term
-            rp = rp * r
-        if lhs - rhs > 0:
+        if _pellet_holds(b, m, rho):
             return rho
     return None
+
+
+def _pellet_holds(b: list[Any], m: int, rho: float) -> bool:
+    """``|b_m| rho^m > sum_(k != m) |b_k| rho^k`` in ball arithmetic (then, by Rouche, every
+    polynomial with Taylor coefficients in the balls ``b`` has exactly m roots in the open
+    disc of radius rho)."""
+    r = arb(rho)
+    rhs = arb(0)
+    rp = arb(1)
+    lhs = arb(0)
+    for k, x in enumerate(b):
+        term = abs(x) * rp
+        if k == m:
+            lhs = term
+        else:
+            rhs = rhs + term
+        rp = rp * r
+    return bool(lhs - rhs > 0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -1629,7 +1701,7 @@ def _clusters(coeffs: list[Any], approx: np.ndarray) -> list[_Disc] | None:
     for _ in range(n + 1):
         discs: list[_Disc | None] = []
         for grp in groups:
-            c = complex(np.mean([roots[i] for i in grp]))
+            c = sum(roots[i] for i in grp) / len(grp)
             if abs(c.imag) < 1e-14 * max(1.0, abs(c)):
                 c = complex(c.real, 0.0)
             others = [abs(roots[j] - c) for j in range(n) if j not in grp]
@@ -1660,8 +1732,8 @@ def _clusters(coeffs: list[Any], approx: np.ndarray) -> list[_Disc] | None:
         if len(groups) == 1:
             return None
         # merge the failing group with the nearest other group
-        cb = np.mean([roots[i] for i in groups[bad]])
-        dist = [abs(np.mean([roots[i] for i in g]) - cb) if k != bad else math.inf
+        cb = sum(roots[i] for i in groups[bad]) / len(groups[bad])
+        dist = [abs(sum(roots[i] for i in g) / len(g) - cb) if k != bad else math.inf
                 for k, g in enumerate(groups)]
         k = int(np.argmin(dist))
         groups[bad] = groups[bad] + groups[k]
@@ -1709,7 +1781,11 @@ def _modulus_ub(sig_hi: Any, om: Any, sig_lo: Any) -> float:
 
 def _float_roots(coeffs_mid: list[Any]) -> np.ndarray:
     c = np.array([float(x.mid()) for x in coeffs_mid])  # low to high, monic
-    return np.roots(c[::-1])
+    n = len(c) - 1
+    C = np.zeros((n, n))
+    C[0, :] = -c[n - 1::-1] / c[n]
+    C[np.arange(1, n), np.arange(n - 1)] = 1.0
+    return np.linalg.eigvals(C)
 
 
 def _horner(coeffs: list[Any], w: Any) -> Any:
@@ -1717,6 +1793,16 @@ def _horner(coeffs: list[Any], w: Any) -> Any:
     for a in reversed(coeffs):
         out = out * w + a
     return out
+
+
+def _derivative(coeffs: list[Any]) -> list[Any]:
+    return [coeffs[j] * j for j in range(1, len(coeffs))]
+
+
+def _horner_mv(coeffs: list[Any], c: Any, W: Any, dW: Any) -> Any:
+    """``p(W)`` by the mean-value form ``p(c) + p'(W) (W - c)`` (tighter than Horner on a
+    wide ball when ``W`` is small next to the scale of p's variation)."""
+    return _horner(coeffs, c) + _horner_derivative(coeffs, W) * dW
 
 
 def _horner_derivative(coeffs: list[Any], w: Any) -> Any:
@@ -1793,7 +1879,9 @@ def _mean_value_bounds(cf: _Coefficients, disc: _Disc, mids: list[_Disc], T: Any
     if not _clear_of_cut(disc, T) or not _clear_of_cut(mdisc, T):
         return None
     W = acb(arb(disc.c.real, disc.rho), arb(disc.c.imag, disc.rho))
-    dp = _horner_derivative(cf.box, W)
+    c0 = acb(disc.c.real, disc.c.imag)
+    dW = W - c0
+    dp = _horner_mv(_derivative(cf.box), c0, W, dW)
     if dp.real.contains(0) and dp.imag.contains(0):
         return None
     zW = 1 + T * W
@@ -1811,22 +1899,38 @@ def _mean_value_bounds(cf: _Coefficients, disc: _Disc, mids: list[_Disc], T: Any
     mod_m = abs(Sm)
     z_box = -Sm.real / mod_m
     f_box = mod_m
-    zsc, fsc = [], []
+    zsc, fsc, gzs, gfs = [], [], [], []
     for g, d in zip(cf.grad, cf.delta, strict=True):
-        ds = -_horner(g, W) / den
+        ds = -_horner_mv(g, c0, W, dW) / den
         gz = dz_ds * ds.real + dz_dw * ds.imag
         gf = (sig * ds.real + om * ds.imag) / mod
         z_box = z_box + gz * d
         f_box = f_box + gf * d
         zsc.append(float((gz * d).abs_upper()))
         fsc.append(float((gf * d).abs_upper()))
+        gzs.append(gz)
+        gfs.append(gf)
     if not (z_box.is_finite() and f_box.is_finite()):
         return None
     zl = float(z_box.lower())
     zl = zl if arb(zl) <= z_box else math.nextafter(zl, -math.inf)
     fu = float(f_box.upper())
     fu = fu if arb(fu) >= f_box else math.nextafter(fu, math.inf)
-    return zl, fu, int(np.argmax(zsc)), int(np.argmax(fsc))
+    return zl, fu, int(np.argmax(zsc)), int(np.argmax(fsc)), gzs, gfs
+
+
+def _collapse(piece: Piece, grads: list[Any], *, low: bool) -> Piece:
+    """The piece with every coordinate whose gradient has a proven sign fixed at the end
+    where the quantity is lowest (``low``) or highest."""
+    out = []
+    for g, (a, b) in zip(grads, piece, strict=True):
+        if g > 0:
+            out.append((a, a) if low else (b, b))
+        elif g < 0:
+            out.append((b, b) if low else (a, a))
+        else:
+            out.append((a, b))
+    return tuple(out)
 
 
 def _clear_of_cut(disc: _Disc, T: Any) -> bool:
@@ -1847,6 +1951,7 @@ class _RegionBounds:
         self.Tf = float(enc.scope.implementation.period)
         self.cache: dict[Piece, tuple[float, float, int, complex]] = {}
         self.mids: dict[Piece, list[_Disc] | None] = {}
+        self.vertex_discs: dict[Piece, list[_Disc]] = {}
 
     def bounds(self, piece: Piece) -> tuple[float, float, int | None, int | None]:
         """``(damping_lb, modulus_ub, split_for_damping, split_for_modulus)`` on a piece."""
@@ -1872,8 +1977,28 @@ class _RegionBounds:
             if d.m == 1 and cf.box is not None and mids is not None:
                 mv = _mean_value_bounds(cf, d, mids, self.T)
                 if mv is not None:
-                    zmv, fmv, zs, fs = mv
+                    zmv, fmv, zs, fs, gz, gf = mv
                     z, f = max(z, zmv), min(f, fmv)
+                    # monotone in every coordinate: the root's worst value over the piece is
+                    # its value at one vertex (the gradient enclosures prove the signs)
+                    if all(x > 0 or x < 0 for x in gz):
+                        vz = self._vertex(piece, gz, d, low=True)
+                        if vz is not None:
+                            z = max(z, vz[0])
+                            zs = None if vz[0] >= zmv else zs
+                    elif any(x > 0 or x < 0 for x in gz) and z < zmin:
+                        # monotone in some coordinates: collapse them to the worst end
+                        sub = _collapse(piece, gz, low=True)
+                        if sub != piece:
+                            z = max(z, self.bounds(sub)[0])
+                    if all(x > 0 or x < 0 for x in gf):
+                        vf = self._vertex(piece, gf, d, low=False)
+                        if vf is not None:
+                            f = min(f, vf[1])
+                    elif any(x > 0 or x < 0 for x in gf) and f > fmax:
+                        sub = _collapse(piece, gf, low=False)
+                        if sub != piece:
+                            f = min(f, self.bounds(sub)[1])
             if z < zmin:
                 zmin, zsplit = z, (zs if zs is not None else self._split(cf, d))
             if f > fmax:
@@ -1881,6 +2006,22 @@ class _RegionBounds:
         out = (zmin, fmax, zsplit, fsplit)
         self.cache[piece] = out
         return out
+
+    def _vertex(self, piece: Piece, grads: list[Any], disc: _Disc, *, low: bool
+                ) -> tuple[float, float] | None:
+        """Damping and modulus bounds of the root in ``disc`` at the vertex of the piece where
+        the quantity with these gradients is lowest (``low``) or highest."""
+        vert = _collapse(piece, grads, low=low)
+        got = self.vertex_discs.get(vert)
+        if got is None:
+            cf = self.enc.coefficients(vert)
+            got = _clusters(cf.mid, _float_roots(cf.mid)) or []
+            self.vertex_discs[vert] = got
+        inner = [m for m in got if m.m == 1 and abs(m.c - disc.c) < disc.rho]
+        if len(inner) != 1:
+            return None
+        sh, om, sl = _disc_bounds(inner[0], self.T)
+        return _damping_lb(sh, om), _modulus_ub(sh, om, sl)
 
     def inside(self, piece: Piece, which: str, level: float) -> bool:
         """Proof that every polynomial of the piece has every root in the region (damping
@@ -2328,8 +2469,9 @@ def sampled_goal_analysis(problem: Any, gains: Gains, *, fragility: bool = False
     need_w = goals is not None and goals.max_frequency is not None
     damping = _damping_certificate(_region(scope, gains, t, "damping", tol=_REGION_TOL,
                                            budget=_REGION_BUDGET, enc=enc), t)
-    freq = _frequency_certificate(_region(scope, gains, t, "frequency", tol=_REGION_TOL,
-                                          budget=_REGION_BUDGET if need_w else 400,
+    freq = _frequency_certificate(_region(scope, gains, t, "frequency",
+                                          tol=_REGION_TOL if need_w else 1e-4,
+                                          budget=_REGION_BUDGET if need_w else 150,
                                           enc=enc), t)
     frag: tuple[RegionCertificate, ...] = ()
     if fragility:
@@ -2395,7 +2537,13 @@ class PeriodBracket:
 def _stable_at(scope: SampledScope, gains: Gains, ratio: float, T: float, *,
                rigorous: bool, tolerance: float = 0.0) -> tuple[bool, dict[str, float]]:
     sc = scope.at(Implementation(period=T, delay=min(ratio * T, T)))
-    rate, where = _screen(sc, gains, tolerance, points=48)
+    if sc.ranges or tolerance > 0.0:  # a box: the grid alone (the ball test decides the ends)
+        sample = _sample(sc, gains, tolerance, points=32)
+        rates = -np.max(sample.roots.real, axis=1)
+        i = int(np.argmin(rates))
+        rate, where = float(rates[i]), dict(sample.points[i])
+    else:
+        rate, where = _screen(sc, gains, tolerance, points=48)
     if not rigorous:
         return rate > 0.0, where
     enc = _Encloser(sc, gains, tolerance)
@@ -2474,7 +2622,7 @@ def max_stable_period(plant: Any, gains: Gains, interval: StiffnessInterval | No
         T = hi
         for _ in range(30):
             sc = scope.at(Implementation(period=T, delay=min(ratio * T, T)))
-            _, where = _screen(sc, gains, t, points=48)
+            _, where = _stable_at(scope, gains, ratio, T, rigorous=False, tolerance=t)
             if _point_refutes(_Encloser(sc, gains, t), where, 0.0):
                 upper = T
                 break

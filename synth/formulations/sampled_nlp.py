@@ -534,6 +534,8 @@ class SampledGoalNLP:
         Whether the damping constraints are present.
     frequency : bool
         Whether the modulus constraints are present.
+    objective : str, optional
+        ``"decay"`` (maximise alpha, default) or ``"tolerance"`` (maximise t).
     max_iter : int, optional
         IPOPT iteration limit (default 300).
     tol : float, optional
@@ -541,7 +543,7 @@ class SampledGoalNLP:
     """
 
     def __init__(self, n_slots: int, degree: int, damping: bool, frequency: bool, *,
-                 max_iter: int = 300, tol: float = 1e-10) -> None:
+                 objective: str = "decay", max_iter: int = 300, tol: float = 1e-10) -> None:
         import casadi as ca
 
         n, N = int(n_slots), int(degree)
@@ -586,15 +588,14 @@ class SampledGoalNLP:
         self._x = x
         self._p = p
         self._alpha, self._t = alpha, t
-        nlp_decay = {"x": x, "p": p, "f": -alpha, "g": ca.vertcat(*g_all)}
-        nlp_tol = {"x": x, "p": p, "f": -t, "g": ca.vertcat(*g_all)}
-        opts = ipopt_options(int(max_iter), float(tol))
-        self._solvers = {
-            "decay": ca.nlpsol(f"sampled_goal_d_{n}_{N}_{int(damping)}{int(frequency)}",
-                               "ipopt", nlp_decay, opts),
-            "tolerance": ca.nlpsol(f"sampled_goal_t_{n}_{N}_{int(damping)}{int(frequency)}",
-                                   "ipopt", nlp_tol, opts),
-        }
+        if objective not in ("decay", "tolerance"):
+            raise ValueError(f"objective must be 'decay' or 'tolerance', got {objective!r}.")
+        self.objective = objective
+        nlp = {"x": x, "p": p, "f": -alpha if objective == "decay" else -t,
+               "g": ca.vertcat(*g_all)}
+        self._solver = ca.nlpsol(
+            f"sampled_goal_{objective[0]}_{n}_{N}_{int(damping)}{int(frequency)}", "ipopt",
+            nlp, ipopt_options(int(max_iter), float(tol)))
 
     def parameters(self, loop: Loop, interval: StiffnessInterval,
                    implementation: Implementation, data: Sequence[Sequence[float]],
@@ -683,7 +684,7 @@ class SampledGoalNLP:
         return x
 
     def solve(self, loop: Loop, interval: StiffnessInterval, p: list[float], x0: list[float],
-              *, objective: str = "decay", tolerance: tuple[float, float] = (0.0, 0.0),
+              *, tolerance: tuple[float, float] = (0.0, 0.0),
               min_decay: float | None = None,
               f1_range: tuple[float, float] = (-math.inf, math.inf),
               f2_range: tuple[float, float] = (0.0, math.inf),
@@ -700,8 +701,6 @@ class SampledGoalNLP:
             Parameters.
         x0 : list of float
             Starting variables.
-        objective : str, optional
-            ``"decay"`` (maximise alpha) or ``"tolerance"`` (maximise t).
         tolerance : tuple of float, optional
             Bounds of t (equal ends fix it).
         min_decay : float, optional
@@ -731,7 +730,7 @@ class SampledGoalNLP:
         x0[4] = min(max(x0[4], lbx[4]), ubx[4])
         if min_decay is not None:
             x0[3] = max(x0[3], lbx[3])
-        solver = self._solvers[objective]
+        solver = self._solver
         sol = solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         stats = solver.stats()
         x = tuple(float(v) for v in np.asarray(sol["x"]).ravel())
@@ -750,7 +749,8 @@ class SampledGoalNLP:
 
 @functools.lru_cache(maxsize=32)
 def sampled_goal_nlp(n_slots: int, degree: int, damping: bool, frequency: bool, *,
-                     max_iter: int = 300, tol: float = 1e-10) -> SampledGoalNLP:
+                     objective: str = "decay", max_iter: int = 300, tol: float = 1e-10
+                     ) -> SampledGoalNLP:
     """The process-wide :class:`SampledGoalNLP` of this structure.
 
     Parameters
@@ -763,6 +763,8 @@ def sampled_goal_nlp(n_slots: int, degree: int, damping: bool, frequency: bool, 
         With damping constraints.
     frequency : bool
         With modulus constraints.
+    objective : str, optional
+        ``"decay"`` or ``"tolerance"``.
     max_iter : int, optional
         IPOPT iteration limit.
     tol : float, optional
@@ -773,4 +775,5 @@ def sampled_goal_nlp(n_slots: int, degree: int, damping: bool, frequency: bool, 
     SampledGoalNLP
         A cached solver.
     """
-    return SampledGoalNLP(n_slots, degree, damping, frequency, max_iter=max_iter, tol=tol)
+    return SampledGoalNLP(n_slots, degree, damping, frequency, objective=objective,
+                          max_iter=max_iter, tol=tol)

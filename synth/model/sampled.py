@@ -386,7 +386,10 @@ def equivalent_roots(w: Any, period: float) -> np.ndarray:
     t = 2.0 * T * w.real + T * T * np.abs(w) ** 2
     with np.errstate(divide="ignore"):
         re = np.where(np.abs(z) > 0, 0.5 * np.log1p(np.maximum(t, -1.0)), -np.inf)
-    return (re + 1j * np.angle(z)) / T
+    out = np.empty(z.shape, dtype=complex)
+    out.real = re / T
+    out.imag = np.angle(z) / T
+    return out
 
 
 def sampled_equivalent_roots(plant: Plant, gains: Gains | Any, K: Any,

@@ -1,36 +1,58 @@
-"""Synthesis for a sampled-data implementation: a given control period and computation delay.
+"""Synthesis for a sampled-data implementation: a given control period and computation delay,
+composed with every other table (gain tolerance, damping and |s| goals, objective
+"tolerance", min_decay, the ``[uncertainty]`` box and actuator/sensor lags).
 
-The method starts from the continuous-time design of the problem (and the usual closed-form
-starts), solves the sampled-data NLP (:mod:`synth.formulations.sampled_nlp`) at stiffness nodes
-``K_min`` and ``K_max``, and runs the multi-start exchange loop (:mod:`synth.synthesis.
-exchange`): a floating-point screening over the interval names the worst stiffness, which joins
-the nodes while the NLP's value exceeds it. The best candidates are then certified with ball
-arithmetic (:func:`synth.analysis.sampled_certificate.certify_sampled`); the result reports only
-that certificate.
+**The plain loop** (no ``[goals]``, no box, no lag interval; fixed lags allowed): the method
+starts from the continuous-time design of the problem (where one exists) and the usual
+closed-form starts, solves the sampled-data NLP of order ``n + 1`` (:class:`~synth.formulations.
+sampled_nlp.SampledDecayNLP`) at stiffness nodes ``K_min`` and ``K_max``, and runs the
+multi-start exchange loop (:mod:`synth.synthesis.exchange`): a floating-point screening over
+the interval names the worst stiffness, which joins the nodes while the NLP's value exceeds it.
+The best candidates are then certified with ball arithmetic.
 
-Combination with other tables: ``[foot]`` (validation only) is honoured; ``[uncertainty]`` and
-``[goals]`` are refused by :data:`TABLES` (the dispatcher says so): the ball-arithmetic
-certificate covers the K interval of one robot, not a box of robot parameters or design goals.
+**Composed problems**: the goal NLP (:class:`~synth.formulations.sampled_nlp.SampledGoalNLP`)
+holds scenarios ``(K, point of the parameter and lag boxes, corner of the gain box)``: the 8
+gain-box corners at ``K_min`` and ``K_max`` at the box's worst-guess corner to start; damping
+and |s| act on the equivalent roots of every scenario. An exchange adds the worst point that a
+floating-point screening finds (box corners and centre, random interior gains, K grid) while
+the NLP's decay rate or a goal falls short there. Candidates are judged by the ball-arithmetic
+certificates (:mod:`synth.analysis.sampled_certificate`): the decay rate over the whole box,
+and each goal as a level test; goals carry a margin in the NLP (1e-6 relative, then 1e-4,
+then 1e-2) so that the certificate of the rounded solution meets them. The reported numbers
+are the certificate's, never the solver's.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, replace
 from typing import Any
+
+import numpy as np
 
 from synth.analysis.analyze import analyze
 from synth.analysis.certificate import IntervalCertificate, certify_interval
 from synth.analysis.sampled_certificate import (
     SampledCertificate,
+    SampledGoalAnalysis,
+    SampledScope,
     certify_sampled,
     max_stable_period,
+    sample_equivalent_roots,
+    sampled_goal_analysis,
     screen_sampled,
 )
 from synth.errors import ParameterError, SolverError
 from synth.formulations.robust_nlp import NLPSolution
-from synth.formulations.sampled_nlp import sampled_decay_nlp
-from synth.model.parameters import Gains
+from synth.formulations.sampled_nlp import (
+    SampledScenario,
+    node_data,
+    sampled_decay_nlp,
+    sampled_goal_nlp,
+)
+from synth.model.parameters import Gains, Robot
+from synth.model.sampled import sampled_order
 from synth.problem import Problem
 from synth.problem.honour import refuse_unhonoured
 from synth.status import CONVERGED, SolverStats, SolverStatus
@@ -58,7 +80,8 @@ __all__ = [
 METHOD = "sampled-nlp-exchange"
 """Name of the method, as reported in ``result.method``."""
 
-TABLES: frozenset[str] = frozenset({"implementation", "foot"})
+TABLES: frozenset[str] = frozenset({"implementation", "foot", "goals", "uncertainty",
+                                   "actuator", "sensor"})
 """Optional tables this method honours; it needs ``[implementation]``."""
 
 _EXCHANGE_RTOL = 1e-6
@@ -112,6 +135,8 @@ def continuous_design(problem: Problem) -> ContinuousDesign:
     ------
     SolverError
         If the continuous synthesis fails.
+    ParameterError
+        If no continuous-time method honours the problem without its ``[implementation]``.
     """
     from synth.synthesis import synthesize
 
@@ -119,10 +144,17 @@ def continuous_design(problem: Problem) -> ContinuousDesign:
         raise ParameterError("continuous_design needs a problem with an [implementation] table.")
     result = synthesize(replace(problem, implementation=None))
     cert = result.analysis.certificate
-    sampled = certify_sampled(problem.robot, result.gains, problem.interval,
-                              problem.implementation)
+    sampled = certify_sampled(SampledScope.from_problem(problem), result.gains,
+                              tolerance=_box_tolerance(problem))
     return ContinuousDesign(gains=result.gains, continuous_certificate=cert,
                             sampled_certificate=sampled)
+
+
+def _box_tolerance(problem: Problem) -> float:
+    """The gain tolerance the decay certificate covers: ``[goals] gain_tolerance`` (0 with
+    objective "tolerance", whose tolerance is the result)."""
+    g = problem.goals
+    return g.tolerance if g is not None and g.objective == "decay" else 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -211,14 +243,16 @@ def period_sweep(problem: Problem, periods: Any = None, *,
     if imp is None:
         raise ParameterError("period_sweep needs a problem with an [implementation] table.")
     gains = (design or continuous_design(problem)).gains
+    scope = SampledScope.from_problem(problem)
+    t = _box_tolerance(problem)
     if periods is None:
-        top = max_stable_period(problem.robot, gains, problem.interval, imp.delay_ratio).lower
+        top = max_stable_period(scope, gains, None, imp.delay_ratio, tolerance=t).lower
         top = max(min(top, 0.1), 2e-3)
         periods = tuple(float(T) for T in np.geomspace(1e-3, 0.95 * top, 5))
     cont, samp = [], []
     for T in periods:
         at = imp.at_period(T)
-        cont.append(certify_sampled(problem.robot, gains, problem.interval, at).decay_rate)
+        cont.append(certify_sampled(scope.at(at), gains, tolerance=t).decay_rate)
         try:
             samp.append(synthesize(replace(problem, implementation=at)).certified_decay_rate)
         except SolverError:
@@ -232,21 +266,24 @@ def period_sweep(problem: Problem, periods: Any = None, *,
 class _SampledExchange(StiffnessNodes):
     def __init__(self, problem: Problem) -> None:
         super().__init__(problem, merge=_NODE_MERGE, max_nodes=_MAX_NODES)
+        self.loop = problem.loop
+        self.degree = self.loop.order + 1
 
     def solve(self, points: tuple[Point, ...], gains: Gains, a: float) -> NLPSolution:
         p = self.problem
-        nlp = sampled_decay_nlp(len(points), max_iter=p.solver.max_iter, tol=p.solver.tol)
+        nlp = sampled_decay_nlp(len(points), degree=self.degree, max_iter=p.solver.max_iter,
+                                tol=p.solver.tol)
         nodes = tuple(pt[0] for pt in points)
         b = p.bounds
-        x0 = nlp.start(p.robot, p.interval, p.implementation, nodes, gains, a)
-        sol = nlp.solve(p.robot, p.interval, p.implementation, nodes, x0,
+        x0 = nlp.start(self.loop, p.interval, p.implementation, nodes, gains, a)
+        sol = nlp.solve(self.loop, p.interval, p.implementation, nodes, x0,
                         f1_range=(b.f1_min, b.f1_max), f2_range=(b.f2_min, b.f2_max),
                         k_range=(b.k_min, b.k_max))
         return sol if sol.gains is None else replace(sol, gains=b.clip(sol.gains))
 
     def evaluate(self, gains: Gains) -> Evaluation:
         p = self.problem
-        rate, K = screen_sampled(p.robot, gains, p.interval, p.implementation)
+        rate, K = screen_sampled(self.loop, gains, p.interval, p.implementation)
         return Evaluation(rate, self.point(K), None)
 
     def exchange(self) -> Exchange:
@@ -258,14 +295,21 @@ class _SampledExchange(StiffnessNodes):
         )
 
 
+def _composed(problem: Problem) -> bool:
+    """Whether the problem needs the composed method (goals, a box or a lag interval)."""
+    return (problem.goals is not None or problem.uncertainty is not None
+            or bool(problem.lag_ranges))
+
+
 def synthesize_sampled(problem: Problem, *, strict: bool = True) -> SynthesisResult:
-    """Maximise the certified sampled-data decay rate at the problem's period and delay.
+    """Maximise the certified sampled-data decay rate (or gain tolerance) at the problem's
+    period and delay, with every goal, box and lag the problem states.
 
     Parameters
     ----------
     problem : Problem
         Robot, stiffness interval, gain bounds, solver options and an ``[implementation]``
-        table; no ``[uncertainty]`` or ``[goals]``.
+        table; optionally ``[goals]``, ``[uncertainty]``, ``[actuator]``, ``[sensor]``.
     strict : bool, optional
         Raise unless a solve converged (default). ``False`` also accepts gains from a solve
         that hit a limit.
@@ -273,26 +317,34 @@ def synthesize_sampled(problem: Problem, *, strict: bool = True) -> SynthesisRes
     Returns
     -------
     SynthesisResult
-        Gains with their ball-arithmetic certificate (``result.analysis.certificate``) and the
-        sampled-data analysis (``result.analysis.sampled``).
+        Gains with their ball-arithmetic certificate (``result.analysis.certificate``), the
+        sampled-data analysis (``result.analysis.sampled``) and, with ``[goals]``, the goal
+        certificates (``result.analysis.regions``).
 
     Raises
     ------
     ParameterError
         If the problem has no ``[implementation]`` or a table this method cannot honour.
     SolverError
-        If no (converged, with ``strict``) solve gives certified stabilising gains.
+        If no (converged, with ``strict``) solve gives certified gains (with ``[goals]``: gains
+        that meet every goal; the message gives the best certified values found).
     """
     refuse_unhonoured(problem, TABLES, by="synthesize_sampled",
                       use="synth.synthesize(problem), which picks the method from the problem")
     if problem.implementation is None:
         raise ParameterError("synthesize_sampled needs an [implementation] table (period, "
                              "delay); use synth.synthesize for a continuous-time controller.")
+    if _composed(problem):
+        return _synthesize_composed(problem, strict=strict)
+    return _synthesize_plain(problem, strict=strict)
+
+
+def _synthesize_plain(problem: Problem, *, strict: bool) -> SynthesisResult:
     t0 = time.perf_counter()
     sx = _SampledExchange(problem)
     try:
         comparison: ContinuousDesign | None = continuous_design(problem)
-    except SolverError:  # no continuous design: the closed-form starts alone
+    except (SolverError, ParameterError):  # no continuous design: the closed-form starts alone
         comparison = None
     design = None if comparison is None else comparison.gains
     starts = [*([design] if design is not None else []),
@@ -303,9 +355,10 @@ def synthesize_sampled(problem: Problem, *, strict: bool = True) -> SynthesisRes
     usable = sorted(usable, key=lambda c: c.evaluation.rate, reverse=True)
     # the continuous design itself is a candidate too: never return worse than it
     best: tuple[Candidate | None, SampledCertificate] | None = None
-    r, iv, imp = problem.robot, problem.interval, problem.implementation
+    scope = SampledScope.from_problem(problem)
+    imp = problem.implementation
     for cand in usable[:_CERTIFIED]:
-        cert = certify_sampled(r, cand.gains, iv, imp)
+        cert = certify_sampled(scope, cand.gains)
         if best is None or cert.decay_rate > best[1].decay_rate:
             best = (cand, cert)
         if cert.decay_rate >= cand.evaluation.rate - 1e-5 * sx.upper:
@@ -339,3 +392,297 @@ def synthesize_sampled(problem: Problem, *, strict: bool = True) -> SynthesisRes
                            solver_decay_rate=cand.solution.decay_rate, points=cand.points,
                            sampled_decay_rate=cand.evaluation.rate,
                            continuous_design=comparison)
+
+
+# --------------------------------------------------------------------------------------------
+# Composed problems: goals, boxes and lag intervals
+# --------------------------------------------------------------------------------------------
+
+
+_MARGINS = (1e-4, 1e-3, 1e-2)
+_ROUNDS = 8
+_INTERIOR = 16
+_GRID = 64
+_COMPOSED_MAX_ITER = 150
+_ENOUGH = 2
+"""Starts that reach a converged, sampled-feasible design before the rest are skipped."""
+
+
+@dataclass(frozen=True, slots=True)
+class _Targets:
+    """What the composed NLP is asked for: the goals with a margin."""
+
+    objective: str
+    tolerance: float  # fixed gain tolerance (objective "decay")
+    zeta: float | None
+    omega: float | None
+    min_decay: float | None
+
+
+@dataclass(frozen=True, slots=True)
+class _Screen:
+    """Floating-point worst values over a grid of the box, with where they are."""
+
+    rate: float
+    rate_at: SampledScenario
+    damping: float
+    damping_at: SampledScenario
+    modulus: float
+    modulus_at: SampledScenario
+
+
+class _Composed:
+    """The composed sampled-data synthesis of one problem."""
+
+    def __init__(self, problem: Problem) -> None:
+        self.problem = problem
+        self.scope = SampledScope.from_problem(problem)
+        self.loop = self.scope.loop
+        self.imp = problem.implementation
+        goals = problem.goals
+        self.objective = goals.objective if goals is not None else "decay"
+        self.t_box = _box_tolerance(problem)
+        self.zeta = None if goals is None else goals.min_damping
+        self.omega = None if goals is None else goals.max_frequency
+        self.min_decay = None if goals is None else goals.min_decay
+        self.degree = sampled_order(self.loop, self.imp)
+        iv = problem.interval
+        self.w0 = self.loop.robot.foot_mode(iv.K_min)
+        self.ks = self.w0 * self.w0 * self.loop.robot.J / (iv.K_min * self.loop.robot.J1)
+        self.gain_box = self.objective == "tolerance" or self.t_box > 0.0
+        self.data_cache: dict[Any, list[float]] = {}
+        self.solves = 0
+        self.iterations = 0
+        self.statuses: list[str] = []
+        self.rng = np.random.default_rng(0)
+        # the box's worst-guess corner: every range at its top (largest Mgl, inertia, lags)
+        self.worst_corner = tuple(sorted(self.scope.corner_coordinates()[-2].items())) \
+            if self.scope.ranges else ()
+
+    # scenarios --------------------------------------------------------------------------
+
+    def initial(self) -> list[SampledScenario]:
+        iv = self.problem.interval
+        Ks = (iv.K_min,) if iv.nominal else (iv.K_min, iv.K_max)
+        es = [(a, b, c) for a in (-1.0, 1.0) for b in (-1.0, 1.0) for c in (-1.0, 1.0)] \
+            if self.gain_box else [(0.0, 0.0, 0.0)]
+        return [SampledScenario(K, self.worst_corner, e) for K in Ks for e in es]
+
+    def data(self, sc: SampledScenario) -> list[float]:
+        key = sc.plant_key()
+        got = self.data_cache.get(key)
+        if got is None:
+            got = node_data(self.loop, sc.K, self.imp, self.w0, self.ks,
+                            coordinates=dict(sc.coordinates), poles_only=True)
+            self.data_cache[key] = got
+        return got
+
+    # one solve --------------------------------------------------------------------------
+
+    def solve(self, scenarios: list[SampledScenario], gains: Gains, a: float, t: float,
+              tg: _Targets) -> Any:
+        n = len(scenarios)
+        slots = 1 << max(2, (n - 1).bit_length())
+        opts = self.problem.solver
+        nlp = sampled_goal_nlp(slots, self.degree, tg.zeta is not None, tg.omega is not None,
+                               objective=tg.objective,
+                               max_iter=min(opts.max_iter, _COMPOSED_MAX_ITER), tol=opts.tol)
+        data = [self.data(sc) for sc in scenarios]
+        es = [sc.e for sc in scenarios]
+        p = nlp.parameters(self.loop, self.problem.interval, self.imp, data, es, zeta=tg.zeta,
+                           omega=tg.omega)
+        x0 = nlp.start(self.loop, self.problem.interval, self.imp, data, es, gains, a, t)
+        b = self.problem.bounds
+        tol_bounds = (0.0, 0.5) if tg.objective == "tolerance" else (tg.tolerance, tg.tolerance)
+        sol = nlp.solve(self.loop, self.problem.interval, p, x0, tolerance=tol_bounds,
+                        min_decay=tg.min_decay, f1_range=(b.f1_min, b.f1_max),
+                        f2_range=(b.f2_min, b.f2_max), k_range=(b.k_min, b.k_max))
+        self.solves += 1
+        self.iterations += max(sol.iterations, 0)
+        self.statuses.append(sol.status.value)
+        if sol.gains is not None:
+            sol = replace(sol, gains=b.clip(sol.gains))
+        return sol
+
+    # screening --------------------------------------------------------------------------
+
+    def screen(self, gains: Gains, t: float) -> _Screen:
+        pts, roots = sample_equivalent_roots(self.scope, gains, tolerance=t, points=_GRID,
+                                             interior=_INTERIOR if t > 0 else 0,
+                                             seed=int(self.rng.integers(1 << 30)))
+        rates = -np.max(roots.real, axis=1)
+        fin = np.isfinite(roots.real)
+        mod = np.abs(roots)
+        damp_all = np.where(fin & (mod > 0), -roots.real / np.where(mod > 0, mod, 1.0), 1.0)
+        damp = np.min(damp_all, axis=1)
+        mods = np.max(np.where(fin, mod, np.inf), axis=1)
+        ir, iz, im = int(np.argmin(rates)), int(np.argmin(damp)), int(np.argmax(mods))
+        g0 = gains.as_tuple()
+
+        def scenario(i: int) -> SampledScenario:
+            row = pts[i]
+            e = tuple(0.0 if t == 0 else float(np.clip((row[n] / g - 1.0) / t, -1.0, 1.0))
+                      for n, g in zip(("f1", "f2", "k"), g0, strict=True))
+            coords = tuple(sorted((n, float(v)) for n, v in row.items()
+                                  if n not in ("K", "f1", "f2", "k")))
+            return SampledScenario(float(row["K"]), coords, e)  # type: ignore[arg-type]
+
+        return _Screen(float(rates[ir]), scenario(ir), float(damp[iz]), scenario(iz),
+                       float(mods[im]), scenario(im))
+
+    def feasible(self, sc: _Screen) -> bool:
+        ok = sc.rate > 0.0
+        if self.zeta is not None:
+            ok = ok and sc.damping >= self.zeta
+        if self.omega is not None:
+            ok = ok and sc.modulus <= self.omega
+        if self.min_decay is not None:
+            ok = ok and sc.rate >= self.min_decay
+        return ok
+
+    # the exchange -----------------------------------------------------------------------
+
+    def exchange(self, start: Gains, tg: _Targets) -> tuple[Any, list[SampledScenario]] | None:
+        scenarios = self.initial()
+        t = tg.tolerance if tg.objective == "decay" else 0.01
+        sc0 = self.screen(start, tg.tolerance)
+        a = sc0.rate - 0.05 * abs(sc0.rate) - 1e-9 * self.w0
+        if tg.min_decay is not None:
+            a = max(a, tg.min_decay)
+        gains = start
+        best = None
+        for _ in range(_ROUNDS):
+            sol = self.solve(scenarios, gains, a, t, tg)
+            if sol.gains is None or sol.status not in CONVERGED:
+                break  # a solve that hit its limit has usually run off: the next start
+            t_sol = sol.tolerance if tg.objective == "tolerance" else tg.tolerance
+            sc = self.screen(sol.gains, t_sol)
+            best = (sol, list(scenarios), sc)
+            new = []
+            slack = 1e-9 * max(1.0, abs(sol.decay_rate))
+            if sc.rate < sol.decay_rate - max(slack, _EXCHANGE_RTOL * self.w0):
+                new.append(sc.rate_at)
+            if tg.zeta is not None and sc.damping < tg.zeta - 1e-9:
+                new.append(sc.damping_at)
+            if tg.omega is not None and sc.modulus > tg.omega * (1 + 1e-9):
+                new.append(sc.modulus_at)
+            new = [x for x in dict.fromkeys(new) if x not in scenarios]
+            if not new:
+                break
+            scenarios = [*scenarios, *new]
+            gains, a, t = sol.gains, min(sol.decay_rate, sc.rate), t_sol
+            if tg.min_decay is not None:
+                a = max(a, tg.min_decay)
+        return None if best is None else (best[0], best[1])
+
+    def targets(self, margin: float) -> _Targets:
+        return _Targets(
+            objective=self.objective, tolerance=self.t_box,
+            zeta=None if self.zeta is None else min(self.zeta + margin * max(self.zeta, 0.05),
+                                                    0.999),
+            omega=None if self.omega is None else self.omega * (1 - margin),
+            min_decay=None if self.min_decay is None else self.min_decay * (1 + margin))
+
+    # certification ----------------------------------------------------------------------
+
+    def certify(self, gains: Gains) -> SampledGoalAnalysis:
+        return sampled_goal_analysis(self.problem, gains, scope=self.scope)
+
+
+def _composed_starts(problem: Problem, scope: SampledScope) -> list[Gains]:
+    """Closed-form starts of the box's heaviest, largest-inertia robot."""
+    r = scope.robot
+    M = scope.parameter_range("M")[1]
+    J1 = scope.parameter_range("J1")[1]
+    J2 = scope.parameter_range("J2")[1]
+    g = scope.parameter_range("g")[1]
+    ll = scope.parameter_range("l")[1]
+    worst = Robot(M=M, g=g, l=ll, J1=J1, J2=J2) if scope.ranges else r
+    return start_gains(worst, problem.interval, problem.solver.starts)
+
+
+def _start_score(cx: _Composed, sc: _Screen) -> tuple[float, float]:
+    """Order of the starts: goal shortfall first (smaller is better), then decay rate."""
+    short = 0.0
+    if cx.zeta is not None:
+        short += max(0.0, cx.zeta - sc.damping)
+    if cx.omega is not None:
+        short += max(0.0, sc.modulus / cx.omega - 1.0)
+    if sc.rate <= 0:
+        short += 1.0 + abs(sc.rate) / cx.w0
+    return (short, -sc.rate)
+
+
+def _synthesize_composed(problem: Problem, *, strict: bool) -> SynthesisResult:
+    t0 = time.perf_counter()
+    cx = _Composed(problem)
+    comparison: ContinuousDesign | None = None  # (synthesize it with continuous_design)
+    starts = _composed_starts(problem, cx.scope)
+    t_start = cx.t_box if cx.objective == "decay" else 0.01
+    starts = sorted(starts, key=lambda g: _start_score(cx, cx.screen(g, t_start)))
+    # solve from the starts in order of promise at the first margin; escalate the margin
+    cands: list[tuple[float, Any, list[SampledScenario], float]] = []
+    winner = None
+    for margin in _MARGINS:
+        tg = cx.targets(margin)
+        found = []
+        for start in starts:
+            out = cx.exchange(start, tg)
+            if out is None:
+                continue
+            sol, scen = out
+            if strict and sol.status not in CONVERGED:
+                continue
+            if not problem.bounds.contains(sol.gains):
+                continue
+            t_sol = sol.tolerance if cx.objective == "tolerance" else cx.t_box
+            sc = cx.screen(sol.gains, t_sol)
+            score = t_sol if cx.objective == "tolerance" else sc.rate
+            ok = cx.feasible(sc)
+            found.append((score if ok else -math.inf, sol, scen, sc.rate))
+            if sum(1 for f in found if f[0] > -math.inf) >= _ENOUGH:
+                break
+        found.sort(key=lambda c: c[0], reverse=True)
+        for cand in found[:_CERTIFIED]:
+            if cand[0] == -math.inf:
+                break
+            ga = cx.certify(cand[1].gains)
+            if ga.holds:
+                winner = (cand, ga)
+                break
+            cands.append(cand)
+        if winner is not None:
+            break
+        cands += [c for c in found if c[0] == -math.inf]
+        if found:
+            starts = [c[1].gains for c in found[:2]]
+    stats_kw = dict(solves=cx.solves, iterations=cx.iterations,
+                    wall_time=time.perf_counter() - t0)
+    if winner is None:
+        raise _composed_failure(problem, cx, cands)
+    (score, sol, scen, srate), ga = winner
+    cert = ga.certificate
+    analysis = analyze(problem, sol.gains, certificate=cert, regions=ga)
+    stats = SolverStats(status=sol.status, return_status=sol.return_status, **stats_kw)
+    points = tuple((sc.K, *(v for _, v in sc.coordinates), *sc.e) for sc in scen)
+    return SynthesisResult(problem=problem, gains=sol.gains, analysis=analysis, method=METHOD,
+                           stats=stats, source="nlp", solver_decay_rate=sol.decay_rate,
+                           points=points, sampled_decay_rate=srate,
+                           continuous_design=comparison)
+
+
+def _composed_failure(problem: Problem, cx: _Composed, cands: list[Any]) -> SolverError:
+    statuses = ", ".join(sorted(set(cx.statuses))) or "failed"
+    what = []
+    if cands:
+        best = max(cands, key=lambda c: c[0])
+        ga = cx.certify(best[1].gains)
+        what = [g.describe() for g in ga.goals]
+        where = f" Best candidate {best[1].gains.as_tuple()!r}: " + "; ".join(what) + "."
+    else:
+        where = ""
+    return SolverError(
+        f"sampled-data synthesis found no gains that meet every goal of {problem.name!r} over "
+        f"{cx.scope.describe()} (solver outcomes: {statuses}).{where} Relax a goal (gain "
+        "tolerance, damping, |s|, min_decay), shorten the period or the delay, or raise "
+        "[solver] max_iter / starts.", status=SolverStatus.FAILED)

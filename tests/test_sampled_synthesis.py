@@ -71,16 +71,18 @@ def test_analyze_certifies_given_gains_at_the_period():
     assert rec["certificate"]["method"] == a.certificate.method
 
 
-def test_analyze_refuses_implementation_with_uncertainty():
-    p = Problem.paper()
+def test_analyze_certifies_implementation_with_uncertainty():
+    p = Problem.paper().with_interval(1000.0, 2000.0)
     box = UncertaintyBox(M=(48.0, 52.0), g=(9.8, 9.8), l=(1.0, 1.0), J1=(50.0, 50.0),
                          J2=(0.3, 0.3))
     p = replace(p, robot=box.nominal(), uncertainty=box,
                 implementation=Implementation(0.005))
-    with pytest.raises(ParameterError, match=r"\[implementation\], \[uncertainty\] together"):
-        synth.analyze(p, PAPER_GAINS)
-    with pytest.raises(ParameterError, match="implementation"):
-        synth.synthesize(p)
+    a = synth.analyze(p, PAPER_GAINS, regions=False)
+    assert a.certificate.ranges == (("M", 48.0, 52.0),)
+    assert 0.0 < a.certified_decay_rate <= min(
+        _mp_rate(r, PAPER_GAINS, K, 0.005, 0.0) for r in box.vertex_robots()
+        for K in (1000.0, a.certificate.worst_case_K, 2000.0))
+    assert "M in [48, 52]" in a.sampled.scope_text
 
 
 def test_cli_analyze_prints_and_writes_sampled_data(tmp_path):

@@ -2420,7 +2420,8 @@ def _as_region(cert: SampledCertificate) -> RegionCertificate:
 
 def sampled_goal_analysis(problem: Any, gains: Gains, *, fragility: bool = False,
                           certificate: SampledCertificate | None = None,
-                          scope: SampledScope | None = None) -> SampledGoalAnalysis:
+                          scope: SampledScope | None = None,
+                          budget: int = _REGION_BUDGET) -> SampledGoalAnalysis:
     """Certify every goal of a sampled-data problem for ``gains``, on the loop that runs.
 
     Decay, damping and modulus are those of the equivalent roots ``ln(z)/T`` of the sampled
@@ -2440,6 +2441,9 @@ def sampled_goal_analysis(problem: Any, gains: Gains, *, fragility: bool = False
         A decay certificate of these gains over the gain box of the goals (reused).
     scope : SampledScope, optional
         The scope (default: the problem's).
+    budget : int, optional
+        Most pieces of each damping and modulus branch and bound (the bound reached is
+        reported when it runs out: sound, possibly below the true worst case).
 
     Returns
     -------
@@ -2468,10 +2472,10 @@ def sampled_goal_analysis(problem: Any, gains: Gains, *, fragility: bool = False
     decay = _as_region(cert)
     need_w = goals is not None and goals.max_frequency is not None
     damping = _damping_certificate(_region(scope, gains, t, "damping", tol=_REGION_TOL,
-                                           budget=_REGION_BUDGET, enc=enc), t)
+                                           budget=budget, enc=enc), t)
     freq = _frequency_certificate(_region(scope, gains, t, "frequency",
                                           tol=_REGION_TOL if need_w else 1e-4,
-                                          budget=_REGION_BUDGET if need_w else 150,
+                                          budget=budget if need_w else 150,
                                           enc=enc), t)
     frag: tuple[RegionCertificate, ...] = ()
     if fragility:

@@ -44,15 +44,20 @@ def certificate_keys(cert: SampledCertificate) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``refuted_decay_rate``, ``worst_case_K``, ``spectral_radius_bound``, ``certificate``.
+        ``refuted_decay_rate``, ``worst_case_K``, ``spectral_radius_bound``, ``certificate``
+        (with the coordinates the proof covers as intervals and the scope it holds over).
     """
     return {
         "refuted_decay_rate": cert.refuted_rate,
         "worst_case_K": cert.worst_case_K,
         "spectral_radius_bound": cert.spectral_radius_bound,
         "certificate": {"method": cert.method, "arithmetic": "ball (Arb, python-flint)",
-                        "parameters": ["K"], "pieces": cert.pieces,
+                        "parameters": list(cert.parameters) or ["K"],
+                        "pieces": cert.pieces,
                         "screened_decay_rate": cert.screened_rate,
+                        "gain_tolerance": cert.tolerance,
+                        "ranges": {n: [lo, hi] for n, lo, hi in cert.ranges},
+                        "scope": cert.scope.describe(),
                         "wall_time_s": cert.wall_time},
     }
 
@@ -71,10 +76,15 @@ def certificate_lines(rec: dict[str, Any]) -> list[str]:
         Lines of text.
     """
     sd = rec.get("sampled_data", {})
+    scope = rec.get("certificate", {}).get("scope")
+    over = "for every K" if not scope else f"over {scope}"
+    tol = rec.get("certificate", {}).get("gain_tolerance") or 0.0
+    if tol:
+        over += f", gains +-{100 * tol:g} %"
     return [
         f"    (sampled-data loop at T = {sd.get('period', math.nan)!r} s, delay ="
         f" {sd.get('delay', math.nan)!r} s: spectral radius <= exp(-rate T) ="
-        f" {rec['spectral_radius_bound']:.12g} for every K)",
+        f" {rec['spectral_radius_bound']:.12g} {over})",
         f"    ball test refutes {rec['refuted_decay_rate']!r} 1/s at K ="
         f" {rec['worst_case_K']!r} N m/rad",
     ]
@@ -98,6 +108,7 @@ def sampled_data_keys(analysis: Analysis) -> dict[str, Any]:
     if s is None:
         return {}
     imp, b = s.implementation, s.max_stable_period
+    cont = s.continuous_certificate
     return {"sampled_data": {
         "period": imp.period,
         "delay": imp.delay,
@@ -105,10 +116,11 @@ def sampled_data_keys(analysis: Analysis) -> dict[str, Any]:
         "delay_ratio": imp.delay_ratio,
         "certified_decay_rate": s.certified_decay_rate,
         "stable": s.certificate.stable,
-        "continuous_time_decay_rate": s.continuous_certificate.decay_rate,
+        "continuous_time_decay_rate": math.nan if cont is None else cont.decay_rate,
         "max_stable_period": b.lower,
         "max_stable_period_refuted": b.upper,
         "method": s.certificate.method,
+        "scope": s.scope_text,
     }}
 
 
@@ -149,11 +161,14 @@ def sampled_data_lines(rec: dict[str, Any]) -> list[str]:
     if sd is None:
         return []
     verdict = "" if sd["stable"] else "  (NOT certified stable)"
+    cont = sd["continuous_time_decay_rate"]
+    scope = sd.get("scope")
     return [
         f"  sampled-data: T = {sd['period']!r} s, delay = {sd['delay']!r} s, {sd['hold']}",
+        *([f"    every number below holds over {scope}"] if scope else []),
         f"    certified decay rate of these gains: {sd['certified_decay_rate']!r} 1/s{verdict}",
-        f"    continuous-time certificate of these gains: {sd['continuous_time_decay_rate']!r}"
-        " 1/s",
+        (f"    continuous-time certificate of these gains: {cont!r} 1/s"
+         if cont == cont else "    continuous-time certificate: none models this problem"),
         *([f"    continuous design run at this period: {sd['continuous_design_decay_rate']!r}"
            " 1/s"] if "continuous_design_decay_rate" in sd else []),
         f"    largest period certified stable (delay/period = {sd['delay_ratio']:.6g}):"

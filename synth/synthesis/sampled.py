@@ -585,8 +585,9 @@ class _Composed:
 
     # certification ----------------------------------------------------------------------
 
-    def certify(self, gains: Gains) -> SampledGoalAnalysis:
-        return sampled_goal_analysis(self.problem, gains, scope=self.scope)
+    def certify(self, gains: Gains, *, budget: int | None = None) -> SampledGoalAnalysis:
+        kw = {} if budget is None else {"budget": budget}
+        return sampled_goal_analysis(self.problem, gains, scope=self.scope, **kw)
 
 
 def _composed_starts(problem: Problem, scope: SampledScope) -> list[Gains]:
@@ -654,12 +655,13 @@ def _synthesize_composed(problem: Problem, *, strict: bool) -> SynthesisResult:
         if winner is not None:
             break
         cands += [c for c in found if c[0] == -math.inf]
-        if found:
-            starts = [c[1].gains for c in found[:2]]
+        if not any(c[0] > -math.inf for c in found):
+            break  # nothing even sampled-feasible: larger margins cannot help
+        starts = [c[1].gains for c in found[:2]]
     stats_kw = dict(solves=cx.solves, iterations=cx.iterations,
                     wall_time=time.perf_counter() - t0)
     if winner is None:
-        raise _composed_failure(problem, cx, cands)
+        raise _composed_failure(problem, cx, cands, starts)
     (score, sol, scen, srate), ga = winner
     cert = ga.certificate
     analysis = analyze(problem, sol.gains, certificate=cert, regions=ga)
@@ -671,18 +673,88 @@ def _synthesize_composed(problem: Problem, *, strict: bool) -> SynthesisResult:
                            continuous_design=comparison)
 
 
-def _composed_failure(problem: Problem, cx: _Composed, cands: list[Any]) -> SolverError:
+_ACHIEVE_K = 32
+_ACHIEVE_BUDGET = 500
+_ACHIEVE_EVALUATIONS = 300
+
+
+def _achievable(cx: _Composed, seeds: list[Gains], goal: str) -> Gains:
+    """Gains that maximise one goal's sampled value with the other goals as penalties
+    (Nelder-Mead on the log-gains over the box grid): the best achievable, to certify."""
+    from scipy.optimize import minimize
+
+    t = cx.t_box
+
+    def measures(x: np.ndarray) -> tuple[float, float, float]:
+        g = Gains(*(float(v) for v in np.exp(x)))
+        _, r = sample_equivalent_roots(cx.scope, g, tolerance=t, points=_ACHIEVE_K)
+        fin = np.isfinite(r.real)
+        mod = np.abs(r)
+        with np.errstate(all="ignore"):
+            z = np.where(fin & (mod > 0), -r.real / np.where(mod > 0, mod, 1.0), 1.0)
+        return (float(np.min(-np.max(r.real, axis=1))), float(np.min(z)),
+                float(np.max(np.where(fin, mod, np.inf))))
+
+    def objective(x: np.ndarray) -> float:
+        rate, z, w = measures(x)
+        if rate <= 0:
+            return 10.0 - rate / cx.w0
+        pen = 0.0
+        if goal != "min_damping" and cx.zeta is not None:
+            pen += 10.0 * max(0.0, cx.zeta - z)
+        if goal != "max_frequency" and cx.omega is not None:
+            pen += 10.0 * max(0.0, w / cx.omega - 1.0)
+        value = {"min_damping": z, "max_frequency": -w / (cx.omega or 1.0),
+                 "min_decay": rate / cx.w0}[goal]
+        return -value + pen
+
+    ranked = sorted(seeds, key=lambda g: objective(np.log(g.as_tuple())))
+    best_x, best_f = None, math.inf
+    for seed in ranked[:2]:
+        x0 = np.log(seed.as_tuple())
+        simplex = np.vstack([x0, *(x0 + 0.1 * e for e in np.eye(3))])
+        res = minimize(objective, x0, method="Nelder-Mead",
+                       options={"initial_simplex": simplex,
+                                "maxfev": _ACHIEVE_EVALUATIONS // 2, "xatol": 1e-7,
+                                "fatol": 1e-10})
+        if res.fun < best_f:
+            best_x, best_f = res.x, res.fun
+    return cx.problem.bounds.clip(Gains(*(float(v) for v in np.exp(best_x))))
+
+
+def _composed_failure(problem: Problem, cx: _Composed, cands: list[Any],
+                      starts: list[Gains]) -> SolverError:
     statuses = ", ".join(sorted(set(cx.statuses))) or "failed"
-    what = []
-    if cands:
-        best = max(cands, key=lambda c: c[0])
-        ga = cx.certify(best[1].gains)
-        what = [g.describe() for g in ga.goals]
-        where = f" Best candidate {best[1].gains.as_tuple()!r}: " + "; ".join(what) + "."
-    else:
-        where = ""
+    seeds = [*starts, *(c[1].gains for c in cands if c[1].gains is not None)]
+    screens = [cx.screen(g, cx.t_box) for g in seeds]
+    failing = []
+    if cx.zeta is not None and max(sc.damping for sc in screens) < cx.zeta:
+        failing.append("min_damping")
+    if cx.omega is not None and min(sc.modulus for sc in screens) > cx.omega:
+        failing.append("max_frequency")
+    if cx.min_decay is not None and max(sc.rate for sc in screens) < cx.min_decay:
+        failing.append("min_decay")
+    if not failing:  # each goal alone is met somewhere: report the one that fails most often
+        failing = ["min_damping"] if cx.zeta is not None else (
+            ["max_frequency"] if cx.omega is not None else ["min_decay"])
+    parts = []
+    names = {"min_damping": "damping", "max_frequency": "|s| (rad/s)",
+             "min_decay": "decay rate (1/s)"}
+    for goal in failing[:2]:
+        if goal not in names:
+            continue
+        g = _achievable(cx, seeds, goal)
+        ga = cx.certify(g, budget=_ACHIEVE_BUDGET)
+        value = {"min_damping": ga.damping.value, "max_frequency": ga.frequency.value,
+                 "min_decay": ga.decay.value}[goal]
+        where = f"gain tolerance {cx.t_box:g}, " if cx.t_box else ""
+        parts.append(
+            f"best certified {names[goal]} synth reached ({where}the other goals held as "
+            f"penalties): {value!r}, certified decay rate {ga.decay.value!r} 1/s there, with "
+            f"gains (f1, f2, k) = {g.as_tuple()!r}")
+    best = (" " + "; ".join(parts) + ".") if parts else ""
     return SolverError(
         f"sampled-data synthesis found no gains that meet every goal of {problem.name!r} over "
-        f"{cx.scope.describe()} (solver outcomes: {statuses}).{where} Relax a goal (gain "
-        "tolerance, damping, |s|, min_decay), shorten the period or the delay, or raise "
-        "[solver] max_iter / starts.", status=SolverStatus.FAILED)
+        f"{cx.scope.describe()} (solver outcomes: {statuses}).{best} Relax the failing goal "
+        "to what is achievable, shorten the period, the delay or the lags, or raise [solver] "
+        "max_iter / starts.", status=SolverStatus.FAILED)

@@ -2372,6 +2372,25 @@ class SampledGoalAnalysis(GoalAnalysis):
 
     Parameters
     ----------
+    gains : Gains
+        The gains certified (their exact binary values; the centre of the gain box).
+    tolerance : float
+        Relative gain error t of the box every certificate holds over (with objective
+        "tolerance": the certified tolerance).
+    decay : RegionCertificate
+        Worst-case decay rate of the equivalent roots, 1/s (the ball decay certificate).
+    damping : RegionCertificate
+        Worst-case damping ratio of the equivalent roots.
+    frequency : RegionCertificate
+        Largest modulus of the equivalent roots, rad/s.
+    fragility : tuple of RegionCertificate
+        Decay rate under +-0.1 %, +-1 % and +-5 % gain error (empty if not run).
+    goals : tuple of GoalCheck
+        Robust stability and each goal of the problem.
+    certified_gain_tolerance : float or None
+        With objective "tolerance": the largest certified t (0 if none); else None.
+    wall_time : float
+        Time taken, s.
     certificate : SampledCertificate or None, optional
         The decay certificate over the gain box of ``tolerance`` (and the scope).
     scope_text : str, optional

@@ -481,7 +481,13 @@ class SampledScenario:
     e: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def plant_key(self) -> tuple[Any, ...]:
-        """The plant part (K and coordinates), for caching node data."""
+        """The plant part, for caching node data.
+
+        Returns
+        -------
+        tuple
+            ``(K, coordinates)``.
+        """
         return (self.K, self.coordinates)
 
 

@@ -78,8 +78,10 @@ from synth.model.parameters import Gains, Robot, StiffnessInterval
 from synth.model.sampled import (
     _assemble,
     as_loop,
+    delta_blocks,
     delta_matrices,
     equivalent_roots,
+    feedback_rows,
     sampled_decay_rates,
     sampled_order,
     sampled_state_scales,
@@ -1237,20 +1239,32 @@ def sample_equivalent_roots(scope: SampledScope, gains: Gains, *, tolerance: flo
 
 
 def _roots_at(scope: SampledScope, rows: list[dict[str, float]]) -> np.ndarray:
+    """Equivalent roots at many points; the matrix exponentials once per plant point (K and
+    coordinates), the gains only in the rank-one feedback."""
     loop = scope.loop
-    names = [c for c in loop.model.coordinates if c != "K"]
-    K = np.array([r["K"] for r in rows])
-    G = np.array([[r["f1"], r["f2"], r["k"]] for r in rows])
-    coords = {n: np.array([r[n] for r in rows]) for n in names if n in rows[0]}
+    names = [c for c in loop.model.coordinates if c != "K" and c in rows[0]]
+    keys = [(r["K"], *(r[n] for n in names)) for r in rows]
+    uniq: dict[tuple[float, ...], int] = {}
+    for key in keys:
+        uniq.setdefault(key, len(uniq))
+    plant = np.array(list(uniq), dtype=float).reshape(len(uniq), 1 + len(names))
+    idx = np.array([uniq[k] for k in keys])
     imp = scope.implementation
-    m = sampled_order(loop, imp)
-    out = np.empty((len(rows), m), dtype=complex)
-    for i0 in range(0, len(rows), 256):
+    iv = scope.interval
+    K_ref = math.sqrt(iv.K_min * iv.K_max)
+    M0s, gvs = [], []
+    s = None
+    for i0 in range(0, len(plant), 256):
         sl = slice(i0, i0 + 256)
-        Gd = delta_matrices(loop, G[sl], K[sl], imp,
-                            coordinates={n: v[sl] for n, v in coords.items()})
-        out[sl] = equivalent_roots(np.linalg.eigvals(Gd[:, :m, :m]), imp.period)
-    return out
+        M0, gv, s = delta_blocks(loop, plant[sl, 0], imp, K_ref=K_ref,
+                                 coordinates={n: plant[sl, 1 + j] for j, n in enumerate(names)})
+        M0s.append(M0)
+        gvs.append(gv)
+    M0 = np.concatenate(M0s)[idx]
+    gv = np.concatenate(gvs)[idx]
+    G = M0 - gv @ feedback_rows(loop, [[r["f1"], r["f2"], r["k"]] for r in rows], s)
+    m = sampled_order(loop, imp)
+    return equivalent_roots(np.linalg.eigvals(G[:, :m, :m]), imp.period)
 
 
 def _rates_at(scope: SampledScope, rows: list[dict[str, float]]) -> np.ndarray:

@@ -72,9 +72,11 @@ class Implementation(Protocol):
 __all__ = [
     "DeltaPolynomialData",
     "as_loop",
+    "delta_blocks",
     "delta_matrices",
     "delta_polynomial_data",
     "equivalent_roots",
+    "feedback_rows",
     "hold_matrices",
     "plant_entries",
     "sampled_closed_loop_matrix",
@@ -362,6 +364,60 @@ def delta_matrices(plant: Plant, gains: Gains | Any, K: Any, implementation: Imp
     x = _coordinate_arrays(loop, coordinates, K)
     M0, gv, _, _, s = _float_blocks(loop, x, implementation, K_ref)
     return M0 - gv @ _v(loop, gains, s, M0.shape[0])
+
+
+def delta_blocks(plant: Plant, K: Any, implementation: Implementation, *,
+                 coordinates: Mapping[str, Any] | None = None, K_ref: float | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The gain-free parts of the delta form at many plant points: ``G = M0 - gv v~``.
+
+    Parameters
+    ----------
+    plant : Loop or Robot
+        The loop.
+    K : array_like
+        Stiffness values, N m/rad (N points).
+    implementation : Implementation
+        Period and delay.
+    coordinates : mapping, optional
+        Other loop coordinates per point (see :func:`delta_matrices`).
+    K_ref : float, optional
+        Reference stiffness of the state scales (default the geometric mean of K).
+
+    Returns
+    -------
+    M0 : numpy.ndarray
+        Shape ``(N, n + 1, n + 1)``.
+    gv : numpy.ndarray
+        Shape ``(N, n + 1, 1)``.
+    scales : numpy.ndarray
+        The state scales (``n``), for :func:`feedback_rows`.
+    """
+    loop = as_loop(plant)
+    x = _coordinate_arrays(loop, coordinates, K)
+    M0, gv, _, _, s = _float_blocks(loop, x, implementation, K_ref)
+    return M0, gv, s
+
+
+def feedback_rows(plant: Plant, gains: Any, scales: np.ndarray) -> np.ndarray:
+    """Rows ``v~`` of the scaled delta form for many gains (see :func:`delta_blocks`).
+
+    Parameters
+    ----------
+    plant : Loop or Robot
+        The loop.
+    gains : array_like
+        Shape ``(N, 3)``: ``(f1, f2, k)`` per point.
+    scales : numpy.ndarray
+        The state scales of :func:`delta_blocks`.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(N, 1, n + 1)``.
+    """
+    g = np.asarray(gains, dtype=float)
+    return _v(as_loop(plant), g, scales, g.shape[0])
 
 
 def equivalent_roots(w: Any, period: float) -> np.ndarray:

@@ -28,7 +28,7 @@ from synth.analysis.sampled_certificate import (
     certify_sampled_frequency,
     sampled_goal_analysis,
 )
-from synth.errors import ParameterError, SolverError
+from synth.errors import GoalsNotMetError, ParameterError
 from synth.model import Gains, Robot, StiffnessInterval
 from synth.model.loop import Loop
 from synth.model.sampled import (
@@ -190,7 +190,7 @@ def test_synth_check_exits_0_on_its_own_run_output(tmp_path):
 def test_deployed_problem_loads_with_every_departure():
     p = load_problem(ROOT / "problems" / "paper_deployed.toml")
     assert set(p.tables) == {"goals", "implementation", "actuator"}
-    assert p.goals.gain_tolerance == 0.01 and p.goals.min_damping == 0.3
+    assert p.goals.gain_tolerance == 0.01 and p.goals.min_damping == 0.2
     assert p.implementation == FIVE and p.loop.order == 5
     from synth.synthesis.methods import select_method
 
@@ -225,8 +225,23 @@ def test_lag_interval_synthesis_is_certified_over_the_interval():
 @pytest.mark.slow
 def test_infeasible_goals_report_the_best_achievable():
     p = load_problem(ROOT / "problems" / "paper_deployed.toml")
-    with pytest.raises(SolverError, match="best certified damping"):
+    p = replace(p, goals=replace(p.goals, min_damping=0.3))  # not achievable on this loop
+    with pytest.raises(GoalsNotMetError, match="best certified damping") as err:
         synth.synthesize(p)
+    (a,) = err.value.achievable
+    assert a.goal == "min_damping" and a.required == 0.3 and a.gains is not None
+    assert 0.2 < a.value < 0.3 and a.decay_rate > 0.0
+    ga = sampled_goal_analysis(replace(p, goals=replace(p.goals, min_damping=0.2)), a.gains)
+    assert ga.damping.value >= a.value - 1e-12  # the printed value is certified
+
+
+@pytest.mark.slow
+def test_deployed_problem_is_synthesized_and_certified():
+    """A reachable goal found by the best-achievable stage is a design, not a failure."""
+    p = load_problem(ROOT / "problems" / "paper_deployed.toml")
+    res = synth.synthesize(p)
+    assert res.analysis.regions.holds and res.analysis.regions.damping.value >= 0.2
+    assert res.certified_decay_rate > 0.5
 
 
 @pytest.mark.slow

@@ -170,7 +170,8 @@ def sampled_data_lines(rec: dict[str, Any]) -> list[str]:
         (f"    continuous-time certificate of these gains: {cont!r} 1/s"
          if cont == cont else "    continuous-time certificate: none models this problem"),
         *([f"    continuous design run at this period: {sd['continuous_design_decay_rate']!r}"
-           " 1/s"] if "continuous_design_decay_rate" in sd else []),
+           " 1/s"] if sd.get("continuous_design_decay_rate", math.nan) == sd.get(
+               "continuous_design_decay_rate", math.nan) else []),
         f"    largest period certified stable (delay/period = {sd['delay_ratio']:.6g}):"
         f" {sd['max_stable_period']:.6g} s (unstable at {sd['max_stable_period_refuted']:.6g} s)",
         "    upper bound w(K_min) is the continuous loop's; the sampled loop is compared with it",

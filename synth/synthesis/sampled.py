@@ -43,9 +43,10 @@ from synth.analysis.sampled_certificate import (
     sampled_goal_analysis,
     screen_sampled,
 )
-from synth.errors import ParameterError, SolverError
+from synth.errors import GoalsNotMetError, ParameterError, SolverError
 from synth.formulations.robust_nlp import NLPSolution
 from synth.formulations.sampled_nlp import (
+    SampledGoalSolution,
     SampledScenario,
     node_data,
     sampled_decay_nlp,
@@ -64,6 +65,7 @@ from synth.synthesis.exchange import (
     multi_start,
     start_gains,
 )
+from synth.synthesis.goals import Achievable
 from synth.synthesis.nodes import StiffnessNodes
 from synth.synthesis.result import SynthesisResult
 
@@ -658,10 +660,29 @@ def _synthesize_composed(problem: Problem, *, strict: bool) -> SynthesisResult:
         if not any(c[0] > -math.inf for c in found):
             break  # nothing even sampled-feasible: larger margins cannot help
         starts = [c[1].gains for c in found[:2]]
+    achievable: list[tuple[str, Gains, SampledGoalAnalysis]] = []
+    if winner is None:
+        # the best achievable value of each failing goal (the answer to report if nothing
+        # holds); a design that reaches every goal starts the NLP once more, and is the
+        # answer if that does not improve on it
+        achievable = _composed_achievable(cx, cands, starts)
+        for _, g, ga in achievable:
+            if not ga.holds:
+                continue
+            winner = ((ga.decay.value, SampledGoalSolution(
+                g, ga.decay.value, cx.t_box, SolverStatus.SOLVED, "best achievable", 0), [],
+                ga.decay.value), ga)
+            out = cx.exchange(g, cx.targets(_MARGINS[-1]))
+            if out is not None and out[0].status in CONVERGED and problem.bounds.contains(
+                    out[0].gains):
+                ga2 = cx.certify(out[0].gains)
+                if ga2.holds and ga2.decay.value > ga.decay.value:
+                    winner = ((ga2.decay.value, out[0], out[1], ga2.decay.value), ga2)
+            break
     stats_kw = dict(solves=cx.solves, iterations=cx.iterations,
                     wall_time=time.perf_counter() - t0)
     if winner is None:
-        raise _composed_failure(problem, cx, cands, starts)
+        raise _composed_failure(problem, cx, statuses=cx.statuses, achievable=achievable)
     (score, sol, scen, srate), ga = winner
     cert = ga.certificate
     analysis = analyze(problem, sol.gains, certificate=cert, regions=ga)
@@ -722,10 +743,14 @@ def _achievable(cx: _Composed, seeds: list[Gains], goal: str) -> Gains:
     return cx.problem.bounds.clip(Gains(*(float(v) for v in np.exp(best_x))))
 
 
-def _composed_failure(problem: Problem, cx: _Composed, cands: list[Any],
-                      starts: list[Gains]) -> SolverError:
-    statuses = ", ".join(sorted(set(cx.statuses))) or "failed"
+def _composed_achievable(cx: _Composed, cands: list[Any], starts: list[Gains]
+                         ) -> list[tuple[str, Gains, SampledGoalAnalysis]]:
+    """For each failing goal: gains that maximise it with the other goals held, certified
+    (a short ball budget first; the full certificate where the short one misses the goal but
+    the sampled value reaches it)."""
     seeds = [*starts, *(c[1].gains for c in cands if c[1].gains is not None)]
+    if not seeds:
+        return []
     screens = [cx.screen(g, cx.t_box) for g in seeds]
     failing = []
     if cx.zeta is not None and max(sc.damping for sc in screens) < cx.zeta:
@@ -737,24 +762,45 @@ def _composed_failure(problem: Problem, cx: _Composed, cands: list[Any],
     if not failing:  # each goal alone is met somewhere: report the one that fails most often
         failing = ["min_damping"] if cx.zeta is not None else (
             ["max_frequency"] if cx.omega is not None else ["min_decay"])
-    parts = []
-    names = {"min_damping": "damping", "max_frequency": "|s| (rad/s)",
-             "min_decay": "decay rate (1/s)"}
+    out = []
     for goal in failing[:2]:
-        if goal not in names:
-            continue
         g = _achievable(cx, seeds, goal)
         ga = cx.certify(g, budget=_ACHIEVE_BUDGET)
+        if not ga.holds and cx.feasible(cx.screen(g, cx.t_box)):
+            ga = cx.certify(g)
+        out.append((goal, g, ga))
+    return out
+
+
+def _composed_failure(problem: Problem, cx: _Composed, *, statuses: Any,
+                      achievable: list[tuple[str, Gains, SampledGoalAnalysis]]
+                      ) -> GoalsNotMetError:
+    names = {"min_damping": "damping", "max_frequency": "|s| (rad/s)",
+             "min_decay": "decay rate (1/s)"}
+    required = {"min_damping": cx.zeta, "max_frequency": cx.omega,
+                "min_decay": cx.min_decay}
+    parts, records = [], []
+    for goal, g, ga in achievable:
         value = {"min_damping": ga.damping.value, "max_frequency": ga.frequency.value,
                  "min_decay": ga.decay.value}[goal]
+        decay = ga.decay.value if ga.decay.value is not None and ga.decay.value > 0 else None
         where = f"gain tolerance {cx.t_box:g}, " if cx.t_box else ""
+        held = "the other goals held as penalties"
+        records.append(Achievable(goal=goal, required=float(required[goal] or 0.0),
+                                  value=value if decay is not None else None,
+                                  decay_rate=decay, gains=g if decay is not None else None,
+                                  held=held))
+        if decay is None:
+            parts.append(f"no robustly stable design found while maximising the {names[goal]}")
+            continue
         parts.append(
-            f"best certified {names[goal]} synth reached ({where}the other goals held as "
-            f"penalties): {value!r}, certified decay rate {ga.decay.value!r} 1/s there, with "
-            f"gains (f1, f2, k) = {g.as_tuple()!r}")
+            f"best certified {names[goal]} synth reached ({where}{held}): {value!r}, "
+            f"certified decay rate {decay!r} 1/s there, with gains (f1, f2, k) = "
+            f"{g.as_tuple()!r}")
     best = (" " + "; ".join(parts) + ".") if parts else ""
-    return SolverError(
+    outcomes = ", ".join(sorted(set(statuses))) or "failed"
+    return GoalsNotMetError(
         f"sampled-data synthesis found no gains that meet every goal of {problem.name!r} over "
-        f"{cx.scope.describe()} (solver outcomes: {statuses}).{best} Relax the failing goal "
+        f"{cx.scope.describe()} (solver outcomes: {outcomes}).{best} Relax the failing goal "
         "to what is achievable, shorten the period, the delay or the lags, or raise [solver] "
-        "max_iter / starts.", status=SolverStatus.FAILED)
+        "max_iter / starts.", achievable=tuple(records), status=SolverStatus.FAILED)

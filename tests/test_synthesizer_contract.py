@@ -14,10 +14,10 @@ import pytest
 import synth
 from synth.errors import SolverError
 from synth.problem import GainBounds, Problem, SolverOptions, load_problem
+from synth.status import CONVERGED
 from synth.synthesis.box import synthesize_box
 from synth.synthesis.inner import inner_synthesis
 from synth.synthesis.interval import synthesize_interval
-from synth.status import CONVERGED
 from synth.synthesis.result import SynthesisResult
 
 

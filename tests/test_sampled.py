@@ -210,7 +210,7 @@ def _mp_rate(robot: Robot, gains: Gains, K: float, T: float, d: float) -> mpmath
 def test_certificate_reproduces_the_issue_table(paper_robot, T, d, table):
     cert = certify_sampled(paper_robot, PAPER_GAINS, PAPER_INTERVAL, Implementation(T, d))
     assert cert.method == METHOD
-    assert cert.stable
+    assert cert.robustly_stable
     assert cert.decay_rate == pytest.approx(table, abs=6e-4)
     assert cert.decay_rate < cert.refuted_rate <= cert.decay_rate + 1e-4
     # independent re-check: 50-digit eigenvalues on dense K, the worst K included
@@ -223,7 +223,7 @@ def test_certificate_reproduces_the_issue_table(paper_robot, T, d, table):
 def test_certificate_finds_the_20ms_loop_unstable(paper_robot):
     imp = Implementation(0.02, 0.02)
     cert = certify_sampled(paper_robot, PAPER_GAINS, PAPER_INTERVAL, imp)
-    assert not cert.stable
+    assert not cert.robustly_stable
     assert cert.decay_rate == pytest.approx(-0.131, abs=1e-3)
     assert cert.refuted_rate < 0.0  # proven unstable at worst_case_K
     assert cert.decay_rate <= _mp_rate(paper_robot, PAPER_GAINS, cert.worst_case_K, 0.02, 0.02)
@@ -259,7 +259,7 @@ def test_max_stable_period_brackets_the_loss_of_stability(paper_robot):
     assert 0.01 < b.lower < b.upper < 0.02
     assert (b.upper - b.lower) / b.upper < 1e-2
     assert certify_sampled(paper_robot, PAPER_GAINS, PAPER_INTERVAL,
-                           Implementation(b.lower, b.lower)).stable
+                           Implementation(b.lower, b.lower)).robustly_stable
 
 
 def test_certificate_refuses_bad_input(paper_robot):

@@ -140,7 +140,7 @@ def test_composed_box_claims_hold_at_dense_points():
     cert = certify_sampled(scope, g, tolerance=case.tolerance)
     damp = certify_sampled_damping(scope, g, tolerance=case.tolerance, tol=1e-4)
     assert cert.parameters == ("K", "ta", "f1", "f2", "k")
-    assert cert.stable or cert.decay_rate == -math.inf  # a claim, or none at all
+    assert cert.robustly_stable or cert.decay_rate == -math.inf  # a claim, or none at all
     for p, gp, K in ref.sample_points(case, 6, 8, [cert.worst_case_K]):
         rate, zeta, _ = ref.measures(ref.equivalent(p, gp, K, case.period, case.delay))
         assert rate >= cert.decay_rate - 1e-9

@@ -1417,14 +1417,10 @@ class SampledCertificate:
                             self.implementation, self.ranges)
 
     @property
-    def stable(self) -> bool:
-        """Whether stability is certified for every point (``decay_rate > 0``)."""
-        return self.decay_rate > 0.0
-
-    @property
     def robustly_stable(self) -> bool:
-        """Same as :attr:`stable` (the name every decay certificate shares)."""
-        return self.stable
+        """Whether stability is certified for every point of the scope (``decay_rate > 0``):
+        the name every decay certificate shares (``stable`` alone means one point)."""
+        return self.decay_rate > 0.0
 
     @property
     def spectral_radius_bound(self) -> float:

@@ -115,7 +115,7 @@ def sampled_data_keys(analysis: Analysis) -> dict[str, Any]:
         "hold": imp.hold,
         "delay_ratio": imp.delay_ratio,
         "certified_decay_rate": s.certified_decay_rate,
-        "stable": s.certificate.stable,
+        "robustly_stable": s.certificate.robustly_stable,
         "continuous_time_decay_rate": math.nan if cont is None else cont.decay_rate,
         "max_stable_period": b.lower,
         "max_stable_period_refuted": b.upper,
@@ -160,7 +160,7 @@ def sampled_data_lines(rec: dict[str, Any]) -> list[str]:
     sd = rec.get("sampled_data")
     if sd is None:
         return []
-    verdict = "" if sd["stable"] else "  (NOT certified stable)"
+    verdict = "" if sd["robustly_stable"] else "  (NOT robustly stable)"
     cont = sd["continuous_time_decay_rate"]
     scope = sd.get("scope")
     return [

@@ -367,9 +367,9 @@ def _synthesize_plain(problem: Problem, *, strict: bool) -> SynthesisResult:
             break
     if comparison is not None and (best is None or best[1].decay_rate <= 0.0):
         cert = comparison.sampled_certificate
-        if cert.stable and (best is None or cert.decay_rate > best[1].decay_rate):
+        if cert.robustly_stable and (best is None or cert.decay_rate > best[1].decay_rate):
             best = (None, cert)
-    if best is None or not best[1].stable:
+    if best is None or not best[1].robustly_stable:
         statuses = ", ".join(sorted(set(run.statuses))) or "failed"
         raise SolverError(
             f"sampled-data synthesis found no gains certified stable for {problem.name!r} at "

@@ -89,10 +89,6 @@ def _resolve(problem: Problem, gains: Gains, K: Any,
     ta = values.get("ta", problem.actuator.nominal if problem.actuator is not None else None)
     ts = values.get("ts", problem.sensor.nominal if problem.sensor is not None else None)
     loop = Loop.compliant_sole(robot, actuator=ta, sensor=ts)
-    if problem.implementation is not None and not loop.quartic:
-        raise ParameterError(
-            f"{problem.name!r}: the sampled-data loop is modelled for the paper's plant without "
-            "lags; [implementation] with [actuator] or [sensor] is not supported yet.")
     return loop, K
 
 
@@ -138,8 +134,7 @@ def closed_loop(problem: Problem, gains: Gains, K: float, *,
     Raises
     ------
     ParameterError
-        For a bad argument, a missing or out-of-range interval value, or a combination the
-        model does not cover (sampled data with lags).
+        For a bad argument, or a missing or out-of-range interval value.
     """
     import control
 
@@ -169,8 +164,8 @@ def closed_loop(problem: Problem, gains: Gains, K: float, *,
                           inputs=list(INPUTS), outputs=list(OUTPUTS),
                           name=_name(problem, "closed_loop"))
     T = imp.period
-    Phi_cl = sampled_closed_loop_matrix(robot, gains, K, imp)
-    Phi, _, _ = hold_matrices(robot, K, imp)
+    Phi_cl = sampled_closed_loop_matrix(loop, gains, K, imp)
+    Phi, _, _ = hold_matrices(loop, K, imp)
     B = np.zeros((n + 1, 2))
     B[:n, 0] = Phi[:, 1]  # a push just after the sample, carried over the period
     B[:n, 1] = _van_loan_input(A_ol, E, T)[:, 0]
@@ -206,7 +201,7 @@ def _loop_matrices(problem: Problem, gains: Gains, K: float,
     imp = problem.implementation
     if imp is None:
         return A, B, C, 0.0, loop
-    Phi, G0, G1 = hold_matrices(loop.robot, K, imp)
+    Phi, G0, G1 = hold_matrices(loop, K, imp)
     n = loop.order
     Ad = np.zeros((n + 1, n + 1))
     Ad[:n, :n], Ad[:n, n:] = Phi, G1

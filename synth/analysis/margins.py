@@ -198,9 +198,10 @@ def loop_margins(problem: Problem, gains: Gains, *, n: int = 40) -> LoopMargins:
         raise ParameterError(f"n must be an integer >= 2, got {n!r}.")
     iv = problem.interval
     Ks = np.array([iv.K_min]) if iv.nominal else np.geomspace(iv.K_min, iv.K_max, n)
-    params = None
+    params = {name: 0.5 * (lo + hi) for name, (lo, hi) in problem.lag_ranges.items()}
     if problem.uncertainty is not None:
-        params = {name: getattr(problem.robot, name) for name in problem.uncertainty.uncertain}
+        params |= {name: getattr(problem.robot, name) for name in problem.uncertainty.uncertain}
+    params = params or None  # the nominal loop: the middle of each interval (Problem.loop)
     imp = problem.implementation
     w_max = 0.999 * math.pi / imp.period if imp is not None else 1e4
     pm, wc, dm = [], [], []

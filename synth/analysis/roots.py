@@ -14,7 +14,9 @@ certificates (:func:`synth.analyze`).
   ``s = ln(z) / T`` (principal branch), so that ``-max Re s`` is the sampled decay rate
   ``-ln(rho) / T`` and the damping ratio of a pair is that of ``s``;
 - with an ``[uncertainty]`` box, the nominal robot (``problem.robot``): gridded views of one
-  robot; the certificates cover the box.
+  robot; the certificates cover the box;
+- with a lag stated as an interval, the loop at the middle of the interval
+  (:attr:`Problem.loop`): gridded views of one loop; the certificates cover the interval.
 
 Damping ratios follow the one convention of :func:`synth.model.loop.damping_ratios`.
 """
@@ -31,7 +33,7 @@ import numpy as np
 from synth.errors import ParameterError
 from synth.model.loop import damping_ratios
 from synth.model.parameters import Gains, StiffnessInterval
-from synth.model.sampled import _float_blocks, _v, sampled_decay_rates
+from synth.model.sampled import delta_blocks, feedback_rows, sampled_decay_rates
 from synth.problem import Problem
 
 __all__ = [
@@ -61,15 +63,6 @@ def _check(problem: Problem, gains: Gains) -> None:
         raise ParameterError(f"expected a synth.Problem, got {type(problem).__name__}.")
     if not isinstance(gains, Gains):
         raise ParameterError(f"expected synth.Gains, got {type(gains).__name__}.")
-    if problem.lag_ranges:
-        names = ", ".join(problem.lag_ranges)
-        raise ParameterError(
-            f"{problem.name!r} states an interval of lag time constants ({names}); the views of "
-            "one loop need one value. Give one time constant per lag.")
-    if problem.implementation is not None and not problem.loop.quartic:
-        raise ParameterError(
-            f"{problem.name!r}: the sampled-data loop is modelled for the paper's plant without "
-            "lags; [implementation] with [actuator] or [sensor] is not supported yet.")
 
 
 def loop_description(problem: Problem) -> str:
@@ -94,6 +87,11 @@ def loop_description(problem: Problem) -> str:
     lags = [lag.describe() for lag in (problem.actuator, problem.sensor) if lag is not None]
     if lags:
         parts.append("with " + " and ".join(lags))
+    middles = [f"{name} = {0.5 * (lo + hi) * 1e3:.6g} ms"
+               for name, (lo, hi) in problem.lag_ranges.items()]
+    if middles:
+        parts.append("views at the middle of the lag interval (" + ", ".join(middles)
+                     + "; the certificates cover the whole interval)")
     if problem.uncertainty is not None:
         parts.append("nominal robot of the [uncertainty] box")
     return ", ".join(parts)
@@ -103,11 +101,13 @@ def _sampled_w(problem: Problem, gains: Gains, Ks: np.ndarray,
                implementation: Any = None) -> np.ndarray:
     """Eigenvalues ``w = (z - 1)/T`` of the delta-form sampled loop at each K (batched)."""
     imp = implementation if implementation is not None else problem.implementation
+    loop = problem.loop
     flat = Ks.ravel()
     out = []
     for i0 in range(0, flat.size, 256):
-        M0, gv, _, _, sc = _float_blocks(problem.robot, flat[i0:i0 + 256], imp)
-        out.append(np.linalg.eigvals(M0 - gv @ _v(gains, sc)))
+        M0, gv, sc = delta_blocks(loop, flat[i0:i0 + 256], imp)
+        rows = feedback_rows(loop, np.tile(gains.as_tuple(), (len(M0), 1)), sc)
+        out.append(np.linalg.eigvals(M0 - gv @ rows))
     return np.concatenate(out).reshape(*Ks.shape, -1)
 
 
@@ -167,7 +167,7 @@ def loop_decay_rates(problem: Problem, gains: Gains, K: Any) -> np.ndarray:
     _check(problem, gains)
     Ks = np.asarray(K, dtype=float)
     if problem.implementation is not None:
-        return sampled_decay_rates(problem.robot, gains, Ks.ravel(),
+        return sampled_decay_rates(problem.loop, gains, Ks.ravel(),
                                    problem.implementation).reshape(Ks.shape)
     return problem.loop.decay_rates(gains, Ks)
 
@@ -200,13 +200,14 @@ def decay_rate_function(problem: Problem, K: Any, *, implementation: Any = None
         loop = problem.loop
         return lambda gains: np.atleast_1d(loop.decay_rates(gains, Ks))
     T = imp.period
-    blocks = [_float_blocks(problem.robot, Ks[i0:i0 + 256], imp)
-              for i0 in range(0, Ks.size, 256)]
+    loop = problem.loop
+    blocks = [delta_blocks(loop, Ks[i0:i0 + 256], imp) for i0 in range(0, Ks.size, 256)]
 
     def rates(gains: Gains) -> np.ndarray:
         out = []
-        for M0, gv, _, _, sc in blocks:
-            w = np.linalg.eigvals(M0 - gv @ _v(gains, sc))
+        for M0, gv, sc in blocks:
+            rows = feedback_rows(loop, np.tile(gains.as_tuple(), (len(M0), 1)), sc)
+            w = np.linalg.eigvals(M0 - gv @ rows)
             t = 2.0 * T * w.real + T * T * np.abs(w) ** 2  # |1 + T w|^2 - 1, no cancellation
             out.append(-np.max(np.log1p(np.maximum(t, -1.0 + 2.0**-52)), axis=-1) / (2.0 * T))
         return np.concatenate(out)
@@ -415,9 +416,11 @@ def certified_rate_over(problem: Problem, gains: Gains, interval: StiffnessInter
     """
     _check(problem, gains)
     if problem.implementation is not None:
-        from synth.analysis.sampled_certificate import certify_sampled
+        from synth.analysis.sampled_certificate import SampledScope, certify_sampled
 
-        return certify_sampled(problem.robot, gains, interval, problem.implementation).decay_rate
+        scope = SampledScope.of(problem.loop, interval, problem.implementation,
+                                uncertainty=problem.uncertainty, lags=problem.lag_ranges)
+        return certify_sampled(scope, gains).decay_rate
     if problem.uncertainty is not None:
         from synth.analysis.box_certificate import certify_box
 

@@ -76,9 +76,9 @@ REPORTED_TABLES: frozenset[str] = ANALYSED_TABLES
 def report_refusal(problem: Problem) -> str | None:
     """Why the report cannot honour ``problem``, or None if it can.
 
-    The report honours what :func:`synth.analyze` honours (:data:`REPORTED_TABLES`); it also
-    needs one value per lag time constant (its views are of one loop), and a synthesis method
-    for the problem.
+    The report honours what :func:`synth.analyze` honours (:data:`REPORTED_TABLES`) and needs
+    a synthesis method for the problem. A lag stated as an interval is viewed at its middle and
+    certified over the whole interval.
 
     Parameters
     ----------
@@ -94,13 +94,6 @@ def report_refusal(problem: Problem) -> str | None:
 
     try:
         refuse_unhonoured(problem, REPORTED_TABLES, by="synth report")
-        if problem.lag_ranges:
-            names = ", ".join(f"{n} in [{lo!r}, {hi!r}] s" for n, (lo, hi) in
-                              problem.lag_ranges.items())
-            raise ParameterError(
-                f"{problem.name!r}: synth report shows one loop and cannot yet report an "
-                f"interval of lag time constants ({names}). Give one time constant, or report "
-                "the ends one by one.")
         select_method(problem)
     except SynthInputError as exc:
         return str(exc).splitlines()[0]
@@ -505,9 +498,9 @@ def _guideline_row(problem: Problem, label: str, gains: Gains, n_grid: int) -> G
     if problem.implementation is not None and problem.goals is None:
         # The sampled-data certificate of these gains (analyze would also bracket their
         # largest stable period, which the comparison does not show).
-        from synth.analysis.sampled_certificate import certify_sampled
+        from synth.analysis.sampled_certificate import SampledScope, certify_sampled
 
-        cert = certify_sampled(problem.robot, gains, problem.interval, problem.implementation)
+        cert = certify_sampled(SampledScope.from_problem(problem), gains)
         return GainRow(label=label, gains=gains, rate=cert.decay_rate, method=cert.method,
                        worst_K=cert.worst_case_K, analysis=None, goal_checks=(),
                        certified_damping=None, fragility=(),
@@ -587,9 +580,9 @@ def _period_view(problem: Problem, result: SynthesisResult, step: Callable[[str]
         design = continuous_design(problem)
     s = result.analysis.sampled
     if s is None:
-        from synth.analysis.sampled_certificate import max_stable_period
+        from synth.analysis.sampled_certificate import SampledScope, max_stable_period
 
-        bracket = max_stable_period(problem.robot, result.gains, problem.interval,
+        bracket = max_stable_period(SampledScope.from_problem(problem), result.gains, None,
                                     imp.delay_ratio)
     else:
         bracket = s.max_stable_period

@@ -373,7 +373,7 @@ def _summary(data: ReportData, links: dict[str, str]) -> list[str]:
                f"k = `{g.k!r}` rad/(N m s^2). Download: [gains.json](gains.json) (the "
                "`synth run --json` record, for `synth check` and `synth.load_gains`) · "
                "[gains.toml](gains.toml).")
-    what = loop_description(pr)
+    what = loop_description(pr).split(", views at the middle")[0]
     if pr.uncertainty is not None:
         what = what.replace("nominal robot of the [uncertainty] box",
                             "for every robot of the [uncertainty] box")
@@ -381,8 +381,10 @@ def _summary(data: ReportData, links: dict[str, str]) -> list[str]:
             f"of the {what} has real part at most -{fmt_rate(rate)} 1/s (method "
             f"{_method(row.method)}, see [the certificate](#gains)).")
     ub = a.upper_bound
+    bound = ("1/(n ta) of the actuator lag" if pr.actuator is not None or pr.sensor is not None
+             else "w(K_min)")
     if pr.implementation is None and ub is not None and ub > 0:
-        line += (f" No gains can beat w(K_min) = {fmt_rate(ub)} 1/s on this loop; these reach "
+        line += (f" No gains can beat {bound} = {fmt_rate(ub)} 1/s on this loop; these reach "
                  f"{100 * rate / ub:.1f} % of it.")
     elif ub is not None and ub > 0:
         line += (f" (w(K_min) = {fmt_rate(ub)} 1/s bounds the continuous-time loop only; for "

@@ -18,7 +18,7 @@ import numpy as np
 import pyarrow as pa
 
 from synth.errors import ProblemFileError
-from synth.studies.results import atomic_write, read_metadata, read_results
+from synth.studies.results import atomic_write, lagged_rows, read_metadata, read_results
 
 __all__ = [
     "FigureData",
@@ -36,6 +36,7 @@ _LABELS = {
     "K_min": "K_min (N m/rad)", "K_max": "K_max (N m/rad)",
     "K_centre": "interval centre (N m/rad)", "K_width": "interval width K_max - K_min (N m/rad)",
     "period": "sampling period (s)", "delay": "delay (s)",
+    "ta": "actuator lag time constant ta (s)", "ts": "sensor low-pass time constant ts (s)",
 }
 
 
@@ -59,7 +60,8 @@ class FigureData:
         Certified decay rate, 1/s (NaN where none).
     bound : numpy.ndarray
         ``w(K_min) = sqrt((K_min - Mgl)/J)``, 1/s, computed from the inputs (NaN where
-        ``K_min <= Mgl``).
+        ``K_min <= Mgl``, and for a case with an actuator or sensor lag, whose loop it does not
+        bound: see :func:`~synth.studies.results.lagged_rows`).
     ok : numpy.ndarray of bool
         Rows with status ``certified`` or ``limited``.
     status : tuple of str
@@ -108,7 +110,8 @@ def figure_data(table: pa.Table, metadata: dict[str, Any]) -> FigureData:
     K_min, Mgl = _col(table, "K_min"), _col(table, "Mgl")
     J = _col(table, "J1") + _col(table, "J2")
     with np.errstate(invalid="ignore"):
-        bound = np.where(K_min > Mgl, np.sqrt(np.maximum(K_min - Mgl, 0.0) / J), np.nan)
+        bound = np.where((K_min > Mgl) & ~lagged_rows(table, metadata),
+                         np.sqrt(np.maximum(K_min - Mgl, 0.0) / J), np.nan)
     status = tuple(table.column("status").to_pylist())
     return FigureData(
         name=str(metadata.get("name", "study")), mode=str(metadata.get("mode", "")),
@@ -223,8 +226,9 @@ def plot_against(data: FigureData, name: str, path: str | Path) -> Path:
     keep = has[order]
     ax.plot(xs[keep], ys[keep], color="tab:blue", label="certified decay rate", **style)
     bound_ok = np.isfinite(data.bound[order])
-    ax.plot(xs[bound_ok], data.bound[order][bound_ok], color="tab:red", alpha=0.6,
-            label="bound w(K_min)", **{**style, "marker": ".", "markersize": dot - 1})
+    if bound_ok.any():
+        ax.plot(xs[bound_ok], data.bound[order][bound_ok], color="tab:red", alpha=0.6,
+                label="bound w(K_min)", **{**style, "marker": ".", "markersize": dot - 1})
     bad = ~has
     if bad.any():
         ax.plot(x[bad], np.zeros(int(bad.sum())), "x", color="k",
@@ -268,8 +272,9 @@ def plot_tradeoff(data: FigureData, path: str | Path) -> Path | None:
     ok = np.isfinite(ds)
     ax.plot(ws[ok], ds[ok], color="tab:blue", label="certified robust decay rate", **style)
     okb = np.isfinite(bs)
-    ax.plot(ws[okb], bs[okb], color="tab:red", label="upper bound w(K_min)",
-            **{**style, "linestyle": "--" if line else "none"})
+    if okb.any():
+        ax.plot(ws[okb], bs[okb], color="tab:red", label="upper bound w(K_min)",
+                **{**style, "linestyle": "--" if line else "none"})
     if okb.any() and ok.any():
         both = ok & okb
         gap = float(np.median((bs[both] - ds[both]) / bs[both])) if both.any() else float("nan")

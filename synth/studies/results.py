@@ -64,6 +64,7 @@ __all__ = [
     "STATUSES",
     "ResultStore",
     "atomic_write",
+    "lagged_rows",
     "read_metadata",
     "read_results",
     "safe_name",
@@ -109,6 +110,8 @@ SCHEMA = pa.schema([
     pa.field("K_max", pa.float64()),
     pa.field("period", pa.float64()),
     pa.field("delay", pa.float64()),
+    pa.field("ta", pa.float64()),
+    pa.field("ts", pa.float64()),
     pa.field("Mgl", pa.float64()),
     pa.field("K_centre", pa.float64()),
     pa.field("K_width", pa.float64()),
@@ -135,13 +138,18 @@ SCHEMA = pa.schema([
 """Columns of a results file.
 
 Units: M kg, g m/s^2, l m, J1 and J2 kg m^2, K_* and Mgl and worst_case_K N m/rad, period and
-delay s (NaN for a continuous-time controller), f1 N m/rad,
-f2 N m s/rad, k rad/(N m s^2), rates and upper_bound 1/s (``upper_bound = w(K_min)``, NaN when
-``K_min <= Mgl``), wall_time and cpu_time (CPU time of the worker thread) s. Gains and rates
-are NaN when the case produced none.
+delay s (NaN for a continuous-time controller), ta and ts s (the time constants of the
+actuator lag and the sensor low-pass; NaN for none, or for the base problem's interval, which
+``study.json`` gives as ``lags``), f1 N m/rad,
+f2 N m s/rad, k rad/(N m s^2), rates and upper_bound 1/s (the proven bound on any gains' rate:
+``w(K_min)`` for the paper's loop, NaN when ``K_min <= Mgl``; with lags the loop's own bound,
+:meth:`synth.model.loop.Loop.decay_bound`, NaN where none is proven), wall_time and cpu_time
+(CPU time of the worker thread) s. Gains and rates are NaN when the case produced none. A file
+written before ``ta`` and ``ts`` existed reads them as null (NaN): no lags.
 """
 
-INPUTS: tuple[str, ...] = ("M", "g", "l", "J1", "J2", "K_min", "K_max", "period", "delay")
+INPUTS: tuple[str, ...] = ("M", "g", "l", "J1", "J2", "K_min", "K_max", "period", "delay",
+                           "ta", "ts")
 """Input columns of a row: together with ``case`` they say which case of the study it is."""
 
 FINGERPRINT_KEY = b"synth.fingerprint"
@@ -154,6 +162,34 @@ _LOCK = ".lock"
 _MAX_META_BYTES = 1 << 20
 _MAX_NAME = 200
 _SAFE = re.compile(r"[^A-Za-z0-9._-]+")
+
+
+def lagged_rows(table: pa.Table, metadata: dict[str, Any]) -> Any:
+    """Which rows' loops have an actuator or sensor lag (orders 5 and 6).
+
+    Parameters
+    ----------
+    table : pyarrow.Table
+        Rows (columns of :data:`SCHEMA`).
+    metadata : dict
+        The study's ``study.json``. Its ``lags`` are the base problem's lag tables, which every
+        case has; a row gives a lag's time constant in ``ta``/``ts`` unless it is an interval.
+
+    Returns
+    -------
+    numpy.ndarray of bool
+        True for a row whose loop has a lag: ``w(K_min)`` is not a proven bound there.
+    """
+    import numpy as np
+
+    if metadata.get("lags"):
+        return np.ones(table.num_rows, dtype=bool)
+    out = np.zeros(table.num_rows, dtype=bool)
+    for c in ("ta", "ts"):
+        if c in table.column_names:
+            out |= np.isfinite(np.asarray(table.column(c).to_numpy(zero_copy_only=False),
+                                          dtype=float))
+    return out
 
 
 def safe_name(text: str, *, limit: int = 60) -> str:
@@ -273,6 +309,13 @@ def _check_metadata_record(meta: object, path: Path) -> dict[str, Any]:
     seed = meta.get("seed")
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
         raise _not_a_record(path, f"has seed = {seed!r:.40}, expected a whole number")
+    lags = meta.get("lags", {})
+    if not isinstance(lags, dict) or not all(
+            k in ("ta", "ts") and isinstance(v, list) and len(v) == 2
+            and all(isinstance(x, int | float) and not isinstance(x, bool) and 0.0 < x < 1e300
+                    for x in v) for k, v in lags.items()):
+        raise _not_a_record(path, f"has lags = {lags!r:.60}, expected {{\"ta\": [min, max], "
+                                  "\"ts\": [min, max]}} in s")
     return meta
 
 
@@ -515,7 +558,7 @@ class ResultStore:
         Metadata of the study to write; must contain ``fingerprint`` and ``n_cases``. If the
         directory already holds a study, its fingerprint must match (then the run resumes).
     expected : array_like, optional
-        The inputs (:data:`INPUTS`) of every case, by case number, shape ``(n_cases, 9)``
+        The inputs (:data:`INPUTS`) of every case, by case number, shape ``(n_cases, 11)``
         (a numpy array is used without a copy). When given, a stored row whose inputs differ
         from its case's does not belong to this study.
 

@@ -72,7 +72,7 @@ from synth.errors import (
     SolverError,
 )
 from synth.problem import Problem
-from synth.studies.spec import StudySpec
+from synth.studies.spec import StudySpec, case_inputs
 
 __all__ = ["ChunkTask", "StudyRun", "default_workers", "make_tasks", "run_chunk", "run_study"]
 
@@ -99,8 +99,9 @@ class ChunkTask:
     gains : tuple of float or None
         ``(f1, f2, k)`` for ``evaluate``; None for ``synthesize``.
     cases : tuple of tuple
-        ``(index, M, g, l, J1, J2, K_min, K_max, period, delay)`` per case (units as in
-        :class:`~synth.studies.spec.Case`; period and delay NaN for a continuous controller).
+        ``(index, M, g, l, J1, J2, K_min, K_max, period, delay, ta, ts)`` per case (units as
+        in :class:`~synth.studies.spec.Case`; period and delay NaN for a continuous
+        controller, ta and ts NaN for the base problem's lags).
     case_timeout : float or None, optional
         Time limit per case, s; None (default) for none. A case that runs longer gets a row
         with status ``timeout`` (see :func:`run_chunk`).
@@ -180,11 +181,12 @@ def default_workers() -> int:
 
 
 def _nan_row(case: tuple[Any, ...]) -> dict[str, Any]:
-    idx, M, g, l, J1, J2, K_min, K_max, period, delay = case
+    idx, M, g, l, J1, J2, K_min, K_max, period, delay, ta, ts = case_inputs(case)
     nan = math.nan
     return {
         "case": int(idx), "status": "error", "M": M, "g": g, "l": l, "J1": J1, "J2": J2,
-        "K_min": K_min, "K_max": K_max, "period": period, "delay": delay, "Mgl": M * g * l,
+        "K_min": K_min, "K_max": K_max, "period": period, "delay": delay, "ta": ta, "ts": ts,
+        "Mgl": M * g * l,
         "K_centre": 0.5 * (K_min + K_max),
         "K_width": K_max - K_min, "f1": nan, "f2": nan, "k": nan, "certified_decay_rate": nan,
         "refuted_decay_rate": nan, "worst_case_K": nan, "upper_bound": nan, "gap": nan,
@@ -199,6 +201,17 @@ def _num(x: float | None) -> float:
     return math.nan if x is None else float(x)
 
 
+def _upper_bound(problem: Problem) -> float:
+    """The proven bound on any gains' rate for a case, 1/s, before any analysis: ``w(K_min)``
+    for the paper's loop (over the box with ``[uncertainty]``), the loop's own bound with lags
+    of one time constant each (:meth:`synth.model.loop.Loop.decay_bound`), NaN otherwise."""
+    if problem.actuator is None and problem.sensor is None:
+        return problem.decay_bound
+    if problem.lag_ranges:
+        return math.nan
+    return _num(problem.loop.decay_bound(problem.interval))
+
+
 def _fill(row: dict[str, Any], analysis: Any) -> None:
     """Row values from an analysis: the decay certificate always; the goal columns when the
     analysis holds a goal analysis (a base problem with ``[goals]``)."""
@@ -209,8 +222,9 @@ def _fill(row: dict[str, Any], analysis: Any) -> None:
     row.update(f1=g["f1"], f2=g["f2"], k=g["k"],
                certified_decay_rate=rec["certified_decay_rate"],
                refuted_decay_rate=rec.get("refuted_decay_rate", math.nan),
-               worst_case_K=rec.get("worst_case_K", math.nan), upper_bound=rec["upper_bound"],
-               gap=rec["gap"], binding=rec.get("binding_condition", ""))
+               worst_case_K=rec.get("worst_case_K", math.nan),
+               upper_bound=_num(rec["upper_bound"]), gap=_num(rec["gap"]),
+               binding=rec.get("binding_condition", ""))
     goals = analysis.regions
     if goals is not None:
         tol = goals.certified_gain_tolerance
@@ -232,7 +246,7 @@ def _run_case(task: ChunkTask, case: tuple[Any, ...]) -> dict[str, Any]:
     try:
         problem = case_problem(task.base, case)
         row["Mgl"] = problem.robot.Mgl
-        row["upper_bound"] = problem.decay_bound
+        row["upper_bound"] = _upper_bound(problem)
         if task.mode == "synthesize":
             with _SOLVE_LOCK:
                 result = (synthesize_limited if task.allow_limited else synthesize)(problem)
@@ -1182,7 +1196,9 @@ def run_study(
     meta = {"name": spec.name, "mode": spec.mode, "method": spec.method,
             "varied": list(spec.varied), "n_cases": spec.n_cases, "seed": spec.seed,
             "fingerprint": spec.fingerprint(), "source": spec.source,
-            "description": spec.description}
+            "description": spec.description,
+            "lags": {lag.parameter: list(lag.range) for lag in (spec.base.actuator,
+                                                                spec.base.sensor) if lag}}
     out = Path(out_dir)
     client, own_client = _connect(scheduler) if scheduler is not None else (None, False)
     n_crashed = n_timeout = 0

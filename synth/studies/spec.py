@@ -2,14 +2,16 @@
 
 A study file is TOML. It names a base problem, a mode, and either a grid or a Monte Carlo
 draw over some of the parameters ``M, g, l, J1, J2, K_min, K_max`` -- or ``K_centre`` and
-``K_width``, which set ``K_min = K_centre - K_width/2`` and ``K_max = K_centre + K_width/2``::
+``K_width``, which set ``K_min = K_centre - K_width/2`` and ``K_max = K_centre + K_width/2``
+-- and of the loop that runs: ``period`` and ``delay`` of a sampled-data implementation, ``ta``
+(the actuator lag's time constant) and ``ts`` (the sensor low-pass time constant)::
 
     name = "paper_width_tradeoff"
     mode = "synthesize"              # or "evaluate" (then a [gains] table is required)
     base = "../paper_table1.toml"    # relative to this file; optional if inline tables suffice
 
     [stiffness]                      # optional inline tables override the base problem
-    K_min = 1000.0                   # ([robot], [stiffness], [bounds], [solver])
+    K_min = 1000.0                   # ([robot], [stiffness], [bounds], [solver], ...)
 
     [grid]                           # Cartesian product, in file order
     K_centre = 5500.0                                   # one value
@@ -32,14 +34,22 @@ Distributions: ``uniform(low, high)``, ``loguniform(low, high)``, ``normal(mean,
 ``(seed, crc32(name))``, so the same seed gives the same cases and adding a parameter does not
 change the draws of the others.
 
+A varied ``ta`` or ``ts`` gives every case a lag of that one time constant (the case's
+``[actuator]`` or ``[sensor]`` table); a lag the study does not vary is the base problem's, as
+it is (a value or an interval). A study cannot vary a time constant that the base problem gives
+as an interval, as it cannot vary a parameter of an ``[uncertainty]`` box.
+
 Every error in a study file -- an unknown key or parameter, an empty range, a non-positive
-value, an unknown distribution, a sampled value that is not positive -- is raised by
+value, an unknown distribution, a sampled value that is not positive, a time constant that is
+no lag (``> 1 s``: milliseconds typed as seconds; ``< 1e-6 s``), a study whose cases no
+synthesis method can run (a lag with a sampled-data implementation, say) -- is raised by
 :func:`load_study` as :class:`~synth.errors.ProblemFileError` or
 :class:`~synth.errors.ParameterError`, before any work starts. A case whose interval has no
 stabilising gains (``K_min <= M g l``) is not an error: the runner records it as
 ``infeasible``.
 
-Units: M in kg, g in m/s^2, l in m, J1 and J2 in kg m^2, K in N m/rad.
+Units: M in kg, g in m/s^2, l in m, J1 and J2 in kg m^2, K in N m/rad, period, delay, ta and
+ts in s.
 """
 
 from __future__ import annotations
@@ -66,9 +76,11 @@ from synth.model.parameters import (
     as_real,
 )
 from synth.problem import GainBounds, Problem, SolverOptions, problem_from_dict
+from synth.problem.lags import MAX_TIME_CONSTANT, MIN_TIME_CONSTANT, Lag
 
 __all__ = [
     "DISTRIBUTIONS",
+    "LAGS",
     "MAX_CASE_TIMEOUT",
     "MODES",
     "PARAMETERS",
@@ -77,6 +89,7 @@ __all__ = [
     "Distribution",
     "GridAxis",
     "StudySpec",
+    "case_inputs",
     "case_problem",
     "check_case_timeout",
     "grid_cases",
@@ -86,8 +99,13 @@ __all__ = [
 ]
 
 PARAMETERS: tuple[str, ...] = (*(p.name for p in ROBOT_PARAMETERS), "K_min", "K_max",
-                               "K_centre", "K_width", "period", "delay")
-"""Names a study may vary (``period`` and ``delay`` in s: the sampled-data implementation)."""
+                               "K_centre", "K_width", "period", "delay", "ta", "ts")
+"""Names a study may vary (``period`` and ``delay`` in s: the sampled-data implementation;
+``ta`` and ``ts`` in s: the time constants of the actuator lag and the sensor low-pass)."""
+
+LAGS: dict[str, str] = {"ta": "actuator", "ts": "sensor"}
+"""The lag parameters a study may vary and the problem table (:class:`~synth.problem.lags.Lag`)
+each sets."""
 
 MODES: tuple[str, ...] = ("synthesize", "evaluate")
 """``synthesize`` runs a synthesis per case; ``evaluate`` certifies fixed gains per case."""
@@ -103,9 +121,9 @@ DISTRIBUTIONS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
 _ROBOT_KEYS = tuple(p.name for p in ROBOT_PARAMETERS)
 _UNITS = {**{p.name: p.unit for p in ROBOT_PARAMETERS},
           **dict.fromkeys(("K_min", "K_max", "K_centre", "K_width"), STIFFNESS.unit),
-          "period": "s", "delay": "s"}
+          "period": "s", "delay": "s", "ta": "s", "ts": "s"}
 _PROBLEM_TABLES = ("robot", "stiffness", "bounds", "solver", "uncertainty", "goals",
-                   "implementation", "foot")
+                   "implementation", "foot", "actuator", "sensor")
 """Problem tables a study file may give inline (each overrides the base problem's table)."""
 _TOP_KEYS = ("name", "description", "mode", "base", "allow_limited", *_PROBLEM_TABLES, "gains",
              "grid", "monte_carlo", "run")
@@ -137,6 +155,10 @@ class Case:
     period, delay : float, optional
         Sampled-data implementation, s (NaN: a continuous-time controller). A delay outside
         ``[0, period]`` is recorded by the runner with its reason.
+    ta, ts : float, optional
+        Time constants of the actuator lag and the sensor low-pass, s. NaN (default): the base
+        problem's ``[actuator]`` / ``[sensor]`` table as it is -- none, or an interval; a study
+        resolves a base lag of one time constant to that number.
     """
 
     index: int
@@ -149,6 +171,8 @@ class Case:
     K_max: float
     period: float = math.nan
     delay: float = math.nan
+    ta: float = math.nan
+    ts: float = math.nan
 
     def as_tuple(self) -> tuple[Any, ...]:
         """The case as plain numbers, the form sent to workers.
@@ -156,10 +180,40 @@ class Case:
         Returns
         -------
         tuple
-            ``(index, M, g, l, J1, J2, K_min, K_max, period, delay)``.
+            ``(index, M, g, l, J1, J2, K_min, K_max, period, delay, ta, ts)``.
         """
         return (self.index, self.M, self.g, self.l, self.J1, self.J2, self.K_min, self.K_max,
-                self.period, self.delay)
+                self.period, self.delay, self.ta, self.ts)
+
+
+def case_inputs(case: Sequence[Any]) -> tuple[Any, ...]:
+    """The twelve entries of a case tuple, lags included.
+
+    Parameters
+    ----------
+    case : sequence
+        ``(index, M, g, l, J1, J2, K_min, K_max, period, delay, ta, ts)``
+        (:meth:`Case.as_tuple`), or the same without ``ta, ts`` (the form before lags could
+        vary: the base problem's lags).
+
+    Returns
+    -------
+    tuple
+        ``(index, M, g, l, J1, J2, K_min, K_max, period, delay, ta, ts)``, NaN lags added.
+
+    Raises
+    ------
+    ParameterError
+        For a tuple of another length.
+    """
+    values = tuple(case)
+    if len(values) == 10:
+        return (*values, math.nan, math.nan)
+    if len(values) != 12:
+        raise ParameterError(
+            f"a case is (index, M, g, l, J1, J2, K_min, K_max, period, delay, ta, ts), got "
+            f"{len(values)} values.")
+    return values
 
 
 @dataclass(frozen=True, slots=True)
@@ -249,7 +303,7 @@ class Distribution:
             raise ProblemFileError(
                 f"{where}: empty truncation range, low = {lo!r} is not below high = {hi!r}."
             )
-        floor = 0.0 if self.name == "K_width" else None
+        floor = 0.0 if self.name in ("K_width", "delay") else None
         for key in ("low", "high"):
             if key in a and (a[key] < 0.0 if floor is not None else a[key] <= 0.0):
                 raise ParameterError(
@@ -258,6 +312,11 @@ class Distribution:
                 )
         if self.kind == "loguniform" and lo <= 0.0:
             raise ParameterError(f"{where}: loguniform needs low > 0, got {lo!r}.")
+        if self.name in LAGS:  # the unit slip (ms typed as s) is caught before any draw
+            for key in ("low", "high", "mean", "median"):
+                if key in a:
+                    _check_lag(self.name, a[key], f"{where}: {key} = {a[key]!r}",
+                               slip_only=key in ("mean", "median"))
         if self.kind in ("normal", "lognormal") and self._kept(a) < 1e-3:
             raise ParameterError(
                 f"{where}: the truncation [{lo!r}, {hi!r}] keeps less than 0.1 % of the "
@@ -408,7 +467,10 @@ class StudySpec:
         buf: list[str] = []
         for i, c in enumerate(self.cases):
             hexes = []
-            for x in (c.M, c.g, c.l, c.J1, c.J2, c.K_min, c.K_max, c.period, c.delay):
+            inputs = (c.M, c.g, c.l, c.J1, c.J2, c.K_min, c.K_max, c.period, c.delay)
+            if not (math.isnan(c.ta) and math.isnan(c.ts)):  # without lags: the digest of
+                inputs += (c.ta, c.ts)                        # before, so old folders resume
+            for x in inputs:
                 h = cache.get(x) if x else None  # 0.0 and -0.0 compare equal: never cached
                 if h is None:
                     h = float(x).hex()
@@ -484,8 +546,34 @@ def _check_name(name: str, table: str) -> None:
         )
 
 
+def _check_lag(name: str, x: float, subject: str, *, slip_only: bool = False) -> float:
+    """A time constant of a lag (``ta``, ``ts``), s, with the hints of the lag tables.
+
+    ``subject`` starts the message (``"[grid] ta = 0.02"``); ``slip_only`` checks only the
+    unit slip (a value above :data:`~synth.problem.lags.MAX_TIME_CONSTANT`)."""
+    what = "actuator lag" if LAGS[name] == "actuator" else "sensor low-pass"
+    if x > MAX_TIME_CONSTANT:
+        raise ParameterError(
+            f"{subject} s is longer than {MAX_TIME_CONSTANT:g} s, the longest {what} time "
+            f"constant. Time constants are in seconds: did you mean {x / 1000:g} s "
+            f"({x:g} ms)?")
+    if slip_only:
+        return x
+    if x <= 0.0:
+        raise ParameterError(
+            f"{subject} is not positive; {name}, the {what} time constant (s), must be > 0. "
+            f"Drop {name} from the study for a loop without this lag.")
+    if x < MIN_TIME_CONSTANT:
+        raise ParameterError(
+            f"{subject} s is below {MIN_TIME_CONSTANT:g} s, which is no lag for this loop. "
+            f"Drop {name} from the study, or give the time constant in s.")
+    return x
+
+
 def _check_value(name: str, value: object, table: str) -> float:
     x = _real(name, value, where=f"[{table}]")
+    if name in LAGS:
+        return _check_lag(name, x, f"[{table}] {name} = {x!r}")
     if name in ("K_width", "delay"):
         if x < 0.0:
             raise ParameterError(
@@ -606,6 +694,8 @@ def _resolve_all(base: Problem, names: list[str],
     ic, iw = at.get("K_centre"), at.get("K_width")
     centre0, width0 = 0.5 * (iv.K_min + iv.K_max), iv.K_max - iv.K_min
     ip, idl = at.get("period"), at.get("delay")
+    ita, its = at.get("ta"), at.get("ts")
+    ta0, ts0 = (_base_lag(getattr(base, LAGS[n])) for n in ("ta", "ts"))
     cases = []
     for index, vals in enumerate(rows):
         d = dict(fixed)
@@ -619,9 +709,17 @@ def _resolve_all(base: Problem, names: list[str],
         delay = float(vals[idl]) if idl is not None else base_delay
         if math.isnan(period):
             delay = math.nan
+        ta = float(vals[ita]) if ita is not None else ta0
+        ts = float(vals[its]) if its is not None else ts0
         cases.append(Case(index, d["M"], d["g"], d["l"], d["J1"], d["J2"], d["K_min"],
-                          d["K_max"], period, delay))
+                          d["K_max"], period, delay, ta, ts))
     return tuple(cases)
+
+
+def _base_lag(lag: Lag | None) -> float:
+    """A case's time constant where the study does not vary it: the base problem's one value,
+    or NaN (no lag, or an interval the case keeps)."""
+    return lag.time_constant_min if lag is not None and lag.fixed else math.nan
 
 
 def grid_cases(base: Problem, axes: tuple[GridAxis, ...]) -> tuple[Case, ...]:
@@ -683,11 +781,16 @@ def monte_carlo_cases(base: Problem, distributions: tuple[Distribution, ...], *,
         raise ProblemFileError("[monte_carlo] names a parameter twice.")
     draws = {d.name: d.sample(seed, samples) for d in distributions}
     for name, x in draws.items():
-        bad = np.flatnonzero(x < 0.0 if name in ("K_width", "delay") else x <= 0.0)
+        if name in LAGS:
+            bad = np.flatnonzero(~((x >= MIN_TIME_CONSTANT) & (x <= MAX_TIME_CONSTANT)))
+            valid = f"time constant in [{MIN_TIME_CONSTANT:g}, {MAX_TIME_CONSTANT:g}] s"
+        else:
+            bad = np.flatnonzero(x < 0.0 if name in ("K_width", "delay") else x <= 0.0)
+            valid = f"{name} ({_UNITS[name]})"
         if bad.size:
             raise ParameterError(
                 f"[monte_carlo] {name}: case {int(bad[0])} drew {float(x[bad[0]])!r}, which is "
-                f"not a valid {name} ({_UNITS[name]}); {bad.size} of {samples} draws are. "
+                f"not a valid {valid}; {bad.size} of {samples} draws are. "
                 "Truncate the distribution with low = ... (and high = ...)."
             )
     return _resolve_all(base, names, zip(*(draws[n].tolist() for n in names), strict=True))
@@ -757,20 +860,55 @@ def _check_box(base: Problem, varied: tuple[str, ...], where: str) -> None:
             )
 
 
+def _check_lag_tables(base: Problem, varied: tuple[str, ...], where: str) -> None:
+    """A study may not vary a time constant the base problem gives as an interval."""
+    for name in varied:
+        lag = getattr(base, LAGS[name]) if name in LAGS else None
+        if lag is not None and not lag.fixed:
+            raise ProblemFileError(
+                f"{where}: the study varies {name}, which the base problem's [{LAGS[name]}] "
+                f"table gives as an interval {list(lag.range)!r} s. Vary it in one place: drop "
+                f"{name} from the study, or give [{LAGS[name]}] time_constant one value.")
+
+
+def _check_runnable(spec: StudySpec, where: str) -> None:
+    """Refuse a synthesize study whose cases no synthesis method can run (the tables of its
+    cases, say a lag with a sampled-data implementation), before any case runs."""
+    if spec.mode != "synthesize":
+        return  # evaluate: synth.analyze refuses such a case, recorded as invalid
+    case = spec.cases[0]
+    b = spec.base
+    try:  # the case's tables on the base robot and interval (its numbers may be infeasible)
+        probe = case_problem(b, (case.index, *(getattr(b.robot, k) for k in _ROBOT_KEYS),
+                                 b.interval.K_min, b.interval.K_max, *case.as_tuple()[8:]))
+    except ParameterError:
+        return  # a bad delay or time constant: the runner records the case with its reason
+    from synth.synthesis.methods import select_method
+
+    try:
+        select_method(probe)
+    except ParameterError as exc:
+        text = str(exc).replace(f"{probe.name!r}", "the study's cases", 1)
+        raise ProblemFileError(f"{where}: {text}") from None
+
+
 def case_problem(base: Problem, case: tuple[Any, ...]) -> Problem:
     """The problem of one case: the base problem with the case's robot and interval.
 
     Every optional table of the base problem is kept (a study never drops one). With an
     ``[uncertainty]`` box, the case's values replace the box's fixed parameters; the study file
-    reader refuses varying a parameter the box makes uncertain.
+    reader refuses varying a parameter the box makes uncertain. A time constant ``ta`` or
+    ``ts`` sets the case's ``[actuator]`` or ``[sensor]`` table to a lag of that one value.
 
     Parameters
     ----------
     base : Problem
         The study's base problem.
     case : tuple
-        ``(index, M, g, l, J1, J2, K_min, K_max, period, delay)`` (:meth:`Case.as_tuple`; a
-        NaN period means a continuous-time controller).
+        ``(index, M, g, l, J1, J2, K_min, K_max, period, delay, ta, ts)``
+        (:meth:`Case.as_tuple`; a NaN period means a continuous-time controller, a NaN time
+        constant the base problem's lag table as it is). The older form without ``ta, ts`` is
+        accepted (:func:`case_inputs`).
 
     Returns
     -------
@@ -785,19 +923,22 @@ def case_problem(base: Problem, case: tuple[Any, ...]) -> Problem:
     """
     from synth.problem.implementation import Implementation
 
-    index, *robot_values, K_min, K_max, period, delay = case
+    index, *robot_values, K_min, K_max, period, delay, ta, ts = case_inputs(case)
     values = dict(zip(_ROBOT_KEYS, robot_values, strict=True))
     implementation = None
     if not math.isnan(period):
         implementation = (Implementation(period=period, delay=delay) if base.implementation is None
                           else replace(base.implementation, period=period, delay=delay))
+    lags = {LAGS[name]: Lag(float(x), table=LAGS[name])
+            for name, x in (("ta", ta), ("ts", ts)) if not math.isnan(x)}
     box = base.uncertainty
     if box is not None:
         values = {n: (getattr(base.robot, n) if n in box.uncertain else v)
                   for n, v in values.items()}
         box = replace(box, **{n: (v, v) for n, v in values.items() if n not in box.uncertain})
     return replace(base, robot=Robot(**values), interval=StiffnessInterval(K_min, K_max),
-                   uncertainty=box, implementation=implementation, name=f"case {index}")
+                   uncertainty=box, implementation=implementation, name=f"case {index}",
+                   **lags)
 
 
 def _gains(data: dict[str, Any], mode: str, where: str) -> Gains | None:
@@ -904,6 +1045,7 @@ def study_from_dict(data: dict[str, Any], *, where: str = "study",
         _check_varied([a.name for a in axes], "grid")
         base = _base_problem(data, where, Path(root))
         _check_box(base, tuple(a.name for a in axes), where)
+        _check_lag_tables(base, tuple(a.name for a in axes), where)
         cases = grid_cases(base, axes)
         varied, seed, method = tuple(a.name for a in axes), None, "grid"
     else:
@@ -933,12 +1075,15 @@ def study_from_dict(data: dict[str, Any], *, where: str = "study",
         _check_varied([d.name for d in dists], "monte_carlo")
         base = _base_problem(data, where, Path(root))
         _check_box(base, tuple(d.name for d in dists), where)
+        _check_lag_tables(base, tuple(d.name for d in dists), where)
         cases = monte_carlo_cases(base, tuple(dists), samples=samples, seed=seed)
         varied, method = tuple(d.name for d in dists), "monte_carlo"
     _check_cases(cases, where)
-    return StudySpec(name=name, mode=mode, base=base, method=method, varied=varied,
+    spec = StudySpec(name=name, mode=mode, base=base, method=method, varied=varied,
                      cases=cases, gains=gains, seed=seed, allow_limited=allow_limited,
                      description=description, source=where, case_timeout=case_timeout)
+    _check_runnable(spec, where)
+    return spec
 
 
 def load_study(path: str | Path) -> StudySpec:

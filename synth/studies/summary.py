@@ -30,6 +30,7 @@ from synth.errors import ExecutionError
 from synth.studies.results import (
     STATUSES,
     atomic_write,
+    lagged_rows,
     read_metadata,
     read_results,
     safe_name,
@@ -124,7 +125,8 @@ class StudySummary:
         Certified decay rate over every row that has one, 1/s (in ``evaluate`` mode this
         includes the negative rates of unstable cases).
     ratio : Distribution or None
-        Certified decay rate divided by the bound ``w(K_min)``, dimensionless, same rows.
+        Certified decay rate divided by the bound ``w(K_min)``, dimensionless, same rows
+        without an actuator or sensor lag (``w(K_min)`` bounds the paper's loop only).
     case_time : Distribution or None
         Wall time per case, s.
     """
@@ -191,7 +193,7 @@ def summarize(table: pa.Table, metadata: dict[str, Any], *, complete: bool = Tru
     decay = table.column("certified_decay_rate").to_numpy(zero_copy_only=False)
     upper = table.column("upper_bound").to_numpy(zero_copy_only=False)
     with np.errstate(invalid="ignore", divide="ignore"):
-        ratio = decay / upper
+        ratio = np.where(lagged_rows(table, metadata), np.nan, decay / upper)
     return StudySummary(
         name=str(metadata.get("name", "study")),
         mode=str(metadata.get("mode", "")),

@@ -11,6 +11,17 @@ stored float64 values and
 
 So the stored rate is proven for exactly the stored gains, independently of how the row was
 produced.
+
+A row with an actuator or sensor lag (a finite ``ta`` or ``ts``) states a loop of order 5 or
+6: its rates are re-derived by the exact any-order certificate
+(:func:`~synth.analysis.certificate.certify_interval`) from the stored numbers, and the stored
+``certified_decay_rate`` must not exceed the re-derived certified rate (so every root lies
+left of it too), nor the stored ``refuted_decay_rate`` fall below the re-derived refuted rate
+(so some root lies at or right of it).
+
+The check sees only the row: the robot, interval, gains and time constants it stores. Rows of
+a base problem with an ``[uncertainty]`` box, a lag interval or an ``[implementation]`` are
+certified over more than the row states and are not re-checked faithfully here.
 """
 
 from __future__ import annotations
@@ -57,7 +68,8 @@ def recertify(table: pa.Table) -> RecertifyReport:
     RecertifyReport
         Rows checked and the failures (empty when all are backed).
     """
-    from synth.analysis.certificate import shifted_hurwitz_on_interval
+    from synth.analysis.certificate import certify_interval, shifted_hurwitz_on_interval
+    from synth.model.loop import Loop
     from synth.model.parameters import ROBOT_PARAMETERS, Gains, Robot, StiffnessInterval
 
     failures = []
@@ -69,10 +81,29 @@ def recertify(table: pa.Table) -> RecertifyReport:
         robot = Robot(**{p.name: r[p.name] for p in ROBOT_PARAMETERS})
         interval = StiffnessInterval(r["K_min"], r["K_max"])
         gains = Gains(f1=r["f1"], f2=r["f2"], k=r["k"])
-        if not shifted_hurwitz_on_interval(robot, gains, interval, r["certified_decay_rate"]):
+        ta, ts = (_lag(r.get(name)) for name in ("ta", "ts"))
+        if ta is not None or ts is not None:
+            cert = certify_interval(Loop.compliant_sole(robot, actuator=ta, sensor=ts), gains,
+                                    interval)
+            if not r["certified_decay_rate"] <= cert.decay_rate:
+                failures.append((r["case"], "the exact certificate of the row's loop proves "
+                                            "less than the stored certified rate"))
+                continue
+            if not r["refuted_decay_rate"] >= cert.refuted_rate:
+                failures.append((r["case"], "the exact certificate of the row's loop does not "
+                                            "refute the stored refuted rate"))
+                continue
+        elif not shifted_hurwitz_on_interval(robot, gains, interval, r["certified_decay_rate"]):
             failures.append((r["case"], "exact test fails at the stored certified rate"))
+            continue
         elif shifted_hurwitz_on_interval(robot, gains, interval, r["refuted_decay_rate"]):
             failures.append((r["case"], "exact test passes at the stored refuted rate"))
-        elif r["status"] in ("certified", "limited") and not r["certified_decay_rate"] > 0.0:
+            continue
+        if r["status"] in ("certified", "limited") and not r["certified_decay_rate"] > 0.0:
             failures.append((r["case"], "status says certified but the rate is not positive"))
     return RecertifyReport(checked=checked, failures=tuple(failures))
+
+
+def _lag(x: float | None) -> float | None:
+    """A stored time constant, s, or None (NaN or null: no lag)."""
+    return None if x is None or math.isnan(x) else float(x)

@@ -37,7 +37,7 @@ from synth.analysis.roots import (
     worst_damping,
 )
 from synth.analysis.time_response import Disturbance, foot_limits, time_response
-from synth.errors import ParameterError, SynthInputError
+from synth.errors import ParameterError, SolverError, SynthInputError
 from synth.model.parameters import Gains, StiffnessInterval
 from synth.problem import Problem
 from synth.problem.honour import refuse_unhonoured
@@ -625,10 +625,21 @@ def _pushes(problem: Problem, row: GainRow, push: float) -> list[PushRun]:
     runs = []
     for K in Ks:
         for model in ("linear", "nonlinear"):
-            resp = simulate(problem, row.gains, K, disturbance=Disturbance(push=push),
-                            model=model, duration=PUSH_DURATION)
-            runs.append(PushRun(row.label, row.gains, K, model, push, resp))
+            resp = _simulated_or_none(problem, row.gains, K, push, model)
+            if resp is not None:
+                runs.append(PushRun(row.label, row.gains, K, model, push, resp))
     return runs
+
+
+def _simulated_or_none(problem: Problem, gains: Gains, K: float, push: float,
+                       model: str) -> Any:
+    """The push response, or None when the loop diverges (gains unstable on the loop that
+    runs: the text says the row is not simulated)."""
+    try:
+        return simulate(problem, gains, K, disturbance=Disturbance(push=push), model=model,
+                        duration=PUSH_DURATION)
+    except (SolverError, ArithmeticError, ValueError):
+        return None
 
 
 def _binding_pushes(problem: Problem, rows: Sequence[GainRow], limits: Any) -> list[PushRun]:
@@ -640,9 +651,9 @@ def _binding_pushes(problem: Problem, rows: Sequence[GainRow], limits: Any) -> l
     runs = []
     for row in rows:
         for model in ("linear", "nonlinear"):
-            resp = simulate(problem, row.gains, edge.K, disturbance=Disturbance(push=v),
-                            model=model, duration=PUSH_DURATION)
-            runs.append(PushRun(row.label, row.gains, edge.K, model, v, resp, "binding"))
+            resp = _simulated_or_none(problem, row.gains, edge.K, v, model)
+            if resp is not None:
+                runs.append(PushRun(row.label, row.gains, edge.K, model, v, resp, "binding"))
     return runs
 
 

@@ -620,6 +620,12 @@ def _time_response(data: ReportData) -> list[str]:
     out += ["", _image("time_response.png", "Push responses of theta and the ZMP; solid: linear "
                        "model, dashed: nonlinear model (each panel gives how far apart they "
                        "are)"), "", *_push_table(data, "push"), ""]
+    shown = {r.label for r in data.pushes}
+    missing = [r.label for r in data.rows if r.label not in shown]
+    if missing:
+        out += [f"Not simulated: {', '.join(missing)}: the response diverges within "
+                f"{PUSH_DURATION:g} s (the gains are unstable on the loop that runs, see "
+                "[the guideline comparison](#guidelines)).", ""]
     lim = data.foot_limits
     if lim is not None:
         edge = lim.binding("push")

@@ -300,6 +300,7 @@ def test_recheck_bound_is_a_true_lower_bound():
 
 
 # ----------------------------------------------------------------------------- inner + synthesis
+@pytest.mark.slow  # long (a whole report or synthesis); runs with -m slow
 def test_inner_approximation_certified_and_below_nlp():
     from synth.synthesis import synthesize
     from synth.synthesis.inner import inner_synthesis

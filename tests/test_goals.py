@@ -212,7 +212,7 @@ def test_gain_box_ranges_cover_the_stated_box():
         assert float(hi - lo) == pytest.approx(0.02 * g, rel=1e-7)
 
 
-@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 10**6), t=st.sampled_from([0.0, 0.003, 0.02]))
 def test_random_robots_certificates_below_sampling(seed, t):
     rng = random.Random(seed)

@@ -355,14 +355,8 @@ def test_report_refuses_what_analyze_refuses(tmp_path, capsys):
     lagged = tmp_path / "lag.toml"
     lagged.write_text((ROOT / "problems" / "paper_table1.toml").read_text(encoding="utf-8")
                       + "\n[actuator]\ntime_constant = [0.01, 0.03]\n", encoding="utf-8")
-    reason = document.report_refusal(load_problem(lagged))
-    assert reason is not None and "interval of lag time constants" in reason
-    assert "\n" not in reason
-    assert main(["report", str(lagged), "--out", str(tmp_path / "r")]) == 2
-    err = capsys.readouterr().err
-    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
-    with pytest.raises(ParameterError, match="interval of lag"):
-        compute_report(load_problem(lagged))
+    # a lag interval is viewed at its middle and certified over the whole interval
+    assert document.report_refusal(load_problem(lagged)) is None
 
 
 def test_compute_report_refuses_a_result_of_another_problem(report):

@@ -4,12 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from synth.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "problems" / "paper_table1.toml"
 
 
+@pytest.mark.slow  # long (a whole report or synthesis); runs with -m slow
 def test_report_includes_a_study(tmp_path, capsys):
     study = tmp_path / "s.toml"
     study.write_text(
@@ -41,10 +44,11 @@ def test_report_refuses_a_folder_without_a_study(tmp_path, capsys):
     assert "not a study results folder" in capsys.readouterr().err
 
 
-def test_report_refuses_what_analyze_refuses(tmp_path, capsys):
+def test_report_honours_what_analyze_honours(tmp_path):
     lagged = tmp_path / "lag.toml"
     lagged.write_text(PAPER.read_text(encoding="utf-8")
                       + "\n[actuator]\ntime_constant = [0.01, 0.03]\n", encoding="utf-8")
-    code = main(["report", str(lagged), "--out", str(tmp_path / "r")])
-    assert code == 2
-    assert "lag time constants" in capsys.readouterr().err
+    from synth.problem import load_problem
+    from synth.report.data import report_refusal
+
+    assert report_refusal(load_problem(lagged)) is None  # honoured: viewed at its middle

@@ -121,6 +121,7 @@ def test_study_runner_runs_a_sampled_case():
     assert row["status"] == "invalid" and "delay" in row["error"]
 
 
+@pytest.mark.slow  # long (a whole report or synthesis); runs with -m slow
 def test_report_section_plots_rate_against_period(tmp_path, sampled_result):
     from synth.report.sampled_data import SECTION_ID, sampled_data_section
 

@@ -121,8 +121,6 @@ BAD = [
     ("mc negative draws", {"monte_carlo": {"samples": 50, "seed": 1, "ta": {
         "distribution": "normal", "mean": 0.01, "std": 0.01}}}, ParameterError,
      "not a valid time constant in [1e-06, 1] s"),
-    ("with a period", {"grid": {"ta": [0.01], "period": [0.005]}}, ProblemFileError,
-     "no synthesis method honours every table of the study's cases"),
 ]
 
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -570,7 +570,7 @@ def _robust_rates_over_k(problem: Problem, f1: float, f2: float, ks: np.ndarray)
 
 
 def _period_view(problem: Problem, result: SynthesisResult, step: Callable[[str], None]
-                 ) -> PeriodView:
+                 ) -> tuple[PeriodView, Any]:
     imp = problem.implementation
     design = result.continuous_design
     if design is None:
@@ -608,7 +608,7 @@ def _period_view(problem: Problem, result: SynthesisResult, step: Callable[[str]
         else:
             rows.append((P, float(np.interp(P, periods, mine)),
                          float(np.interp(P, periods, cont))))
-    return PeriodView(periods=periods, delay_ratio=imp.delay_ratio, gains_rate=mine,
+    view = PeriodView(periods=periods, delay_ratio=imp.delay_ratio, gains_rate=mine,
                       continuous_rate_curve=cont, design_period=T,
                       certified=result.analysis.certified_decay_rate,
                       continuous_design_rate=design.decay_rate,
@@ -616,6 +616,7 @@ def _period_view(problem: Problem, result: SynthesisResult, step: Callable[[str]
                       continuous_time_rate=design.continuous_certificate.decay_rate,
                       max_stable_period=bracket.lower, max_stable_refuted=bracket.upper,
                       table=tuple(rows))
+    return view, design
 
 
 def _pushes(problem: Problem, row: GainRow, push: float) -> list[PushRun]:
@@ -841,7 +842,9 @@ def compute_report(
         period = None
         if problem.implementation is not None:
             step("decay rate against the control period")
-            period = _period_view(problem, result, step)
+            period, design = _period_view(problem, result, step)
+            if result.continuous_design is None:  # one comparison: the record carries it too
+                result = replace(result, continuous_design=design)
         step("waiting for the guideline rows")
         done = [j.result() for j in row_jobs]
         rows = [synth_row, *(r for r, _ in done)]

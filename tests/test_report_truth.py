@@ -143,7 +143,11 @@ def check_one_truth(out: Path) -> None:
         wK = rec["worst_case_K"]
         at = [r for r in poles[1:] if float(r[0]) == pytest.approx(wK, rel=1e-5)]
         slowest = float(at[0][1].split(" ")[0])
-        assert slowest == pytest.approx(-rate, abs=5e-3)  # the sampled loop's equivalent root
+        if rec.get("gain_tolerance"):
+            # the rate holds over the gain box: the nominal gains' root is at least as fast
+            assert slowest <= -rate + 5e-3
+        else:
+            assert slowest == pytest.approx(-rate, abs=5e-3)  # the sampled loop's root
     for bit in scope_bits:
         assert bit in summary, (bit, summary[:400])
     # every table shown

@@ -79,7 +79,9 @@ def goals_section_keys(analysis: Any) -> dict[str, Any]:
         :func:`goals_record` of ``analysis.regions`` (empty when None).
     """
     rec = goals_record(getattr(analysis, "regions", None))
-    if "certified_decay_rate" in rec:
+    box_certificate = getattr(analysis.certificate, "tolerance", 0.0) > 0.0
+    if "certified_decay_rate" in rec and not box_certificate:
+        # (a sampled certificate over the gain box is no certificate of the nominal gains)
         rec["nominal_certified_decay_rate"] = analysis.certificate.decay_rate
     return rec
 

@@ -120,8 +120,8 @@ def check_one_truth(out: Path) -> None:
                   else f"K = {rec['stiffness']['K_min']:.6g}"]
     if rec.get("gain_tolerance"):
         scope_bits.append(f"gains +-{100 * rec['gain_tolerance']:g} %")
-        nominal = rec["nominal_certified_decay_rate"]
-        if f"{nominal:.4f}" != r4:
+        nominal = rec.get("nominal_certified_decay_rate")  # absent: the box is all certified
+        if nominal is not None and f"{nominal:.4f}" != r4:
             assert f"Certified decay rate: {nominal:.4f}" not in summary
     if "implementation" in rec["tables"]:
         sd = rec["sampled_data"]

@@ -87,12 +87,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     from synth.cli.common import Capture, real_stderr, stdout_closed
 
-    parser, modules = _parser()
-    try:
+    try:  # Ctrl-C while the subcommands import ends in one line too
+        parser, modules = _parser()
         args = parser.parse_args(argv)
     except BrokenPipeError:  # `synth --help | head -1`
         stdout_closed()
         return EXIT_OK
+    except KeyboardInterrupt:
+        with contextlib.suppress(OSError):
+            print("synth: interrupted", file=real_stderr())
+        return EXIT_INTERRUPTED
 
     verbose = bool(getattr(args, "verbose", False))
     capture = Capture(verbose, quiet=bool(getattr(args, "quiet", False)))

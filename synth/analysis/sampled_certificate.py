@@ -641,6 +641,50 @@ class _GradOps:
                 [_join([[b[1][i] for b in line] for line in grid]) for i in range(self.p)])
 
 
+def _balancing(G: np.ndarray) -> tuple[float, ...]:
+    """Diagonal of powers of two that balances ``G`` (LAPACK ``dgebal``, job ``"S"``, step for
+    step: ``scipy.linalg.matrix_balance(G, permute=False, separate=True)`` without importing
+    scipy.linalg). Any such diagonal is an exact similarity; it only keeps the balls tight."""
+    A = np.array(G, dtype=float)
+    n = A.shape[0]
+    scale = [1.0] * n
+    sfmin1 = np.finfo(float).tiny / (np.finfo(float).eps / 2)
+    sfmax1 = 1.0 / sfmin1
+    sfmin2 = sfmin1 * 2.0
+    sfmax2 = 1.0 / sfmin2
+    noconv = True
+    while noconv:
+        noconv = False
+        for i in range(n):
+            c = float(np.sqrt(np.dot(A[:, i], A[:, i])))
+            r = float(np.sqrt(np.dot(A[i, :], A[i, :])))
+            ca = float(np.max(np.abs(A[:, i])))
+            ra = float(np.max(np.abs(A[i, :])))
+            if c == 0.0 or r == 0.0:
+                continue
+            if not math.isfinite(c + ca + r + ra):
+                return (1.0,) * n
+            g = r / 2.0
+            f = 1.0
+            s = c + r
+            while c < g and max(f, c, ca) < sfmax2 and min(r, g, ra) > sfmin2:
+                f, c, ca, r, g, ra = f * 2.0, c * 2.0, ca * 2.0, r / 2.0, g / 2.0, ra / 2.0
+            g = c / 2.0
+            while g >= r and max(r, ra) < sfmax2 and min(f, c, g, ca) > sfmin2:
+                f, c, g, ca, r, ra = f / 2.0, c / 2.0, g / 2.0, ca / 2.0, r * 2.0, ra * 2.0
+            if c + r >= 0.95 * s:
+                continue
+            if f < 1.0 and scale[i] < 1.0 and f * scale[i] <= sfmin1:
+                continue
+            if f > 1.0 and scale[i] > 1.0 and scale[i] >= sfmax1 / f:
+                continue
+            scale[i] *= f
+            noconv = True
+            A[i, :] *= 1.0 / f
+            A[:, i] *= f
+    return tuple(float(x) for x in scale)
+
+
 def _ball(lo: float, hi: float) -> Any:
     return arb(lo) if lo == hi else arb(lo).union(arb(hi))
 
@@ -688,8 +732,6 @@ class _Encloser:
     vary with their ranges, and caches of the enclosures per piece."""
 
     def __init__(self, scope: SampledScope, gains: Gains, tolerance: float) -> None:
-        from scipy.linalg import matrix_balance
-
         loop = scope.loop
         self.scope, self.gains, self.tolerance = scope, gains, tolerance
         self.model = loop.model
@@ -727,11 +769,11 @@ class _Encloser:
         self.p = len(self.coords)
         # balancing similarity of G at the nominal point (powers of two)
         G = delta_matrices(loop, gains, [K_ref], imp)[0]
-        _, (D, _) = matrix_balance(G, permute=False, separate=True)
-        self.dvec = tuple(float(x) for x in D)
+        self.dvec = _balancing(G)
         self.plant_cache: dict[Piece, Any] = {}
         self.affine_cache: dict[Piece, Any] = {}
         self.cache: dict[Piece, _Coefficients] = {}
+        self.samples: dict[tuple[int, int, int], _Sample] = {}  # float grids, this call only
         # feedback components of the balanced row v_top D1: (index, s_j d_j) for the gain
         # products k f1, k f2, k
         self._vsc = tuple((j, self.s[j] * self.dvec[j]) for j in (0, 1, self.out))
@@ -1188,9 +1230,19 @@ class _Sample:
 
 
 def _sample(scope: SampledScope, gains: Gains, tolerance: float, *, points: int = _SCREEN,
-            interior: int = 0, seed: int = 0) -> _Sample:
+            interior: int = 0, seed: int = 0, enc: _Encloser | None = None) -> _Sample:
     """Equivalent roots at the corners and centre of the parameter and gain boxes (and
-    ``interior`` random gain points) on a K grid."""
+    ``interior`` random gain points) on a K grid. With ``enc`` (an encloser of this very scope,
+    gains and tolerance) the grid is computed once per encloser, i.e. once per call of the
+    public functions."""
+    key = (points, interior, seed)
+    if enc is not None and enc.scope == scope and enc.gains == gains \
+            and enc.tolerance == tolerance:
+        got = enc.samples.get(key)
+        if got is None:
+            got = enc.samples[key] = _sample(scope, gains, tolerance, points=points,
+                                             interior=interior, seed=seed)
+        return got
     Ks = _grid(scope.interval, points)
     corners = scope.corner_coordinates()
     gpts = _gain_points(gains, tolerance, interior, seed)
@@ -1307,10 +1359,81 @@ def screen_sampled(plant: Any, gains: Gains, interval: StiffnessInterval | None 
     return rate, where["K"]
 
 
-def _screen(scope: SampledScope, gains: Gains, tolerance: float, *, points: int = _SCREEN
-            ) -> tuple[float, dict[str, float]]:
-    from scipy.optimize import minimize_scalar
+def _sign1(x: float) -> float:
+    return 1.0 if x >= 0.0 else -1.0
 
+
+def _fminbound(f: Any, x1: float, x2: float, xatol: float, maxfun: int = 500
+               ) -> tuple[float, float]:
+    """``(x, f(x))`` near a local minimum of ``f`` on ``[x1, x2]``: Brent's bounded search,
+    step for step that of ``scipy.optimize.minimize_scalar(method="bounded")`` (its import costs
+    more than the search; floating point, it only picks where to look)."""
+    sqrt_eps = math.sqrt(2.2e-16)
+    golden_mean = 0.5 * (3.0 - math.sqrt(5.0))
+    a, b = x1, x2
+    fulc = a + golden_mean * (b - a)
+    nfc, xf = fulc, fulc
+    rat = e = 0.0
+    fx = f(xf)
+    num = 1
+    ffulc = fnfc = fx
+    xm = 0.5 * (a + b)
+    tol1 = sqrt_eps * abs(xf) + xatol / 3.0
+    tol2 = 2.0 * tol1
+    while abs(xf - xm) > (tol2 - 0.5 * (b - a)):
+        golden = True
+        if abs(e) > tol1:  # a parabolic fit
+            golden = False
+            r = (xf - nfc) * (fx - ffulc)
+            q = (xf - fulc) * (fx - fnfc)
+            p = (xf - fulc) * q - (xf - nfc) * r
+            q = 2.0 * (q - r)
+            if q > 0.0:
+                p = -p
+            q = abs(q)
+            r = e
+            e = rat
+            if abs(p) < abs(0.5 * q * r) and p > q * (a - xf) and p < q * (b - xf):
+                rat = (p + 0.0) / q
+                x = xf + rat
+                if (x - a) < tol2 or (b - x) < tol2:
+                    rat = tol1 * _sign1(xm - xf)
+            else:
+                golden = True
+        if golden:
+            e = (a - xf) if xf >= xm else (b - xf)
+            rat = golden_mean * e
+        x = xf + _sign1(rat) * max(abs(rat), tol1)
+        fu = f(x)
+        num += 1
+        if fu <= fx:
+            if x >= xf:
+                a = xf
+            else:
+                b = xf
+            fulc, ffulc = nfc, fnfc
+            nfc, fnfc = xf, fx
+            xf, fx = x, fu
+        else:
+            if x < xf:
+                a = x
+            else:
+                b = x
+            if fu <= fnfc or nfc == xf:
+                fulc, ffulc = nfc, fnfc
+                nfc, fnfc = x, fu
+            elif fu <= ffulc or fulc in (xf, nfc):
+                fulc, ffulc = x, fu
+        xm = 0.5 * (a + b)
+        tol1 = sqrt_eps * abs(xf) + xatol / 3.0
+        tol2 = 2.0 * tol1
+        if num >= maxfun:
+            break
+    return xf, fx
+
+
+def _screen(scope: SampledScope, gains: Gains, tolerance: float, *, points: int = _SCREEN,
+            enc: _Encloser | None = None) -> tuple[float, dict[str, float]]:
     iv, imp, loop = scope.interval, scope.implementation, scope.loop
     lo, hi = iv.K_min, iv.K_max
     g = gains.as_tuple()
@@ -1325,13 +1448,12 @@ def _screen(scope: SampledScope, gains: Gains, tolerance: float, *, points: int 
         best, K_best = float(rates[i]), float(Ks[i])
         a, b = float(Ks[max(i - 1, 0)]), float(Ks[min(i + 1, len(Ks) - 1)])
         if b > a:
-            res = minimize_scalar(lambda K: float(sampled_decay_rates(loop, gains, [K], imp)[0]),
-                                  bounds=(a, b), method="bounded",
-                                  options={"xatol": 1e-9 * (b - a)})
-            if res.fun < best:
-                best, K_best = float(res.fun), float(res.x)
+            x, fx = _fminbound(lambda K: float(sampled_decay_rates(loop, gains, [K], imp)[0]),
+                               a, b, 1e-9 * (b - a))
+            if fx < best:
+                best, K_best = float(fx), float(x)
         return best, {"K": K_best, **base}
-    sample = _sample(scope, gains, tolerance, points=points)
+    sample = _sample(scope, gains, tolerance, points=points, enc=enc)
     rates = -np.max(sample.roots.real, axis=1)
     i = int(np.argmin(rates))
     best, where = float(rates[i]), dict(sample.points[i])
@@ -1343,10 +1465,9 @@ def _screen(scope: SampledScope, gains: Gains, tolerance: float, *, points: int 
             def f(K: float) -> float:
                 return float(_rates_at(scope, [{**where, "K": float(K)}])[0])
 
-            res = minimize_scalar(f, bounds=(a, b), method="bounded",
-                                  options={"xatol": 1e-9 * (b - a)})
-            if res.fun < best:
-                best, where = float(res.fun), {**where, "K": float(res.x)}
+            x, fx = _fminbound(f, a, b, 1e-9 * (b - a))
+            if fx < best:
+                best, where = float(fx), {**where, "K": float(x)}
     return best, where
 
 
@@ -1470,7 +1591,7 @@ def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float
     old = ctx.prec
     ctx.prec = _PREC
     try:
-        screened, where = _screen(scope, gains, tolerance)
+        screened, where = _screen(scope, gains, tolerance, enc=enc)
         if not math.isfinite(screened):
             raise CertificateError(
                 f"the sampled loop of gains {gains.as_tuple()!r} gave a non-finite decay rate "
@@ -2211,7 +2332,7 @@ def _region(scope: SampledScope, gains: Gains, tolerance: float, which: str, *,
     ctx.prec = _PREC
     try:
         enc = enc or _Encloser(scope, gains, tolerance)
-        s = _sample(scope, gains, tolerance).roots
+        s = _sample(scope, gains, tolerance, enc=enc).roots
         sampled = _float_damping(s.ravel()) if which == "damping" else float(
             np.max(np.abs(s)))
         if which == "damping" and not sampled > 0.0:

@@ -76,6 +76,7 @@ __all__ = [
     "delta_matrices",
     "delta_polynomial_data",
     "equivalent_roots",
+    "expm_batch",
     "feedback_rows",
     "hold_matrices",
     "plant_entries",
@@ -192,6 +193,75 @@ def sampled_state_scales(loop: Loop, K_ref: float, *, Mgl: float | None = None,
     return tuple(per[name] for name in loop.states)
 
 
+# Pade approximants of exp (Higham 2005, "The scaling and squaring method for the matrix
+# exponential revisited"): the degree m serves 1-norms up to theta_m in double precision.
+_PADE = {
+    3: (1.495585217958292e-2, (120.0, 60.0, 12.0, 1.0)),
+    5: (2.539398330063230e-1, (30240.0, 15120.0, 3360.0, 420.0, 30.0, 1.0)),
+    7: (9.504178996162932e-1, (17297280.0, 8648640.0, 1995840.0, 277200.0, 25200.0, 1512.0,
+                               56.0, 1.0)),
+    9: (2.097847961257068, (17643225600.0, 8821612800.0, 2075673600.0, 302702400.0,
+                            30270240.0, 2162160.0, 110880.0, 3960.0, 90.0, 1.0)),
+    13: (5.371920351148152, (64764752532480000.0, 32382376266240000.0, 7771770303897600.0,
+                             1187353796428800.0, 129060195264000.0, 10559470521600.0,
+                             670442572800.0, 33522128640.0, 1323241920.0, 40840800.0,
+                             960960.0, 16380.0, 182.0, 1.0)),
+}
+
+
+def expm_batch(X: Any) -> np.ndarray:
+    """Matrix exponentials of a stack of square matrices (floating point, numpy only).
+
+    Scaling and squaring with a diagonal Pade approximant (Higham 2005): one degree for the
+    stack (the smallest that serves its largest 1-norm), the scaling per matrix. Vectorised
+    over the stack, and free of the threaded BLAS calls that make one small exponential at a
+    time slow on a busy machine. Not a certificate (the ball exponentials are Arb's).
+
+    Parameters
+    ----------
+    X : array_like
+        Shape ``(N, m, m)``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``exp(X[i])`` for each i, shape ``(N, m, m)``.
+    """
+    X = np.array(X, dtype=float, ndmin=3)
+    N, m, _ = X.shape
+    if N == 0:
+        return X.copy()
+    norm = np.abs(X).sum(axis=1).max(axis=1)  # 1-norm: the largest column sum
+    top = float(np.max(norm)) if np.all(np.isfinite(norm)) else math.inf
+    deg = next((d for d in (3, 5, 7, 9) if top <= _PADE[d][0]), 13)
+    theta, b = _PADE[deg]
+    if deg == 13 and math.isfinite(top):
+        s = np.maximum(np.ceil(np.log2(np.maximum(norm, theta) / theta)), 0.0).astype(int)
+        X = X / (2.0 ** s)[:, None, None]
+    else:
+        s = np.zeros(N, dtype=int)
+    eye = np.broadcast_to(np.eye(m), X.shape)
+    X2 = X @ X
+    if deg == 13:
+        X4 = X2 @ X2
+        X6 = X4 @ X2
+        U = X @ (X6 @ (b[13] * X6 + b[11] * X4 + b[9] * X2)
+                 + b[7] * X6 + b[5] * X4 + b[3] * X2 + b[1] * eye)
+        V = (X6 @ (b[12] * X6 + b[10] * X4 + b[8] * X2)
+             + b[6] * X6 + b[4] * X4 + b[2] * X2 + b[0] * eye)
+    else:
+        powers = [eye, X2]
+        while len(powers) < (deg + 1) // 2:
+            powers.append(powers[-1] @ X2)
+        U = X @ sum(b[2 * j + 1] * P for j, P in enumerate(powers))
+        V = sum(b[2 * j] * P for j, P in enumerate(powers))
+    R = np.linalg.solve(V - U, V + U)
+    for j in range(int(s.max())):
+        sel = s > j
+        R[sel] = R[sel] @ R[sel]
+    return R
+
+
 class _FloatOps:
     """numpy/scipy back end of :func:`_assemble`, batched over N parameter points: every
     matrix has shape (N, rows, cols). (The ball-arithmetic back ends live in
@@ -234,13 +304,11 @@ class _FloatOps:
         return X @ Y
 
     def vanloan(self, A: np.ndarray, t: Any) -> tuple[np.ndarray, np.ndarray]:
-        from scipy.linalg import expm
-
         n = A.shape[1]
         V = np.zeros((self.n, 2 * n, 2 * n))
         V[:, :n, :n] = A * t
         V[:, :n, n:] = np.eye(n) * t
-        X = expm(V)
+        X = expm_batch(V)
         return X[:, :n, :n], X[:, :n, n:]
 
     @staticmethod

@@ -774,6 +774,7 @@ class _Encloser:
         self.affine_cache: dict[Piece, Any] = {}
         self.cache: dict[Piece, _Coefficients] = {}
         self.samples: dict[tuple[int, int, int], _Sample] = {}  # float grids, this call only
+        self.regions: _RegionBounds | None = None  # damping/modulus bounds per piece
         # feedback components of the balanced row v_top D1: (index, s_j d_j) for the gain
         # products k f1, k f2, k
         self._vsc = tuple((j, self.s[j] * self.dvec[j]) for j in (0, 1, self.out))
@@ -2339,7 +2340,9 @@ def _region(scope: SampledScope, gains: Gains, tolerance: float, which: str, *,
             return _BranchResult(-1.0, sampled, 0, False if level is not None else None)
         if not np.all(np.max(s.real, axis=1) < 0.0):
             budget = min(budget, 300)  # not stable at a sampled point: a glance only
-        return _branch(_RegionBounds(enc), which, tol=tol, budget=budget, sampled=sampled,
+        if enc.regions is None:  # per-piece disc bounds: shared by damping and modulus
+            enc.regions = _RegionBounds(enc)
+        return _branch(enc.regions, which, tol=tol, budget=budget, sampled=sampled,
                        level=level)
     finally:
         ctx.prec = old

@@ -961,21 +961,24 @@ class _Encloser:
         """Coefficients (low to high) of the sampled loop's polynomial from plant data
         ``(det11, [a_gv_j], [a_b_j])`` (values, or their derivatives in one coordinate) and
         gain products ``gam`` (or their derivatives in one gain: then ``with_det`` False)."""
+        # (sums start at their first term: adding the exact 0 first changes no ball)
         det11, agv, ab = parts
         n = self.n_loop
-        p0 = [(det11[i] if with_det else arb(0))
-              + sum((g * a[i] for g, a in zip(gam, agv, strict=True)), arb(0))
-              for i in range(n + 1)]
+        g0, g1, g2 = gam
+        a0, a1, a2 = agv
+        p0 = [g0 * a0[i] + g1 * a1[i] + g2 * a2[i] for i in range(n + 1)]
+        if with_det:
+            p0 = [d + x for d, x in zip(det11, p0, strict=True)]
         if self.zero:
             return p0
-        invT = 1 / self.T
-        out = [arb(0)] * (n + 2)
-        for i in range(n + 1):
-            out[i + 1] = out[i + 1] + p0[i]
-            out[i] = out[i] + invT * p0[i]
+        T = self.T
+        invT = 1 / T
+        b0, b1, b2 = ab
+        out = [invT * p0[0]]
+        out += [p0[i - 1] + invT * p0[i] for i in range(1, n + 1)]
+        out.append(p0[n])
         for i in range(n):
-            out[i] = out[i] + sum((g * a[i] for g, a in zip(gam, ab, strict=True)), arb(0)) / \
-                self.T
+            out[i] = out[i] + (g0 * b0[i] + g1 * b1[i] + g2 * b2[i]) / T
         return out
 
 
@@ -1050,8 +1053,13 @@ def _mobius(T: Any, alpha: float, n: int) -> list[list[Any]]:
 
 
 def _apply(R: list[list[Any]], g: list[Any]) -> list[Any]:
-    n = len(g) - 1
-    return [sum((g[j] * R[j][i] for j in range(n + 1)), arb(0)) for i in range(n + 1)]
+    out = []
+    for i in range(len(g)):
+        acc = g[0] * R[0][i]
+        for j in range(1, len(g)):
+            acc = acc + g[j] * R[j][i]
+        out.append(acc)
+    return out
 
 
 def _det(M: list[list[Any]]) -> Any:
@@ -1072,12 +1080,16 @@ def _det(M: list[list[Any]]) -> Any:
             if x is None:
                 continue
             sub = minor(row + 1, cols[:idx] + cols[idx + 1:])
-            if isinstance(sub, int) and sub == 0:
-                continue
-            term = x * sub
-            if idx % 2:
-                term = -term
-            total = term if total is None else total + term
+            if isinstance(sub, int):
+                if sub == 0:
+                    continue
+                term = x  # sub == 1: the last row
+            else:
+                term = x * sub
+            if total is None:
+                total = -term if idx % 2 else term
+            else:
+                total = total - term if idx % 2 else total + term
         out = 0 if total is None else total
         memo[cols] = out
         return out
@@ -1108,10 +1120,12 @@ def _conditions(a: list[Any]) -> list[Any]:
     return out
 
 
-def _decay_verdict(cf: _Coefficients, R: list[list[Any]], enc: _Encloser
-                   ) -> tuple[int, int | None]:
-    """``(+1, None)`` if proven Schur (radius r) on the whole piece, ``(-1, None)`` if refuted,
-    ``(0, i)`` undecided (``i``: the coordinate to split)."""
+def _lc_conditions(cf: _Coefficients, R: list[list[Any]]
+                   ) -> tuple[int, list[Any], list[Any], list[Any]] | None:
+    """Lienard-Chipart quantities of the bilinear image on a piece: ``(sign, q_mid, q, grads)``
+    with ``sign`` the proven sign of the leading coefficient, ``q`` the enclosures over the
+    piece and ``grads`` their gradients (``_Grad``; empty on a point piece); None when the
+    leading coefficient's sign is not proven."""
     h_m = _apply(R, cf.mid)
     lead = h_m[-1]
     if cf.box is not None:
@@ -1125,20 +1139,74 @@ def _decay_verdict(cf: _Coefficients, R: list[list[Any]], enc: _Encloser
     elif lead_b < 0:
         sign = -1
     else:
-        return 0, _widest(enc, cf)
+        return None
     q_m = _conditions([sign * x for x in h_m])
     if cf.box is None:
-        q = q_m
-        grads: list[Any] = []
-    else:
-        p = len(cf.delta)
-        grads = _conditions([_Grad(sign * h_b[j], [sign * dh[i][j] for i in range(p)])
-                             for j in range(len(h_b))])
-        q = [_tight(qm, qd.d, cf.delta, qd.x) for qm, qd in zip(q_m, grads, strict=True)]
+        return sign, q_m, q_m, []
+    p = len(cf.delta)
+    grads = _conditions([_Grad(sign * h_b[j], [sign * dh[i][j] for i in range(p)])
+                         for j in range(len(h_b))])
+    q = [_tight(qm, qd.d, cf.delta, qd.x) for qm, qd in zip(q_m, grads, strict=True)]
+    return sign, q_m, q, grads
+
+
+_FACE_DEPTH = 3
+"""How often :func:`_on_faces` may move to a face of a face."""
+
+
+def _on_faces(enc: _Encloser, R: list[list[Any]], piece: Piece, grad: Sequence[Any], j: int,
+              sign: int, depth: int = 0) -> int:
+    """Sign of the Lienard-Chipart quantity ``q_j`` over a piece from its worst face.
+
+    Where the gradient enclosure of ``q_j`` over the piece has a proven sign in a coordinate,
+    ``q_j`` is monotone in it on the whole piece, so its smallest value lies on the face with
+    that coordinate at its low end (gradient > 0) or high end (gradient < 0); with several such
+    coordinates, on the face that fixes all of them (a sub-box of the piece). ``+1``: ``q_j > 0``
+    is proven on that face, hence on the piece; ``-1``: ``q_j < 0`` is proven on the face (a
+    part of the piece: the rate is refuted there); 0: undecided."""
+    sub = _collapse(piece, grad, low=True)
+    if sub == piece:
+        return 0
+    got = _lc_conditions(enc.coefficients(sub), R)
+    if got is None or got[0] != sign:
+        return 0
+    _, _, q, grads = got
+    if q[j] > 0:
+        return 1
+    if q[j] < 0:
+        return -1
+    if not grads or depth + 1 >= _FACE_DEPTH:
+        return 0
+    return _on_faces(enc, R, sub, grads[j].d, j, sign, depth + 1)
+
+
+def _decay_verdict(cf: _Coefficients, R: list[list[Any]], enc: _Encloser,
+                   piece: Piece | None = None, *, faces: bool = True
+                   ) -> tuple[int, int | None]:
+    """``(+1, None)`` if proven Schur (radius r) on the whole piece, ``(-1, None)`` if refuted,
+    ``(0, i)`` undecided (``i``: the coordinate to split). With ``piece`` and ``faces``, a
+    quantity undecided on the piece is tried on its worst face (:func:`_on_faces`)."""
+    got = _lc_conditions(cf, R)
+    if got is None:
+        return 0, _widest(enc, cf)
+    sign, q_m, q, grads = got
     if all(x > 0 for x in q):
         return 1, None
     if any(x < 0 for x in q):
         return -1, None
+    if faces and piece is not None and grads:
+        verdicts = []
+        for j, x in enumerate(q):
+            if x > 0:
+                continue
+            v = _on_faces(enc, R, piece, grads[j].d, j, sign)
+            if v == -1:
+                return -1, None
+            verdicts.append(v)
+            if v == 0:
+                break
+        if all(v == 1 for v in verdicts):
+            return 1, None
     if cf.box is None or len(cf.delta) == 1:
         return 0, 0
     # split the coordinate that contributes most to the undecided conditions
@@ -1166,16 +1234,17 @@ class _Outcome:
     pieces: int
 
 
-def _test(enc: _Encloser, alpha: float, *, n0: int = 64, max_pieces: int = _MAX_PIECES
-          ) -> _Outcome:
-    """Rigorous test of ``rho(Phi_cl) < exp(-alpha T)`` on the whole box."""
+def _test(enc: _Encloser, alpha: float, *, n0: int = 64, max_pieces: int = _MAX_PIECES,
+          faces: bool = True) -> _Outcome:
+    """Rigorous test of ``rho(Phi_cl) < exp(-alpha T)`` on the whole box (``faces``: also on
+    the worst face of a piece where a quantity is monotone, :func:`_on_faces`)."""
     stack = enc.initial_pieces(n0)[::-1]
     pieces = 0
     R = _mobius(enc.T, alpha, enc.n)
     while stack:
         piece = stack.pop()
         pieces += 1
-        verdict, i = _decay_verdict(enc.coefficients(piece), R, enc)
+        verdict, i = _decay_verdict(enc.coefficients(piece), R, enc, piece, faces=faces)
         if verdict == 1:
             continue
         if verdict == -1:

@@ -2072,13 +2072,14 @@ def _mean_value_bounds(cf: _Coefficients, disc: _Disc, mids: list[_Disc], T: Any
     mean-value form ``F(x) in F(m) + sum_i F_i'([piece]) ([x_i] - m_i)``, with ``F(m)`` from the
     midpoint's root (a tiny Pellet disc of the point coefficients). Returns
     ``(damping_lb, modulus_ub, split_damping, split_modulus)``, or None where it does not
-    apply (the disc meets the branch cut, or p' may vanish)."""
+    apply (the disc meets the branch cut, or p' may vanish). A root on the cut itself (real,
+    ``z < 0``) has its own real form (:func:`_mean_value_bounds_cut`)."""
     inner = [m for m in mids if m.m == 1 and abs(m.c - disc.c) < disc.rho]
     if len(inner) != 1:
         return None
     mdisc = inner[0]
     if not _clear_of_cut(disc, T) or not _clear_of_cut(mdisc, T):
-        return None
+        return _mean_value_bounds_cut(cf, disc, mdisc, T)
     W = acb(arb(disc.c.real, disc.rho), arb(disc.c.imag, disc.rho))
     c0 = acb(disc.c.real, disc.c.imag)
     dW = W - c0
@@ -2105,6 +2106,70 @@ def _mean_value_bounds(cf: _Coefficients, disc: _Disc, mids: list[_Disc], T: Any
         ds = -_horner_mv(g, c0, W, dW) / den
         gz = dz_ds * ds.real + dz_dw * ds.imag
         gf = (sig * ds.real + om * ds.imag) / mod
+        z_box = z_box + gz * d
+        f_box = f_box + gf * d
+        zsc.append(float((gz * d).abs_upper()))
+        fsc.append(float((gf * d).abs_upper()))
+        gzs.append(gz)
+        gfs.append(gf)
+    if not (z_box.is_finite() and f_box.is_finite()):
+        return None
+    zl = float(z_box.lower())
+    zl = zl if arb(zl) <= z_box else math.nextafter(zl, -math.inf)
+    fu = float(f_box.upper())
+    fu = fu if arb(fu) >= f_box else math.nextafter(fu, math.inf)
+    return zl, fu, int(np.argmax(zsc)), int(np.argmax(fsc)), gzs, gfs
+
+
+def _rhorner(coeffs: list[Any], w: Any) -> Any:
+    out = arb(0)
+    for a in reversed(coeffs):
+        out = out * w + a
+    return out
+
+
+def _mean_value_bounds_cut(cf: _Coefficients, disc: _Disc, mdisc: _Disc, T: Any
+                           ) -> tuple[float, float, int, int, list[Any], list[Any]] | None:
+    """:func:`_mean_value_bounds` for a simple root on the negative real z axis.
+
+    A disc centred on the real axis that holds exactly one root of a real polynomial holds a
+    real root (a non-real one would bring its conjugate). If the disc maps into ``z < 0``
+    (``z = 1 + T w``) for every point of the piece, the root is real and negative in z, so
+    ``s = ln(-z)/T + i pi/T`` (``|Im s| = pi/T`` on either side of the cut): ``sigma = ln(-z)/T``
+    is analytic in the coordinates with ``d sigma/dx_i = (dr/dx_i) / z`` and ``|Im s|`` is
+    constant; damping ``-sigma/|s|`` and modulus ``|s|`` then take the mean-value form in real
+    ball arithmetic. The midpoint's root must lie in a disc of its own inside this one (the
+    same root). None where this does not apply."""
+    if disc.c.imag != 0.0 or mdisc.c.imag != 0.0:
+        return None
+    if not abs(arb(mdisc.c.real) - arb(disc.c.real)) + arb(mdisc.rho) < arb(disc.rho):
+        return None
+    W = arb(disc.c.real, disc.rho)
+    Wm = arb(mdisc.c.real, mdisc.rho)
+    Z, Zm = 1 + T * W, 1 + T * Wm
+    if not (Z < 0 and Zm < 0):
+        return None
+    c0 = arb(disc.c.real)
+    dW = W - c0
+    der = _derivative(cf.box)
+    dp = _rhorner(der, c0) + _rhorner(_derivative(der), W) * dW
+    if dp.contains(0):
+        return None
+    om = arb.pi() / T
+    sig = (-Z).log() / T
+    mod2 = sig * sig + om * om
+    mod = mod2.sqrt()
+    dz_ds = -(om * om) / (mod2 * mod)
+    sig_m = (-Zm).log() / T
+    mod_m = (sig_m * sig_m + om * om).sqrt()
+    z_box = -sig_m / mod_m
+    f_box = mod_m
+    den = dp * Z
+    zsc, fsc, gzs, gfs = [], [], [], []
+    for g, d in zip(cf.grad, cf.delta, strict=True):
+        ds = -(_rhorner(g, c0) + _rhorner(_derivative(g), W) * dW) / den
+        gz = dz_ds * ds
+        gf = sig * ds / mod
         z_box = z_box + gz * d
         f_box = f_box + gf * d
         zsc.append(float((gz * d).abs_upper()))

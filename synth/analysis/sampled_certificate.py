@@ -2256,7 +2256,12 @@ class _RegionBounds:
                         # monotone in some coordinates: collapse them to the worst end
                         sub = _collapse(piece, gz, low=True)
                         if sub != piece:
-                            z = max(z, self.bounds(sub)[0])
+                            zb = self.bounds(sub)
+                            if zb[0] > z:
+                                # the face's bound rules: split what limits it there (a
+                                # coordinate that is not monotone), not a collapsed one
+                                z = zb[0]
+                                zs = zb[2] if zb[2] is not None else zs
                     if all(x > 0 or x < 0 for x in gf):
                         vf = self._vertex(piece, gf, d, low=False)
                         if vf is not None:
@@ -2264,7 +2269,10 @@ class _RegionBounds:
                     elif any(x > 0 or x < 0 for x in gf) and f > fmax:
                         sub = _collapse(piece, gf, low=False)
                         if sub != piece:
-                            f = min(f, self.bounds(sub)[1])
+                            fb = self.bounds(sub)
+                            if fb[1] < f:
+                                f = fb[1]
+                                fs = fb[3] if fb[3] is not None else fs
             if z < zmin:
                 zmin, zsplit = z, (zs if zs is not None else self._split(cf, d))
             if f > fmax:

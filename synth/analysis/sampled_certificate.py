@@ -2215,36 +2215,43 @@ class _RegionBounds:
         self.enc = enc
         self.T = enc.T
         self.Tf = float(enc.scope.implementation.period)
-        self.cache: dict[Piece, tuple[float, float, int, complex]] = {}
+        self.cache: dict[tuple[Piece, str], tuple[float, float, Any, Any]] = {}
+        self.prep: dict[Piece, tuple[_Coefficients, list[tuple[Any, ...]] | None]] = {}
         self.mids: dict[Piece, list[_Disc] | None] = {}
         self.vertex_discs: dict[Piece, list[_Disc]] = {}
 
-    def bounds(self, piece: Piece) -> tuple[float, float, int | None, int | None]:
-        """``(damping_lb, modulus_ub, split_for_damping, split_for_modulus)`` on a piece."""
-        got = self.cache.get(piece)
+    def bounds(self, piece: Piece, which: str | None = None
+               ) -> tuple[float, float, int | None, int | None]:
+        """``(damping_lb, modulus_ub, split_for_damping, split_for_modulus)`` on a piece.
+
+        With ``which`` (``"damping"`` or ``"frequency"``) only that quantity's entries are
+        computed (the others are ``-1.0``/``inf``/None, no claim); the discs and mean-value
+        forms of a piece are computed once for both."""
+        if which is None:
+            z, f = self.bounds(piece, "damping"), self.bounds(piece, "frequency")
+            return (z[0], f[1], z[2], f[3])
+        key = (piece, which)
+        got = self.cache.get(key)
         if got is not None:
             return got
-        cf = self.enc.coefficients(piece)
-        coeffs = cf.box if cf.box is not None else cf.mid
-        approx = _float_roots(cf.mid)
-        discs = _clusters(coeffs, approx)
-        if discs is None:
+        cf, rows = self._prepare(piece)
+        if rows is None:
             out = (-1.0, math.inf, self._split(cf, None), self._split(cf, None))
-            self.cache[piece] = out
+            self.cache[key] = out
             return out
-        mids = _clusters(cf.mid, approx) if cf.box is not None else discs
-        self.mids[piece] = mids
         zmin, zsplit, fmax, fsplit = math.inf, None, -math.inf, None
-        for d in discs:
-            sh, om, sl = _disc_bounds(d, self.T)
-            z = _damping_lb(sh, om)
-            f = _modulus_ub(sh, om, sl)
-            zs = fs = None
-            if d.m == 1 and cf.box is not None and mids is not None:
-                mv = _mean_value_bounds(cf, d, mids, self.T)
-                if mv is not None:
-                    zmv, fmv, zs, fs, gz, gf = mv
-                    z, f = max(z, zmv), min(f, fmv)
+        damping = which == "damping"
+        for d, sh, om, sl, mv in rows:
+            if damping:
+                z = _damping_lb(sh, om)
+                zs = None
+            else:
+                f = _modulus_ub(sh, om, sl)
+                fs = None
+            if mv is not None:
+                zmv, fmv, zs_mv, fs_mv, gz, gf = mv
+                if damping:
+                    z, zs = max(z, zmv), zs_mv
                     # monotone in every coordinate: the root's worst value over the piece is
                     # its value at one vertex (the gradient enclosures prove the signs)
                     if all(x > 0 or x < 0 for x in gz):
@@ -2256,12 +2263,14 @@ class _RegionBounds:
                         # monotone in some coordinates: collapse them to the worst end
                         sub = _collapse(piece, gz, low=True)
                         if sub != piece:
-                            zb = self.bounds(sub)
+                            zb = self.bounds(sub, which)
                             if zb[0] > z:
                                 # the face's bound rules: split what limits it there (a
                                 # coordinate that is not monotone), not a collapsed one
                                 z = zb[0]
                                 zs = zb[2] if zb[2] is not None else zs
+                else:
+                    f, fs = min(f, fmv), fs_mv
                     if all(x > 0 or x < 0 for x in gf):
                         vf = self._vertex(piece, gf, d, low=False)
                         if vf is not None:
@@ -2269,16 +2278,42 @@ class _RegionBounds:
                     elif any(x > 0 or x < 0 for x in gf) and f > fmax:
                         sub = _collapse(piece, gf, low=False)
                         if sub != piece:
-                            fb = self.bounds(sub)
+                            fb = self.bounds(sub, which)
                             if fb[1] < f:
                                 f = fb[1]
                                 fs = fb[3] if fb[3] is not None else fs
-            if z < zmin:
+            if damping and z < zmin:
                 zmin, zsplit = z, (zs if zs is not None else self._split(cf, d))
-            if f > fmax:
+            if not damping and f > fmax:
                 fmax, fsplit = f, (fs if fs is not None else self._split(cf, d))
-        out = (zmin, fmax, zsplit, fsplit)
-        self.cache[piece] = out
+        out = (zmin, math.inf, zsplit, None) if damping else (-1.0, fmax, None, fsplit)
+        self.cache[key] = out
+        return out
+
+    def _prepare(self, piece: Piece) -> tuple[_Coefficients, list[tuple[Any, ...]] | None]:
+        """Coefficients of a piece and, per cluster disc, its ball-log bounds and mean-value
+        form (None: no disjoint discs), computed once per piece."""
+        got = self.prep.get(piece)
+        if got is not None:
+            return got
+        cf = self.enc.coefficients(piece)
+        coeffs = cf.box if cf.box is not None else cf.mid
+        approx = _float_roots(cf.mid)
+        discs = _clusters(coeffs, approx)
+        if discs is None:
+            out = (cf, None)
+        else:
+            mids = _clusters(cf.mid, approx) if cf.box is not None else discs
+            self.mids[piece] = mids
+            rows = []
+            for d in discs:
+                sh, om, sl = _disc_bounds(d, self.T)
+                mv = None
+                if d.m == 1 and cf.box is not None and mids is not None:
+                    mv = _mean_value_bounds(cf, d, mids, self.T)
+                rows.append((d, sh, om, sl, mv))
+            out = (cf, rows)
+        self.prep[piece] = out
         return out
 
     def _vertex(self, piece: Piece, grads: list[Any], disc: _Disc, *, low: bool
@@ -2376,7 +2411,7 @@ def _branch(rb: _RegionBounds, which: str, *, tol: float, budget: int,
 
     def push(piece: Piece) -> None:
         nonlocal U
-        zb, fb, _, _ = rb.bounds(piece)
+        zb, fb, _, _ = rb.bounds(piece, which)
         zs, fs = rb.sampled(piece)
         if which == "damping":
             U = min(U, zs)
@@ -2410,7 +2445,7 @@ def _branch(rb: _RegionBounds, which: str, *, tol: float, budget: int,
             if rb.inside(piece, which, target):
                 heapq.heapreplace(heap, (sign * target, next(counter), piece))
                 continue
-        _, _, sd, sf = rb.bounds(piece)
+        _, _, sd, sf = rb.bounds(piece, which)
         i = sd if which == "damping" else sf
         if i is None:
             return _BranchResult(bound, U, n, None)

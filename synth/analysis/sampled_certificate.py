@@ -2208,6 +2208,12 @@ def _clear_of_cut(disc: _Disc, T: Any) -> bool:
     return bool(mod > R and (zr > 0 or abs(zi) > R))
 
 
+_FAR_DAMPING = 1e-6
+"""A disc whose damping bound exceeds the midpoint's worst damping by this much is no worst."""
+_FAR_MODULUS = 1e-6
+"""The same, relative, for a modulus bound below the midpoint's largest modulus."""
+
+
 class _RegionBounds:
     """Per-piece bounds of damping and modulus from cluster discs (cached)."""
 
@@ -2241,13 +2247,23 @@ class _RegionBounds:
             return out
         zmin, zsplit, fmax, fsplit = math.inf, None, -math.inf, None
         damping = which == "damping"
-        for d, sh, om, sl, mv in rows:
+        # the piece's bound is at most the worst value at its midpoint (floating point, up to
+        # rounding): a disc whose cheap bound is clearly beyond it cannot be the worst and is
+        # left at that bound (sound either way: every disc's bound is a bound)
+        zf, ff = self.sampled(piece)
+        run_z, run_f = math.inf, -math.inf  # running worst without the discs left alone
+        for k, (d, sh, om, sl, _) in enumerate(rows):
+            mv = None
             if damping:
                 z = _damping_lb(sh, om)
                 zs = None
+                far = z > zf + _FAR_DAMPING
             else:
                 f = _modulus_ub(sh, om, sl)
                 fs = None
+                far = f < ff * (1.0 - _FAR_MODULUS)
+            if not far:
+                mv = self._mv(piece, k)
             if mv is not None:
                 zmv, fmv, zs_mv, fs_mv, gz, gf = mv
                 if damping:
@@ -2259,7 +2275,7 @@ class _RegionBounds:
                         if vz is not None:
                             z = max(z, vz[0])
                             zs = None if vz[0] >= zmv else zs
-                    elif any(x > 0 or x < 0 for x in gz) and z < zmin:
+                    elif any(x > 0 or x < 0 for x in gz) and z < run_z:
                         # monotone in some coordinates: collapse them to the worst end
                         sub = _collapse(piece, gz, low=True)
                         if sub != piece:
@@ -2275,7 +2291,7 @@ class _RegionBounds:
                         vf = self._vertex(piece, gf, d, low=False)
                         if vf is not None:
                             f = min(f, vf[1])
-                    elif any(x > 0 or x < 0 for x in gf) and f > fmax:
+                    elif any(x > 0 or x < 0 for x in gf) and f > run_f:
                         sub = _collapse(piece, gf, low=False)
                         if sub != piece:
                             fb = self.bounds(sub, which)
@@ -2286,6 +2302,8 @@ class _RegionBounds:
                 zmin, zsplit = z, (zs if zs is not None else self._split(cf, d))
             if not damping and f > fmax:
                 fmax, fsplit = f, (fs if fs is not None else self._split(cf, d))
+            if not far:
+                run_z, run_f = (min(run_z, z), run_f) if damping else (run_z, max(run_f, f))
         out = (zmin, math.inf, zsplit, None) if damping else (-1.0, fmax, None, fsplit)
         self.cache[key] = out
         return out
@@ -2308,13 +2326,22 @@ class _RegionBounds:
             rows = []
             for d in discs:
                 sh, om, sl = _disc_bounds(d, self.T)
-                mv = None
-                if d.m == 1 and cf.box is not None and mids is not None:
-                    mv = _mean_value_bounds(cf, d, mids, self.T)
-                rows.append((d, sh, om, sl, mv))
+                rows.append((d, sh, om, sl, [False, None]))  # mean-value form: on demand
             out = (cf, rows)
         self.prep[piece] = out
         return out
+
+    def _mv(self, piece: Piece, k: int) -> Any:
+        """The mean-value bounds of disc ``k`` of a prepared piece (None where they do not
+        apply), computed once."""
+        cf, rows = self.prep[piece]
+        d, _, _, _, slot = rows[k]
+        if not slot[0]:
+            mids = self.mids.get(piece)
+            slot[0] = True
+            if d.m == 1 and cf.box is not None and mids is not None:
+                slot[1] = _mean_value_bounds(cf, d, mids, self.T)
+        return slot[1]
 
     def _vertex(self, piece: Piece, grads: list[Any], disc: _Disc, *, low: bool
                 ) -> tuple[float, float] | None:

@@ -1112,6 +1112,19 @@ def _conditions(a: list[Any]) -> list[Any]:
         e = c[1] * c[4] - c[0] * c[5]
         d4 = d2 * (c[3] * c[4] - c[2] * c[5]) - e * e
         return [*c[1:], d2, d4]
+    if n == 6:
+        # Delta_5 by the last column, its 4 x 4 minors by the first, the 3 x 3 ones by their
+        # last row (2 x 2 minors shared); Delta_3 reuses two of them
+        c0, c1, c2, c3, c4, c5, c6 = c
+        p1, p2, p3 = c4 * c5 - c6 * c3, c2 * c5 - c6 * c1, c2 * c3 - c4 * c1
+        q2, q3 = c3 * c5, c3 * c3 - c5 * c1
+        A = c0 * p1 - c2 * p2 + c4 * p3
+        A1 = c3 * p3 - c1 * p2
+        B = c0 * (c5 * c5) - c2 * q2 + c4 * q3
+        B1 = c3 * q3 - c1 * q2
+        d5 = c5 * (c1 * A - c0 * B) - c6 * (c1 * A1 - c0 * B1)
+        d3 = c1 * p3 - c0 * q3
+        return [*c[1:], d5, d3]
     out = list(c[1:])
     for k in range(n - 1, 1, -2):
         H = [[c[2 * j - i] if 0 <= 2 * j - i <= n else None for j in range(1, k + 1)]

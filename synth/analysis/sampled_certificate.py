@@ -1810,13 +1810,17 @@ def _pellet(b: list[Any], m: int, rho_max: float) -> float | None:
     lo_m = float(b[m].abs_lower()) * (1 - 1e-12)
     if not lo_m > 0 or not all(math.isfinite(u) for u in up):
         return None
+    b = [abs(x) for x in b]  # |b_k| as real balls, once for every radius tried
     n = len(b) - 1
     if m == 1 and up[0] > 0:
         # |b1| rho > |b0| + sum_(k>=2) |b_k| rho^k: the smallest root of the convex right
         # side's crossing, by the monotone fixed-point iteration from |b0|/|b1|
         rho = up[0] / lo_m
         for _ in range(60):
-            nxt = (up[0] + sum(up[k] * rho**k for k in range(2, n + 1))) / lo_m
+            acc = 0.0
+            for k in range(2, n + 1):
+                acc += up[k] * rho**k
+            nxt = (up[0] + acc) / lo_m
             if not nxt < rho_max or not math.isfinite(nxt):
                 rho = math.inf
                 break
@@ -1884,13 +1888,13 @@ def _pellet(b: list[Any], m: int, rho_max: float) -> float | None:
 def _pellet_holds(b: list[Any], m: int, rho: float) -> bool:
     """``|b_m| rho^m > sum_(k != m) |b_k| rho^k`` in ball arithmetic (then, by Rouche, every
     polynomial with Taylor coefficients in the balls ``b`` has exactly m roots in the open
-    disc of radius rho)."""
+    disc of radius rho). ``b`` holds the balls ``|b_k|`` (real)."""
     r = arb(rho)
     rhs = arb(0)
     rp = arb(1)
     lhs = arb(0)
     for k, x in enumerate(b):
-        term = abs(x) * rp
+        term = x * rp
         if k == m:
             lhs = term
         else:
@@ -2236,6 +2240,7 @@ class _RegionBounds:
         self.Tf = float(enc.scope.implementation.period)
         self.cache: dict[tuple[Piece, str], tuple[float, float, Any, Any]] = {}
         self.prep: dict[Piece, tuple[_Coefficients, list[tuple[Any, ...]] | None]] = {}
+        self.floats: dict[Piece, tuple[float, float]] = {}
         self.mids: dict[Piece, list[_Disc] | None] = {}
         self.vertex_discs: dict[Piece, list[_Disc]] = {}
 
@@ -2413,10 +2418,12 @@ class _RegionBounds:
     def sampled(self, piece: Piece) -> tuple[float, float]:
         """Floating-point damping and modulus at the piece's midpoint (an upper bound of the
         worst damping, a lower bound of the worst modulus)."""
-        cf = self.enc.coefficients(piece)
-        w = _float_roots(cf.mid)
-        s = equivalent_roots(w, self.Tf)
-        return _float_damping(s), float(np.max(np.abs(s)))
+        got = self.floats.get(piece)
+        if got is None:
+            cf = self.enc.coefficients(piece)
+            s = equivalent_roots(_float_roots(cf.mid), self.Tf)
+            got = self.floats[piece] = (_float_damping(s), float(np.max(np.abs(s))))
+        return got
 
 
 def _float_damping(s: np.ndarray) -> float:

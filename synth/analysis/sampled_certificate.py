@@ -37,9 +37,12 @@ Method:
    bilinear image ``h(sigma) = (1 - T sigma/2)^N g(w(sigma))``,
    ``w = ((1 - T beta/2) sigma - beta)/(1 - T sigma/2)``, ``beta = -expm1(-alpha T)/T``; ``h``
    is Hurwitz iff its coefficients have the sign of the leading one and the Lienard-Chipart
-   Hurwitz determinants are positive, each proven on ball enclosures (a piece that stays
-   undecided is split along the coordinate that contributes most; a piece where a condition is
-   proven negative refutes the rate). Floating-point eigenvalues on a grid of the box name the
+   Hurwitz determinants are positive, each proven on ball enclosures. A quantity undecided on
+   a piece is tried on the piece's worst face: where its gradient enclosure has a sign in a
+   coordinate, the quantity is monotone in it over the piece and smallest at one end, so fixing
+   those coordinates there loses nothing (a piece that stays undecided is split along the
+   coordinate that contributes most; a piece or face where a condition is proven negative
+   refutes the rate). Floating-point eigenvalues on a grid of the box name the
    rate to test; the rigorous test proves the lower end of the final bracket and refutes the
    upper end at one point.
 4. **Damping and modulus: Pellet root clusters and a ball logarithm.** On each piece the
@@ -52,6 +55,10 @@ Method:
    ball arithmetic (modulus range ``|z0| +- T rho``, argument range
    ``arg z0 +- asin(T rho / |z0|)``, or the whole branch range ``|Im s| <= pi / T`` if the disc
    meets the negative real axis); damping and modulus are then bounded on that annular sector.
+   A simple root's damping and modulus also take a mean-value form in the coordinates (its
+   derivative ``-(dp/dx_i)/p'`` over the disc), in complex balls off the branch cut and in real
+   balls for a real root with ``z < 0`` on it (``|Im s| = pi/T`` there); monotone ones are
+   bounded at their worst vertex or face.
    A branch and bound refines the piece with the worst bound until it is within a tolerance of
    the worst floating-point value seen (an upper bound of the true worst case).
 

@@ -660,8 +660,10 @@ def _balancing(G: np.ndarray) -> tuple[float, ...]:
     sfmin2 = sfmin1 * 2.0
     sfmax2 = 1.0 / sfmin2
     noconv = True
-    while noconv:
+    sweeps = 0
+    while noconv and sweeps < 200:  # (LAPACK converges in a few; the cap only guards)
         noconv = False
+        sweeps += 1
         for i in range(n):
             c = float(np.sqrt(np.dot(A[:, i], A[:, i])))
             r = float(np.sqrt(np.dot(A[i, :], A[i, :])))

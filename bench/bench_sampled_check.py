@@ -24,8 +24,13 @@ and CPU seconds, the ratio baseline/new, and the certified numbers of both (they
 or be tighter: larger decay and damping lower bounds, smaller modulus upper bounds).
 
 Numbers before this work (74e2cc4, this machine, 2 cores shared with other jobs, so wall
-times vary by +-30 %): ``synth check`` of paper_deployed 7.7-13 s wall; ``goals_paper`` 13.5 s
-under cProfile; ``damping_deployed`` ~18 s.
+times vary by +-30 % and more): ``synth check`` of paper_deployed 7.7-13 s wall;
+``goals_paper`` 13.5 s under cProfile; ``damping_deployed`` ~18 s. Runs of this bench after it
+(wall seconds, new vs 74e2cc4 in the same run, load 1.5-3 on 2 cores):
+check_deployed 3.8 vs 8.7 (2.3x) and 5.6 vs 7.6; goals_paper 3.5 vs 7.6 (2.2x) and 3.8 vs
+10.5; damping_deployed 27.8 vs 34.0 (1.2x; budget-bound, 1500 pieces, same certified value).
+Where the rest goes (paper_deployed, CPU s): imports 0.7, decay certificate 1.1-1.2 (310
+pieces), damping 1.1-1.3 (180 pieces), modulus 0.02 (8 pieces).
 """
 
 from __future__ import annotations

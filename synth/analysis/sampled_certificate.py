@@ -37,9 +37,12 @@ Method:
    bilinear image ``h(sigma) = (1 - T sigma/2)^N g(w(sigma))``,
    ``w = ((1 - T beta/2) sigma - beta)/(1 - T sigma/2)``, ``beta = -expm1(-alpha T)/T``; ``h``
    is Hurwitz iff its coefficients have the sign of the leading one and the Lienard-Chipart
-   Hurwitz determinants are positive, each proven on ball enclosures (a piece that stays
-   undecided is split along the coordinate that contributes most; a piece where a condition is
-   proven negative refutes the rate). Floating-point eigenvalues on a grid of the box name the
+   Hurwitz determinants are positive, each proven on ball enclosures. A quantity undecided on
+   a piece is tried on the piece's worst face: where its gradient enclosure has a sign in a
+   coordinate, the quantity is monotone in it over the piece and smallest at one end, so fixing
+   those coordinates there loses nothing (a piece that stays undecided is split along the
+   coordinate that contributes most; a piece or face where a condition is proven negative
+   refutes the rate). Floating-point eigenvalues on a grid of the box name the
    rate to test; the rigorous test proves the lower end of the final bracket and refutes the
    upper end at one point.
 4. **Damping and modulus: Pellet root clusters and a ball logarithm.** On each piece the
@@ -52,6 +55,10 @@ Method:
    ball arithmetic (modulus range ``|z0| +- T rho``, argument range
    ``arg z0 +- asin(T rho / |z0|)``, or the whole branch range ``|Im s| <= pi / T`` if the disc
    meets the negative real axis); damping and modulus are then bounded on that annular sector.
+   A simple root's damping and modulus also take a mean-value form in the coordinates (its
+   derivative ``-(dp/dx_i)/p'`` over the disc), in complex balls off the branch cut and in real
+   balls for a real root with ``z < 0`` on it (``|Im s| = pi/T`` there); monotone ones are
+   bounded at their worst vertex or face.
    A branch and bound refines the piece with the worst bound until it is within a tolerance of
    the worst floating-point value seen (an upper bound of the true worst case).
 
@@ -641,6 +648,52 @@ class _GradOps:
                 [_join([[b[1][i] for b in line] for line in grid]) for i in range(self.p)])
 
 
+def _balancing(G: np.ndarray) -> tuple[float, ...]:
+    """Diagonal of powers of two that balances ``G`` (LAPACK ``dgebal``, job ``"S"``, step for
+    step: ``scipy.linalg.matrix_balance(G, permute=False, separate=True)`` without importing
+    scipy.linalg). Any such diagonal is an exact similarity; it only keeps the balls tight."""
+    A = np.array(G, dtype=float)
+    n = A.shape[0]
+    scale = [1.0] * n
+    sfmin1 = np.finfo(float).tiny / (np.finfo(float).eps / 2)
+    sfmax1 = 1.0 / sfmin1
+    sfmin2 = sfmin1 * 2.0
+    sfmax2 = 1.0 / sfmin2
+    noconv = True
+    sweeps = 0
+    while noconv and sweeps < 200:  # (LAPACK converges in a few; the cap only guards)
+        noconv = False
+        sweeps += 1
+        for i in range(n):
+            c = float(np.sqrt(np.dot(A[:, i], A[:, i])))
+            r = float(np.sqrt(np.dot(A[i, :], A[i, :])))
+            ca = float(np.max(np.abs(A[:, i])))
+            ra = float(np.max(np.abs(A[i, :])))
+            if c == 0.0 or r == 0.0:
+                continue
+            if not math.isfinite(c + ca + r + ra):
+                return (1.0,) * n
+            g = r / 2.0
+            f = 1.0
+            s = c + r
+            while c < g and max(f, c, ca) < sfmax2 and min(r, g, ra) > sfmin2:
+                f, c, ca, r, g, ra = f * 2.0, c * 2.0, ca * 2.0, r / 2.0, g / 2.0, ra / 2.0
+            g = c / 2.0
+            while g >= r and max(r, ra) < sfmax2 and min(f, c, g, ca) > sfmin2:
+                f, c, g, ca, r, ra = f / 2.0, c / 2.0, g / 2.0, ca / 2.0, r * 2.0, ra * 2.0
+            if c + r >= 0.95 * s:
+                continue
+            if f < 1.0 and scale[i] < 1.0 and f * scale[i] <= sfmin1:
+                continue
+            if f > 1.0 and scale[i] > 1.0 and scale[i] >= sfmax1 / f:
+                continue
+            scale[i] *= f
+            noconv = True
+            A[i, :] *= 1.0 / f
+            A[:, i] *= f
+    return tuple(float(x) for x in scale)
+
+
 def _ball(lo: float, hi: float) -> Any:
     return arb(lo) if lo == hi else arb(lo).union(arb(hi))
 
@@ -688,8 +741,6 @@ class _Encloser:
     vary with their ranges, and caches of the enclosures per piece."""
 
     def __init__(self, scope: SampledScope, gains: Gains, tolerance: float) -> None:
-        from scipy.linalg import matrix_balance
-
         loop = scope.loop
         self.scope, self.gains, self.tolerance = scope, gains, tolerance
         self.model = loop.model
@@ -727,11 +778,12 @@ class _Encloser:
         self.p = len(self.coords)
         # balancing similarity of G at the nominal point (powers of two)
         G = delta_matrices(loop, gains, [K_ref], imp)[0]
-        _, (D, _) = matrix_balance(G, permute=False, separate=True)
-        self.dvec = tuple(float(x) for x in D)
+        self.dvec = _balancing(G)
         self.plant_cache: dict[Piece, Any] = {}
         self.affine_cache: dict[Piece, Any] = {}
         self.cache: dict[Piece, _Coefficients] = {}
+        self.samples: dict[tuple[int, int, int], _Sample] = {}  # float grids, this call only
+        self.regions: _RegionBounds | None = None  # damping/modulus bounds per piece
         # feedback components of the balanced row v_top D1: (index, s_j d_j) for the gain
         # products k f1, k f2, k
         self._vsc = tuple((j, self.s[j] * self.dvec[j]) for j in (0, 1, self.out))
@@ -918,21 +970,24 @@ class _Encloser:
         """Coefficients (low to high) of the sampled loop's polynomial from plant data
         ``(det11, [a_gv_j], [a_b_j])`` (values, or their derivatives in one coordinate) and
         gain products ``gam`` (or their derivatives in one gain: then ``with_det`` False)."""
+        # (sums start at their first term: adding the exact 0 first changes no ball)
         det11, agv, ab = parts
         n = self.n_loop
-        p0 = [(det11[i] if with_det else arb(0))
-              + sum((g * a[i] for g, a in zip(gam, agv, strict=True)), arb(0))
-              for i in range(n + 1)]
+        g0, g1, g2 = gam
+        a0, a1, a2 = agv
+        p0 = [g0 * a0[i] + g1 * a1[i] + g2 * a2[i] for i in range(n + 1)]
+        if with_det:
+            p0 = [d + x for d, x in zip(det11, p0, strict=True)]
         if self.zero:
             return p0
-        invT = 1 / self.T
-        out = [arb(0)] * (n + 2)
-        for i in range(n + 1):
-            out[i + 1] = out[i + 1] + p0[i]
-            out[i] = out[i] + invT * p0[i]
+        T = self.T
+        invT = 1 / T
+        b0, b1, b2 = ab
+        out = [invT * p0[0]]
+        out += [p0[i - 1] + invT * p0[i] for i in range(1, n + 1)]
+        out.append(p0[n])
         for i in range(n):
-            out[i] = out[i] + sum((g * a[i] for g, a in zip(gam, ab, strict=True)), arb(0)) / \
-                self.T
+            out[i] = out[i] + (g0 * b0[i] + g1 * b1[i] + g2 * b2[i]) / T
         return out
 
 
@@ -1007,8 +1062,13 @@ def _mobius(T: Any, alpha: float, n: int) -> list[list[Any]]:
 
 
 def _apply(R: list[list[Any]], g: list[Any]) -> list[Any]:
-    n = len(g) - 1
-    return [sum((g[j] * R[j][i] for j in range(n + 1)), arb(0)) for i in range(n + 1)]
+    out = []
+    for i in range(len(g)):
+        acc = g[0] * R[0][i]
+        for j in range(1, len(g)):
+            acc = acc + g[j] * R[j][i]
+        out.append(acc)
+    return out
 
 
 def _det(M: list[list[Any]]) -> Any:
@@ -1029,12 +1089,16 @@ def _det(M: list[list[Any]]) -> Any:
             if x is None:
                 continue
             sub = minor(row + 1, cols[:idx] + cols[idx + 1:])
-            if isinstance(sub, int) and sub == 0:
-                continue
-            term = x * sub
-            if idx % 2:
-                term = -term
-            total = term if total is None else total + term
+            if isinstance(sub, int):
+                if sub == 0:
+                    continue
+                term = x  # sub == 1: the last row
+            else:
+                term = x * sub
+            if total is None:
+                total = -term if idx % 2 else term
+            else:
+                total = total - term if idx % 2 else total + term
         out = 0 if total is None else total
         memo[cols] = out
         return out
@@ -1057,6 +1121,19 @@ def _conditions(a: list[Any]) -> list[Any]:
         e = c[1] * c[4] - c[0] * c[5]
         d4 = d2 * (c[3] * c[4] - c[2] * c[5]) - e * e
         return [*c[1:], d2, d4]
+    if n == 6:
+        # Delta_5 by the last column, its 4 x 4 minors by the first, the 3 x 3 ones by their
+        # last row (2 x 2 minors shared); Delta_3 reuses two of them
+        c0, c1, c2, c3, c4, c5, c6 = c
+        p1, p2, p3 = c4 * c5 - c6 * c3, c2 * c5 - c6 * c1, c2 * c3 - c4 * c1
+        q2, q3 = c3 * c5, c3 * c3 - c5 * c1
+        A = c0 * p1 - c2 * p2 + c4 * p3
+        A1 = c3 * p3 - c1 * p2
+        B = c0 * (c5 * c5) - c2 * q2 + c4 * q3
+        B1 = c3 * q3 - c1 * q2
+        d5 = c5 * (c1 * A - c0 * B) - c6 * (c1 * A1 - c0 * B1)
+        d3 = c1 * p3 - c0 * q3
+        return [*c[1:], d5, d3]
     out = list(c[1:])
     for k in range(n - 1, 1, -2):
         H = [[c[2 * j - i] if 0 <= 2 * j - i <= n else None for j in range(1, k + 1)]
@@ -1065,10 +1142,12 @@ def _conditions(a: list[Any]) -> list[Any]:
     return out
 
 
-def _decay_verdict(cf: _Coefficients, R: list[list[Any]], enc: _Encloser
-                   ) -> tuple[int, int | None]:
-    """``(+1, None)`` if proven Schur (radius r) on the whole piece, ``(-1, None)`` if refuted,
-    ``(0, i)`` undecided (``i``: the coordinate to split)."""
+def _lc_conditions(cf: _Coefficients, R: list[list[Any]]
+                   ) -> tuple[int, list[Any], list[Any], list[Any]] | None:
+    """Lienard-Chipart quantities of the bilinear image on a piece: ``(sign, q_mid, q, grads)``
+    with ``sign`` the proven sign of the leading coefficient, ``q`` the enclosures over the
+    piece and ``grads`` their gradients (``_Grad``; empty on a point piece); None when the
+    leading coefficient's sign is not proven."""
     h_m = _apply(R, cf.mid)
     lead = h_m[-1]
     if cf.box is not None:
@@ -1082,20 +1161,74 @@ def _decay_verdict(cf: _Coefficients, R: list[list[Any]], enc: _Encloser
     elif lead_b < 0:
         sign = -1
     else:
-        return 0, _widest(enc, cf)
+        return None
     q_m = _conditions([sign * x for x in h_m])
     if cf.box is None:
-        q = q_m
-        grads: list[Any] = []
-    else:
-        p = len(cf.delta)
-        grads = _conditions([_Grad(sign * h_b[j], [sign * dh[i][j] for i in range(p)])
-                             for j in range(len(h_b))])
-        q = [_tight(qm, qd.d, cf.delta, qd.x) for qm, qd in zip(q_m, grads, strict=True)]
+        return sign, q_m, q_m, []
+    p = len(cf.delta)
+    grads = _conditions([_Grad(sign * h_b[j], [sign * dh[i][j] for i in range(p)])
+                         for j in range(len(h_b))])
+    q = [_tight(qm, qd.d, cf.delta, qd.x) for qm, qd in zip(q_m, grads, strict=True)]
+    return sign, q_m, q, grads
+
+
+_FACE_DEPTH = 3
+"""How often :func:`_on_faces` may move to a face of a face."""
+
+
+def _on_faces(enc: _Encloser, R: list[list[Any]], piece: Piece, grad: Sequence[Any], j: int,
+              sign: int, depth: int = 0) -> int:
+    """Sign of the Lienard-Chipart quantity ``q_j`` over a piece from its worst face.
+
+    Where the gradient enclosure of ``q_j`` over the piece has a proven sign in a coordinate,
+    ``q_j`` is monotone in it on the whole piece, so its smallest value lies on the face with
+    that coordinate at its low end (gradient > 0) or high end (gradient < 0); with several such
+    coordinates, on the face that fixes all of them (a sub-box of the piece). ``+1``: ``q_j > 0``
+    is proven on that face, hence on the piece; ``-1``: ``q_j < 0`` is proven on the face (a
+    part of the piece: the rate is refuted there); 0: undecided."""
+    sub = _collapse(piece, grad, low=True)
+    if sub == piece:
+        return 0
+    got = _lc_conditions(enc.coefficients(sub), R)
+    if got is None or got[0] != sign:
+        return 0
+    _, _, q, grads = got
+    if q[j] > 0:
+        return 1
+    if q[j] < 0:
+        return -1
+    if not grads or depth + 1 >= _FACE_DEPTH:
+        return 0
+    return _on_faces(enc, R, sub, grads[j].d, j, sign, depth + 1)
+
+
+def _decay_verdict(cf: _Coefficients, R: list[list[Any]], enc: _Encloser,
+                   piece: Piece | None = None, *, faces: bool = True
+                   ) -> tuple[int, int | None]:
+    """``(+1, None)`` if proven Schur (radius r) on the whole piece, ``(-1, None)`` if refuted,
+    ``(0, i)`` undecided (``i``: the coordinate to split). With ``piece`` and ``faces``, a
+    quantity undecided on the piece is tried on its worst face (:func:`_on_faces`)."""
+    got = _lc_conditions(cf, R)
+    if got is None:
+        return 0, _widest(enc, cf)
+    sign, q_m, q, grads = got
     if all(x > 0 for x in q):
         return 1, None
     if any(x < 0 for x in q):
         return -1, None
+    if faces and piece is not None and grads:
+        verdicts = []
+        for j, x in enumerate(q):
+            if x > 0:
+                continue
+            v = _on_faces(enc, R, piece, grads[j].d, j, sign)
+            if v == -1:
+                return -1, None
+            verdicts.append(v)
+            if v == 0:
+                break
+        if all(v == 1 for v in verdicts):
+            return 1, None
     if cf.box is None or len(cf.delta) == 1:
         return 0, 0
     # split the coordinate that contributes most to the undecided conditions
@@ -1123,16 +1256,17 @@ class _Outcome:
     pieces: int
 
 
-def _test(enc: _Encloser, alpha: float, *, n0: int = 64, max_pieces: int = _MAX_PIECES
-          ) -> _Outcome:
-    """Rigorous test of ``rho(Phi_cl) < exp(-alpha T)`` on the whole box."""
+def _test(enc: _Encloser, alpha: float, *, n0: int = 64, max_pieces: int = _MAX_PIECES,
+          faces: bool = True) -> _Outcome:
+    """Rigorous test of ``rho(Phi_cl) < exp(-alpha T)`` on the whole box (``faces``: also on
+    the worst face of a piece where a quantity is monotone, :func:`_on_faces`)."""
     stack = enc.initial_pieces(n0)[::-1]
     pieces = 0
     R = _mobius(enc.T, alpha, enc.n)
     while stack:
         piece = stack.pop()
         pieces += 1
-        verdict, i = _decay_verdict(enc.coefficients(piece), R, enc)
+        verdict, i = _decay_verdict(enc.coefficients(piece), R, enc, piece, faces=faces)
         if verdict == 1:
             continue
         if verdict == -1:
@@ -1188,9 +1322,19 @@ class _Sample:
 
 
 def _sample(scope: SampledScope, gains: Gains, tolerance: float, *, points: int = _SCREEN,
-            interior: int = 0, seed: int = 0) -> _Sample:
+            interior: int = 0, seed: int = 0, enc: _Encloser | None = None) -> _Sample:
     """Equivalent roots at the corners and centre of the parameter and gain boxes (and
-    ``interior`` random gain points) on a K grid."""
+    ``interior`` random gain points) on a K grid. With ``enc`` (an encloser of this very scope,
+    gains and tolerance) the grid is computed once per encloser, i.e. once per call of the
+    public functions."""
+    key = (points, interior, seed)
+    if enc is not None and enc.scope == scope and enc.gains == gains \
+            and enc.tolerance == tolerance:
+        got = enc.samples.get(key)
+        if got is None:
+            got = enc.samples[key] = _sample(scope, gains, tolerance, points=points,
+                                             interior=interior, seed=seed)
+        return got
     Ks = _grid(scope.interval, points)
     corners = scope.corner_coordinates()
     gpts = _gain_points(gains, tolerance, interior, seed)
@@ -1307,10 +1451,81 @@ def screen_sampled(plant: Any, gains: Gains, interval: StiffnessInterval | None 
     return rate, where["K"]
 
 
-def _screen(scope: SampledScope, gains: Gains, tolerance: float, *, points: int = _SCREEN
-            ) -> tuple[float, dict[str, float]]:
-    from scipy.optimize import minimize_scalar
+def _sign1(x: float) -> float:
+    return 1.0 if x >= 0.0 else -1.0
 
+
+def _fminbound(f: Any, x1: float, x2: float, xatol: float, maxfun: int = 500
+               ) -> tuple[float, float]:
+    """``(x, f(x))`` near a local minimum of ``f`` on ``[x1, x2]``: Brent's bounded search,
+    step for step that of ``scipy.optimize.minimize_scalar(method="bounded")`` (its import costs
+    more than the search; floating point, it only picks where to look)."""
+    sqrt_eps = math.sqrt(2.2e-16)
+    golden_mean = 0.5 * (3.0 - math.sqrt(5.0))
+    a, b = x1, x2
+    fulc = a + golden_mean * (b - a)
+    nfc, xf = fulc, fulc
+    rat = e = 0.0
+    fx = f(xf)
+    num = 1
+    ffulc = fnfc = fx
+    xm = 0.5 * (a + b)
+    tol1 = sqrt_eps * abs(xf) + xatol / 3.0
+    tol2 = 2.0 * tol1
+    while abs(xf - xm) > (tol2 - 0.5 * (b - a)):
+        golden = True
+        if abs(e) > tol1:  # a parabolic fit
+            golden = False
+            r = (xf - nfc) * (fx - ffulc)
+            q = (xf - fulc) * (fx - fnfc)
+            p = (xf - fulc) * q - (xf - nfc) * r
+            q = 2.0 * (q - r)
+            if q > 0.0:
+                p = -p
+            q = abs(q)
+            r = e
+            e = rat
+            if abs(p) < abs(0.5 * q * r) and p > q * (a - xf) and p < q * (b - xf):
+                rat = (p + 0.0) / q
+                x = xf + rat
+                if (x - a) < tol2 or (b - x) < tol2:
+                    rat = tol1 * _sign1(xm - xf)
+            else:
+                golden = True
+        if golden:
+            e = (a - xf) if xf >= xm else (b - xf)
+            rat = golden_mean * e
+        x = xf + _sign1(rat) * max(abs(rat), tol1)
+        fu = f(x)
+        num += 1
+        if fu <= fx:
+            if x >= xf:
+                a = xf
+            else:
+                b = xf
+            fulc, ffulc = nfc, fnfc
+            nfc, fnfc = xf, fx
+            xf, fx = x, fu
+        else:
+            if x < xf:
+                a = x
+            else:
+                b = x
+            if fu <= fnfc or nfc == xf:
+                fulc, ffulc = nfc, fnfc
+                nfc, fnfc = x, fu
+            elif fu <= ffulc or fulc in (xf, nfc):
+                fulc, ffulc = x, fu
+        xm = 0.5 * (a + b)
+        tol1 = sqrt_eps * abs(xf) + xatol / 3.0
+        tol2 = 2.0 * tol1
+        if num >= maxfun:
+            break
+    return xf, fx
+
+
+def _screen(scope: SampledScope, gains: Gains, tolerance: float, *, points: int = _SCREEN,
+            enc: _Encloser | None = None) -> tuple[float, dict[str, float]]:
     iv, imp, loop = scope.interval, scope.implementation, scope.loop
     lo, hi = iv.K_min, iv.K_max
     g = gains.as_tuple()
@@ -1325,13 +1540,12 @@ def _screen(scope: SampledScope, gains: Gains, tolerance: float, *, points: int 
         best, K_best = float(rates[i]), float(Ks[i])
         a, b = float(Ks[max(i - 1, 0)]), float(Ks[min(i + 1, len(Ks) - 1)])
         if b > a:
-            res = minimize_scalar(lambda K: float(sampled_decay_rates(loop, gains, [K], imp)[0]),
-                                  bounds=(a, b), method="bounded",
-                                  options={"xatol": 1e-9 * (b - a)})
-            if res.fun < best:
-                best, K_best = float(res.fun), float(res.x)
+            x, fx = _fminbound(lambda K: float(sampled_decay_rates(loop, gains, [K], imp)[0]),
+                               a, b, 1e-9 * (b - a))
+            if fx < best:
+                best, K_best = float(fx), float(x)
         return best, {"K": K_best, **base}
-    sample = _sample(scope, gains, tolerance, points=points)
+    sample = _sample(scope, gains, tolerance, points=points, enc=enc)
     rates = -np.max(sample.roots.real, axis=1)
     i = int(np.argmin(rates))
     best, where = float(rates[i]), dict(sample.points[i])
@@ -1343,10 +1557,9 @@ def _screen(scope: SampledScope, gains: Gains, tolerance: float, *, points: int 
             def f(K: float) -> float:
                 return float(_rates_at(scope, [{**where, "K": float(K)}])[0])
 
-            res = minimize_scalar(f, bounds=(a, b), method="bounded",
-                                  options={"xatol": 1e-9 * (b - a)})
-            if res.fun < best:
-                best, where = float(res.fun), {**where, "K": float(res.x)}
+            x, fx = _fminbound(f, a, b, 1e-9 * (b - a))
+            if fx < best:
+                best, where = float(fx), {**where, "K": float(x)}
     return best, where
 
 
@@ -1470,7 +1683,7 @@ def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float
     old = ctx.prec
     ctx.prec = _PREC
     try:
-        screened, where = _screen(scope, gains, tolerance)
+        screened, where = _screen(scope, gains, tolerance, enc=enc)
         if not math.isfinite(screened):
             raise CertificateError(
                 f"the sampled loop of gains {gains.as_tuple()!r} gave a non-finite decay rate "
@@ -1606,13 +1819,17 @@ def _pellet(b: list[Any], m: int, rho_max: float) -> float | None:
     lo_m = float(b[m].abs_lower()) * (1 - 1e-12)
     if not lo_m > 0 or not all(math.isfinite(u) for u in up):
         return None
+    b = [abs(x) for x in b]  # |b_k| as real balls, once for every radius tried
     n = len(b) - 1
     if m == 1 and up[0] > 0:
         # |b1| rho > |b0| + sum_(k>=2) |b_k| rho^k: the smallest root of the convex right
         # side's crossing, by the monotone fixed-point iteration from |b0|/|b1|
         rho = up[0] / lo_m
         for _ in range(60):
-            nxt = (up[0] + sum(up[k] * rho**k for k in range(2, n + 1))) / lo_m
+            acc = 0.0
+            for k in range(2, n + 1):
+                acc += up[k] * rho**k
+            nxt = (up[0] + acc) / lo_m
             if not nxt < rho_max or not math.isfinite(nxt):
                 rho = math.inf
                 break
@@ -1680,13 +1897,13 @@ def _pellet(b: list[Any], m: int, rho_max: float) -> float | None:
 def _pellet_holds(b: list[Any], m: int, rho: float) -> bool:
     """``|b_m| rho^m > sum_(k != m) |b_k| rho^k`` in ball arithmetic (then, by Rouche, every
     polynomial with Taylor coefficients in the balls ``b`` has exactly m roots in the open
-    disc of radius rho)."""
+    disc of radius rho). ``b`` holds the balls ``|b_k|`` (real)."""
     r = arb(rho)
     rhs = arb(0)
     rp = arb(1)
     lhs = arb(0)
     for k, x in enumerate(b):
-        term = abs(x) * rp
+        term = x * rp
         if k == m:
             lhs = term
         else:
@@ -1881,13 +2098,14 @@ def _mean_value_bounds(cf: _Coefficients, disc: _Disc, mids: list[_Disc], T: Any
     mean-value form ``F(x) in F(m) + sum_i F_i'([piece]) ([x_i] - m_i)``, with ``F(m)`` from the
     midpoint's root (a tiny Pellet disc of the point coefficients). Returns
     ``(damping_lb, modulus_ub, split_damping, split_modulus)``, or None where it does not
-    apply (the disc meets the branch cut, or p' may vanish)."""
+    apply (the disc meets the branch cut, or p' may vanish). A root on the cut itself (real,
+    ``z < 0``) has its own real form (:func:`_mean_value_bounds_cut`)."""
     inner = [m for m in mids if m.m == 1 and abs(m.c - disc.c) < disc.rho]
     if len(inner) != 1:
         return None
     mdisc = inner[0]
     if not _clear_of_cut(disc, T) or not _clear_of_cut(mdisc, T):
-        return None
+        return _mean_value_bounds_cut(cf, disc, mdisc, T)
     W = acb(arb(disc.c.real, disc.rho), arb(disc.c.imag, disc.rho))
     c0 = acb(disc.c.real, disc.c.imag)
     dW = W - c0
@@ -1929,6 +2147,70 @@ def _mean_value_bounds(cf: _Coefficients, disc: _Disc, mids: list[_Disc], T: Any
     return zl, fu, int(np.argmax(zsc)), int(np.argmax(fsc)), gzs, gfs
 
 
+def _rhorner(coeffs: list[Any], w: Any) -> Any:
+    out = arb(0)
+    for a in reversed(coeffs):
+        out = out * w + a
+    return out
+
+
+def _mean_value_bounds_cut(cf: _Coefficients, disc: _Disc, mdisc: _Disc, T: Any
+                           ) -> tuple[float, float, int, int, list[Any], list[Any]] | None:
+    """:func:`_mean_value_bounds` for a simple root on the negative real z axis.
+
+    A disc centred on the real axis that holds exactly one root of a real polynomial holds a
+    real root (a non-real one would bring its conjugate). If the disc maps into ``z < 0``
+    (``z = 1 + T w``) for every point of the piece, the root is real and negative in z, so
+    ``s = ln(-z)/T + i pi/T`` (``|Im s| = pi/T`` on either side of the cut): ``sigma = ln(-z)/T``
+    is analytic in the coordinates with ``d sigma/dx_i = (dr/dx_i) / z`` and ``|Im s|`` is
+    constant; damping ``-sigma/|s|`` and modulus ``|s|`` then take the mean-value form in real
+    ball arithmetic. The midpoint's root must lie in a disc of its own inside this one (the
+    same root). None where this does not apply."""
+    if disc.c.imag != 0.0 or mdisc.c.imag != 0.0:
+        return None
+    if not abs(arb(mdisc.c.real) - arb(disc.c.real)) + arb(mdisc.rho) < arb(disc.rho):
+        return None
+    W = arb(disc.c.real, disc.rho)
+    Wm = arb(mdisc.c.real, mdisc.rho)
+    Z, Zm = 1 + T * W, 1 + T * Wm
+    if not (Z < 0 and Zm < 0):
+        return None
+    c0 = arb(disc.c.real)
+    dW = W - c0
+    der = _derivative(cf.box)
+    dp = _rhorner(der, c0) + _rhorner(_derivative(der), W) * dW
+    if dp.contains(0):
+        return None
+    om = arb.pi() / T
+    sig = (-Z).log() / T
+    mod2 = sig * sig + om * om
+    mod = mod2.sqrt()
+    dz_ds = -(om * om) / (mod2 * mod)
+    sig_m = (-Zm).log() / T
+    mod_m = (sig_m * sig_m + om * om).sqrt()
+    z_box = -sig_m / mod_m
+    f_box = mod_m
+    den = dp * Z
+    zsc, fsc, gzs, gfs = [], [], [], []
+    for g, d in zip(cf.grad, cf.delta, strict=True):
+        ds = -(_rhorner(g, c0) + _rhorner(_derivative(g), W) * dW) / den
+        gz = dz_ds * ds
+        gf = sig * ds / mod
+        z_box = z_box + gz * d
+        f_box = f_box + gf * d
+        zsc.append(float((gz * d).abs_upper()))
+        fsc.append(float((gf * d).abs_upper()))
+        gzs.append(gz)
+        gfs.append(gf)
+    if not (z_box.is_finite() and f_box.is_finite()):
+        return None
+    zl = float(z_box.lower())
+    zl = zl if arb(zl) <= z_box else math.nextafter(zl, -math.inf)
+    fu = float(f_box.upper())
+    fu = fu if arb(fu) >= f_box else math.nextafter(fu, math.inf)
+    return zl, fu, int(np.argmax(zsc)), int(np.argmax(fsc)), gzs, gfs
+
+
 def _collapse(piece: Piece, grads: list[Any], *, low: bool) -> Piece:
     """The piece with every coordinate whose gradient has a proven sign fixed at the end
     where the quantity is lowest (``low``) or highest."""
@@ -1952,6 +2234,12 @@ def _clear_of_cut(disc: _Disc, T: Any) -> bool:
     return bool(mod > R and (zr > 0 or abs(zi) > R))
 
 
+_FAR_DAMPING = 1e-6
+"""A disc whose damping bound exceeds the midpoint's worst damping by this much is no worst."""
+_FAR_MODULUS = 1e-6
+"""The same, relative, for a modulus bound below the midpoint's largest modulus."""
+
+
 class _RegionBounds:
     """Per-piece bounds of damping and modulus from cluster discs (cached)."""
 
@@ -1959,36 +2247,54 @@ class _RegionBounds:
         self.enc = enc
         self.T = enc.T
         self.Tf = float(enc.scope.implementation.period)
-        self.cache: dict[Piece, tuple[float, float, int, complex]] = {}
+        self.cache: dict[tuple[Piece, str], tuple[float, float, Any, Any]] = {}
+        self.prep: dict[Piece, tuple[_Coefficients, list[tuple[Any, ...]] | None]] = {}
+        self.floats: dict[Piece, tuple[float, float]] = {}
         self.mids: dict[Piece, list[_Disc] | None] = {}
         self.vertex_discs: dict[Piece, list[_Disc]] = {}
 
-    def bounds(self, piece: Piece) -> tuple[float, float, int | None, int | None]:
-        """``(damping_lb, modulus_ub, split_for_damping, split_for_modulus)`` on a piece."""
-        got = self.cache.get(piece)
+    def bounds(self, piece: Piece, which: str | None = None
+               ) -> tuple[float, float, int | None, int | None]:
+        """``(damping_lb, modulus_ub, split_for_damping, split_for_modulus)`` on a piece.
+
+        With ``which`` (``"damping"`` or ``"frequency"``) only that quantity's entries are
+        computed (the others are ``-1.0``/``inf``/None, no claim); the discs and mean-value
+        forms of a piece are computed once for both."""
+        if which is None:
+            z, f = self.bounds(piece, "damping"), self.bounds(piece, "frequency")
+            return (z[0], f[1], z[2], f[3])
+        key = (piece, which)
+        got = self.cache.get(key)
         if got is not None:
             return got
-        cf = self.enc.coefficients(piece)
-        coeffs = cf.box if cf.box is not None else cf.mid
-        approx = _float_roots(cf.mid)
-        discs = _clusters(coeffs, approx)
-        if discs is None:
+        cf, rows = self._prepare(piece)
+        if rows is None:
             out = (-1.0, math.inf, self._split(cf, None), self._split(cf, None))
-            self.cache[piece] = out
+            self.cache[key] = out
             return out
-        mids = _clusters(cf.mid, approx) if cf.box is not None else discs
-        self.mids[piece] = mids
         zmin, zsplit, fmax, fsplit = math.inf, None, -math.inf, None
-        for d in discs:
-            sh, om, sl = _disc_bounds(d, self.T)
-            z = _damping_lb(sh, om)
-            f = _modulus_ub(sh, om, sl)
-            zs = fs = None
-            if d.m == 1 and cf.box is not None and mids is not None:
-                mv = _mean_value_bounds(cf, d, mids, self.T)
-                if mv is not None:
-                    zmv, fmv, zs, fs, gz, gf = mv
-                    z, f = max(z, zmv), min(f, fmv)
+        damping = which == "damping"
+        # the piece's bound is at most the worst value at its midpoint (floating point, up to
+        # rounding): a disc whose cheap bound is clearly beyond it cannot be the worst and is
+        # left at that bound (sound either way: every disc's bound is a bound)
+        zf, ff = self.sampled(piece)
+        run_z, run_f = math.inf, -math.inf  # running worst without the discs left alone
+        for k, (d, sh, om, sl, _) in enumerate(rows):
+            mv = None
+            if damping:
+                z = _damping_lb(sh, om)
+                zs = None
+                far = z > zf + _FAR_DAMPING
+            else:
+                f = _modulus_ub(sh, om, sl)
+                fs = None
+                far = f < ff * (1.0 - _FAR_MODULUS)
+            if not far:
+                mv = self._mv(piece, k)
+            if mv is not None:
+                zmv, fmv, zs_mv, fs_mv, gz, gf = mv
+                if damping:
+                    z, zs = max(z, zmv), zs_mv
                     # monotone in every coordinate: the root's worst value over the piece is
                     # its value at one vertex (the gradient enclosures prove the signs)
                     if all(x > 0 or x < 0 for x in gz):
@@ -1996,26 +2302,73 @@ class _RegionBounds:
                         if vz is not None:
                             z = max(z, vz[0])
                             zs = None if vz[0] >= zmv else zs
-                    elif any(x > 0 or x < 0 for x in gz) and z < zmin:
+                    elif any(x > 0 or x < 0 for x in gz) and z < run_z:
                         # monotone in some coordinates: collapse them to the worst end
                         sub = _collapse(piece, gz, low=True)
                         if sub != piece:
-                            z = max(z, self.bounds(sub)[0])
+                            zb = self.bounds(sub, which)
+                            if zb[0] > z:
+                                # the face's bound rules: split what limits it there (a
+                                # coordinate that is not monotone), not a collapsed one
+                                z = zb[0]
+                                zs = zb[2] if zb[2] is not None else zs
+                else:
+                    f, fs = min(f, fmv), fs_mv
                     if all(x > 0 or x < 0 for x in gf):
                         vf = self._vertex(piece, gf, d, low=False)
                         if vf is not None:
                             f = min(f, vf[1])
-                    elif any(x > 0 or x < 0 for x in gf) and f > fmax:
+                    elif any(x > 0 or x < 0 for x in gf) and f > run_f:
                         sub = _collapse(piece, gf, low=False)
                         if sub != piece:
-                            f = min(f, self.bounds(sub)[1])
-            if z < zmin:
+                            fb = self.bounds(sub, which)
+                            if fb[1] < f:
+                                f = fb[1]
+                                fs = fb[3] if fb[3] is not None else fs
+            if damping and z < zmin:
                 zmin, zsplit = z, (zs if zs is not None else self._split(cf, d))
-            if f > fmax:
+            if not damping and f > fmax:
                 fmax, fsplit = f, (fs if fs is not None else self._split(cf, d))
-        out = (zmin, fmax, zsplit, fsplit)
-        self.cache[piece] = out
+            if not far:
+                run_z, run_f = (min(run_z, z), run_f) if damping else (run_z, max(run_f, f))
+        out = (zmin, math.inf, zsplit, None) if damping else (-1.0, fmax, None, fsplit)
+        self.cache[key] = out
         return out
+
+    def _prepare(self, piece: Piece) -> tuple[_Coefficients, list[tuple[Any, ...]] | None]:
+        """Coefficients of a piece and, per cluster disc, its ball-log bounds and mean-value
+        form (None: no disjoint discs), computed once per piece."""
+        got = self.prep.get(piece)
+        if got is not None:
+            return got
+        cf = self.enc.coefficients(piece)
+        coeffs = cf.box if cf.box is not None else cf.mid
+        approx = _float_roots(cf.mid)
+        discs = _clusters(coeffs, approx)
+        if discs is None:
+            out = (cf, None)
+        else:
+            mids = _clusters(cf.mid, approx) if cf.box is not None else discs
+            self.mids[piece] = mids
+            rows = []
+            for d in discs:
+                sh, om, sl = _disc_bounds(d, self.T)
+                rows.append((d, sh, om, sl, [False, None]))  # mean-value form: on demand
+            out = (cf, rows)
+        self.prep[piece] = out
+        return out
+
+    def _mv(self, piece: Piece, k: int) -> Any:
+        """The mean-value bounds of disc ``k`` of a prepared piece (None where they do not
+        apply), computed once."""
+        cf, rows = self.prep[piece]
+        d, _, _, _, slot = rows[k]
+        if not slot[0]:
+            mids = self.mids.get(piece)
+            slot[0] = True
+            if d.m == 1 and cf.box is not None and mids is not None:
+                slot[1] = _mean_value_bounds(cf, d, mids, self.T)
+        return slot[1]
 
     def _vertex(self, piece: Piece, grads: list[Any], disc: _Disc, *, low: bool
                 ) -> tuple[float, float] | None:
@@ -2074,10 +2427,12 @@ class _RegionBounds:
     def sampled(self, piece: Piece) -> tuple[float, float]:
         """Floating-point damping and modulus at the piece's midpoint (an upper bound of the
         worst damping, a lower bound of the worst modulus)."""
-        cf = self.enc.coefficients(piece)
-        w = _float_roots(cf.mid)
-        s = equivalent_roots(w, self.Tf)
-        return _float_damping(s), float(np.max(np.abs(s)))
+        got = self.floats.get(piece)
+        if got is None:
+            cf = self.enc.coefficients(piece)
+            s = equivalent_roots(_float_roots(cf.mid), self.Tf)
+            got = self.floats[piece] = (_float_damping(s), float(np.max(np.abs(s))))
+        return got
 
 
 def _float_damping(s: np.ndarray) -> float:
@@ -2112,7 +2467,7 @@ def _branch(rb: _RegionBounds, which: str, *, tol: float, budget: int,
 
     def push(piece: Piece) -> None:
         nonlocal U
-        zb, fb, _, _ = rb.bounds(piece)
+        zb, fb, _, _ = rb.bounds(piece, which)
         zs, fs = rb.sampled(piece)
         if which == "damping":
             U = min(U, zs)
@@ -2146,7 +2501,7 @@ def _branch(rb: _RegionBounds, which: str, *, tol: float, budget: int,
             if rb.inside(piece, which, target):
                 heapq.heapreplace(heap, (sign * target, next(counter), piece))
                 continue
-        _, _, sd, sf = rb.bounds(piece)
+        _, _, sd, sf = rb.bounds(piece, which)
         i = sd if which == "damping" else sf
         if i is None:
             return _BranchResult(bound, U, n, None)
@@ -2211,14 +2566,16 @@ def _region(scope: SampledScope, gains: Gains, tolerance: float, which: str, *,
     ctx.prec = _PREC
     try:
         enc = enc or _Encloser(scope, gains, tolerance)
-        s = _sample(scope, gains, tolerance).roots
+        s = _sample(scope, gains, tolerance, enc=enc).roots
         sampled = _float_damping(s.ravel()) if which == "damping" else float(
             np.max(np.abs(s)))
         if which == "damping" and not sampled > 0.0:
             return _BranchResult(-1.0, sampled, 0, False if level is not None else None)
         if not np.all(np.max(s.real, axis=1) < 0.0):
             budget = min(budget, 300)  # not stable at a sampled point: a glance only
-        return _branch(_RegionBounds(enc), which, tol=tol, budget=budget, sampled=sampled,
+        if enc.regions is None:  # per-piece disc bounds: shared by damping and modulus
+            enc.regions = _RegionBounds(enc)
+        return _branch(enc.regions, which, tol=tol, budget=budget, sampled=sampled,
                        level=level)
     finally:
         ctx.prec = old

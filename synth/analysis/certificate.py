@@ -531,6 +531,18 @@ class _GenericData:
             return (f"D{self.n - 1}", self._worst_t(a))
         return None
 
+    def refutes_at(self, a: float, t: float) -> str | None:
+        """The Lienard-Chipart condition of ``P_K(s - a)`` that fails at the one stiffness
+        ``K(t)`` (exact rationals), or None if it holds there: a cheap exact refutation."""
+        from flint import fmpq
+
+        tq = _fmpq(min(max(float(t), 0.0), 1.0))
+        q = taylor_shift(tuple(c(tq) if hasattr(c, "degree") else fmpq(c) for c in self.exact),
+                         _fmpq(a))
+        if not q[0] > 0:
+            return f"q{self.n}"
+        return lienard_chipart_failure(list(q))
+
     def _worst_t(self, a: float) -> float:
         """Where ``Delta_(n-1)`` of the shift ``a`` is smallest on [0, 1]."""
         S = taylor_shift_matrix(self.n, np.array([a]))
@@ -542,39 +554,66 @@ class _GenericData:
 
 
 def _search(margins: Any, a_lo: float, a_hi: float, *, rtol: float, max_iter: int,
-            batch: int = 32) -> tuple[float, float]:
-    """Batched bisection for the sign change of ``margins``: each round evaluates ``batch``
-    evenly spaced shifts inside the bracket at once and keeps the first sign change (positive at
-    ``a_lo``, not positive at ``a_hi``); returns the final bracket."""
+            batch: int = 32, guess: float | None = None) -> tuple[float, float, float]:
+    """Batched search for the sign change of ``margins`` (positive at ``a_lo``, not positive
+    at ``a_hi``): each round evaluates ``batch`` shifts inside the bracket at once, evenly
+    spaced, or, once the margins around the change are known, tightly around their linear
+    interpolation (the margin is smooth in the shift; ``guess`` is a first one). Returns the
+    final bracket and the t where the margin of its upper end is smallest (NaN if never
+    evaluated)."""
+    t_hi = math.nan
     for _ in range(max_iter):
-        if a_hi - a_lo <= rtol * max(abs(a_lo), abs(a_hi), 1e-300):
+        tol = rtol * max(abs(a_lo), abs(a_hi), 1e-300)
+        if a_hi - a_lo <= tol:
             break
-        xs = np.linspace(a_lo, a_hi, batch + 2)[1:-1]
-        ok = margins(xs)[0] > 0
+        if guess is not None and a_lo < guess < a_hi:
+            offsets = 0.45 * tol * np.array([-8.0, -4.0, -2.0, -1.0, 1.0, 2.0, 4.0, 8.0])
+            xs = np.unique(np.clip(guess + offsets, a_lo, a_hi))
+            xs = xs[(xs > a_lo) & (xs < a_hi)]
+            if not len(xs):
+                xs = np.linspace(a_lo, a_hi, batch + 2)[1:-1]
+        else:
+            xs = np.linspace(a_lo, a_hi, batch + 2)[1:-1]
+        m, where = margins(xs)
+        ok = m > 0
         bad = np.nonzero(~ok)[0]
-        first_bad = int(bad[0]) if len(bad) else batch
+        first_bad = int(bad[0]) if len(bad) else len(xs)
+        guess = None
         if first_bad > 0:
             a_lo = float(xs[first_bad - 1])
-        if first_bad < batch:
-            a_hi = float(xs[first_bad])
-    return a_lo, a_hi
+        if first_bad < len(xs):
+            a_hi, t_hi = float(xs[first_bad]), float(where[first_bad])
+            if first_bad > 0:
+                m0, m1 = float(m[first_bad - 1]), float(m[first_bad])
+                if m0 > m1:
+                    guess = a_lo + (a_hi - a_lo) * m0 / (m0 - m1)
+        elif len(xs) >= 2 and m[-2] > m[-1]:  # the change lies above the last shift: extrapolate
+            guess = float(xs[-1] + (xs[-1] - xs[-2]) * m[-1] / (m[-2] - m[-1]))
+    return a_lo, a_hi, t_hi
 
 
-def _bracket(margins: Any, est: float, step: float, radius: float) -> tuple[float, float]:
+def _bracket(margins: Any, est: float, step: float, radius: float
+             ) -> tuple[float, float, float | None]:
     """A bracket around the sign change of ``margins`` near ``est``, in one batched call (and
-    more while the change lies outside)."""
+    more while the change lies outside), and the linear interpolation of the change inside it
+    (None if unknown)."""
     offsets = step * np.concatenate([-(4.0 ** np.arange(16))[::-1], [0.0], 4.0 ** np.arange(16)])
     for _ in range(4):
         xs = np.clip(est + offsets, -radius, radius)
-        ok = margins(xs)[0] > 0
+        m = margins(xs)[0]
+        ok = m > 0
         bad = np.nonzero(~ok)[0]
         if len(bad) and bad[0] > 0:
-            return float(xs[bad[0] - 1]), float(xs[bad[0]])
+            i = int(bad[0])
+            m0, m1 = float(m[i - 1]), float(m[i])
+            guess = (float(xs[i - 1] + (xs[i] - xs[i - 1]) * m0 / (m0 - m1))
+                     if m0 > m1 and math.isfinite(m0 - m1) else None)
+            return float(xs[i - 1]), float(xs[i]), guess
         if not len(bad):  # passes everywhere up to the radius: should not happen
             est, step = est + offsets[-1], step * 4.0**16
         else:  # fails everywhere down to -radius
-            return -radius, float(xs[0])
-    return -radius, radius
+            return -radius, float(xs[0]), None
+    return -radius, radius, None
 
 
 def _certify_generic(loop: Loop, gains: Gains, interval: StiffnessInterval, *, rtol: float,
@@ -589,8 +628,9 @@ def _certify_generic(loop: Loop, gains: Gains, interval: StiffnessInterval, *, r
 
     grid = interval.K_min + (interval.K_max - interval.K_min) * np.linspace(0.0, 1.0, 33)
     est = float(np.min(decay_rates_of(polynomial_roots(data._float_coefficients(grid)))))
-    a_lo, a_hi = _bracket(data.margins, est, 1e-9 * (abs(est) + scale), radius)
-    a_lo, a_hi = _search(data.margins, a_lo, a_hi, rtol=rtol, max_iter=max_iter)
+    a_lo, a_hi, guess = _bracket(data.margins, est, 1e-9 * (abs(est) + scale), radius)
+    a_lo, a_hi, t_hi = _search(data.margins, a_lo, a_hi, rtol=rtol, max_iter=max_iter,
+                               guess=guess)
     # the exact test: confirm the lower end, refute the upper end
     width = max(a_hi - a_lo, rtol * max(abs(a_lo), 1e-300))
     for _ in range(60):
@@ -603,13 +643,21 @@ def _certify_generic(loop: Loop, gains: Gains, interval: StiffnessInterval, *, r
             "the exact test could not confirm any decay rate for gains "
             f"{gains.as_tuple()!r}; please report this case.")
     width = max(a_hi - a_lo, rtol * max(abs(a_hi), 1e-300))
+    # the cheap exact refutation first: the full test at the one K where the float margin of
+    # a_hi is smallest (a refutation at one K refutes the interval)
+    if not math.isfinite(t_hi):
+        t_hi = data.margin(a_hi)[1]
+    cond = data.refutes_at(a_hi, t_hi)
+    fail = (cond, t_hi) if cond is not None else None
     for _ in range(60):
+        if fail is not None:
+            break
         fail = data.failure(a_hi)
         if fail is not None:
             break
         a_hi += width
         width *= 2.0
-    else:
+    if fail is None:
         raise CertificateError(
             f"the exact test could not refute any decay rate for gains {gains.as_tuple()!r}.")
     binding, t = fail

@@ -91,7 +91,13 @@ def test_active_bounds_are_met(name):
     assert res.certified_decay_rate <= _result(name).certified_decay_rate * (1 + 1e-9)
 
 
-@pytest.mark.parametrize("name", [n for n, v in SYNTHESIZERS.items() if v[2]])
+# the expert entry point runs the same box search as synth.synthesize: its failure path is slow
+_SLOW_FAILURE = {"synthesize_box"}
+
+
+@pytest.mark.parametrize("name", [
+    pytest.param(n, marks=pytest.mark.slow) if n in _SLOW_FAILURE else n
+    for n, v in SYNTHESIZERS.items() if v[2]])
 def test_failure_policy(name):
     """A strict call raises on a solve that hit its limit; a limited call returns a result
     marked not converged, or raises when even that is not certified (the rockit policy)."""

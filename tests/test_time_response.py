@@ -464,13 +464,14 @@ def interior_limits() -> FootLimits:
                        confirm_nonlinear=False)
 
 
-@pytest.mark.parametrize("case", ["paper", "interior"])
-def test_foot_limits_match_brute_force(case, paper_limits, interior_limits):
+@pytest.mark.parametrize("case", ["paper", pytest.param("interior", marks=pytest.mark.slow)])
+def test_foot_limits_match_brute_force(case, request):
     """A 5x denser K grid (1001 points) with bare samples every 0.5 ms: no K of it is worse
     than the reported limit (beyond 1e-6), and the worst of them is within 1e-4 of it (the
     samples' own optimism is below 3e-5)."""
-    fl, gains, iv = ((paper_limits, BEST, StiffnessInterval(1000.0, 10000.0)) if case == "paper"
-                     else (interior_limits, INTERIOR, StiffnessInterval(1000.0, 100000.0)))
+    fl = request.getfixturevalue(f"{case}_limits")  # the interior one only when it runs
+    gains, iv = ((BEST, StiffnessInterval(1000.0, 10000.0)) if case == "paper"
+                 else (INTERIOR, StiffnessInterval(1000.0, 100000.0)))
     Ks = np.geomspace(iv.K_min, iv.K_max, 1001)
     brute = _brute_force(PAPER, gains, Ks, FOOT, fl.horizon, 5e-4)
     for col, e in enumerate(fl.limits):

@@ -105,6 +105,7 @@ def test_bad_problem_file_exits_2(tmp_path):
     assert "Mgl" in out.stderr and "Traceback" not in out.stderr
 
 
+@pytest.mark.slow  # the search escalates before it fails (12 s); the library test is quick
 def test_solver_failure_exits_1(tmp_path):
     bad = tmp_path / "tight.toml"
     bad.write_text(PAPER.read_text() + "\n[bounds]\nf1_max = 900.0\n")

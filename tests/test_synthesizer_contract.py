@@ -91,8 +91,10 @@ def test_active_bounds_are_met(name):
     assert res.certified_decay_rate <= _result(name).certified_decay_rate * (1 + 1e-9)
 
 
-# the expert entry point runs the same box search as synth.synthesize: its failure path is slow
-_SLOW_FAILURE = {"synthesize_box"}
+# failure paths escalate (more starts and iterations, a global phase) before they fail: the box
+# and sampled-data ones take 8-12 s each and run with -m slow; the expert box entry runs the
+# same search as synth.synthesize
+_SLOW_FAILURE = {"synthesize_box", "synthesize (box)", "synthesize (sampled-data)"}
 
 
 @pytest.mark.parametrize("name", [

@@ -37,7 +37,9 @@ class SynthesisResult:
     source : str, optional
         Where the gains came from within the method: ``"nlp"``; ``"nlp+polish"`` after a
         derivative-free polish of the certified rate; ``"closed-form"`` for a nominal design's
-        declustered closed form; ``"lmi"`` or ``"start"`` for the inner approximation.
+        declustered closed form; ``"lmi"`` or ``"start"`` for the inner approximation;
+        ``"best-achievable"`` for a composed sampled-data design found by maximising a
+        failing goal with the others held (a derivative-free search, certified like any).
     solver_decay_rate : float, optional
         The solver's own value of the decay rate, 1/s (for comparison only; NaN if none).
     points : tuple of tuple of float, optional

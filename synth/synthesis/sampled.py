@@ -689,9 +689,11 @@ def _synthesize_composed(problem: Problem, *, strict: bool) -> SynthesisResult:
     stats = SolverStats(status=sol.status, return_status=sol.return_status, **stats_kw)
     points = tuple((sc.K, *(v for _, v in sc.coordinates), *sc.e) for sc in scen)
     return SynthesisResult(problem=problem, gains=sol.gains, analysis=analysis, method=METHOD,
-                           stats=stats, source="nlp", solver_decay_rate=sol.decay_rate,
-                           points=points, sampled_decay_rate=srate,
-                           continuous_design=comparison)
+                           stats=stats,
+                           source="best-achievable" if sol.return_status == "best achievable"
+                           else "nlp",
+                           solver_decay_rate=sol.decay_rate, points=points,
+                           sampled_decay_rate=srate, continuous_design=comparison)
 
 
 _ACHIEVE_K = 32

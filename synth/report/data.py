@@ -639,7 +639,9 @@ def _simulated_or_none(problem: Problem, gains: Gains, K: float, push: float,
     try:
         return simulate(problem, gains, K, disturbance=Disturbance(push=push), model=model,
                         duration=PUSH_DURATION)
-    except (SolverError, ArithmeticError, ValueError):
+    except ParameterError:
+        raise  # a bad argument is a bug here, not a diverging loop
+    except (SolverError, ArithmeticError, ValueError):  # ValueError: math domain error
         return None
 
 

@@ -810,6 +810,11 @@ def compute_report(
 
     iv = problem.interval
     n_grid = 160 if problem.implementation is not None else 400
+    # python-control and scipy's integrators take seconds to import: once here, before the
+    # workers fork, instead of once in every process at its first time response
+    import control  # noqa: F401
+    import scipy.integrate  # noqa: F401
+
     pool = fork_pool(workers)
     try:
         # the paper's guideline gains do not depend on the synthesis: start them first

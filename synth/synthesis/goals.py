@@ -798,7 +798,7 @@ def _judge_ranked(spec: _Spec, solved: list[_Solved], out: list[GoalCandidate],
     return False
 
 
-def goal_search(problem: Problem, *, certify: int = 3) -> GoalSearch:
+def goal_search(problem: Problem, *, certify: int = 3, achievable: bool = True) -> GoalSearch:
     """Search for gains that meet every goal and optimise the objective; when none exist,
     the best certified value of each failing goal.
 
@@ -808,12 +808,17 @@ def goal_search(problem: Problem, *, certify: int = 3) -> GoalSearch:
         A problem with goals.
     certify : int, optional
         Candidates judged exactly per stage at most (default 3).
+    achievable : bool, optional
+        Find the best achievable value of each failing goal when nothing holds (default);
+        False for an inner search that only needs a design (bounded work: no nested
+        best-achievable searches).
 
     Returns
     -------
     GoalSearch
         The judged candidates and, when no candidate meets every goal, what is achievable.
     """
+    want_achievable = achievable
     spec = _spec(problem)
     goals = problem.goals
     ref, ref_rate, ref_status = _reference(problem, spec)
@@ -845,7 +850,7 @@ def goal_search(problem: Problem, *, certify: int = 3) -> GoalSearch:
         # escalate while it can help. First each failing goal optimised with the others held
         # (the answer to report if nothing holds, and a feasible start if one reaches its goal)
         stages.append("achievable")
-        achievable = _achievable(spec, out, rng, totals)
+        achievable = _achievable(spec, out, rng, totals) if want_achievable else ()
         met = [a.gains for a in achievable if a.gains is not None and a.meets]
         near = met + [s.solution.gains for s in solved if s.ok][:2]
         if near:
@@ -880,7 +885,8 @@ def goal_search(problem: Problem, *, certify: int = 3) -> GoalSearch:
                     if cand is not None:
                         out.append(cand)
                 if lost and not any(c.analysis.holds for c in out):
-                    achievable = _achievable(spec, out, rng, totals)
+                    achievable = (_achievable(spec, out, rng, totals) if want_achievable
+                                  else ())
         for a in achievable:
             if a.gains is not None and a.meets and not any(c.analysis.holds for c in out):
                 cand = _candidate(spec, _Solved(GoalNLPSolution(
@@ -1030,7 +1036,7 @@ def _achievable(spec: _Spec, cands: list[GoalCandidate], rng: np.random.Generato
             relaxed = replace(goals, min_decay=None, objective="decay",
                               gain_tolerance=goals.gain_tolerance)
             sub = replace(spec.problem, goals=relaxed)
-            inner = goal_search(sub) if relaxed != goals else None
+            inner = goal_search(sub, achievable=False) if relaxed != goals else None
             best_c = None if inner is None else inner.best(strict=False)
             required = goals.min_decay if name == "min_decay" and goals.min_decay is not None \
                 else 0.0

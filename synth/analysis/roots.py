@@ -421,10 +421,18 @@ def certified_rate_over(problem: Problem, gains: Gains, interval: StiffnessInter
         scope = SampledScope.of(problem.loop, interval, problem.implementation,
                                 uncertainty=problem.uncertainty, lags=problem.lag_ranges)
         return certify_sampled(scope, gains).decay_rate
-    if problem.uncertainty is not None:
+    if problem.uncertainty is not None and problem.loop.quartic:
         from synth.analysis.box_certificate import certify_box
 
         return certify_box(problem.uncertainty, gains, interval).decay_rate
+    if problem.uncertainty is not None or problem.lag_ranges:
+        # the same certificate as analyze: over the parameter box and the lag intervals
+        from synth.analysis.box_certificate import certify_loop_box
+        from synth.analysis.goals import parameter_ranges
+
+        return certify_loop_box(problem.loop, gains, interval,
+                                parameters=parameter_ranges(problem),
+                                uncertainty=problem.uncertainty).decay_rate
     from synth.analysis.certificate import certify_interval
 
     return certify_interval(problem.loop, gains, interval).decay_rate

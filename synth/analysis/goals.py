@@ -26,6 +26,7 @@ from synth.analysis.pole_regions import (
 )
 from synth.model.parameters import Gains
 from synth.problem import Problem
+from synth.problem.goals import Goals
 from synth.problem.honour import refuse_unhonoured
 from synth.problem.scope import scope_text
 
@@ -36,6 +37,7 @@ __all__ = [
     "GoalCheck",
     "fragility_certificates",
     "goal_analysis",
+    "goal_checks",
     "largest_tolerance",
     "mgl_range",
     "parameter_ranges",
@@ -347,28 +349,54 @@ def goal_analysis(problem: Problem, gains: Gains, *, fragility: bool = True) -> 
     freq = certify_max_frequency(loop, gains, iv, tolerance=t, sampled=sampled,
                                  parameters=extra)
     frag = fragility_certificates(problem, gains, reuse=decay) if fragility else ()
-    d = decay.value
-    checks = [GoalCheck("robust_stability", 0.0, d, bool(d is not None and d > 0.0),
-                        decay.method)]
-    if goals is not None:
-        if goals.min_decay is not None:
-            checks.append(GoalCheck("min_decay", goals.min_decay, d,
-                                    bool(d is not None and d >= goals.min_decay), decay.method))
-        if goals.min_damping is not None:
-            z = damping.value
-            checks.append(GoalCheck("min_damping", goals.min_damping, z,
-                                    bool(z is not None and z >= goals.min_damping),
-                                    damping.method))
-        if goals.max_frequency is not None:
-            w = freq.value
-            checks.append(GoalCheck("max_frequency", goals.max_frequency, w,
-                                    bool(w is not None and w <= goals.max_frequency),
-                                    freq.method))
-        if t_cert is not None:
-            checks.append(GoalCheck("gain_tolerance", 0.0, t_cert, t_cert > 0.0,
-                                    "bisection on t, exact box tests at the result"))
+    checks = goal_checks(goals, decay, damping, freq, t_cert,
+                         tolerance_method="bisection on t, exact box tests at the result")
     return GoalAnalysis(gains=gains, tolerance=t, decay=decay, damping=damping, frequency=freq,
                         fragility=frag, goals=tuple(checks), certified_gain_tolerance=t_cert,
                         wall_time=time.perf_counter() - t0,
                         parameters=tuple((n, float(lo), float(hi)) for n, lo, hi in extra),
                         scope=scope_text(problem, gain_tolerance=t))
+
+
+def goal_checks(goals: Goals | None, decay: RegionCertificate, damping: RegionCertificate,
+                frequency: RegionCertificate, certified_tolerance: float | None, *,
+                tolerance_method: str) -> list[GoalCheck]:
+    """Robust stability and each goal of ``goals``, judged on their certified values.
+
+    Parameters
+    ----------
+    goals : Goals or None
+        The problem's goals (None: robust stability only).
+    decay, damping, frequency : RegionCertificate
+        The certified worst decay rate (1/s), damping ratio and largest |s| (rad/s).
+    certified_tolerance : float or None
+        The certified gain tolerance (objective "tolerance"), or None.
+    tolerance_method : str
+        How that tolerance was certified.
+
+    Returns
+    -------
+    list of GoalCheck
+        ``robust_stability`` first, then the goals the problem states.
+    """
+    d = decay.value
+    checks = [GoalCheck("robust_stability", 0.0, d, bool(d is not None and d > 0.0),
+                        decay.method)]
+    if goals is None:
+        return checks
+    if goals.min_decay is not None:
+        checks.append(GoalCheck("min_decay", goals.min_decay, d,
+                                bool(d is not None and d >= goals.min_decay), decay.method))
+    if goals.min_damping is not None:
+        z = damping.value
+        checks.append(GoalCheck("min_damping", goals.min_damping, z,
+                                bool(z is not None and z >= goals.min_damping), damping.method))
+    if goals.max_frequency is not None:
+        w = frequency.value
+        checks.append(GoalCheck("max_frequency", goals.max_frequency, w,
+                                bool(w is not None and w <= goals.max_frequency),
+                                frequency.method))
+    if certified_tolerance is not None:
+        checks.append(GoalCheck("gain_tolerance", 0.0, certified_tolerance,
+                                certified_tolerance > 0.0, tolerance_method))
+    return checks

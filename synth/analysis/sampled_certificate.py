@@ -77,7 +77,7 @@ from typing import Any
 
 import numpy as np
 
-from synth.analysis.goals import FRAGILITY_TOLERANCES, GoalAnalysis, GoalCheck
+from synth.analysis.goals import FRAGILITY_TOLERANCES, GoalAnalysis, goal_checks
 from synth.analysis.pole_regions import RegionCertificate
 from synth.errors import CertificateError, ParameterError
 from synth.model.loop import Loop
@@ -2873,26 +2873,9 @@ def sampled_goal_analysis(problem: Any, gains: Gains, *, fragility: bool = False
         frag = tuple(decay if tf == t else _as_region(_certify(scope, gains, tf, rtol=1e-5,
                                                                bisections=4))
                      for tf in FRAGILITY_TOLERANCES)
-    d = decay.value
-    checks = [GoalCheck("robust_stability", 0.0, d, bool(d is not None and d > 0.0),
-                        decay.method)]
-    if goals is not None:
-        if goals.min_decay is not None:
-            checks.append(GoalCheck("min_decay", goals.min_decay, d,
-                                    bool(d is not None and d >= goals.min_decay), decay.method))
-        if goals.min_damping is not None:
-            z = damping.value
-            checks.append(GoalCheck("min_damping", goals.min_damping, z,
-                                    bool(z is not None and z >= goals.min_damping),
-                                    damping.method))
-        if goals.max_frequency is not None:
-            w = freq.value
-            checks.append(GoalCheck("max_frequency", goals.max_frequency, w,
-                                    bool(w is not None and w <= goals.max_frequency),
-                                    freq.method))
-        if t_cert is not None:
-            checks.append(GoalCheck("gain_tolerance", 0.0, t_cert, t_cert > 0.0,
-                                    "bisection on t, ball-arithmetic box tests at the result"))
+    checks = goal_checks(goals, decay, damping, freq, t_cert,
+                         tolerance_method="bisection on t, ball-arithmetic box tests at the "
+                         "result")
     return SampledGoalAnalysis(gains=gains, tolerance=t, decay=decay, damping=damping,
                                frequency=freq, fragility=frag, goals=tuple(checks),
                                certified_gain_tolerance=t_cert,

@@ -2762,15 +2762,13 @@ class SampledGoalAnalysis(GoalAnalysis):
         The uncertain loop coordinates every certificate also holds over,
         ``((name, lo, hi), ...)``; empty: the loop's own values.
     scope : str, optional
-        Over what every number holds, in words (as ``scope_text``).
+        Over what every number holds, in words (the K interval, the gain box, the parameter
+        box, the lag intervals, the period and the delay).
     certificate : SampledCertificate or None, optional
         The decay certificate over the gain box of ``tolerance`` (and the scope).
-    scope_text : str, optional
-        Over what every number holds.
     """
 
     certificate: SampledCertificate | None = None
-    scope_text: str = ""
 
 
 def _level_ok(scope: SampledScope, gains: Gains, goals: Any, t: float, *, exact: bool) -> bool:
@@ -2880,7 +2878,7 @@ def sampled_goal_analysis(problem: Any, gains: Gains, *, fragility: bool = False
                                frequency=freq, fragility=frag, goals=tuple(checks),
                                certified_gain_tolerance=t_cert,
                                wall_time=time.perf_counter() - t0, certificate=cert,
-                               scope_text=scope.describe(), scope=scope.describe())
+                               scope=scope.describe())
 
 
 # --------------------------------------------------------------------------------------------

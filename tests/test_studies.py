@@ -234,7 +234,7 @@ def test_failed_cases_are_recorded_and_the_study_goes_on(tmp_path: Path) -> None
     status = [r["status"] for r in rows]
     assert status == ["infeasible", "failed", "certified", "invalid"]
     assert "Mgl" in rows[0]["error"] and "490" in rows[0]["error"]
-    assert "no certified" in rows[1]["error"] and math.isnan(rows[1]["f1"])
+    assert "no stabilising gains exist" in rows[1]["error"] and math.isnan(rows[1]["f1"])
     assert math.isfinite(rows[1]["upper_bound"])
     assert rows[2]["certified_decay_rate"] > 3.0 and rows[2]["error"] == ""
     assert "K_min <= K_max" in rows[3]["error"]

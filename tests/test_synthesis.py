@@ -131,8 +131,10 @@ def test_gain_bounds_are_respected(paper_problem):
 def test_infeasible_bounds_raise_solver_error(paper_problem):
     """f1 capped below the Eq. 20 bound: no stabilising gains, a solver failure, not a result."""
     p = replace(paper_problem, bounds=GainBounds(f1_max=900.0))
-    with pytest.raises(SolverError, match="no certified"):
+    with pytest.raises(SolverError, match=r"no stabilising gains exist .* = 960\.784 N m/rad"):
         synth.synthesize(p)
+    with pytest.raises(SolverError, match=r"Raise f1_max above 960\.784"):
+        synth.synthesize_limited(p)
 
 
 def test_limited_solve_policy(paper_problem, monkeypatch):

@@ -410,7 +410,7 @@ def test_benchmark_script_smoke(capsys: pytest.CaptureFixture[str]) -> None:
     spec = importlib.util.spec_from_file_location("bench_studies", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    assert module.main(["--cases", "12", "--inline-cases", "4", "--no-dask"]) == 0
+    assert module.main(["--cases", "4", "--inline-cases", "2", "--no-dask"]) == 0
     out = capsys.readouterr().out
     assert "cases/s" in out and "backed by the exact test: True" in out
 

@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 import synth
 from synth.analysis.certificate import certify_interval
 from synth.analysis.conditions import eq20_f1_bound, eq30_K_boundary
-from synth.analysis.decay import decay_rates
+from synth.analysis.decay import decay_rates, nominal_optimum
 from synth.errors import SolverError
 from synth.model import Robot, StiffnessInterval, closed_loop_matrix
 from synth.model.polynomials import closed_loop_coefficients
@@ -107,6 +107,21 @@ def test_hypothesis_random_robots(M, l, inertia, J2, lo, ratio):
     _check_certified(res, n=60)
     # the robust optimum can never beat the nominal one at K_min
     assert res.certified_decay_rate <= robot.foot_mode(K_min)
+
+
+def test_near_degenerate_interval_does_not_settle_for_a_runaway():
+    """K_min 1 % above Mgl: every closed-form start runs away to k -> 0 (a converged solve
+    certified at 2e-12 1/s); the weak answer escalates to the global phase, which finds
+    0.0237 1/s (bench/bench_near_degenerate.py, case nd1343)."""
+    robot = Robot(M=26.66142225130025, g=9.81, l=1.2245688615308346, J1=54.28481713880473,
+                  J2=0.025952504806455463)
+    p = Problem(robot, StiffnessInterval(323.40422009848487, 4514.321756308234))
+    res = synth.synthesize(p)
+    _check_certified(res, n=200)
+    w = robot.foot_mode(p.interval.K_min)
+    assert res.certified_decay_rate >= 0.05 * w  # 0.0987 w; the runaway gave 1e-11 w
+    base = certify_interval(robot, nominal_optimum(robot, p.interval.K_min), p.interval)
+    assert res.certified_decay_rate > 100 * base.decay_rate
 
 
 def test_wider_interval_never_helps(paper_robot):

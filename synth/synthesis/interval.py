@@ -22,7 +22,12 @@ all eight closed-form starts with ten times the iteration limit
 (:func:`escalated_iterations`: a limit set below IPOPT's default is kept), then a global phase
 (a differential evolution of the sampled worst-case rate over log-gains) whose best gains start
 one more exchange. Only when all of that finds no certified stabilising gains does the method
-fail.
+fail. A certified rate below :data:`WEAK_RATE` of the rate scale ``w(K_min)`` escalates in the
+same way: on intervals that start just above Mgl every closed-form start can run away to
+``k -> 0``, ``f1 -> inf``, a converged solve certified at about 1e-12 1/s where the global phase
+finds rates ten orders of magnitude higher (24 of 2,000 problems with ``K_min`` within 0.1-2 %
+of Mgl, ``bench/bench_near_degenerate.py``). Both stages run then (each finds the better
+design on some of those problems), and the best certified candidate of every stage wins.
 
 Failure policy (the rockit habit): with ``strict=True`` the method raises
 :class:`~synth.errors.SolverError` unless a solve converged and its gains are certified robustly
@@ -96,6 +101,10 @@ _LAG_SAMPLES = 5
 """Lag time constants per lag interval at which the search certifies a candidate (the ends and
 evenly spaced interior values)."""
 _LAG_STARTS = 4
+
+WEAK_RATE = 1e-3
+"""A certified rate below this fraction of the rate scale ``w(K_min)`` is no answer yet: the
+search escalates (more starts and iterations, the global phase) and keeps the best of all."""
 _GLOBAL_POP = 24
 _GLOBAL_GEN = 60
 _GLOBAL_K = 48
@@ -446,13 +455,13 @@ def interval_search(problem: Problem, *, strict: bool = True) -> IntervalSearch:
     escalated: list[str] = []
     chosen = _chosen(problem, ix, run, strict)
     cap = escalated_iterations(opts)
-    if not chosen:
+    if _weak(chosen, ix):
         # escalate on our own before any failure: every start, ten times the iterations
         escalated += ["starts"] + (["iterations"] if cap > opts.max_iter else [])
         more = closed_form_starts(problem, INTERVAL_START_FRACTIONS)
         run = _merge(run, multi_start(ix.exchange(screen=False, max_iter=cap), more))
         chosen = _chosen(problem, ix, run, strict)
-    if not chosen:
+    if _weak(chosen, ix):
         escalated.append("global")
         g = global_start(problem, list(ix._loops.values()),
                          closed_form_starts(problem, INTERVAL_START_FRACTIONS))
@@ -474,6 +483,11 @@ def interval_search(problem: Problem, *, strict: bool = True) -> IntervalSearch:
         best, source = _polish(problem, ix, best)
     return IntervalSearch(best, source, _cert(best), run.solves, run.iterations,
                           tuple(escalated), time.perf_counter() - t0)
+
+
+def _weak(chosen: list[tuple[Candidate, str]], ix: _IntervalExchange) -> bool:
+    """No candidate, or none certified above :data:`WEAK_RATE` of the rate scale."""
+    return not chosen or max(c.evaluation.rate for c, _ in chosen) < WEAK_RATE * ix.upper
 
 
 def escalated_iterations(options: SolverOptions) -> int:

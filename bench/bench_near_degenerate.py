@@ -16,6 +16,8 @@ one of them (theory.md section 3). :func:`synth.synthesize` is called on each; t
 - **no false claims**: every certified decay rate holds against dense float eigenvalues
   (4097 stiffnesses, geometric, ends included) with a 1e-9 relative float margin, and stays
   below the proven bound w(K_min);
+- **no runaway**: no certified rate below 1e-3 of w(K_min) (every closed-form start can run
+  away to ``k -> 0`` on these intervals; synth must escalate instead of settling);
 - **the baseline in the same run**: the certified rate is at least the rate of the closed-form
   nominal optimum at ``K_min`` judged by the same exact test over the interval (the gains a user
   without synth would take; ``None`` where that design is not robustly stable), reported as a
@@ -160,11 +162,14 @@ def main(argv: list[str] | None = None) -> int:
           f"[{'PASS' if not false else 'FAIL'}]")
     print(f"  time: median {statistics.median(times):.3f} s, "
           f"p95 {times[int(0.95 * (n - 1))]:.3f} s, max {times[-1]:.3f} s")
+    weak = [r for r in ok if r["rate"] < 1e-3 * r["bound"]]
+    print(f"  answers below 1e-3 w(K_min) (a runaway, not an optimum): {len(weak)}  "
+          f"[{'PASS' if not weak else 'FAIL'}]")
     if ratios:
         print(f"  baseline (closed-form nominal optimum at K_min) robustly stable on "
               f"{len(based)} of {len(ok)}; synth / baseline: min {min(ratios):.3f}, "
               f"median {statistics.median(ratios):.3f}")
-    return 0 if not bad and not false else 1
+    return 0 if not bad and not false and not weak else 1
 
 
 if __name__ == "__main__":

@@ -180,20 +180,40 @@ def _roots(numerator: np.ndarray, denominator: np.ndarray, gains: np.ndarray) ->
     return np.linalg.eigvals(comp)
 
 
-def _sort_branches(loci: np.ndarray) -> np.ndarray:
-    """Reorder each row's roots to continue the previous row's (nearest assignment)."""
+def _sort_branches(loci: np.ndarray, *, window: int = 64) -> np.ndarray:
+    """Reorder each row's roots to continue the previous row's (nearest assignment).
+
+    Row ``r`` takes the permutation ``p`` of its roots with the smallest
+    ``sum_j |row[p[j]] - prev[j]|`` (the first such in :func:`itertools.permutations` order).
+    The distances are those of Python's ``abs`` (``hypot``), summed in the same order, so the
+    result is the one of the plain per-row search; it is vectorised over runs of rows that keep
+    the previous row's order (branches rarely swap), ``window`` rows at a time.
+    """
     import itertools
 
+    loci = np.asarray(loci, dtype=complex)
     n, deg = loci.shape
-    perms = [list(p) for p in itertools.permutations(range(deg))]
-    rows = loci.tolist()
-    prev = rows[0]
-    out = [prev]
-    for row in rows[1:]:
-        best = min(perms, key=lambda p: sum(abs(row[p[j]] - prev[j]) for j in range(deg)))
-        prev = [row[j] for j in best]
-        out.append(prev)
-    return np.array(out, dtype=complex).reshape(n, deg)
+    perms = np.array(list(itertools.permutations(range(deg))), dtype=np.intp)
+    diff = loci[1:, :, None] - loci[:-1, None, :]
+    dist = np.hypot(diff.real, diff.imag)  # dist[r, i, m] = |row_{r+1}[i] - row_r[m]|
+    chosen = np.zeros(n, dtype=np.intp)  # index into perms of each row's order
+    s, r0 = 0, 0
+    while r0 < n - 1:
+        d = dist[r0:r0 + window][:, perms, perms[s][None, :]]
+        cost = d[:, :, 0].copy()
+        for j in range(1, deg):
+            cost += d[:, :, j]
+        nan = np.isnan(cost)  # min() never picks a NaN cost, and keeps the first if it is NaN
+        best = np.argmin(np.where(nan, np.inf, cost), axis=1)
+        best[nan[:, 0]] = 0
+        moved = np.nonzero(best != s)[0]
+        stop = best.size if moved.size == 0 else int(moved[0]) + 1
+        chosen[r0 + 1:r0 + 1 + stop] = s
+        if moved.size:
+            s = int(best[moved[0]])
+            chosen[r0 + stop] = s
+        r0 += stop
+    return np.take_along_axis(loci, perms[chosen], axis=1)
 
 
 def _set_jump(loci: np.ndarray) -> np.ndarray:

@@ -569,15 +569,8 @@ def _robust_rates_over_k(problem: Problem, f1: float, f2: float, ks: np.ndarray)
     return np.array([float(np.min(rates(Gains(f1, f2, float(k))))) for k in ks])
 
 
-def _period_view(problem: Problem, result: SynthesisResult, step: Callable[[str], None]
-                 ) -> tuple[PeriodView, Any]:
+def _period_view(problem: Problem, result: SynthesisResult, design: Any) -> PeriodView:
     imp = problem.implementation
-    design = result.continuous_design
-    if design is None:
-        from synth.synthesis.sampled import continuous_design
-
-        step("continuous design at this period (a synthesis without [implementation])")
-        design = continuous_design(problem)
     s = result.analysis.sampled
     if s is None:
         from synth.analysis.sampled_certificate import SampledScope, max_stable_period
@@ -616,7 +609,7 @@ def _period_view(problem: Problem, result: SynthesisResult, step: Callable[[str]
                       continuous_time_rate=design.continuous_certificate.decay_rate,
                       max_stable_period=bracket.lower, max_stable_refuted=bracket.upper,
                       table=tuple(rows))
-    return view, design
+    return view
 
 
 def _pushes(problem: Problem, row: GainRow, push: float) -> list[PushRun]:
@@ -743,6 +736,36 @@ def _guideline_row_job(problem: Problem, gl: GuidelinePoint, n_grid: int, push: 
     return row, _views_job(problem, row, gl, False, push)
 
 
+GUIDELINE_AREAS: tuple[str, ...] = ("A4", "B", "D", "F")
+"""The recommended areas whose guideline gains the report compares, in its order."""
+
+
+def _guideline_area_job(problem: Problem, area: str, n_grid: int, push: float
+                        ) -> tuple[GuidelinePoint, tuple[GainRow, _Views] | None]:
+    """One area's guideline gains (the paper's rules), their row and views: independent of
+    the synthesis and of the other areas (:func:`guideline_gains` treats each area alone)."""
+    gl = guideline_gains(problem, areas=(area,))[0]
+    return gl, None if gl.gains is None else _guideline_row_job(problem, gl, n_grid, push)
+
+
+def _separate_continuous_design(problem: Problem, result: SynthesisResult | None) -> bool:
+    """Whether the report synthesizes the continuous design itself (a sampled-data problem
+    whose synthesis does not attach it: goals, a box or a lag interval); it then runs
+    alongside the synthesis, which it does not depend on."""
+    if problem.implementation is None:
+        return False
+    if result is not None:
+        return result.continuous_design is None
+    return (problem.goals is not None or problem.uncertainty is not None
+            or bool(problem.lag_ranges))
+
+
+def _continuous_design_job(problem: Problem) -> Any:
+    from synth.synthesis.sampled import continuous_design
+
+    return continuous_design(problem)
+
+
 def _run(pool: Any, fn: Callable[..., Any], *args: Any) -> Any:
     """``fn(*args)`` in the pool (a future) or now (a finished value)."""
     if pool is None:
@@ -817,10 +840,15 @@ def compute_report(
 
     pool = fork_pool(workers)
     try:
-        # the paper's guideline gains do not depend on the synthesis: start them first
-        guide_job = _run(pool, guideline_gains, problem)
+        # Independent of the synthesis, so started first and run alongside it: the continuous
+        # design of a sampled-data problem (the longest job, first) and, per area, the
+        # guideline gains with their row certified on the loop the problem states and views.
+        design_job = (_run(pool, _continuous_design_job, problem)
+                      if _separate_continuous_design(problem, result) else None)
+        area_jobs = [_run(pool, _guideline_area_job, problem, area, n_grid, REPORT_PUSH)
+                     for area in GUIDELINE_AREAS]
         if result is None:
-            step("synthesizing the gains (guideline gains alongside)")
+            step("synthesizing the gains (guideline gains and rows alongside)")
             result = synthesize(problem)
         step("certifying damping, |s| and fragility of the synthesized gains")
         result = result.with_regions()
@@ -832,11 +860,6 @@ def compute_report(
         push = REPORT_PUSH
         limits_job = (_run(pool, _limits_job, problem, result.gains)
                       if problem.foot is not None else None)
-        step("guideline gains (the paper's rules)")
-        guides = guide_job.result()
-        step("guideline rows certified on the loop the problem states, with their views")
-        row_jobs = [_run(pool, _guideline_row_job, problem, gl, n_grid, push)
-                    for gl in guides if gl.gains is not None]
         step("views of the recommended gains: beyond the interval, against k, margins, pushes")
         synth_views = _views_job(problem, synth_row, None, True, push)
         K_worst = synth_row.worst_K
@@ -848,14 +871,20 @@ def compute_report(
         decay_K = _decay_K(problem, result, scope, 160 if _exact_each(problem) else 120)
         period = None
         if problem.implementation is not None:
+            design = result.continuous_design
+            if design is None:
+                step("waiting for the continuous design at this period (a synthesis without "
+                     "[implementation], run alongside)")
+                design = design_job.result() if design_job is not None else \
+                    _continuous_design_job(problem)
+                result = replace(result, continuous_design=design)  # the record carries it too
             step("decay rate against the control period")
-            period, design = _period_view(problem, result, step)
-            if result.continuous_design is None:  # one comparison: the record carries it too
-                result = replace(result, continuous_design=design)
+            period = _period_view(problem, result, design)
         step("waiting for the guideline rows")
-        done = [j.result() for j in row_jobs]
-        rows = [synth_row, *(r for r, _ in done)]
-        views = [synth_views, *(v for _, v in done)]
+        done = [j.result() for j in area_jobs]
+        guides = tuple(gl for gl, _ in done)
+        rows = [synth_row, *(rv[0] for _, rv in done if rv is not None)]
+        views = [synth_views, *(rv[1] for _, rv in done if rv is not None)]
         limits = None
         binding: list[PushRun] = []
         if limits_job is not None:

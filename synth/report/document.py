@@ -271,10 +271,15 @@ def markdown_to_html(md: str, *, images: dict[str, str] | None = None) -> str:
     conv.preprocessors.deregister("html_block")
     conv.inlinePatterns.deregister("html")
     body = _SAFE_URL.sub(_neutralise, conv.convert(md))
-    for name, src in (images or {}).items():
-        body = body.replace(f'src="{html.escape(name)}"', f'src="{src}"')
     body = body.replace("<table>", '<div class="table"><table>').replace(
         "</table>", "</table></div>")
+    return _embed_images(body, images or {})
+
+
+def _embed_images(body: str, images: dict[str, str]) -> str:
+    """``body`` with each ``<img src="NAME">`` of ``images`` pointing at its new source."""
+    for name, src in images.items():
+        body = body.replace(f'src="{html.escape(name)}"', f'src="{src}"')
     return body
 
 
@@ -578,7 +583,7 @@ def _figures(data: ReportData, out: Path) -> dict[str, Callable[[], Any]]:
 
 
 _JOB: dict[str, Any] = {}
-"""The figures being drawn (read by the forked workers of :func:`_draw_figures`)."""
+"""The figures being drawn (read by the forked workers of :class:`_Drawing`)."""
 
 
 def _draw_one(name: str) -> list[str]:
@@ -590,24 +595,41 @@ def _draw_one(name: str) -> list[str]:
     return texts
 
 
-def _draw_figures(data: ReportData, out: Path, *, workers: int = 1) -> dict[str, list[str]]:
-    """Draw every figure into ``out`` (in forked workers when ``workers > 1``); their texts."""
-    from synth.report.data import fork_pool
+class _Drawing:
+    """Figures being drawn in forked workers (or, with one worker, drawn on :meth:`finish`)."""
 
-    jobs = _figures(data, out)
-    # the largest first, so that two workers finish together
-    order = sorted(jobs, key=lambda n: -_WEIGHT.get(n, 1))
-    _JOB.update(jobs=jobs, out=out)
-    try:
-        pool = fork_pool(min(workers, len(jobs)))
-        if pool is None:
-            texts = {n: _draw_one(n) for n in order}
-        else:
-            with pool:
-                texts = dict(zip(order, pool.map(_draw_one, order), strict=True))
-    finally:
+    def __init__(self, data: ReportData, out: Path, workers: int) -> None:
+        from synth.report.data import fork_pool
+
+        self.jobs = _figures(data, out)
+        # the largest first, so that two workers finish together
+        self.order = sorted(self.jobs, key=lambda n: -_WEIGHT.get(n, 1))
+        _JOB.update(jobs=self.jobs, out=out)
+        self.pool = fork_pool(min(workers, len(self.jobs)))
+        try:
+            self.futures = ([] if self.pool is None
+                            else [self.pool.submit(_draw_one, n) for n in self.order])
+        except BaseException:
+            self.close()
+            raise
+
+    def finish(self) -> dict[str, list[str]]:
+        """Wait for every figure; their texts, in the report's order."""
+        try:
+            if self.pool is None:
+                texts = {n: _draw_one(n) for n in self.order}
+            else:
+                texts = {n: f.result() for n, f in zip(self.order, self.futures, strict=True)}
+        finally:
+            self.close()
+        return {n: texts[n] for n in self.jobs}
+
+    def close(self) -> None:
+        """Stop the workers (cancelling figures not started) and forget the figures."""
+        if self.pool is not None:
+            self.pool.shutdown(cancel_futures=True)
+            self.pool = None
         _JOB.clear()
-    return {n: texts[n] for n in jobs}
 
 
 _WEIGHT = {"zero_dynamics_loci.png": 5, "area_map.png": 4, "closed_loop_loci.png": 3,
@@ -687,27 +709,33 @@ def write_report(
     sections = (*own, *extra_sections)
     from synth.report.data import default_workers
 
-    texts = _draw_figures(data, out, workers=default_workers() if workers is None else workers)
-    rec = synthesis_record(data.result)
+    # the figures draw in the workers while this process writes the text
+    drawing = _Drawing(data, out, default_workers() if workers is None else workers)
+    try:
+        rec = synthesis_record(data.result)
+        toml = gains_toml(
+            data.result.gains, problem=pr.name,
+            comment=(f"Recommended gains of synth report for problem {pr.name}\n"
+                     f"certified decay rate {data.rate!r} 1/s over {data.scope}\n"
+                     "read with synth.load_gains(path)"))
+        figures = [n for n in FIGURES] + [n for s in own for n, _ in s.images]
+        extra_images = [n for s in extra_sections for n, _ in s.images]
+        files = [*REPORT_FILES[:5], *figures, *extra_images]
+        md = report_markdown(data, extra_sections=sections, links=links,
+                             provenance=provenance_lines(data), files=files)
+        body = markdown_to_html(md)
+    finally:
+        texts = drawing.finish()
     _write(out / "gains.json", json.dumps(rec, indent=2, allow_nan=True) + "\n")
-    _write(out / "gains.toml", gains_toml(
-        data.result.gains, problem=pr.name,
-        comment=(f"Recommended gains of synth report for problem {pr.name}\n"
-                 f"certified decay rate {data.rate!r} 1/s over {data.scope}\n"
-                 "read with synth.load_gains(path)")))
+    _write(out / "gains.toml", toml)
     _write(out / "figures.json", json.dumps(texts, indent=2, ensure_ascii=False) + "\n")
-    figures = [n for n in FIGURES] + [n for s in own for n, _ in s.images]
-    extra_images = [n for s in extra_sections for n, _ in s.images]
-    files = [*REPORT_FILES[:5], *figures, *extra_images]
-    md = report_markdown(data, extra_sections=sections, links=links,
-                         provenance=provenance_lines(data), files=files)
     _write(out / "report.md", _ANCHOR.sub(r"\1", md))
     uris = {}
     for name in figures + extra_images:
         kind = "svg+xml" if name.endswith(".svg") else "png"
         uris[name] = (f"data:image/{kind};base64,"
                       + base64.b64encode((out / name).read_bytes()).decode("ascii"))
-    _write(out / "index.html", _page(pr.name, markdown_to_html(md, images=uris)))
+    _write(out / "index.html", _page(pr.name, _embed_images(body, uris)))
     return tuple(out / n for n in files)
 
 

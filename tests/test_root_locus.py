@@ -161,3 +161,34 @@ def test_root_locus_form_of_eq21_is_the_model_zero_dynamics():
     want = zero_dynamics_coefficients(PAPER.Mgl, PAPER.J, PAPER.J1, f1a, f2a, 2500.0)
     for d, n, w in zip(D, N, want, strict=True):
         np.testing.assert_allclose(d + 2500.0 * n, w, rtol=1e-13)
+
+
+def _sort_reference(loci: np.ndarray) -> np.ndarray:
+    """The plain per-row search: each row takes the first permutation (in
+    ``itertools.permutations`` order) with the smallest summed distance to the previous row."""
+    import itertools
+
+    perms = list(itertools.permutations(range(loci.shape[1])))
+    rows = loci.tolist()
+    out = [rows[0]]
+    for row in rows[1:]:
+        prev = out[-1]
+        best = min(perms, key=lambda p: sum(abs(row[p[j]] - prev[j]) for j in range(len(p))))
+        out.append([row[j] for j in best])
+    return np.array(out, dtype=complex)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_branch_sorting_is_the_per_row_nearest_assignment_bit_for_bit(seed):
+    from synth.analysis.root_locus import _sort_branches
+
+    rng = np.random.default_rng(seed)
+    deg, n = 2 + seed % 3, 120
+    # coarse values: many ties and near-ties; some rows repeat, one holds a NaN
+    loci = np.round(rng.normal(size=(n, deg)) + 1j * rng.normal(size=(n, deg)), seed % 3)
+    loci[n // 2] = loci[n // 2 - 1]
+    if seed % 2:
+        loci[n // 3, 0] = np.nan
+    for window in (1, 7, 64):
+        got = _sort_branches(loci, window=window)
+        np.testing.assert_array_equal(got.view(float), _sort_reference(loci).view(float))

@@ -306,7 +306,8 @@ def fragility_certificates(problem: Problem, gains: Gains, *,
         for tf in FRAGILITY_TOLERANCES)
 
 
-def goal_analysis(problem: Problem, gains: Gains, *, fragility: bool = True) -> GoalAnalysis:
+def goal_analysis(problem: Problem, gains: Gains, *, fragility: bool = True,
+                  rtol: float | None = None, bracket: float | None = None) -> GoalAnalysis:
     """Certify every goal of ``problem`` for ``gains``, plus damping, |s| and fragility.
 
     Parameters
@@ -319,6 +320,12 @@ def goal_analysis(problem: Problem, gains: Gains, *, fragility: bool = True) -> 
         The gains, used exactly as given.
     fragility : bool, optional
         Also certify the decay rate under +-0.1 %, +-1 % and +-5 % gain error (default).
+    rtol : float, optional
+        Relative width of the decay, damping and |s| bisections (default: the certificates'
+        own, 1e-9 without a gain box, 1e-6 with one). A search judging hopeless candidates
+        passes a larger one: the values are then looser, and still proven.
+    bracket : float, optional
+        Relative width of their first brackets below the sampled values (default 1e-4).
 
     Returns
     -------
@@ -343,11 +350,15 @@ def goal_analysis(problem: Problem, gains: Gains, *, fragility: bool = True) -> 
         t = goals.tolerance
     extra = parameter_ranges(problem)
     sampled = sample_regions(loop, gains, iv, tolerance=t, parameters=extra)
-    decay = certify_decay(loop, gains, iv, tolerance=t, sampled=sampled, parameters=extra)
+    precision: dict = {} if rtol is None else {"rtol": rtol}
+    if bracket is not None:
+        precision["bracket"] = bracket
+    decay = certify_decay(loop, gains, iv, tolerance=t, sampled=sampled, parameters=extra,
+                          **precision)
     damping = certify_min_damping(loop, gains, iv, tolerance=t, sampled=sampled,
-                                  parameters=extra)
+                                  parameters=extra, **precision)
     freq = certify_max_frequency(loop, gains, iv, tolerance=t, sampled=sampled,
-                                 parameters=extra)
+                                 parameters=extra, **precision)
     frag = fragility_certificates(problem, gains, reuse=decay) if fragility else ()
     checks = goal_checks(goals, decay, damping, freq, t_cert,
                          tolerance_method="bisection on t, exact box tests at the result")

@@ -445,7 +445,8 @@ def certify_decay(plant: Plant, gains: Gains, interval: StiffnessInterval, *,
                   tolerance: float = 0.0, rtol: float | None = None,
                   sampled: SampledRegions | None = None,
                   mgl: tuple[Fraction, Fraction] | None = None,
-                  parameters: Parameters = None) -> RegionCertificate:
+                  parameters: Parameters = None,
+                  bracket: float = _BRACKET) -> RegionCertificate:
     """Certified worst-case decay rate over the interval, the gain box and the loop box.
 
     Parameters
@@ -468,6 +469,9 @@ def certify_decay(plant: Plant, gains: Gains, interval: StiffnessInterval, *,
     parameters : mapping or sequence, optional
         Further uncertain loop coordinates, ``{name: (lo, hi)}`` for any of Mgl (N m/rad),
         J1, J2 (kg m^2), ta, ts (s).
+    bracket : float, optional
+        Relative width of the first bracket below the sampled value (default 1e-4; widened
+        when needed). A wider one with a larger ``rtol`` gives a quicker, looser certificate.
 
     Returns
     -------
@@ -484,7 +488,7 @@ def certify_decay(plant: Plant, gains: Gains, interval: StiffnessInterval, *,
     space, box = region_space(loop, gains, interval, tolerance=tolerance, parameters=extra)
     est = sampled.decay_rate
     scale = abs(est) + _rate_scale(loop, extra, interval)
-    res = search_level(space, _DECAY, box, easy=est - _BRACKET * scale, hard=est,
+    res = search_level(space, _DECAY, box, easy=est - bracket * scale, hard=est,
                        rtol=_rtol(tolerance, rtol))
     value = res.level
     if value is None:  # not even a crude rate: report a certified, very negative one
@@ -497,7 +501,8 @@ def certify_min_damping(plant: Plant, gains: Gains, interval: StiffnessInterval,
                         tolerance: float = 0.0, rtol: float | None = None,
                         sampled: SampledRegions | None = None,
                         mgl: tuple[Fraction, Fraction] | None = None,
-                        parameters: Parameters = None) -> RegionCertificate:
+                        parameters: Parameters = None,
+                        bracket: float = _BRACKET) -> RegionCertificate:
     """Certified worst-case damping ratio of the closed-loop roots.
 
     Parameters
@@ -518,6 +523,9 @@ def certify_min_damping(plant: Plant, gains: Gains, interval: StiffnessInterval,
         Exact range of M g l when it is uncertain, N m/rad (a box coordinate).
     parameters : mapping or sequence, optional
         Further uncertain loop coordinates (see :func:`certify_decay`).
+    bracket : float, optional
+        Relative width of the first bracket below the sampled value (default 1e-4; widened
+        when needed). A wider one with a larger ``rtol`` gives a quicker, looser certificate.
 
     Returns
     -------
@@ -534,7 +542,7 @@ def certify_min_damping(plant: Plant, gains: Gains, interval: StiffnessInterval,
         return RegionCertificate("min_damping", None, zeta, method, tolerance, 0, where)
     space, box = region_space(loop, gains, interval, tolerance=tolerance, parameters=extra)
     u_hard = min(zeta / (1.0 + math.sqrt(max(1.0 - zeta * zeta, 0.0))), 1.0)
-    res = search_level(space, _DAMPING, box, easy=(1 - _BRACKET) * u_hard, hard=u_hard,
+    res = search_level(space, _DAMPING, box, easy=(1 - bracket) * u_hard, hard=u_hard,
                        rtol=_rtol(tolerance, rtol))
     if res.level is None or res.level <= 0.0:
         ok = search_level(space, _DAMPING, box, easy=0.0, hard=1e-300, rtol=1.0, max_iter=0)
@@ -552,7 +560,8 @@ def certify_max_frequency(plant: Plant, gains: Gains, interval: StiffnessInterva
                           tolerance: float = 0.0, rtol: float | None = None,
                           sampled: SampledRegions | None = None,
                           mgl: tuple[Fraction, Fraction] | None = None,
-                          parameters: Parameters = None) -> RegionCertificate:
+                          parameters: Parameters = None,
+                          bracket: float = _BRACKET) -> RegionCertificate:
     """Certified largest modulus |s| of the closed-loop roots.
 
     Parameters
@@ -573,6 +582,9 @@ def certify_max_frequency(plant: Plant, gains: Gains, interval: StiffnessInterva
         Exact range of M g l when it is uncertain, N m/rad (a box coordinate).
     parameters : mapping or sequence, optional
         Further uncertain loop coordinates (see :func:`certify_decay`).
+    bracket : float, optional
+        Relative width of the first bracket below the sampled value (default 1e-4; widened
+        when needed). A wider one with a larger ``rtol`` gives a quicker, looser certificate.
 
     Returns
     -------
@@ -584,7 +596,7 @@ def certify_max_frequency(plant: Plant, gains: Gains, interval: StiffnessInterva
                                         parameters=extra)
     space, box = region_space(loop, gains, interval, tolerance=tolerance, parameters=extra)
     est = sampled.max_frequency
-    res = search_level(space, _FREQUENCY, box, easy=(1 + _BRACKET) * est, hard=est,
+    res = search_level(space, _FREQUENCY, box, easy=(1 + bracket) * est, hard=est,
                        rtol=_rtol(tolerance, rtol))
     return RegionCertificate("max_frequency", res.level, est, METHOD_FREQUENCY, tolerance,
                              res.boxes, _float_ranges(extra))

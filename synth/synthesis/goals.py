@@ -42,7 +42,13 @@ import numpy as np
 
 from synth.analysis.analyze import analyze
 from synth.analysis.decay import gains_for_coefficients, nominal_optimum
-from synth.analysis.goals import GoalAnalysis, fragility_certificates, goal_analysis, mgl_range
+from synth.analysis.goals import (
+    GoalAnalysis,
+    fragility_certificates,
+    goal_analysis,
+    goal_checks,
+    mgl_range,
+)
 from synth.analysis.pole_regions import mgl_robots, roots_on_grid
 from synth.errors import CertificateError, GoalsNotMetError, ParameterError, SolverError
 from synth.formulations.goal_nlp import (
@@ -59,8 +65,8 @@ from synth.problem.honour import refuse_unhonoured
 from synth.status import CONVERGED, USABLE, SolverStats, SolverStatus
 from synth.synthesis.result import SynthesisResult
 
-__all__ = ["METHOD", "TABLES", "Achievable", "GoalCandidate", "GoalSearch", "goal_candidates",
-           "goal_search", "synthesize_goals"]
+__all__ = ["DEFAULT_TIME_LIMIT", "METHOD", "TABLES", "Achievable", "GoalCandidate", "GoalSearch",
+           "goal_candidates", "goal_search", "synthesize_goals"]
 
 METHOD = "goal-nlp-exchange"
 """Name of the method, as reported in ``result.method``."""
@@ -87,6 +93,37 @@ _GLOBAL_POP = 8
 _GLOBAL_GEN = 40
 _GLOBAL_K = 24
 _LAG_SAMPLES = 3
+_NEAR = 0.02  # sampled shortfall beyond which an NLP answer is not judged exactly in the search
+_COARSE_RTOL = 3e-3  # certificates of the best-achievable report: looser, quicker, still proven
+_COARSE_BRACKET = 2e-2
+_REPORT_SHARE = 0.4  # share of the time limit kept for the best-achievable report
+
+DEFAULT_TIME_LIMIT = 8.0
+"""Default wall-time budget of :func:`goal_search`, s (see its ``time_limit``)."""
+
+
+class _Clock:
+    """The wall-time budget of one search (shared by its inner searches) and the exact
+    certificates it has computed (reused across stages: the same gains are judged once)."""
+
+    __slots__ = ("cache", "hit", "limit", "start")
+
+    def __init__(self, limit: float | None) -> None:
+        self.start = time.perf_counter()
+        self.limit = limit
+        self.hit = False
+        self.cache: dict = {}
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.start
+
+    def out(self, reserve: float = 0.0) -> bool:
+        """Whether the budget (less ``reserve`` of it) is spent; a True answer means some work
+        is skipped, and is remembered (the failure message says so)."""
+        if self.limit is None or self.elapsed() < self.limit * (1.0 - reserve):
+            return False
+        self.hit = True
+        return True
 
 
 # --------------------------------------------------------------------------------------------
@@ -107,13 +144,14 @@ class _Spec:
     reference: Gains | None = None
     reference_rate: float = math.nan
     extra: dict = field(default_factory=dict)
+    clock: _Clock = field(default_factory=lambda: _Clock(None))
 
     @property
     def tolerance_objective(self) -> bool:
         return self.goals.objective == "tolerance"
 
 
-def _spec(problem: Problem) -> _Spec:
+def _spec(problem: Problem, clock: _Clock) -> _Spec:
     goals = problem.goals
     robots = tuple(mgl_robots(problem.robot, mgl_range(problem)))
     mgls: tuple[float | None, ...] = (None,) if len(robots) == 1 else tuple(
@@ -145,7 +183,7 @@ def _spec(problem: Problem) -> _Spec:
                           m, lt))
     return _Spec(problem=problem, goals=goals, robots=robots, mgls=mgls, loops=tuple(loops),
                  lag_corners=tuple(lag_tuple(c) for c in corners), model=loop.model,
-                 quartic=loop.quartic)
+                 quartic=loop.quartic, clock=clock)
 
 
 def _roots(spec: _Spec, gains_list: list[Gains], K: np.ndarray) -> np.ndarray:
@@ -259,8 +297,9 @@ def _worst(spec: _Spec, gains: Gains, t: float, rng: np.random.Generator,
     return out
 
 
-def _sampled_ok(spec: _Spec, w: dict, *, margin: float = 0.0) -> bool:
-    goals = spec.goals
+def _sampled_ok(spec: _Spec, w: dict, *, margin: float = 0.0,
+                goals: Goals | None = None) -> bool:
+    goals = goals or spec.goals
     ok = w["decay"][0] > 0
     if goals.min_damping is not None:
         ok = ok and w["damping"][0] >= goals.min_damping * (1 + margin)
@@ -269,6 +308,22 @@ def _sampled_ok(spec: _Spec, w: dict, *, margin: float = 0.0) -> bool:
     if goals.min_decay is not None:
         ok = ok and w["decay"][0] >= goals.min_decay * (1 + margin)
     return ok
+
+
+def _sampled_miss(goals: Goals, w: dict) -> float | None:
+    """Largest relative shortfall of the sampled worst values from the pole-region goals and
+    the decay floor (0: none); None if the sample is not even stable. The exact worst case is
+    never better than a sampled point, so a large shortfall cannot be certified away."""
+    if not w["decay"][0] > 0:
+        return None
+    miss = 0.0
+    if goals.min_damping is not None:
+        miss = max(miss, (goals.min_damping - w["damping"][0]) / goals.min_damping)
+    if goals.max_frequency is not None:
+        miss = max(miss, (w["frequency"][0] - goals.max_frequency) / goals.max_frequency)
+    if goals.min_decay is not None:
+        miss = max(miss, (goals.min_decay - w["decay"][0]) / goals.min_decay)
+    return miss
 
 
 def _solve_start(spec: _Spec, start: Gains, margin: float, rng: np.random.Generator,
@@ -303,7 +358,9 @@ def _solve_start(spec: _Spec, start: Gains, margin: float, rng: np.random.Genera
     gains = start
     best = None
     cap = min(max_iter or opts.max_iter, max_iter or _MAX_ITER)
-    for _ in range(_ROUNDS):
+    for round_ in range(_ROUNDS):
+        if round_ > 0 and spec.clock.out():
+            break
         padded = _padded(scenarios)
         nlp = goal_nlp(len(padded), model=spec.model, max_iter=cap, tol=opts.tol)
         x0 = nlp.start(problem.robot, iv, padded, gains, a, t)
@@ -336,6 +393,8 @@ def _solve_start(spec: _Spec, start: Gains, margin: float, rng: np.random.Genera
             break
         scenarios = (*scenarios, *new)
         gains, a, t = sol.gains, sol.decay_rate, t_sol
+    if best is not None:
+        spec.extra.setdefault("pool", []).append(best[0].gains)
     return best
 
 
@@ -436,14 +495,34 @@ def _sampled_score(spec: _Spec, sol: GoalNLPSolution, rng: np.random.Generator
 # --------------------------------------------------------------------------------------------
 
 
-def _judge(spec: _Spec, gains: Gains, goals: Goals | None = None) -> GoalAnalysis | None:
-    """The full exact certificates (fragility off) of ``gains`` for ``goals`` (default: the
-    problem's); None if they cannot be computed for these gains."""
+def _judge(spec: _Spec, gains: Gains, goals: Goals | None = None, *,
+           coarse: bool = False) -> GoalAnalysis | None:
+    """The exact certificates (fragility off) of ``gains`` for ``goals`` (default: the
+    problem's); None if they cannot be computed for these gains.
+
+    The certificates are computed once per gains and gain tolerance (the goals' verdicts are
+    judged again for other goals). ``coarse``: bisections to 0.3 % only (the best-achievable
+    report's hopeless candidates); a full certificate serves a coarse request."""
     problem = spec.problem if goals is None else replace(spec.problem, goals=goals)
+    goals = problem.goals
+    own = goals.objective == "tolerance"  # the certified tolerance depends on the goals
+    base = (gains.as_tuple(), goals if own else goals.tolerance)
+    cache = spec.clock.cache
+    for key in ((*base, False), (*base, True)) if coarse else ((*base, False),):
+        hit = cache.get(key)
+        if hit is not None:
+            was, a = hit
+            if was == goals:
+                return a
+            return replace(a, goals=tuple(goal_checks(goals, a.decay, a.damping, a.frequency,
+                                                      None, tolerance_method="")))
+    precision = {"rtol": _COARSE_RTOL, "bracket": _COARSE_BRACKET} if coarse else {}
     try:
-        return goal_analysis(problem, gains, fragility=False)
+        a = goal_analysis(problem, gains, fragility=False, **precision)
     except (CertificateError, ZeroDivisionError, OverflowError):
         return None
+    cache[(*base, coarse)] = (goals, a)
+    return a
 
 
 # --------------------------------------------------------------------------------------------
@@ -581,9 +660,11 @@ def _global(spec: _Spec, starts: list[Gains], *, margin: float = 1e-3, seed: int
     w = math.log(30.0)
     box = [(float(lo - w), float(hi + w)) for lo, hi in zip(logs.min(axis=0), logs.max(axis=0),
                                                             strict=True)]
+    clock = spec.clock
     res = differential_evolution(objective, box, popsize=_GLOBAL_POP, maxiter=_GLOBAL_GEN,
                                  seed=seed, tol=1e-8, polish=False, init="sobol",
-                                 x0=np.log(starts[0].as_tuple()))
+                                 x0=np.log(starts[0].as_tuple()),
+                                 callback=lambda intermediate_result: clock.out(_REPORT_SHARE))
     if not np.all(np.isfinite(res.x)):
         return None
     return spec.problem.bounds.clip(Gains(*(float(v) for v in np.exp(res.x))))
@@ -613,6 +694,10 @@ class Achievable:
         The gains.
     held : str
         The other goals that were held, in words.
+    dropped : str, optional
+        The other goals that could not be held with it, in words (no gains found that hold
+        them): ``value`` is then the best found with robust stability alone. Empty (default)
+        when every other goal was held.
     """
 
     goal: str
@@ -621,11 +706,13 @@ class Achievable:
     decay_rate: float | None
     gains: Gains | None
     held: str
+    dropped: str = ""
 
     @property
     def meets(self) -> bool:
-        """Whether the value reached meets the goal (the search then has a feasible start)."""
-        if self.value is None:
+        """Whether the value reached meets the goal with the other goals held (the search then
+        has a feasible start)."""
+        if self.value is None or self.dropped:
             return False
         if self.goal == "max_frequency":
             return self.value <= self.required
@@ -654,6 +741,12 @@ class Achievable:
                 "gain_tolerance": "largest certified gain tolerance"}[self.goal]
         where = f" at gain tolerance {tolerance!r}" if tolerance > 0 else ""
         held = f", {self.held} held" if self.held else ""
+        if self.dropped and self.value is not None:
+            dec = "" if self.decay_rate is None else \
+                f" (certified decay there {self.decay_rate!r} 1/s)"
+            return (f"{self.goal} (required {self.required!r}): no gains found{where} that hold "
+                    f"{self.dropped} with it; with robust stability alone, {what}: "
+                    f"{self.value!r}{dec}")
         if self.value is None:
             return (f"{self.goal} (required {self.required!r}): no robustly stable gains found"
                     f"{where}{held}")
@@ -679,7 +772,12 @@ class GoalSearch:
     iterations : int
         IPOPT iterations.
     stages : tuple of str
-        Stages run (``"local"``, ``"margins"``, ``"global"``, ``"achievable"``).
+        Stages run (``"local"``, ``"achievable"``, ``"margins"``, ``"iterations"``,
+        ``"global"``).
+    timed_out : bool, optional
+        Whether the time limit cut the search short (a start, stage or inner search skipped).
+    time_limit : float or None, optional
+        The time limit, s (None: none).
     """
 
     candidates: tuple[GoalCandidate, ...]
@@ -687,6 +785,8 @@ class GoalSearch:
     solves: int
     iterations: int
     stages: tuple[str, ...]
+    timed_out: bool = False
+    time_limit: float | None = None
 
     def best(self, strict: bool) -> GoalCandidate | None:
         """The best candidate meeting every goal (from a converged solve, with ``strict``).
@@ -730,6 +830,9 @@ def _shortfall(spec: _Spec, analysis: GoalAnalysis) -> float | None:
 
 def _run_starts(spec: _Spec, starts: list[Gains], margin: float, rng: np.random.Generator,
                 totals: list[int], *, max_iter: int | None = None) -> list[_Solved]:
+    """The NLP from each start (directly, then goal-respecting first where that fails), best
+    first. Starts after the first are skipped once the time limit, less the report's share,
+    is spent."""
     solved: list[_Solved] = []
     good = 0
     goals = spec.goals
@@ -737,6 +840,8 @@ def _run_starts(spec: _Spec, starts: list[Gains], margin: float, rng: np.random.
               or goals.objective == "tolerance" or goals.tolerance > 0)
     for i, start in enumerate(starts):
         if good >= _ENOUGH or (i >= _TRIES and not any(s.ok for s in solved)):
+            break
+        if i > 0 and spec.clock.out(_REPORT_SHARE):
             break
         counter = [0, 0]
         res = _solve_start(spec, start, margin, rng, counter, max_iter=max_iter)
@@ -768,10 +873,18 @@ def _judge_ranked(spec: _Spec, solved: list[_Solved], out: list[GoalCandidate],
 
     A candidate whose exact certificates miss a pole-region goal or the decay floor narrowly
     (rounding, or the worst case between the NLP's scenarios) is solved again from its own
-    gains with the margin raised past the miss, and judged again (twice at most)."""
+    gains with the margin raised past the miss, and judged again (twice at most).
+
+    An answer whose sampled values miss a goal by more than 2 % is not judged (its exact
+    worst case can only be worse): its gains stay in the best-achievable report's pool. Once
+    the time limit is spent only the first sampled-feasible answer is judged."""
     for tried, s in enumerate(solved):
         if tried >= certify or (not s.ok and tried > 0):
             break
+        if tried > 0 and spec.clock.out():
+            break
+        if not s.ok and not _near(spec, s, rng or np.random.default_rng(0)):
+            continue
         cand = _candidate(spec, s)
         for _ in range(2):
             if cand is None or cand.analysis.holds or rng is None:
@@ -798,7 +911,8 @@ def _judge_ranked(spec: _Spec, solved: list[_Solved], out: list[GoalCandidate],
     return False
 
 
-def goal_search(problem: Problem, *, certify: int = 3, achievable: bool = True) -> GoalSearch:
+def goal_search(problem: Problem, *, certify: int = 3, achievable: bool = True,
+                time_limit: float | None = DEFAULT_TIME_LIMIT) -> GoalSearch:
     """Search for gains that meet every goal and optimise the objective; when none exist,
     the best certified value of each failing goal.
 
@@ -812,35 +926,64 @@ def goal_search(problem: Problem, *, certify: int = 3, achievable: bool = True) 
         Find the best achievable value of each failing goal when nothing holds (default);
         False for an inner search that only needs a design (bounded work: no nested
         best-achievable searches).
+    time_limit : float or None, optional
+        Wall-time budget of the search, s (default :data:`DEFAULT_TIME_LIMIT`, 8 s; None: no
+        limit). Once it is spent no further start, escalation stage or inner search begins
+        (the last 40 % of it is kept for the best-achievable report); the certificates of
+        what is reported are always completed, so a search can overrun it by about one
+        certificate. ``GoalSearch.timed_out`` says whether it cut the search short.
 
     Returns
     -------
     GoalSearch
         The judged candidates and, when no candidate meets every goal, what is achievable.
+
+    Raises
+    ------
+    ParameterError
+        If ``time_limit`` is not a positive number of seconds or None.
     """
-    want_achievable = achievable
-    spec = _spec(problem)
+    if time_limit is not None and (isinstance(time_limit, bool) or not isinstance(
+            time_limit, (int, float)) or not time_limit > 0 or not math.isfinite(time_limit)):
+        raise ParameterError(
+            f"goal_search time_limit must be a positive number of seconds or None, got "
+            f"{time_limit!r}; pass for example time_limit=8.0.")
+    clock = _Clock(None if time_limit is None else float(time_limit))
+    search = _search(problem, certify=certify, want_achievable=achievable, clock=clock)
+    return replace(search, timed_out=clock.hit, time_limit=clock.limit)
+
+
+def _search(problem: Problem, *, certify: int, want_achievable: bool,
+            clock: _Clock) -> GoalSearch:
+    spec = _spec(problem, clock)
     goals = problem.goals
     ref, ref_rate, ref_status = _reference(problem, spec)
     spec = replace(spec, reference=ref, reference_rate=ref_rate)
     rng = np.random.default_rng(0)
     totals = [0, 0]
     out: list[GoalCandidate] = []
+    pool: list[Gains] = spec.extra.setdefault("pool", [])  # every NLP answer's gains
     stages = ["local"]
     starts = _starts(spec)
     pole = goals.min_damping is not None or goals.max_frequency is not None
     # the reference design itself may already meet the goals: judged only if no NLP answer
     # does (it is the first start, so the NLP from it can only improve on it)
     fallback: _Solved | None = None
+    if ref is not None:
+        pool.append(ref)
     if ref is not None and not spec.tolerance_objective:
         w = _worst(spec, ref, goals.tolerance, rng)
         if _sampled_ok(spec, w, margin=1e-6):
             sol = GoalNLPSolution(ref, w["decay"][0], goals.tolerance, ref_status,
                                   "reference design (no goals)", -1)
             fallback = _Solved(sol, (), True, w["decay"][0], 0, 0)
+
     def nlp_holds() -> bool:
         return any(c.analysis.holds and c.solution.status in CONVERGED
                    and c.solution.iterations >= 0 for c in out)
+
+    def holds() -> bool:
+        return any(c.analysis.holds for c in out)
 
     solved = _run_starts(spec, starts, _MARGINS[0], rng, totals)
     _judge_ranked(spec, solved, out, certify, margin=_MARGINS[0], rng=rng, totals=totals)
@@ -850,68 +993,91 @@ def goal_search(problem: Problem, *, certify: int = 3, achievable: bool = True) 
         # escalate while it can help. First each failing goal optimised with the others held
         # (the answer to report if nothing holds, and a feasible start if one reaches its goal)
         stages.append("achievable")
-        achievable = _achievable(spec, out, rng, totals) if want_achievable else ()
+        achievable = _achievable(spec, out, pool, rng, totals) if want_achievable else ()
         met = [a.gains for a in achievable if a.gains is not None and a.meets]
         near = met + [s.solution.gains for s in solved if s.ok][:2]
-        if near:
+        if near and not clock.out(_REPORT_SHARE):
             stages.append("margins")
             for margin in _MARGINS[1:]:
                 solved = _run_starts(spec, near, margin, rng, totals)
                 _judge_ranked(spec, solved, out, certify, margin=margin, rng=rng,
                               totals=totals)
                 limited = limited or any(s.solution.status not in CONVERGED for s in solved)
-                if nlp_holds():
+                if nlp_holds() or clock.out(_REPORT_SHARE):
                     break
-        if not nlp_holds() and limited:
+        if not nlp_holds() and limited and not clock.out(_REPORT_SHARE):
             stages.append("iterations")
             solved = _run_starts(spec, (near or starts)[:3], _MARGINS[1], rng, totals,
                                  max_iter=1000)
             _judge_ranked(spec, solved, out, certify, margin=_MARGINS[1], rng=rng,
                           totals=totals)
-        lost = not achievable or any(a.value is None for a in achievable)
-        if not any(c.analysis.holds for c in out) and (met or lost):
-            # the local search found nothing stable to report, or a goal looked reachable:
-            # a global phase
+        lost = not achievable or any(a.value is None or a.dropped for a in achievable)
+        if not holds() and (met or lost) and not clock.out(_REPORT_SHARE):
+            # the local search found nothing to report with the other goals held, or a goal
+            # looked reachable: a global phase
             stages.append("global")
             g = _global(spec, [*starts, *(c.solution.gains for c in out)])
             if g is not None:
+                pool.append(g)
                 solved = _run_starts(spec, [g], _MARGINS[1], rng, totals)
                 _judge_ranked(spec, solved, out, certify, margin=_MARGINS[1], rng=rng,
                               totals=totals)
-                if not any(c.analysis.holds for c in out):
+                if not holds():
                     sol = GoalNLPSolution(g, math.nan, goals.tolerance, SolverStatus.LIMITED,
                                           "global phase", 0)
-                    cand = _candidate(spec, _Solved(sol, (), True, 0.0, 0, 0))
-                    if cand is not None:
-                        out.append(cand)
-                if lost and not any(c.analysis.holds for c in out):
-                    achievable = (_achievable(spec, out, rng, totals) if want_achievable
-                                  else ())
+                    s = _Solved(sol, (), True, 0.0, 0, 0)
+                    if _near(spec, s, rng):
+                        cand = _candidate(spec, s)
+                        if cand is not None:
+                            out.append(cand)
+                if lost and not holds() and want_achievable:
+                    # the report again, from what the global phase added (no new solves)
+                    achievable = _achievable(spec, out, pool, rng, totals, solve=False,
+                                             previous=achievable)
         for a in achievable:
-            if a.gains is not None and a.meets and not any(c.analysis.holds for c in out):
+            if a.gains is not None and a.meets and not holds():
                 cand = _candidate(spec, _Solved(GoalNLPSolution(
                     a.gains, math.nan, goals.tolerance, SolverStatus.SOLVED,
                     "best achievable", 0), (), True, 0.0, 0, 0))
                 if cand is not None:
                     out.append(cand)
-    if fallback is not None and not any(c.analysis.holds for c in out):
+    if fallback is not None and not holds():
         cand = _candidate(spec, fallback)
         if cand is not None:
             out.append(cand)
-    holds = [c for c in out if c.analysis.holds]
-    if holds and pole and goals.tolerance > 0 and not spec.tolerance_objective:
+    ok = [c for c in out if c.analysis.holds]
+    if ok and pole and goals.tolerance > 0 and not spec.tolerance_objective:
         # the NLP has local optima where a gain box meets a pole-region goal: polish
-        best = max(holds, key=lambda c: c.score(goals.objective))
+        best = max(ok, key=lambda c: c.score(goals.objective))
         gains = _polish(spec, best.solution.gains)
         s = _Solved(replace(best.solution, gains=gains), best.scenarios, True, 0.0, 0, 0)
         cand = _candidate(spec, s)
         if cand is not None:
             out.append(cand)
+    if not holds() and not spec.tolerance_objective:
+        # the certified answers of the report are candidates too (the message shows the best
+        # robustly stable one)
+        seen = {c.solution.gains.as_tuple() for c in out}
+        for a in achievable:
+            if a.gains is not None and a.gains.as_tuple() not in seen:
+                seen.add(a.gains.as_tuple())
+                an = _judge(spec, a.gains, coarse=True)
+                if an is not None:
+                    out.append(GoalCandidate(GoalNLPSolution(
+                        a.gains, math.nan, goals.tolerance, SolverStatus.SOLVED,
+                        "best achievable", 0), an, (), 0, 0))
     out.sort(key=lambda c: (c.analysis.holds, c.solution.status in CONVERGED,
                             c.score(goals.objective)), reverse=True)
-    if any(c.analysis.holds for c in out):
+    if holds():
         achievable = ()
     return GoalSearch(tuple(out), achievable, totals[0], totals[1], tuple(stages))
+
+
+def _near(spec: _Spec, s: _Solved, rng: np.random.Generator) -> bool:
+    """Whether an answer's sampled values come within 2 % of every goal (worth judging)."""
+    t = s.solution.tolerance if spec.tolerance_objective else spec.goals.tolerance
+    miss = _sampled_miss(spec.goals, _worst(spec, s.solution.gains, t, rng))
+    return miss is not None and miss <= _NEAR
 
 
 def goal_candidates(problem: Problem, *, certify: int = 3,
@@ -946,16 +1112,21 @@ def goal_candidates(problem: Problem, *, certify: int = 3,
 
 
 def _failing(spec: _Spec, cands: list[GoalCandidate]) -> list[str]:
+    """The goals to report on: those the best judged candidate fails and, with objective
+    "decay", every other stated pole-region goal and decay floor (no design holds them all,
+    so each is reported with the others held)."""
     goals = spec.goals
-    names = []
     best = max(cands, key=lambda c: (c.analysis.decay.value or -math.inf), default=None)
+    stated = [n for n, v in (("min_decay", goals.min_decay), ("min_damping", goals.min_damping),
+                             ("max_frequency", goals.max_frequency)) if v is not None]
     if best is not None:
         names = [g.name for g in best.analysis.failures]
+        if goals.objective != "tolerance":
+            names += [n for n in stated if n not in names]
     else:
-        names = [n for n, v in (("min_damping", goals.min_damping),
-                                ("max_frequency", goals.max_frequency),
-                                ("min_decay", goals.min_decay)) if v is not None]
-        names = names or ["robust_stability"]
+        names = stated or ["robust_stability"]
+    if "robust_stability" in names and "min_decay" in names:
+        names.remove("robust_stability")  # the decay floor's report says it
     if goals.objective == "tolerance" and "gain_tolerance" in names and len(names) > 1:
         names.remove("gain_tolerance")
     return names
@@ -972,82 +1143,171 @@ def _held(goals: Goals, skip: str) -> str:
     return ", ".join(parts)
 
 
-def _achievable(spec: _Spec, cands: list[GoalCandidate], rng: np.random.Generator,
-                totals: list[int]) -> tuple[Achievable, ...]:
+_QUANTITY = {"min_damping": "damping", "max_frequency": "frequency", "min_decay": "decay",
+             "robust_stability": "decay"}
+
+
+def _value(name: str, a: GoalAnalysis) -> float | None:
+    return {"damping": a.damping.value, "frequency": a.frequency.value,
+            "decay": a.decay.value}[_QUANTITY[name]]
+
+
+def _represent(spec: _Spec, name: str, relaxed: Goals, seen: list[Gains],
+               rng: np.random.Generator, *, fallback: bool = True) -> Achievable:
+    """The best certified value of goal ``name`` among the gains ``seen``, the other goals
+    (``relaxed``) held; if none holds them, the best robustly stable value with those goals
+    dropped (said so in ``Achievable.dropped``).
+
+    The gains are ranked by their sampled worst values and the best one or two certified
+    (coarsely, unless they look like they meet every goal of the problem): every value
+    reported is proven for the gains reported."""
+    goals = spec.goals
+    required = {"min_damping": goals.min_damping, "max_frequency": goals.max_frequency,
+                "min_decay": goals.min_decay}.get(name) or 0.0
+    held_text = _held(goals, name)
+    bare = replace(relaxed, min_damping=None, max_frequency=None, min_decay=None)
+    q = _QUANTITY[name]
+    sign = -1.0 if q == "frequency" else 1.0
+    rows = []
+    unique: dict = {}
+    for g in seen:
+        if g is not None and all(map(math.isfinite, g.as_tuple())) and \
+                spec.problem.bounds.contains(g):
+            unique.setdefault(g.as_tuple(), g)
+    memo = spec.extra.setdefault("worst", {})
+    for g in unique.values():
+        key = (g.as_tuple(), relaxed.tolerance)
+        if key not in memo:
+            memo[key] = _worst(spec, g, relaxed.tolerance, rng)
+        w = memo[key]
+        if not w["decay"][0] > 0:
+            continue
+        rows.append((_sampled_ok(spec, w, goals=relaxed), sign * w[q][0],
+                     _sampled_ok(spec, w), g))
+    cache = spec.clock.cache
+    t_key = relaxed.tolerance
+
+    def certified(g: Gains) -> bool:
+        return any((g.as_tuple(), t_key, c) in cache for c in (False, True))
+
+    for with_others in (True, False) if fallback else (True,):
+        group = [r for r in rows if r[0]] if with_others else list(rows)
+        group.sort(key=lambda r: r[1], reverse=True)
+        if group:
+            # gains already certified whose sampled value is within 3 % of the best: free
+            top = group[0][1]
+            cheap = [r for r in group if certified(r[3]) and r[1] >= top - 0.03 * abs(top)]
+            group = cheap[:1] + [r for r in group if r not in cheap[:1]]
+        judge_goals = relaxed if with_others else bare
+        for i, (_, _, all_ok, g) in enumerate(group):
+            if i >= 2 or (i > 0 and spec.clock.out(_REPORT_SHARE / 2)):
+                break
+            a = _judge(spec, g, judge_goals, coarse=not all_ok)
+            if a is None or not a.holds:
+                continue
+            v = _value(name, a)
+            if v is None:
+                continue
+            return Achievable(name, required, v, a.decay.value, g,
+                              held_text if with_others else "",
+                              "" if with_others or not held_text else held_text)
+    return Achievable(name, required, None, None, None, held_text)
+
+
+def _achievable(spec: _Spec, cands: list[GoalCandidate], pool: list[Gains],
+                rng: np.random.Generator, totals: list[int], *, solve: bool = True,
+                previous: tuple[Achievable, ...] = ()) -> tuple[Achievable, ...]:
     """For each failing goal: that goal optimised with the others held, judged exactly.
+
+    The material is every design the search produced (``pool``, the judged candidates),
+    plus, for a damping or |s| goal, that goal maximised by the NLP with the others held, and
+    for the decay floor with objective "tolerance", an inner decay search (with objective
+    "decay" the search's own NLP already maximised the decay rate with the others held).
+    When no design holds the other goals, the goal is maximised with robust stability alone
+    (reported as such). ``solve=False``: no new solves (the report again after the global
+    phase).
 
     With objective "tolerance" the goals are judged at the nominal gains (t = 0, the decay
     floor kept): a gain tolerance exists as soon as they hold strictly there."""
     goals = spec.goals
-    if goals.objective == "tolerance":
+    tolerance_objective = goals.objective == "tolerance"
+    if tolerance_objective:
         goals = replace(goals, objective="decay", gain_tolerance=None)
         spec = replace(spec, goals=goals, problem=replace(spec.problem, goals=goals))
+    clock = spec.clock
     out = []
+    seen = [*pool, *(c.solution.gains for c in cands),
+            *(a.gains for a in previous if a.gains is not None)]
     starts = _starts(spec) + [c.solution.gains for c in cands
                               if c.analysis.decay.value is not None
                               and c.analysis.decay.value > 0][:2]
     floor_scale = 1e-3 * min(rb.foot_mode(spec.problem.interval.K_min) for rb in spec.robots)
+    bare = replace(goals, min_damping=None, max_frequency=None, min_decay=None)
+
+    def solve_one(start: Gains, **kw: Any) -> GoalNLPSolution | None:
+        counter = [0, 0]
+        res = _solve_start(spec, start, 1e-6, rng, counter, **kw)
+        totals[0] += counter[0]
+        totals[1] += counter[1]
+        if res is None:
+            return None
+        seen.append(res[0].gains)
+        return res[0]
+
+    def stable_material() -> None:
+        """The decay rate maximised with robust stability alone (once, from the starts until
+        one converges to a sampled-stable design): the fallback's material."""
+        if not solve or "bare" in spec.extra or bare == goals:
+            return
+        spec.extra["bare"] = True
+        # the reference, then the single-K optima (the damped closed forms last)
+        for i, start in enumerate([starts[0], *reversed(starts[1:])][:3]):
+            if i > 0 and clock.out():
+                break
+            sol = solve_one(start, goals=bare)
+            if sol is not None and sol.status in CONVERGED and _sampled_worst_decay(
+                    spec, sol.gains) > 0:
+                break
+
     for name in _failing(spec, cands):
         if name in ("min_damping", "max_frequency"):
             relaxed = replace(goals, **{name: None})
             objective = "damping" if name == "min_damping" else "frequency"
             floor = goals.min_decay * (1 + 1e-4) if goals.min_decay is not None \
                 else floor_scale
-            best: tuple[float, GoalAnalysis, Gains] | None = None
             probes = sorted(spec.extra.get(name, []), key=lambda p: p[0],
                             reverse=name == "min_damping")
             tries = [p[1] for p in probes[:2]] or starts[:3]
-            for start in tries:
-                counter = [0, 0]
-                res = _solve_start(spec, start, 1e-6, rng, counter, objective=objective,
-                                   goals=relaxed, decay_floor=floor)
-                totals[0] += counter[0]
-                totals[1] += counter[1]
-                if res is None:
-                    continue
-                a = _judge(spec, res[0].gains, relaxed)
-                if a is None or not a.holds:
-                    continue
-                v = a.damping.value if name == "min_damping" else a.frequency.value
-                if v is None:
-                    continue
-                key = v if name == "min_damping" else -v
-                if best is None or key > best[0]:
-                    best = (key, a, res[0].gains)
-            # the judged candidates themselves (robustly stable, other goals held)
-            for c in cands:
-                a = _judge(spec, c.solution.gains, relaxed)
-                if a is None or not a.holds:
-                    continue
-                v = a.damping.value if name == "min_damping" else a.frequency.value
-                if v is None:
-                    continue
-                key = v if name == "min_damping" else -v
-                if best is None or key > best[0]:
-                    best = (key, a, c.solution.gains)
-            required = goals.min_damping if name == "min_damping" else goals.max_frequency
-            if best is None:
-                out.append(Achievable(name, required, None, None, None, _held(goals, name)))
-            else:
-                _, a, g = best
-                v = a.damping.value if name == "min_damping" else a.frequency.value
-                out.append(Achievable(name, required, v, a.decay.value, g, _held(goals, name)))
+            for i, start in enumerate(tries if solve else ()):
+                if i > 0 and clock.out(_REPORT_SHARE / 2):
+                    break
+                solve_one(start, objective=objective, goals=relaxed, decay_floor=floor)
+            rec = _represent(spec, name, relaxed, seen, rng, fallback=False)
+            if rec.value is None:
+                # the other goals cannot be held with this one (as far as found): maximise
+                # it with robust stability alone
+                stable_material()
+                if solve and goals.min_decay is not None and not clock.out():
+                    solve_one((tries or starts)[0], objective=objective,
+                              goals=replace(relaxed, min_decay=None), decay_floor=floor_scale)
+                rec = _represent(spec, name, relaxed, seen, rng)
+            out.append(rec)
         elif name in ("min_decay", "robust_stability"):
             relaxed = replace(goals, min_decay=None, objective="decay",
                               gain_tolerance=goals.gain_tolerance)
-            sub = replace(spec.problem, goals=relaxed)
-            inner = goal_search(sub, achievable=False) if relaxed != goals else None
-            best_c = None if inner is None else inner.best(strict=False)
-            required = goals.min_decay if name == "min_decay" and goals.min_decay is not None \
-                else 0.0
-            if best_c is None:
-                out.append(Achievable(name, required, None, None, None, _held(goals, name)))
-            else:
-                d = best_c.analysis.decay.value
-                out.append(Achievable(name, required, d, d, best_c.solution.gains,
-                                      _held(goals, name)))
+            rec = _represent(spec, name, relaxed, seen, rng, fallback=False)
+            if solve and tolerance_objective and rec.value is None and \
+                    relaxed != goals and not clock.out(_REPORT_SHARE):
+                sub = replace(spec.problem, goals=relaxed)
+                inner = _search(sub, certify=3, want_achievable=False, clock=clock)
                 totals[0] += inner.solves
                 totals[1] += inner.iterations
+                seen += [c.solution.gains for c in inner.candidates]
+                rec = _represent(spec, name, relaxed, seen, rng, fallback=False)
+            if rec.value is None:
+                stable_material()
+                rec = _represent(spec, name, relaxed, seen, rng)
+            out.append(rec)
         elif name == "gain_tolerance":
             out.append(Achievable(name, 0.0, 0.0, None, None, _held(goals, name)))
     return tuple(out)
@@ -1074,9 +1334,13 @@ def not_met_message(problem: Problem, search: GoalSearch) -> str:
         The message.
     """
     goals = problem.goals
-    lines = [f"no gains found that meet every goal of {problem.name!r} (local search from "
-             "the goal-respecting starts, every margin, more iterations and a global phase "
-             "were tried). Best achievable, each failing goal optimised with the others held "
+    done = {"margins": "every margin", "iterations": "more iterations",
+            "global": "a global phase"}
+    tried = ["local search from the goal-respecting starts"] + [
+        done[s] for s in search.stages if s in done]
+    lines = [f"no gains found that meet every goal of {problem.name!r} ("
+             + ", ".join(tried[:-1]) + (" and " if len(tried) > 1 else "") + tried[-1]
+             + " tried). Best achievable, each failing goal optimised with the others held "
              "(certified):"]
     for a in search.achievable:
         lines.append("  " + a.describe(goals.tolerance))
@@ -1087,6 +1351,10 @@ def not_met_message(problem: Problem, search: GoalSearch) -> str:
         lines.append(f"The best robustly stable candidate (f1, f2, k) = "
                      f"{best.solution.gains.as_tuple()!r} misses:")
         lines.append(best.analysis.message())
+    if search.timed_out:
+        lines.append(f"The search stopped at its time limit of {search.time_limit:g} s, so the "
+                     "values above are certified but may not be the best achievable (pass a "
+                     "larger time_limit to synthesize_goals to search longer).")
     remedy = "Relax the failing goals to at most the values above"
     if problem.bounds.active:
         remedy += ", or widen the gain bounds"
@@ -1094,7 +1362,8 @@ def not_met_message(problem: Problem, search: GoalSearch) -> str:
     return "\n".join(lines)
 
 
-def synthesize_goals(problem: Problem, *, strict: bool = True) -> SynthesisResult:
+def synthesize_goals(problem: Problem, *, strict: bool = True,
+                     time_limit: float | None = DEFAULT_TIME_LIMIT) -> SynthesisResult:
     """Synthesize gains that meet every goal of ``problem.goals`` and optimise its objective.
 
     Parameters
@@ -1103,6 +1372,8 @@ def synthesize_goals(problem: Problem, *, strict: bool = True) -> SynthesisResul
         A problem with a ``[goals]`` table.
     strict : bool, optional
         Require a converged solve (default); ``False`` also accepts iteration-limited ones.
+    time_limit : float or None, optional
+        Wall-time budget of the search, s (default 8 s; None: none; see :func:`goal_search`).
 
     Returns
     -------
@@ -1125,7 +1396,7 @@ def synthesize_goals(problem: Problem, *, strict: bool = True) -> SynthesisResul
             f"synthesize_goals needs a [goals] table in {problem.name!r}; use "
             "synth.synthesize(problem) for a pure decay-rate design.")
     t0 = time.perf_counter()
-    search = goal_search(problem)
+    search = goal_search(problem, time_limit=time_limit)
     best = search.best(strict)
     if best is None:
         raise GoalsNotMetError(not_met_message(problem, search), achievable=search.achievable,

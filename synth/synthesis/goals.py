@@ -99,23 +99,35 @@ _COARSE_BRACKET = 2e-2
 _REPORT_SHARE = 0.4  # share of the time limit kept for the best-achievable report
 
 DEFAULT_TIME_LIMIT = 8.0
-"""Default wall-time budget of :func:`goal_search`, s (see its ``time_limit``)."""
+"""Default time budget of :func:`goal_search`, CPU seconds of this process (see its
+``time_limit``)."""
 
 
 class _Clock:
-    """The wall-time budget of one search (shared by its inner searches) and the exact
-    certificates it has computed (reused across stages: the same gains are judged once)."""
+    """The time budget of one search (shared by its inner searches) and the exact
+    certificates it has computed (reused across stages: the same gains are judged once).
 
-    __slots__ = ("cache", "hit", "limit", "start")
+    Time is this process's CPU time: on an idle machine the wall time, and the same search,
+    hence the same answer, on a machine loaded by other work."""
+
+    __slots__ = ("cache", "cost", "hit", "limit", "start")
 
     def __init__(self, limit: float | None) -> None:
-        self.start = time.perf_counter()
+        self.start = time.process_time()
         self.limit = limit
         self.hit = False
         self.cache: dict = {}
+        self.cost = 0.0  # the longest exact judgement so far, s
+
+    def affords(self, seconds: float) -> bool:
+        """Whether ``seconds`` more fit in the budget (remembered like :meth:`out`)."""
+        if self.limit is None or self.elapsed() + seconds <= self.limit:
+            return True
+        self.hit = True
+        return False
 
     def elapsed(self) -> float:
-        return time.perf_counter() - self.start
+        return time.process_time() - self.start
 
     def out(self, reserve: float = 0.0) -> bool:
         """Whether the budget (less ``reserve`` of it) is spent; a True answer means some work
@@ -517,10 +529,13 @@ def _judge(spec: _Spec, gains: Gains, goals: Goals | None = None, *,
             return replace(a, goals=tuple(goal_checks(goals, a.decay, a.damping, a.frequency,
                                                       None, tolerance_method="")))
     precision = {"rtol": _COARSE_RTOL, "bracket": _COARSE_BRACKET} if coarse else {}
+    t0 = time.process_time()
     try:
         a = goal_analysis(problem, gains, fragility=False, **precision)
     except (CertificateError, ZeroDivisionError, OverflowError):
         return None
+    finally:
+        spec.clock.cost = max(spec.clock.cost, time.process_time() - t0)
     cache[(*base, coarse)] = (goals, a)
     return a
 
@@ -927,11 +942,13 @@ def goal_search(problem: Problem, *, certify: int = 3, achievable: bool = True,
         False for an inner search that only needs a design (bounded work: no nested
         best-achievable searches).
     time_limit : float or None, optional
-        Wall-time budget of the search, s (default :data:`DEFAULT_TIME_LIMIT`, 8 s; None: no
-        limit). Once it is spent no further start, escalation stage or inner search begins
-        (the last 40 % of it is kept for the best-achievable report); the certificates of
-        what is reported are always completed, so a search can overrun it by about one
-        certificate. ``GoalSearch.timed_out`` says whether it cut the search short.
+        Time budget of the search, CPU seconds of this process (default
+        :data:`DEFAULT_TIME_LIMIT`, 8 s; None: no limit): on an idle machine its wall time,
+        and independent of other load, so that the answer is too. Once it is spent no further
+        start, escalation stage or inner search begins (the last 40 % of it is kept for the
+        best-achievable report); the certificates of what is reported are always completed,
+        so a search can overrun it by about one certificate. ``GoalSearch.timed_out`` says
+        whether it cut the search short.
 
     Returns
     -------
@@ -1194,13 +1211,15 @@ def _represent(spec: _Spec, name: str, relaxed: Goals, seen: list[Gains],
         group = [r for r in rows if r[0]] if with_others else list(rows)
         group.sort(key=lambda r: r[1], reverse=True)
         if group:
-            # gains already certified whose sampled value is within 3 % of the best: free
+            # gains already certified whose sampled value is within 3 % of the best come
+            # first (free); otherwise the best is certified even past the time limit (one
+            # certificate per goal: the report's values are its point)
             top = group[0][1]
             cheap = [r for r in group if certified(r[3]) and r[1] >= top - 0.03 * abs(top)]
             group = cheap[:1] + [r for r in group if r not in cheap[:1]]
         judge_goals = relaxed if with_others else bare
         for i, (_, _, all_ok, g) in enumerate(group):
-            if i >= 2 or (i > 0 and spec.clock.out(_REPORT_SHARE / 2)):
+            if i >= 2 or (i > 0 and not spec.clock.affords(spec.clock.cost)):
                 break
             a = _judge(spec, g, judge_goals, coarse=not all_ok)
             if a is None or not a.holds:
@@ -1212,6 +1231,25 @@ def _represent(spec: _Spec, name: str, relaxed: Goals, seen: list[Gains],
                               held_text if with_others else "",
                               "" if with_others or not held_text else held_text)
     return Achievable(name, required, None, None, None, held_text)
+
+
+def _best_held(spec: _Spec, relaxed: Goals, seen: list[Gains], rng: np.random.Generator
+               ) -> Gains | None:
+    """The design of ``seen`` with the largest sampled decay rate among those whose sample
+    holds the goals ``relaxed`` (None if none does): a start that holds them already."""
+    memo = spec.extra.setdefault("worst", {})
+    best = None
+    for g in seen:
+        if g is None or not all(map(math.isfinite, g.as_tuple())) or \
+                not spec.problem.bounds.contains(g):
+            continue
+        key = (g.as_tuple(), relaxed.tolerance)
+        if key not in memo:
+            memo[key] = _worst(spec, g, relaxed.tolerance, rng)
+        w = memo[key]
+        if _sampled_ok(spec, w, goals=relaxed) and (best is None or w["decay"][0] > best[0]):
+            best = (w["decay"][0], g)
+    return None if best is None else best[1]
 
 
 def _achievable(spec: _Spec, cands: list[GoalCandidate], pool: list[Gains],
@@ -1269,45 +1307,50 @@ def _achievable(spec: _Spec, cands: list[GoalCandidate], pool: list[Gains],
                     spec, sol.gains) > 0:
                 break
 
-    for name in _failing(spec, cands):
+    names = _failing(spec, cands)
+    relaxed_of = {}
+    for name in names:
         if name in ("min_damping", "max_frequency"):
-            relaxed = replace(goals, **{name: None})
+            relaxed_of[name] = replace(goals, **{name: None})
+        elif name in ("min_decay", "robust_stability"):
+            relaxed_of[name] = replace(goals, min_decay=None, objective="decay",
+                                       gain_tolerance=goals.gain_tolerance)
+    # the material first (NLP solves: cheap), then the certificates (dear)
+    if any(relaxed_of[n] != goals for n in relaxed_of):
+        stable_material()  # the fallback, and often a start that holds a decay floor
+    for name in names if solve else ():
+        relaxed = relaxed_of.get(name)
+        if name in ("min_damping", "max_frequency"):
             objective = "damping" if name == "min_damping" else "frequency"
             floor = goals.min_decay * (1 + 1e-4) if goals.min_decay is not None \
                 else floor_scale
             probes = sorted(spec.extra.get(name, []), key=lambda p: p[0],
                             reverse=name == "min_damping")
             tries = [p[1] for p in probes[:2]] or starts[:3]
-            for i, start in enumerate(tries if solve else ()):
+            held = _best_held(spec, relaxed, seen, rng)
+            if held is not None:
+                tries = [held, *tries[:1]]  # a design that holds the others already
+            for i, start in enumerate(tries):
                 if i > 0 and clock.out(_REPORT_SHARE / 2):
                     break
                 solve_one(start, objective=objective, goals=relaxed, decay_floor=floor)
-            rec = _represent(spec, name, relaxed, seen, rng, fallback=False)
-            if rec.value is None:
+            if goals.min_decay is not None and _best_held(spec, relaxed, seen, rng) is None \
+                    and not clock.out():
                 # the other goals cannot be held with this one (as far as found): maximise
                 # it with robust stability alone
-                stable_material()
-                if solve and goals.min_decay is not None and not clock.out():
-                    solve_one((tries or starts)[0], objective=objective,
-                              goals=replace(relaxed, min_decay=None), decay_floor=floor_scale)
-                rec = _represent(spec, name, relaxed, seen, rng)
-            out.append(rec)
-        elif name in ("min_decay", "robust_stability"):
-            relaxed = replace(goals, min_decay=None, objective="decay",
-                              gain_tolerance=goals.gain_tolerance)
-            rec = _represent(spec, name, relaxed, seen, rng, fallback=False)
-            if solve and tolerance_objective and rec.value is None and \
-                    relaxed != goals and not clock.out(_REPORT_SHARE):
-                sub = replace(spec.problem, goals=relaxed)
-                inner = _search(sub, certify=3, want_achievable=False, clock=clock)
-                totals[0] += inner.solves
-                totals[1] += inner.iterations
-                seen += [c.solution.gains for c in inner.candidates]
-                rec = _represent(spec, name, relaxed, seen, rng, fallback=False)
-            if rec.value is None:
-                stable_material()
-                rec = _represent(spec, name, relaxed, seen, rng)
-            out.append(rec)
+                solve_one((tries or starts)[0], objective=objective,
+                          goals=replace(relaxed, min_decay=None), decay_floor=floor_scale)
+        elif name in ("min_decay", "robust_stability") and tolerance_objective and \
+                relaxed != goals and _best_held(spec, relaxed, seen, rng) is None and \
+                not clock.out(_REPORT_SHARE):
+            sub = replace(spec.problem, goals=relaxed)
+            inner = _search(sub, certify=3, want_achievable=False, clock=clock)
+            totals[0] += inner.solves
+            totals[1] += inner.iterations
+            seen += [c.solution.gains for c in inner.candidates]
+    for name in names:
+        if name in relaxed_of:
+            out.append(_represent(spec, name, relaxed_of[name], seen, rng))
         elif name == "gain_tolerance":
             out.append(Achievable(name, 0.0, 0.0, None, None, _held(goals, name)))
     return tuple(out)
@@ -1352,9 +1395,9 @@ def not_met_message(problem: Problem, search: GoalSearch) -> str:
                      f"{best.solution.gains.as_tuple()!r} misses:")
         lines.append(best.analysis.message())
     if search.timed_out:
-        lines.append(f"The search stopped at its time limit of {search.time_limit:g} s, so the "
-                     "values above are certified but may not be the best achievable (pass a "
-                     "larger time_limit to synthesize_goals to search longer).")
+        lines.append(f"The search stopped at its time limit of {search.time_limit:g} CPU s, so "
+                     "the values above are certified but may not be the best achievable (pass "
+                     "a larger time_limit to synthesize_goals to search longer).")
     remedy = "Relax the failing goals to at most the values above"
     if problem.bounds.active:
         remedy += ", or widen the gain bounds"
@@ -1373,7 +1416,8 @@ def synthesize_goals(problem: Problem, *, strict: bool = True,
     strict : bool, optional
         Require a converged solve (default); ``False`` also accepts iteration-limited ones.
     time_limit : float or None, optional
-        Wall-time budget of the search, s (default 8 s; None: none; see :func:`goal_search`).
+        Time budget of the search, CPU seconds (default 8 s; None: none; see
+        :func:`goal_search`).
 
     Returns
     -------

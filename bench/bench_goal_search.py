@@ -4,7 +4,8 @@ Run from the repository root::
 
     .venv/bin/python bench/bench_goal_search.py                 # 304 random goal problems
     .venv/bin/python bench/bench_goal_search.py --quick         # 16 problems, small DE budget
-    .venv/bin/python bench/bench_goal_search.py --out r.jsonl   # keep every row (resumable)
+    .venv/bin/python bench/bench_goal_search.py --out r.jsonl   # keep every row (resumable;
+                                                                # synth's rows in r.jsonl.synth)
 
 The problems (``bench/goal_cases.py``: random robots; a quarter with ``K_min`` within 0.1-2 %
 of Mgl, the rest up to 31 Mgl; ``K_max/K_min`` up to 1000; eight kinds of goals: gain
@@ -204,6 +205,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=None, help="JSON-lines file of every row")
     ap.add_argument("--skip-baseline", action="store_true",
                     help="synth only (no verdicts against the baseline)")
+    ap.add_argument("--overlap", action="store_true",
+                    help="run the baseline pool while synth runs (rows sooner; synth's wall "
+                         "times then share the machine with the pool, its cpu times do not)")
     args = ap.parse_args(argv)
     n = args.cases if args.cases is not None else (16 if args.quick else 304)
     budget = "quick" if args.quick else "full"
@@ -216,36 +220,69 @@ def main(argv: list[str] | None = None) -> int:
             done[r["case"]] = r
     print(f"goal search benchmark: {n} problems (seed {args.seed}), baseline budget {budget}"
           + (" [QUICK]" if args.quick else ""), flush=True)
+    todo = [c for c in cases if c.name not in done]
+    base_rows: dict[str, dict] = {name: r["baseline"] for name, r in done.items()}
+    pool = None
+    futures: dict = {}
+
+    def start_baseline() -> None:
+        nonlocal pool
+        for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+            os.environ.setdefault(var, "1")
+        ctx = multiprocessing.get_context("spawn")
+        pool = ProcessPoolExecutor(max_workers=args.workers, mp_context=ctx)
+        futures.update({c.name: pool.submit(run_baseline, c, budget) for c in todo})
+
+    written: set[str] = set()
+
+    def flush(wait: bool) -> None:
+        """Join and write every case whose synth row and baseline are both done."""
+        for c in todo:
+            if c.name in written or c.name not in synth_rows or c.name not in futures:
+                continue
+            fut = futures[c.name]
+            if not wait and not fut.done():
+                continue
+            b = fut.result()
+            base_rows[c.name] = b
+            written.add(c.name)
+            row = {"case": c.name, "kind": c.kind, "synth": synth_rows[c.name], "baseline": b}
+            if args.out is not None:
+                with args.out.open("a") as fh:
+                    fh.write(json.dumps(row) + "\n")
+            print(f"  baseline {c.name} holds {b['holds']} value {b['value']} best "
+                  f"{b['best']} {b['time']:.1f} s", flush=True)
+
+    if todo and args.overlap and not args.skip_baseline:
+        start_baseline()
     synth_rows = {}
+    # synth's rows are kept as they come (a run stopped before its baseline phase resumes)
+    side = None if args.out is None else args.out.with_name(args.out.name + ".synth")
+    if side is not None and side.exists():
+        for line in side.read_text().splitlines():
+            r = json.loads(line)
+            synth_rows[r["case"]] = r
     for c in cases:
         if c.name in done:
             synth_rows[c.name] = done[c.name]["synth"]
             continue
+        if c.name in synth_rows:
+            continue
         synth_rows[c.name] = run_synth(c)
+        if side is not None:
+            with side.open("a") as fh:
+                fh.write(json.dumps(synth_rows[c.name]) + "\n")
         s = synth_rows[c.name]
         print(f"  synth {c.name} {c.kind:16s} {s['status']:8s} value {s.get('value')} "
-              f"{s['time']:.2f} s", flush=True)
-    todo = [c for c in cases if c.name not in done]
-    base_rows: dict[str, dict] = {name: r["baseline"] for name, r in done.items()}
+              f"{s['time']:.2f} s (cpu {s['cpu']:.2f} s)", flush=True)
+        flush(False)
     if args.skip_baseline:
         return 0
     if todo:
-        for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-            os.environ.setdefault(var, "1")
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=args.workers, mp_context=ctx) as pool:
-            futures = {pool.submit(run_baseline, c, budget): c for c in todo}
-            for fut in futures:
-                c = futures[fut]
-                b = fut.result()
-                base_rows[c.name] = b
-                row = {"case": c.name, "kind": c.kind, "synth": synth_rows[c.name],
-                       "baseline": b}
-                if args.out is not None:
-                    with args.out.open("a") as fh:
-                        fh.write(json.dumps(row) + "\n")
-                print(f"  baseline {c.name} holds {b['holds']} value {b['value']} best "
-                      f"{b['best']} {b['time']:.1f} s", flush=True)
+        if pool is None:
+            start_baseline()
+        flush(True)
+        pool.shutdown()
     rows = [{"case": c.name, "kind": c.kind, "synth": synth_rows[c.name],
              "baseline": base_rows[c.name]} for c in cases]
     print()

@@ -3,16 +3,19 @@ them; the entry point picks the goal method and refuses tables it cannot honour.
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import pytest
 
 from synth import synthesize
-from synth.errors import SolverError
+from synth.analysis.goals import goal_analysis
+from synth.errors import GoalsNotMetError, ParameterError, SolverError
 from synth.problem import Problem
 from synth.problem.goals import Goals
 from synth.problem.uncertainty import UncertaintyBox
 from synth.report.summary import format_record, synthesis_record
+from synth.synthesis.goals import Achievable, synthesize_goals
 
 
 def _paper(**goals) -> Problem:
@@ -78,3 +81,31 @@ def test_deployable_design():
     r = synthesize(_paper(gain_tolerance=0.01, min_damping=0.3))
     g = r.analysis.regions
     assert g.holds and g.damping.value >= 0.3 and g.decay.value > 1.605
+
+
+@pytest.mark.parametrize("limit", [0.0, -1.0, math.nan, True, "8"])
+def test_time_limit_is_validated(limit):
+    with pytest.raises(ParameterError, match="time_limit"):
+        synthesize_goals(_paper(min_damping=0.3), time_limit=limit)
+
+
+def test_a_search_cut_by_its_time_limit_says_so_and_reports_certified_values():
+    # the foot mode alone exceeds |s| = 1: infeasible; a tiny budget still ends with a
+    # certified best-achievable value at certified gains, and the message says it was cut
+    problem = _paper(max_frequency=1.0)
+    with pytest.raises(GoalsNotMetError) as exc:
+        synthesize_goals(problem, time_limit=0.05)
+    assert "time limit of 0.05 CPU s" in str(exc.value)
+    (a,) = exc.value.achievable
+    assert a.goal == "max_frequency" and a.value is not None and a.value > 1.0
+    check = goal_analysis(replace(problem, goals=Goals()), a.gains, fragility=False)
+    assert check.frequency.value <= a.value * (1 + 1e-9)
+    assert check.decay.value > 0.0
+
+
+def test_an_achievable_value_with_other_goals_dropped_says_so():
+    a = Achievable("min_damping", 0.3, 0.002, 0.01, None, "", "min_decay 0.05 1/s")
+    text = a.describe(0.005)
+    assert "no gains found at gain tolerance 0.005 that hold min_decay 0.05 1/s" in text
+    assert "robust stability alone" in text and "0.002" in text
+    assert not a.meets

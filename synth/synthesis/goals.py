@@ -1067,10 +1067,17 @@ def _search(problem: Problem, *, certify: int, want_achievable: bool,
         # the NLP has local optima where a gain box meets a pole-region goal: polish
         best = max(ok, key=lambda c: c.score(goals.objective))
         gains = _polish(spec, best.solution.gains)
-        s = _Solved(replace(best.solution, gains=gains), best.scenarios, True, 0.0, 0, 0)
-        cand = _candidate(spec, s)
-        if cand is not None:
-            out.append(cand)
+        # certified only if its sampled worst-case decay rate beats the start's (a
+        # certificate costs seconds on a near-degenerate interval; the polish often returns
+        # the start to the last digits)
+        w_new = _worst(spec, gains, goals.tolerance, rng)
+        w_old = _worst(spec, best.solution.gains, goals.tolerance, rng)
+        if _sampled_ok(spec, w_new) and w_new["decay"][0] > w_old["decay"][0] + 1e-9 * abs(
+                w_old["decay"][0]):
+            s = _Solved(replace(best.solution, gains=gains), best.scenarios, True, 0.0, 0, 0)
+            cand = _candidate(spec, s)
+            if cand is not None:
+                out.append(cand)
     if not holds() and not spec.tolerance_objective:
         # the certified answers of the report are candidates too (the message shows the best
         # robustly stable one)

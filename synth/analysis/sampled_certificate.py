@@ -2109,9 +2109,11 @@ def _mean_value_bounds(cf: _Coefficients, disc: _Disc, mids: list[_Disc], T: Any
     W = acb(arb(disc.c.real, disc.rho), arb(disc.c.imag, disc.rho))
     c0 = acb(disc.c.real, disc.c.imag)
     dW = W - c0
-    dp = _horner_mv(_derivative(cf.box), c0, W, dW)
+    der = _derivative(cf.box)
+    dp = _horner_mv(der, c0, W, dW)
     if dp.real.contains(0) and dp.imag.contains(0):
         return None
+    W, c0, dW, dp = _contract(cf, der, disc, mdisc, W, c0, dW, dp)
     zW = 1 + T * W
     den = dp * zW
     S = zW.log() / T
@@ -2145,6 +2147,45 @@ def _mean_value_bounds(cf: _Coefficients, disc: _Disc, mids: list[_Disc], T: Any
     fu = float(f_box.upper())
     fu = fu if arb(fu) >= f_box else math.nextafter(fu, math.inf)
     return zl, fu, int(np.argmax(zsc)), int(np.argmax(fsc)), gzs, gfs
+
+
+_CONTRACT_STEPS = 3
+
+
+def _contract(cf: _Coefficients, der: list[Any], disc: _Disc, mdisc: _Disc, W: Any, c0: Any,
+              dW: Any, dp: Any) -> tuple[Any, Any, Any, Any]:
+    """A smaller complex box holding the simple root of ``disc`` over the whole piece.
+
+    The root ``r(x)`` stays in ``W`` for every point ``x`` of the (convex) piece and is
+    analytic there, so ``r(x) = r(m) + int_0^1 sum_i dr/dx_i (m + u (x - m)) (x_i - m_i) du``
+    with every ``dr/dx_i = -(dp/dx_i)(r)/p'(r)`` in its enclosure over ``W``: ``r(x)`` lies in
+    ``[r(m)] + sum_i [dr/dx_i](W) ([x_i] - m_i)`` (``[r(m)]``: the midpoint's own Pellet disc,
+    proven inside ``disc``), and in its intersection with ``W``. Repeated while the box
+    shrinks; the derivative enclosures over the smaller box are then tighter too. Returns
+    ``(W, c0, dW, dp)`` for the final box (the given ones when nothing shrinks)."""
+    inside = abs(acb(mdisc.c.real, mdisc.c.imag) - acb(disc.c.real, disc.c.imag)) + arb(
+        mdisc.rho) < arb(disc.rho)
+    if not inside:
+        return W, c0, dW, dp
+    rm = acb(arb(mdisc.c.real, mdisc.rho), arb(mdisc.c.imag, mdisc.rho))
+    for _ in range(_CONTRACT_STEPS):
+        Wn = rm
+        for g, d in zip(cf.grad, cf.delta, strict=True):
+            Wn = Wn - _horner_mv(g, c0, W, dW) / dp * d
+        if not (Wn.real.overlaps(W.real) and Wn.imag.overlaps(W.imag)):
+            return W, c0, dW, dp  # cannot happen in exact terms: keep what is proven
+        W2 = acb(W.real.intersection(Wn.real), W.imag.intersection(Wn.imag))
+        old = max(float(W.real.rad()), float(W.imag.rad()))
+        new = max(float(W2.real.rad()), float(W2.imag.rad()))
+        c2 = acb(W2.real.mid(), W2.imag.mid())
+        dW2 = W2 - c2
+        dp2 = _horner_mv(der, c2, W2, dW2)
+        if dp2.real.contains(0) and dp2.imag.contains(0):
+            return W, c0, dW, dp
+        W, c0, dW, dp = W2, c2, dW2, dp2
+        if not new < 0.7 * old:
+            break
+    return W, c0, dW, dp
 
 
 def _rhorner(coeffs: list[Any], w: Any) -> Any:

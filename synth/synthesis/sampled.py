@@ -24,6 +24,7 @@ are the certificate's, never the solver's.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from dataclasses import dataclass, replace
@@ -408,6 +409,15 @@ _GRID = 64
 _COMPOSED_MAX_ITER = 150
 _ENOUGH = 2
 """Starts that reach a converged, sampled-feasible design before the rest are skipped."""
+_FEASIBLE_K = 8
+"""K grid of the goal-feasible start search (gain-box corners and centre at each K)."""
+_FEASIBLE_MARGIN = 0.05
+"""Relative margin on each goal the feasible start search aims for."""
+_FEASIBLE_EVALUATIONS = 150
+
+
+class _FeasibleFoundError(Exception):
+    """Raised inside the feasible-start search at the first point that meets the goals."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -457,6 +467,7 @@ class _Composed:
         self.iterations = 0
         self.statuses: list[str] = []
         self.rng = np.random.default_rng(0)
+        self.start_cache: dict[tuple[Gains, float], Gains] = {}
         # the box's worst-guess corner: every range at its top (largest Mgl, inertia, lags)
         self.worst_corner = tuple(sorted(self.scope.corner_coordinates()[-2].items())) \
             if self.scope.ranges else ()
@@ -585,6 +596,70 @@ class _Composed:
             omega=None if self.omega is None else self.omega * (1 - margin),
             min_decay=None if self.min_decay is None else self.min_decay * (1 + margin))
 
+    # a goal-feasible start ----------------------------------------------------------------
+
+    def goal_shortfall(self, rate: float, damping: float, modulus: float, *,
+                       extra: float = 0.0) -> float:
+        """How far sampled values miss the goals (0: met, with the relative ``extra``)."""
+        short = 0.0
+        if self.zeta is not None:
+            short += max(0.0, self.zeta * (1.0 + extra) - damping)
+        if self.omega is not None:
+            short += max(0.0, modulus / (self.omega * (1.0 - extra)) - 1.0)
+        if self.min_decay is not None:
+            short += max(0.0, self.min_decay * (1.0 + extra) - rate) / self.w0
+        if rate <= 0.0:
+            short += 1.0 - rate / self.w0
+        return short
+
+    def feasible_start(self, start: Gains, t: float) -> Gains:
+        """A start that meets the goals on a coarse sampled grid, found from ``start`` by a
+        short Nelder-Mead on the goal shortfall (log-gains; it stops at the first point that
+        meets every goal with a 5 % margin). The goal NLP run from a start that misses a goal
+        by far tends to run off to huge gains; from such a point it converges in a few
+        iterations. ``start`` itself where it already meets the goals, where the problem has
+        no goal beyond stability, or where the search does not improve on it."""
+        if self.zeta is None and self.omega is None and self.min_decay is None:
+            return start
+        got = self.start_cache.get((start, t))
+        if got is not None:
+            return got
+        from scipy.optimize import minimize
+
+        def value(x: np.ndarray) -> float:
+            g = Gains(*(float(v) for v in np.exp(x)))
+            _, r = sample_equivalent_roots(self.scope, g, tolerance=t, points=_FEASIBLE_K)
+            fin = np.isfinite(r.real)
+            mod = np.abs(r)
+            with np.errstate(all="ignore"):
+                z = np.where(fin & (mod > 0), -r.real / np.where(mod > 0, mod, 1.0), 1.0)
+            return self.goal_shortfall(float(np.min(-np.max(r.real, axis=1))),
+                                       float(np.min(z)),
+                                       float(np.max(np.where(fin, mod, np.inf))),
+                                       extra=_FEASIBLE_MARGIN)
+
+        x0 = np.log(start.as_tuple())
+        first = value(x0)
+        best: list[Any] = [first, start]
+        if first > 0.0:
+            def short(x: np.ndarray) -> float:
+                val = value(x)
+                if val < best[0]:
+                    best[0], best[1] = val, Gains(*(float(v) for v in np.exp(x)))
+                if val == 0.0:
+                    raise _FeasibleFoundError
+                return val
+
+            simplex = np.vstack([x0, *(x0 + 0.1 * e for e in np.eye(3))])
+            with contextlib.suppress(_FeasibleFoundError):
+                minimize(short, x0, method="Nelder-Mead",
+                         options={"initial_simplex": simplex,
+                                  "maxfev": _FEASIBLE_EVALUATIONS, "xatol": 1e-6,
+                                  "fatol": 1e-12})
+        out = self.problem.bounds.clip(best[1]) if best[0] < first else start
+        self.start_cache[(start, t)] = out
+        return out
+
     # certification ----------------------------------------------------------------------
 
     def certify(self, gains: Gains, *, budget: int | None = None) -> SampledGoalAnalysis:
@@ -630,7 +705,7 @@ def _synthesize_composed(problem: Problem, *, strict: bool) -> SynthesisResult:
         tg = cx.targets(margin)
         found = []
         for start in starts:
-            out = cx.exchange(start, tg)
+            out = cx.exchange(cx.feasible_start(start, t_start), tg)
             if out is None:
                 continue
             sol, scen = out

@@ -1919,9 +1919,37 @@ class _Disc:
     m: int
 
 
-def _clusters(coeffs: list[Any], approx: np.ndarray) -> list[_Disc] | None:
+def _intersect(x: Any, y: Any) -> Any:
+    """The intersection of two complex balls that both hold a value (``x`` if they do not
+    overlap, which exact arithmetic rules out)."""
+    if not (x.real.overlaps(y.real) and x.imag.overlaps(y.imag)):
+        return x
+    return acb(x.real.intersection(y.real), x.imag.intersection(y.imag))
+
+
+def _taylor_piece(coeffs: list[Any], c: Any, cf: _Coefficients | None) -> list[Any]:
+    """Taylor coefficients at ``c`` of every polynomial of a piece: those of the coefficient
+    box, intersected (with ``cf``) with the mean-value form in the piece's coordinates,
+    ``b_k(m) + sum_i [d b_k/d x_i] ([x_i] - m_i)`` (``b_k`` is linear in the coefficients,
+    so ``d b_k/d x_i`` are the Taylor coefficients of the coefficient gradients over the
+    piece). The second keeps what the coefficient box forgets: how the coefficients move
+    together."""
+    b = _taylor(coeffs, c)
+    if cf is None or cf.box is None or not cf.grad:
+        return b
+    mv = _taylor(cf.mid, c)
+    for g, d in zip(cf.grad, cf.delta, strict=True):
+        tg = _taylor(g, c)
+        mv = [x + y * d for x, y in zip(mv, tg, strict=True)]
+    return [_intersect(x, y) for x, y in zip(b, mv, strict=True)]
+
+
+def _clusters(coeffs: list[Any], approx: np.ndarray, cf: _Coefficients | None = None
+              ) -> list[_Disc] | None:
     """Pairwise disjoint Pellet discs holding every root of every polynomial in the ball
-    coefficients (low to high, monic), built around the approximate roots."""
+    coefficients (low to high, monic), built around the approximate roots. With ``cf`` (the
+    piece whose box ``coeffs`` is), the Taylor coefficients also take the mean-value form in
+    the piece's coordinates (:func:`_taylor_piece`)."""
     n = len(coeffs) - 1
     roots = [complex(r) for r in approx]
     groups = [[i] for i in range(n)]
@@ -1937,7 +1965,7 @@ def _clusters(coeffs: list[Any], approx: np.ndarray) -> list[_Disc] | None:
             if rho_max <= spread:
                 discs.append(None)
                 continue
-            b = _taylor(coeffs, acb(c.real, c.imag))
+            b = _taylor_piece(coeffs, acb(c.real, c.imag), cf)
             rho = _pellet(b, len(grp), rho_max)
             discs.append(None if rho is None else _Disc(c, rho, len(grp)))
         bad = next((i for i, d in enumerate(discs) if d is None), None)
@@ -2064,12 +2092,13 @@ def _boundary_w(which: str, level: Any, T: Any, lo: float, hi: float) -> Any:
 
 
 def _excludes(coeffs: list[Any], which: str, level: float, T: Any, Tf: float, *,
-              n0: int = 24, depth: int = 9) -> bool:
+              n0: int = 24, depth: int = 9, cf: _Coefficients | None = None) -> bool:
     """Whether no polynomial with these ball coefficients (real, low to high) has a root on
     the boundary of the region (damping >= level, or |s| <= level) in the w-plane; the lower
     half follows by conjugate symmetry. Adaptive subdivision of the boundary; a mean-value form
     in w on each arc."""
     lev = arb(level)
+    coord = cf is not None and cf.box is not None and bool(cf.grad)
     stack: list[tuple[float, float, int]] = []
     for a, b in _boundary_arcs(which, level, T, Tf):
         edges = [a + (b - a) * i / n0 for i in range(n0 + 1)]
@@ -2081,6 +2110,14 @@ def _excludes(coeffs: list[Any], which: str, level: float, T: Any, Tf: float, *,
         val = _horner(coeffs, w0) + _horner_derivative(coeffs, W) * (W - w0)
         if not (val.real.contains(0) and val.imag.contains(0)):
             continue
+        if coord:
+            # the mean-value form in the piece's coordinates: p(w; m) + sum_i
+            # [dp/dx_i](W) ([x_i] - m_i), with p(w; m) itself in mean-value form in w
+            val = _horner(cf.mid, w0) + _horner_derivative(cf.mid, W) * (W - w0)
+            for g, dx in zip(cf.grad, cf.delta, strict=True):
+                val = val + _horner(g, W) * dx
+            if not (val.real.contains(0) and val.imag.contains(0)):
+                continue
         if d >= depth:
             return False
         m = 0.5 * (a + b)
@@ -2146,6 +2183,10 @@ def _mean_value_bounds(cf: _Coefficients, disc: _Disc, mids: list[_Disc], T: Any
     zl = zl if arb(zl) <= z_box else math.nextafter(zl, -math.inf)
     fu = float(f_box.upper())
     fu = fu if arb(fu) >= f_box else math.nextafter(fu, math.inf)
+    # the direct bounds over the (contracted) root box hold too: keep the better of each
+    sh = arb(sig.upper())
+    zl = max(zl, _damping_lb(sh, om))
+    fu = min(fu, _modulus_ub(sh, om, arb(sig.lower())))
     return zl, fu, int(np.argmax(zsc)), int(np.argmax(fsc)), gzs, gfs
 
 
@@ -2385,7 +2426,7 @@ class _RegionBounds:
         cf = self.enc.coefficients(piece)
         coeffs = cf.box if cf.box is not None else cf.mid
         approx = _float_roots(cf.mid)
-        discs = _clusters(coeffs, approx)
+        discs = _clusters(coeffs, approx, cf)
         if discs is None:
             out = (cf, None)
         else:
@@ -2449,7 +2490,7 @@ class _RegionBounds:
             if which == "frequency" and not _modulus_ub(sh, om, sl) <= level:
                 return False
         coeffs = cf.box if cf.box is not None else cf.mid
-        return _excludes(coeffs, which, level, self.T, self.Tf)
+        return _excludes(coeffs, which, level, self.T, self.Tf, cf=cf)
 
     def _split(self, cf: _Coefficients, disc: _Disc | None) -> int | None:
         if cf.box is None:

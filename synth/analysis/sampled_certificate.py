@@ -96,9 +96,9 @@ from synth.model.sampled import (
 from synth.problem.implementation import Implementation
 
 try:  # python-flint: Arb ball arithmetic (a dependency; imported here, not in hot loops)
-    from flint import acb, arb, arb_mat, arb_poly, ctx
+    from flint import acb, acb_poly, arb, arb_mat, arb_poly, ctx
 except ImportError:  # pragma: no cover - reported when the certificate is used
-    acb = arb = arb_mat = arb_poly = ctx = None
+    acb = acb_poly = arb = arb_mat = arb_poly = ctx = None
 
 __all__ = [
     "METHOD",
@@ -1803,13 +1803,10 @@ def certify_sampled(plant: Any, gains: Gains, interval: StiffnessInterval | None
 
 
 def _taylor(coeffs: list[Any], c: Any) -> list[Any]:
-    """Coefficients (low to high) of ``p(c + y)`` in complex ball arithmetic."""
-    b = [acb(x) for x in coeffs]
-    n = len(b) - 1
-    for k in range(n):
-        for j in range(n - 1, k - 1, -1):
-            b[j] = b[j] + c * b[j + 1]
-    return b
+    """Coefficients (low to high) of ``p(c + y)`` in complex ball arithmetic (Arb's
+    polynomial composition with ``c + y``)."""
+    b = acb_poly(coeffs)(acb_poly([c, 1])).coeffs()
+    return b + [acb(0)] * (len(coeffs) - len(b))
 
 
 def _pellet(b: list[Any], m: int, rho_max: float) -> float | None:
@@ -2099,6 +2096,12 @@ def _excludes(coeffs: list[Any], which: str, level: float, T: Any, Tf: float, *,
     in w on each arc."""
     lev = arb(level)
     coord = cf is not None and cf.box is not None and bool(cf.grad)
+    P = acb_poly(coeffs)
+    dP = P.derivative()
+    if coord:
+        Pm = acb_poly(cf.mid)
+        dPm = Pm.derivative()
+        G = [acb_poly(g) for g in cf.grad]
     stack: list[tuple[float, float, int]] = []
     for a, b in _boundary_arcs(which, level, T, Tf):
         edges = [a + (b - a) * i / n0 for i in range(n0 + 1)]
@@ -2107,15 +2110,15 @@ def _excludes(coeffs: list[Any], which: str, level: float, T: Any, Tf: float, *,
         a, b, d = stack.pop()
         W = _boundary_w(which, lev, T, a, b)
         w0 = acb(W.real.mid(), W.imag.mid())
-        val = _horner(coeffs, w0) + _horner_derivative(coeffs, W) * (W - w0)
+        val = P(w0) + dP(W) * (W - w0)
         if not (val.real.contains(0) and val.imag.contains(0)):
             continue
         if coord:
             # the mean-value form in the piece's coordinates: p(w; m) + sum_i
             # [dp/dx_i](W) ([x_i] - m_i), with p(w; m) itself in mean-value form in w
-            val = _horner(cf.mid, w0) + _horner_derivative(cf.mid, W) * (W - w0)
-            for g, dx in zip(cf.grad, cf.delta, strict=True):
-                val = val + _horner(g, W) * dx
+            val = Pm(w0) + dPm(W) * (W - w0)
+            for g, dx in zip(G, cf.delta, strict=True):
+                val = val + g(W) * dx
             if not (val.real.contains(0) and val.imag.contains(0)):
                 continue
         if d >= depth:

@@ -49,7 +49,9 @@ Method:
    coefficient enclosure of ``g`` (step 2) covers every polynomial of the piece. Around
    approximate roots, discs ``|w - c| < rho`` are proven to hold exactly ``m`` roots of every
    such polynomial by Pellet's theorem on the Taylor coefficients ``b_k`` at ``c`` (Rouche:
-   ``|b_m| rho^m > sum_(k != m) |b_k| rho^k``, in ball arithmetic); roots that coalesce (at an
+   ``|b_m| rho^m > sum_(k != m) |b_k| rho^k``, in ball arithmetic; each ``b_k`` is enclosed from
+   the coefficient box and, intersected with it, in mean-value form in the piece's
+   coordinates, which keeps how the coefficients move together); roots that coalesce (at an
    optimum they do) share one cluster disc. Pairwise disjoint discs whose counts sum to the
    degree hold every root. Each disc maps to ``z = 1 + T w`` and its logarithm is bounded in
    ball arithmetic (modulus range ``|z0| +- T rho``, argument range
@@ -58,7 +60,11 @@ Method:
    A simple root's damping and modulus also take a mean-value form in the coordinates (its
    derivative ``-(dp/dx_i)/p'`` over the disc), in complex balls off the branch cut and in real
    balls for a real root with ``z < 0`` on it (``|Im s| = pi/T`` there); monotone ones are
-   bounded at their worst vertex or face.
+   bounded at their worst vertex or face. Off the cut the root's box is first contracted
+   (the root over the piece lies in its midpoint disc plus ``sum_i [dr/dx_i] ([x_i] - m_i)``;
+   :func:`_contract`), and damping and modulus are also bounded over that box directly.
+   Whether a piece keeps every root in the region is also tested on the region's boundary,
+   with the polynomial's values there in both forms.
    A branch and bound refines the piece with the worst bound until it is within a tolerance of
    the worst floating-point value seen (an upper bound of the true worst case).
 

@@ -15,7 +15,10 @@ holds scenarios ``(K, point of the parameter and lag boxes, corner of the gain b
 gain-box corners at ``K_min`` and ``K_max`` at the box's worst-guess corner to start; damping
 and |s| act on the equivalent roots of every scenario. An exchange adds the worst point that a
 floating-point screening finds (box corners and centre, random interior gains, K grid) while
-the NLP's decay rate or a goal falls short there. Candidates are judged by the ball-arithmetic
+the NLP's decay rate or a goal falls short there. A start that misses a goal on a coarse grid
+is first moved to one that meets them all (a short Nelder-Mead on the goal shortfall,
+:meth:`_Composed.feasible_start`): from far off the goals the NLP tends to run off to huge
+gains. Candidates are judged by the ball-arithmetic
 certificates (:mod:`synth.analysis.sampled_certificate`): the decay rate over the whole box,
 and each goal as a level test; goals carry a margin in the NLP (1e-6 relative, then 1e-4,
 then 1e-2) so that the certificate of the rounded solution meets them. The reported numbers

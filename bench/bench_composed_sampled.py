@@ -2,7 +2,7 @@
 
 Run from the repository root::
 
-    .venv/bin/python bench/bench_composed_sampled.py            # 120 problems (slow)
+    .venv/bin/python bench/bench_composed_sampled.py            # 200 problems (slow)
     .venv/bin/python bench/bench_composed_sampled.py --quick    # 6 problems
 
 Each case is a random robot, stiffness interval, period (0.5-20 ms) and delay (0 to one
@@ -317,7 +317,7 @@ def check_case(seed: int, nk: int = 48, interior: int = 48) -> dict:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="6 problems, small grids")
-    ap.add_argument("--cases", type=int, default=120)
+    ap.add_argument("--cases", type=int, default=200)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args(argv)
@@ -325,8 +325,12 @@ def main(argv: list[str] | None = None) -> int:
     nk, interior = (16, 16) if args.quick else (48, 48)
     seeds = list(range(args.seed, args.seed + n))
     t0 = time.perf_counter()
+    rows = []
     with ProcessPoolExecutor(args.workers) as pool:
-        rows = list(pool.map(check_case, seeds, [nk] * n, [interior] * n))
+        for r in pool.map(check_case, seeds, [nk] * n, [interior] * n):
+            rows.append(r)  # progress, in seed order (a long run can be followed)
+            print(f"  [{len(rows)}/{n}] seed {r['seed']}: "
+                  f"{'VIOLATION' if r['violations'] else 'ok'} ({r['time']:.1f} s)", flush=True)
     bad = [r for r in rows if r["violations"]]
     stable = [r for r in rows if r["decay"] > 0]
     tight_d = [r["decay"] / r["dense"][0] for r in stable if r["dense"][0] > 0]

@@ -22,6 +22,13 @@ Printed: median wall and CPU seconds of each case, the ratio deployed / continuo
 certified numbers, the machine load (the bench shares 2 cores with other jobs: wall times vary
 by tens of per cent) and PASS/FAIL for: run <= 10 s wall, check <= 2 s wall, both exit 0, and
 the certified decay rate >= 1.1259956338582349 1/s (what commit 6f4f2c6 certified).
+
+Measured (one repeat each, the same minutes, a 2-core machine shared with other jobs at load
+4-5, so the processes got about a third of a core: CPU seconds are the fairer number):
+commit 6f4f2c6 run 42.2 s wall / 14.1 s CPU, check 12.5 s / 4.16 s (decay 1.125996, damping
+0.201995); this bench's commit run 19.3 s / 6.31 s, check 4.54 s / 1.53 s (decay 1.130896,
+damping 0.200015); the continuous baseline run 18-19 s / 6.1-6.5 s, check 2.3-3.5 s /
+0.8-1.2 s. At load about 3: run 5.9 s wall / 5.2 s CPU, check 1.5 s / 1.4 s.
 """
 
 from __future__ import annotations

@@ -49,7 +49,9 @@ Method:
    coefficient enclosure of ``g`` (step 2) covers every polynomial of the piece. Around
    approximate roots, discs ``|w - c| < rho`` are proven to hold exactly ``m`` roots of every
    such polynomial by Pellet's theorem on the Taylor coefficients ``b_k`` at ``c`` (Rouche:
-   ``|b_m| rho^m > sum_(k != m) |b_k| rho^k``, in ball arithmetic); roots that coalesce (at an
+   ``|b_m| rho^m > sum_(k != m) |b_k| rho^k``, in ball arithmetic; each ``b_k`` is enclosed from
+   the coefficient box and, intersected with it, in mean-value form in the piece's
+   coordinates, which keeps how the coefficients move together); roots that coalesce (at an
    optimum they do) share one cluster disc. Pairwise disjoint discs whose counts sum to the
    degree hold every root. Each disc maps to ``z = 1 + T w`` and its logarithm is bounded in
    ball arithmetic (modulus range ``|z0| +- T rho``, argument range
@@ -58,7 +60,11 @@ Method:
    A simple root's damping and modulus also take a mean-value form in the coordinates (its
    derivative ``-(dp/dx_i)/p'`` over the disc), in complex balls off the branch cut and in real
    balls for a real root with ``z < 0`` on it (``|Im s| = pi/T`` there); monotone ones are
-   bounded at their worst vertex or face.
+   bounded at their worst vertex or face. Off the cut the root's box is first contracted
+   (the root over the piece lies in its midpoint disc plus ``sum_i [dr/dx_i] ([x_i] - m_i)``;
+   :func:`_contract`), and damping and modulus are also bounded over that box directly.
+   Whether a piece keeps every root in the region is also tested on the region's boundary,
+   with the polynomial's values there in both forms.
    A branch and bound refines the piece with the worst bound until it is within a tolerance of
    the worst floating-point value seen (an upper bound of the true worst case).
 
@@ -96,9 +102,9 @@ from synth.model.sampled import (
 from synth.problem.implementation import Implementation
 
 try:  # python-flint: Arb ball arithmetic (a dependency; imported here, not in hot loops)
-    from flint import acb, arb, arb_mat, arb_poly, ctx
+    from flint import acb, acb_poly, arb, arb_mat, arb_poly, ctx
 except ImportError:  # pragma: no cover - reported when the certificate is used
-    acb = arb = arb_mat = arb_poly = ctx = None
+    acb = acb_poly = arb = arb_mat = arb_poly = ctx = None
 
 __all__ = [
     "METHOD",
@@ -1803,13 +1809,10 @@ def certify_sampled(plant: Any, gains: Gains, interval: StiffnessInterval | None
 
 
 def _taylor(coeffs: list[Any], c: Any) -> list[Any]:
-    """Coefficients (low to high) of ``p(c + y)`` in complex ball arithmetic."""
-    b = [acb(x) for x in coeffs]
-    n = len(b) - 1
-    for k in range(n):
-        for j in range(n - 1, k - 1, -1):
-            b[j] = b[j] + c * b[j + 1]
-    return b
+    """Coefficients (low to high) of ``p(c + y)`` in complex ball arithmetic (Arb's
+    polynomial composition with ``c + y``)."""
+    b = acb_poly(coeffs)(acb_poly([c, 1])).coeffs()
+    return b + [acb(0)] * (len(coeffs) - len(b))
 
 
 def _pellet(b: list[Any], m: int, rho_max: float) -> float | None:
@@ -1919,9 +1922,37 @@ class _Disc:
     m: int
 
 
-def _clusters(coeffs: list[Any], approx: np.ndarray) -> list[_Disc] | None:
+def _intersect(x: Any, y: Any) -> Any:
+    """The intersection of two complex balls that both hold a value (``x`` if they do not
+    overlap, which exact arithmetic rules out)."""
+    if not (x.real.overlaps(y.real) and x.imag.overlaps(y.imag)):
+        return x
+    return acb(x.real.intersection(y.real), x.imag.intersection(y.imag))
+
+
+def _taylor_piece(coeffs: list[Any], c: Any, cf: _Coefficients | None) -> list[Any]:
+    """Taylor coefficients at ``c`` of every polynomial of a piece: those of the coefficient
+    box, intersected (with ``cf``) with the mean-value form in the piece's coordinates,
+    ``b_k(m) + sum_i [d b_k/d x_i] ([x_i] - m_i)`` (``b_k`` is linear in the coefficients,
+    so ``d b_k/d x_i`` are the Taylor coefficients of the coefficient gradients over the
+    piece). The second keeps what the coefficient box forgets: how the coefficients move
+    together."""
+    b = _taylor(coeffs, c)
+    if cf is None or cf.box is None or not cf.grad:
+        return b
+    mv = _taylor(cf.mid, c)
+    for g, d in zip(cf.grad, cf.delta, strict=True):
+        tg = _taylor(g, c)
+        mv = [x + y * d for x, y in zip(mv, tg, strict=True)]
+    return [_intersect(x, y) for x, y in zip(b, mv, strict=True)]
+
+
+def _clusters(coeffs: list[Any], approx: np.ndarray, cf: _Coefficients | None = None
+              ) -> list[_Disc] | None:
     """Pairwise disjoint Pellet discs holding every root of every polynomial in the ball
-    coefficients (low to high, monic), built around the approximate roots."""
+    coefficients (low to high, monic), built around the approximate roots. With ``cf`` (the
+    piece whose box ``coeffs`` is), the Taylor coefficients also take the mean-value form in
+    the piece's coordinates (:func:`_taylor_piece`)."""
     n = len(coeffs) - 1
     roots = [complex(r) for r in approx]
     groups = [[i] for i in range(n)]
@@ -1937,7 +1968,7 @@ def _clusters(coeffs: list[Any], approx: np.ndarray) -> list[_Disc] | None:
             if rho_max <= spread:
                 discs.append(None)
                 continue
-            b = _taylor(coeffs, acb(c.real, c.imag))
+            b = _taylor_piece(coeffs, acb(c.real, c.imag), cf)
             rho = _pellet(b, len(grp), rho_max)
             discs.append(None if rho is None else _Disc(c, rho, len(grp)))
         bad = next((i for i, d in enumerate(discs) if d is None), None)
@@ -2064,12 +2095,19 @@ def _boundary_w(which: str, level: Any, T: Any, lo: float, hi: float) -> Any:
 
 
 def _excludes(coeffs: list[Any], which: str, level: float, T: Any, Tf: float, *,
-              n0: int = 24, depth: int = 9) -> bool:
+              n0: int = 24, depth: int = 9, cf: _Coefficients | None = None) -> bool:
     """Whether no polynomial with these ball coefficients (real, low to high) has a root on
     the boundary of the region (damping >= level, or |s| <= level) in the w-plane; the lower
     half follows by conjugate symmetry. Adaptive subdivision of the boundary; a mean-value form
     in w on each arc."""
     lev = arb(level)
+    coord = cf is not None and cf.box is not None and bool(cf.grad)
+    P = acb_poly(coeffs)
+    dP = P.derivative()
+    if coord:
+        Pm = acb_poly(cf.mid)
+        dPm = Pm.derivative()
+        G = [acb_poly(g) for g in cf.grad]
     stack: list[tuple[float, float, int]] = []
     for a, b in _boundary_arcs(which, level, T, Tf):
         edges = [a + (b - a) * i / n0 for i in range(n0 + 1)]
@@ -2078,9 +2116,17 @@ def _excludes(coeffs: list[Any], which: str, level: float, T: Any, Tf: float, *,
         a, b, d = stack.pop()
         W = _boundary_w(which, lev, T, a, b)
         w0 = acb(W.real.mid(), W.imag.mid())
-        val = _horner(coeffs, w0) + _horner_derivative(coeffs, W) * (W - w0)
+        val = P(w0) + dP(W) * (W - w0)
         if not (val.real.contains(0) and val.imag.contains(0)):
             continue
+        if coord:
+            # the mean-value form in the piece's coordinates: p(w; m) + sum_i
+            # [dp/dx_i](W) ([x_i] - m_i), with p(w; m) itself in mean-value form in w
+            val = Pm(w0) + dPm(W) * (W - w0)
+            for g, dx in zip(G, cf.delta, strict=True):
+                val = val + g(W) * dx
+            if not (val.real.contains(0) and val.imag.contains(0)):
+                continue
         if d >= depth:
             return False
         m = 0.5 * (a + b)
@@ -2109,9 +2155,11 @@ def _mean_value_bounds(cf: _Coefficients, disc: _Disc, mids: list[_Disc], T: Any
     W = acb(arb(disc.c.real, disc.rho), arb(disc.c.imag, disc.rho))
     c0 = acb(disc.c.real, disc.c.imag)
     dW = W - c0
-    dp = _horner_mv(_derivative(cf.box), c0, W, dW)
+    der = _derivative(cf.box)
+    dp = _horner_mv(der, c0, W, dW)
     if dp.real.contains(0) and dp.imag.contains(0):
         return None
+    W, c0, dW, dp = _contract(cf, der, disc, mdisc, W, c0, dW, dp)
     zW = 1 + T * W
     den = dp * zW
     S = zW.log() / T
@@ -2144,7 +2192,50 @@ def _mean_value_bounds(cf: _Coefficients, disc: _Disc, mids: list[_Disc], T: Any
     zl = zl if arb(zl) <= z_box else math.nextafter(zl, -math.inf)
     fu = float(f_box.upper())
     fu = fu if arb(fu) >= f_box else math.nextafter(fu, math.inf)
+    # the direct bounds over the (contracted) root box hold too: keep the better of each
+    sh = arb(sig.upper())
+    zl = max(zl, _damping_lb(sh, om))
+    fu = min(fu, _modulus_ub(sh, om, arb(sig.lower())))
     return zl, fu, int(np.argmax(zsc)), int(np.argmax(fsc)), gzs, gfs
+
+
+_CONTRACT_STEPS = 3
+
+
+def _contract(cf: _Coefficients, der: list[Any], disc: _Disc, mdisc: _Disc, W: Any, c0: Any,
+              dW: Any, dp: Any) -> tuple[Any, Any, Any, Any]:
+    """A smaller complex box holding the simple root of ``disc`` over the whole piece.
+
+    The root ``r(x)`` stays in ``W`` for every point ``x`` of the (convex) piece and is
+    analytic there, so ``r(x) = r(m) + int_0^1 sum_i dr/dx_i (m + u (x - m)) (x_i - m_i) du``
+    with every ``dr/dx_i = -(dp/dx_i)(r)/p'(r)`` in its enclosure over ``W``: ``r(x)`` lies in
+    ``[r(m)] + sum_i [dr/dx_i](W) ([x_i] - m_i)`` (``[r(m)]``: the midpoint's own Pellet disc,
+    proven inside ``disc``), and in its intersection with ``W``. Repeated while the box
+    shrinks; the derivative enclosures over the smaller box are then tighter too. Returns
+    ``(W, c0, dW, dp)`` for the final box (the given ones when nothing shrinks)."""
+    inside = abs(acb(mdisc.c.real, mdisc.c.imag) - acb(disc.c.real, disc.c.imag)) + arb(
+        mdisc.rho) < arb(disc.rho)
+    if not inside:
+        return W, c0, dW, dp
+    rm = acb(arb(mdisc.c.real, mdisc.rho), arb(mdisc.c.imag, mdisc.rho))
+    for _ in range(_CONTRACT_STEPS):
+        Wn = rm
+        for g, d in zip(cf.grad, cf.delta, strict=True):
+            Wn = Wn - _horner_mv(g, c0, W, dW) / dp * d
+        if not (Wn.real.overlaps(W.real) and Wn.imag.overlaps(W.imag)):
+            return W, c0, dW, dp  # cannot happen in exact terms: keep what is proven
+        W2 = acb(W.real.intersection(Wn.real), W.imag.intersection(Wn.imag))
+        old = max(float(W.real.rad()), float(W.imag.rad()))
+        new = max(float(W2.real.rad()), float(W2.imag.rad()))
+        c2 = acb(W2.real.mid(), W2.imag.mid())
+        dW2 = W2 - c2
+        dp2 = _horner_mv(der, c2, W2, dW2)
+        if dp2.real.contains(0) and dp2.imag.contains(0):
+            return W, c0, dW, dp
+        W, c0, dW, dp = W2, c2, dW2, dp2
+        if not new < 0.7 * old:
+            break
+    return W, c0, dW, dp
 
 
 def _rhorner(coeffs: list[Any], w: Any) -> Any:
@@ -2344,7 +2435,7 @@ class _RegionBounds:
         cf = self.enc.coefficients(piece)
         coeffs = cf.box if cf.box is not None else cf.mid
         approx = _float_roots(cf.mid)
-        discs = _clusters(coeffs, approx)
+        discs = _clusters(coeffs, approx, cf)
         if discs is None:
             out = (cf, None)
         else:
@@ -2408,7 +2499,7 @@ class _RegionBounds:
             if which == "frequency" and not _modulus_ub(sh, om, sl) <= level:
                 return False
         coeffs = cf.box if cf.box is not None else cf.mid
-        return _excludes(coeffs, which, level, self.T, self.Tf)
+        return _excludes(coeffs, which, level, self.T, self.Tf, cf=cf)
 
     def _split(self, cf: _Coefficients, disc: _Disc | None) -> int | None:
         if cf.box is None:

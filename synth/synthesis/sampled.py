@@ -630,16 +630,8 @@ class _Composed:
         from scipy.optimize import minimize
 
         def value(x: np.ndarray) -> float:
-            g = Gains(*(float(v) for v in np.exp(x)))
-            _, r = sample_equivalent_roots(self.scope, g, tolerance=t, points=_FEASIBLE_K)
-            fin = np.isfinite(r.real)
-            mod = np.abs(r)
-            with np.errstate(all="ignore"):
-                z = np.where(fin & (mod > 0), -r.real / np.where(mod > 0, mod, 1.0), 1.0)
-            return self.goal_shortfall(float(np.min(-np.max(r.real, axis=1))),
-                                       float(np.min(z)),
-                                       float(np.max(np.where(fin, mod, np.inf))),
-                                       extra=_FEASIBLE_MARGIN)
+            decay, zeta, omega = _sampled_measures(self.scope, np.exp(x), t, _FEASIBLE_K)
+            return self.goal_shortfall(decay, zeta, omega, extra=_FEASIBLE_MARGIN)
 
         x0 = np.log(start.as_tuple())
         first = value(x0)
@@ -668,6 +660,20 @@ class _Composed:
     def certify(self, gains: Gains, *, budget: int | None = None) -> SampledGoalAnalysis:
         kw = {} if budget is None else {"budget": budget}
         return sampled_goal_analysis(self.problem, gains, scope=self.scope, **kw)
+
+
+def _sampled_measures(scope: SampledScope, gains: Any, tolerance: float,
+                      points: int) -> tuple[float, float, float]:
+    """Sampled (not certified) worst decay rate (1/s), damping ratio and largest |s| (rad/s)
+    of the equivalent roots over the scope's sample, for gains ``(f1, f2, k)``."""
+    g = Gains(*(float(v) for v in gains))
+    _, r = sample_equivalent_roots(scope, g, tolerance=tolerance, points=points)
+    fin = np.isfinite(r.real)
+    mod = np.abs(r)
+    with np.errstate(all="ignore"):
+        z = np.where(fin & (mod > 0), -r.real / np.where(mod > 0, mod, 1.0), 1.0)
+    return (float(np.min(-np.max(r.real, axis=1))), float(np.min(z)),
+            float(np.max(np.where(fin, mod, np.inf))))
 
 
 def _composed_starts(problem: Problem, scope: SampledScope) -> list[Gains]:
@@ -787,14 +793,7 @@ def _achievable(cx: _Composed, seeds: list[Gains], goal: str) -> Gains:
     t = cx.t_box
 
     def measures(x: np.ndarray) -> tuple[float, float, float]:
-        g = Gains(*(float(v) for v in np.exp(x)))
-        _, r = sample_equivalent_roots(cx.scope, g, tolerance=t, points=_ACHIEVE_K)
-        fin = np.isfinite(r.real)
-        mod = np.abs(r)
-        with np.errstate(all="ignore"):
-            z = np.where(fin & (mod > 0), -r.real / np.where(mod > 0, mod, 1.0), 1.0)
-        return (float(np.min(-np.max(r.real, axis=1))), float(np.min(z)),
-                float(np.max(np.where(fin, mod, np.inf))))
+        return _sampled_measures(cx.scope, np.exp(x), t, _ACHIEVE_K)
 
     def objective(x: np.ndarray) -> float:
         rate, z, w = measures(x)

@@ -99,14 +99,16 @@ def refuse_unstabilisable_bounds(problem: Problem) -> None:
     Raises
     ------
     SolverError
-        If ``[bounds] f1_max`` is at or below the Eq. 20 bound at ``K_min``.
+        If ``[bounds] f1_max`` is below the Eq. 20 bound at ``K_min`` (by more than its
+        rounding, 1e-12 relative).
     """
     f1_max = problem.bounds.f1_max
     if math.isinf(f1_max):
         return
     K_min = problem.interval.K_min
     need = eq20_f1_bound(problem.robot, K_min)
-    if f1_max <= need:
+    # a margin for the rounding of the bound: never refuse bounds that admit gains a hair above
+    if f1_max <= need * (1.0 - 1e-12):
         raise SolverError(
             f"no stabilising gains exist within the gain bounds of {problem.name!r}: at "
             f"K = K_min = {K_min:g} N m/rad the zero dynamics need f1 > Mgl K/(K - Mgl) = "

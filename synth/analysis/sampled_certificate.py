@@ -2175,28 +2175,40 @@ def _mean_value_bounds(cf: _Coefficients, disc: _Disc, mids: list[_Disc], T: Any
     mod_m = abs(Sm)
     z_box = -Sm.real / mod_m
     f_box = mod_m
-    zsc, fsc, gzs, gfs = [], [], [], []
-    for g, d in zip(cf.grad, cf.delta, strict=True):
+    gzs, gfs = [], []
+    for g in cf.grad:
         ds = -_horner_mv(g, c0, W, dW) / den
-        gz = dz_ds * ds.real + dz_dw * ds.imag
-        gf = (sig * ds.real + om * ds.imag) / mod
+        gzs.append(dz_ds * ds.real + dz_dw * ds.imag)
+        gfs.append((sig * ds.real + om * ds.imag) / mod)
+    out = _mean_value_sum(z_box, f_box, gzs, gfs, cf.delta)
+    if out is None:
+        return None
+    zl, fu, iz, jf = out
+    # the direct bounds over the (contracted) root box hold too: keep the better of each
+    sh = arb(sig.upper())
+    zl = max(zl, _damping_lb(sh, om))
+    fu = min(fu, _modulus_ub(sh, om, arb(sig.lower())))
+    return zl, fu, iz, jf, gzs, gfs
+
+
+def _mean_value_sum(z_box: Any, f_box: Any, gzs: list[Any], gfs: list[Any],
+                    delta: list[Any]) -> tuple[float, float, int, int] | None:
+    """Mean-value enclosures ``z_box + sum gz d`` and ``f_box + sum gf d`` rounded outward to
+    floats: ``(damping lower bound, |s| upper bound, the axis that widens each most)``, or None
+    when an enclosure is not finite."""
+    zsc, fsc = [], []
+    for gz, gf, d in zip(gzs, gfs, delta, strict=True):
         z_box = z_box + gz * d
         f_box = f_box + gf * d
         zsc.append(float((gz * d).abs_upper()))
         fsc.append(float((gf * d).abs_upper()))
-        gzs.append(gz)
-        gfs.append(gf)
     if not (z_box.is_finite() and f_box.is_finite()):
         return None
     zl = float(z_box.lower())
     zl = zl if arb(zl) <= z_box else math.nextafter(zl, -math.inf)
     fu = float(f_box.upper())
     fu = fu if arb(fu) >= f_box else math.nextafter(fu, math.inf)
-    # the direct bounds over the (contracted) root box hold too: keep the better of each
-    sh = arb(sig.upper())
-    zl = max(zl, _damping_lb(sh, om))
-    fu = min(fu, _modulus_ub(sh, om, arb(sig.lower())))
-    return zl, fu, int(np.argmax(zsc)), int(np.argmax(fsc)), gzs, gfs
+    return zl, fu, int(np.argmax(zsc)), int(np.argmax(fsc))
 
 
 _CONTRACT_STEPS = 3
@@ -2282,24 +2294,13 @@ def _mean_value_bounds_cut(cf: _Coefficients, disc: _Disc, mdisc: _Disc, T: Any
     z_box = -sig_m / mod_m
     f_box = mod_m
     den = dp * Z
-    zsc, fsc, gzs, gfs = [], [], [], []
-    for g, d in zip(cf.grad, cf.delta, strict=True):
+    gzs, gfs = [], []
+    for g in cf.grad:
         ds = -(_rhorner(g, c0) + _rhorner(_derivative(g), W) * dW) / den
-        gz = dz_ds * ds
-        gf = sig * ds / mod
-        z_box = z_box + gz * d
-        f_box = f_box + gf * d
-        zsc.append(float((gz * d).abs_upper()))
-        fsc.append(float((gf * d).abs_upper()))
-        gzs.append(gz)
-        gfs.append(gf)
-    if not (z_box.is_finite() and f_box.is_finite()):
-        return None
-    zl = float(z_box.lower())
-    zl = zl if arb(zl) <= z_box else math.nextafter(zl, -math.inf)
-    fu = float(f_box.upper())
-    fu = fu if arb(fu) >= f_box else math.nextafter(fu, math.inf)
-    return zl, fu, int(np.argmax(zsc)), int(np.argmax(fsc)), gzs, gfs
+        gzs.append(dz_ds * ds)
+        gfs.append(sig * ds / mod)
+    out = _mean_value_sum(z_box, f_box, gzs, gfs, cf.delta)
+    return None if out is None else (*out, gzs, gfs)
 
 
 def _collapse(piece: Piece, grads: list[Any], *, low: bool) -> Piece:

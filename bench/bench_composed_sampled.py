@@ -33,12 +33,13 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse
 import itertools
+import json
 import math
 import random
 import statistics
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 
 import numpy as np
@@ -320,17 +321,31 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cases", type=int, default=200)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", help="JSON-lines file: each finished case is appended, and a "
+                    "rerun with the same file skips the cases already in it (resumable)")
     args = ap.parse_args(argv)
     n = 6 if args.quick else args.cases
     nk, interior = (16, 16) if args.quick else (48, 48)
     seeds = list(range(args.seed, args.seed + n))
     t0 = time.perf_counter()
     rows = []
+    if args.out and os.path.exists(args.out):
+        with open(args.out) as fh:
+            done = {r["seed"]: r for r in map(json.loads, fh) if r["seed"] in seeds}
+        rows = [done[s] for s in seeds if s in done]
+        seeds = [s for s in seeds if s not in done]
+        print(f"  resuming: {len(rows)} cases read from {args.out}", flush=True)
     with ProcessPoolExecutor(args.workers) as pool:
-        for r in pool.map(check_case, seeds, [nk] * n, [interior] * n):
-            rows.append(r)  # progress, in seed order (a long run can be followed)
+        futures = [pool.submit(check_case, s, nk, interior) for s in seeds]
+        for fut in as_completed(futures):
+            r = fut.result()
+            rows.append(r)  # progress as cases finish (a long run can be followed)
+            if args.out:
+                with open(args.out, "a") as fh:
+                    fh.write(json.dumps(r) + "\n")
             print(f"  [{len(rows)}/{n}] seed {r['seed']}: "
                   f"{'VIOLATION' if r['violations'] else 'ok'} ({r['time']:.1f} s)", flush=True)
+    rows.sort(key=lambda r: r["seed"])
     bad = [r for r in rows if r["violations"]]
     stable = [r for r in rows if r["decay"] > 0]
     tight_d = [r["decay"] / r["dense"][0] for r in stable if r["dense"][0] > 0]

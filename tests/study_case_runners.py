@@ -112,10 +112,16 @@ def kill_dask_worker_on_case_3(task: ChunkTask, case: tuple[Any, ...]) -> dict[s
     """On case 3, kill the process that started this one if that is a Dask worker (itself a
     multiprocessing child); anywhere else (the study's own machine), exit with code 7."""
     if case[0] == CRASH_CASE:
-        with open(f"/proc/{os.getppid()}/cmdline", "rb") as fh:
+        starter = os.getppid()
+        with open(f"/proc/{starter}/cmdline", "rb") as fh:
             parent = fh.read()
+        if b"forkserver" in parent:  # forked by the fork server: its parent started us
+            with open(f"/proc/{starter}/status", encoding="utf-8") as fh:
+                starter = int(next(x for x in fh if x.startswith("PPid:")).split()[1])
+            with open(f"/proc/{starter}/cmdline", "rb") as fh:
+                parent = fh.read()
         if b"multiprocessing" in parent:
-            os.kill(os.getppid(), signal.SIGKILL)
+            os.kill(starter, signal.SIGKILL)
             time.sleep(60.0)
         os._exit(7)
     return _real(task, case)

@@ -122,7 +122,8 @@ def check(code: int, err: str, expected: set[int] | int) -> None:
     assert code in expected, err
     assert "Traceback" not in err and "Exception ignored" not in err, err
     lines = [line for line in err.splitlines() if line.strip()]
-    assert all(line.startswith(("synth: ", "resuming ")) for line in lines), err
+    # synth report prints its progress as "synth report: [ t s] step"
+    assert all(line.startswith(("synth: ", "synth report: ", "resuming ")) for line in lines), err
     if code != 0:  # one message; before it at most the notes of a resume
         failures = [line for line in lines if not line.startswith(("resuming ",
                                                                    "synth: warning: "))]

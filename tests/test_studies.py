@@ -621,6 +621,34 @@ def _children(pid: int) -> list[int]:
         return []
 
 
+def _descendants(pid: int) -> list[int]:
+    """Pids of the children of ``pid``, their children, and so on."""
+    out, todo = [], [pid]
+    while todo:
+        kids = _children(todo.pop())
+        out += kids
+        todo += kids
+    return out
+
+
+def _study_workers(pid: int) -> list[int]:
+    """Pids of the study workers of the process ``pid``: forked by its fork server (whose
+    command line it shares), or spawned."""
+    def cmdline(p: int) -> str:
+        try:
+            return Path(f"/proc/{p}/cmdline").read_text()
+        except OSError:
+            return ""
+
+    workers = []
+    for p in _children(pid):
+        if "spawn_main" in cmdline(p):
+            workers.append(p)
+        elif "forkserver" in cmdline(p):
+            workers += [w for w in _children(p) if _alive(w)]
+    return workers
+
+
 def _alive(pid: int) -> bool:
     try:
         text = Path(f"/proc/{pid}/status").read_text()
@@ -663,9 +691,8 @@ def test_workers_end_with_their_parent_on_kill_9_and_obey_sigterm(tmp_path: Path
     kids: list[int] = []
     try:
         _wait_for_parts(tmp_path / "o", 2, proc, timeout=60)  # now both workers hang
-        kids = _children(proc.pid)
-        workers = [p for p in kids
-                   if "spawn_main" in Path(f"/proc/{p}/cmdline").read_text()]
+        kids = _descendants(proc.pid)
+        workers = _study_workers(proc.pid)
         assert len(workers) == 2, kids
         for p in workers:  # SIGTERM is neither ignored nor blocked, whatever the parent had
             status = Path(f"/proc/{p}/status").read_text()
@@ -676,8 +703,8 @@ def test_workers_end_with_their_parent_on_kill_9_and_obey_sigterm(tmp_path: Path
         os.kill(workers[0], signal.SIGTERM)
         _wait_until("SIGTERM ended the worker", lambda: not _alive(workers[0]), 5.0)
         _wait_until("a new worker replaced it", lambda: len(
-            [p for p in _children(proc.pid) if p not in kids]) >= 1, 30.0)
-        kids = _children(proc.pid)
+            [p for p in _study_workers(proc.pid) if p not in kids]) >= 1, 30.0)
+        kids = _descendants(proc.pid)
         assert proc.poll() is None
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)

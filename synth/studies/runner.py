@@ -3,7 +3,8 @@
 Executors
 ---------
 * **local** (default): ``workers`` processes (default: every core this process may use),
-  started with ``spawn`` so that no solver state or thread is inherited from the parent. Each
+  forked from a fork server (``spawn`` where there is none) so that no solver state or
+  thread is inherited from the parent, and a new worker starts in milliseconds. Each
   runs one chunk at a time over its own pipe and says which case it starts, so a worker that
   dies (a crash in native code, the kernel's out-of-memory killer) names its case: that case
   runs again alone in a new worker, is retried once and then recorded with status
@@ -52,6 +53,7 @@ from __future__ import annotations
 import collections
 import contextlib
 import functools
+import importlib
 import math
 import os
 import pickle
@@ -490,14 +492,28 @@ def _hard_limit(limit: float) -> float:
     return limit + max(1.0, 0.25 * limit)
 
 
+def _pid_alive(pid: int) -> bool:
+    """Whether a process ``pid`` exists (a zombie not yet reaped counts as alive)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # it exists, owned by someone else
+        return True
+    return True
+
+
 def _die_with_parent(parent_pid: int, *, pdeathsig: bool = True) -> None:
     """Make this worker end when the process that started it ends, even on ``kill -9``.
 
+    ``parent_pid`` is the process that runs the study. A worker forked by the fork server
+    (:func:`_context`) has the fork server as its parent, which ends when that process ends.
     On Linux the kernel sends SIGKILL at the parent's death (``prctl(PR_SET_PDEATHSIG)``;
-    ``pdeathsig=False`` skips it); the parent is checked right after, in case it died before
-    the call. Linux sends it when the *thread* that started the worker ends, so workers are
-    started and stopped in the thread that called :func:`run_study`. Everywhere, a daemon
-    thread also polls ``os.getppid()`` and exits once the parent is gone.
+    ``pdeathsig=False`` skips it); the study's process is checked right after, in case it died
+    before the call. Linux sends it when the *thread* that started the worker ends, so workers
+    are started and stopped in the thread that called :func:`run_study` (or in the fork
+    server's only thread). Everywhere, a daemon thread also polls ``os.getppid()`` and the
+    study's process, and exits once either is gone.
     """
     if pdeathsig and sys.platform.startswith("linux"):
         import ctypes
@@ -507,24 +523,37 @@ def _die_with_parent(parent_pid: int, *, pdeathsig: bool = True) -> None:
             libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
         except (OSError, AttributeError):  # no prctl: the thread below still watches
             pass
-    if os.getppid() != parent_pid:
+    starter = os.getppid()
+    if starter == 1 or not _pid_alive(parent_pid):
         os._exit(1)
 
     def watch() -> None:
-        while os.getppid() == parent_pid:
+        while os.getppid() == starter and _pid_alive(parent_pid):
             time.sleep(_PARENT_POLL_S)
         os._exit(1)
 
     threading.Thread(target=watch, name="synth-parent-watch", daemon=True).start()
 
 
-def _worker_main(conn: Any, parent_pid: int, case_runner: CaseRunner | None,
-                 idle_exit: float | None = None) -> None:
+def _worker_main(conn: Any, parent_pid: int, runner: bytes,
+                 idle_exit: float | None = None,
+                 setting: tuple[dict[str, str], str, list[str]] | None = None) -> None:
     """Body of a local worker process: run the chunks it receives until told to stop.
 
     It says ``("start", case)`` before each case, so that the parent knows which case a
-    worker that dies (or runs past the time limit) was running.
+    worker that dies (or runs past the time limit) was running. ``runner`` is the pickled case
+    runner (or None), loaded once ``setting`` (the parent's environment, working folder and
+    ``sys.path`` when it started this worker) is in place: a worker forked by the fork server
+    would otherwise see the fork server's, taken when it started.
     """
+    if setting is not None:
+        environ, cwd, path = setting
+        os.environ.clear()
+        os.environ.update(environ)
+        if cwd:
+            with contextlib.suppress(OSError):  # a folder removed since: stay where we are
+                os.chdir(cwd)
+        sys.path[:] = path
     # Ctrl-C reaches the whole process group; the parent handles it and stops the workers.
     # The parent started this process with SIGINT blocked (so that a Ctrl-C while it imports
     # prints nothing); once ignored, it is unblocked and a pending one is dropped.
@@ -542,6 +571,7 @@ def _worker_main(conn: Any, parent_pid: int, case_runner: CaseRunner | None,
         except OSError:  # the parent is gone
             os._exit(1)
 
+    case_runner: CaseRunner | None = pickle.loads(runner)  # fails here: "die while starting"
     send(("ready", os.getpid()))
     _warm_up()  # while the parent sends the first chunk; before any case's clock starts
     while True:
@@ -560,13 +590,36 @@ def _worker_main(conn: Any, parent_pid: int, case_runner: CaseRunner | None,
         send(reply)
 
 
+_PRELOAD = ("synth.analysis.analyze", "synth.report.summary", "synth.studies.spec",
+            "synth.synthesis", "synth.studies.runner")
+"""Modules a case needs: the fork server imports them once (:func:`_context`), and each
+worker imports them (at no cost when forked) before its first case."""
+
+
 def _warm_up() -> None:
     """Import what a case needs before a worker takes its first case, so that the first
     case's time (and time limit) does not include the imports."""
-    import synth.analysis.analyze
-    import synth.report.summary
-    import synth.studies.spec
-    import synth.synthesis  # noqa: F401
+    for name in _PRELOAD:
+        importlib.import_module(name)
+
+
+def _context() -> Any:
+    """The multiprocessing context of local workers: ``forkserver`` where it exists, else
+    ``spawn``.
+
+    The fork server is a fresh process, started once (by the first worker) from a clean
+    interpreter that imports :data:`_PRELOAD` and nothing else; each worker is a fork of it.
+    So, as with ``spawn``, no solver state or thread of the study's process reaches a worker,
+    but a new worker (the first ones, and every one that replaces a worker a case killed)
+    starts in milliseconds instead of importing synth anew (about 1 CPU s each).
+    """
+    import multiprocessing
+
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(list(_PRELOAD))
+    return ctx
 
 
 def _describe_exit(code: int | None) -> str:
@@ -644,7 +697,7 @@ def _starting_worker() -> Generator[None, None, None]:
 
 
 class _Pool:
-    """Worker processes (``spawn``) that run chunks and isolate the cases that kill them.
+    """Worker processes (:func:`_context`) that run chunks and isolate the cases that kill them.
 
     A worker runs one chunk at a time and says which case it starts, so a dead worker names
     its case: that case is queued alone (first in line) and the rest of its chunk after it; a
@@ -656,9 +709,7 @@ class _Pool:
 
     def __init__(self, size: int, case_runner: CaseRunner | None, *,
                  idle_exit: float | None = None) -> None:
-        import multiprocessing
-
-        self._ctx = multiprocessing.get_context("spawn")
+        self._ctx = _context()
         self.size = size
         self.case_runner = case_runner
         self.idle_exit = idle_exit
@@ -669,8 +720,14 @@ class _Pool:
         parent, child = self._ctx.Pipe(duplex=True)
         # Not daemonic, so that a case may start processes of its own; close(),
         # PR_SET_PDEATHSIG and the parent watcher end every worker.
+        try:
+            cwd = os.getcwd()
+        except OSError:  # the working folder was removed: the worker keeps its own
+            cwd = ""
+        setting = (dict(os.environ), cwd, list(sys.path))
         proc = self._ctx.Process(target=_worker_main,
-                                 args=(child, os.getpid(), self.case_runner, self.idle_exit),
+                                 args=(child, os.getpid(), pickle.dumps(self.case_runner),
+                                       self.idle_exit, setting),
                                  name="synth-study-worker")
         with _starting_worker():
             proc.start()

@@ -26,9 +26,11 @@ Usage::
 ``--quick`` (used by the slow test) runs 40 cases and fewer faults. The kill rate must leave a
 new worker time to start, build its solvers and finish a case: if every case so far has
 killed its worker (3 of them), synth stops with "the workers are broken, not the cases"
-(exit 3), which the bench reports as a failure. The defaults (a kill every 3 s, of a worker
-up 6 s) hold on a loaded 2-core machine; ``--kill-every 1.5 --min-age 2`` is the rate of the
-original fault campaign and needs a quiet one.
+(exit 3), which the bench reports as a failure. Workers fork from a fork server and start in
+milliseconds, so a study of 40-200 robots takes a few seconds: the defaults (a kill every
+0.5 s, of a worker up 0.5 s) kill several workers per run. A scenario that meant to kill
+workers and killed none fails (the run ended before any worker was old enough: lower
+``--min-age``).
 """
 
 from __future__ import annotations
@@ -77,8 +79,15 @@ def _cmdline(pid: int) -> str:
 
 
 def _workers(pid: int) -> list[int]:
-    """The study workers of a ``synth study`` process (not multiprocessing's tracker)."""
-    return [k for k in _children(pid) if "spawn_main" in _cmdline(k)]
+    """The study workers of a ``synth study`` process (not multiprocessing's tracker): the
+    children of its fork server, or its spawned children."""
+    out = []
+    for k in _children(pid):
+        if "spawn_main" in _cmdline(k):
+            out.append(k)
+        elif "forkserver" in _cmdline(k):
+            out += [w for w in _children(k) if _alive(w)]
+    return out
 
 
 def _alive(pid: int) -> bool:
@@ -284,10 +293,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=None,
                         help="robots of the fleet study (default 200; 40 with --quick)")
-    parser.add_argument("--kill-every", type=float, default=3.0,
-                        help="seconds between worker kills (default 3.0)")
-    parser.add_argument("--min-age", type=float, default=6.0,
-                        help="kill only workers up this long, s (default 6.0)")
+    parser.add_argument("--kill-every", type=float, default=0.5,
+                        help="seconds between worker kills (default 0.5)")
+    parser.add_argument("--min-age", type=float, default=0.5,
+                        help="kill only workers up this long, s (default 0.5)")
     parser.add_argument("--quick", action="store_true")
     args = parser.parse_args(argv)
     if not sys.platform.startswith("linux"):
@@ -295,9 +304,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     cases = args.cases or (40 if args.quick else 200)
     chunk, faults, timeout = 4, (2 if args.quick else 6), 600.0
-    # --quick runs beside other tests on a shared machine: kill less often
-    every = max(args.kill_every, 4.0) if args.quick else args.kill_every
-    min_age = max(args.min_age, 5.0) if args.quick else args.min_age
+    every, min_age = args.kill_every, args.min_age
     ok = True
     with tempfile.TemporaryDirectory(prefix="synth-faults-") as tmp:
         d = Path(tmp)
@@ -358,6 +365,10 @@ def main(argv: list[str] | None = None) -> int:
               f"{o.wall:>8.1f}{o.wall / clean.wall:>8.2f}")
         ok &= o.backed and o.rows == o.unique == cases and o.same_as_clean == o.compared
         ok &= o.orphan_s < 1.0
+        if o.label in ("workers killed", "both") and not o.worker_kills:
+            print(f"{o.label}: no worker was killed (none was up {min_age} s before the run "
+                  "ended): lower --min-age")
+            ok = False
     foreign = outcomes[-1]
     ok &= foreign.foreign_set_aside == 1
     orphan = max(o.orphan_s for o in outcomes)

@@ -185,4 +185,4 @@ def test_fault_bench_holds(capsys: pytest.CaptureFixture[str]) -> None:
     bench = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = bench  # dataclasses look their module up
     spec.loader.exec_module(bench)
-    assert bench.main(["--quick", "--cases", "24"]) == 0, capsys.readouterr().out
+    assert bench.main(["--quick", "--min-age", "0.3"]) == 0, capsys.readouterr().out

@@ -124,6 +124,65 @@ def test_damping_and_modulus_of_the_paper_design_at_5ms():
     assert z.value == pytest.approx(0.1370, abs=2e-4)  # the foot mode at K_max
 
 
+_LAG_CASE = dict(params={"M": 52.38327648331624, "g": 9.81, "l": 0.6206793391396015,
+                         "J1": 21.39864241787878, "J2": 0.1912507590017084,
+                         "ta": 0.004565970968917084, "ts": 0.009805622305922947},
+                 interval=(550.6965471364671, 1331.3473631717384),
+                 gains=(770.3756984252822, 245.173834955655, 0.05155199943656733),
+                 tolerance=0.0, period=0.004202653155351674, delay=0.0)
+
+
+@pytest.mark.parametrize("ranges", [{"ts": (0.0068, 0.0128)}, {"ta": (0.004, 0.005)},
+                                    {"ta": (0.004, 0.005), "ts": (0.0068, 0.0128)}])
+def test_lag_interval_enclosures_contain_every_point_and_stay_tight(ranges):
+    """Over a lag interval the plant block's polynomials are enclosed by peeling the lag
+    states: the box coefficients contain the exact ones at random points of the piece, and
+    stay as tight as the variation itself (Faddeev-LeVerrier's were ~1e10 times their
+    value, so no lag interval was ever certified)."""
+    from flint import ctx
+
+    import synth.analysis.sampled_certificate as sc
+
+    case = ref.Case(seed=0, ranges=ranges, **_LAG_CASE)
+    enc = sc._Encloser(ref.scope_of(case), Gains(*case.gains), 0.0)
+    assert enc.lag_varies
+    rng = np.random.default_rng(3)
+    old, ctx.prec = ctx.prec, sc._PREC
+    try:
+        mid = [0.5 * (lo + hi) for lo, hi in zip(enc.lo, enc.hi, strict=True)]
+        piece = tuple((m - 1e-4 * (hi - lo), m + 1e-4 * (hi - lo))
+                      for m, lo, hi in zip(mid, enc.lo, enc.hi, strict=True))
+        box = enc.coefficients(piece).box
+        for _ in range(5):
+            x = [lo + (hi - lo) * u for (lo, hi), u in zip(piece, rng.uniform(size=len(piece)),
+                                                          strict=True)]
+            exact = enc.coefficients(tuple((v, v) for v in x)).mid
+            assert all(b.contains(e) for b, e in zip(box, exact, strict=True))
+        width = [float(b.rad()) / abs(float(b.mid())) for b in box[:-1] if not b.is_zero()]
+        assert max(width) < 1e-3, width
+    finally:
+        ctx.prec = old
+
+
+@pytest.mark.slow
+def test_sampled_certificate_over_a_sensor_lag_interval():
+    """A sensor low-pass in [6.9, 12.7] ms, 4.2 ms period: the certified decay, damping and
+    |s| hold at dense points and lie within 1e-4 of them (before the peeled enclosures, the
+    piece budget ran out with no claim after ~80 s)."""
+    case = ref.Case(seed=0, ranges={"ts": (0.006863935614146062, 0.012747308997699831)},
+                    **_LAG_CASE)
+    scope = ref.scope_of(case)
+    g = Gains(*case.gains)
+    cert = certify_sampled(scope, g)
+    damp = certify_sampled_damping(scope, g)
+    worst = [math.inf, math.inf]
+    for p, gp, K in ref.sample_points(case, 12, 16, [cert.worst_case_K]):
+        rate, zeta, _ = ref.measures(ref.equivalent(p, gp, K, case.period, case.delay))
+        worst = [min(worst[0], rate), min(worst[1], zeta)]
+    assert cert.decay_rate <= worst[0] < cert.decay_rate + 1e-4
+    assert damp.value is not None and damp.value <= worst[1] < damp.value + 1e-4
+
+
 @pytest.mark.slow
 def test_composed_box_claims_hold_at_dense_points():
     """Gain box +-0.5 %, an actuator-lag interval, a short K interval: every certified claim

@@ -781,6 +781,9 @@ class _Encloser:
                 self.hi.append(_up(hi_b.upper()))
         self.fixed_gains = tuple(arb(g) for g in g0)
         self.p_plant = len(self.plant_coords)
+        # over a lag interval the plant block's polynomials are enclosed by peeling the lag
+        # states (:func:`_peel`); elsewhere Faddeev-LeVerrier is as tight and cheaper
+        self.lag_varies = any(c in ("ta", "ts") for c in self.plant_coords)
         self.p = len(self.coords)
         # balancing similarity of G at the nominal point (powers of two)
         G = delta_matrices(loop, gains, [K_ref], imp)[0]
@@ -898,8 +901,9 @@ class _Encloser:
             (M0b, dM0), (gvb, dgv) = box
             A, gt, bb = self._blocks11(M0b, gvb)
             dblocks = [self._blocks11(a, c) for a, c in zip(dM0, dgv, strict=True)]
-            over = _plant_poly(A, gt, bb, [d[0] for d in dblocks], [d[1] for d in dblocks],
-                               [d[2] for d in dblocks], self._vsc)
+            poly = _peeled_poly if self.lag_varies else _plant_poly
+            over = poly(A, gt, bb, [d[0] for d in dblocks], [d[1] for d in dblocks],
+                        [d[2] for d in dblocks], self._vsc)
             # values over the piece: mean-value form intersected with the direct enclosure
             vals, grads = over
 
@@ -1041,6 +1045,184 @@ def _plant_poly(A: Any, gt: Any, b: Any, dA: list[Any], dgt: list[Any], db: list
         return vals
     grads = [(dc[j][::-1], rows(dug, lambda k, j=j: dug[k][j]),
               rows(dub, lambda k, j=j: dub[k][j])) for j in range(p)]
+    return vals, grads
+
+
+# Characteristic polynomial and adjugate columns by peeling lag states -----------------------
+#
+# A (value, gradients) polynomial: coefficients low to high, and per coordinate the same for
+# its derivative. Faddeev-LeVerrier turns the radius of a ball entry into a radius of every
+# coefficient amplified by |largest eigenvalue|^k / |coefficient| (the Newton identities
+# cancel), which over a lag interval (the lag's state has the loop's fastest eigenvalue, and
+# its entries vary with 1/ta or 1/ts) makes every enclosure useless. A lag state is a source
+# (the actuator: nothing but its own state drives it) or a sink (the sensor: it drives nothing
+# of the plant), so the plant block is block triangular in it, and det and adj follow from
+# the smaller block's exactly (the block formulas below): the lag's entries then enter only
+# through products and sums.
+
+
+def _gp_pad(v: list[Any], n: int) -> list[Any]:
+    return v + [arb(0)] * (n - len(v))
+
+
+def _gp_add(P: tuple, Q: tuple) -> tuple:
+    n = max(len(P[0]), len(Q[0]))
+    v = [a + b for a, b in zip(_gp_pad(P[0], n), _gp_pad(Q[0], n), strict=True)]
+    d = [[a + b for a, b in zip(_gp_pad(x, n), _gp_pad(y, n), strict=True)]
+         for x, y in zip(P[1], Q[1], strict=True)]
+    return v, d
+
+
+def _conv(a: list[Any], b: list[Any]) -> list[Any]:
+    out = [arb(0)] * (len(a) + len(b) - 1)
+    for i, x in enumerate(a):
+        if x.is_zero():
+            continue
+        for j, y in enumerate(b):
+            out[i + j] = out[i + j] + x * y
+    return out
+
+
+def _gp_mul(P: tuple, Q: tuple) -> tuple:
+    v = _conv(P[0], Q[0])
+    d = [[a + b for a, b in zip(_conv(dp, Q[0]), _conv(P[0], dq), strict=True)]
+         for dp, dq in zip(P[1], Q[1], strict=True)]
+    return v, d
+
+
+def _gp_scalar(x: Any, dx: list[Any]) -> tuple:
+    return [x], [[g] for g in dx]
+
+
+def _fl_full(A: Any, dA: list[Any], vecs: list[Any], dvecs: list[list[Any]]
+             ) -> tuple[tuple, list[list[tuple]]]:
+    """Faddeev-LeVerrier with gradients: ``det(w I - A)`` and every row of ``adj(w I - A) g``
+    for each column ``g`` of ``vecs``."""
+    n = A.nrows()
+    p = len(dA)
+    N, dN = _eye(n), [A * 0 for _ in range(p)]
+    c, dc = [_arb(1.0)], [[_arb(0.0)] for _ in range(p)]
+    us = [[g] for g in vecs]  # us[v][k] = N_k g
+    dus = [[list(dg)] for dg in dvecs]
+    for k in range(1, n + 1):
+        MN = A * N
+        dMN = [A * y + x * N for x, y in zip(dA, dN, strict=True)]
+        ck = -MN.trace() / k
+        c.append(ck)
+        N = MN + _eye(n) * ck
+        for i, X in enumerate(dMN):
+            dck = -X.trace() / k
+            dc[i].append(dck)
+            dN[i] = X + _eye(n) * dck
+        if k < n:
+            for v, g in enumerate(vecs):
+                us[v].append(N * g)
+                dus[v].append([dN[i] * g + N * dvecs[v][i] for i in range(p)])
+    det = (c[::-1], [x[::-1] for x in dc])
+    out = []
+    for v in range(len(vecs)):
+        rows = []
+        for r in range(n):
+            val = [us[v][n - 1 - i][r, 0] for i in range(n)]
+            grads = [[dus[v][n - 1 - i][j][r, 0] for i in range(n)] for j in range(p)]
+            rows.append((val, grads))
+        out.append(rows)
+    return det, out
+
+
+def _entry_zero(A: Any, dA: list[Any], i: int, j: int) -> bool:
+    return A[i, j].is_zero() and all(d[i, j].is_zero() for d in dA)
+
+
+def _peel(A: Any, dA: list[Any], vecs: list[Any], dvecs: list[list[Any]]
+          ) -> tuple[tuple, list[list[tuple]]]:
+    """``det(w I - A)`` and the rows of ``adj(w I - A) g`` (with gradients), peeling every
+    state that is a source or a sink of ``A`` (in value and every gradient) before
+    Faddeev-LeVerrier on what is left."""
+    n = A.nrows()
+    p = len(dA)
+    kind = j = None
+    for jj in range(n - 1, -1, -1):
+        if all(_entry_zero(A, dA, i, jj) for i in range(n) if i != jj):
+            kind, j = "sink", jj  # column jj: only its diagonal
+            break
+        if all(_entry_zero(A, dA, jj, i) for i in range(n) if i != jj):
+            kind, j = "source", jj  # row jj: only its diagonal
+            break
+    if kind is None or n == 1:
+        if n == 1:
+            det = ([-A[0, 0], arb(1)], [[-d[0, 0], arb(0)] for d in dA])
+            return det, [[_gp_scalar(g[0, 0], [dg[k][0, 0] for k in range(p)])]
+                         for g, dg in zip(vecs, dvecs, strict=True)]
+        return _fl_full(A, dA, vecs, dvecs)
+    o = [i for i in range(n) if i != j]
+
+    def sub(X: Any) -> Any:
+        Y = arb_mat(n - 1, n - 1)
+        for a, i in enumerate(o):
+            for b, k in enumerate(o):
+                Y[a, b] = X[i, k]
+        return Y
+
+    def col(X: Any, rows: list[int], c: int) -> Any:
+        Y = arb_mat(len(rows), 1)
+        for a, i in enumerate(rows):
+            Y[a, 0] = X[i, c]
+        return Y
+
+    def scal(X: Any, dX: list[Any], i: int, c: int) -> tuple:
+        return _gp_scalar(X[i, c], [d[i, c] for d in dX])
+
+    P, dP = sub(A), [sub(d) for d in dA]
+    sub_vecs = [col(g, o, 0) for g in vecs]
+    sub_dvecs = [[col(x, o, 0) for x in dg] for dg in dvecs]
+    if kind == "source":  # adj needs adj(X) c too, c the lag's column
+        sub_vecs.append(col(A, o, j))
+        sub_dvecs.append([col(d, o, j) for d in dA])
+    detX, adjs = _peel(P, dP, sub_vecs, sub_dvecs)
+    y = ([-A[j, j], arb(1)], [[-d[j, j], arb(0)] for d in dA])  # w - a_jj
+    det = _gp_mul(detX, y)
+    out = []
+    for v, (g, dg) in enumerate(zip(vecs, dvecs, strict=True)):
+        u = adjs[v]
+        gj = _gp_scalar(g[j, 0], [x[j, 0] for x in dg])
+        rows: list[tuple | None] = [None] * n
+        if kind == "sink":
+            # adj = [[y adj X, 0], [r adj X, det X]], r = A[j, o]
+            for a, i in enumerate(o):
+                rows[i] = _gp_mul(y, u[a])
+            last = _gp_mul(detX, gj)
+            for a, i in enumerate(o):
+                last = _gp_add(last, _gp_mul(scal(A, dA, j, i), u[a]))
+            rows[j] = last
+        else:
+            # adj = [[y adj X, adj X c], [0, det X]], c = A[o, j]
+            wc = adjs[-1]
+            for a, i in enumerate(o):
+                rows[i] = _gp_add(_gp_mul(y, u[a]), _gp_mul(wc[a], gj))
+            rows[j] = _gp_mul(detX, gj)
+        out.append(rows)
+    return det, out
+
+
+def _peeled_poly(A: Any, gt: Any, b: Any, dA: list[Any], dgt: list[Any], db: list[Any],
+                 vsc: tuple[tuple[int, float], ...]) -> tuple[Any, ...]:
+    """:func:`_plant_poly` over a piece (``dA`` not empty) by :func:`_peel`: the same
+    polynomials, enclosed without Faddeev-LeVerrier's amplification in the lag states."""
+    n = A.nrows()
+    p = len(dA)
+    det, (ag, ab) = _peel(A, dA, [gt, b], [dgt, db])
+
+    def rows(us: list[tuple], which: int) -> list[list[Any]]:
+        out = []
+        for idx, sc in vsc:
+            poly = us[idx]
+            seq = poly[0] if which < 0 else poly[1][which]
+            out.append([x * sc for x in _gp_pad(seq, n)] + [arb(0)])
+        return out
+
+    vals = (_gp_pad(det[0], n + 1), rows(ag, -1), rows(ab, -1))
+    grads = [(_gp_pad(det[1][j], n + 1), rows(ag, j), rows(ab, j)) for j in range(p)]
     return vals, grads
 
 

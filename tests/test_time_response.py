@@ -22,6 +22,7 @@ from synth.analysis.time_response import (
     linear_states,
     loop_foot_limits,
     loop_response,
+    lti_response,
     response_metrics,
     time_response,
 )
@@ -136,6 +137,25 @@ def test_linear_matches_matrix_exponential_to_1e_8(K, dist):
     assert _rel(r.phi, -x[2] / K) < 1e-8
     u = -BEST.k * (BEST.f1 * x[0] + BEST.f2 * x[1] + x[2])
     assert _rel(r.acceleration, u) < 1e-8
+
+
+@pytest.mark.parametrize("order", [4, 5, 6])
+@pytest.mark.parametrize("u", [0.0, -3.5])
+def test_lti_response_is_python_controls_algorithm_to_the_bit(order, u):
+    """The report's linear simulation (no python-control import) against python-control's
+    ``initial_response`` / ``forced_response``: the same numbers, bit for bit."""
+    import control
+
+    rng = np.random.default_rng(order)
+    A = rng.normal(size=(order, order)) - 2.0 * np.eye(order)
+    B, C, D = rng.normal(size=(order, 1)), rng.normal(size=(3, order)), rng.normal(size=(3, 1))
+    t, x0 = np.linspace(0.0, 5.0, 1001), rng.normal(size=order)
+    sys = control.ss(A, B, C, D)
+    ref = (control.initial_response(sys, T=t, X0=x0) if u == 0.0 else
+           control.forced_response(sys, T=t, U=np.full(t.size, u), X0=x0))
+    y, x = lti_response(A, B, C, D, t, x0, u)
+    assert np.array_equal(y, np.asarray(ref.outputs).reshape(3, t.size))
+    assert np.array_equal(x, np.asarray(ref.states).reshape(order, t.size))
 
 
 @pytest.mark.parametrize("dist", DISTURBANCES[:3], ids=["push", "tilt", "torque"])

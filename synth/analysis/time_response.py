@@ -18,8 +18,9 @@ Models
 ------
 ``"linear"``: Eq. 14 with the corrected ``a2 = (Mgl - K)/J`` under ``u = -k (tau_bar + f1 theta
 + f2 theta_dot)``, state ``[theta, theta_dot, tau_bar, tau_bar_dot]`` (then ``u`` with an
-actuator lag and ``tau_m`` with a sensor low-pass), simulated with python-control
-(``initial_response``, or ``forced_response`` with a torque step) for a continuous controller,
+actuator lag and ``tau_m`` with a sensor low-pass), simulated by python-control's algorithm
+(:func:`lti_response`: ``initial_response``, or ``forced_response`` with a torque step) for a
+continuous controller,
 and exactly between samples for a sampled one (:mod:`synth.model.held`).
 ``"nonlinear"``: Eq. 9-10 with ``sin(theta + phi)`` and the foot inertia J2
 (:mod:`synth.model.nonlinear`), integrated by scipy's ``solve_ivp`` (DOP853, rtol 1e-10) for a
@@ -82,6 +83,7 @@ __all__ = [
     "linear_states",
     "loop_foot_limits",
     "loop_response",
+    "lti_response",
     "problem_loop",
     "response_metrics",
     "time_response",
@@ -720,23 +722,75 @@ def linear_states(loop: Loop, gains: Gains, K: float, disturbance: Disturbance,
     return ((expm_stack(t[:, None, None] * aug) @ z0) * d)[:, :n].T
 
 
+def lti_response(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, t: np.ndarray,
+                 x0: np.ndarray, u: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Response of ``x' = A x + B u``, ``y = C x + D u`` to ``x(0) = x0`` and a constant input.
+
+    The algorithm of python-control's ``initial_response`` / ``forced_response`` for a
+    continuous-time state-space system, operation for operation (the same numbers to the last
+    bit; python-control is not imported, which keeps its import time out of the report):
+    with ``u = 0``, ``x[i] = expm(A dt) x[i-1]``; otherwise the input held linearly between the
+    samples, ``x[i] = Ad x[i-1] + Bd0 u + Bd1 u`` from the exponential of
+    ``[[A dt, B dt, 0], [0, 0, I], [0, 0, 0]]``.
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        State matrix (n, n).
+    B : numpy.ndarray
+        Input matrix (n, m).
+    C : numpy.ndarray
+        Output matrix (p, n).
+    D : numpy.ndarray
+        Feed-through matrix (p, m).
+    t : numpy.ndarray
+        Equally spaced times from 0, s.
+    x0 : numpy.ndarray
+        Initial state (n,).
+    u : float, optional
+        The constant value of every input (default 0).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        Outputs (p, len(t)) and states (n, len(t)).
+    """
+    from scipy.linalg import expm
+
+    A, B, C, D = (np.array(M, dtype=float, ndmin=2) for M in (A, B, C, D))
+    t = np.asarray(t, dtype=float)
+    n_states, n_inputs, n_steps = A.shape[0], B.shape[1], t.shape[0]
+    dt = (t[-1] - t[0]) / (n_steps - 1)
+    if not np.allclose(np.diff(t), dt):
+        raise ParameterError("lti_response needs equally spaced times.")
+    xout = np.zeros((n_states, n_steps))
+    xout[:, 0] = x0
+    if u == 0.0:
+        expAdt = expm(A * dt)
+        for i in range(1, n_steps):
+            xout[:, i] = expAdt @ xout[:, i - 1]
+        return C @ xout, xout
+    U = np.full((n_inputs, n_steps), float(u))
+    M = np.block([[A * dt, B * dt, np.zeros((n_states, n_inputs))],
+                  [np.zeros((n_inputs, n_states + n_inputs)), np.identity(n_inputs)],
+                  [np.zeros((n_inputs, n_states + 2 * n_inputs))]])
+    expM = expm(M)
+    Ad = expM[:n_states, :n_states]
+    Bd1 = expM[:n_states, n_states + n_inputs:]
+    Bd0 = expM[:n_states, n_states:n_states + n_inputs] - Bd1
+    for i in range(1, n_steps):
+        xout[:, i] = Ad @ xout[:, i - 1] + Bd0 @ U[:, i - 1] + Bd1 @ U[:, i]
+    return C @ xout + D @ U, xout
+
+
 def _linear(robot: Robot, gains: Gains, K: float, disturbance: Disturbance,
             t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Outputs (5, n) and states (4, n) of the paper's linear loop by python-control."""
-    import control
-
+    """Outputs (5, n) and states (4, n) of the paper's linear loop (:func:`lti_response`)."""
     A = closed_loop_matrix(robot, gains, K)
     E = torque_input_matrix(robot, K)
     C, D = output_map(robot, gains, K)
-    sys = control.ss(A, E, C, D)
-    x0 = disturbance.initial_state()
-    if disturbance.torque == 0.0:
-        resp = control.initial_response(sys, T=t, X0=x0)
-    else:
-        resp = control.forced_response(sys, T=t, U=np.full(t.size, disturbance.torque), X0=x0)
-    y = np.asarray(resp.outputs, dtype=float).reshape(5, t.size)
-    x = np.asarray(resp.states, dtype=float).reshape(4, t.size)
-    return y, x
+    y, x = lti_response(A, E, C, D, t, disturbance.initial_state(), disturbance.torque)
+    return y.reshape(5, t.size), x.reshape(4, t.size)
 
 
 def _loop_outputs(loop: Loop, gains: Gains, K: float, x: np.ndarray, u_cmd: np.ndarray,
@@ -750,20 +804,14 @@ def _loop_outputs(loop: Loop, gains: Gains, K: float, x: np.ndarray, u_cmd: np.n
 
 def _linear_loop(loop: Loop, gains: Gains, K: float, disturbance: Disturbance,
                  t: np.ndarray) -> dict[str, np.ndarray]:
-    """Quantities of a linear loop with lags (continuous controller) by python-control."""
-    import control
-
+    """Quantities of a linear loop with lags (continuous controller, :func:`lti_response`)."""
     A = loop.state_matrix(gains, K)
     E = torque_column(loop, K)
     Cx, Du, Dd = loop_output_map(loop, gains, K)
     C = loop.output_matrix(gains)[0]
-    sys = control.ss(A, E[:, None], Cx - gains.k * np.outer(Du, C), Dd[:, None])
-    x0 = disturbance.initial_state(loop.order)
-    if disturbance.torque == 0.0:
-        resp = control.initial_response(sys, T=t, X0=x0)
-    else:
-        resp = control.forced_response(sys, T=t, U=np.full(t.size, disturbance.torque), X0=x0)
-    y = np.asarray(resp.outputs, dtype=float).reshape(6, t.size)
+    y, _ = lti_response(A, E[:, None], Cx - gains.k * np.outer(Du, C), Dd[:, None], t,
+                        disturbance.initial_state(loop.order), disturbance.torque)
+    y = y.reshape(6, t.size)
     return dict(zip(("theta", "phi", "zmp", "acceleration", "ankle_torque", "command"), y,
                     strict=True))
 

@@ -833,9 +833,9 @@ def compute_report(
 
     iv = problem.interval
     n_grid = 160 if problem.implementation is not None else 400
-    # python-control and scipy's integrators take seconds to import: once here, before the
-    # workers fork, instead of once in every process at its first time response
-    import control  # noqa: F401
+    # scipy's integrators take a second to import: once here, before the workers fork,
+    # instead of once in every process at its first nonlinear time response (python-control,
+    # which takes seconds more, is not needed by the report)
     import scipy.integrate  # noqa: F401
 
     pool = fork_pool(workers)

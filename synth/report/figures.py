@@ -111,9 +111,21 @@ def save_figure(fig: Figure, path: str | Path) -> Path:
     pathlib.Path
         The path written.
     """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
     p = Path(path)
     try:
-        fig.savefig(p, metadata={"Software": None} if p.suffix == ".png" else None)
+        if p.suffix == ".png" and isinstance(fig.canvas, FigureCanvasAgg):
+            # One draw (the layout engine runs inside it) and the Agg buffer written as it is:
+            # the same pixels as ``savefig``, which draws the figure twice when a layout
+            # engine is set (a first draw to lay it out, then the real one).
+            from matplotlib.image import imsave
+
+            fig.canvas.draw()
+            imsave(p, fig.canvas.buffer_rgba(), format="png", origin="upper", dpi=fig.dpi,
+                   metadata={"Software": None})
+        else:
+            fig.savefig(p, metadata={"Software": None} if p.suffix == ".png" else None)
     finally:
         fig.clear()
     return p

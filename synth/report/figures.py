@@ -91,7 +91,9 @@ def _new_figure(width: float, height: float) -> Figure:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(width, height), dpi=110, layout="constrained")
+    from synth.report.layout import GridLayout
+
+    fig = Figure(figsize=(width, height), dpi=110, layout=GridLayout())
     FigureCanvasAgg(fig)
     return fig
 

@@ -12,6 +12,7 @@ rate, damping ratio and largest |s| (:mod:`synth.analysis.pole_regions`), the de
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -24,6 +25,7 @@ from synth.analysis.pole_regions import (
     region_holds,
     sample_regions,
 )
+from synth.errors import ParameterError
 from synth.model.parameters import Gains
 from synth.problem import Problem
 from synth.problem.goals import Goals
@@ -35,6 +37,7 @@ __all__ = [
     "GOAL_TABLES",
     "GoalAnalysis",
     "GoalCheck",
+    "check_fragility_tolerances",
     "fragility_certificates",
     "goal_analysis",
     "goal_checks",
@@ -277,8 +280,36 @@ def largest_tolerance(problem: Problem, gains: Gains) -> float:
     return 0.0
 
 
+def check_fragility_tolerances(tolerances: Sequence[float]) -> tuple[float, ...]:
+    """The gain errors of a fragility report, checked: each a float in (0, 1).
+
+    Parameters
+    ----------
+    tolerances : sequence of float
+        Relative gain errors (for example :data:`FRAGILITY_TOLERANCES`).
+
+    Returns
+    -------
+    tuple of float
+        The same values.
+
+    Raises
+    ------
+    ParameterError
+        If one is not a number in (0, 1).
+    """
+    out = tuple(tolerances)
+    for t in out:
+        if isinstance(t, bool) or not isinstance(t, (int, float)) or not 0.0 < t < 1.0:
+            raise ParameterError(
+                f"fragility tolerances must be relative gain errors in (0, 1), got {t!r}; "
+                "for example (0.001, 0.01, 0.05).")
+    return tuple(float(t) for t in out)
+
+
 def fragility_certificates(problem: Problem, gains: Gains, *,
-                           reuse: RegionCertificate | None = None
+                           reuse: RegionCertificate | None = None,
+                           tolerances: Sequence[float] = FRAGILITY_TOLERANCES
                            ) -> tuple[RegionCertificate, ...]:
     """Certified worst-case decay rate under each gain error of :data:`FRAGILITY_TOLERANCES`
     (bisection to 1e-5 relative: a glance, each number proven).
@@ -291,6 +322,9 @@ def fragility_certificates(problem: Problem, gains: Gains, *,
         Nominal gains.
     reuse : RegionCertificate, optional
         A decay certificate of these gains already computed at one of the tolerances.
+    tolerances : sequence of float, optional
+        The relative gain errors (default :data:`FRAGILITY_TOLERANCES`; a report's comparison
+        rows show only +-1 %).
 
     Returns
     -------
@@ -303,10 +337,11 @@ def fragility_certificates(problem: Problem, gains: Gains, *,
         reuse if reuse is not None and reuse.tolerance == tf
         else certify_decay(loop, gains, problem.interval, tolerance=tf,
                            rtol=_FRAGILITY_RTOL, parameters=extra)
-        for tf in FRAGILITY_TOLERANCES)
+        for tf in check_fragility_tolerances(tolerances))
 
 
 def goal_analysis(problem: Problem, gains: Gains, *, fragility: bool = True,
+                  fragility_tolerances: Sequence[float] = FRAGILITY_TOLERANCES,
                   rtol: float | None = None, bracket: float | None = None) -> GoalAnalysis:
     """Certify every goal of ``problem`` for ``gains``, plus damping, |s| and fragility.
 
@@ -320,6 +355,8 @@ def goal_analysis(problem: Problem, gains: Gains, *, fragility: bool = True,
         The gains, used exactly as given.
     fragility : bool, optional
         Also certify the decay rate under +-0.1 %, +-1 % and +-5 % gain error (default).
+    fragility_tolerances : sequence of float, optional
+        The gain errors of the fragility certificates (default :data:`FRAGILITY_TOLERANCES`).
     rtol : float, optional
         Relative width of the decay, damping and |s| bisections (default: the certificates'
         own, 1e-9 without a gain box, 1e-6 with one). A search judging hopeless candidates
@@ -359,7 +396,8 @@ def goal_analysis(problem: Problem, gains: Gains, *, fragility: bool = True,
                                   parameters=extra, **precision)
     freq = certify_max_frequency(loop, gains, iv, tolerance=t, sampled=sampled,
                                  parameters=extra, **precision)
-    frag = fragility_certificates(problem, gains, reuse=decay) if fragility else ()
+    frag = (fragility_certificates(problem, gains, reuse=decay,
+                                  tolerances=fragility_tolerances) if fragility else ())
     checks = goal_checks(goals, decay, damping, freq, t_cert,
                          tolerance_method="bisection on t, exact box tests at the result")
     return GoalAnalysis(gains=gains, tolerance=t, decay=decay, damping=damping, frequency=freq,

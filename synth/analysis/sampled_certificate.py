@@ -83,7 +83,12 @@ from typing import Any
 
 import numpy as np
 
-from synth.analysis.goals import FRAGILITY_TOLERANCES, GoalAnalysis, goal_checks
+from synth.analysis.goals import (
+    FRAGILITY_TOLERANCES,
+    GoalAnalysis,
+    check_fragility_tolerances,
+    goal_checks,
+)
 from synth.analysis.pole_regions import RegionCertificate
 from synth.errors import CertificateError, ParameterError
 from synth.model.loop import Loop
@@ -2900,6 +2905,7 @@ def _as_region(cert: SampledCertificate) -> RegionCertificate:
 
 
 def sampled_goal_analysis(problem: Any, gains: Gains, *, fragility: bool = False,
+                          fragility_tolerances: Sequence[float] = FRAGILITY_TOLERANCES,
                           certificate: SampledCertificate | None = None,
                           scope: SampledScope | None = None,
                           budget: int = _REGION_BUDGET) -> SampledGoalAnalysis:
@@ -2918,6 +2924,8 @@ def sampled_goal_analysis(problem: Any, gains: Gains, *, fragility: bool = False
         The gains, used exactly as given.
     fragility : bool, optional
         Also certify the decay rate under +-0.1 %, +-1 % and +-5 % gain error.
+    fragility_tolerances : sequence of float, optional
+        The gain errors of the fragility certificates (default :data:`FRAGILITY_TOLERANCES`).
     certificate : SampledCertificate, optional
         A decay certificate of these gains over the gain box of the goals (reused).
     scope : SampledScope, optional
@@ -2962,7 +2970,7 @@ def sampled_goal_analysis(problem: Any, gains: Gains, *, fragility: bool = False
     if fragility:
         frag = tuple(decay if tf == t else _as_region(_certify(scope, gains, tf, rtol=1e-5,
                                                                bisections=4))
-                     for tf in FRAGILITY_TOLERANCES)
+                     for tf in check_fragility_tolerances(fragility_tolerances))
     checks = goal_checks(goals, decay, damping, freq, t_cert,
                          tolerance_method="bisection on t, ball-arithmetic box tests at the "
                          "result")

@@ -23,7 +23,7 @@ from synth.analysis.analyze import ANALYSED_TABLES, Analysis, analyze
 from synth.analysis.areas import AreaPoint, classify_area, representative_points
 from synth.analysis.certificate import certify_interval
 from synth.analysis.conditions import ZeroDynamicsCheck, check_zero_dynamics
-from synth.analysis.goals import GoalCheck
+from synth.analysis.goals import GoalCheck, goal_analysis
 from synth.analysis.guidelines import GuidelinePoint, guideline_gains
 from synth.analysis.margins import LoopMargins, loop_margins
 from synth.analysis.roots import (
@@ -507,7 +507,21 @@ def _guideline_row(problem: Problem, label: str, gains: Gains, n_grid: int) -> G
                        damping=worst_damping(problem, gains, n=n_grid),
                        zero_dynamics=check_zero_dynamics(problem.robot, gains, problem.interval),
                        area=_area(problem, gains))
-    return _row_from_analysis(problem, label, analyze(problem, gains), n_grid)
+    # the comparison shows each row's decay under +-1 % gain error only: its fragility
+    # certificates at that error alone (the same certificate as in the full set)
+    if problem.implementation is not None:
+        from synth.analysis.sampled_certificate import sampled_goal_analysis
+
+        regions = sampled_goal_analysis(problem, gains, fragility=True,
+                                        fragility_tolerances=GUIDELINE_FRAGILITY)
+    else:
+        regions = goal_analysis(problem, gains, fragility_tolerances=GUIDELINE_FRAGILITY)
+    return _row_from_analysis(problem, label, analyze(problem, gains, regions=regions), n_grid)
+
+
+GUIDELINE_FRAGILITY: tuple[float, ...] = (0.01,)
+"""The gain errors of the guideline rows' fragility certificates (the comparison table's
+"decay under +-1 % gain error")."""
 
 
 # --------------------------------------------------------------------------------------------

@@ -292,6 +292,45 @@ def test_closed_loop_figure_draws_the_certificate():
         fig.clear()
 
 
+def _closed_loop_figure() -> object:
+    g = Gains(1458.49, 619.567, 0.0203717)
+    rows = [figures.LociRow("synthesized", figures.closed_loop_loci_data(PAPER, g, [1e3, 1e4]),
+                            decay=3.1264, damping=0.165)]
+    return figures.plot_closed_loop_loci(rows, title="a title\non two lines",
+                                         decay_label="decay", damping_label="damping")
+
+
+def _sweep_figure() -> object:
+    from synth.report.data import KSweep
+
+    k = np.geomspace(1e-4, 1.0, 40)
+    sweeps = [KSweep(label, k, rate * np.exp(-np.log(k / 0.02) ** 2), 0.02, rate)
+              for label, rate in (("synthesized", 3.1), ("guideline D", 2.0))]
+    return figures.plot_decay_vs_k(sweeps, upper_bound=3.16, k_max=0.5, title="k sweep")
+
+
+@pytest.mark.parametrize("make", [_closed_loop_figure, _sweep_figure])
+def test_grid_layout_places_axes_as_constrained_layout_does(make, monkeypatch):
+    """The report's one-pass layout (tick labels measured from their strings) puts every axes
+    within 4 px of where matplotlib's constrained layout puts it."""
+    from synth.report import layout
+
+    boxes = []
+    for engine in ("constrained", layout.GridLayout()):
+        fig = make()
+        try:
+            if engine != "constrained":  # no falling back to constrained layout
+                monkeypatch.setattr(layout, "ConstrainedLayoutEngine", None)
+            fig.set_layout_engine(engine)
+            fig.canvas.get_renderer()
+            fig.get_layout_engine().execute(fig)
+            boxes.append(np.array([ax.get_position().extents for ax in fig.axes])
+                         * np.tile(fig.get_size_inches() * fig.dpi, 2))
+        finally:
+            fig.clear()
+    np.testing.assert_allclose(boxes[1], boxes[0], rtol=0, atol=4.0)
+
+
 def _printed_sign_matrix(robot: Robot, gains: Gains, K: float) -> np.ndarray:
     A = closed_loop_matrix(robot, gains, K)
     A[3, 2] = -(robot.Mgl - K) / robot.J - gains.k * K * robot.J1 / robot.J

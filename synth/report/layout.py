@@ -61,11 +61,17 @@ class GridLayout(LayoutEngine):
         fig : matplotlib.figure.Figure
             The figure.
         """
-        # twice, as constrained layout: the tick labels of the placed axes may differ
-        for _ in range(2):
+        # three times: the tick labels of the placed axes may differ (constrained layout
+        # measures twice)
+        for _ in range(3):
             if not _grid_layout(fig, self._pad):
                 ConstrainedLayoutEngine().execute(fig)
                 return
+
+
+_EXTENTS: dict[tuple[str, float, str, float], tuple[float, float, float]] = {}
+"""Text metrics already measured in this process: (text, size, weight, dpi) -> width, height,
+descent in pixels (the report's figures repeat most tick labels)."""
 
 
 class _Metrics:
@@ -73,25 +79,26 @@ class _Metrics:
 
     def __init__(self, renderer: Any) -> None:
         self.renderer = renderer
-        self.cache: dict[tuple[str, float, str], tuple[float, float]] = {}
+
+    def _raw(self, s: str, prop: Any) -> tuple[float, float, float]:
+        from matplotlib import cbook
+
+        key = (s, prop.get_size_in_points(), str(prop.get_weight()), self.renderer.dpi)
+        if key not in _EXTENTS:
+            _EXTENTS[key] = self.renderer.get_text_width_height_descent(
+                s, prop, ismath=cbook.is_math_text(s))
+        return _EXTENTS[key]
 
     def size(self, s: str, prop: Any) -> tuple[float, float]:
         """Width and height of one line ``s`` drawn in ``prop``, as a text artist's extent."""
-        from matplotlib import cbook
-
-        key = (s, prop.get_size_in_points(), prop.get_weight())
-        if key not in self.cache:
-            math = cbook.is_math_text(s)
-            w, h, d = self.renderer.get_text_width_height_descent(s, prop, ismath=math)
-            # a text line is at least as tall as "lp" (matplotlib.text.Text._get_layout)
-            _, h_lp, d_lp = self.renderer.get_text_width_height_descent("lp", prop,
-                                                                       ismath=False)
-            self.cache[key] = (w, max(h - d, h_lp - d_lp) + max(d, d_lp))
-        return self.cache[key]
+        w, h, d = self._raw(s, prop)
+        # a text line is at least as tall as "lp" (matplotlib.text.Text._get_layout)
+        _, h_lp, d_lp = self._raw("lp", prop)
+        return w, max(h - d, h_lp - d_lp) + max(d, d_lp)
 
     def descent(self, prop: Any) -> float:
         """Descent of a text line drawn in ``prop`` (below its baseline), px."""
-        return self.renderer.get_text_width_height_descent("lp", prop, ismath=False)[2]
+        return self._raw("lp", prop)[2]
 
 
 def _tick_labels(axis: Any) -> list[tuple[str, float]]:

@@ -66,6 +66,11 @@ _GAIN_PALETTE = {"synthesized": "#000000", "guideline A4": "#009E73", "guideline
                  "guideline D": "#0072B2", "guideline F": "#CC79A7"}
 _EXTRA_PALETTE = ("#56B4E9", "#D55E00", "#F0E442", "#999999")
 _STAR = "#FFD700"
+_TITLE = {"y": 1.0}
+"""Axes titles at a fixed height (``set_title(..., **_TITLE)``): left to itself, matplotlib
+lays out each titled axes' y axis a second time at every draw, to lift the title over top tick
+labels or an offset text; these figures have neither. Not for an axes with an inset (see
+plot_area_map)."""
 
 
 def gain_colours(labels: Sequence[str]) -> dict[str, str]:
@@ -379,13 +384,15 @@ def plot_area_map(data: AreaMapData) -> Figure:
     ax_full.set_ylim(data.full.y[0], data.full.y[-1])
     ax_full.set_xlabel("f2  [N m s/rad]")
     ax_full.set_ylabel("f1  [N m/rad]")
-    ax_full.set_title("Root-locus areas of the zero dynamics (Fig. 6)")
+    ax_full.set_title("Root-locus areas of the zero dynamics (Fig. 6)", **_TITLE)
     _fill(ax_zoom, data.zoom)
     _draw_curves(ax_zoom, data, sheared=True, legend=False)
     ax_zoom.set_xlim(data.zoom.f2[0], data.zoom.f2[-1])
     ax_zoom.set_ylim(data.zoom.y[0], data.zoom.y[-1])
     ax_zoom.set_xlabel("f2  [N m s/rad]")
     ax_zoom.set_ylabel("f1 - sqrt(Mgl/J) f2  [N m/rad]  (height above line c)")
+    # (automatic title height here: placing it first places the inset, whose zoom connectors
+    # are drawn before the inset itself)
     ax_zoom.set_title("Zoom where b, c, d and e meet (sheared axes)")
     for ax, sheared in ((ax_full, False), (ax_zoom, True)):
         _shade_unstable(ax, data, sheared=sheared)
@@ -686,7 +693,7 @@ def _draw_zoom(ax: Axes, main: Axes, locus: RootLocus, box: tuple[float, float, 
     ax.set_ylim(y0, y1)
     ax.tick_params(labelsize=label_size - 1.5, length=2, pad=1)
     ax.locator_params(nbins=3)
-    ax.set_title("zoom on the grey box", fontsize=label_size - 1, color="#555555")
+    ax.set_title("zoom on the grey box", fontsize=label_size - 1, color="#555555", **_TITLE)
     main.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ec="#555555", lw=0.9,
                              ls="--", gid="zoom-box", zorder=7))
 
@@ -762,7 +769,7 @@ def plot_zero_dynamics_loci(loci: dict[str, RootLocus], points: dict[str, AreaPo
         _locus_pair(main, zoom, loci[name], near=0.025)
         star = " (recommended)" if name in RECOMMENDED else ""
         main.set_title(f"{name}{star}: f1 = {p.f1:.5g}, f2 = {p.f2:.5g}", fontsize=10.5,
-                       gid=f"area:{name}")
+                       gid=f"area:{name}", **_TITLE)
     for i in range(len(names), rows * cols):
         r, c = divmod(i, cols)
         axes[r, 2 * c].set_visible(False)
@@ -890,7 +897,7 @@ def plot_closed_loop_loci(rows: Sequence[Any], *, title: str = "",
             main.set_ylim(y0, y1)
             k = locus.mark("design")
             main.set_title(f"{row.label}: {locus.title}" + (f", k = {k.gain:.4g}" if k else ""),
-                           fontsize=9.5)
+                           fontsize=9.5, **_TITLE)
         if row.decay is not None and not any("decay" in lab for _, lab in extra):
             extra.append((Line2D([], [], color="#d62728", lw=1.1, ls=(0, (5, 2))),
                           decay_label))
@@ -981,7 +988,7 @@ def plot_decay_vs_K(data: Any, outside: Sequence[Any] = (), *,
     low = min(0.0, *(float(np.nanmin(c.rate)) for c in outside), float(np.nanmin(data.rate)))
     ax.set_ylim(max(low, -0.6 * top) - 0.04 * top, top)
     ax.set_ylabel("decay rate  [1/s]")
-    ax.set_title(title or "Decay rate against the sole stiffness K", fontsize=9.5)
+    ax.set_title(title or "Decay rate against the sole stiffness K", fontsize=9.5, **_TITLE)
     excess = data.rate - data.robust_rate
     ax_gap.plot(data.K, excess, color="#1f77b4", lw=1.4, gid="excess")
     if data.worst_case_K is not None and math.isfinite(data.worst_case_K):
@@ -991,7 +998,7 @@ def plot_decay_vs_K(data: Any, outside: Sequence[Any] = (), *,
     ax_gap.set_xlabel("sole stiffness K  [N m/rad]")
     ax_gap.tick_params(labelsize=7.5)
     ax_gap.set_title("inside the interval: how far each K is above the certified rate "
-                     "(synthesized)", fontsize=8.5)
+                     "(synthesized)", fontsize=8.5, **_TITLE)
     _log_ticks(ax_gap)
     handles, labels = ax.get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncols=2, fontsize=7.5,
@@ -1070,7 +1077,7 @@ def plot_decay_vs_k(sweeps: Sequence[Any], *, upper_bound: float | None,
     ax.set_ylim(lo - 0.05 * ref, 1.25 * ref)
     ax.set_ylabel(rate_label)
     ax.set_title(title or "Robust decay rate against k for fixed (f1, f2); markers: the k used",
-                 fontsize=9.5)
+                 fontsize=9.5, **_TITLE)
     ax_log.set_yscale("log")
     pos = rates[rates > 0.0]
     if pos.size:
@@ -1155,7 +1162,8 @@ def plot_push_responses(runs: Sequence[Any], *, colours: dict[str, str] | None =
                                     va="top", fontsize=7.5, color="#444444", gid="offaxes")
     for c, (binding, K, push) in enumerate(cols):
         what = "binding push" if binding else "push"
-        axes[0, c].set_title(f"{what} {push:+.4g} rad/s at K = {K:.6g} N m/rad", fontsize=9.5)
+        axes[0, c].set_title(f"{what} {push:+.4g} rad/s at K = {K:.6g} N m/rad", fontsize=9.5,
+                             **_TITLE)
         axes[0, c].axhline(0.0, color="#999999", lw=0.6)
         axes[1, c].axhline(0.0, color="#999999", lw=0.6)
         axes[1, c].set_xlabel("time  [s]")
@@ -1215,7 +1223,7 @@ def plot_margins(margins: dict[str, Any], *, colours: dict[str, str] | None = No
     ax_d.set_ylabel("delay margin  [ms]")
     ax_d.set_xlabel("sole stiffness K  [N m/rad]")
     _log_ticks(ax_d)
-    ax_p.set_title(title or "Margins at the actuator against K", fontsize=9.5)
+    ax_p.set_title(title or "Margins at the actuator against K", fontsize=9.5, **_TITLE)
     handles, labels = ax_p.get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncols=3, fontsize=8)
     return fig
@@ -1273,7 +1281,7 @@ def plot_period(view: Any, *, title: str = "") -> Figure:
                   f"{view.delay_ratio:.3g} T, zero-order hold)")
     ax.set_ylabel("decay rate  [1/s]")
     ax.grid(True, which="both", alpha=0.25)
-    ax.set_title(title or "Decay rate against the control period", fontsize=9.5)
+    ax.set_title(title or "Decay rate against the control period", fontsize=9.5, **_TITLE)
     handles, labels = ax.get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncols=2, fontsize=7.5)
     return fig

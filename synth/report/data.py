@@ -802,6 +802,7 @@ def compute_report(
     command: str = "",
     progress: Callable[[str], None] | None = None,
     workers: int | None = None,
+    while_waiting: Callable[[], None] | None = None,
 ) -> ReportData:
     """Synthesize (unless given a result) and compute every number of the report.
 
@@ -818,6 +819,10 @@ def compute_report(
     workers : int, optional
         Worker processes for the independent pieces (default :func:`default_workers`; 1
         computes everything in this process).
+    while_waiting : callable, optional
+        Called once, without arguments, in this process when it has nothing left to compute
+        but waits for the workers (:func:`synth.report.document.build_report` imports the
+        plotting library there, once, before it forks the figure workers).
 
     Returns
     -------
@@ -895,6 +900,8 @@ def compute_report(
             step("decay rate against the control period")
             period = _period_view(problem, result, design)
         step("waiting for the guideline rows")
+        if while_waiting is not None:
+            while_waiting()
         done = [j.result() for j in area_jobs]
         guides = tuple(gl for gl, _ in done)
         rows = [synth_row, *(rv[0] for _, rv in done if rv is not None)]

@@ -582,6 +582,16 @@ def _figures(data: ReportData, out: Path) -> dict[str, Callable[[], Any]]:
     return jobs
 
 
+def _import_plotting() -> None:
+    """Import matplotlib's figure, its Agg canvas and the report's layout now (about a second):
+    in the report's own process, so that the figure workers it forks inherit them instead of
+    importing them each."""
+    import matplotlib.backends.backend_agg
+    import matplotlib.figure  # noqa: F401
+
+    import synth.report.layout  # noqa: F401
+
+
 _JOB: dict[str, Any] = {}
 """The figures being drawn (read by the forked workers of :class:`_Drawing`)."""
 
@@ -771,7 +781,8 @@ def build_report(
         The files of the report.
     """
     check_report(problem, out_dir)
-    data = compute_report(problem, command=command, progress=progress, workers=workers)
+    data = compute_report(problem, command=command, progress=progress, workers=workers,
+                          while_waiting=_import_plotting)
     if progress is not None:
         progress("drawing the figures and writing the files")
     return write_report(data, out_dir, extra_sections=extra_sections, workers=workers)

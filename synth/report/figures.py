@@ -134,6 +134,10 @@ def save_figure(fig: Figure, path: str | Path) -> Path:
         else:
             fig.savefig(p, metadata={"Software": None} if p.suffix == ".png" else None)
     finally:
+        # the axes removed first: Figure.clear clears each axes before removing it, which
+        # rebuilds its ticks and spines (a second or so for the larger figures)
+        for ax in list(fig.axes):
+            fig.delaxes(ax)
         fig.clear()
     return p
 

@@ -853,9 +853,12 @@ def compute_report(
     iv = problem.interval
     n_grid = 160 if problem.implementation is not None else 400
     # scipy's integrators take a second to import: once here, before the workers fork,
-    # instead of once in every process at its first nonlinear time response (python-control,
-    # which takes seconds more, is not needed by the report)
-    import scipy.integrate  # noqa: F401
+    # instead of once in every process at its first nonlinear time response; only for the
+    # loops simulated by solve_ivp (the paper's continuous loop: a sampled loop and a loop
+    # with lags are simulated by exponential collocation). python-control, which takes
+    # seconds more, is not needed by the report.
+    if problem.implementation is None and problem.loop.quartic:
+        import scipy.integrate  # noqa: F401
 
     pool = fork_pool(workers)
     try:
@@ -899,6 +902,7 @@ def compute_report(
                 result = replace(result, continuous_design=design)  # the record carries it too
             step("decay rate against the control period")
             period = _period_view(problem, result, design)
+        reps = representative_points(problem.robot)  # here, not after the guideline rows
         step("waiting for the guideline rows")
         if while_waiting is not None:
             while_waiting()
@@ -917,7 +921,7 @@ def compute_report(
             pool.shutdown(cancel_futures=True)
     step("done")
     return ReportData(problem=problem, result=result, scope=scope, rows=tuple(rows),
-                      guidelines=guides, representatives=representative_points(problem.robot),
+                      guidelines=guides, representatives=reps,
                       poles=poles, outside=tuple(v.outside for v in views), decay_K=decay_K,
                       sweeps=tuple(v.sweep for v in views),
                       margins={r.label: v.margins for r, v in zip(rows, views, strict=True)},

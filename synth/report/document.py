@@ -709,19 +709,19 @@ def write_report(
             if not (out / name).is_file():
                 raise ParameterError(f"section {sec.title!r} lists {name!r}, missing in {out}.")
     pr = data.problem
-    links = repo_links(out, pr)
-    own: list[ReportSection] = []
-    reg = data.analysis.regions
-    if pr.goals is not None and reg is not None:
-        own.append(goals_section(reg, links=links))
-    if data.period is not None:
-        own.append(sampled_data_section_from(data, links=links))
-    sections = (*own, *extra_sections)
     from synth.report.data import default_workers
 
-    # the figures draw in the workers while this process writes the text
+    # the figures draw in the workers (started first) while this process writes the text
     drawing = _Drawing(data, out, default_workers() if workers is None else workers)
     try:
+        links = repo_links(out, pr)
+        own: list[ReportSection] = []
+        reg = data.analysis.regions
+        if pr.goals is not None and reg is not None:
+            own.append(goals_section(reg, links=links))
+        if data.period is not None:
+            own.append(sampled_data_section_from(data, links=links))
+        sections = (*own, *extra_sections)
         rec = synthesis_record(data.result)
         toml = gains_toml(
             data.result.gains, problem=pr.name,

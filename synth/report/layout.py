@@ -61,12 +61,20 @@ class GridLayout(LayoutEngine):
         fig : matplotlib.figure.Figure
             The figure.
         """
-        # three times: the tick labels of the placed axes may differ (constrained layout
-        # measures twice)
+        # again while the axes move (at most three times): the tick labels of the placed
+        # axes may differ (constrained layout measures twice)
+        import numpy as np
+
+        size = np.tile(fig.get_size_inches() * fig.dpi, 2)
+        before = np.array([ax.get_position().extents for ax in fig.axes]) * size
         for _ in range(3):
             if not _grid_layout(fig, self._pad):
                 ConstrainedLayoutEngine().execute(fig)
                 return
+            after = np.array([ax.get_position().extents for ax in fig.axes]) * size
+            if np.max(np.abs(after - before), initial=0.0) < 0.5:
+                break
+            before = after
 
 
 _EXTENTS: dict[tuple[str, float, str, float], tuple[float, float, float]] = {}
@@ -103,30 +111,27 @@ class _Metrics:
 
 def _tick_labels(axis: Any) -> list[tuple[str, float]]:
     """The labels the axis draws and where, as ``(text, fraction along the axes)``."""
-    lo, hi = sorted(axis.get_view_interval())
+    import numpy as np
+    from matplotlib.ticker import NullFormatter
+
+    a, b = axis.get_view_interval()
+    lo, hi = min(a, b), max(a, b)
+    scale = axis.get_transform()
+    ta, tb = scale.transform(np.array([a, b], dtype=float))
     out = []
-    for locs, formatter in ((axis.get_majorticklocs(), axis.get_major_formatter()),
-                            (axis.get_minorticklocs(), axis.get_minor_formatter())):
+    for major in (True, False):
+        formatter = axis.get_major_formatter() if major else axis.get_minor_formatter()
+        if isinstance(formatter, NullFormatter):
+            continue
+        locs = axis.get_majorticklocs() if major else axis.get_minorticklocs()
         locs = [v for v in locs if lo - 1e-10 * (hi - lo) <= v <= hi + 1e-10 * (hi - lo)]
         if not locs:
             continue
         labels = formatter.format_ticks(locs)
-        for v, s in zip(locs, labels, strict=True):
-            if s:
-                out.append((s, _fraction(axis, v)))
+        where = (scale.transform(np.array(locs, dtype=float)) - ta) / (tb - ta) \
+            if tb != ta else np.full(len(locs), 0.5)
+        out.extend((s, float(f)) for s, f in zip(labels, where, strict=True) if s)
     return out
-
-
-def _fraction(axis: Any, v: float) -> float:
-    """Where the value ``v`` sits along the axis, as a fraction of the axes (0 to 1)."""
-    ax = axis.axes
-    if axis.axis_name == "x":
-        px = ax.transData.transform((v, ax.get_ylim()[0]))[0]
-        x0, x1 = ax.transAxes.transform(((0.0, 0.0), (1.0, 1.0)))[:, 0]
-    else:
-        px = ax.transData.transform((ax.get_xlim()[0], v))[1]
-        x0, x1 = ax.transAxes.transform(((0.0, 0.0), (1.0, 1.0)))[:, 1]
-    return float((px - x0) / (x1 - x0)) if x1 != x0 else 0.5
 
 
 def _text_extent(t: Any, renderer: Any) -> tuple[float, float]:

@@ -712,10 +712,6 @@ def default_workers() -> int:
     return 2 if n >= 2 else 1
 
 
-def _limits_job(problem: Problem, gains: Gains) -> Any:
-    return foot_limits(problem, gains)
-
-
 @dataclass(frozen=True, slots=True)
 class _Views:
     outside: OutsideCurve
@@ -880,8 +876,6 @@ def compute_report(
         scope = scope_text(problem, gain_tolerance=tol)
         synth_row = _row_from_analysis(problem, "synthesized", a, n_grid)
         push = REPORT_PUSH
-        limits_job = (_run(pool, _limits_job, problem, result.gains)
-                      if problem.foot is not None else None)
         step("views of the recommended gains: beyond the interval, against k, margins, pushes")
         synth_views = _views_job(problem, synth_row, None, True, push)
         K_worst = synth_row.worst_K
@@ -902,6 +896,13 @@ def compute_report(
                 result = replace(result, continuous_design=design)  # the record carries it too
             step("decay rate against the control period")
             period = _period_view(problem, result, design)
+        limits = None
+        binding: list[PushRun] = []
+        if problem.foot is not None:
+            # here, while the workers compute the guideline rows
+            step("largest push and tilt kept on the foot, and the binding push of every row")
+            limits = foot_limits(problem, result.gains)
+            binding = _binding_pushes(problem, [synth_row], limits)
         reps = representative_points(problem.robot)  # here, not after the guideline rows
         step("waiting for the guideline rows")
         if while_waiting is not None:
@@ -910,12 +911,14 @@ def compute_report(
         guides = tuple(gl for gl, _ in done)
         rows = [synth_row, *(rv[0] for _, rv in done if rv is not None)]
         views = [synth_views, *(rv[1] for _, rv in done if rv is not None)]
-        limits = None
-        binding: list[PushRun] = []
-        if limits_job is not None:
-            step("largest push and tilt kept on the foot, and the binding push of every row")
-            limits = limits_job.result()
-            binding = _binding_pushes(problem, rows, limits)
+        if limits is not None and len(rows) > 1:
+            step("the binding push of every guideline row")
+            # the rows' binding pushes in the workers, the last one here
+            jobs = [_run(pool, _binding_pushes, problem, [r], limits) for r in rows[1:-1]]
+            last = _binding_pushes(problem, rows[-1:], limits)
+            for j in jobs:
+                binding += j.result()
+            binding += last
     finally:
         if pool is not None:
             pool.shutdown(cancel_futures=True)

@@ -683,16 +683,32 @@ def fork_pool(workers: int) -> Any:
     concurrent.futures.ProcessPoolExecutor or None
         The pool.
     """
+    if workers <= 1:
+        return None
+    return process_pool(workers)
+
+
+def process_pool(processes: int) -> Any:
+    """A pool of exactly ``processes`` forked worker processes (None without fork).
+
+    Parameters
+    ----------
+    processes : int
+        Processes, at least 1.
+
+    Returns
+    -------
+    concurrent.futures.ProcessPoolExecutor or None
+        The pool.
+    """
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    if workers <= 1:
-        return None
     try:
         ctx = multiprocessing.get_context("fork")
     except ValueError:
         return None
-    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    return ProcessPoolExecutor(max_workers=max(1, int(processes)), mp_context=ctx)
 
 
 def default_workers() -> int:
@@ -798,7 +814,7 @@ def compute_report(
     command: str = "",
     progress: Callable[[str], None] | None = None,
     workers: int | None = None,
-    while_waiting: Callable[[], None] | None = None,
+    while_waiting: Callable[..., None] | None = None,
 ) -> ReportData:
     """Synthesize (unless given a result) and compute every number of the report.
 
@@ -816,9 +832,11 @@ def compute_report(
         Worker processes for the independent pieces (default :func:`default_workers`; 1
         computes everything in this process).
     while_waiting : callable, optional
-        Called once, without arguments, in this process when it has nothing left to compute
-        but waits for the workers (:func:`synth.report.document.build_report` imports the
-        plotting library there, once, before it forks the figure workers).
+        Called once in this process when it has nothing left to compute but waits for the
+        workers, with the keywords ``synthesized`` (the recommended gains' :class:`GainRow`)
+        and ``representatives`` (area name -> :class:`AreaPoint`):
+        :func:`synth.report.document.build_report` imports the plotting library there and
+        starts drawing the figures that need nothing more.
 
     Returns
     -------
@@ -906,7 +924,7 @@ def compute_report(
         reps = representative_points(problem.robot)  # here, not after the guideline rows
         step("waiting for the guideline rows")
         if while_waiting is not None:
-            while_waiting()
+            while_waiting(synthesized=synth_row, representatives=reps)
         done = [j.result() for j in area_jobs]
         guides = tuple(gl for gl, _ in done)
         rows = [synth_row, *(rv[0] for _, rv in done if rv is not None)]

@@ -453,16 +453,11 @@ _TITLE_WIDTH = {"closed_loop_loci.png": 140, "zero_dynamics_loci.png": 130,
 
 
 def _titles(data: ReportData) -> dict[str, str]:
-    import textwrap
-
-    raw = _raw_titles(data)
-    return {name: "\n".join(textwrap.wrap(t, _TITLE_WIDTH.get(name, 88)))
-            for name, t in raw.items()}
+    return {name: _wrap_title(name, t) for name, t in _raw_titles(data).items()}
 
 
 def _raw_titles(data: ReportData) -> dict[str, str]:
     pr = data.problem
-    iv = pr.interval
     syn = data.synthesized
     rate = fmt_rate(data.rate)
     t: dict[str, str] = {}
@@ -493,10 +488,7 @@ def _raw_titles(data: ReportData) -> dict[str, str]:
     t["area_map.png"] = (f"The recommended gains lie in area {area}"
                          + (" (recommended by the paper)" if syn.area is not None
                             and syn.area.recommended else ""))
-    t["zero_dynamics_loci.png"] = ("Zero dynamics over K: in every area one root crosses "
-                                   "s = 0 at the Eq. 30 stiffness (triangles); "
-                                   f"recommended f1 crosses at K = "
-                                   f"{syn.zero_dynamics.K_boundary:.5g} < K_min = {iv.K_min:g}")
+    t["zero_dynamics_loci.png"] = _zero_dynamics_title(pr, syn)
     t["closed_loop_loci.png"] = (f"At the k used every root of the loop that runs lies left of "
                                  f"Re s = -{rate} (certified over {data.scope})")
     if data.period is not None:
@@ -506,6 +498,34 @@ def _raw_titles(data: ReportData) -> dict[str, str]:
             f"against {fmt_rate(v.continuous_design_rate)} 1/s for the continuous design; "
             f"stable up to {1e3 * v.max_stable_period:.4g} ms")
     return t
+
+
+def _zero_dynamics_title(problem: Problem, synthesized: Any) -> str:
+    return ("Zero dynamics over K: in every area one root crosses s = 0 at the Eq. 30 "
+            "stiffness (triangles); recommended f1 crosses at K = "
+            f"{synthesized.zero_dynamics.K_boundary:.5g} < K_min = "
+            f"{problem.interval.K_min:g}")
+
+
+def _wrap_title(name: str, text: str) -> str:
+    import textwrap
+
+    return "\n".join(textwrap.wrap(text, _TITLE_WIDTH.get(name, 88)))
+
+
+def _zero_dynamics_job(problem: Problem, synthesized: Any, representatives: dict[str, Any]
+                       ) -> Callable[[], Any]:
+    """The zero-dynamics figure: it needs only the robot, the areas and the synthesized f1."""
+
+    def draw() -> Any:
+        from synth.report import figures as figs
+
+        loci = figs.zero_dynamics_loci_data(problem.robot, representatives)
+        return figs.plot_zero_dynamics_loci(
+            loci, representatives, title=_wrap_title(
+                "zero_dynamics_loci.png", _zero_dynamics_title(problem, synthesized)))
+
+    return draw
 
 
 def _figures(data: ReportData, out: Path) -> dict[str, Callable[[], Any]]:
@@ -549,10 +569,7 @@ def _figures(data: ReportData, out: Path) -> dict[str, Callable[[], Any]]:
             robot, data.representatives, K=(math.inf, iv.K_min), marks=marks,
             title=titles["area_map.png"]))
 
-    def zero_dynamics() -> Any:
-        loci = figs.zero_dynamics_loci_data(robot, data.representatives)
-        return figs.plot_zero_dynamics_loci(loci, data.representatives,
-                                            title=titles["zero_dynamics_loci.png"])
+    zero_dynamics = _zero_dynamics_job(pr, data.synthesized, data.representatives)
 
     def closed_loop() -> Any:
         Ks = [iv.K_min] if iv.nominal else [iv.K_min, iv.K_max]
@@ -592,42 +609,55 @@ def _import_plotting() -> None:
     import synth.report.layout  # noqa: F401
 
 
-_JOB: dict[str, Any] = {}
-"""The figures being drawn (read by the forked workers of :class:`_Drawing`)."""
+_JOBS: dict[int, tuple[dict[str, Callable[[], Any]], Path]] = {}
+"""The figures being drawn, per :class:`_Drawing` (read by its forked workers)."""
 
 
-def _draw_one(name: str) -> list[str]:
+def _draw_one(key: int, name: str) -> list[str]:
     from synth.report import figures as figs
 
-    fig = _JOB["jobs"][name]()
+    jobs, out = _JOBS[key]
+    fig = jobs[name]()
     texts = figs.figure_texts(fig)
-    figs.save_figure(fig, _JOB["out"] / name)
+    figs.save_figure(fig, out / name)
     return texts
 
 
 class _Drawing:
-    """Figures being drawn in forked workers (or, with one worker, drawn on :meth:`finish`)."""
+    """Figures being drawn in forked workers (or, with one worker, drawn on :meth:`finish`).
 
-    def __init__(self, data: ReportData, out: Path, workers: int) -> None:
-        from synth.report.data import fork_pool
+    Parameters
+    ----------
+    jobs : dict
+        Figure name -> a function drawing it.
+    out : pathlib.Path
+        The folder the PNG files go to.
+    workers : int
+        Processes.
+    """
 
-        self.jobs = _figures(data, out)
+    def __init__(self, jobs: dict[str, Callable[[], Any]], out: Path, workers: int) -> None:
+        from synth.report.data import process_pool
+
+        self.jobs = jobs
         # the largest first, so that two workers finish together
         self.order = sorted(self.jobs, key=lambda n: -_WEIGHT.get(n, 1))
-        _JOB.update(jobs=self.jobs, out=out)
-        self.pool = fork_pool(min(workers, len(self.jobs)))
+        self.key = max(_JOBS, default=0) + 1
+        _JOBS[self.key] = (jobs, out)
+        self.pool = (process_pool(min(workers, len(jobs))) if workers >= 2 and jobs
+                     else None)
         try:
             self.futures = ([] if self.pool is None
-                            else [self.pool.submit(_draw_one, n) for n in self.order])
+                            else [self.pool.submit(_draw_one, self.key, n) for n in self.order])
         except BaseException:
             self.close()
             raise
 
     def finish(self) -> dict[str, list[str]]:
-        """Wait for every figure; their texts, in the report's order."""
+        """Wait for every figure; their texts, in the order of the jobs."""
         try:
             if self.pool is None:
-                texts = {n: _draw_one(n) for n in self.order}
+                texts = {n: _draw_one(self.key, n) for n in self.order}
             else:
                 texts = {n: f.result() for n, f in zip(self.order, self.futures, strict=True)}
         finally:
@@ -639,7 +669,7 @@ class _Drawing:
         if self.pool is not None:
             self.pool.shutdown(cancel_futures=True)
             self.pool = None
-        _JOB.clear()
+        _JOBS.pop(self.key, None)
 
 
 _WEIGHT = {"zero_dynamics_loci.png": 5, "area_map.png": 4, "closed_loop_loci.png": 3,
@@ -701,6 +731,15 @@ def write_report(
     tuple of pathlib.Path
         Every file written or referenced, in the order of the report's file list.
     """
+    return _write_report(data, out_dir, extra_sections=extra_sections, workers=workers)
+
+
+def _write_report(
+    data: ReportData, out_dir: str | Path, *, extra_sections: Sequence[ReportSection] = (),
+    workers: int | None = None, early: _Drawing | None = None,
+) -> tuple[Path, ...]:
+    """:func:`write_report`; ``early`` draws figures started before (their files go to the
+    same folder), which are not drawn again."""
     from synth.report.summary import synthesis_record
 
     out = prepare_output_dir(out_dir)
@@ -712,7 +751,10 @@ def write_report(
     from synth.report.data import default_workers
 
     # the figures draw in the workers (started first) while this process writes the text
-    drawing = _Drawing(data, out, default_workers() if workers is None else workers)
+    jobs = _figures(data, out)
+    done = set(early.jobs) if early is not None else set()
+    drawing = _Drawing({n: f for n, f in jobs.items() if n not in done}, out,
+                       default_workers() if workers is None else workers)
     try:
         links = repo_links(out, pr)
         own: list[ReportSection] = []
@@ -735,7 +777,10 @@ def write_report(
                              provenance=provenance_lines(data), files=files)
         body = markdown_to_html(md)
     finally:
-        texts = drawing.finish()
+        drawn = drawing.finish()
+        if early is not None:
+            drawn.update(early.finish())
+        texts = {n: drawn[n] for n in jobs}
     _write(out / "gains.json", json.dumps(rec, indent=2, allow_nan=True) + "\n")
     _write(out / "gains.toml", toml)
     _write(out / "figures.json", json.dumps(texts, indent=2, ensure_ascii=False) + "\n")
@@ -780,9 +825,26 @@ def build_report(
     tuple of pathlib.Path
         The files of the report.
     """
-    check_report(problem, out_dir)
-    data = compute_report(problem, command=command, progress=progress, workers=workers,
-                          while_waiting=_import_plotting)
-    if progress is not None:
-        progress("drawing the figures and writing the files")
-    return write_report(data, out_dir, extra_sections=extra_sections, workers=workers)
+    from synth.report.data import default_workers
+
+    out = check_report(problem, out_dir)
+    n = default_workers() if workers is None else workers
+    early: list[_Drawing] = []
+
+    def while_waiting(*, synthesized: Any, representatives: dict[str, Any]) -> None:
+        # the zero-dynamics figure needs only the areas and the synthesized f1: drawn in a
+        # process of its own from now on, while this one waits for the guideline rows
+        _import_plotting()
+        early.append(_Drawing({"zero_dynamics_loci.png": _zero_dynamics_job(
+            problem, synthesized, representatives)}, out, n))
+
+    try:
+        data = compute_report(problem, command=command, progress=progress, workers=workers,
+                              while_waiting=while_waiting)
+        if progress is not None:
+            progress("drawing the figures and writing the files")
+        return _write_report(data, out, extra_sections=extra_sections, workers=workers,
+                             early=early[0] if early else None)
+    finally:
+        for d in early:
+            d.close()

@@ -1,4 +1,4 @@
-"""A fast grid layout for the report's figures: constrained layout's rules, one cheap pass.
+"""A fast grid layout for the report's figures: constrained layout's rules, measured cheaply.
 
 matplotlib's constrained layout measures every axes' decorations (tick labels, axis labels,
 titles) by laying them out as for drawing, twice, and then solves for the axes positions; on
@@ -7,9 +7,10 @@ same rules on the figure's single grid of subplots (each cell's margins hold its
 decorations plus a pad; every column takes its widest left and right margins, every row its
 tallest top and bottom ones; the inner boxes share the rest in the grid's width and height
 ratios; a figure title on top and a figure legend placed "outside lower center" below get
-their own bands) but measures the tick labels from their strings and the font metrics, without
-creating a text artist for each of them. Titles, axis labels, the figure title and legends are
-measured as drawn.
+their own bands; measured again while the axes move, at most three times) but measures the
+tick labels from their strings and the font metrics, without creating a text artist for each
+of them. Titles, axis labels, the figure title and legends are measured as drawn. On the
+report's figures every axes lands within 3 px of constrained layout's place.
 
 It lays out figures whose axes all sit on one :class:`~matplotlib.gridspec.GridSpec` (what
 ``Figure.subplots`` makes, with hidden cells and inset axes); any other figure is left to
@@ -37,7 +38,7 @@ _OFFSET_PAD = 3.0
 
 
 class GridLayout(LayoutEngine):
-    """Constrained-layout placement of a figure's subplot grid, measured in one cheap pass.
+    """Constrained-layout placement of a figure's subplot grid, measured cheaply.
 
     Parameters
     ----------
@@ -69,6 +70,8 @@ class GridLayout(LayoutEngine):
         before = np.array([ax.get_position().extents for ax in fig.axes]) * size
         for _ in range(3):
             if not _grid_layout(fig, self._pad):
+                for ax in fig.axes:  # placed by an earlier pass: back under the layout
+                    ax.set_in_layout(True)
                 ConstrainedLayoutEngine().execute(fig)
                 return
             after = np.array([ax.get_position().extents for ax in fig.axes]) * size
@@ -194,7 +197,7 @@ def _decorations(ax: Axes, metrics: _Metrics, dpi: float) -> tuple[float, float,
                      + metrics.size(offset, FontProperties(size=size))[1])
     w, h = _text_extent(ax.xaxis.label, r)
     if h:
-        bottom = depth + ax.xaxis.labelpad * dpi / 72.0 + h
+        bottom = max(bottom, depth + ax.xaxis.labelpad * dpi / 72.0 + h)
         over = 0.5 * (w - box.width)
         left, right = max(left, over), max(right, over)
     # y axis

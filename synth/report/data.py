@@ -736,6 +736,12 @@ class _Views:
     pushes: tuple[PushRun, ...]
 
 
+def _limits_job(problem: Problem, row: GainRow) -> tuple[Any, list[PushRun]]:
+    """The foot limits of the recommended gains and their binding pushes."""
+    limits = foot_limits(problem, row.gains)
+    return limits, _binding_pushes(problem, [row], limits)
+
+
 def _views_job(problem: Problem, row: GainRow, gl: GuidelinePoint | None, first: bool,
                push: float) -> _Views:
     from synth.analysis.decay import nominal_optimum
@@ -803,6 +809,9 @@ class _Done:
     def __init__(self, value: Any) -> None:
         self.value = value
 
+    def done(self) -> bool:
+        return True
+
     def result(self) -> Any:
         return self.value
 
@@ -832,8 +841,8 @@ def compute_report(
         Worker processes for the independent pieces (default :func:`default_workers`; 1
         computes everything in this process).
     while_waiting : callable, optional
-        Called once in this process when it has nothing left to compute but waits for the
-        workers, with the keywords ``synthesized`` (the recommended gains' :class:`GainRow`)
+        Called once in this process, the first time it has nothing left to compute but waits
+        for the workers, with the keywords ``synthesized`` (the recommended gains' :class:`GainRow`)
         and ``representatives`` (area name -> :class:`AreaPoint`):
         :func:`synth.report.document.build_report` imports the plotting library there and
         starts drawing the figures that need nothing more.
@@ -894,6 +903,8 @@ def compute_report(
         scope = scope_text(problem, gain_tolerance=tol)
         synth_row = _row_from_analysis(problem, "synthesized", a, n_grid)
         push = REPORT_PUSH
+        limits_job = (_run(pool, _limits_job, problem, synth_row)
+                      if problem.foot is not None else None)
         step("views of the recommended gains: beyond the interval, against k, margins, pushes")
         synth_views = _views_job(problem, synth_row, None, True, push)
         K_worst = synth_row.worst_K
@@ -903,34 +914,50 @@ def compute_report(
             Ks.insert(1, K_worst)
         poles = tuple(poles_at(problem, result.gains, K) for K in Ks)
         decay_K = _decay_K(problem, result, scope, 160 if _exact_each(problem) else 120)
+        reps = representative_points(problem.robot)  # here, not after the guideline rows
+        started: list[bool] = []
+
+        def idle() -> None:
+            """This process has nothing left but to wait: start the figures that need
+            nothing more, then compute here what no worker has taken yet, the last submitted
+            first (the foot limits, then the guideline areas)."""
+            nonlocal limits_job
+            if while_waiting is not None and not started:
+                started.append(True)
+                while_waiting(synthesized=synth_row, representatives=reps)
+            if limits_job is not None and not isinstance(limits_job, _Done) \
+                    and limits_job.cancel():
+                limits_job = _Done(_limits_job(problem, synth_row))
+            for i in reversed(range(len(area_jobs))):
+                if not isinstance(area_jobs[i], _Done) and area_jobs[i].cancel():
+                    area_jobs[i] = _Done(_guideline_area_job(
+                        problem, GUIDELINE_AREAS[i], n_grid, REPORT_PUSH))
+
         period = None
         if problem.implementation is not None:
             design = result.continuous_design
             if design is None:
                 step("waiting for the continuous design at this period (a synthesis without "
                      "[implementation], run alongside)")
+                if design_job is not None and not design_job.done():
+                    idle()
                 design = design_job.result() if design_job is not None else \
                     _continuous_design_job(problem)
                 result = replace(result, continuous_design=design)  # the record carries it too
             step("decay rate against the control period")
             period = _period_view(problem, result, design)
-        limits = None
-        binding: list[PushRun] = []
-        if problem.foot is not None:
-            # here, while the workers compute the guideline rows
-            step("largest push and tilt kept on the foot, and the binding push of every row")
-            limits = foot_limits(problem, result.gains)
-            binding = _binding_pushes(problem, [synth_row], limits)
-        reps = representative_points(problem.robot)  # here, not after the guideline rows
         step("waiting for the guideline rows")
-        if while_waiting is not None:
-            while_waiting(synthesized=synth_row, representatives=reps)
+        idle()
         done = [j.result() for j in area_jobs]
         guides = tuple(gl for gl, _ in done)
         rows = [synth_row, *(rv[0] for _, rv in done if rv is not None)]
         views = [synth_views, *(rv[1] for _, rv in done if rv is not None)]
+        limits = None
+        binding: list[PushRun] = []
+        if limits_job is not None:
+            step("largest push and tilt kept on the foot, and the binding push of every row")
+            limits, binding = limits_job.result()
         if limits is not None and len(rows) > 1:
-            step("the binding push of every guideline row")
             # the rows' binding pushes in the workers, the last one here
             jobs = [_run(pool, _binding_pushes, problem, [r], limits) for r in rows[1:-1]]
             last = _binding_pushes(problem, rows[-1:], limits)

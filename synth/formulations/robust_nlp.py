@@ -55,6 +55,7 @@ from synth.model.polynomials import closed_loop_coefficients, shift_coefficients
 from synth.status import SolverStatus, from_ipopt
 
 __all__ = [
+    "SYMMETRIC_SPLIT",
     "DecayNLP",
     "NLPScaling",
     "NLPSolution",
@@ -68,6 +69,7 @@ __all__ = [
     "range_bounds",
     "range_constraints",
     "scaled_shifted",
+    "split_symmetric",
     "variable_bounds",
 ]
 
@@ -253,6 +255,45 @@ def polynomial_factors(q: tuple[float, ...]) -> list[float]:
     if lin:
         out.append(max(-linear, 1e-6) if linear is not None else 1e-6)
     return out
+
+
+SYMMETRIC_SPLIT = 0.3
+"""Relative antisymmetric split of two identical starting quadratic factors (see
+:func:`split_symmetric`)."""
+
+
+def split_symmetric(factors: list[float], *, split: float = SYMMETRIC_SPLIT) -> list[float]:
+    """Starting factors ``[b1, e1, b2, e2]`` of a quartic with the two quadratics made distinct.
+
+    The closed-form start places a quadruple root at ``K_min``: its two quadratic factors are
+    equal. That point is a saddle of the factorised NLP (swapping the factors is a symmetry, and
+    the Jacobian of the product map is singular there), and IPOPT drifts along the symmetric
+    subspace before it leaves it: on the paper's robot it passes a saddle at ``a = 0.98183 w0``
+    on its way to the optimum at ``0.98185 w0``. Moving the two factors apart,
+    ``(b (1 - s), e (1 + s))`` and ``(b (1 + s), e (1 - s))`` (one pair towards the axis, one
+    towards two real roots; the product changes only at second order), breaks the symmetry.
+    Measured on the 81 benchmark robots (bench/bench_synthesis.py and 60 more with
+    ``K_max/K_min`` up to 100): 4069 -> 2226 IPOPT iterations, every certified rate the same to
+    1e-9. Factors that differ by more than 1e-3 relative are returned unchanged.
+
+    Parameters
+    ----------
+    factors : list of float
+        ``[b1, e1, b2, e2]`` (from :func:`polynomial_factors`).
+    split : float, optional
+        Relative split ``s`` (default :data:`SYMMETRIC_SPLIT`).
+
+    Returns
+    -------
+    list of float
+        The factors, split when the two quadratics agree to 1e-3 relative.
+    """
+    b1, e1, b2, e2 = factors
+    if (abs(b1 - b2) <= 1e-3 * max(abs(b1), abs(b2))
+            and abs(e1 - e2) <= 1e-3 * max(abs(e1), abs(e2))):
+        b, e = 0.5 * (b1 + b2), 0.5 * (e1 + e2)
+        return [b * (1.0 - split), e * (1.0 + split), b * (1.0 + split), e * (1.0 - split)]
+    return list(factors)
 
 
 def quadratic_factors(q: tuple[float, float, float, float]) -> list[float]:
@@ -518,7 +559,8 @@ class DecayNLP:
         _, xs = self._scenario(point)
         kf1, kf2, k = gains.k * gains.f1, gains.k * gains.f2, gains.k
         q, _ = scaled_shifted(self.model, xs, kf1, kf2, k, a0, w0)
-        return polynomial_factors(tuple(float(v) for v in q))
+        factors = polynomial_factors(tuple(float(v) for v in q))
+        return split_symmetric(factors) if self.model is None else factors
 
     def solve(
         self,

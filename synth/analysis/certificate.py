@@ -198,6 +198,34 @@ def float_decay_rate(
     return _bisect(lo, hi, lower, upper, rtol=0.0, max_iter=iterations)[0]
 
 
+def _passes_float(lo: tuple, hi: tuple, a: float) -> bool:
+    """``_failure(lo, hi, a) is None`` for floats, inlined (the bisection's inner loop): the
+    same expressions in the same order as :func:`shift_coefficients` and :func:`d3_quadratic`,
+    so the same decisions to the last bit."""
+    c3, c2, c1, c0 = lo
+    q3 = c3 - 4 * a
+    if q3 <= 0:
+        return False
+    A2 = c2 - 3 * a * c3 + 6 * a * a
+    A1 = c1 - 2 * a * c2 + 3 * a * a * c3 - 4 * a * a * a
+    A0 = c0 - a * c1 + a * a * c2 - a * a * a * c3 + a * a * a * a
+    if A2 <= 0 or A1 <= 0 or A0 <= 0:
+        return False
+    h3, h2, h1, h0 = hi
+    p2 = h2 - 3 * a * h3 + 6 * a * a
+    p1 = h1 - 2 * a * h2 + 3 * a * a * h3 - 4 * a * a * a
+    p0 = h0 - a * h1 + a * a * h2 - a * a * a * h3 + a * a * a * a
+    if p2 <= 0 or p1 <= 0 or p0 <= 0:
+        return False
+    B2, B1, B0 = p2 - A2, p1 - A1, p0 - A0
+    d0 = q3 * A2 * A1 - A1 * A1 - q3 * q3 * A0
+    d1 = q3 * (A2 * B1 + B2 * A1) - 2 * A1 * B1 - q3 * q3 * B0
+    d2 = q3 * B2 * B1 - B1 * B1
+    if d0 <= 0 or d0 + d1 + d2 <= 0:
+        return False
+    return not (d2 > 0 and 0 < -d1 < 2 * d2 and 4 * d0 * d2 - d1 * d1 <= 0)
+
+
 def _bisect(lo: tuple, hi: tuple, a_lo: float, a_hi: float, *, rtol: float,
             max_iter: int) -> tuple[float, float]:
     """Float bisection of the shift: the test passes at ``a_lo`` and fails at ``a_hi``."""
@@ -205,7 +233,7 @@ def _bisect(lo: tuple, hi: tuple, a_lo: float, a_hi: float, *, rtol: float,
         if a_hi - a_lo <= rtol * max(abs(a_lo), abs(a_hi), 1e-300):
             break
         mid = 0.5 * (a_lo + a_hi)
-        if _failure(lo, hi, mid) is None:
+        if _passes_float(lo, hi, mid):
             a_lo = mid
         else:
             a_hi = mid

@@ -33,6 +33,7 @@ proves identical to the generic route.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -606,6 +607,14 @@ class MatrixModel(LoopModel):
 # --------------------------------------------------------------------------------------------
 
 
+@functools.lru_cache(maxsize=4096)
+def _robot_of(values: tuple[tuple[str, float], ...]) -> Robot:
+    """The (immutable) robot of a compliant-sole loop's values, built once: the certificates
+    and the synthesis ask for it many times per call."""
+    given = dict(values)
+    return Robot(**{p.name: given[p.name] for p in ROBOT_PARAMETERS})
+
+
 @dataclass(frozen=True, slots=True)
 class Loop:
     """One closed loop with the values of its fixed parameters: the plant the code works on.
@@ -737,7 +746,7 @@ class Loop:
         """The robot (compliant-sole loops only)."""
         if not isinstance(self.model, CompliantSole):
             raise ParameterError(f"loop {self.model.name!r} has no robot.")
-        return Robot(**{p.name: self.value(p.name) for p in ROBOT_PARAMETERS})
+        return _robot_of(self.values)
 
     @property
     def actuator_time_constant(self) -> float | None:

@@ -268,20 +268,24 @@ def _polish(problem: Problem, ix: _IntervalExchange, cand: Candidate) -> tuple[C
     at an optimum with a double root, the solver's residual of ~1e-14 costs ~1e-7 of the rate
     (square-root sensitivity: a perturbation splits the double root into two real roots or a
     complex pair, depending on its direction). Moving each gain by a relative step of 1e-8 down
-    to 1e-15, both ways, finds floats whose roots split the harmless way.
+    to 1e-15, both ways, finds floats whose roots split the harmless way. The search stops
+    once a round's best float rate reaches the NLP's own rate, and the candidates are
+    certified best first until the exact test confirms one at its float rate.
     """
     cert, sol = _cert(cand), cand.solution
     if not ix.loop.quartic or (sol.decay_rate - cert.decay_rate
                                <= _EXCHANGE_RTOL * ix.upper):
         return cand, "nlp"
-    lower = cert.decay_rate - 1e-6 * abs(cert.decay_rate)
-    upper = max(sol.decay_rate, cert.refuted_rate) + 1e-6 * abs(cert.decay_rate)
+    # only rates above the certificate matter, and none exceeds the NLP's optimum
+    lower = cert.decay_rate
+    upper = max(sol.decay_rate, cert.refuted_rate) + 1e-9 * abs(cert.decay_rate)
     b = problem.bounds
     found = polish_candidates(problem.robot, cand.gains, problem.interval, lower=lower,
                               upper=upper, bounds=(np.array([b.f1_min, b.f2_min, b.k_min]),
-                                                   np.array([b.f1_max, b.f2_max, b.k_max])))
+                                                   np.array([b.f1_max, b.f2_max, b.k_max])),
+                              target=sol.decay_rate, centre_rate=cert.decay_rate, rtol=1e-13)
     best, best_cert = cand, cert
-    for gains, _ in found:
+    for gains, rate in found:
         if gains == cand.gains:
             continue
         judged = ix.judge(gains)
@@ -289,6 +293,8 @@ def _polish(problem: Problem, ix: _IntervalExchange, cand: Candidate) -> tuple[C
             best_cert = judged.certificate
             best = Candidate(replace(sol, gains=gains), Evaluation(judged.rate, None, judged),
                              cand.points)
+            if judged.rate >= rate - 1e-12 * abs(rate):
+                break  # the exact test confirms the float ranking's best: the rest rank lower
     return (best, "nlp+polish") if best is not cand else (cand, "nlp")
 
 

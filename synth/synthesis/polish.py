@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from synth.model.parameters import Gains, Robot, StiffnessInterval
-from synth.model.polynomials import closed_loop_coefficients, shift_coefficients
+from synth.model.polynomials import closed_loop_coefficients
 
 __all__ = ["POLISH_STEPS", "polish_candidates", "quartic_pass", "quartic_rates"]
 
@@ -51,24 +51,33 @@ def quartic_pass(lo: tuple[np.ndarray, ...], hi: tuple[np.ndarray, ...], a: np.n
     numpy.ndarray
         Booleans, shape (B,).
     """
-    q_lo = shift_coefficients(*lo, a)
-    q_hi = shift_coefficients(*hi, a)
-    ok = q_lo[0] > 0
-    for i in (1, 2, 3):
-        ok &= (q_lo[i] > 0) & (q_hi[i] > 0)
-    q3 = q_lo[0]
-    A2, A1, A0 = q_lo[1], q_lo[2], q_lo[3]
-    B2, B1, B0 = q_hi[1] - A2, q_hi[2] - A1, q_hi[3] - A0
-    d0 = q3 * A2 * A1 - A1 * A1 - q3 * q3 * A0
-    d1 = q3 * (A2 * B1 + B2 * A1) - 2 * A1 * B1 - q3 * q3 * B0
+    a2 = a * a
+    a3 = a2 * a
+    a4 = a2 * a2
+    c3, c2, c1, c0 = lo
+    q3 = c3 - 4.0 * a
+    A2 = c2 - 3.0 * a * c3 + 6.0 * a2
+    A1 = c1 - 2.0 * a * c2 + 3.0 * a2 * c3 - 4.0 * a3
+    A0 = c0 - a * c1 + a2 * c2 - a3 * c3 + a4
+    h3, h2, h1, h0 = hi  # h3 = c3: k f2 does not depend on K
+    p2 = h2 - 3.0 * a * h3 + 6.0 * a2
+    p1 = h1 - 2.0 * a * h2 + 3.0 * a2 * h3 - 4.0 * a3
+    p0 = h0 - a * h1 + a2 * h2 - a3 * h3 + a4
+    ok = (q3 > 0) & (A2 > 0) & (A1 > 0) & (A0 > 0) & (p2 > 0) & (p1 > 0) & (p0 > 0)
+    B2, B1, B0 = p2 - A2, p1 - A1, p0 - A0
+    q3A1 = q3 * A1
+    q3q3 = q3 * q3
+    d0 = q3A1 * A2 - A1 * A1 - q3q3 * A0
+    d1 = q3 * (A2 * B1 + B2 * A1) - 2.0 * A1 * B1 - q3q3 * B0
     d2 = q3 * B2 * B1 - B1 * B1
     ok &= (d0 > 0) & (d0 + d1 + d2 > 0)
-    vertex = (d2 > 0) & (0 < -d1) & (-d1 < 2 * d2) & (4 * d0 * d2 - d1 * d1 <= 0)
+    vertex = (d2 > 0) & (d1 < 0) & (-d1 < 2.0 * d2) & (4.0 * d0 * d2 - d1 * d1 <= 0)
     return ok & ~vertex
 
 
 def quartic_rates(robot: Robot, gains: np.ndarray, interval: StiffnessInterval, *,
-                  lower: float, upper: float, rounds: int = 6, grid: int = 16) -> np.ndarray:
+                  lower: float, upper: float, rounds: int = 6, grid: int = 16,
+                  rtol: float | None = None) -> np.ndarray:
     """Worst-case decay rates of a batch of gains by a float grid search in ``[lower, upper]``.
 
     Each round tests ``grid`` evenly spaced shifts inside every bracket at once and keeps the
@@ -89,6 +98,9 @@ def quartic_rates(robot: Robot, gains: np.ndarray, interval: StiffnessInterval, 
         Grid rounds.
     grid : int, optional
         Shifts per round.
+    rtol : float, optional
+        Run only the rounds needed to narrow ``[lower, upper]`` to ``rtol`` relative (at most
+        ``rounds``). None runs ``rounds``.
 
     Returns
     -------
@@ -104,6 +116,10 @@ def quartic_rates(robot: Robot, gains: np.ndarray, interval: StiffnessInterval, 
     good = quartic_pass(tuple(c[:, 0] for c in lo), tuple(c[:, 0] for c in hi), a_lo)
     frac = np.arange(1, grid + 1) / (grid + 1)
     rows = np.arange(B)
+    if rtol is not None:
+        width = (float(upper) - float(lower)) / (rtol * max(abs(lower), abs(upper), 1e-300))
+        if width > 1.0:
+            rounds = min(rounds, math.ceil(math.log(width) / math.log(grid + 1)))
     for _ in range(rounds):
         shifts = a_lo[:, None] + (a_hi - a_lo)[:, None] * frac[None, :]
         ok = quartic_pass(lo, hi, shifts)
@@ -119,12 +135,14 @@ def quartic_rates(robot: Robot, gains: np.ndarray, interval: StiffnessInterval, 
 def polish_candidates(robot: Robot, gains: Gains, interval: StiffnessInterval, *,
                       lower: float, upper: float,
                       bounds: tuple[np.ndarray, np.ndarray] | None = None, seed: int = 0,
-                      keep: int = 3) -> list[tuple[Gains, float]]:
+                      keep: int = 3, target: float | None = None,
+                      centre_rate: float | None = None,
+                      rtol: float | None = None) -> list[tuple[Gains, float]]:
     """Gains near ``gains`` whose float worst-case rate is highest, best first.
 
     Each round moves every gain of the current best by ``+-step`` for each step of
     :data:`POLISH_STEPS`, and adds random moves at the same scales; the best of the round
-    becomes the next centre while it improves.
+    becomes the next centre while it improves, and until its float rate reaches ``target``.
 
     Parameters
     ----------
@@ -142,6 +160,14 @@ def polish_candidates(robot: Robot, gains: Gains, interval: StiffnessInterval, *
         Seed of the random moves.
     keep : int, optional
         Candidates returned.
+    target : float, optional
+        Stop after the first round whose best float rate reaches this, 1/s (the NLP's own rate:
+        what rounding lost is then recovered; later rounds add about 1e-11 relative). None runs
+        every round while they improve.
+    centre_rate : float, optional
+        The rate of ``gains`` if already known (its exact certificate), 1/s; None evaluates it.
+    rtol : float, optional
+        Resolution of the float rates (see :func:`quartic_rates`); None: six grid rounds.
 
     Returns
     -------
@@ -152,8 +178,9 @@ def polish_candidates(robot: Robot, gains: Gains, interval: StiffnessInterval, *
     steps = np.array(POLISH_STEPS)
     centre = np.array(gains.as_tuple(), dtype=float)
     seen: dict[tuple[float, float, float], float] = {}
-    best_rate = float(quartic_rates(robot, centre[None], interval, lower=lower,
-                                    upper=upper)[0])
+    best_rate = (float(centre_rate) if centre_rate is not None else
+                 float(quartic_rates(robot, centre[None], interval, lower=lower, upper=upper,
+                                     rtol=rtol)[0]))
     seen[tuple(centre)] = best_rate
     for _ in range(_ROUNDS):
         moves = []
@@ -170,13 +197,15 @@ def polish_candidates(robot: Robot, gains: Gains, interval: StiffnessInterval, *
             cand = cand[np.all((cand >= lo_b) & (cand <= hi_b), axis=1)]
         if not len(cand):
             break
-        rates = quartic_rates(robot, cand, interval, lower=lower, upper=upper)
+        rates = quartic_rates(robot, cand, interval, lower=lower, upper=upper, rtol=rtol)
         for c, r in zip(cand, rates, strict=True):
             seen[tuple(float(v) for v in c)] = float(r)
         j = int(np.argmax(rates))
         if not rates[j] > best_rate:
             break
         centre, best_rate = cand[j], float(rates[j])
+        if target is not None and best_rate >= target:
+            break
     ranked = sorted(seen.items(), key=lambda kv: kv[1], reverse=True)
     out = []
     for g, r in ranked[:keep]:

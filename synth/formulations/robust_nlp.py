@@ -217,6 +217,17 @@ class NLPSolution:
     return_status: str
     iterations: int
 
+def _monic_roots(q: tuple[float, ...]) -> np.ndarray:
+    """``numpy.roots([1, *q])``: the same companion matrix and eigenvalue call without the
+    general wrapper (trailing zero or non-finite coefficients go through numpy.roots)."""
+    n = len(q)
+    if q[-1] == 0.0 or not all(map(math.isfinite, q)):
+        return np.roots([1.0, *q])
+    A = np.diag(np.ones(n - 1), -1)
+    A[0, :] = [-float(v) for v in q]
+    return np.linalg.eigvals(A)
+
+
 def polynomial_factors(q: tuple[float, ...]) -> list[float]:
     """Split a monic polynomial of degree n into quadratics ``z^2 + b z + e`` (and ``z + c``
     for odd n); return ``[b1, e1, b2, e2, ..., (c)]``.
@@ -236,7 +247,7 @@ def polynomial_factors(q: tuple[float, ...]) -> list[float]:
         Factor coefficients, each at least a small positive number.
     """
     n = len(q)
-    roots = np.roots([1.0, *q]) if n else np.zeros(0)
+    roots = _monic_roots(q) if n else np.zeros(0)
     if not np.all(np.isfinite(roots)):
         roots = -np.ones(n)
     cplx = sorted((r for r in roots if r.imag > 1e-12 * max(1.0, abs(r))), key=lambda r: r.real)

@@ -607,6 +607,23 @@ class MatrixModel(LoopModel):
 # --------------------------------------------------------------------------------------------
 
 
+def _build_compliant_sole(cls: type, robot: Robot, actuator: Any, sensor: Any) -> Loop:
+    model = CompliantSole(actuator_lag=actuator is not None, sensor_lag=sensor is not None)
+    values = {"M": robot.M, "g": robot.g, "l": robot.l, "J1": robot.J1, "J2": robot.J2}
+    if actuator is not None:
+        values["ta"] = actuator
+    if sensor is not None:
+        values["ts"] = sensor
+    return cls.of(model, values)
+
+
+@functools.lru_cache(maxsize=4096, typed=True)
+def _compliant_sole(robot: Robot, actuator: Any, sensor: Any) -> Loop:
+    """:meth:`Loop.compliant_sole`, built once per robot and lags (loops are immutable, and
+    problems, certificates and searches ask for the same loop many times)."""
+    return _build_compliant_sole(Loop, robot, actuator, sensor)
+
+
 @functools.lru_cache(maxsize=4096)
 def _robot_of(values: tuple[tuple[str, float], ...]) -> Robot:
     """The (immutable) robot of a compliant-sole loop's values, built once: the certificates
@@ -687,13 +704,12 @@ class Loop:
         """
         if not isinstance(robot, Robot):
             raise ParameterError(f"compliant_sole expects a Robot, got {type(robot).__name__}.")
-        model = CompliantSole(actuator_lag=actuator is not None, sensor_lag=sensor is not None)
-        values = {"M": robot.M, "g": robot.g, "l": robot.l, "J1": robot.J1, "J2": robot.J2}
-        if actuator is not None:
-            values["ta"] = actuator
-        if sensor is not None:
-            values["ts"] = sensor
-        return cls.of(model, values)
+        if cls is Loop:
+            try:
+                return _compliant_sole(robot, actuator, sensor)
+            except TypeError:  # an unhashable time constant: validated (and refused) below
+                pass
+        return _build_compliant_sole(cls, robot, actuator, sensor)
 
     @classmethod
     def paper(cls) -> Loop:

@@ -21,6 +21,7 @@ Unknown tables and keys are refused with an error that names them.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -411,8 +412,8 @@ class Problem:
         Every synthesis method and certificate checks this against the tables it honours, so a
         table is never silently ignored.
         """
-        return tuple(f.metadata["table"] for f in fields(self)
-                     if "table" in f.metadata and getattr(self, f.name) is not None)
+        return tuple(table for name, table in _table_fields()
+                     if getattr(self, name) is not None)
 
     @property
     def decay_bound(self) -> float:
@@ -450,6 +451,12 @@ class Problem:
             The copy.
         """
         return replace(self, interval=StiffnessInterval(K_min, K_max))
+
+
+@functools.cache
+def _table_fields() -> tuple[tuple[str, str], ...]:
+    """``(field name, table name)`` of the optional tables of :class:`Problem`."""
+    return tuple((f.name, f.metadata["table"]) for f in fields(Problem) if "table" in f.metadata)
 
 
 _TABLES: dict[str, tuple[str, ...]] = {

@@ -55,6 +55,7 @@ from synth.model.polynomials import closed_loop_coefficients, shift_coefficients
 from synth.status import SolverStatus, from_ipopt
 
 __all__ = [
+    "DECAY_SOLVER_OPTIONS",
     "SYMMETRIC_SPLIT",
     "DecayNLP",
     "NLPScaling",
@@ -450,6 +451,22 @@ def variable_bounds(
             [inf, inf, k_range[1] / k_scale, inf] + [inf] * n_factors)
 
 
+DECAY_SOLVER_OPTIONS: dict[str, Any] = {
+    "ipopt.min_refinement_steps": 0,
+    "calc_lam_p": False,
+    "bound_consistency": False,
+}
+"""Options the quartic decay NLP adds to :func:`ipopt_options`: no iterative refinement unless the
+residual asks for it (IPOPT checks it on every solve), and none of the multiplier bookkeeping
+the NLP does not use (sensitivities to the parameters, bound consistency of multipliers; with
+``bound_relax_factor = 0`` the iterates are within the bounds). Measured on the paper case:
+32.4 -> 28.9 million instructions a solve (valgrind), the same 31 iterations; on the 81
+benchmark robots the same certified rates to 1e-9 but one (4.2e-9 lower: a double root whose
+rounding the polish cannot fully recover, as with several other start variants). Not for
+loops with lags: their landscape is multimodal, and any change of IPOPT's path moves some
+starts to the other optimum (paper_actuator_lag: 1.789 -> 1.688 1/s with these options)."""
+
+
 def ipopt_options(max_iter: int, tol: float, *, warm: bool = False) -> dict[str, Any]:
     """IPOPT options shared by the NLPs: silent, strict bounds, acceptable level 1e-8.
 
@@ -538,7 +555,8 @@ class DecayNLP:
         name = f"decay_{self.n}" if self.model is None else f"decay_{self.model.name}_{self.n}"
         self._solver = ca.nlpsol(name.replace("+", "_").replace("-", "_"), "ipopt",
                                  {"x": x, "p": p, "f": -alpha, "g": ca.vertcat(*g)},
-                                 ipopt_options(self.max_iter, self.tol, warm=warm))
+                                 {**ipopt_options(self.max_iter, self.tol, warm=warm),
+                                  **(DECAY_SOLVER_OPTIONS if self.model is None else {})})
 
     def _scenario(self, point: Any) -> tuple[list[float], dict[str, float]]:
         """Parameter entries of one scenario and its coordinates for the start's factors."""

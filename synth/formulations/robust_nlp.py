@@ -55,6 +55,8 @@ from synth.model.polynomials import closed_loop_coefficients, shift_coefficients
 from synth.status import SolverStatus, from_ipopt
 
 __all__ = [
+    "DECAY_SOLVER_OPTIONS",
+    "SYMMETRIC_SPLIT",
     "DecayNLP",
     "NLPScaling",
     "NLPSolution",
@@ -68,6 +70,7 @@ __all__ = [
     "range_bounds",
     "range_constraints",
     "scaled_shifted",
+    "split_symmetric",
     "variable_bounds",
 ]
 
@@ -215,6 +218,17 @@ class NLPSolution:
     return_status: str
     iterations: int
 
+def _monic_roots(q: tuple[float, ...]) -> np.ndarray:
+    """``numpy.roots([1, *q])``: the same companion matrix and eigenvalue call without the
+    general wrapper (trailing zero or non-finite coefficients go through numpy.roots)."""
+    n = len(q)
+    if q[-1] == 0.0 or not all(map(math.isfinite, q)):
+        return np.roots([1.0, *q])
+    A = np.diag(np.ones(n - 1), -1)
+    A[0, :] = [-float(v) for v in q]
+    return np.linalg.eigvals(A)
+
+
 def polynomial_factors(q: tuple[float, ...]) -> list[float]:
     """Split a monic polynomial of degree n into quadratics ``z^2 + b z + e`` (and ``z + c``
     for odd n); return ``[b1, e1, b2, e2, ..., (c)]``.
@@ -234,7 +248,7 @@ def polynomial_factors(q: tuple[float, ...]) -> list[float]:
         Factor coefficients, each at least a small positive number.
     """
     n = len(q)
-    roots = np.roots([1.0, *q]) if n else np.zeros(0)
+    roots = _monic_roots(q) if n else np.zeros(0)
     if not np.all(np.isfinite(roots)):
         roots = -np.ones(n)
     cplx = sorted((r for r in roots if r.imag > 1e-12 * max(1.0, abs(r))), key=lambda r: r.real)
@@ -253,6 +267,45 @@ def polynomial_factors(q: tuple[float, ...]) -> list[float]:
     if lin:
         out.append(max(-linear, 1e-6) if linear is not None else 1e-6)
     return out
+
+
+SYMMETRIC_SPLIT = 0.3
+"""Relative antisymmetric split of two identical starting quadratic factors (see
+:func:`split_symmetric`)."""
+
+
+def split_symmetric(factors: list[float], *, split: float = SYMMETRIC_SPLIT) -> list[float]:
+    """Starting factors ``[b1, e1, b2, e2]`` of a quartic with the two quadratics made distinct.
+
+    The closed-form start places a quadruple root at ``K_min``: its two quadratic factors are
+    equal. That point is a saddle of the factorised NLP (swapping the factors is a symmetry, and
+    the Jacobian of the product map is singular there), and IPOPT drifts along the symmetric
+    subspace before it leaves it: on the paper's robot it passes a saddle at ``a = 0.98183 w0``
+    on its way to the optimum at ``0.98185 w0``. Moving the two factors apart,
+    ``(b (1 - s), e (1 + s))`` and ``(b (1 + s), e (1 - s))`` (one pair towards the axis, one
+    towards two real roots; the product changes only at second order), breaks the symmetry.
+    Measured on the 81 benchmark robots (bench/bench_synthesis.py and 60 more with
+    ``K_max/K_min`` up to 100): 4069 -> 2226 IPOPT iterations, every certified rate the same to
+    1e-9. Factors that differ by more than 1e-3 relative are returned unchanged.
+
+    Parameters
+    ----------
+    factors : list of float
+        ``[b1, e1, b2, e2]`` (from :func:`polynomial_factors`).
+    split : float, optional
+        Relative split ``s`` (default :data:`SYMMETRIC_SPLIT`).
+
+    Returns
+    -------
+    list of float
+        The factors, split when the two quadratics agree to 1e-3 relative.
+    """
+    b1, e1, b2, e2 = factors
+    if (abs(b1 - b2) <= 1e-3 * max(abs(b1), abs(b2))
+            and abs(e1 - e2) <= 1e-3 * max(abs(e1), abs(e2))):
+        b, e = 0.5 * (b1 + b2), 0.5 * (e1 + e2)
+        return [b * (1.0 - split), e * (1.0 + split), b * (1.0 + split), e * (1.0 - split)]
+    return list(factors)
 
 
 def quadratic_factors(q: tuple[float, float, float, float]) -> list[float]:
@@ -398,6 +451,22 @@ def variable_bounds(
             [inf, inf, k_range[1] / k_scale, inf] + [inf] * n_factors)
 
 
+DECAY_SOLVER_OPTIONS: dict[str, Any] = {
+    "ipopt.min_refinement_steps": 0,
+    "calc_lam_p": False,
+    "bound_consistency": False,
+}
+"""Options the quartic decay NLP adds to :func:`ipopt_options`: no iterative refinement unless the
+residual asks for it (IPOPT checks it on every solve), and none of the multiplier bookkeeping
+the NLP does not use (sensitivities to the parameters, bound consistency of multipliers; with
+``bound_relax_factor = 0`` the iterates are within the bounds). Measured on the paper case:
+32.4 -> 28.9 million instructions a solve (valgrind), the same 31 iterations; on the 81
+benchmark robots the same certified rates to 1e-9 but one (4.2e-9 lower: a double root whose
+rounding the polish cannot fully recover, as with several other start variants). Not for
+loops with lags: their landscape is multimodal, and any change of IPOPT's path moves some
+starts to the other optimum (paper_actuator_lag: 1.789 -> 1.688 1/s with these options)."""
+
+
 def ipopt_options(max_iter: int, tol: float, *, warm: bool = False) -> dict[str, Any]:
     """IPOPT options shared by the NLPs: silent, strict bounds, acceptable level 1e-8.
 
@@ -486,7 +555,8 @@ class DecayNLP:
         name = f"decay_{self.n}" if self.model is None else f"decay_{self.model.name}_{self.n}"
         self._solver = ca.nlpsol(name.replace("+", "_").replace("-", "_"), "ipopt",
                                  {"x": x, "p": p, "f": -alpha, "g": ca.vertcat(*g)},
-                                 ipopt_options(self.max_iter, self.tol, warm=warm))
+                                 {**ipopt_options(self.max_iter, self.tol, warm=warm),
+                                  **(DECAY_SOLVER_OPTIONS if self.model is None else {})})
 
     def _scenario(self, point: Any) -> tuple[list[float], dict[str, float]]:
         """Parameter entries of one scenario and its coordinates for the start's factors."""
@@ -518,7 +588,8 @@ class DecayNLP:
         _, xs = self._scenario(point)
         kf1, kf2, k = gains.k * gains.f1, gains.k * gains.f2, gains.k
         q, _ = scaled_shifted(self.model, xs, kf1, kf2, k, a0, w0)
-        return polynomial_factors(tuple(float(v) for v in q))
+        factors = polynomial_factors(tuple(float(v) for v in q))
+        return split_symmetric(factors) if self.model is None else factors
 
     def solve(
         self,

@@ -33,6 +33,7 @@ proves identical to the generic route.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -606,6 +607,31 @@ class MatrixModel(LoopModel):
 # --------------------------------------------------------------------------------------------
 
 
+def _build_compliant_sole(cls: type, robot: Robot, actuator: Any, sensor: Any) -> Loop:
+    model = CompliantSole(actuator_lag=actuator is not None, sensor_lag=sensor is not None)
+    values = {"M": robot.M, "g": robot.g, "l": robot.l, "J1": robot.J1, "J2": robot.J2}
+    if actuator is not None:
+        values["ta"] = actuator
+    if sensor is not None:
+        values["ts"] = sensor
+    return cls.of(model, values)
+
+
+@functools.lru_cache(maxsize=4096, typed=True)
+def _compliant_sole(robot: Robot, actuator: Any, sensor: Any) -> Loop:
+    """:meth:`Loop.compliant_sole`, built once per robot and lags (loops are immutable, and
+    problems, certificates and searches ask for the same loop many times)."""
+    return _build_compliant_sole(Loop, robot, actuator, sensor)
+
+
+@functools.lru_cache(maxsize=4096)
+def _robot_of(values: tuple[tuple[str, float], ...]) -> Robot:
+    """The (immutable) robot of a compliant-sole loop's values, built once: the certificates
+    and the synthesis ask for it many times per call."""
+    given = dict(values)
+    return Robot(**{p.name: given[p.name] for p in ROBOT_PARAMETERS})
+
+
 @dataclass(frozen=True, slots=True)
 class Loop:
     """One closed loop with the values of its fixed parameters: the plant the code works on.
@@ -678,13 +704,12 @@ class Loop:
         """
         if not isinstance(robot, Robot):
             raise ParameterError(f"compliant_sole expects a Robot, got {type(robot).__name__}.")
-        model = CompliantSole(actuator_lag=actuator is not None, sensor_lag=sensor is not None)
-        values = {"M": robot.M, "g": robot.g, "l": robot.l, "J1": robot.J1, "J2": robot.J2}
-        if actuator is not None:
-            values["ta"] = actuator
-        if sensor is not None:
-            values["ts"] = sensor
-        return cls.of(model, values)
+        if cls is Loop:
+            try:
+                return _compliant_sole(robot, actuator, sensor)
+            except TypeError:  # an unhashable time constant: validated (and refused) below
+                pass
+        return _build_compliant_sole(cls, robot, actuator, sensor)
 
     @classmethod
     def paper(cls) -> Loop:
@@ -737,7 +762,7 @@ class Loop:
         """The robot (compliant-sole loops only)."""
         if not isinstance(self.model, CompliantSole):
             raise ParameterError(f"loop {self.model.name!r} has no robot.")
-        return Robot(**{p.name: self.value(p.name) for p in ROBOT_PARAMETERS})
+        return _robot_of(self.values)
 
     @property
     def actuator_time_constant(self) -> float | None:

@@ -906,9 +906,8 @@ class _Encloser:
             (M0b, dM0), (gvb, dgv) = box
             A, gt, bb = self._blocks11(M0b, gvb)
             dblocks = [self._blocks11(a, c) for a, c in zip(dM0, dgv, strict=True)]
-            poly = _peeled_poly if self.lag_varies else _plant_poly
-            over = poly(A, gt, bb, [d[0] for d in dblocks], [d[1] for d in dblocks],
-                        [d[2] for d in dblocks], self._vsc)
+            over = _plant_poly(A, gt, bb, [d[0] for d in dblocks], [d[1] for d in dblocks],
+                               [d[2] for d in dblocks], self._vsc, peel=self.lag_varies)
             # values over the piece: mean-value form intersected with the direct enclosure
             vals, grads = over
 
@@ -1008,49 +1007,6 @@ class _Encloser:
 
 def _gamma(f1: Any, f2: Any, k: Any) -> tuple[Any, Any, Any]:
     return (k * f1, k * f2, k)
-
-
-def _plant_poly(A: Any, gt: Any, b: Any, dA: list[Any], dgt: list[Any], db: list[Any],
-                vsc: tuple[tuple[int, float], ...]) -> tuple[Any, ...]:
-    """Faddeev-LeVerrier on the plant block ``A`` (n x n) with the adjugate columns
-    ``adj(w I - A) gt`` and ``adj(w I - A) b``: returns ``(det, [a_gt_j], [a_b_j])``
-    (coefficients low to high; for each feedback component ``(index, scale)`` of ``vsc``,
-    ``scale`` times that row), and with derivatives also their gradients:
-    ``((values), [per coordinate (values)])``."""
-    n = A.nrows()
-    p = len(dA)
-    N, dN = _eye(n), [A * 0 for _ in range(p)]
-    c, dc = [_arb(1.0)], [[_arb(0.0)] for _ in range(p)]
-    ug, ub = [gt], [b]
-    dug = [[x for x in dgt]]
-    dub = [[x for x in db]]
-    for k in range(1, n + 1):
-        MN = A * N
-        dMN = [A * y + x * N for x, y in zip(dA, dN, strict=True)]
-        ck = -MN.trace() / k
-        c.append(ck)
-        N = MN + _eye(n) * ck
-        for i, X in enumerate(dMN):
-            dck = -X.trace() / k
-            dc[i].append(dck)
-            dN[i] = X + _eye(n) * dck
-        if k < n:
-            ug.append(N * gt)
-            ub.append(N * b)
-            dug.append([dN[i] * gt + N * dgt[i] for i in range(p)])
-            dub.append([dN[i] * b + N * db[i] for i in range(p)])
-
-    def rows(us: list[Any], pick: Any) -> list[list[Any]]:
-        # coefficient of w^i (low to high) in adj(wI - A) u is N_(n-1-i) u; w^n: 0
-        return [[pick(n - 1 - i)[idx, 0] * sc for i in range(n)] + [arb(0)]
-                for idx, sc in vsc]
-
-    vals = (c[::-1], rows(ug, lambda k: ug[k]), rows(ub, lambda k: ub[k]))
-    if not p:
-        return vals
-    grads = [(dc[j][::-1], rows(dug, lambda k, j=j: dug[k][j]),
-              rows(dub, lambda k, j=j: dub[k][j])) for j in range(p)]
-    return vals, grads
 
 
 # Characteristic polynomial and adjugate columns by peeling lag states -----------------------
@@ -1210,15 +1166,21 @@ def _peel(A: Any, dA: list[Any], vecs: list[Any], dvecs: list[list[Any]]
     return det, out
 
 
-def _peeled_poly(A: Any, gt: Any, b: Any, dA: list[Any], dgt: list[Any], db: list[Any],
-                 vsc: tuple[tuple[int, float], ...]) -> tuple[Any, ...]:
-    """:func:`_plant_poly` over a piece (``dA`` not empty) by :func:`_peel`: the same
-    polynomials, enclosed without Faddeev-LeVerrier's amplification in the lag states."""
+def _plant_poly(A: Any, gt: Any, b: Any, dA: list[Any], dgt: list[Any], db: list[Any],
+                vsc: tuple[tuple[int, float], ...], *, peel: bool = False) -> tuple[Any, ...]:
+    """Faddeev-LeVerrier on the plant block ``A`` (n x n) with the adjugate columns
+    ``adj(w I - A) gt`` and ``adj(w I - A) b``: returns ``(det, [a_gt_j], [a_b_j])``
+    (coefficients low to high; for each feedback component ``(index, scale)`` of ``vsc``,
+    ``scale`` times that row), and with derivatives also their gradients:
+    ``((values), [per coordinate (values)])``. ``peel``: remove the lag states first
+    (:func:`_peel`; the same polynomials, enclosed without Faddeev-LeVerrier's amplification
+    over a lag interval)."""
     n = A.nrows()
     p = len(dA)
-    det, (ag, ab) = _peel(A, dA, [gt, b], [dgt, db])
+    det, (ag, ab) = (_peel if peel else _fl_full)(A, dA, [gt, b], [dgt, db])
 
     def rows(us: list[tuple], which: int) -> list[list[Any]]:
+        # coefficient of w^i (low to high) in adj(wI - A) u; w^n: 0
         out = []
         for idx, sc in vsc:
             poly = us[idx]
@@ -1227,8 +1189,9 @@ def _peeled_poly(A: Any, gt: Any, b: Any, dA: list[Any], dgt: list[Any], db: lis
         return out
 
     vals = (_gp_pad(det[0], n + 1), rows(ag, -1), rows(ab, -1))
-    grads = [(_gp_pad(det[1][j], n + 1), rows(ag, j), rows(ab, j)) for j in range(p)]
-    return vals, grads
+    if not p:
+        return vals
+    return vals, [(_gp_pad(det[1][j], n + 1), rows(ag, j), rows(ab, j)) for j in range(p)]
 
 
 # --------------------------------------------------------------------------------------------

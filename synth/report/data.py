@@ -906,7 +906,8 @@ def compute_report(
         limits_job = (_run(pool, _limits_job, problem, synth_row)
                       if problem.foot is not None else None)
         step("views of the recommended gains: beyond the interval, against k, margins, pushes")
-        synth_views = _views_job(problem, synth_row, None, True, push)
+        # in a worker if one is free (else computed here while waiting, see idle)
+        views_job = _run(pool, _views_job, problem, synth_row, None, True, push)
         K_worst = synth_row.worst_K
         Ks = [iv.K_min] if iv.nominal else [iv.K_min, iv.K_max]
         if (K_worst is not None and math.isfinite(K_worst) and not iv.nominal
@@ -920,11 +921,13 @@ def compute_report(
         def idle() -> None:
             """This process has nothing left but to wait: start the figures that need
             nothing more, then compute here what no worker has taken yet, the last submitted
-            first (the foot limits, then the guideline areas)."""
-            nonlocal limits_job
+            first (the recommended gains' views, the foot limits, the guideline areas)."""
+            nonlocal limits_job, views_job
             if while_waiting is not None and not started:
                 started.append(True)
                 while_waiting(synthesized=synth_row, representatives=reps)
+            if not isinstance(views_job, _Done) and views_job.cancel():
+                views_job = _Done(_views_job(problem, synth_row, None, True, push))
             if limits_job is not None and not isinstance(limits_job, _Done) \
                     and limits_job.cancel():
                 limits_job = _Done(_limits_job(problem, synth_row))
@@ -951,7 +954,7 @@ def compute_report(
         done = [j.result() for j in area_jobs]
         guides = tuple(gl for gl, _ in done)
         rows = [synth_row, *(rv[0] for _, rv in done if rv is not None)]
-        views = [synth_views, *(rv[1] for _, rv in done if rv is not None)]
+        views = [views_job.result(), *(rv[1] for _, rv in done if rv is not None)]
         limits = None
         binding: list[PushRun] = []
         if limits_job is not None:

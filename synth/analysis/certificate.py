@@ -49,6 +49,7 @@ __all__ = [
     "certify_interval",
     "d3_quadratic",
     "float_decay_rate",
+    "float_interval_rate",
     "shifted_hurwitz_on_interval",
 ]
 
@@ -306,6 +307,40 @@ class IntervalCertificate:
 def _root_radius(lo: tuple, hi: tuple) -> float:
     """Cauchy bound on the root modulus, valid for every K in the interval."""
     return 1.0 + max(max(abs(x), abs(y)) for x, y in zip(lo, hi, strict=True))
+
+
+def float_interval_rate(loop: Loop, gains: Gains, interval: StiffnessInterval, *,
+                        rtol: float = 1e-13, max_iter: int = 200) -> float:
+    """The float stage of :func:`certify_interval` alone: the rate it proposes before the exact
+    test confirms it (the same bisection, so the same number whenever the exact test agrees,
+    which it does unless rounding misled the float test). Not a certificate: a starting value
+    for searches. Loops other than the paper's quartic get the certificate's rate.
+
+    Parameters
+    ----------
+    loop : Loop
+        The loop.
+    gains : Gains
+        Controller gains.
+    interval : StiffnessInterval
+        Stiffness interval; ``K_min`` must exceed Mgl.
+    rtol : float, optional
+        Relative width of the final bracket (default 1e-13, as :func:`certify_interval`).
+    max_iter : int, optional
+        Bisection steps at most (default 200).
+
+    Returns
+    -------
+    float
+        The rate, 1/s.
+    """
+    loop.check_feasible(interval)
+    if not loop.quartic:
+        return certify_interval(loop, gains, interval, rtol=rtol, max_iter=max_iter).decay_rate
+    robot = loop.robot
+    lo_f, hi_f = _data(robot, gains, interval, exact=False)
+    return _bisect(lo_f, hi_f, -_root_radius(lo_f, hi_f), robot.foot_mode(interval.K_min),
+                   rtol=rtol, max_iter=max_iter)[0]
 
 
 def certify_interval(

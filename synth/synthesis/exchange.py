@@ -148,6 +148,9 @@ class Exchange:
     rerun : bool, optional
         When nothing settles, run the full exchanges of the other starts as well (default True;
         a method with its own polish turns it off).
+    start_evaluate : callable or None, optional
+        Like ``evaluate``, for the starting gains, whose evaluation only sets the starting rate
+        (a float estimate serves); None uses ``evaluate``.
     """
 
     initial_points: tuple[Point, ...]
@@ -160,6 +163,7 @@ class Exchange:
     screen: Callable[[tuple[Point, ...], Gains, float], NLPSolution] | None = None
     settled: Callable[[list[Candidate]], bool] | None = None
     rerun: bool = True
+    start_evaluate: Callable[[Gains], Evaluation] | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -187,7 +191,7 @@ class ExchangeRun:
 def _exchange(ex: Exchange, start: Gains, points: tuple[Point, ...],
               first: Callable[[tuple[Point, ...], Gains, float], NLPSolution],
               out: list[Candidate], counts: list[int], statuses: list[str]) -> None:
-    ev = ex.evaluate(start)
+    ev = (ex.start_evaluate or ex.evaluate)(start)
     gains, a, solve = start, ex.start_rate(ev), first
     screening = first is not ex.solve
     for _ in range(ex.rounds + 1):

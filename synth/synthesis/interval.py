@@ -47,7 +47,7 @@ from typing import Any
 import numpy as np
 
 from synth.analysis.analyze import analyze
-from synth.analysis.certificate import IntervalCertificate, certify_interval
+from synth.analysis.certificate import IntervalCertificate, certify_interval, float_interval_rate
 from synth.analysis.decay import declustered_optimum, nominal_optimum
 from synth.errors import CertificateError, SolverError
 from synth.formulations.robust_nlp import NLPScaling, NLPSolution, decay_nlp
@@ -187,6 +187,14 @@ class _IntervalExchange(StiffnessNodes):
             point = self.point(cert.worst_case_K) if (quartic_interior or generic) else None
         return Evaluation(judged.rate, point, judged)
 
+    def start_evaluate(self, gains: Gains) -> Evaluation:
+        """The starting rate of a start: the float stage of the certificate (the exact test
+        would confirm the same number; only ``start_rate`` uses it)."""
+        if self.lag_ranges or not self.loop.quartic:
+            return self.evaluate(gains)
+        rate = float_interval_rate(self.loop, gains, self.problem.interval)
+        return Evaluation(rate, None, None)
+
     def settled(self, candidates: list[Candidate]) -> bool:
         """Whether a converged, certified-stable candidate meets its NLP value."""
         for c in candidates:
@@ -207,6 +215,7 @@ class _IntervalExchange(StiffnessNodes):
             tolerance=_EXCHANGE_RTOL * self.upper, rounds=self.problem.solver.exchange_rounds,
             screen=self.screen if (screen and self.loop.quartic) else None,
             settled=self.settled if self.loop.quartic else None, rerun=False,
+            start_evaluate=self.start_evaluate,
         )
 
 

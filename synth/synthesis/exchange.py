@@ -21,7 +21,7 @@ loop itself knows nothing about intervals, boxes or goals.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, cast
 
@@ -214,14 +214,14 @@ def _exchange(ex: Exchange, start: Gains, points: tuple[Point, ...],
         points, gains, a = nxt, sol.gains, ex.start_rate(ev)
 
 
-def multi_start(ex: Exchange, starts: list[Gains]) -> ExchangeRun:
+def multi_start(ex: Exchange, starts: Sequence[Gains]) -> ExchangeRun:
     """Run the exchange loop from every start.
 
     Parameters
     ----------
     ex : Exchange
         The method's NLP, evaluation and point policy.
-    starts : list of Gains
+    starts : sequence of Gains
         Starting gains (e.g. from :func:`start_gains`); the first runs the full exchange.
 
     Returns
@@ -232,9 +232,10 @@ def multi_start(ex: Exchange, starts: list[Gains]) -> ExchangeRun:
     out: list[Candidate] = []
     counts = [0, 0]
     statuses: list[str] = []
-    for i, start in enumerate(starts):
+    for i in range(len(starts)):
         if i > 0 and ex.settled is not None and ex.settled(out):
             break
+        start = starts[i]  # a lazy sequence computes a start only when it runs
         best = max(out, key=lambda c: c.evaluation.rate, default=None)
         if i == 0 or ex.screen is None or best is None:
             _exchange(ex, start, ex.initial_points, ex.solve, out, counts, statuses)

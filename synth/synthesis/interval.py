@@ -41,8 +41,9 @@ from __future__ import annotations
 import itertools
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 
@@ -412,9 +413,40 @@ def _merge(a: ExchangeRun | None, b: ExchangeRun) -> ExchangeRun:
                        a.iterations + b.iterations, a.statuses + b.statuses)
 
 
-def _starts(problem: Problem, ix: _IntervalExchange, count: int) -> list[Gains]:
+class _LazyStarts(Sequence[Gains]):
+    """The closed-form starts, each computed when first asked for: a first start whose exchange
+    settles leaves the others unused."""
+
+    def __init__(self, problem: Problem, fractions: tuple[float, ...]) -> None:
+        iv = problem.interval
+        self._robot, self._K_min, self._rho = problem.robot, iv.K_min, iv.K_max / iv.K_min
+        self._fractions = (0.0,) if iv.nominal else fractions
+        self._made: dict[int, Gains] = {}
+
+    def __len__(self) -> int:
+        return len(self._fractions)
+
+    def _start(self, i: int) -> Gains:
+        if i not in self._made:
+            t = self._fractions[i]
+            self._made[i] = nominal_optimum(self._robot, self._K_min * self._rho**t)
+        return self._made[i]
+
+    @overload
+    def __getitem__(self, i: int) -> Gains: ...
+
+    @overload
+    def __getitem__(self, i: slice) -> list[Gains]: ...
+
+    def __getitem__(self, i: int | slice) -> Gains | list[Gains]:
+        if isinstance(i, slice):
+            return [self._start(j) for j in range(len(self))[i]]
+        return self._start(range(len(self))[i])
+
+
+def _starts(problem: Problem, ix: _IntervalExchange, count: int) -> Sequence[Gains]:
     if ix.loop.quartic:
-        return closed_form_starts(problem, INTERVAL_START_FRACTIONS[:count])
+        return _LazyStarts(problem, INTERVAL_START_FRACTIONS[:count])
     # lags make the landscape multimodal (on the paper's robot with ta in [0.01, 0.03] s half
     # the closed-form starts end at 1.688 1/s, half at 1.789): every start runs
     starts = closed_form_starts(problem, INTERVAL_START_FRACTIONS[:max(count, _LAG_STARTS)])

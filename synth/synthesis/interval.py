@@ -41,13 +41,14 @@ from __future__ import annotations
 import itertools
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 
 from synth.analysis.analyze import analyze
-from synth.analysis.certificate import IntervalCertificate, certify_interval
+from synth.analysis.certificate import IntervalCertificate, certify_interval, float_interval_rate
 from synth.analysis.decay import declustered_optimum, nominal_optimum
 from synth.errors import CertificateError, SolverError
 from synth.formulations.robust_nlp import NLPScaling, NLPSolution, decay_nlp
@@ -187,6 +188,14 @@ class _IntervalExchange(StiffnessNodes):
             point = self.point(cert.worst_case_K) if (quartic_interior or generic) else None
         return Evaluation(judged.rate, point, judged)
 
+    def start_evaluate(self, gains: Gains) -> Evaluation:
+        """The starting rate of a start: the float stage of the certificate (the exact test
+        would confirm the same number; only ``start_rate`` uses it)."""
+        if self.lag_ranges or not self.loop.quartic:
+            return self.evaluate(gains)
+        rate = float_interval_rate(self.loop, gains, self.problem.interval)
+        return Evaluation(rate, None, None)
+
     def settled(self, candidates: list[Candidate]) -> bool:
         """Whether a converged, certified-stable candidate meets its NLP value."""
         for c in candidates:
@@ -207,6 +216,7 @@ class _IntervalExchange(StiffnessNodes):
             tolerance=_EXCHANGE_RTOL * self.upper, rounds=self.problem.solver.exchange_rounds,
             screen=self.screen if (screen and self.loop.quartic) else None,
             settled=self.settled if self.loop.quartic else None, rerun=False,
+            start_evaluate=self.start_evaluate,
         )
 
 
@@ -403,9 +413,40 @@ def _merge(a: ExchangeRun | None, b: ExchangeRun) -> ExchangeRun:
                        a.iterations + b.iterations, a.statuses + b.statuses)
 
 
-def _starts(problem: Problem, ix: _IntervalExchange, count: int) -> list[Gains]:
+class _LazyStarts(Sequence[Gains]):
+    """The closed-form starts, each computed when first asked for: a first start whose exchange
+    settles leaves the others unused."""
+
+    def __init__(self, problem: Problem, fractions: tuple[float, ...]) -> None:
+        iv = problem.interval
+        self._robot, self._K_min, self._rho = problem.robot, iv.K_min, iv.K_max / iv.K_min
+        self._fractions = (0.0,) if iv.nominal else fractions
+        self._made: dict[int, Gains] = {}
+
+    def __len__(self) -> int:
+        return len(self._fractions)
+
+    def _start(self, i: int) -> Gains:
+        if i not in self._made:
+            t = self._fractions[i]
+            self._made[i] = nominal_optimum(self._robot, self._K_min * self._rho**t)
+        return self._made[i]
+
+    @overload
+    def __getitem__(self, i: int) -> Gains: ...
+
+    @overload
+    def __getitem__(self, i: slice) -> list[Gains]: ...
+
+    def __getitem__(self, i: int | slice) -> Gains | list[Gains]:
+        if isinstance(i, slice):
+            return [self._start(j) for j in range(len(self))[i]]
+        return self._start(range(len(self))[i])
+
+
+def _starts(problem: Problem, ix: _IntervalExchange, count: int) -> Sequence[Gains]:
     if ix.loop.quartic:
-        return closed_form_starts(problem, INTERVAL_START_FRACTIONS[:count])
+        return _LazyStarts(problem, INTERVAL_START_FRACTIONS[:count])
     # lags make the landscape multimodal (on the paper's robot with ta in [0.01, 0.03] s half
     # the closed-form starts end at 1.688 1/s, half at 1.789): every start runs
     starts = closed_form_starts(problem, INTERVAL_START_FRACTIONS[:max(count, _LAG_STARTS)])

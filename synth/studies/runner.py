@@ -524,7 +524,8 @@ def _die_with_parent(parent_pid: int, *, pdeathsig: bool = True) -> None:
         except (OSError, AttributeError):  # no prctl: the thread below still watches
             pass
     starter = os.getppid()
-    if starter == 1 or not _pid_alive(parent_pid):
+    # reparented to init already (the fork server ended), unless the study itself is init
+    if (starter == 1 and parent_pid != 1) or not _pid_alive(parent_pid):
         os._exit(1)
 
     def watch() -> None:

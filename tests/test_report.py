@@ -48,11 +48,24 @@ def report(tmp_path_factory):
     """One report, shared: the paper's robot with a [foot] table, and an extra section."""
     out = tmp_path_factory.mktemp("report")
     before = plt.get_fignums()
-    data = compute_report(load_problem(FOOT), command="synth report x --out y")
+    WAITED.clear()
+    data = compute_report(load_problem(FOOT), command="synth report x --out y",
+                          while_waiting=lambda **kw: WAITED.append(kw))
     fig = figures.plot_margins({})
     figures.save_figure(fig, out / "study.png")
     files = document.write_report(data, out, extra_sections=[EXTRA])
     return data, out, files, before
+
+
+WAITED: list[dict] = []
+"""The calls of compute_report's while_waiting in the fixture."""
+
+
+def test_compute_report_calls_while_waiting_once_with_what_the_early_figures_need(report):
+    data = report[0]
+    assert len(WAITED) == 1
+    assert WAITED[0]["synthesized"] is data.synthesized
+    assert WAITED[0]["representatives"] is data.representatives
 
 
 def _text(out: Path) -> str:

@@ -4,12 +4,22 @@ intervals and problems, so every test file draws from the same, realistic famili
 from __future__ import annotations
 
 import math
+import os
 import random
+import sys
 
 import pytest
 
-from synth.model.parameters import Robot, StiffnessInterval
-from synth.problem import Problem
+# Some CI images set PYTHONDONTWRITEBYTECODE=1. A test run starts many Python processes
+# (pytest-xdist workers, `synth` subprocesses, study fork servers); without bytecode caches
+# each one compiles synth from source again, and pytest rewrites every test module's asserts
+# again in each worker: about 6 s of CPU per worker and 0.4 s per subprocess. The caches land
+# in the clone's __pycache__ folders (ignored by git).
+sys.dont_write_bytecode = False
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+
+from synth.model.parameters import Robot, StiffnessInterval  # noqa: E402
+from synth.problem import Problem  # noqa: E402
 
 
 def random_robot(rng: random.Random) -> Robot:

@@ -80,6 +80,7 @@ def test_select_method_names_every_reason():
         select_method("problems/paper_table1.toml")  # type: ignore[arg-type]
 
 
+@pytest.mark.slow  # 6 s: K_min 0.3 % above Mgl escalates; the NaN guard itself is tested below
 def test_moon_problem_is_not_reported_as_bad_input(tmp_path, capsys):
     """Defect 2: an internal NaN reached Gains and was reported as the user's input (exit 2)."""
     f = tmp_path / "moon.toml"

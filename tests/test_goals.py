@@ -109,8 +109,19 @@ def _mp_roots(robot: Robot, g: Gains, K: float) -> list:
     return mpmath.polyroots([c0, c1, c2, c3, 1], maxsteps=200, extraprec=100, asc=True)
 
 
+def _float_roots(robot: Robot, g: Gains, K: float) -> np.ndarray:
+    c3, c2, c1, c0 = closed_loop_coefficients(robot.Mgl, robot.J, robot.J1, g.k * g.f1,
+                                              g.k * g.f2, g.k, K)
+    return np.roots([1.0, c3, c2, c1, c0])
+
+
 def _independent(robot: Robot, gains: Gains, iv: StiffnessInterval, t: float, *, n_K: int,
                  interior: int, seed: int = 1) -> tuple[float, float, float]:
+    """Worst decay, damping and modulus over the gain-box corners, ``interior`` random gains
+    and ``n_K`` stiffness values: float roots everywhere, then 40-digit roots (mpmath) at
+    every point within 1e-3 of the float worst of each quantity (float roots of clustered
+    roots are good to about eps^(1/4); floats find the worst points,
+    the value returned is the high-precision one)."""
     pts = [gains]
     if t > 0:
         f1, f2, k = gains.as_tuple()
@@ -120,14 +131,19 @@ def _independent(robot: Robot, gains: Gains, iv: StiffnessInterval, t: float, *,
         pts += [Gains(f1 * (1 + rng.uniform(-t, t)), f2 * (1 + rng.uniform(-t, t)),
                       k * (1 + rng.uniform(-t, t))) for _ in range(interior)]
     Ks = [iv.K_min] if iv.nominal else list(np.linspace(iv.K_min, iv.K_max, n_K))
+    where = [(g, K) for g in pts for K in Ks]
+    per = np.array([[(-r.real).min(), (-r.real / np.abs(r)).min(), np.abs(r).max()]
+                    for r in (_float_roots(robot, g, K) for g, K in where)])
+    near = set()
+    for j, worst in enumerate((per[:, 0].min(), per[:, 1].min(), per[:, 2].max())):
+        near |= set(np.flatnonzero(np.abs(per[:, j] - worst) <= 1e-3 * max(abs(worst), 1.0)))
     decay, damping, freq = math.inf, math.inf, 0.0
-    for g in pts:
-        for K in Ks:
-            for r in _mp_roots(robot, g, K):
-                re, mod = float(mpmath.re(r)), float(abs(r))
-                decay = min(decay, -re)
-                damping = min(damping, -re / mod)
-                freq = max(freq, mod)
+    for i in sorted(near):
+        for r in _mp_roots(robot, *where[i]):
+            re, mod = float(mpmath.re(r)), float(abs(r))
+            decay = min(decay, -re)
+            damping = min(damping, -re / mod)
+            freq = max(freq, mod)
     return decay, damping, freq
 
 

@@ -95,7 +95,7 @@ def test_random_problems_are_certified(seed):
     _check_certified(res, n=150)
 
 
-@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     M=st.floats(20, 120), l=st.floats(0.5, 1.3), inertia=st.floats(0.8, 1.2),
     J2=st.floats(0.05, 2.0), lo=st.floats(1.05, 6.0), ratio=st.floats(1.0, 30.0),

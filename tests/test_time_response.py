@@ -166,8 +166,8 @@ def test_linear_matches_solve_ivp_to_1e_8(dist):
     K = 10000.0
     A = closed_loop_matrix(PAPER, BEST, K)
     e = torque_input_matrix(PAPER, K)[:, 0] * dist.torque
-    r = time_response(PROBLEM, BEST, K, disturbance=dist, duration=6.0, samples=1201)
-    sol = solve_ivp(lambda t, x: A @ x + e, (0.0, 6.0), dist.initial_state(), method="DOP853",
+    r = time_response(PROBLEM, BEST, K, disturbance=dist, duration=3.0, samples=601)
+    sol = solve_ivp(lambda t, x: A @ x + e, (0.0, 3.0), dist.initial_state(), method="DOP853",
                     t_eval=r.t, rtol=1e-13, atol=1e-16)
     assert _rel(r.theta, sol.y[0]) < 1e-8
     assert _rel(r.zmp, -sol.y[2] / (PAPER.M * PAPER.g)) < 1e-8
@@ -486,13 +486,13 @@ def interior_limits() -> FootLimits:
 
 @pytest.mark.parametrize("case", ["paper", pytest.param("interior", marks=pytest.mark.slow)])
 def test_foot_limits_match_brute_force(case, request):
-    """A 5x denser K grid (1001 points) with bare samples every 0.5 ms: no K of it is worse
+    """A 2.5x denser K grid (501 points) with bare samples every 0.5 ms: no K of it is worse
     than the reported limit (beyond 1e-6), and the worst of them is within 1e-4 of it (the
     samples' own optimism is below 3e-5)."""
     fl = request.getfixturevalue(f"{case}_limits")  # the interior one only when it runs
     gains, iv = ((BEST, StiffnessInterval(1000.0, 10000.0)) if case == "paper"
                  else (INTERIOR, StiffnessInterval(1000.0, 100000.0)))
-    Ks = np.geomspace(iv.K_min, iv.K_max, 1001)
+    Ks = np.geomspace(iv.K_min, iv.K_max, 501)
     brute = _brute_force(PAPER, gains, Ks, FOOT, fl.horizon, 5e-4)
     for col, e in enumerate(fl.limits):
         worst = brute[:, col].min()

@@ -24,7 +24,13 @@ from synth.analysis.box_certificate import (
 )
 from synth.analysis.certificate import IntervalCertificate, certify_interval
 from synth.analysis.conditions import ZeroDynamicsCheck, check_zero_dynamics
-from synth.analysis.goals import GoalAnalysis, GoalCheck, goal_analysis, parameter_ranges
+from synth.analysis.goals import (
+    GoalAnalysis,
+    GoalCheck,
+    fragility_certificates,
+    goal_analysis,
+    parameter_ranges,
+)
 from synth.analysis.sampled_certificate import SampledAnalysis, SampledCertificate
 from synth.errors import ParameterError
 from synth.model.parameters import Gains, Robot
@@ -284,7 +290,9 @@ def with_regions(analysis: Analysis) -> Analysis:
     """``analysis`` with its pole-region certificates, computed now if they are missing.
 
     The explicit step for callers that show damping, |s| and fragility (``synth run``, the
-    report): synthesis methods and studies analyse with ``regions=False`` for speed.
+    report): synthesis methods and studies analyse with ``regions=False`` for speed. A goal
+    synthesis certifies its goals and leaves the fragility out (the certificates at +-0.1, 1
+    and 5 % gain error, most of a near-degenerate design's time); this step adds it.
 
     Parameters
     ----------
@@ -296,11 +304,17 @@ def with_regions(analysis: Analysis) -> Analysis:
     Analysis
         The same analysis, with :attr:`Analysis.regions` filled where the loop is modelled.
     """
-    if analysis.regions is not None or not _regions_modelled(analysis.problem):
+    if not _regions_modelled(analysis.problem):
         return analysis
     from dataclasses import replace
 
-    return replace(analysis, regions=goal_analysis(analysis.problem, analysis.gains))
+    regions = analysis.regions
+    if regions is None:
+        return replace(analysis, regions=goal_analysis(analysis.problem, analysis.gains))
+    if regions.fragility:
+        return analysis
+    frag = fragility_certificates(analysis.problem, analysis.gains, reuse=regions.decay)
+    return replace(analysis, regions=replace(regions, fragility=frag))
 
 
 def _analyze_sampled(problem: Problem, gains: Gains, certificate: DecayCertificate | None,

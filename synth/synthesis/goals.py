@@ -44,7 +44,6 @@ from synth.analysis.analyze import analyze
 from synth.analysis.decay import gains_for_coefficients, nominal_optimum
 from synth.analysis.goals import (
     GoalAnalysis,
-    fragility_certificates,
     goal_analysis,
     goal_checks,
     mgl_range,
@@ -1429,7 +1428,8 @@ def synthesize_goals(problem: Problem, *, strict: bool = True,
     Returns
     -------
     SynthesisResult
-        Gains whose exact certificates (``result.analysis.regions``) meet every goal.
+        Gains whose exact certificates (``result.analysis.regions``) meet every goal; the
+        fragility glance is added by ``result.with_regions()``.
 
     Raises
     ------
@@ -1452,9 +1452,8 @@ def synthesize_goals(problem: Problem, *, strict: bool = True,
     if best is None:
         raise GoalsNotMetError(not_met_message(problem, search), achievable=search.achievable,
                                status=SolverStatus.FAILED)
-    regions = replace(best.analysis, fragility=fragility_certificates(
-        problem, best.solution.gains, reuse=best.analysis.decay))
-    analysis = analyze(problem, best.solution.gains, regions=regions)
+    # the fragility glance is left to result.with_regions() (synth run, the report)
+    analysis = analyze(problem, best.solution.gains, regions=best.analysis)
     stats = SolverStats(status=best.solution.status, return_status=best.solution.return_status,
                         solves=search.solves, iterations=search.iterations,
                         wall_time=time.perf_counter() - t0)

@@ -96,8 +96,13 @@ def run_synth(case: GoalCase) -> dict:
     c0 = time.process_time()
     row: dict = {"case": case.name, "kind": case.kind}
     goals = case.problem.goals
+    def _stop() -> None:  # synth's own time: the dense checks below are the bench's
+        row["time"] = time.perf_counter() - t0
+        row["cpu"] = time.process_time() - c0
+
     try:
         res = synthesize(case.problem)
+        _stop()
         g = res.analysis.regions
         row.update(status="met", decay=g.decay.value, damping=g.damping.value,
                    frequency=g.frequency.value, tolerance=g.certified_gain_tolerance,
@@ -107,6 +112,7 @@ def run_synth(case: GoalCase) -> dict:
         row["honest"] = dense_check(case, res.gains, g.decay.value, g.damping.value,
                                     g.frequency.value, g.tolerance)
     except GoalsNotMetError as exc:
+        _stop()
         row.update(status="not met", achievable={a.goal: a.value for a in exc.achievable})
         honest = True
         for a in exc.achievable:
@@ -122,9 +128,8 @@ def run_synth(case: GoalCase) -> dict:
                                   args["frequency"], t)
         row["honest"] = honest
     except SolverError as exc:
+        _stop()
         row.update(status="error", error=str(exc)[:300], honest=True)
-    row["time"] = time.perf_counter() - t0
-    row["cpu"] = time.process_time() - c0
     return row
 
 

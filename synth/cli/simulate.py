@@ -146,8 +146,12 @@ def _write_png(path: Path, responses: list[Any], foot: Any, title: str) -> None:
     import numpy as np
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+    from matplotlib.image import imsave
 
-    fig = Figure(figsize=(7.0, 7.0), layout="constrained")
+    from synth.report.layout import GridLayout
+
+    # the report's layout engine (constrained layout's placement, measured cheaply)
+    fig = Figure(figsize=(7.0, 7.0), dpi=130, layout=GridLayout())
     FigureCanvasAgg(fig)
     quantities = ("theta", "zmp", "command")
     axes = fig.subplots(3, 1, sharex=True)
@@ -187,7 +191,9 @@ def _write_png(path: Path, responses: list[Any], foot: Any, title: str) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, dpi=130, format="png")
+            # one draw (savefig would draw twice with a layout engine), the buffer as drawn
+            fig.canvas.draw()
+            imsave(fh, fig.canvas.buffer_rgba(), format="png", origin="upper", dpi=fig.dpi)
         os.replace(tmp, path)
     except OSError as exc:
         with contextlib.suppress(OSError):

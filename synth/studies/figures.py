@@ -134,9 +134,24 @@ def _curve(data: FigureData, name: str) -> bool:
 
 
 def _figure(width: float = 6.4, height: float = 4.2) -> Any:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    return Figure(figsize=(width, height), layout="constrained")
+    from synth.report.layout import GridLayout
+
+    # the report's layout engine: constrained layout's placement, measured cheaply
+    fig = Figure(figsize=(width, height), dpi=120, layout=GridLayout())
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _write_png(fig: Any, path: Path) -> None:
+    """One draw and the Agg buffer as drawn (``savefig`` draws twice under a layout engine)."""
+    from matplotlib.image import imsave
+
+    fig.canvas.draw()
+    imsave(path, fig.canvas.buffer_rgba(), format="png", origin="upper", dpi=fig.dpi,
+           metadata={"Software": None})
 
 
 def _save(fig: Any, path: Path) -> Path:
@@ -144,7 +159,7 @@ def _save(fig: Any, path: Path) -> Path:
     try:
         with warnings.catch_warnings():  # e.g. a glyph of the name missing from the font
             warnings.simplefilter("ignore")
-            atomic_write(path, lambda p: fig.savefig(p, dpi=120, format="png"))
+            atomic_write(path, lambda p: _write_png(fig, p))
     finally:
         fig.clear()
     return path

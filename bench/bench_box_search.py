@@ -4,6 +4,13 @@ Run from the repository root::
 
     .venv/bin/python bench/bench_box_search.py            # 100 random box problems
     .venv/bin/python bench/bench_box_search.py --quick    # 8 problems, small DE budget
+    .venv/bin/python bench/bench_box_search.py --only b005,b015 --baseline-cache box.jsonl
+
+The baseline does not depend on synth's search, so its rows can be cached: ``--baseline-cache
+FILE`` reads rows keyed by the case definition (robot, box, stiffness interval, DE budget and
+the baseline's version, :func:`case_key`) and appends the rows it computes.
+``--import-log LOG`` adds to that cache the baseline rows (certified rate and time) printed by
+an earlier run of this bench with the same seed and budget.
 
 Each problem is a random robot (as in ``bench/goal_cases.py``) with some of M, l, J1 and J2
 uncertain (each with probability 1/2, half-width 2-20 %), on a stiffness interval whose
@@ -23,10 +30,13 @@ exceeds its own sampled worst case (honesty).
 from __future__ import annotations
 
 import argparse
+import hashlib
+import json
 import math
 import multiprocessing
 import os
 import random
+import re
 import statistics
 import sys
 import time
@@ -51,6 +61,8 @@ from synth.synthesis import synthesize
 
 QUALITY = 0.99
 SHARE = 0.99
+BASELINE_VERSION = 1
+"""Bump when :func:`baseline_box` changes: cached rows of other versions are ignored."""
 
 
 def random_box_problem(rng: random.Random, index: int) -> Problem:
@@ -143,6 +155,88 @@ def baseline_box(problem: Problem, *, popsize: int = 8, maxiter: int = 50, n_K: 
         nm.fun, res.fun)), "time": time.perf_counter() - t0}
 
 
+def case_key(problem: Problem, budget: dict) -> str:
+    """Cache key of a baseline row: the case definition, the DE budget and the baseline version.
+
+    Parameters
+    ----------
+    problem : Problem
+        A box problem.
+    budget : dict
+        Keyword arguments given to :func:`baseline_box`.
+
+    Returns
+    -------
+    str
+        A SHA-256 hex digest of the exact floats (``repr``) of the definition.
+    """
+    box, iv = problem.uncertainty, problem.interval
+    definition = {
+        "robot": [repr(getattr(problem.robot, n)) for n in ("M", "g", "l", "J1", "J2")],
+        "box": [[repr(v) for v in getattr(box, n)] for n in ("M", "g", "l", "J1", "J2")],
+        "interval": [repr(iv.K_min), repr(iv.K_max)],
+        "budget": sorted(budget.items()),
+        "version": BASELINE_VERSION,
+    }
+    return hashlib.sha256(json.dumps(definition, sort_keys=True).encode()).hexdigest()
+
+
+def read_cache(path: Path | None) -> dict[str, dict]:
+    """Baseline rows of a JSON-lines cache by key (empty if there is no file)."""
+    if path is None or not path.exists():
+        return {}
+    rows = {}
+    for line in path.read_text().splitlines():
+        if line.strip():
+            row = json.loads(line)
+            rows[row["key"]] = row
+    return rows
+
+
+def append_cache(path: Path | None, row: dict) -> None:
+    """Append one baseline row to the cache."""
+    if path is not None:
+        with path.open("a") as fh:
+            fh.write(json.dumps(row) + "\n")
+
+
+def import_log(log: Path, problems: list[Problem], budget: dict, cache: Path) -> int:
+    """Add the baseline rows printed in an earlier run's log to the cache.
+
+    Parameters
+    ----------
+    log : Path
+        Output of an earlier run with the same seed and budget (``baseline bNNN rate time s``).
+    problems : list of Problem
+        This run's problems (the names map log rows to case definitions).
+    budget : dict
+        The DE budget of that run.
+    cache : Path
+        Cache to append to.
+
+    Returns
+    -------
+    int
+        Rows imported.
+    """
+    by_name = {p.name: p for p in problems}
+    have = read_cache(cache)
+    count = 0
+    for m in re.finditer(r"^\s*baseline (b\d+) (\S+) (\S+) s$", log.read_text(), re.M):
+        p = by_name.get(m.group(1))
+        if p is None:
+            continue
+        key = case_key(p, budget)
+        if key in have:
+            continue
+        row = {"key": key, "name": p.name, "certified": float(m.group(2)),
+               "time": float(m.group(3)), "source": f"log {log.name}"}
+        append_cache(cache, row)
+        have[key] = row
+        count += 1
+    return count
+
+
 def run_synth(problem: Problem) -> dict:
     """synth on one box problem."""
     t0 = time.perf_counter()
@@ -176,10 +270,27 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cases", type=int, default=None)
     ap.add_argument("--seed", type=int, default=161)
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    ap.add_argument("--only", default=None,
+                    help="comma-separated case names (e.g. b005,b015) of the seeded set")
+    ap.add_argument("--baseline-cache", type=Path, default=None,
+                    help="JSON-lines cache of baseline rows keyed by case definition")
+    ap.add_argument("--import-log", type=Path, default=None,
+                    help="add the baseline rows of an earlier run's log to --baseline-cache")
     args = ap.parse_args(argv)
     n = args.cases if args.cases is not None else (8 if args.quick else 100)
     rng = random.Random(args.seed)
     problems = [random_box_problem(rng, i) for i in range(n)]
+    budget = {"popsize": 5, "maxiter": 20} if args.quick else {}
+    if args.import_log is not None:
+        if args.baseline_cache is None:
+            ap.error("--import-log needs --baseline-cache")
+        k = import_log(args.import_log, problems, budget, args.baseline_cache)
+        print(f"imported {k} baseline rows from {args.import_log}", flush=True)
+    if args.only:
+        wanted = set(args.only.split(","))
+        problems = [p for p in problems if p.name in wanted]
+        n = len(problems)
+    cache = read_cache(args.baseline_cache)
     print(f"box search benchmark: {n} problems (seed {args.seed})", flush=True)
     synth_rows = []
     for p in problems:
@@ -189,15 +300,21 @@ def main(argv: list[str] | None = None) -> int:
               flush=True)
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(var, "1")
-    budget = {"popsize": 5, "maxiter": 20} if args.quick else {}
     ctx = multiprocessing.get_context("spawn")
+    keys = [case_key(p, budget) for p in problems]
     with ProcessPoolExecutor(max_workers=args.workers, mp_context=ctx) as pool:
-        futs = [pool.submit(baseline_box, p, **budget) for p in problems]
+        futs = [None if k in cache else pool.submit(baseline_box, p, **budget)
+                for p, k in zip(problems, keys, strict=True)]
         base_rows = []
-        for p, fut in zip(problems, futs, strict=True):
-            b = fut.result()
+        for p, k, fut in zip(problems, keys, futs, strict=True):
+            if fut is None:
+                b, tag = cache[k], " (cached)"
+            else:
+                b, tag = fut.result(), ""
+                append_cache(args.baseline_cache, {"key": k, "name": p.name, **b})
             base_rows.append(b)
-            print(f"  baseline {p.name} {b['certified']:.6g} {b['time']:.1f} s", flush=True)
+            print(f"  baseline {p.name} {b['certified']:.6g} {b['time']:.1f} s{tag}",
+                  flush=True)
     print()
     print("| case | uncertain | K_min/Mgl_max | K_max/K_min | synth | baseline | ratio | s |")
     print("|---|---|---:|---:|---:|---:|---:|---:|")

@@ -239,7 +239,7 @@ def import_log(log: Path, problems: list[Problem], budget: dict, cache: Path) ->
 
 def run_synth(problem: Problem) -> dict:
     """synth on one box problem."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         r = synthesize(problem)
         out = {"status": "ok", "certified": r.certified_decay_rate,
@@ -249,6 +249,7 @@ def run_synth(problem: Problem) -> dict:
         out = {"status": "error", "certified": -math.inf, "error": str(exc)[:200],
                "honest": True}
     out["time"] = time.perf_counter() - t0
+    out["cpu"] = time.process_time() - c0
     return out
 
 
@@ -296,8 +297,8 @@ def main(argv: list[str] | None = None) -> int:
     for p in problems:
         s = run_synth(p)
         synth_rows.append(s)
-        print(f"  synth {p.name} {s['status']} {s['certified']:.6g} {s['time']:.2f} s",
-              flush=True)
+        print(f"  synth {p.name} {s['status']} {s['certified']:.6g} {s['time']:.2f} s "
+              f"(cpu {s['cpu']:.2f} s)", flush=True)
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(var, "1")
     ctx = multiprocessing.get_context("spawn")
@@ -333,6 +334,7 @@ def main(argv: list[str] | None = None) -> int:
     bad_exit = [p.name for p, s in neither if s["status"] != "error"]
     dishonest = [p.name for p, s in zip(problems, synth_rows, strict=True) if not s["honest"]]
     times = [s["time"] for s in synth_rows]
+    cpus = [s["cpu"] for s in synth_rows]
     checks = [
         (f"synth >= {QUALITY} x baseline where the baseline certifies", share >= SHARE,
          f"{len(good)}/{len(feasible)} = {100 * share:.1f} %"),
@@ -340,7 +342,8 @@ def main(argv: list[str] | None = None) -> int:
          f"{len(neither) - len(bad_exit)}/{len(neither)}"),
         ("honesty: certified <= sampled", not dishonest, f"{n - len(dishonest)}/{n}"),
         ("time (informative)", True,
-         f"median {statistics.median(times):.2f} s, max {max(times):.2f} s"),
+         f"median {statistics.median(times):.2f} s, max {max(times):.2f} s (CPU median "
+         f"{statistics.median(cpus):.2f} s, max {max(cpus):.2f} s)"),
     ]
     for name, ok, detail in checks:
         print(f"{'PASS' if ok else 'FAIL'} {name}: {detail}")

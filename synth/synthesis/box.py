@@ -10,6 +10,14 @@
    is solved again (the shared exchange loop, :mod:`synth.synthesis.exchange`).
 4. The best gains (by sampled worst case) are certified by the box certificate
    (:mod:`synth.analysis.box_certificate`).
+5. Proof search: where that proof leaves more than :data:`PROOF_GAP` of the sampled worst case
+   on the table, a few equivalent gains (the other distinct candidates, and the best gains
+   rounded to 12, 10 and 8 significant digits, which move the sampled worst case by about
+   1e-8 relative) are certified as well, and the best proven rate wins
+   (:func:`prove_best`). The SOS step of the box certificate succeeds or fails at the
+   level of the conic solver's accuracy, and its bisection assumes that success is monotone
+   in the rate, so gains equal to eight digits can be proven at rates 30 % apart (measured
+   on random boxes with four uncertain coordinates); the certificate stays the judge of each.
 
 The result reports the sampled worst case (an upper bound on the true robust rate) and the
 certified bound (a proven lower bound) side by side.
@@ -24,7 +32,7 @@ from typing import cast
 
 import numpy as np
 
-from synth.analysis.analyze import analyze
+from synth.analysis.analyze import Analysis, analyze
 from synth.analysis.box_sampling import box_points, unit_vertices, worst_point_search
 from synth.errors import SolverError
 from synth.formulations.robust_nlp import NLPScaling, NLPSolution, decay_nlp
@@ -53,6 +61,14 @@ TABLES: frozenset[str] = frozenset({"uncertainty", "foot"})
 """Optional problem tables this method honours."""
 
 _MAX_SCENARIOS = 40
+
+PROOF_GAP = 0.005
+"""Relative gap ``1 - certified / sampled`` above which :func:`prove_best` tries more gains."""
+
+PROOF_TRIES = 4
+"""Most extra certificates :func:`prove_best` computes."""
+
+_ROUNDINGS = (12, 10, 8)
 
 
 def heavy_robot(box: UncertaintyBox) -> Robot:
@@ -157,6 +173,85 @@ def _global_start(bx: _BoxExchange, starts: list[Gains], seed: int) -> Gains | N
     return b.clip(Gains(*(float(v) for v in np.exp(res.x))))
 
 
+def _round(g: Gains, digits: int) -> Gains:
+    return Gains(*(float(f"{v:.{digits - 1}e}") for v in g.as_tuple()))
+
+
+def _distinct(g: Gains, seen: list[Gains]) -> bool:
+    return all(any(abs(a - b) > 1e-13 * abs(b) for a, b in zip(g.as_tuple(), h.as_tuple(),
+                                                                strict=True)) for h in seen)
+
+
+def _sampled(c: Candidate, analysis: Analysis) -> float:
+    return min(c.evaluation.rate, analysis.certificate.sampled_decay_rate)
+
+
+def prove_best(problem: Problem, bx: _BoxExchange, ranked: list[Candidate], best: Candidate,
+               analysis: Analysis, *, gap: float = PROOF_GAP,
+               tries: int = PROOF_TRIES) -> tuple[Candidate, Analysis, int]:
+    """Certify equivalent gains where the proof of ``best`` leaves a gap; keep the best proven.
+
+    Parameters
+    ----------
+    problem : Problem
+        The box problem.
+    bx : _BoxExchange
+        Its exchange (``bx.evaluate(gains)`` gives the sampled worst case of new gains).
+    ranked : list of Candidate
+        Candidates, best sampled worst case first.
+    best : Candidate
+        The chosen candidate.
+    analysis : Analysis
+        Its analysis (robustly stable).
+    gap : float, optional
+        Stop once ``certified >= (1 - gap) * sampled`` (default :data:`PROOF_GAP`).
+    tries : int, optional
+        Most extra certificates (default :data:`PROOF_TRIES`).
+
+    Returns
+    -------
+    best : Candidate
+        The candidate with the highest certified decay rate (``best`` itself unless another
+        is proven strictly higher).
+    analysis : Analysis
+        Its analysis.
+    tries : int
+        Extra certificates computed.
+    """
+    target = (1.0 - gap) * _sampled(best, analysis)
+    seen = [best.gains]
+    others: list[Candidate] = []
+    for c in ranked:
+        if len(others) >= 1:
+            break
+        if c.evaluation.rate > analysis.certified_decay_rate and _distinct(c.gains, seen):
+            others.append(c)
+            seen.append(c.gains)
+    roundings = []
+    for digits in _ROUNDINGS:
+        g = problem.bounds.clip(_round(best.gains, digits))
+        if _distinct(g, seen):
+            roundings.append(g)
+            seen.append(g)
+    done = 0
+    queue: list[Candidate | Gains] = [*others, *roundings]
+    for item in queue:
+        if analysis.certified_decay_rate >= target or done >= tries:
+            break
+        if isinstance(item, Candidate):
+            cand = item
+        else:
+            cand = Candidate(replace(best.solution, gains=item), bx.evaluate(item), best.points)
+        done += 1
+        try:
+            trial = analyze(problem, cand.gains, regions=False)
+        except SolverError:
+            continue  # no proof for these gains: the judge said nothing, keep the best so far
+        if trial.robustly_stable and trial.certified_decay_rate > analysis.certified_decay_rate:
+            best, analysis = cand, trial
+    return best, analysis, done
+
+
 def synthesize_box(problem: Problem, *, samples: int = 2000, seed: int = 0,
                    strict: bool = True) -> SynthesisResult:
     """Maximise the decay rate over the problem's uncertainty box and certify the result.
@@ -251,6 +346,7 @@ def synthesize_box(problem: Problem, *, samples: int = 2000, seed: int = 0,
             "them, nor for the next candidate. Narrow the uncertainty intervals (the widest "
             f"relative one is {widest}) so that the certificate can prove them.",
             status=SolverStatus.FAILED)
+    best, analysis, _ = prove_best(problem, bx, ranked, best, analysis)
     rate, _ = worst_point_search(bx.box, problem.interval, best.gains, samples=10 * samples,
                                  polish=5, seed=seed + 1)
     sampled = min(rate, best.evaluation.rate, analysis.certificate.sampled_decay_rate)

@@ -10,7 +10,9 @@ The baseline does not depend on synth's search, so its rows can be cached: ``--b
 FILE`` reads rows keyed by the case definition (robot, box, stiffness interval, DE budget and
 the baseline's version, :func:`case_key`) and appends the rows it computes.
 ``--import-log LOG`` adds to that cache the baseline rows (certified rate and time) printed by
-an earlier run of this bench with the same seed and budget.
+an earlier run of this bench with the same seed and budget. ``bench/box_baseline_cache.jsonl``
+holds the rows b000-b039 of the full run with seed 161 (imported from its log; recomputing
+b005, b015 and b026 gave the same certified rates to all printed digits).
 
 Each problem is a random robot (as in ``bench/goal_cases.py``) with some of M, l, J1 and J2
 uncertain (each with probability 1/2, half-width 2-20 %), on a stiffness interval whose

@@ -293,7 +293,6 @@ def main(argv: list[str] | None = None) -> int:
         wanted = set(args.only.split(","))
         problems = [p for p in problems if p.name in wanted]
         n = len(problems)
-    cache = read_cache(args.baseline_cache)
     print(f"box search benchmark: {n} problems (seed {args.seed})", flush=True)
     synth_rows = []
     for p in problems:
@@ -303,6 +302,7 @@ def main(argv: list[str] | None = None) -> int:
               f"(cpu {s['cpu']:.2f} s)", flush=True)
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(var, "1")
+    cache = read_cache(args.baseline_cache)  # read now: another run may have added rows
     ctx = multiprocessing.get_context("spawn")
     keys = [case_key(p, budget) for p in problems]
     with ProcessPoolExecutor(max_workers=args.workers, mp_context=ctx) as pool:

@@ -147,10 +147,15 @@ METHOD_FREQUENCY = "arb-ball-expm+pellet-clusters+ball-log/modulus"
 _PREC = 64
 _SCREEN = 96
 _MAX_PIECES = 6000
-_CERT_BUDGET = 30000
-"""Pieces a decay certificate may test in all (beyond: no claim, ``decay_rate = -inf``)."""
+"""Most pieces of the first rigorous test of a decay certificate (and of each bisection)."""
+_CERT_BUDGET = 16000
+"""Default cap on the pieces a decay certificate tests in all (``certify_sampled(budget=)``)."""
 _CERT_BUDGET_UNSTABLE = 400
-"""The same when the screening already finds an unstable point."""
+"""The cap when the screening already finds an unstable point."""
+_DESCENT_PIECES = 1500
+"""Most pieces of each test of the fast descent that follows an undecided test."""
+_DESCENT_DROP = 0.02
+"""First drop of the descent below the screened rate, relative to ``max(1, |rate|)``."""
 _MIN_REL_WIDTH = 2.0**-36
 _GAINS = ("f1", "f2", "k")
 _REGION_TOL = 1e-5
@@ -1420,6 +1425,8 @@ def _test(enc: _Encloser, alpha: float, *, n0: int = 64, max_pieces: int = _MAX_
     pieces = 0
     R = _mobius(enc.T, alpha, enc.n)
     while stack:
+        if pieces >= max_pieces:  # the cap is a hard one: never more than max_pieces
+            return _Outcome(0, stack[-1], pieces)
         piece = stack.pop()
         pieces += 1
         verdict, i = _decay_verdict(enc.coefficients(piece), R, enc, piece, faces=faces)
@@ -1761,6 +1768,15 @@ class SampledCertificate:
         Parameter intervals covered (:attr:`SampledScope.ranges`).
     worst_case : tuple of (str, float), optional
         Coordinates of the screened worst point (K, parameters, gains).
+    undecided_rate : float, optional
+        The lowest rate tested that the rigorous test left undecided within its piece cap
+        (neither proven nor refuted), 1/s; ``inf`` if none. Finite: the piece budget, not a
+        refutation, stopped the tightening (see :attr:`limited`).
+    pieces_total : int, optional
+        Pieces tested in all, over every rigorous test (at most ``budget``, or 400 when the
+        screening finds an unstable point).
+    budget : int, optional
+        The cap on ``pieces_total`` the certificate ran with (0: not recorded).
     """
 
     robot: Robot
@@ -1778,6 +1794,34 @@ class SampledCertificate:
     tolerance: float = 0.0
     ranges: tuple[tuple[str, float, float], ...] = ()
     worst_case: tuple[tuple[str, float], ...] = ()
+    undecided_rate: float = math.inf
+    pieces_total: int = 0
+    budget: int = 0
+
+    @property
+    def limited(self) -> bool:
+        """Whether the piece budget stopped the tightening: a rate above ``decay_rate`` (at
+        ``undecided_rate``) was left undecided, so ``decay_rate`` is the best bound proven
+        within the budget and may lie below the true worst case by more than the bracket
+        a refutation would give (``-inf``: nothing proven at all)."""
+        return math.isfinite(self.undecided_rate)
+
+    @property
+    def claim(self) -> str:
+        """One truthful sentence: the rate proven, and the screened (floating-point, not a
+        proof) worst case when the budget left the bracket open."""
+        scr = f"the floating-point worst case on the screening grid is {self.screened_rate:.6g} 1/s"
+        if not math.isfinite(self.decay_rate):
+            return (f"no decay rate proven within {self.pieces_total} pieces "
+                    f"(no claim); {scr} (not a proof)")
+        text = f"certified decay rate >= {self.decay_rate:.6g} 1/s"
+        if self.limited:
+            return (f"{text} (the piece budget stopped the tightening at "
+                    f"{self.pieces_total} pieces; {self.undecided_rate:.6g} 1/s left "
+                    f"undecided); {scr} (not a proof)")
+        if math.isfinite(self.refuted_rate):
+            return f"{text}; {self.refuted_rate:.10g} 1/s is refuted"
+        return text
 
     @property
     def scope(self) -> SampledScope:
@@ -1833,8 +1877,19 @@ class SampledCertificate:
         return tuple(out)
 
 
+def _check_budget(budget: Any) -> int:
+    if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)):
+        raise ParameterError(f"budget must be a whole number of pieces, got {budget!r}; "
+                             f"pass e.g. budget={_CERT_BUDGET}.")
+    if budget < 1:
+        raise ParameterError(f"budget must be at least 1 piece, got {budget!r}; pass e.g. "
+                             f"budget={_CERT_BUDGET}.")
+    return int(budget)
+
+
 def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float,
-             bisections: int, enc: _Encloser | None = None) -> SampledCertificate:
+             bisections: int, enc: _Encloser | None = None,
+             budget: int = _CERT_BUDGET) -> SampledCertificate:
     t0 = time.perf_counter()
     old = ctx.prec
     ctx.prec = _PREC
@@ -1854,21 +1909,27 @@ def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float
                 refuted = screened + step
                 break
             step *= 8.0
-        # prove the lower end, moving down until the rigorous test passes
+        # prove the lower end, moving down until the rigorous test passes: after a refuting
+        # test by 4x the step (a worse point was found), after an undecided one (resolution
+        # exhausted) by a fast descent with a smaller per-test cap, then bisect upward
         step = rtol * scale
-        fail = math.inf
+        fail = math.inf  # lowest rate tested and not proven
+        undecided = math.inf  # lowest rate left undecided (neither proven nor refuted)
         alpha = screened - step
-        left = _CERT_BUDGET if screened > 0 else _CERT_BUDGET_UNSTABLE
+        left = budget if screened > 0 else min(budget, _CERT_BUDGET_UNSTABLE)
+        cap = _MAX_PIECES
+        drop = 0.0  # > 0: in the descent, alpha = screened - drop
         proven = False
-        pieces = 0
+        pieces = total = 0
         for _ in range(40):
-            out = _test(enc, alpha, max_pieces=min(_MAX_PIECES, max(left, 1)))
+            out = _test(enc, alpha, max_pieces=min(cap, max(left, 1)))
             left -= out.pieces
+            total += out.pieces
             pieces = out.pieces
             if out.verdict == 1:
                 proven = True
                 break
-            fail = alpha
+            fail = min(fail, alpha)
             if out.verdict == -1:
                 if refuted == math.inf:
                     refuted = alpha
@@ -1878,10 +1939,19 @@ def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float
                 r_mid = float(_rates_at(scope, [full])[0])
                 if r_mid < screened:
                     screened, where = r_mid, full
+            else:
+                undecided = min(undecided, alpha)
             if left <= 0:
                 break
-            step *= 4.0
-            alpha = screened - step
+            if out.verdict == 0 and drop == 0.0:
+                drop, cap = max(16.0 * step, _DESCENT_DROP * scale), _DESCENT_PIECES
+            elif drop > 0.0:
+                drop *= 4.0
+            else:
+                step *= 4.0
+            nxt = screened - (drop if drop > 0.0 else step)
+            # a stable-looking loop tries plain stability (rate 0) before negative rates
+            alpha = 0.0 if drop > 0.0 and nxt < 0.0 < alpha else nxt
         if not proven:
             alpha = -math.inf  # nothing proven within the budget: no claim
         elif fail < math.inf and fail - alpha > rtol * scale:
@@ -1892,10 +1962,13 @@ def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float
                 mid_a = 0.5 * (lo + hi)
                 out = _test(enc, mid_a, max_pieces=min(_MAX_PIECES, max(left, 1)))
                 left -= out.pieces
+                total += out.pieces
                 if out.verdict == 1:
                     lo, pieces = mid_a, out.pieces
                 else:
                     hi = mid_a
+                    if out.verdict == 0:
+                        undecided = min(undecided, mid_a)
             alpha = lo
     finally:
         ctx.prec = old
@@ -1905,15 +1978,25 @@ def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float
         refuted_rate=float(refuted), worst_case_K=float(where["K"]),
         screened_rate=float(screened), pieces=int(pieces), method=METHOD,
         wall_time=time.perf_counter() - t0, loop=scope.loop, tolerance=tolerance,
-        ranges=scope.ranges, worst_case=tuple(sorted(where.items())))
+        ranges=scope.ranges, worst_case=tuple(sorted(where.items())),
+        undecided_rate=float(undecided), pieces_total=int(total), budget=int(budget))
 
 
 def certify_sampled(plant: Any, gains: Gains, interval: StiffnessInterval | None = None,
                     implementation: Implementation | None = None, *, tolerance: float = 0.0,
                     uncertainty: Any = None,
                     lags: Mapping[str, tuple[float, float]] | None = None,
-                    rtol: float = 1e-6, bisections: int = 6) -> SampledCertificate:
+                    rtol: float = 1e-6, bisections: int = 6,
+                    budget: int = _CERT_BUDGET) -> SampledCertificate:
     """Certify the worst-case decay rate of the sampled-data loop over the whole box.
+
+    The first rate tried is ``rtol`` below the floating-point worst case. A test refuted on a
+    piece moves down by a growing step from the worse point found; a test left undecided
+    (resolution exhausted) starts a fast descent (``max(16 step, 2 %)`` below the screened
+    rate, then 4x further each time, rate 0 before negative rates) with at most 1500 pieces a
+    test; bisection upward between the proven and the lowest failed rate then uses what is
+    left of ``budget``. When the budget runs out, the best rate proven so far is kept
+    (:attr:`SampledCertificate.limited`).
 
     Parameters
     ----------
@@ -1937,6 +2020,11 @@ def certify_sampled(plant: Any, gains: Gains, interval: StiffnessInterval | None
         ``max(1, |rate|)`` (default 1e-6).
     bisections : int, optional
         Rigorous bisection steps when the first rate tried is not proven (default 6).
+    budget : int, optional
+        Most pieces of the box tested in all, over every rigorous test (default 16000: about
+        5-40 s of one core on a composed box of 5-9 coordinates, well under a second on
+        the paper's loop; 400 when the screening finds an unstable point). A count, not a
+        time, so that a certificate is the same on every machine and at any load.
 
     Returns
     -------
@@ -1950,7 +2038,8 @@ def certify_sampled(plant: Any, gains: Gains, interval: StiffnessInterval | None
     """
     scope = _scope(plant, interval, implementation, uncertainty, lags)
     t = _check_gains(gains, tolerance)
-    return _certify(scope, gains, t, rtol=rtol, bisections=bisections)
+    return _certify(scope, gains, t, rtol=rtol, bisections=bisections,
+                    budget=_check_budget(budget))
 
 
 # --------------------------------------------------------------------------------------------

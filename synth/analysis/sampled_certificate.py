@@ -156,6 +156,12 @@ _DESCENT_PIECES = 1500
 """Most pieces of each test of the fast descent that follows an undecided test."""
 _DESCENT_DROP = 0.02
 """First drop of the descent below the screened rate, relative to ``max(1, |rate|)``."""
+_CERT_TIME = 30.0
+"""Default cap on the CPU seconds of a decay certificate (``certify_sampled(time_limit=)``)."""
+_FIRST_SHARE = 0.4
+"""Share of the time cap the first rigorous test may use."""
+_DESCENT_SHARE = 0.25
+"""Share of the time left each test of the descent may use."""
 _MIN_REL_WIDTH = 2.0**-36
 _GAINS = ("f1", "f2", "k")
 _REGION_TOL = 1e-5
@@ -1418,14 +1424,16 @@ class _Outcome:
 
 
 def _test(enc: _Encloser, alpha: float, *, n0: int = 64, max_pieces: int = _MAX_PIECES,
-          faces: bool = True) -> _Outcome:
+          faces: bool = True, deadline: float = math.inf) -> _Outcome:
     """Rigorous test of ``rho(Phi_cl) < exp(-alpha T)`` on the whole box (``faces``: also on
-    the worst face of a piece where a quantity is monotone, :func:`_on_faces`)."""
+    the worst face of a piece where a quantity is monotone, :func:`_on_faces`). Undecided
+    once ``max_pieces`` pieces are tested or the process CPU time passes ``deadline``."""
     stack = enc.initial_pieces(n0)[::-1]
     pieces = 0
     R = _mobius(enc.T, alpha, enc.n)
     while stack:
-        if pieces >= max_pieces:  # the cap is a hard one: never more than max_pieces
+        # both caps are hard ones: never more than max_pieces, nothing begun after deadline
+        if pieces >= max_pieces or (pieces and time.process_time() > deadline):
             return _Outcome(0, stack[-1], pieces)
         piece = stack.pop()
         pieces += 1
@@ -1777,6 +1785,10 @@ class SampledCertificate:
         screening finds an unstable point).
     budget : int, optional
         The cap on ``pieces_total`` the certificate ran with (0: not recorded).
+    cpu_time : float, optional
+        CPU seconds of the process spent on the certificate (0: not recorded).
+    time_limit : float, optional
+        The cap on ``cpu_time`` it ran with, s (``inf``: none).
     """
 
     robot: Robot
@@ -1797,13 +1809,16 @@ class SampledCertificate:
     undecided_rate: float = math.inf
     pieces_total: int = 0
     budget: int = 0
+    cpu_time: float = 0.0
+    time_limit: float = math.inf
 
     @property
     def limited(self) -> bool:
-        """Whether the piece budget stopped the tightening: a rate above ``decay_rate`` (at
-        ``undecided_rate``) was left undecided, so ``decay_rate`` is the best bound proven
-        within the budget and may lie below the true worst case by more than the bracket
-        a refutation would give (``-inf``: nothing proven at all)."""
+        """Whether the budget (pieces or CPU time) stopped the tightening: a rate above
+        ``decay_rate`` (at ``undecided_rate``) was left undecided, so ``decay_rate`` is the
+        best bound proven within the budget and may lie well below the true worst case
+        (``-inf``: nothing proven at all); ``screened_rate`` is the floating-point worst
+        case (not a proof)."""
         return math.isfinite(self.undecided_rate)
 
     @property
@@ -1812,13 +1827,13 @@ class SampledCertificate:
         proof) worst case when the budget left the bracket open."""
         scr = f"the floating-point worst case on the screening grid is {self.screened_rate:.6g} 1/s"
         if not math.isfinite(self.decay_rate):
-            return (f"no decay rate proven within {self.pieces_total} pieces "
-                    f"(no claim); {scr} (not a proof)")
+            return (f"no decay rate proven within {self.pieces_total} pieces and "
+                    f"{self.cpu_time:.3g} CPU s (no claim); {scr} (not a proof)")
         text = f"certified decay rate >= {self.decay_rate:.6g} 1/s"
         if self.limited:
-            return (f"{text} (the piece budget stopped the tightening at "
-                    f"{self.pieces_total} pieces; {self.undecided_rate:.6g} 1/s left "
-                    f"undecided); {scr} (not a proof)")
+            return (f"{text} (the budget stopped the tightening at {self.pieces_total} "
+                    f"pieces and {self.cpu_time:.3g} CPU s; {self.undecided_rate:.6g} 1/s "
+                    f"left undecided); {scr} (not a proof)")
         if math.isfinite(self.refuted_rate):
             return f"{text}; {self.refuted_rate:.10g} 1/s is refuted"
         return text
@@ -1887,10 +1902,26 @@ def _check_budget(budget: Any) -> int:
     return int(budget)
 
 
+def _check_time_limit(time_limit: Any) -> float:
+    if time_limit is None:
+        return math.inf
+    if isinstance(time_limit, bool) or not isinstance(time_limit, (int, float, np.floating)):
+        raise ParameterError(f"time_limit must be a number of CPU seconds or None, got "
+                             f"{time_limit!r}; pass e.g. time_limit={_CERT_TIME:g}.")
+    t = float(time_limit)
+    if not t > 0.0:  # also rejects NaN
+        raise ParameterError(f"time_limit must be positive CPU seconds (or None: no limit), "
+                             f"got {time_limit!r}; pass e.g. time_limit={_CERT_TIME:g}.")
+    return t
+
+
 def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float,
              bisections: int, enc: _Encloser | None = None,
-             budget: int = _CERT_BUDGET) -> SampledCertificate:
+             budget: int = _CERT_BUDGET, time_limit: float = _CERT_TIME
+             ) -> SampledCertificate:
     t0 = time.perf_counter()
+    c0 = time.process_time()
+    t_end = c0 + time_limit  # CPU seconds (math.inf: no limit)
     old = ctx.prec
     ctx.prec = _PREC
     try:
@@ -1922,7 +1953,11 @@ def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float
         proven = False
         pieces = total = 0
         for _ in range(40):
-            out = _test(enc, alpha, max_pieces=min(cap, max(left, 1)))
+            now = time.process_time()
+            share = (c0 + _FIRST_SHARE * time_limit if drop == 0.0
+                     else now + _DESCENT_SHARE * (t_end - now))
+            out = _test(enc, alpha, max_pieces=min(cap, max(left, 1)),
+                        deadline=min(share, t_end))
             left -= out.pieces
             total += out.pieces
             pieces = out.pieces
@@ -1941,7 +1976,7 @@ def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float
                     screened, where = r_mid, full
             else:
                 undecided = min(undecided, alpha)
-            if left <= 0:
+            if left <= 0 or time.process_time() >= t_end:
                 break
             if out.verdict == 0 and drop == 0.0:
                 drop, cap = max(16.0 * step, _DESCENT_DROP * scale), _DESCENT_PIECES
@@ -1950,17 +1985,23 @@ def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float
             else:
                 step *= 4.0
             nxt = screened - (drop if drop > 0.0 else step)
-            # a stable-looking loop tries plain stability (rate 0) before negative rates
-            alpha = 0.0 if drop > 0.0 and nxt < 0.0 < alpha else nxt
+            if drop > 0.0 and nxt < 0.0 < screened:
+                # a stable-looking loop: plain stability (rate 0) last, no negative rates
+                # (a negative bound claims nothing a user asks of such a loop)
+                if alpha <= 0.0:
+                    break
+                nxt = 0.0
+            alpha = nxt
         if not proven:
             alpha = -math.inf  # nothing proven within the budget: no claim
         elif fail < math.inf and fail - alpha > rtol * scale:
             lo, hi = alpha, fail
             for _ in range(bisections):
-                if left <= 0:
+                if left <= 0 or time.process_time() >= t_end:
                     break
                 mid_a = 0.5 * (lo + hi)
-                out = _test(enc, mid_a, max_pieces=min(_MAX_PIECES, max(left, 1)))
+                out = _test(enc, mid_a, max_pieces=min(_MAX_PIECES, max(left, 1)),
+                            deadline=t_end)
                 left -= out.pieces
                 total += out.pieces
                 if out.verdict == 1:
@@ -1979,7 +2020,8 @@ def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float
         screened_rate=float(screened), pieces=int(pieces), method=METHOD,
         wall_time=time.perf_counter() - t0, loop=scope.loop, tolerance=tolerance,
         ranges=scope.ranges, worst_case=tuple(sorted(where.items())),
-        undecided_rate=float(undecided), pieces_total=int(total), budget=int(budget))
+        undecided_rate=float(undecided), pieces_total=int(total), budget=int(budget),
+        cpu_time=time.process_time() - c0, time_limit=float(time_limit))
 
 
 def certify_sampled(plant: Any, gains: Gains, interval: StiffnessInterval | None = None,
@@ -1987,16 +2029,17 @@ def certify_sampled(plant: Any, gains: Gains, interval: StiffnessInterval | None
                     uncertainty: Any = None,
                     lags: Mapping[str, tuple[float, float]] | None = None,
                     rtol: float = 1e-6, bisections: int = 6,
-                    budget: int = _CERT_BUDGET) -> SampledCertificate:
+                    budget: int = _CERT_BUDGET,
+                    time_limit: float | None = _CERT_TIME) -> SampledCertificate:
     """Certify the worst-case decay rate of the sampled-data loop over the whole box.
 
     The first rate tried is ``rtol`` below the floating-point worst case. A test refuted on a
     piece moves down by a growing step from the worse point found; a test left undecided
     (resolution exhausted) starts a fast descent (``max(16 step, 2 %)`` below the screened
-    rate, then 4x further each time, rate 0 before negative rates) with at most 1500 pieces a
-    test; bisection upward between the proven and the lowest failed rate then uses what is
-    left of ``budget``. When the budget runs out, the best rate proven so far is kept
-    (:attr:`SampledCertificate.limited`).
+    rate, then 4x further each time, down to rate 0 for a loop that screens stable) with at
+    most 1500 pieces a test; bisection upward between the proven and the lowest failed rate
+    then uses what is left of ``budget`` and ``time_limit``. When either runs out, the best
+    rate proven so far is kept (:attr:`SampledCertificate.limited`).
 
     Parameters
     ----------
@@ -2021,10 +2064,16 @@ def certify_sampled(plant: Any, gains: Gains, interval: StiffnessInterval | None
     bisections : int, optional
         Rigorous bisection steps when the first rate tried is not proven (default 6).
     budget : int, optional
-        Most pieces of the box tested in all, over every rigorous test (default 16000: about
-        5-40 s of one core on a composed box of 5-9 coordinates, well under a second on
-        the paper's loop; 400 when the screening finds an unstable point). A count, not a
-        time, so that a certificate is the same on every machine and at any load.
+        Most pieces of the box tested in all, over every rigorous test (default 16000; 400
+        when the screening finds an unstable point). A count: where it stops the
+        tightening, the certificate is the same on every machine.
+    time_limit : float or None, optional
+        Most CPU seconds of this process the rigorous tests may use (default 30; None: no
+        limit). A piece costs 0.1-20 ms depending on the box's dimension, so the count
+        alone does not bound the time; the first test may use 40 % of it, each test of the
+        descent a quarter of what is left. Where the time limit stops the tightening the
+        bound proven depends on the machine's speed (``limited`` says so); the paper's
+        loop and the shipped problems certify in well under a second, far from it.
 
     Returns
     -------
@@ -2039,7 +2088,7 @@ def certify_sampled(plant: Any, gains: Gains, interval: StiffnessInterval | None
     scope = _scope(plant, interval, implementation, uncertainty, lags)
     t = _check_gains(gains, tolerance)
     return _certify(scope, gains, t, rtol=rtol, bisections=bisections,
-                    budget=_check_budget(budget))
+                    budget=_check_budget(budget), time_limit=_check_time_limit(time_limit))
 
 
 # --------------------------------------------------------------------------------------------

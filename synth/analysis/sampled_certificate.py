@@ -158,10 +158,8 @@ _DESCENT_DROP = 0.02
 """First drop of the descent below the screened rate, relative to ``max(1, |rate|)``."""
 _CERT_TIME = 30.0
 """Default cap on the CPU seconds of a decay certificate (``certify_sampled(time_limit=)``)."""
-_FIRST_SHARE = 0.4
-"""Share of the time cap the first rigorous test may use."""
-_DESCENT_SHARE = 0.25
-"""Share of the time left each test of the descent may use."""
+_FIRST_SHARE = 1.0 / 3.0
+"""Share of the time cap the first rigorous tests (before any undecided one) may use."""
 _MIN_REL_WIDTH = 2.0**-36
 _GAINS = ("f1", "f2", "k")
 _REGION_TOL = 1e-5
@@ -1915,6 +1913,18 @@ def _check_time_limit(time_limit: Any) -> float:
     return t
 
 
+def _descent_tests(screened: float, drop: float) -> int:
+    """Tests the descent may still need, this one included (drops 4x, ending at rate 0 for a
+    loop that screens stable; 2 for one that does not)."""
+    if not screened > 0.0:
+        return 2
+    n = 1
+    while screened - drop > 0.0:
+        drop *= 4.0
+        n += 1
+    return n
+
+
 def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float,
              bisections: int, enc: _Encloser | None = None,
              budget: int = _CERT_BUDGET, time_limit: float = _CERT_TIME
@@ -1954,8 +1964,9 @@ def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float
         pieces = total = 0
         for _ in range(40):
             now = time.process_time()
+            # the descent shares what is left equally among the tests it may still need
             share = (c0 + _FIRST_SHARE * time_limit if drop == 0.0
-                     else now + _DESCENT_SHARE * (t_end - now))
+                     else now + (t_end - now) / _descent_tests(screened, drop))
             out = _test(enc, alpha, max_pieces=min(cap, max(left, 1)),
                         deadline=min(share, t_end))
             left -= out.pieces
@@ -2000,8 +2011,10 @@ def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float
                 if left <= 0 or time.process_time() >= t_end:
                     break
                 mid_a = 0.5 * (lo + hi)
+                # at most half of what is left: an undecided step leaves room for the next
+                now = time.process_time()
                 out = _test(enc, mid_a, max_pieces=min(_MAX_PIECES, max(left, 1)),
-                            deadline=t_end)
+                            deadline=now + 0.5 * (t_end - now))
                 left -= out.pieces
                 total += out.pieces
                 if out.verdict == 1:
@@ -2070,8 +2083,9 @@ def certify_sampled(plant: Any, gains: Gains, interval: StiffnessInterval | None
     time_limit : float or None, optional
         Most CPU seconds of this process the rigorous tests may use (default 30; None: no
         limit). A piece costs 0.1-20 ms depending on the box's dimension, so the count
-        alone does not bound the time; the first test may use 40 % of it, each test of the
-        descent a quarter of what is left. Where the time limit stops the tightening the
+        alone does not bound the time; the first tests may use a third of it, the descent
+        shares what is left equally among the tests it may still need, each bisection step
+        may use half of what is left. Where the time limit stops the tightening the
         bound proven depends on the machine's speed (``limited`` says so); the paper's
         loop and the shipped problems certify in well under a second, far from it.
 

@@ -45,7 +45,9 @@ def certificate_keys(cert: SampledCertificate) -> dict[str, Any]:
     -------
     dict
         ``refuted_decay_rate``, ``worst_case_K``, ``spectral_radius_bound``, ``certificate``
-        (with the coordinates the proof covers as intervals and the scope it holds over).
+        (with the coordinates the proof covers as intervals, the scope it holds over, and
+        whether its budget stopped the tightening: ``limited``, ``undecided_decay_rate``,
+        ``pieces_total``, ``cpu_time_s``).
     """
     return {
         "refuted_decay_rate": cert.refuted_rate,
@@ -58,7 +60,12 @@ def certificate_keys(cert: SampledCertificate) -> dict[str, Any]:
                         "gain_tolerance": cert.tolerance,
                         "ranges": {n: [lo, hi] for n, lo, hi in cert.ranges},
                         "scope": cert.scope.describe(),
-                        "wall_time_s": cert.wall_time},
+                        "wall_time_s": cert.wall_time,
+                        "decay_rate": cert.decay_rate,
+                        "limited": cert.limited,
+                        "undecided_decay_rate": cert.undecided_rate,
+                        "pieces_total": cert.pieces_total,
+                        "cpu_time_s": cert.cpu_time},
     }
 
 
@@ -87,6 +94,10 @@ def certificate_lines(rec: dict[str, Any]) -> list[str]:
         f" {rec['spectral_radius_bound']:.12g} {over})",
         f"    ball test refutes {rec['refuted_decay_rate']!r} 1/s at K ="
         f" {rec['worst_case_K']!r} N m/rad",
+        *([f"    (the certificate's budget stopped the tightening: certified >="
+           f" {rec['certificate'].get('decay_rate', math.nan)!r} 1/s; the floating-point worst case"
+           f" of the screening is {rec['certificate'].get('screened_decay_rate', math.nan)!r}"
+           " 1/s, not a proof)"] if rec.get("certificate", {}).get("limited") else []),
     ]
 
 

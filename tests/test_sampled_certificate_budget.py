@@ -95,3 +95,16 @@ def test_a_first_test_that_passes_is_unchanged() -> None:
 def test_bad_caps_are_refused(key: str, value: object) -> None:
     with pytest.raises(ParameterError, match=key):
         _cert(**{key: value})
+
+
+@pytest.mark.parametrize("which", ["damping", "frequency"])
+def test_region_certificates_stop_at_their_time_limit(which: str) -> None:
+    fn = sc.certify_sampled_damping if which == "damping" else sc.certify_sampled_frequency
+    cert = fn(Robot.paper(), PAPER_GAINS, IV, FIVE, tolerance=0.01, time_limit=1e-3)
+    # stopped after its first pieces: the worst bound over them, sound and short of the sample
+    assert cert.boxes <= 16
+    if cert.value is not None:
+        assert (cert.value <= cert.sampled + 1e-12) if which == "damping" else (
+            cert.value >= cert.sampled - 1e-9 * cert.sampled)
+    with pytest.raises(ParameterError, match="time_limit"):
+        fn(Robot.paper(), PAPER_GAINS, IV, FIVE, time_limit=-1.0)

@@ -2848,10 +2848,12 @@ class _BranchResult:
 
 
 def _branch(rb: _RegionBounds, which: str, *, tol: float, budget: int,
-            sampled: float, level: float | None = None, n0: int = 8) -> _BranchResult:
+            sampled: float, level: float | None = None, n0: int = 8,
+            deadline: float = math.inf) -> _BranchResult:
     """Branch and bound on the worst damping (``which = "damping"``: a minimum) or modulus
     (``"frequency"``: a maximum). With ``level``: stop as soon as it is proven or a sampled
-    point violates it."""
+    point violates it. Past ``budget`` pieces or the process CPU time ``deadline`` it stops
+    with the worst bound over its pieces (sound at every step: they cover the box)."""
     enc = rb.enc
     sign = 1.0 if which == "damping" else -1.0  # heap on the bound to improve first
     heap: list[tuple[float, int, Piece]] = []
@@ -2885,7 +2887,7 @@ def _branch(rb: _RegionBounds, which: str, *, tol: float, budget: int,
         gap = (U - bound) if which == "damping" else (bound - U)
         if gap <= tol * (1.0 if which == "damping" else max(abs(U), 1.0)):
             return _BranchResult(bound, U, n, None)
-        if n >= budget:
+        if n >= budget or time.process_time() > deadline:
             return _BranchResult(bound, U, n, None)
         if piece not in tried:
             # the disc bound is short of what is needed: prove the region directly
@@ -2955,7 +2957,8 @@ def sampled_regions_sample(plant: Any, gains: Gains, interval: StiffnessInterval
 
 def _region(scope: SampledScope, gains: Gains, tolerance: float, which: str, *,
             tol: float, budget: int, level: float | None = None,
-            enc: _Encloser | None = None) -> _BranchResult:
+            enc: _Encloser | None = None, time_limit: float = math.inf) -> _BranchResult:
+    deadline = time.process_time() + time_limit
     old = ctx.prec
     ctx.prec = _PREC
     try:
@@ -2970,7 +2973,7 @@ def _region(scope: SampledScope, gains: Gains, tolerance: float, which: str, *,
         if enc.regions is None:  # per-piece disc bounds: shared by damping and modulus
             enc.regions = _RegionBounds(enc)
         return _branch(enc.regions, which, tol=tol, budget=budget, sampled=sampled,
-                       level=level)
+                       level=level, deadline=deadline)
     finally:
         ctx.prec = old
 
@@ -2979,8 +2982,8 @@ def certify_sampled_damping(plant: Any, gains: Gains, interval: StiffnessInterva
                             implementation: Implementation | None = None, *,
                             tolerance: float = 0.0, uncertainty: Any = None,
                             lags: Mapping[str, tuple[float, float]] | None = None,
-                            tol: float = _REGION_TOL, budget: int = _REGION_BUDGET
-                            ) -> RegionCertificate:
+                            tol: float = _REGION_TOL, budget: int = _REGION_BUDGET,
+                            time_limit: float | None = _CERT_TIME) -> RegionCertificate:
     """Certified worst-case damping ratio of the sampled loop's equivalent roots over the box.
 
     Every equivalent root ``s = ln(z)/T`` (principal branch) of every point of the box has
@@ -3006,6 +3009,10 @@ def certify_sampled_damping(plant: Any, gains: Gains, interval: StiffnessInterva
         Stop refining when the bound is within ``tol`` of the worst sampled value.
     budget : int, optional
         Most pieces of the branch and bound.
+    time_limit : float or None, optional
+        Most CPU seconds of the branch and bound (default 30; None: no limit). Where it or
+        ``budget`` stops the refinement, the worst bound over the pieces so far is returned
+        (sound; possibly below the true worst case, machine-dependent for the time).
 
     Returns
     -------
@@ -3015,7 +3022,8 @@ def certify_sampled_damping(plant: Any, gains: Gains, interval: StiffnessInterva
     """
     scope = _scope(plant, interval, implementation, uncertainty, lags)
     t = _check_gains(gains, tolerance)
-    res = _region(scope, gains, t, "damping", tol=tol, budget=budget)
+    res = _region(scope, gains, t, "damping", tol=tol, budget=budget,
+                  time_limit=_check_time_limit(time_limit))
     return _damping_certificate(res, t)
 
 
@@ -3031,8 +3039,8 @@ def certify_sampled_frequency(plant: Any, gains: Gains,
                               implementation: Implementation | None = None, *,
                               tolerance: float = 0.0, uncertainty: Any = None,
                               lags: Mapping[str, tuple[float, float]] | None = None,
-                              tol: float = _REGION_TOL, budget: int = _REGION_BUDGET
-                              ) -> RegionCertificate:
+                              tol: float = _REGION_TOL, budget: int = _REGION_BUDGET,
+                              time_limit: float | None = _CERT_TIME) -> RegionCertificate:
     """Certified largest modulus ``|s|`` of the sampled loop's equivalent roots over the box.
 
     Parameters
@@ -3055,6 +3063,10 @@ def certify_sampled_frequency(plant: Any, gains: Gains,
         Relative tolerance of the refinement.
     budget : int, optional
         Most pieces of the branch and bound.
+    time_limit : float or None, optional
+        Most CPU seconds of the branch and bound (default 30; None: no limit). Where it or
+        ``budget`` stops the refinement, the worst bound over the pieces so far is returned
+        (sound; possibly below the true worst case, machine-dependent for the time).
 
     Returns
     -------
@@ -3064,7 +3076,8 @@ def certify_sampled_frequency(plant: Any, gains: Gains,
     """
     scope = _scope(plant, interval, implementation, uncertainty, lags)
     t = _check_gains(gains, tolerance)
-    res = _region(scope, gains, t, "frequency", tol=tol, budget=budget)
+    res = _region(scope, gains, t, "frequency", tol=tol, budget=budget,
+                  time_limit=_check_time_limit(time_limit))
     return _frequency_certificate(res, t)
 
 
@@ -3258,11 +3271,11 @@ def sampled_goal_analysis(problem: Any, gains: Gains, *, fragility: bool = False
     decay = _as_region(cert)
     need_w = goals is not None and goals.max_frequency is not None
     damping = _damping_certificate(_region(scope, gains, t, "damping", tol=_REGION_TOL,
-                                           budget=budget, enc=enc), t)
+                                           budget=budget, enc=enc, time_limit=_CERT_TIME), t)
     freq = _frequency_certificate(_region(scope, gains, t, "frequency",
                                           tol=_REGION_TOL if need_w else 1e-4,
                                           budget=budget if need_w else 150,
-                                          enc=enc), t)
+                                          enc=enc, time_limit=_CERT_TIME), t)
     frag: tuple[RegionCertificate, ...] = ()
     if fragility:
         frag = tuple(decay if tf == t else _as_region(_certify(scope, gains, tf, rtol=1e-5,

@@ -158,7 +158,7 @@ _DESCENT_DROP = 0.02
 """First drop of the descent below the screened rate, relative to ``max(1, |rate|)``."""
 _CERT_TIME = 30.0
 """Default cap on the CPU seconds of a decay certificate (``certify_sampled(time_limit=)``)."""
-_FIRST_SHARE = 1.0 / 3.0
+_FIRST_SHARE = 0.25
 """Share of the time cap the first rigorous tests (before any undecided one) may use."""
 _MIN_REL_WIDTH = 2.0**-36
 _GAINS = ("f1", "f2", "k")
@@ -1913,16 +1913,23 @@ def _check_time_limit(time_limit: Any) -> float:
     return t
 
 
-def _descent_tests(screened: float, drop: float) -> int:
-    """Tests the descent may still need, this one included (drops 4x, ending at rate 0 for a
-    loop that screens stable; 2 for one that does not)."""
+def _descent_tests(screened: float, alpha: float) -> int:
+    """Tests the descent may still need, this one included (:func:`_descent_next`)."""
     if not screened > 0.0:
         return 2
-    n = 1
-    while screened - drop > 0.0:
-        drop *= 4.0
-        n += 1
-    return n
+    return 3 if alpha > 0.5 * screened else 2 if alpha > 0.0 else 1
+
+
+def _descent_next(screened: float, alpha: float, drop: float) -> float | None:
+    """The next rate of the descent after ``alpha = screened - drop`` failed: for a loop that
+    screens stable at most half the screened rate, then plain stability (rate 0), then
+    nothing (a negative bound claims nothing asked of such a loop); for one that does not,
+    drops 4x larger."""
+    if not screened > 0.0:
+        return screened - 4.0 * drop
+    if alpha > 0.5 * screened:
+        return min(screened - 4.0 * drop, 0.5 * screened)
+    return 0.0 if alpha > 0.0 else None
 
 
 def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float,
@@ -1966,7 +1973,7 @@ def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float
             now = time.process_time()
             # the descent shares what is left equally among the tests it may still need
             share = (c0 + _FIRST_SHARE * time_limit if drop == 0.0
-                     else now + (t_end - now) / _descent_tests(screened, drop))
+                     else now + (t_end - now) / _descent_tests(screened, alpha))
             out = _test(enc, alpha, max_pieces=min(cap, max(left, 1)),
                         deadline=min(share, t_end))
             left -= out.pieces
@@ -1991,18 +1998,17 @@ def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float
                 break
             if out.verdict == 0 and drop == 0.0:
                 drop, cap = max(16.0 * step, _DESCENT_DROP * scale), _DESCENT_PIECES
+                alpha = screened - drop
+                if alpha < 0.0 < screened:
+                    alpha, drop = 0.0, screened
             elif drop > 0.0:
-                drop *= 4.0
+                nxt = _descent_next(screened, alpha, drop)
+                if nxt is None:
+                    break
+                alpha, drop = nxt, screened - nxt
             else:
                 step *= 4.0
-            nxt = screened - (drop if drop > 0.0 else step)
-            if drop > 0.0 and nxt < 0.0 < screened:
-                # a stable-looking loop: plain stability (rate 0) last, no negative rates
-                # (a negative bound claims nothing a user asks of such a loop)
-                if alpha <= 0.0:
-                    break
-                nxt = 0.0
-            alpha = nxt
+                alpha = screened - step
         if not proven:
             alpha = -math.inf  # nothing proven within the budget: no claim
         elif fail < math.inf and fail - alpha > rtol * scale:
@@ -2049,8 +2055,8 @@ def certify_sampled(plant: Any, gains: Gains, interval: StiffnessInterval | None
     The first rate tried is ``rtol`` below the floating-point worst case. A test refuted on a
     piece moves down by a growing step from the worse point found; a test left undecided
     (resolution exhausted) starts a fast descent (``max(16 step, 2 %)`` below the screened
-    rate, then 4x further each time, down to rate 0 for a loop that screens stable) with at
-    most 1500 pieces a test; bisection upward between the proven and the lowest failed rate
+    rate, then at most half the screened rate, then rate 0, for a loop that screens stable)
+    with at most 1500 pieces a test; bisection upward between the proven and the lowest failed rate
     then uses what is left of ``budget`` and ``time_limit``. When either runs out, the best
     rate proven so far is kept (:attr:`SampledCertificate.limited`).
 
@@ -2083,7 +2089,7 @@ def certify_sampled(plant: Any, gains: Gains, interval: StiffnessInterval | None
     time_limit : float or None, optional
         Most CPU seconds of this process the rigorous tests may use (default 30; None: no
         limit). A piece costs 0.1-20 ms depending on the box's dimension, so the count
-        alone does not bound the time; the first tests may use a third of it, the descent
+        alone does not bound the time; the first tests may use a quarter of it, the descent
         shares what is left equally among the tests it may still need, each bisection step
         may use half of what is left. Where the time limit stops the tightening the
         bound proven depends on the machine's speed (``limited`` says so); the paper's

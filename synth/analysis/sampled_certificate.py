@@ -1913,23 +1913,27 @@ def _check_time_limit(time_limit: Any) -> float:
     return t
 
 
-def _descent_tests(screened: float, alpha: float) -> int:
+def _descent_next(screened: float, alpha: float, drop: float) -> float | None:
+    """The next rate of the descent after ``alpha = screened - drop`` failed: a drop 4x
+    larger; for a loop that screens stable, rate 0 (plain stability) instead of a negative
+    rate, and nothing after it (a negative bound claims nothing asked of such a loop)."""
+    if not screened > 0.0:
+        return screened - 4.0 * drop
+    if alpha <= 0.0:
+        return None
+    return max(screened - 4.0 * drop, 0.0)
+
+
+def _descent_tests(screened: float, alpha: float, drop: float) -> int:
     """Tests the descent may still need, this one included (:func:`_descent_next`)."""
     if not screened > 0.0:
         return 2
-    return 3 if alpha > 0.5 * screened else 2 if alpha > 0.0 else 1
-
-
-def _descent_next(screened: float, alpha: float, drop: float) -> float | None:
-    """The next rate of the descent after ``alpha = screened - drop`` failed: for a loop that
-    screens stable at most half the screened rate, then plain stability (rate 0), then
-    nothing (a negative bound claims nothing asked of such a loop); for one that does not,
-    drops 4x larger."""
-    if not screened > 0.0:
-        return screened - 4.0 * drop
-    if alpha > 0.5 * screened:
-        return min(screened - 4.0 * drop, 0.5 * screened)
-    return 0.0 if alpha > 0.0 else None
+    n = 1
+    while alpha > 0.0:
+        alpha = max(screened - 4.0 * drop, 0.0)
+        drop *= 4.0
+        n += 1
+    return n
 
 
 def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float,
@@ -1973,7 +1977,7 @@ def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float
             now = time.process_time()
             # the descent shares what is left equally among the tests it may still need
             share = (c0 + _FIRST_SHARE * time_limit if drop == 0.0
-                     else now + (t_end - now) / _descent_tests(screened, alpha))
+                     else now + (t_end - now) / _descent_tests(screened, alpha, drop))
             out = _test(enc, alpha, max_pieces=min(cap, max(left, 1)),
                         deadline=min(share, t_end))
             left -= out.pieces
@@ -2055,8 +2059,8 @@ def certify_sampled(plant: Any, gains: Gains, interval: StiffnessInterval | None
     The first rate tried is ``rtol`` below the floating-point worst case. A test refuted on a
     piece moves down by a growing step from the worse point found; a test left undecided
     (resolution exhausted) starts a fast descent (``max(16 step, 2 %)`` below the screened
-    rate, then at most half the screened rate, then rate 0, for a loop that screens stable)
-    with at most 1500 pieces a test; bisection upward between the proven and the lowest failed rate
+    rate, then 4x further each time, down to rate 0 for a loop that screens stable) with at
+    most 1500 pieces a test; bisection upward between the proven and the lowest failed rate
     then uses what is left of ``budget`` and ``time_limit``. When either runs out, the best
     rate proven so far is kept (:attr:`SampledCertificate.limited`).
 

@@ -29,10 +29,11 @@ def _cert(**kw: object) -> sc.SampledCertificate:
 
 @pytest.fixture(scope="module")
 def coarse() -> dict[str, sc.SampledCertificate]:
-    """Per-test caps of 66 (first test, bisection) and 70 pieces (descent): 64 initial pieces
+    """Per-test caps of 66 (first tests, bisection) and 70 pieces (descent): 64 initial pieces
     and a few splits, too few for the rates within about 2 % of the screened one."""
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(sc, "_MAX_PIECES", 66)
+        mp.setattr(sc, "_FIRST_PIECES", 66)
         mp.setattr(sc, "_DESCENT_PIECES", 70)
         return {"first": _cert(budget=66), "full": _cert(budget=400),
                 "timed": _cert(budget=10**6, time_limit=0.05)}
@@ -81,7 +82,7 @@ def test_a_first_test_that_passes_is_unchanged() -> None:
     cert = sc.certify_sampled(Robot.paper(), PAPER_GAINS, IV, FIVE, time_limit=None)
     assert cert.time_limit == math.inf
     assert not cert.limited and cert.undecided_rate == math.inf
-    assert cert.pieces_total == cert.pieces <= sc._MAX_PIECES
+    assert cert.pieces_total == cert.pieces <= sc._FIRST_PIECES
     assert cert.screened_rate - cert.decay_rate == pytest.approx(
         1e-6 * max(1.0, cert.screened_rate), rel=1e-6, abs=0)
     assert cert.claim.startswith("certified decay rate >=") and "refuted" in cert.claim

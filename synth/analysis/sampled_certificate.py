@@ -147,8 +147,10 @@ METHOD_FREQUENCY = "arb-ball-expm+pellet-clusters+ball-log/modulus"
 _PREC = 64
 _SCREEN = 96
 _MAX_PIECES = 6000
-"""Most pieces of the first rigorous test of a decay certificate (and of each bisection)."""
-_CERT_BUDGET = 16000
+"""Most pieces of a rigorous decay test (each bisection step of a certificate)."""
+_FIRST_PIECES = 2000
+"""Most pieces of the first rigorous tests of a certificate (before any undecided one)."""
+_CERT_BUDGET = 8000
 """Default cap on the pieces a decay certificate tests in all (``certify_sampled(budget=)``)."""
 _CERT_BUDGET_UNSTABLE = 400
 """The cap when the screening already finds an unstable point."""
@@ -156,8 +158,9 @@ _DESCENT_PIECES = 1500
 """Most pieces of each test of the fast descent that follows an undecided test."""
 _DESCENT_DROP = 0.02
 """First drop of the descent below the screened rate, relative to ``max(1, |rate|)``."""
-_CERT_TIME = 30.0
-"""Default cap on the CPU seconds of a decay certificate (``certify_sampled(time_limit=)``)."""
+_CERT_TIME = 60.0
+"""Default backstop on the CPU seconds of a certificate (``time_limit=``): the piece budget
+normally binds first."""
 _FIRST_SHARE = 0.25
 """Share of the time cap the first rigorous tests (before any undecided one) may use."""
 _MIN_REL_WIDTH = 2.0**-36
@@ -1969,7 +1972,7 @@ def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float
         undecided = math.inf  # lowest rate left undecided (neither proven nor refuted)
         alpha = screened - step
         left = budget if screened > 0 else min(budget, _CERT_BUDGET_UNSTABLE)
-        cap = _MAX_PIECES
+        cap = _FIRST_PIECES
         drop = 0.0  # > 0: in the descent, alpha = screened - drop
         proven = False
         pieces = total = 0
@@ -2056,13 +2059,14 @@ def certify_sampled(plant: Any, gains: Gains, interval: StiffnessInterval | None
                     time_limit: float | None = _CERT_TIME) -> SampledCertificate:
     """Certify the worst-case decay rate of the sampled-data loop over the whole box.
 
-    The first rate tried is ``rtol`` below the floating-point worst case. A test refuted on a
-    piece moves down by a growing step from the worse point found; a test left undecided
-    (resolution exhausted) starts a fast descent (``max(16 step, 2 %)`` below the screened
-    rate, then 4x further each time, down to rate 0 for a loop that screens stable) with at
-    most 1500 pieces a test; bisection upward between the proven and the lowest failed rate
-    then uses what is left of ``budget`` and ``time_limit``. When either runs out, the best
-    rate proven so far is kept (:attr:`SampledCertificate.limited`).
+    The first rate tried is ``rtol`` below the floating-point worst case (at most 2000
+    pieces). A test refuted on a piece moves down by a growing step from the worse point
+    found; a test left undecided (resolution exhausted) starts a fast descent
+    (``max(16 step, 2 %)`` below the screened rate, then 4x further each time, down to rate
+    0 for a loop that screens stable) with at most 1500 pieces a test; bisection upward
+    between the proven and the lowest failed rate then uses what is left of ``budget`` and
+    ``time_limit``. When either runs out, the best rate proven so far is kept
+    (:attr:`SampledCertificate.limited`).
 
     Parameters
     ----------
@@ -2087,17 +2091,17 @@ def certify_sampled(plant: Any, gains: Gains, interval: StiffnessInterval | None
     bisections : int, optional
         Rigorous bisection steps when the first rate tried is not proven (default 6).
     budget : int, optional
-        Most pieces of the box tested in all, over every rigorous test (default 16000; 400
-        when the screening finds an unstable point). A count: where it stops the
-        tightening, the certificate is the same on every machine.
+        Most pieces of the box tested in all, over every rigorous test (default 8000; 400
+        when the screening finds an unstable point): the cost cap. A count, so that where it
+        stops the tightening the certificate is the same on every machine and at any load.
+        A piece costs 0.1 ms (the paper's loop) to about 10 ms (a box of 6-9 coordinates
+        with lags), so 8000 pieces are 1-80 s of one core.
     time_limit : float or None, optional
-        Most CPU seconds of this process the rigorous tests may use (default 30; None: no
-        limit). A piece costs 0.1-20 ms depending on the box's dimension, so the count
-        alone does not bound the time; the first tests may use a quarter of it, the descent
+        A backstop on the CPU seconds of this process (default 60; None: none); the piece
+        budget normally binds first. The first tests may use a quarter of it, the descent
         shares what is left equally among the tests it may still need, each bisection step
-        may use half of what is left. Where the time limit stops the tightening the
-        bound proven depends on the machine's speed (``limited`` says so); the paper's
-        loop and the shipped problems certify in well under a second, far from it.
+        half of what is left. Where the time limit stops the tightening, the bound proven
+        depends on the machine and its load (``limited`` says so).
 
     Returns
     -------
@@ -3020,7 +3024,7 @@ def certify_sampled_damping(plant: Any, gains: Gains, interval: StiffnessInterva
     budget : int, optional
         Most pieces of the branch and bound.
     time_limit : float or None, optional
-        Most CPU seconds of the branch and bound (default 30; None: no limit). Where it or
+        Most CPU seconds of the branch and bound (default 60; None: no limit). Where it or
         ``budget`` stops the refinement, the worst bound over the pieces so far is returned
         (sound; possibly below the true worst case, machine-dependent for the time).
 
@@ -3074,7 +3078,7 @@ def certify_sampled_frequency(plant: Any, gains: Gains,
     budget : int, optional
         Most pieces of the branch and bound.
     time_limit : float or None, optional
-        Most CPU seconds of the branch and bound (default 30; None: no limit). Where it or
+        Most CPU seconds of the branch and bound (default 60; None: no limit). Where it or
         ``budget`` stops the refinement, the worst bound over the pieces so far is returned
         (sound; possibly below the true worst case, machine-dependent for the time).
 

@@ -77,9 +77,15 @@ def test_the_time_limit_is_honoured(coarse: dict[str, sc.SampledCertificate]) ->
     assert cert.limited
 
 
-def test_a_first_test_that_passes_is_unchanged() -> None:
+@pytest.fixture(scope="module")
+def plain() -> sc.SampledCertificate:
+    """The paper's loop at 5 ms + 5 ms: its first test passes."""
+    return sc.certify_sampled(Robot.paper(), PAPER_GAINS, IV, FIVE, time_limit=None)
+
+
+def test_a_first_test_that_passes_is_unchanged(plain: sc.SampledCertificate) -> None:
     # the shipped paths (paper_sampled_5ms, paper_deployed): one test, no descent
-    cert = sc.certify_sampled(Robot.paper(), PAPER_GAINS, IV, FIVE, time_limit=None)
+    cert = plain
     assert cert.time_limit == math.inf
     assert not cert.limited and cert.undecided_rate == math.inf
     assert cert.pieces_total == cert.pieces <= sc._FIRST_PIECES
@@ -109,3 +115,18 @@ def test_region_certificates_stop_at_their_time_limit(which: str) -> None:
             cert.value >= cert.sampled - 1e-9 * cert.sampled)
     with pytest.raises(ParameterError, match="time_limit"):
         fn(Robot.paper(), PAPER_GAINS, IV, FIVE, time_limit=-1.0)
+
+
+def test_the_report_says_when_the_budget_stopped_the_tightening(
+        coarse: dict[str, sc.SampledCertificate], plain: sc.SampledCertificate) -> None:
+    from synth.report import sampled_data
+
+    cert = coarse["full"]
+    rec = sampled_data.certificate_keys(cert)
+    assert rec["certificate"]["limited"] is True
+    assert rec["certificate"]["pieces_total"] == cert.pieces_total
+    text = "\n".join(sampled_data.certificate_lines(rec))
+    assert f"certified >= {cert.decay_rate!r} 1/s" in text
+    assert f"{cert.screened_rate!r} 1/s, not a proof" in text
+    assert "not a proof" not in "\n".join(
+        sampled_data.certificate_lines(sampled_data.certificate_keys(plain)))

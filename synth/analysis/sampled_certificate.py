@@ -1778,9 +1778,9 @@ class SampledCertificate:
     worst_case : tuple of (str, float), optional
         Coordinates of the screened worst point (K, parameters, gains).
     undecided_rate : float, optional
-        The lowest rate tested that the rigorous test left undecided within its piece cap
-        (neither proven nor refuted), 1/s; ``inf`` if none. Finite: the piece budget, not a
-        refutation, stopped the tightening (see :attr:`limited`).
+        The lowest rate tested that the rigorous test left undecided within its caps
+        (neither proven nor refuted), 1/s; ``inf`` if none. Finite: the budget (pieces or
+        time), not a refutation, stopped the tightening (see :attr:`limited`).
     pieces_total : int, optional
         Pieces tested in all, over every rigorous test (at most ``budget``, or 400 when the
         screening finds an unstable point).

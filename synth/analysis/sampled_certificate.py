@@ -147,10 +147,22 @@ METHOD_FREQUENCY = "arb-ball-expm+pellet-clusters+ball-log/modulus"
 _PREC = 64
 _SCREEN = 96
 _MAX_PIECES = 6000
-_CERT_BUDGET = 30000
-"""Pieces a decay certificate may test in all (beyond: no claim, ``decay_rate = -inf``)."""
+"""Most pieces of a rigorous decay test (each bisection step of a certificate)."""
+_FIRST_PIECES = 2000
+"""Most pieces of the first rigorous tests of a certificate (before any undecided one)."""
+_CERT_BUDGET = 8000
+"""Default cap on the pieces a decay certificate tests in all (``certify_sampled(budget=)``)."""
 _CERT_BUDGET_UNSTABLE = 400
-"""The same when the screening already finds an unstable point."""
+"""The cap when the screening already finds an unstable point."""
+_DESCENT_PIECES = 1500
+"""Most pieces of each test of the fast descent that follows an undecided test."""
+_DESCENT_DROP = 0.02
+"""First drop of the descent below the screened rate, relative to ``max(1, |rate|)``."""
+_CERT_TIME = 60.0
+"""Default backstop on the CPU seconds of a certificate (``time_limit=``): the piece budget
+normally binds first."""
+_FIRST_SHARE = 0.25
+"""Share of the time cap the first rigorous tests (before any undecided one) may use."""
 _MIN_REL_WIDTH = 2.0**-36
 _GAINS = ("f1", "f2", "k")
 _REGION_TOL = 1e-5
@@ -1413,13 +1425,17 @@ class _Outcome:
 
 
 def _test(enc: _Encloser, alpha: float, *, n0: int = 64, max_pieces: int = _MAX_PIECES,
-          faces: bool = True) -> _Outcome:
+          faces: bool = True, deadline: float = math.inf) -> _Outcome:
     """Rigorous test of ``rho(Phi_cl) < exp(-alpha T)`` on the whole box (``faces``: also on
-    the worst face of a piece where a quantity is monotone, :func:`_on_faces`)."""
+    the worst face of a piece where a quantity is monotone, :func:`_on_faces`). Undecided
+    once ``max_pieces`` pieces are tested or the process CPU time passes ``deadline``."""
     stack = enc.initial_pieces(n0)[::-1]
     pieces = 0
     R = _mobius(enc.T, alpha, enc.n)
     while stack:
+        # both caps are hard ones: never more than max_pieces, nothing begun after deadline
+        if pieces >= max_pieces or (pieces and time.process_time() > deadline):
+            return _Outcome(0, stack[-1], pieces)
         piece = stack.pop()
         pieces += 1
         verdict, i = _decay_verdict(enc.coefficients(piece), R, enc, piece, faces=faces)
@@ -1761,6 +1777,19 @@ class SampledCertificate:
         Parameter intervals covered (:attr:`SampledScope.ranges`).
     worst_case : tuple of (str, float), optional
         Coordinates of the screened worst point (K, parameters, gains).
+    undecided_rate : float, optional
+        The lowest rate tested that the rigorous test left undecided within its caps
+        (neither proven nor refuted), 1/s; ``inf`` if none. Finite: the budget (pieces or
+        time), not a refutation, stopped the tightening (see :attr:`limited`).
+    pieces_total : int, optional
+        Pieces tested in all, over every rigorous test (at most ``budget``, or 400 when the
+        screening finds an unstable point).
+    budget : int, optional
+        The cap on ``pieces_total`` the certificate ran with (0: not recorded).
+    cpu_time : float, optional
+        CPU seconds of the process spent on the certificate (0: not recorded).
+    time_limit : float, optional
+        The cap on ``cpu_time`` it ran with, s (``inf``: none).
     """
 
     robot: Robot
@@ -1778,6 +1807,37 @@ class SampledCertificate:
     tolerance: float = 0.0
     ranges: tuple[tuple[str, float, float], ...] = ()
     worst_case: tuple[tuple[str, float], ...] = ()
+    undecided_rate: float = math.inf
+    pieces_total: int = 0
+    budget: int = 0
+    cpu_time: float = 0.0
+    time_limit: float = math.inf
+
+    @property
+    def limited(self) -> bool:
+        """Whether the budget (pieces or CPU time) stopped the tightening: a rate above
+        ``decay_rate`` (at ``undecided_rate``) was left undecided, so ``decay_rate`` is the
+        best bound proven within the budget and may lie well below the true worst case
+        (``-inf``: nothing proven at all); ``screened_rate`` is the floating-point worst
+        case (not a proof)."""
+        return math.isfinite(self.undecided_rate)
+
+    @property
+    def claim(self) -> str:
+        """One truthful sentence: the rate proven, and the screened (floating-point, not a
+        proof) worst case when the budget left the bracket open."""
+        scr = f"the floating-point worst case on the screening grid is {self.screened_rate:.6g} 1/s"
+        if not math.isfinite(self.decay_rate):
+            return (f"no decay rate proven within {self.pieces_total} pieces and "
+                    f"{self.cpu_time:.3g} CPU s (no claim); {scr} (not a proof)")
+        text = f"certified decay rate >= {self.decay_rate:.6g} 1/s"
+        if self.limited:
+            return (f"{text} (the budget stopped the tightening at {self.pieces_total} "
+                    f"pieces and {self.cpu_time:.3g} CPU s; {self.undecided_rate:.6g} 1/s "
+                    f"left undecided); {scr} (not a proof)")
+        if math.isfinite(self.refuted_rate):
+            return f"{text}; {self.refuted_rate:.10g} 1/s is refuted"
+        return text
 
     @property
     def scope(self) -> SampledScope:
@@ -1833,9 +1893,59 @@ class SampledCertificate:
         return tuple(out)
 
 
+def _check_budget(budget: Any) -> int:
+    if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)):
+        raise ParameterError(f"budget must be a whole number of pieces, got {budget!r}; "
+                             f"pass e.g. budget={_CERT_BUDGET}.")
+    if budget < 1:
+        raise ParameterError(f"budget must be at least 1 piece, got {budget!r}; pass e.g. "
+                             f"budget={_CERT_BUDGET}.")
+    return int(budget)
+
+
+def _check_time_limit(time_limit: Any) -> float:
+    if time_limit is None:
+        return math.inf
+    if isinstance(time_limit, bool) or not isinstance(time_limit, (int, float, np.floating)):
+        raise ParameterError(f"time_limit must be a number of CPU seconds or None, got "
+                             f"{time_limit!r}; pass e.g. time_limit={_CERT_TIME:g}.")
+    t = float(time_limit)
+    if not t > 0.0:  # also rejects NaN
+        raise ParameterError(f"time_limit must be positive CPU seconds (or None: no limit), "
+                             f"got {time_limit!r}; pass e.g. time_limit={_CERT_TIME:g}.")
+    return t
+
+
+def _descent_next(screened: float, alpha: float, drop: float) -> float | None:
+    """The next rate of the descent after ``alpha = screened - drop`` failed: a drop 4x
+    larger; for a loop that screens stable, rate 0 (plain stability) instead of a negative
+    rate, and nothing after it (a negative bound claims nothing asked of such a loop)."""
+    if not screened > 0.0:
+        return screened - 4.0 * drop
+    if alpha <= 0.0:
+        return None
+    return max(screened - 4.0 * drop, 0.0)
+
+
+def _descent_tests(screened: float, alpha: float, drop: float) -> int:
+    """Tests the descent may still need, this one included (:func:`_descent_next`)."""
+    if not screened > 0.0:
+        return 2
+    n = 1
+    while alpha > 0.0:
+        alpha = max(screened - 4.0 * drop, 0.0)
+        drop *= 4.0
+        n += 1
+    return n
+
+
 def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float,
-             bisections: int, enc: _Encloser | None = None) -> SampledCertificate:
+             bisections: int, enc: _Encloser | None = None,
+             budget: int = _CERT_BUDGET, time_limit: float = _CERT_TIME
+             ) -> SampledCertificate:
     t0 = time.perf_counter()
+    c0 = time.process_time()
+    t_end = c0 + time_limit  # CPU seconds (math.inf: no limit)
     old = ctx.prec
     ctx.prec = _PREC
     try:
@@ -1854,21 +1964,32 @@ def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float
                 refuted = screened + step
                 break
             step *= 8.0
-        # prove the lower end, moving down until the rigorous test passes
+        # prove the lower end, moving down until the rigorous test passes: after a refuting
+        # test by 4x the step (a worse point was found), after an undecided one (resolution
+        # exhausted) by a fast descent with a smaller per-test cap, then bisect upward
         step = rtol * scale
-        fail = math.inf
+        fail = math.inf  # lowest rate tested and not proven
+        undecided = math.inf  # lowest rate left undecided (neither proven nor refuted)
         alpha = screened - step
-        left = _CERT_BUDGET if screened > 0 else _CERT_BUDGET_UNSTABLE
+        left = budget if screened > 0 else min(budget, _CERT_BUDGET_UNSTABLE)
+        cap = _FIRST_PIECES
+        drop = 0.0  # > 0: in the descent, alpha = screened - drop
         proven = False
-        pieces = 0
+        pieces = total = 0
         for _ in range(40):
-            out = _test(enc, alpha, max_pieces=min(_MAX_PIECES, max(left, 1)))
+            now = time.process_time()
+            # the descent shares what is left equally among the tests it may still need
+            share = (c0 + _FIRST_SHARE * time_limit if drop == 0.0
+                     else now + (t_end - now) / _descent_tests(screened, alpha, drop))
+            out = _test(enc, alpha, max_pieces=min(cap, max(left, 1)),
+                        deadline=min(share, t_end))
             left -= out.pieces
+            total += out.pieces
             pieces = out.pieces
             if out.verdict == 1:
                 proven = True
                 break
-            fail = alpha
+            fail = min(fail, alpha)
             if out.verdict == -1:
                 if refuted == math.inf:
                     refuted = alpha
@@ -1878,24 +1999,43 @@ def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float
                 r_mid = float(_rates_at(scope, [full])[0])
                 if r_mid < screened:
                     screened, where = r_mid, full
-            if left <= 0:
+            else:
+                undecided = min(undecided, alpha)
+            if left <= 0 or time.process_time() >= t_end:
                 break
-            step *= 4.0
-            alpha = screened - step
+            if out.verdict == 0 and drop == 0.0:
+                drop, cap = max(16.0 * step, _DESCENT_DROP * scale), _DESCENT_PIECES
+                alpha = screened - drop
+                if alpha < 0.0 < screened:
+                    alpha, drop = 0.0, screened
+            elif drop > 0.0:
+                nxt = _descent_next(screened, alpha, drop)
+                if nxt is None:
+                    break
+                alpha, drop = nxt, screened - nxt
+            else:
+                step *= 4.0
+                alpha = screened - step
         if not proven:
             alpha = -math.inf  # nothing proven within the budget: no claim
         elif fail < math.inf and fail - alpha > rtol * scale:
             lo, hi = alpha, fail
             for _ in range(bisections):
-                if left <= 0:
+                if left <= 0 or time.process_time() >= t_end:
                     break
                 mid_a = 0.5 * (lo + hi)
-                out = _test(enc, mid_a, max_pieces=min(_MAX_PIECES, max(left, 1)))
+                # at most half of what is left: an undecided step leaves room for the next
+                now = time.process_time()
+                out = _test(enc, mid_a, max_pieces=min(_MAX_PIECES, max(left, 1)),
+                            deadline=now + 0.5 * (t_end - now))
                 left -= out.pieces
+                total += out.pieces
                 if out.verdict == 1:
                     lo, pieces = mid_a, out.pieces
                 else:
                     hi = mid_a
+                    if out.verdict == 0:
+                        undecided = min(undecided, mid_a)
             alpha = lo
     finally:
         ctx.prec = old
@@ -1905,15 +2045,28 @@ def _certify(scope: SampledScope, gains: Gains, tolerance: float, *, rtol: float
         refuted_rate=float(refuted), worst_case_K=float(where["K"]),
         screened_rate=float(screened), pieces=int(pieces), method=METHOD,
         wall_time=time.perf_counter() - t0, loop=scope.loop, tolerance=tolerance,
-        ranges=scope.ranges, worst_case=tuple(sorted(where.items())))
+        ranges=scope.ranges, worst_case=tuple(sorted(where.items())),
+        undecided_rate=float(undecided), pieces_total=int(total), budget=int(budget),
+        cpu_time=time.process_time() - c0, time_limit=float(time_limit))
 
 
 def certify_sampled(plant: Any, gains: Gains, interval: StiffnessInterval | None = None,
                     implementation: Implementation | None = None, *, tolerance: float = 0.0,
                     uncertainty: Any = None,
                     lags: Mapping[str, tuple[float, float]] | None = None,
-                    rtol: float = 1e-6, bisections: int = 6) -> SampledCertificate:
+                    rtol: float = 1e-6, bisections: int = 6,
+                    budget: int = _CERT_BUDGET,
+                    time_limit: float | None = _CERT_TIME) -> SampledCertificate:
     """Certify the worst-case decay rate of the sampled-data loop over the whole box.
+
+    The first rate tried is ``rtol`` below the floating-point worst case (at most 2000
+    pieces). A test refuted on a piece moves down by a growing step from the worse point
+    found; a test left undecided (resolution exhausted) starts a fast descent
+    (``max(16 step, 2 %)`` below the screened rate, then 4x further each time, down to rate
+    0 for a loop that screens stable) with at most 1500 pieces a test; bisection upward
+    between the proven and the lowest failed rate then uses what is left of ``budget`` and
+    ``time_limit``. When either runs out, the best rate proven so far is kept
+    (:attr:`SampledCertificate.limited`).
 
     Parameters
     ----------
@@ -1937,6 +2090,18 @@ def certify_sampled(plant: Any, gains: Gains, interval: StiffnessInterval | None
         ``max(1, |rate|)`` (default 1e-6).
     bisections : int, optional
         Rigorous bisection steps when the first rate tried is not proven (default 6).
+    budget : int, optional
+        Most pieces of the box tested in all, over every rigorous test (default 8000; 400
+        when the screening finds an unstable point): the cost cap. A count, so that where it
+        stops the tightening the certificate is the same on every machine and at any load.
+        A piece costs 0.1 ms (the paper's loop) to about 10 ms (a box of 6-9 coordinates
+        with lags), so 8000 pieces are 1-80 s of one core.
+    time_limit : float or None, optional
+        A backstop on the CPU seconds of this process (default 60; None: none); the piece
+        budget normally binds first. The first tests may use a quarter of it, the descent
+        shares what is left equally among the tests it may still need, each bisection step
+        half of what is left. Where the time limit stops the tightening, the bound proven
+        depends on the machine and its load (``limited`` says so).
 
     Returns
     -------
@@ -1950,7 +2115,8 @@ def certify_sampled(plant: Any, gains: Gains, interval: StiffnessInterval | None
     """
     scope = _scope(plant, interval, implementation, uncertainty, lags)
     t = _check_gains(gains, tolerance)
-    return _certify(scope, gains, t, rtol=rtol, bisections=bisections)
+    return _certify(scope, gains, t, rtol=rtol, bisections=bisections,
+                    budget=_check_budget(budget), time_limit=_check_time_limit(time_limit))
 
 
 # --------------------------------------------------------------------------------------------
@@ -2696,10 +2862,12 @@ class _BranchResult:
 
 
 def _branch(rb: _RegionBounds, which: str, *, tol: float, budget: int,
-            sampled: float, level: float | None = None, n0: int = 8) -> _BranchResult:
+            sampled: float, level: float | None = None, n0: int = 8,
+            deadline: float = math.inf) -> _BranchResult:
     """Branch and bound on the worst damping (``which = "damping"``: a minimum) or modulus
     (``"frequency"``: a maximum). With ``level``: stop as soon as it is proven or a sampled
-    point violates it."""
+    point violates it. Past ``budget`` pieces or the process CPU time ``deadline`` it stops
+    with the worst bound over its pieces (sound at every step: they cover the box)."""
     enc = rb.enc
     sign = 1.0 if which == "damping" else -1.0  # heap on the bound to improve first
     heap: list[tuple[float, int, Piece]] = []
@@ -2733,7 +2901,7 @@ def _branch(rb: _RegionBounds, which: str, *, tol: float, budget: int,
         gap = (U - bound) if which == "damping" else (bound - U)
         if gap <= tol * (1.0 if which == "damping" else max(abs(U), 1.0)):
             return _BranchResult(bound, U, n, None)
-        if n >= budget:
+        if n >= budget or time.process_time() > deadline:
             return _BranchResult(bound, U, n, None)
         if piece not in tried:
             # the disc bound is short of what is needed: prove the region directly
@@ -2803,7 +2971,8 @@ def sampled_regions_sample(plant: Any, gains: Gains, interval: StiffnessInterval
 
 def _region(scope: SampledScope, gains: Gains, tolerance: float, which: str, *,
             tol: float, budget: int, level: float | None = None,
-            enc: _Encloser | None = None) -> _BranchResult:
+            enc: _Encloser | None = None, time_limit: float = math.inf) -> _BranchResult:
+    deadline = time.process_time() + time_limit
     old = ctx.prec
     ctx.prec = _PREC
     try:
@@ -2818,7 +2987,7 @@ def _region(scope: SampledScope, gains: Gains, tolerance: float, which: str, *,
         if enc.regions is None:  # per-piece disc bounds: shared by damping and modulus
             enc.regions = _RegionBounds(enc)
         return _branch(enc.regions, which, tol=tol, budget=budget, sampled=sampled,
-                       level=level)
+                       level=level, deadline=deadline)
     finally:
         ctx.prec = old
 
@@ -2827,8 +2996,8 @@ def certify_sampled_damping(plant: Any, gains: Gains, interval: StiffnessInterva
                             implementation: Implementation | None = None, *,
                             tolerance: float = 0.0, uncertainty: Any = None,
                             lags: Mapping[str, tuple[float, float]] | None = None,
-                            tol: float = _REGION_TOL, budget: int = _REGION_BUDGET
-                            ) -> RegionCertificate:
+                            tol: float = _REGION_TOL, budget: int = _REGION_BUDGET,
+                            time_limit: float | None = _CERT_TIME) -> RegionCertificate:
     """Certified worst-case damping ratio of the sampled loop's equivalent roots over the box.
 
     Every equivalent root ``s = ln(z)/T`` (principal branch) of every point of the box has
@@ -2854,6 +3023,10 @@ def certify_sampled_damping(plant: Any, gains: Gains, interval: StiffnessInterva
         Stop refining when the bound is within ``tol`` of the worst sampled value.
     budget : int, optional
         Most pieces of the branch and bound.
+    time_limit : float or None, optional
+        Most CPU seconds of the branch and bound (default 60; None: no limit). Where it or
+        ``budget`` stops the refinement, the worst bound over the pieces so far is returned
+        (sound; possibly below the true worst case, machine-dependent for the time).
 
     Returns
     -------
@@ -2863,7 +3036,8 @@ def certify_sampled_damping(plant: Any, gains: Gains, interval: StiffnessInterva
     """
     scope = _scope(plant, interval, implementation, uncertainty, lags)
     t = _check_gains(gains, tolerance)
-    res = _region(scope, gains, t, "damping", tol=tol, budget=budget)
+    res = _region(scope, gains, t, "damping", tol=tol, budget=budget,
+                  time_limit=_check_time_limit(time_limit))
     return _damping_certificate(res, t)
 
 
@@ -2879,8 +3053,8 @@ def certify_sampled_frequency(plant: Any, gains: Gains,
                               implementation: Implementation | None = None, *,
                               tolerance: float = 0.0, uncertainty: Any = None,
                               lags: Mapping[str, tuple[float, float]] | None = None,
-                              tol: float = _REGION_TOL, budget: int = _REGION_BUDGET
-                              ) -> RegionCertificate:
+                              tol: float = _REGION_TOL, budget: int = _REGION_BUDGET,
+                              time_limit: float | None = _CERT_TIME) -> RegionCertificate:
     """Certified largest modulus ``|s|`` of the sampled loop's equivalent roots over the box.
 
     Parameters
@@ -2903,6 +3077,10 @@ def certify_sampled_frequency(plant: Any, gains: Gains,
         Relative tolerance of the refinement.
     budget : int, optional
         Most pieces of the branch and bound.
+    time_limit : float or None, optional
+        Most CPU seconds of the branch and bound (default 60; None: no limit). Where it or
+        ``budget`` stops the refinement, the worst bound over the pieces so far is returned
+        (sound; possibly below the true worst case, machine-dependent for the time).
 
     Returns
     -------
@@ -2912,7 +3090,8 @@ def certify_sampled_frequency(plant: Any, gains: Gains,
     """
     scope = _scope(plant, interval, implementation, uncertainty, lags)
     t = _check_gains(gains, tolerance)
-    res = _region(scope, gains, t, "frequency", tol=tol, budget=budget)
+    res = _region(scope, gains, t, "frequency", tol=tol, budget=budget,
+                  time_limit=_check_time_limit(time_limit))
     return _frequency_certificate(res, t)
 
 
@@ -3106,11 +3285,11 @@ def sampled_goal_analysis(problem: Any, gains: Gains, *, fragility: bool = False
     decay = _as_region(cert)
     need_w = goals is not None and goals.max_frequency is not None
     damping = _damping_certificate(_region(scope, gains, t, "damping", tol=_REGION_TOL,
-                                           budget=budget, enc=enc), t)
+                                           budget=budget, enc=enc, time_limit=_CERT_TIME), t)
     freq = _frequency_certificate(_region(scope, gains, t, "frequency",
                                           tol=_REGION_TOL if need_w else 1e-4,
                                           budget=budget if need_w else 150,
-                                          enc=enc), t)
+                                          enc=enc, time_limit=_CERT_TIME), t)
     frag: tuple[RegionCertificate, ...] = ()
     if fragility:
         frag = tuple(decay if tf == t else _as_region(_certify(scope, gains, tf, rtol=1e-5,

@@ -514,9 +514,30 @@ def _guideline_row(problem: Problem, label: str, gains: Gains, n_grid: int) -> G
 
         regions = sampled_goal_analysis(problem, gains, fragility=True,
                                         fragility_tolerances=GUIDELINE_FRAGILITY)
-    else:
-        regions = goal_analysis(problem, gains, fragility_tolerances=GUIDELINE_FRAGILITY)
+        return _row_from_analysis(problem, label, _sampled_row_analysis(problem, gains, regions),
+                                  n_grid)
+    regions = goal_analysis(problem, gains, fragility_tolerances=GUIDELINE_FRAGILITY)
     return _row_from_analysis(problem, label, analyze(problem, gains, regions=regions), n_grid)
+
+
+def _sampled_row_analysis(problem: Problem, gains: Gains, regions: Any) -> Analysis:
+    """:func:`synth.analyze` of a guideline row of a sampled-data problem with ``[goals]``,
+    without what the comparison does not show: the largest stable period of these gains and
+    their continuous-time certificate (:attr:`Analysis.sampled`, None here; about a third of
+    the row's time). The decay certificate, the goal analysis and the zero-dynamics check are
+    the ones :func:`synth.analyze` computes."""
+    from synth.analysis.analyze import worst_gravity_robot
+    from synth.analysis.sampled_certificate import SampledScope, certify_sampled
+
+    t0 = time.perf_counter()
+    goals = problem.goals
+    t = goals.tolerance if goals is not None and goals.objective == "decay" else 0.0
+    cert = regions.certificate if regions is not None else None
+    if cert is None or cert.tolerance != t:
+        cert = certify_sampled(SampledScope.from_problem(problem), gains, tolerance=t)
+    zd = check_zero_dynamics(worst_gravity_robot(problem), gains, problem.interval)
+    return Analysis(problem=problem, gains=gains, certificate=cert, zero_dynamics=zd,
+                    wall_time=time.perf_counter() - t0, regions=regions, sampled=None)
 
 
 GUIDELINE_FRAGILITY: tuple[float, ...] = (0.01,)

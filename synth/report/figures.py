@@ -456,8 +456,6 @@ def _point_off_panel(ax: Axes, data: AreaMapData) -> None:
 
 def _draw_inset(ax_zoom: Axes, data: AreaMapData) -> None:
     """Inset of the zoom panel: the meeting point itself, every area in it labelled."""
-    from scipy.ndimage import distance_transform_edt
-
     grid = data.inset
     ax = ax_zoom.inset_axes((0.50, 0.035, 0.48, 0.42))
     _fill(ax, grid)
@@ -466,10 +464,8 @@ def _draw_inset(ax_zoom: Axes, data: AreaMapData) -> None:
     for code in np.unique(grid.codes):
         if code < 0:
             continue
-        mask = np.pad(grid.codes == code, 1, constant_values=False)
-        depth = distance_transform_edt(mask)[1:-1, 1:-1]
-        i, j = np.unravel_index(int(np.argmax(depth)), depth.shape)
-        if depth[i, j] >= 3:
+        depth, (i, j) = _deepest(grid.codes == code)
+        if depth >= 3:
             name = _NAMES[code]
             ax.text(grid.f2[j], grid.y[i], f"{name}*" if name in RECOMMENDED else name,
                     ha="center", va="center", fontsize=7.5, weight="bold", gid=f"inset:{name}")
@@ -481,8 +477,6 @@ def _draw_inset(ax_zoom: Axes, data: AreaMapData) -> None:
 
 def _far_label_spots(data: AreaMapData) -> dict[str, tuple[float, float]]:
     """A label position for each big area whose representative sits in the zoom window."""
-    from scipy.ndimage import distance_transform_edt
-
     out = {}
     r = math.sqrt(data.robot.Mgl / data.robot.J)
     grid = data.full
@@ -491,15 +485,35 @@ def _far_label_spots(data: AreaMapData) -> dict[str, tuple[float, float]]:
         if p is None or not _inside(data.zoom, p.f2, p.f1 - r * p.f2):
             continue
         code = _NAMES.index(name)
-        mask = np.pad(grid.codes == code, 1, constant_values=False)
+        mask = grid.codes == code
         if not mask.any():
             continue
-        depth = distance_transform_edt(mask)[1:-1, 1:-1]
-        if depth.max() < 4:
+        depth, (i, j) = _deepest(mask)
+        if depth < 4:
             continue
-        i, j = np.unravel_index(int(np.argmax(depth)), depth.shape)
         out[name] = (float(grid.f2[j]), float(grid.y[i]))
     return out
+
+
+def _deepest(mask: np.ndarray) -> tuple[float, tuple[int, int]]:
+    """The largest Euclidean distance of a cell of ``mask`` to the nearest cell outside it
+    (the grid's edge counts as outside), and the first cell (in C order) that has it.
+
+    The distance transform runs on the mask's bounding box with a one-cell margin: every cell
+    outside that box is outside the mask and no nearer to a cell inside than the margin cell
+    its coordinates clamp to, so the distances, and the first deepest cell, are those of the
+    whole grid (in a fraction of its time for the small areas).
+    """
+    from scipy.ndimage import distance_transform_edt
+
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    if rows.size == 0:
+        return 0.0, (0, 0)
+    r0, c0 = int(rows[0]), int(cols[0])
+    box = np.pad(mask[r0:int(rows[-1]) + 1, c0:int(cols[-1]) + 1], 1, constant_values=False)
+    depth = distance_transform_edt(box)[1:-1, 1:-1]
+    i, j = np.unravel_index(int(np.argmax(depth)), depth.shape)
+    return float(depth[i, j]), (r0 + int(i), c0 + int(j))
 
 
 def zero_dynamics_loci_data(

@@ -80,25 +80,23 @@ class GridLayout(LayoutEngine):
             before = after
 
 
-_EXTENTS: dict[tuple[str, float, str, float], tuple[float, float, float]] = {}
-"""Text metrics already measured in this process: (text, size, weight, dpi) -> width, height,
-descent in pixels (the report's figures repeat most tick labels)."""
-
-
 class _Metrics:
-    """Text extents in pixels from the renderer's font metrics, cached per string and font."""
+    """Text extents in pixels from the renderer's font metrics, cached per string and font.
+
+    The cache is matplotlib's own, per renderer (the one text artists measure themselves
+    with): each tick label the layout measures is then not measured again when the figure
+    draws it.
+    """
 
     def __init__(self, renderer: Any) -> None:
         self.renderer = renderer
 
     def _raw(self, s: str, prop: Any) -> tuple[float, float, float]:
         from matplotlib import cbook
+        from matplotlib.text import _get_text_metrics_with_cache
 
-        key = (s, prop.get_size_in_points(), str(prop.get_weight()), self.renderer.dpi)
-        if key not in _EXTENTS:
-            _EXTENTS[key] = self.renderer.get_text_width_height_descent(
-                s, prop, ismath=cbook.is_math_text(s))
-        return _EXTENTS[key]
+        return _get_text_metrics_with_cache(self.renderer, s, prop, cbook.is_math_text(s),
+                                            self.renderer.dpi)
 
     def size(self, s: str, prop: Any) -> tuple[float, float]:
         """Width and height of one line ``s`` drawn in ``prop``, as a text artist's extent."""

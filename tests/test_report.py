@@ -450,3 +450,76 @@ def test_goals_section_lists_every_goal_with_units():
         assert f"| {c.name} |" in sec.markdown and c.method in sec.markdown
     assert "| robust_stability | decay rate > 0 1/s |" in sec.markdown
     assert "| NO |" in sec.markdown  # the pure-decay gains miss the deployable goals
+
+
+def _edt_of_whole_grid(mask: np.ndarray) -> tuple[float, tuple[int, int]]:
+    from scipy.ndimage import distance_transform_edt
+
+    depth = distance_transform_edt(np.pad(mask, 1, constant_values=False))[1:-1, 1:-1]
+    i, j = np.unravel_index(int(np.argmax(depth)), depth.shape)
+    return float(depth[i, j]), (int(i), int(j))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_label_spot_from_the_bounding_box_is_the_whole_grids(seed):
+    """The area-map label spot (deepest cell of an area) computed on the area's bounding box
+    plus a margin is the whole grid's: the same distance and the same first deepest cell."""
+    rng = np.random.default_rng(seed)
+    codes = np.zeros((60, 80), dtype=int)
+    for _ in range(6):  # rectangles and discs of several codes, some on the grid's edges
+        code = int(rng.integers(1, 4))
+        r0, c0 = int(rng.integers(0, 55)), int(rng.integers(0, 75))
+        if rng.random() < 0.5:
+            codes[r0:r0 + int(rng.integers(1, 30)), c0:c0 + int(rng.integers(1, 40))] = code
+        else:
+            yy, xx = np.mgrid[:60, :80]
+            codes[(yy - r0) ** 2 + (xx - c0) ** 2 <= int(rng.integers(1, 200))] = code
+    for code in np.unique(codes):
+        mask = codes == code
+        assert figures._deepest(mask) == _edt_of_whole_grid(mask)
+    assert figures._deepest(np.zeros((5, 5), dtype=bool))[0] == 0.0
+
+
+@pytest.mark.parametrize("alpha", [1.0, 0.5])
+def test_png_has_imsaves_pixels(tmp_path, alpha):
+    """save_figure writes the pixels imsave writes (RGB when the figure is opaque)."""
+    from matplotlib.image import imsave
+    from PIL import Image
+
+    fig = figures._new_figure(3.0, 2.0)
+    fig.patch.set_alpha(alpha)
+    ax = fig.subplots()
+    ax.plot([1, 2, 3], [3, 1, 2], label="a")
+    ax.set_title("t")
+    fig.canvas.draw()
+    rgba = np.asarray(fig.canvas.buffer_rgba()).copy()
+    imsave(tmp_path / "ref.png", rgba, format="png", origin="upper", dpi=fig.dpi,
+           metadata={"Software": None})
+    figures.save_figure(fig, tmp_path / "new.png")  # draws again: the same buffer
+    ref, new = Image.open(tmp_path / "ref.png"), Image.open(tmp_path / "new.png")
+    assert new.mode == ("RGB" if alpha == 1.0 else "RGBA")
+    np.testing.assert_array_equal(np.asarray(new.convert("RGBA")), np.asarray(ref))
+    assert new.info.get("dpi") == pytest.approx(ref.info.get("dpi"), rel=1e-12, abs=1e-12)
+    assert "Software" not in new.info
+
+
+@pytest.mark.slow
+def test_sampled_guideline_row_is_analyzes_without_the_period_bracket():
+    """A guideline row of a sampled-data problem with [goals] has the certificate, goals and
+    zero-dynamics check synth.analyze gives (only the largest stable period is left out)."""
+    from synth.analysis.analyze import analyze
+    from synth.analysis.guidelines import guideline_gains
+    from synth.analysis.sampled_certificate import sampled_goal_analysis
+    from synth.report import data
+
+    problem = load_problem(ROOT / "problems" / "paper_deployed.toml")
+    gains = guideline_gains(problem, areas=("F",))[0].gains
+    regions = sampled_goal_analysis(problem, gains, fragility=True,
+                                    fragility_tolerances=data.GUIDELINE_FRAGILITY)
+    full = analyze(problem, gains, regions=regions)
+    row = data._sampled_row_analysis(problem, gains, regions)
+    assert row.sampled is None
+    assert row.certificate == full.certificate
+    assert row.zero_dynamics == full.zero_dynamics
+    assert row.regions is full.regions
+    assert row.certified_decay_rate == full.certified_decay_rate

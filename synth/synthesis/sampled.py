@@ -60,6 +60,7 @@ from synth.model.parameters import Gains, Robot
 from synth.model.sampled import sampled_order
 from synth.problem import Problem
 from synth.problem.honour import refuse_unhonoured
+from synth.problem.lags import Lag
 from synth.status import CONVERGED, SolverStats, SolverStatus
 from synth.synthesis.exchange import (
     Candidate,
@@ -676,16 +677,17 @@ def _sampled_measures(scope: SampledScope, gains: Any, tolerance: float,
             float(np.max(np.where(fin, mod, np.inf))))
 
 
+def _worst_robot(scope: SampledScope) -> Robot:
+    """The box's heaviest, largest-inertia robot (the scope's robot without a box)."""
+    if not scope.ranges:
+        return scope.robot
+    top = {name: scope.parameter_range(name)[1] for name in ("M", "g", "l", "J1", "J2")}
+    return Robot(**top)
+
+
 def _composed_starts(problem: Problem, scope: SampledScope) -> list[Gains]:
     """Closed-form starts of the box's heaviest, largest-inertia robot."""
-    r = scope.robot
-    M = scope.parameter_range("M")[1]
-    J1 = scope.parameter_range("J1")[1]
-    J2 = scope.parameter_range("J2")[1]
-    g = scope.parameter_range("g")[1]
-    ll = scope.parameter_range("l")[1]
-    worst = Robot(M=M, g=g, l=ll, J1=J1, J2=J2) if scope.ranges else r
-    return start_gains(worst, problem.interval, problem.solver.starts)
+    return start_gains(_worst_robot(scope), problem.interval, problem.solver.starts)
 
 
 def _start_score(cx: _Composed, sc: _Screen) -> tuple[float, float]:
@@ -700,14 +702,35 @@ def _start_score(cx: _Composed, sc: _Screen) -> tuple[float, float]:
     return (short, -sc.rate)
 
 
-def _synthesize_composed(problem: Problem, *, strict: bool) -> SynthesisResult:
-    t0 = time.perf_counter()
-    cx = _Composed(problem)
-    comparison: ContinuousDesign | None = None  # (synthesize it with continuous_design)
-    starts = _composed_starts(problem, cx.scope)
-    t_start = cx.t_box if cx.objective == "decay" else 0.01
-    starts = sorted(starts, key=lambda g: _start_score(cx, cx.screen(g, t_start)))
-    # solve from the starts in order of promise at the first margin; escalate the margin
+def _plain_sampled_start(problem: Problem, cx: _Composed) -> Gains | None:
+    """Gains of the plain sampled-data NLP (no goals, no box: the loop at the box's worst-guess
+    robot and the lags' middles), run from the closed-form starts; None if none converges to a
+    sampled-stable design. A start for the composed search where every closed-form start is
+    sampled-unstable (long periods and delays, slow lags: the continuous optima are then far
+    outside the stable set, and the goal NLP and Nelder-Mead do not find their way back)."""
+    lags = {}
+    for table in ("actuator", "sensor"):
+        lag = getattr(problem, table)
+        if lag is not None:
+            lags[table] = Lag(lag.nominal, table=table)
+    nominal = replace(problem, robot=_worst_robot(cx.scope), goals=None, uncertainty=None,
+                      **lags)
+    sx = _SampledExchange(nominal)
+    run = multi_start(sx.exchange(), _composed_starts(problem, cx.scope))
+    cx.solves += run.solves
+    cx.iterations += run.iterations
+    cx.statuses += list(run.statuses)
+    usable = [c for c in run.candidates if c.solution.status in CONVERGED
+              and problem.bounds.contains(c.gains) and c.evaluation.rate > 0.0]
+    best = max(usable, key=lambda c: c.evaluation.rate, default=None)
+    return None if best is None else best.gains
+
+
+def _composed_search(problem: Problem, cx: _Composed, starts: list[Gains], t_start: float, *,
+                     strict: bool) -> tuple[Any, list[Any], list[Gains]]:
+    """Solve from the starts in order of promise at the first margin; escalate the margin.
+    Returns the winner (candidate and its goal analysis, or None), the candidates that did not
+    certify, and the starts the last margin ran from."""
     cands: list[tuple[float, Any, list[SampledScenario], float]] = []
     winner = None
     for margin in _MARGINS:
@@ -744,6 +767,32 @@ def _synthesize_composed(problem: Problem, *, strict: bool) -> SynthesisResult:
         if not any(c[0] > -math.inf for c in found):
             break  # nothing even sampled-feasible: larger margins cannot help
         starts = [c[1].gains for c in found[:2]]
+    return winner, cands, starts
+
+
+def _synthesize_composed(problem: Problem, *, strict: bool) -> SynthesisResult:
+    t0 = time.perf_counter()
+    cx = _Composed(problem)
+    comparison: ContinuousDesign | None = None  # (synthesize it with continuous_design)
+    starts = _composed_starts(problem, cx.scope)
+    t_start = cx.t_box if cx.objective == "decay" else 0.01
+    screens = [cx.screen(g, t_start) for g in starts]
+    order = sorted(range(len(starts)), key=lambda i: _start_score(cx, screens[i]))
+    starts = [starts[i] for i in order]
+    plain_tried = False
+    if all(sc.rate <= 0.0 for sc in screens):
+        # no closed-form start is even sampled-stable: the plain sampled design first
+        plain_tried = True
+        plain = _plain_sampled_start(problem, cx)
+        starts = [plain, *starts] if plain is not None else starts
+    winner, cands, starts = _composed_search(problem, cx, starts, t_start, strict=strict)
+    if winner is None and not plain_tried:
+        # escalate before any failure: the plain sampled design as one more start
+        plain = _plain_sampled_start(problem, cx)
+        if plain is not None:
+            winner, more, last = _composed_search(problem, cx, [plain], t_start, strict=strict)
+            cands += more
+            starts = [*last, *starts]
     achievable: list[tuple[str, Gains, SampledGoalAnalysis]] = []
     if winner is None:
         # the best achievable value of each failing goal (the answer to report if nothing
@@ -767,7 +816,7 @@ def _synthesize_composed(problem: Problem, *, strict: bool) -> SynthesisResult:
                     wall_time=time.perf_counter() - t0)
     if winner is None:
         raise _composed_failure(problem, cx, statuses=cx.statuses, achievable=achievable)
-    (score, sol, scen, srate), ga = winner
+    (_score, sol, scen, srate), ga = winner
     cert = ga.certificate
     analysis = analyze(problem, sol.gains, certificate=cert, regions=ga)
     stats = SolverStats(status=sol.status, return_status=sol.return_status, **stats_kw)

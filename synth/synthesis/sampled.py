@@ -41,6 +41,7 @@ from synth.analysis.sampled_certificate import (
     SampledCertificate,
     SampledGoalAnalysis,
     SampledScope,
+    _region,
     certify_sampled,
     max_stable_period,
     sample_equivalent_roots,
@@ -418,6 +419,10 @@ _FEASIBLE_K = 8
 _FEASIBLE_MARGIN = 0.05
 """Relative margin on each goal the feasible start search aims for."""
 _FEASIBLE_EVALUATIONS = 150
+_SAME_DESIGN = 1e-9
+"""Largest relative gain difference of two candidates taken as the same design."""
+_LEVEL_BUDGET = 200
+"""Pieces of the level branch and bound that looks for a point missing a goal."""
 
 
 class _FeasibleFoundError(Exception):
@@ -472,6 +477,7 @@ class _Composed:
         self.statuses: list[str] = []
         self.rng = np.random.default_rng(0)
         self.start_cache: dict[tuple[Gains, float], Gains] = {}
+        self.refused: list[Gains] = []  # certified gains that missed a goal
         # the box's worst-guess corner: every range at its top (largest Mgl, inertia, lags)
         self.worst_corner = tuple(sorted(self.scope.corner_coordinates()[-2].items())) \
             if self.scope.ranges else ()
@@ -658,6 +664,34 @@ class _Composed:
 
     # certification ----------------------------------------------------------------------
 
+    def misses_a_level(self, gains: Gains) -> bool:
+        """Whether a floating-point point of the box misses the damping or |s| goal, found by
+        the level branch and bound of the certificate (which samples where the bound is
+        weakest, so it finds the worst points that the grid screening misses): at such gains
+        the full goal analysis cannot hold, and its damping branch and bound to 1e-5 (the
+        costly step) is skipped. False where undecided within a short budget, or with
+        objective "tolerance" (the gain box is then the result)."""
+        if self.objective == "tolerance":
+            return False
+        for which, level in (("damping", self.zeta), ("frequency", self.omega)):
+            if level is None:
+                continue
+            res = _region(self.scope, gains, self.t_box, which, tol=0.0,
+                          budget=_LEVEL_BUDGET, level=level)
+            miss = (res.sampled < level * (1.0 - _SAME_DESIGN) if which == "damping"
+                    else res.sampled > level * (1.0 + _SAME_DESIGN))
+            if res.decided is False and miss:
+                return True
+        return False
+
+    def refused_before(self, gains: Gains) -> bool:
+        """Whether gains within 1e-9 relative (each gain) of ``gains`` were certified and
+        missed a goal: the goals' verdict is that of the same design, so the certificate,
+        the costly step, is not run again."""
+        g = np.array(gains.as_tuple())
+        return any(float(np.max(np.abs(np.array(r.as_tuple()) / g - 1.0))) <= _SAME_DESIGN
+                   for r in self.refused)
+
     def certify(self, gains: Gains, *, budget: int | None = None) -> SampledGoalAnalysis:
         kw = {} if budget is None else {"budget": budget}
         return sampled_goal_analysis(self.problem, gains, scope=self.scope, **kw)
@@ -756,10 +790,17 @@ def _composed_search(problem: Problem, cx: _Composed, starts: list[Gains], t_sta
         for cand in found[:_CERTIFIED]:
             if cand[0] == -math.inf:
                 break
+            if cx.refused_before(cand[1].gains):
+                continue  # the same design as one the certificate refused (another rounding)
+            if cx.misses_a_level(cand[1].gains):
+                cx.refused.append(cand[1].gains)
+                cands.append(cand)
+                continue
             ga = cx.certify(cand[1].gains)
             if ga.holds:
                 winner = (cand, ga)
                 break
+            cx.refused.append(cand[1].gains)
             cands.append(cand)
         if winner is not None:
             break

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import time
 
-from synth.model import Robot, StiffnessInterval
+from synth.model import Gains, Robot, StiffnessInterval
 from synth.problem import Problem
 from synth.problem.goals import Goals
 from synth.problem.implementation import Implementation
@@ -40,3 +40,27 @@ def test_plain_sampled_start_is_stable_where_the_closed_forms_are_not():
     assert rate > 0.1
     assert damping > 0.0
     assert cx.solves > 0
+
+
+# bench/bench_sampled_search.py case s039: gains +-0.6 %, damping >= 0.3282
+DAMPED = Problem(
+    Robot(M=26.673904466589086, g=1.62, l=1.1181558641853933, J1=38.58222423216997,
+          J2=0.046274932380329294),
+    StiffnessInterval(66.01551840363187, 1128.8322519922824),
+    goals=Goals(gain_tolerance=0.0059966473834843735, min_damping=0.3282109086399788),
+    implementation=Implementation(0.008838240176052921, 0.005406937556209767), name="damped")
+# the goal NLP's answer at the first margin: grid-screened feasible, certified damping 0.32813
+SHORT = Gains(208.9637654254446, 232.75344567743093, 0.03972085219861684)
+
+
+def test_a_point_missing_the_damping_goal_skips_the_certificate():
+    cx = _Composed(DAMPED)
+    sc = cx.screen(SHORT, cx.t_box)
+    assert cx.feasible(sc)  # the grid screening misses the worst point
+    c0 = time.process_time()
+    assert cx.misses_a_level(SHORT)
+    assert time.process_time() - c0 < 1.0
+    cx.refused.append(SHORT)
+    twin = Gains(SHORT.f1 * (1 + 1e-12), SHORT.f2, SHORT.k * (1 - 1e-12))
+    assert cx.refused_before(twin)
+    assert not cx.refused_before(Gains(SHORT.f1 * 1.001, SHORT.f2, SHORT.k))

@@ -423,6 +423,9 @@ _SAME_DESIGN = 1e-9
 """Largest relative gain difference of two candidates taken as the same design."""
 _LEVEL_BUDGET = 200
 """Pieces of the level branch and bound that looks for a point missing a goal."""
+_LEVEL_MISS = 1e-6
+"""Relative miss of that point needed to skip the goal analysis (far above the error of
+floating-point eigenvalues, even of nearly double roots, and far below the goal margins)."""
 
 
 class _FeasibleFoundError(Exception):
@@ -678,8 +681,8 @@ class _Composed:
                 continue
             res = _region(self.scope, gains, self.t_box, which, tol=0.0,
                           budget=_LEVEL_BUDGET, level=level)
-            miss = (res.sampled < level * (1.0 - _SAME_DESIGN) if which == "damping"
-                    else res.sampled > level * (1.0 + _SAME_DESIGN))
+            miss = (res.sampled < level * (1.0 - _LEVEL_MISS) if which == "damping"
+                    else res.sampled > level * (1.0 + _LEVEL_MISS))
             if res.decided is False and miss:
                 return True
         return False

@@ -18,10 +18,15 @@ floating-point screening finds (box corners and centre, random interior gains, K
 the NLP's decay rate or a goal falls short there. A start that misses a goal on a coarse grid
 is first moved to one that meets them all (a short Nelder-Mead on the goal shortfall,
 :meth:`_Composed.feasible_start`): from far off the goals the NLP tends to run off to huge
-gains. Candidates are judged by the ball-arithmetic
+gains. Where no closed-form start is even sampled-stable (long periods, slow lags), or the
+search certifies nothing, the plain sampled-data NLP's design on the nominal loop is one more
+start (:func:`_plain_sampled_start`). Candidates are judged by the ball-arithmetic
 certificates (:mod:`synth.analysis.sampled_certificate`): the decay rate over the whole box,
 and each goal as a level test; goals carry a margin in the NLP (1e-6 relative, then 1e-4,
-then 1e-2) so that the certificate of the rounded solution meets them. The reported numbers
+then 1e-2) so that the certificate of the rounded solution meets them. Before the costly goal
+analysis, a short level branch and bound looks for a point of the box that misses a damping
+or |s| goal (the grid screening can miss it), and a design the certificate already refused
+(another rounding of the same gains) is not certified again. The reported numbers
 are the certificate's, never the solver's.
 """
 

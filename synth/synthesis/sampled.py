@@ -18,10 +18,15 @@ floating-point screening finds (box corners and centre, random interior gains, K
 the NLP's decay rate or a goal falls short there. A start that misses a goal on a coarse grid
 is first moved to one that meets them all (a short Nelder-Mead on the goal shortfall,
 :meth:`_Composed.feasible_start`): from far off the goals the NLP tends to run off to huge
-gains. Candidates are judged by the ball-arithmetic
+gains. Where no closed-form start is even sampled-stable (long periods, slow lags), or the
+search certifies nothing, the plain sampled-data NLP's design on the nominal loop is one more
+start (:func:`_plain_sampled_start`). Candidates are judged by the ball-arithmetic
 certificates (:mod:`synth.analysis.sampled_certificate`): the decay rate over the whole box,
 and each goal as a level test; goals carry a margin in the NLP (1e-6 relative, then 1e-4,
-then 1e-2) so that the certificate of the rounded solution meets them. The reported numbers
+then 1e-2) so that the certificate of the rounded solution meets them. Before the costly goal
+analysis, a short level branch and bound looks for a point of the box that misses a damping
+or |s| goal (the grid screening can miss it), and a design the certificate already refused
+(another rounding of the same gains) is not certified again. The reported numbers
 are the certificate's, never the solver's.
 """
 
@@ -41,6 +46,7 @@ from synth.analysis.sampled_certificate import (
     SampledCertificate,
     SampledGoalAnalysis,
     SampledScope,
+    _region,
     certify_sampled,
     max_stable_period,
     sample_equivalent_roots,
@@ -60,6 +66,7 @@ from synth.model.parameters import Gains, Robot
 from synth.model.sampled import sampled_order
 from synth.problem import Problem
 from synth.problem.honour import refuse_unhonoured
+from synth.problem.lags import Lag
 from synth.status import CONVERGED, SolverStats, SolverStatus
 from synth.synthesis.exchange import (
     Candidate,
@@ -417,6 +424,13 @@ _FEASIBLE_K = 8
 _FEASIBLE_MARGIN = 0.05
 """Relative margin on each goal the feasible start search aims for."""
 _FEASIBLE_EVALUATIONS = 150
+_SAME_DESIGN = 1e-9
+"""Largest relative gain difference of two candidates taken as the same design."""
+_LEVEL_BUDGET = 200
+"""Pieces of the level branch and bound that looks for a point missing a goal."""
+_LEVEL_MISS = 1e-6
+"""Relative miss of that point needed to skip the goal analysis (far above the error of
+floating-point eigenvalues, even of nearly double roots, and far below the goal margins)."""
 
 
 class _FeasibleFoundError(Exception):
@@ -471,6 +485,7 @@ class _Composed:
         self.statuses: list[str] = []
         self.rng = np.random.default_rng(0)
         self.start_cache: dict[tuple[Gains, float], Gains] = {}
+        self.refused: list[Gains] = []  # certified gains that missed a goal
         # the box's worst-guess corner: every range at its top (largest Mgl, inertia, lags)
         self.worst_corner = tuple(sorted(self.scope.corner_coordinates()[-2].items())) \
             if self.scope.ranges else ()
@@ -657,6 +672,34 @@ class _Composed:
 
     # certification ----------------------------------------------------------------------
 
+    def misses_a_level(self, gains: Gains) -> bool:
+        """Whether a floating-point point of the box misses the damping or |s| goal, found by
+        the level branch and bound of the certificate (which samples where the bound is
+        weakest, so it finds the worst points that the grid screening misses): at such gains
+        the full goal analysis cannot hold, and its damping branch and bound to 1e-5 (the
+        costly step) is skipped. False where undecided within a short budget, or with
+        objective "tolerance" (the gain box is then the result)."""
+        if self.objective == "tolerance":
+            return False
+        for which, level in (("damping", self.zeta), ("frequency", self.omega)):
+            if level is None:
+                continue
+            res = _region(self.scope, gains, self.t_box, which, tol=0.0,
+                          budget=_LEVEL_BUDGET, level=level)
+            miss = (res.sampled < level * (1.0 - _LEVEL_MISS) if which == "damping"
+                    else res.sampled > level * (1.0 + _LEVEL_MISS))
+            if res.decided is False and miss:
+                return True
+        return False
+
+    def refused_before(self, gains: Gains) -> bool:
+        """Whether gains within 1e-9 relative (each gain) of ``gains`` were certified and
+        missed a goal: the goals' verdict is that of the same design, so the certificate,
+        the costly step, is not run again."""
+        g = np.array(gains.as_tuple())
+        return any(float(np.max(np.abs(np.array(r.as_tuple()) / g - 1.0))) <= _SAME_DESIGN
+                   for r in self.refused)
+
     def certify(self, gains: Gains, *, budget: int | None = None) -> SampledGoalAnalysis:
         kw = {} if budget is None else {"budget": budget}
         return sampled_goal_analysis(self.problem, gains, scope=self.scope, **kw)
@@ -676,16 +719,17 @@ def _sampled_measures(scope: SampledScope, gains: Any, tolerance: float,
             float(np.max(np.where(fin, mod, np.inf))))
 
 
+def _worst_robot(scope: SampledScope) -> Robot:
+    """The box's heaviest, largest-inertia robot (the scope's robot without a box)."""
+    if not scope.ranges:
+        return scope.robot
+    top = {name: scope.parameter_range(name)[1] for name in ("M", "g", "l", "J1", "J2")}
+    return Robot(**top)
+
+
 def _composed_starts(problem: Problem, scope: SampledScope) -> list[Gains]:
     """Closed-form starts of the box's heaviest, largest-inertia robot."""
-    r = scope.robot
-    M = scope.parameter_range("M")[1]
-    J1 = scope.parameter_range("J1")[1]
-    J2 = scope.parameter_range("J2")[1]
-    g = scope.parameter_range("g")[1]
-    ll = scope.parameter_range("l")[1]
-    worst = Robot(M=M, g=g, l=ll, J1=J1, J2=J2) if scope.ranges else r
-    return start_gains(worst, problem.interval, problem.solver.starts)
+    return start_gains(_worst_robot(scope), problem.interval, problem.solver.starts)
 
 
 def _start_score(cx: _Composed, sc: _Screen) -> tuple[float, float]:
@@ -700,14 +744,35 @@ def _start_score(cx: _Composed, sc: _Screen) -> tuple[float, float]:
     return (short, -sc.rate)
 
 
-def _synthesize_composed(problem: Problem, *, strict: bool) -> SynthesisResult:
-    t0 = time.perf_counter()
-    cx = _Composed(problem)
-    comparison: ContinuousDesign | None = None  # (synthesize it with continuous_design)
-    starts = _composed_starts(problem, cx.scope)
-    t_start = cx.t_box if cx.objective == "decay" else 0.01
-    starts = sorted(starts, key=lambda g: _start_score(cx, cx.screen(g, t_start)))
-    # solve from the starts in order of promise at the first margin; escalate the margin
+def _plain_sampled_start(problem: Problem, cx: _Composed) -> Gains | None:
+    """Gains of the plain sampled-data NLP (no goals, no box: the loop at the box's worst-guess
+    robot and the lags' middles), run from the closed-form starts; None if none converges to a
+    sampled-stable design. A start for the composed search where every closed-form start is
+    sampled-unstable (long periods and delays, slow lags: the continuous optima are then far
+    outside the stable set, and the goal NLP and Nelder-Mead do not find their way back)."""
+    lags = {}
+    for table in ("actuator", "sensor"):
+        lag = getattr(problem, table)
+        if lag is not None:
+            lags[table] = Lag(lag.nominal, table=table)
+    nominal = replace(problem, robot=_worst_robot(cx.scope), goals=None, uncertainty=None,
+                      **lags)
+    sx = _SampledExchange(nominal)
+    run = multi_start(sx.exchange(), _composed_starts(problem, cx.scope))
+    cx.solves += run.solves
+    cx.iterations += run.iterations
+    cx.statuses += list(run.statuses)
+    usable = [c for c in run.candidates if c.solution.status in CONVERGED
+              and problem.bounds.contains(c.gains) and c.evaluation.rate > 0.0]
+    best = max(usable, key=lambda c: c.evaluation.rate, default=None)
+    return None if best is None else best.gains
+
+
+def _composed_search(problem: Problem, cx: _Composed, starts: list[Gains], t_start: float, *,
+                     strict: bool) -> tuple[Any, list[Any], list[Gains]]:
+    """Solve from the starts in order of promise at the first margin; escalate the margin.
+    Returns the winner (candidate and its goal analysis, or None), the candidates that did not
+    certify, and the starts the last margin ran from."""
     cands: list[tuple[float, Any, list[SampledScenario], float]] = []
     winner = None
     for margin in _MARGINS:
@@ -733,10 +798,17 @@ def _synthesize_composed(problem: Problem, *, strict: bool) -> SynthesisResult:
         for cand in found[:_CERTIFIED]:
             if cand[0] == -math.inf:
                 break
+            if cx.refused_before(cand[1].gains):
+                continue  # the same design as one the certificate refused (another rounding)
+            if cx.misses_a_level(cand[1].gains):
+                cx.refused.append(cand[1].gains)
+                cands.append(cand)
+                continue
             ga = cx.certify(cand[1].gains)
             if ga.holds:
                 winner = (cand, ga)
                 break
+            cx.refused.append(cand[1].gains)
             cands.append(cand)
         if winner is not None:
             break
@@ -744,6 +816,32 @@ def _synthesize_composed(problem: Problem, *, strict: bool) -> SynthesisResult:
         if not any(c[0] > -math.inf for c in found):
             break  # nothing even sampled-feasible: larger margins cannot help
         starts = [c[1].gains for c in found[:2]]
+    return winner, cands, starts
+
+
+def _synthesize_composed(problem: Problem, *, strict: bool) -> SynthesisResult:
+    t0 = time.perf_counter()
+    cx = _Composed(problem)
+    comparison: ContinuousDesign | None = None  # (synthesize it with continuous_design)
+    starts = _composed_starts(problem, cx.scope)
+    t_start = cx.t_box if cx.objective == "decay" else 0.01
+    screens = [cx.screen(g, t_start) for g in starts]
+    order = sorted(range(len(starts)), key=lambda i: _start_score(cx, screens[i]))
+    starts = [starts[i] for i in order]
+    plain_tried = False
+    if all(sc.rate <= 0.0 for sc in screens):
+        # no closed-form start is even sampled-stable: the plain sampled design first
+        plain_tried = True
+        plain = _plain_sampled_start(problem, cx)
+        starts = [plain, *starts] if plain is not None else starts
+    winner, cands, starts = _composed_search(problem, cx, starts, t_start, strict=strict)
+    if winner is None and not plain_tried:
+        # escalate before any failure: the plain sampled design as one more start
+        plain = _plain_sampled_start(problem, cx)
+        if plain is not None:
+            winner, more, last = _composed_search(problem, cx, [plain], t_start, strict=strict)
+            cands += more
+            starts = [*last, *starts]
     achievable: list[tuple[str, Gains, SampledGoalAnalysis]] = []
     if winner is None:
         # the best achievable value of each failing goal (the answer to report if nothing
@@ -767,7 +865,7 @@ def _synthesize_composed(problem: Problem, *, strict: bool) -> SynthesisResult:
                     wall_time=time.perf_counter() - t0)
     if winner is None:
         raise _composed_failure(problem, cx, statuses=cx.statuses, achievable=achievable)
-    (score, sol, scen, srate), ga = winner
+    (_score, sol, scen, srate), ga = winner
     cert = ga.certificate
     analysis = analyze(problem, sol.gains, certificate=cert, regions=ga)
     stats = SolverStats(status=sol.status, return_status=sol.return_status, **stats_kw)

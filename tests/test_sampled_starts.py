@@ -1,0 +1,66 @@
+"""The composed sampled-data search's fallback start: the plain sampled-data NLP design where
+no closed-form start is even sampled-stable (a long period with a slow actuator lag)."""
+
+from __future__ import annotations
+
+import time
+
+from synth.model import Gains, Robot, StiffnessInterval
+from synth.problem import Problem
+from synth.problem.goals import Goals
+from synth.problem.implementation import Implementation
+from synth.problem.lags import Lag
+from synth.synthesis.sampled import (
+    _Composed,
+    _composed_starts,
+    _plain_sampled_start,
+    _sampled_measures,
+)
+
+# bench/bench_sampled_search.py case s035: T 9.8 ms, actuator lag 13.9 ms, K_max/K_min 81
+SLOW_LOOP = Problem(
+    Robot(M=99.94748852808131, g=3.71, l=0.799417888132057, J1=81.14459605953861,
+          J2=0.8351072145727972),
+    StiffnessInterval(681.0593070228165, 55466.16883991283),
+    goals=Goals(gain_tolerance=0.001349064084002384, min_damping=0.37128515127582407),
+    implementation=Implementation(0.00983250822455167, 0.0),
+    actuator=Lag(0.013917658106025002), name="slow_loop")
+
+
+def test_plain_sampled_start_is_stable_where_the_closed_forms_are_not():
+    cx = _Composed(SLOW_LOOP)
+    t = cx.t_box
+    for g in _composed_starts(SLOW_LOOP, cx.scope):
+        assert _sampled_measures(cx.scope, g.as_tuple(), t, 8)[0] < 0.0
+    c0 = time.process_time()
+    start = _plain_sampled_start(SLOW_LOOP, cx)
+    assert time.process_time() - c0 < 5.0
+    assert start is not None
+    rate, damping, _ = _sampled_measures(cx.scope, start.as_tuple(), t, 16)
+    assert rate > 0.1
+    assert damping > 0.0
+    assert cx.solves > 0
+
+
+# bench/bench_sampled_search.py case s039: gains +-0.6 %, damping >= 0.3282
+DAMPED = Problem(
+    Robot(M=26.673904466589086, g=1.62, l=1.1181558641853933, J1=38.58222423216997,
+          J2=0.046274932380329294),
+    StiffnessInterval(66.01551840363187, 1128.8322519922824),
+    goals=Goals(gain_tolerance=0.0059966473834843735, min_damping=0.3282109086399788),
+    implementation=Implementation(0.008838240176052921, 0.005406937556209767), name="damped")
+# the goal NLP's answer at the first margin: grid-screened feasible, certified damping 0.32813
+SHORT = Gains(208.9637654254446, 232.75344567743093, 0.03972085219861684)
+
+
+def test_a_point_missing_the_damping_goal_skips_the_certificate():
+    cx = _Composed(DAMPED)
+    sc = cx.screen(SHORT, cx.t_box)
+    assert cx.feasible(sc)  # the grid screening misses the worst point
+    c0 = time.process_time()
+    assert cx.misses_a_level(SHORT)
+    assert time.process_time() - c0 < 1.0
+    cx.refused.append(SHORT)
+    twin = Gains(SHORT.f1 * (1 + 1e-12), SHORT.f2, SHORT.k * (1 - 1e-12))
+    assert cx.refused_before(twin)
+    assert not cx.refused_before(Gains(SHORT.f1 * 1.001, SHORT.f2, SHORT.k))

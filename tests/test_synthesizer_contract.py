@@ -126,3 +126,19 @@ def test_failure_policy(name):
     if build().goals is None:
         assert not res.converged
     assert synth.analyze(p, res.gains).certified_decay_rate == res.certified_decay_rate
+
+
+def test_goal_synthesis_leaves_the_fragility_to_with_regions():
+    """synthesize() certifies the goals and returns; with_regions() adds the fragility glance,
+    the same certificates goal_analysis gives (and keeps the goal certificates)."""
+    from synth.analysis.goals import FRAGILITY_TOLERANCES, fragility_certificates
+
+    res = _result("synthesize (goals)")
+    assert res.analysis.regions.fragility == () and res.analysis.regions.holds
+    full = res.with_regions().analysis.regions
+    assert tuple(c.tolerance for c in full.fragility) == FRAGILITY_TOLERANCES
+    assert full.goals == res.analysis.regions.goals
+    # the +-1 % entry is the goal's own gain-box certificate, reused as before
+    want = fragility_certificates(res.problem, res.gains, reuse=res.analysis.regions.decay)
+    assert [c.value for c in full.fragility] == [c.value for c in want]
+    assert res.with_regions().with_regions().analysis.regions.fragility == full.fragility

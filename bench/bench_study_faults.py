@@ -49,53 +49,13 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from process_tree import alive, study_workers  # bench/process_tree.py
+
 ROOT = Path(__file__).resolve().parents[1]
 FLEET = ROOT / "problems" / "studies" / "fleet_monte_carlo.toml"
 VOLATILE = ("wall_time", "cpu_time", "worker")
-
-
-def _children(pid: int) -> list[int]:
-    """Pids of the processes whose parent is ``pid`` (Linux /proc)."""
-    kids = []
-    for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f"/proc/{entry}/stat", encoding="ascii") as fh:
-                fields = fh.read().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[1]) == pid:
-            kids.append(int(entry))
-    return kids
-
-
-def _cmdline(pid: int) -> str:
-    try:
-        with open(f"/proc/{pid}/cmdline", "rb") as fh:
-            return fh.read().replace(b"\0", b" ").decode("utf-8", "replace")
-    except OSError:
-        return ""
-
-
-def _workers(pid: int) -> list[int]:
-    """The study workers of a ``synth study`` process (not multiprocessing's tracker): the
-    children of its fork server, or its spawned children."""
-    out = []
-    for k in _children(pid):
-        if "spawn_main" in _cmdline(k):
-            out.append(k)
-        elif "forkserver" in _cmdline(k):
-            out += [w for w in _children(k) if _alive(w)]
-    return out
-
-
-def _alive(pid: int) -> bool:
-    try:
-        with open(f"/proc/{pid}/stat", encoding="ascii") as fh:
-            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
 
 
 def write_study(folder: Path, cases: int, seed: int | None = None) -> Path:
@@ -154,7 +114,7 @@ def _killer(proc: subprocess.Popen, every: float, stop: threading.Event,
     ``min_age`` s (a crash happens in a worker that runs cases, not in one still starting)."""
     while not stop.wait(every):
         workers = []
-        for w in _workers(proc.pid):
+        for w in study_workers(proc.pid):
             try:
                 if _age(w) >= min_age:
                     workers.append((_age(w), w))
@@ -207,14 +167,14 @@ def run_scenario(label: str, study: Path, out: Path, *, chunk: int, kill_every: 
                     time.sleep(0.05)
                 if proc.poll() is None:
                     sig = signals[(parent_faults - faults_left) % len(signals)]
-                    workers = _workers(proc.pid)
+                    workers = study_workers(proc.pid)
                     if sig == signal.SIGKILL:
                         os.kill(proc.pid, sig)  # the parent alone, not its group
                         t_kill = time.monotonic()
-                        while any(_alive(w) for w in workers) and time.monotonic() - t_kill < 10:
+                        while any(alive(w) for w in workers) and time.monotonic() - t_kill < 10:
                             time.sleep(0.01)
                         outcome.orphan_s = max(outcome.orphan_s, time.monotonic() - t_kill)
-                        if any(_alive(w) for w in workers):
+                        if any(alive(w) for w in workers):
                             raise RuntimeError(f"{label}: workers outlived their parent by 10 s")
                     else:
                         os.killpg(proc.pid, sig)  # as a terminal or a job runner would

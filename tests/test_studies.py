@@ -422,6 +422,9 @@ if str(TESTS) not in sys.path:  # spawned workers inherit sys.path and import th
     sys.path.insert(0, str(TESTS))
 import study_case_runners as runners  # noqa: E402
 
+sys.path.insert(0, str(TESTS.parent / "bench"))
+from process_tree import alive, descendants, study_workers  # noqa: E402  (bench/process_tree.py)
+
 
 def _eval_study(n: int) -> dict:
     return _study(mode="evaluate", gains=GAINS, grid={"M": [40.0 + i for i in range(n)]})
@@ -601,62 +604,6 @@ def test_local_case_runner_that_raises_is_an_execution_failure(tmp_path: Path) -
                   case_runner=runners.raise_on_case_3)
 
 
-def _children(pid: int) -> list[int]:
-    """Pids of the processes whose parent is ``pid`` (psutil if installed, else /proc)."""
-    try:
-        import psutil
-    except ImportError:
-        kids = []
-        for status in Path("/proc").glob("[0-9]*/status"):
-            try:
-                text = status.read_text()
-            except OSError:
-                continue
-            if f"\nPPid:\t{pid}\n" in text:
-                kids.append(int(status.parent.name))
-        return kids
-    try:
-        return [p.pid for p in psutil.Process(pid).children()]
-    except psutil.NoSuchProcess:
-        return []
-
-
-def _descendants(pid: int) -> list[int]:
-    """Pids of the children of ``pid``, their children, and so on."""
-    out, todo = [], [pid]
-    while todo:
-        kids = _children(todo.pop())
-        out += kids
-        todo += kids
-    return out
-
-
-def _study_workers(pid: int) -> list[int]:
-    """Pids of the study workers of the process ``pid``: forked by its fork server (whose
-    command line it shares), or spawned."""
-    def cmdline(p: int) -> str:
-        try:
-            return Path(f"/proc/{p}/cmdline").read_text()
-        except OSError:
-            return ""
-
-    workers = []
-    for p in _children(pid):
-        if "spawn_main" in cmdline(p):
-            workers.append(p)
-        elif "forkserver" in cmdline(p):
-            workers += [w for w in _children(p) if _alive(w)]
-    return workers
-
-
-def _alive(pid: int) -> bool:
-    try:
-        text = Path(f"/proc/{pid}/status").read_text()
-    except OSError:
-        return False
-    return "\nState:\tZ" not in text  # a zombie has ended
-
-
 def _wait_until(what: str, ok: object, timeout: float) -> None:
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
@@ -691,8 +638,8 @@ def test_workers_end_with_their_parent_on_kill_9_and_obey_sigterm(tmp_path: Path
     kids: list[int] = []
     try:
         _wait_for_parts(tmp_path / "o", 2, proc, timeout=60)  # now both workers hang
-        kids = _descendants(proc.pid)
-        workers = _study_workers(proc.pid)
+        kids = descendants(proc.pid)
+        workers = study_workers(proc.pid)
         assert len(workers) == 2, kids
         for p in workers:  # SIGTERM is neither ignored nor blocked, whatever the parent had
             status = Path(f"/proc/{p}/status").read_text()
@@ -701,21 +648,21 @@ def test_workers_end_with_their_parent_on_kill_9_and_obey_sigterm(tmp_path: Path
             assert not int(masks["SigIgn"], 16) & (1 << (signal.SIGTERM - 1)), masks
             assert not int(masks["SigBlk"], 16) & (1 << (signal.SIGTERM - 1)), masks
         os.kill(workers[0], signal.SIGTERM)
-        _wait_until("SIGTERM ended the worker", lambda: not _alive(workers[0]), 5.0)
+        _wait_until("SIGTERM ended the worker", lambda: not alive(workers[0]), 5.0)
         _wait_until("a new worker replaced it", lambda: len(
-            [p for p in _study_workers(proc.pid) if p not in kids]) >= 1, 30.0)
-        kids = _descendants(proc.pid)
+            [p for p in study_workers(proc.pid) if p not in kids]) >= 1, 30.0)
+        kids = descendants(proc.pid)
         assert proc.poll() is None
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)
         _wait_until(f"every child of the killed parent ended (left: {kids})",
-                    lambda: not any(_alive(p) for p in kids), 5.0)
+                    lambda: not any(alive(p) for p in kids), 5.0)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait(timeout=10)
         for p in kids:
-            if _alive(p):
+            if alive(p):
                 os.kill(p, signal.SIGKILL)
 
 
@@ -742,12 +689,12 @@ def test_parent_watcher_alone_ends_an_orphan(tmp_path: Path) -> None:
     child = int(proc.stdout.readline())
     try:
         time.sleep(1.0)  # let the child start its watcher
-        assert _alive(child)
+        assert alive(child)
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)
-        _wait_until("the watcher ended the orphan", lambda: not _alive(child), 5.0)
+        _wait_until("the watcher ended the orphan", lambda: not alive(child), 5.0)
     finally:
-        if _alive(child):
+        if alive(child):
             os.kill(child, signal.SIGKILL)
         proc.stdout.close()
 

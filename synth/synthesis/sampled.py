@@ -72,9 +72,16 @@ from synth.synthesis.exchange import (
     Candidate,
     Evaluation,
     Exchange,
+    ExchangeRun,
     Point,
     multi_start,
     start_gains,
+)
+from synth.synthesis.global_search import (
+    GlobalStart,
+    SampledRootScreen,
+    global_start,
+    log_gain_box,
 )
 from synth.synthesis.goals import Achievable
 from synth.synthesis.nodes import StiffnessNodes
@@ -363,8 +370,21 @@ def _synthesize_plain(problem: Problem, *, strict: bool) -> SynthesisResult:
     starts = [*([design] if design is not None else []),
               *start_gains(problem.robot, problem.interval, problem.solver.starts)]
     run = multi_start(sx.exchange(), starts)
-    pool = [c for c in run.candidates if problem.bounds.contains(c.gains)]
-    usable = pool if not strict else [c for c in pool if c.solution.status in CONVERGED]
+
+    def usable_of(r: ExchangeRun) -> list[Candidate]:
+        pool = [c for c in r.candidates if problem.bounds.contains(c.gains)]
+        return pool if not strict else [c for c in pool if c.solution.status in CONVERGED]
+
+    usable = usable_of(run)
+    # the global phase: where it finds a markedly better basin than every start reached, the
+    # exchange runs from its point too
+    glob = _global_start(problem, problem.robot, SampledScope.from_problem(problem))
+    found = max((c.evaluation.rate for c in usable), default=-math.inf)
+    if _better_basin(sx.evaluate(glob.gains).rate, found, sx.upper):
+        more = multi_start(sx.exchange(), [glob.gains])
+        usable += usable_of(more)
+        run = ExchangeRun(run.candidates + more.candidates, run.solves + more.solves,
+                          run.iterations + more.iterations, run.statuses + more.statuses)
     usable = sorted(usable, key=lambda c: c.evaluation.rate, reverse=True)
     # the continuous design itself is a candidate too: never return worse than it
     best: tuple[Candidate | None, SampledCertificate] | None = None
@@ -405,6 +425,31 @@ def _synthesize_plain(problem: Problem, *, strict: bool) -> SynthesisResult:
                            solver_decay_rate=cand.solution.decay_rate, points=cand.points,
                            sampled_decay_rate=cand.evaluation.rate,
                            continuous_design=comparison)
+
+
+_BETTER_BASIN = 0.01
+"""Relative lead of the global phase's screened rate over the best start's that makes it a
+start of its own (below it, the starts already reached that basin)."""
+
+
+def _global_start(problem: Problem, robot: Robot, scope: SampledScope, *,
+                  tolerance: float = 0.0) -> GlobalStart:
+    """The global phase (:mod:`synth.synthesis.global_search`) on the problem's scope, over
+    the gain box of relative size ``tolerance``."""
+    goals = problem.goals
+    w0 = scope.loop.robot.foot_mode(problem.interval.K_min)
+    return global_start(SampledRootScreen(scope, tolerance=tolerance),
+                        log_gain_box(robot, problem.interval,
+                                                                problem.bounds), w0=w0,
+                        zeta=None if goals is None else goals.min_damping,
+                        omega=None if goals is None else goals.max_frequency,
+                        min_decay=None if goals is None else goals.min_decay)
+
+
+def _better_basin(rate: float, best: float, scale: float) -> bool:
+    """Whether a screened ``rate`` leads the best start's by more than :data:`_BETTER_BASIN`
+    (relative; ``scale`` 1/s guards a best rate near 0)."""
+    return rate > 0.0 and rate > best + _BETTER_BASIN * max(abs(best), 1e-3 * scale)
 
 
 # --------------------------------------------------------------------------------------------
@@ -835,6 +880,10 @@ def _synthesize_composed(problem: Problem, *, strict: bool) -> SynthesisResult:
         plain = _plain_sampled_start(problem, cx)
         starts = [plain, *starts] if plain is not None else starts
     winner, cands, starts = _composed_search(problem, cx, starts, t_start, strict=strict)
+    if cx.objective == "decay":
+        winner, more, last = _from_global(problem, cx, winner, t_start, strict=strict)
+        cands += more
+        starts = [*last, *starts]
     if winner is None and not plain_tried:
         # escalate before any failure: the plain sampled design as one more start
         plain = _plain_sampled_start(problem, cx)
@@ -876,6 +925,23 @@ def _synthesize_composed(problem: Problem, *, strict: bool) -> SynthesisResult:
                            else "nlp",
                            solver_decay_rate=sol.decay_rate, points=points,
                            sampled_decay_rate=srate, continuous_design=comparison)
+
+
+def _from_global(problem: Problem, cx: _Composed, winner: Any, t_start: float, *,
+                 strict: bool) -> tuple[Any, list[Any], list[Gains]]:
+    """The composed search once more, from the global phase's point, where nothing was
+    certified or where that point's screened decay rate leads the winner's by more than
+    :data:`_BETTER_BASIN` with every goal met on the screen; the better certified design
+    wins. Returns the winner, the new candidates that did not certify and the last starts."""
+    glob = _global_start(problem, _worst_robot(cx.scope), cx.scope, tolerance=cx.t_box)
+    sc = cx.screen(glob.gains, t_start)
+    if winner is not None and not (cx.feasible(sc)
+                                   and _better_basin(sc.rate, winner[0][3], cx.w0)):
+        return winner, [], []
+    found, more, last = _composed_search(problem, cx, [glob.gains], t_start, strict=strict)
+    if found is not None and (winner is None or found[1].decay.value > winner[1].decay.value):
+        return found, more, last
+    return winner, more, last
 
 
 _ACHIEVE_K = 32

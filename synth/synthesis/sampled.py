@@ -109,6 +109,14 @@ _NODE_MERGE = 1e-3
 _MAX_NODES = 10
 _CERTIFIED = 3
 """Candidates certified with ball arithmetic, best screened first."""
+_SCREEN_ITER = 40
+"""Iteration cap of the first solve of every start after the first (at the first run's final
+stiffness nodes): a start heading for a poor local optimum then costs a capped solve."""
+_SAME_DESIGN = 1e-9
+"""Largest relative gain difference of two candidates taken as the same design."""
+_NEAR_DESIGN = 1e-6
+"""Relative gain difference below which a candidate is not certified after a neighbour: its
+decay rate differs by about as much, less than another certificate could gain."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -289,9 +297,11 @@ class _SampledExchange(StiffnessNodes):
         self.loop = problem.loop
         self.degree = self.loop.order + 1
 
-    def solve(self, points: tuple[Point, ...], gains: Gains, a: float) -> NLPSolution:
+    def solve(self, points: tuple[Point, ...], gains: Gains, a: float, *,
+              max_iter: int | None = None) -> NLPSolution:
         p = self.problem
-        nlp = sampled_decay_nlp(len(points), degree=self.degree, max_iter=p.solver.max_iter,
+        cap = p.solver.max_iter if max_iter is None else min(max_iter, p.solver.max_iter)
+        nlp = sampled_decay_nlp(len(points), degree=self.degree, max_iter=cap,
                                 tol=p.solver.tol)
         nodes = tuple(pt[0] for pt in points)
         b = p.bounds
@@ -306,12 +316,15 @@ class _SampledExchange(StiffnessNodes):
         rate, K = screen_sampled(self.loop, gains, p.interval, p.implementation)
         return Evaluation(rate, self.point(K), None)
 
+    def screen(self, points: tuple[Point, ...], gains: Gains, a: float) -> NLPSolution:
+        return self.solve(points, gains, a, max_iter=_SCREEN_ITER)
+
     def exchange(self) -> Exchange:
         return Exchange(
             initial_points=self.initial_points,
             solve=self.solve, evaluate=self.evaluate, add_point=self.add_point,
             start_rate=self.start_rate, tolerance=_EXCHANGE_RTOL * self.upper,
-            rounds=self.problem.solver.exchange_rounds,
+            rounds=self.problem.solver.exchange_rounds, screen=self.screen,
         )
 
 
@@ -390,8 +403,13 @@ def _synthesize_plain(problem: Problem, *, strict: bool) -> SynthesisResult:
     best: tuple[Candidate | None, SampledCertificate] | None = None
     scope = SampledScope.from_problem(problem)
     imp = problem.implementation
+    tried: list[Gains] = []
     for cand in usable[:_CERTIFIED]:
+        if best is not None and (cand.evaluation.rate <= best[1].decay_rate
+                                 or _same_design(cand.gains, tried, _NEAR_DESIGN)):
+            continue  # it cannot beat the certified rate: screened below it, or a neighbour
         cert = certify_sampled(scope, cand.gains)
+        tried.append(cand.gains)
         if best is None or cert.decay_rate > best[1].decay_rate:
             best = (cand, cert)
         if cert.decay_rate >= cand.evaluation.rate - 1e-5 * sx.upper:
@@ -446,6 +464,13 @@ def _global_start(problem: Problem, robot: Robot, scope: SampledScope, *,
                         min_decay=None if goals is None else goals.min_decay)
 
 
+def _same_design(gains: Gains, others: list[Gains], rtol: float = _SAME_DESIGN) -> bool:
+    """Whether ``gains`` lie within ``rtol`` (relative, each gain) of one of ``others``."""
+    g = np.array(gains.as_tuple())
+    return any(float(np.max(np.abs(np.array(o.as_tuple()) / g - 1.0))) <= rtol
+               for o in others)
+
+
 def _better_basin(rate: float, best: float, scale: float) -> bool:
     """Whether a screened ``rate`` leads the best start's by more than :data:`_BETTER_BASIN`
     (relative; ``scale`` 1/s guards a best rate near 0)."""
@@ -469,8 +494,6 @@ _FEASIBLE_K = 8
 _FEASIBLE_MARGIN = 0.05
 """Relative margin on each goal the feasible start search aims for."""
 _FEASIBLE_EVALUATIONS = 150
-_SAME_DESIGN = 1e-9
-"""Largest relative gain difference of two candidates taken as the same design."""
 _LEVEL_BUDGET = 200
 """Pieces of the level branch and bound that looks for a point missing a goal."""
 _LEVEL_MISS = 1e-6
@@ -741,9 +764,7 @@ class _Composed:
         """Whether gains within 1e-9 relative (each gain) of ``gains`` were certified and
         missed a goal: the goals' verdict is that of the same design, so the certificate,
         the costly step, is not run again."""
-        g = np.array(gains.as_tuple())
-        return any(float(np.max(np.abs(np.array(r.as_tuple()) / g - 1.0))) <= _SAME_DESIGN
-                   for r in self.refused)
+        return _same_design(gains, self.refused)
 
     def certify(self, gains: Gains, *, budget: int | None = None) -> SampledGoalAnalysis:
         kw = {} if budget is None else {"budget": budget}

@@ -56,6 +56,7 @@ from synth.status import SolverStatus, from_ipopt
 
 __all__ = [
     "DECAY_SOLVER_OPTIONS",
+    "ORDER_ACTIVE",
     "SYMMETRIC_SPLIT",
     "DecayNLP",
     "NLPScaling",
@@ -451,6 +452,28 @@ def variable_bounds(
             [inf, inf, k_range[1] / k_scale, inf] + [inf] * n_factors)
 
 
+ORDER_ACTIVE = 1e-6
+"""The quartic NLP orders the two quadratic factors of every scenario, ``b1 <= b2`` (a
+constraint row), which keeps IPOPT off the swap-symmetric saddle the factorisation has (two
+equal quadratics; see :func:`split_symmetric`): on the paper's robot 31 -> 22 iterations and
+28.8 -> 19.7 million instructions a solve. Labels are arbitrary, so no solution is cut off,
+but a path that would cross ``b1 = b2`` is held there: when a solve ends with some
+``b2 - b1`` at most this and a multiplier of the row above 1e-6, it is finished without the
+ordering from its end point. Measured:
+the same certified rates to 1e-9 on the 81 benchmark robots, and on 150 robots with ``K_min``
+within 0.1-2 % of Mgl (a landscape with many local optima, where any change of IPOPT's path
+moves some problems to another one) geometric mean 1.019 of the certified rates before the
+ordering (13 lower by more than 1 %, 11 higher), 1.009 without it."""
+
+
+def _held(x: list[float], lam: np.ndarray, nf: int) -> bool:
+    """Whether an ordering row is active at the end of a solve: ``b2 - b1`` at most
+    :data:`ORDER_ACTIVE` with a multiplier of at least 1e-6 (an inactive row's multiplier is
+    ``mu / (b2 - b1)``, about 1e-11 / (b2 - b1))."""
+    return any(x[_N_GAIN + nf * j + 2] - x[_N_GAIN + nf * j] <= ORDER_ACTIVE
+               and abs(float(m)) >= 1e-6 for j, m in enumerate(lam))
+
+
 DECAY_SOLVER_OPTIONS: dict[str, Any] = {
     "ipopt.min_refinement_steps": 0,
     "calc_lam_p": False,
@@ -553,10 +576,17 @@ class DecayNLP:
             c0s.append(c0)
         g += [*c0s, *range_constraints(kf1, kf2, k, Mref)]
         name = f"decay_{self.n}" if self.model is None else f"decay_{self.model.name}_{self.n}"
-        self._solver = ca.nlpsol(name.replace("+", "_").replace("-", "_"), "ipopt",
-                                 {"x": x, "p": p, "f": -alpha, "g": ca.vertcat(*g)},
-                                 {**ipopt_options(self.max_iter, self.tol, warm=warm),
-                                  **(DECAY_SOLVER_OPTIONS if self.model is None else {})})
+        name = name.replace("+", "_").replace("-", "_")
+        opts = {**ipopt_options(self.max_iter, self.tol, warm=warm),
+                **(DECAY_SOLVER_OPTIONS if self.model is None else {})}
+        # the quartic orders the two quadratics of every scenario, b1 <= b2 (see ORDERED)
+        self.ordered = self.model is None
+        order = [x[_N_GAIN + nf * j + 2] - x[_N_GAIN + nf * j] for j in range(self.n)] \
+            if self.ordered else []
+        self._solver = ca.nlpsol(name, "ipopt", {"x": x, "p": p, "f": -alpha,
+                                                 "g": ca.vertcat(*g, *order)}, opts)
+        self._plain_nlp = ({"x": x, "p": p, "f": -alpha, "g": ca.vertcat(*g)}, name, opts)
+        self._plain: Any = None
 
     def _scenario(self, point: Any) -> tuple[list[float], dict[str, float]]:
         """Parameter entries of one scenario and its coordinates for the start's factors."""
@@ -589,7 +619,10 @@ class DecayNLP:
         kf1, kf2, k = gains.k * gains.f1, gains.k * gains.f2, gains.k
         q, _ = scaled_shifted(self.model, xs, kf1, kf2, k, a0, w0)
         factors = polynomial_factors(tuple(float(v) for v in q))
-        return split_symmetric(factors) if self.model is None else factors
+        if self.model is not None:
+            return factors
+        b1, e1, b2, e2 = factors
+        return split_symmetric([b1, e1, b2, e2] if b1 <= b2 else [b2, e2, b1, e1])
 
     def solve(
         self,
@@ -644,11 +677,25 @@ class DecayNLP:
         eq = [0.0] * (nf * self.n)
         lbg = [*eq, *([0.0] * self.n), *lo]
         ubg = [*eq, *([math.inf] * self.n), *hi]
-        sol = self._solver(x0=x0, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        order = [0.0] * self.n if self.ordered else []
+        sol = self._solver(x0=x0, p=par, lbx=lbx, ubx=ubx, lbg=[*lbg, *order],
+                           ubg=[*ubg, *([math.inf] * len(order))])
         stats = self._solver.stats()
         x = [float(v) for v in np.asarray(sol["x"]).ravel()]
         rs = str(stats.get("return_status", "unknown"))
         iterations = int(stats.get("iter_count", -1))
+        if self.ordered and _held(x, np.asarray(sol["lam_g"]).ravel()[len(lbg):], nf):
+            # the ordering holds the solve at b1 = b2 somewhere: finish without it from there
+            if self._plain is None:
+                import casadi as ca
+
+                nlp, name, opts = self._plain_nlp
+                self._plain = ca.nlpsol(name + "_plain", "ipopt", nlp, opts)
+            sol = self._plain(x0=x, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+            stats = self._plain.stats()
+            x = [float(v) for v in np.asarray(sol["x"]).ravel()]
+            rs = str(stats.get("return_status", "unknown"))
+            iterations += int(stats.get("iter_count", -1))
         kk = x[2] * k_scale
         f1, f2 = (x[0] * w0**2 / kk, x[1] * w0 / kk) if kk > 0.0 else (math.nan, math.nan)
         rate = x[3] * w0

@@ -23,7 +23,7 @@ from synth.analysis.analyze import ANALYSED_TABLES, Analysis, analyze
 from synth.analysis.areas import AreaPoint, classify_area, representative_points
 from synth.analysis.certificate import certify_interval
 from synth.analysis.conditions import ZeroDynamicsCheck, check_zero_dynamics
-from synth.analysis.goals import GoalCheck
+from synth.analysis.goals import GoalCheck, goal_analysis
 from synth.analysis.guidelines import GuidelinePoint, guideline_gains
 from synth.analysis.margins import LoopMargins, loop_margins
 from synth.analysis.roots import (
@@ -507,7 +507,21 @@ def _guideline_row(problem: Problem, label: str, gains: Gains, n_grid: int) -> G
                        damping=worst_damping(problem, gains, n=n_grid),
                        zero_dynamics=check_zero_dynamics(problem.robot, gains, problem.interval),
                        area=_area(problem, gains))
-    return _row_from_analysis(problem, label, analyze(problem, gains), n_grid)
+    # the comparison shows each row's decay under +-1 % gain error only: its fragility
+    # certificates at that error alone (the same certificate as in the full set)
+    if problem.implementation is not None:
+        from synth.analysis.sampled_certificate import sampled_goal_analysis
+
+        regions = sampled_goal_analysis(problem, gains, fragility=True,
+                                        fragility_tolerances=GUIDELINE_FRAGILITY)
+    else:
+        regions = goal_analysis(problem, gains, fragility_tolerances=GUIDELINE_FRAGILITY)
+    return _row_from_analysis(problem, label, analyze(problem, gains, regions=regions), n_grid)
+
+
+GUIDELINE_FRAGILITY: tuple[float, ...] = (0.01,)
+"""The gain errors of the guideline rows' fragility certificates (the comparison table's
+"decay under +-1 % gain error")."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -669,16 +683,32 @@ def fork_pool(workers: int) -> Any:
     concurrent.futures.ProcessPoolExecutor or None
         The pool.
     """
+    if workers <= 1:
+        return None
+    return process_pool(workers)
+
+
+def process_pool(processes: int) -> Any:
+    """A pool of exactly ``processes`` forked worker processes (None without fork).
+
+    Parameters
+    ----------
+    processes : int
+        Processes, at least 1.
+
+    Returns
+    -------
+    concurrent.futures.ProcessPoolExecutor or None
+        The pool.
+    """
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    if workers <= 1:
-        return None
     try:
         ctx = multiprocessing.get_context("fork")
     except ValueError:
         return None
-    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    return ProcessPoolExecutor(max_workers=max(1, int(processes)), mp_context=ctx)
 
 
 def default_workers() -> int:
@@ -698,16 +728,18 @@ def default_workers() -> int:
     return 2 if n >= 2 else 1
 
 
-def _limits_job(problem: Problem, gains: Gains) -> Any:
-    return foot_limits(problem, gains)
-
-
 @dataclass(frozen=True, slots=True)
 class _Views:
     outside: OutsideCurve
     sweep: KSweep
     margins: LoopMargins
     pushes: tuple[PushRun, ...]
+
+
+def _limits_job(problem: Problem, row: GainRow) -> tuple[Any, list[PushRun]]:
+    """The foot limits of the recommended gains and their binding pushes."""
+    limits = foot_limits(problem, row.gains)
+    return limits, _binding_pushes(problem, [row], limits)
 
 
 def _views_job(problem: Problem, row: GainRow, gl: GuidelinePoint | None, first: bool,
@@ -777,6 +809,9 @@ class _Done:
     def __init__(self, value: Any) -> None:
         self.value = value
 
+    def done(self) -> bool:
+        return True
+
     def result(self) -> Any:
         return self.value
 
@@ -788,6 +823,7 @@ def compute_report(
     command: str = "",
     progress: Callable[[str], None] | None = None,
     workers: int | None = None,
+    while_waiting: Callable[..., None] | None = None,
 ) -> ReportData:
     """Synthesize (unless given a result) and compute every number of the report.
 
@@ -804,6 +840,12 @@ def compute_report(
     workers : int, optional
         Worker processes for the independent pieces (default :func:`default_workers`; 1
         computes everything in this process).
+    while_waiting : callable, optional
+        Called once in this process, the first time it has nothing left to compute but waits
+        for the workers, with the keywords ``synthesized`` (the recommended gains' :class:`GainRow`)
+        and ``representatives`` (area name -> :class:`AreaPoint`):
+        :func:`synth.report.document.build_report` imports the plotting library there and
+        starts drawing the figures that need nothing more.
 
     Returns
     -------
@@ -833,10 +875,13 @@ def compute_report(
 
     iv = problem.interval
     n_grid = 160 if problem.implementation is not None else 400
-    # python-control and scipy's integrators take seconds to import: once here, before the
-    # workers fork, instead of once in every process at its first time response
-    import control  # noqa: F401
-    import scipy.integrate  # noqa: F401
+    # scipy's integrators take a second to import: once here, before the workers fork,
+    # instead of once in every process at its first nonlinear time response; only for the
+    # loops simulated by solve_ivp (the paper's continuous loop: a sampled loop and a loop
+    # with lags are simulated by exponential collocation). python-control, which takes
+    # seconds more, is not needed by the report.
+    if problem.implementation is None and problem.loop.quartic:
+        import scipy.integrate  # noqa: F401
 
     pool = fork_pool(workers)
     try:
@@ -858,10 +903,11 @@ def compute_report(
         scope = scope_text(problem, gain_tolerance=tol)
         synth_row = _row_from_analysis(problem, "synthesized", a, n_grid)
         push = REPORT_PUSH
-        limits_job = (_run(pool, _limits_job, problem, result.gains)
+        limits_job = (_run(pool, _limits_job, problem, synth_row)
                       if problem.foot is not None else None)
         step("views of the recommended gains: beyond the interval, against k, margins, pushes")
-        synth_views = _views_job(problem, synth_row, None, True, push)
+        # in a worker if one is free (else computed here while waiting, see idle)
+        views_job = _run(pool, _views_job, problem, synth_row, None, True, push)
         K_worst = synth_row.worst_K
         Ks = [iv.K_min] if iv.nominal else [iv.K_min, iv.K_max]
         if (K_worst is not None and math.isfinite(K_worst) and not iv.nominal
@@ -869,34 +915,64 @@ def compute_report(
             Ks.insert(1, K_worst)
         poles = tuple(poles_at(problem, result.gains, K) for K in Ks)
         decay_K = _decay_K(problem, result, scope, 160 if _exact_each(problem) else 120)
+        reps = representative_points(problem.robot)  # here, not after the guideline rows
+        started: list[bool] = []
+
+        def idle() -> None:
+            """This process has nothing left but to wait: start the figures that need
+            nothing more, then compute here what no worker has taken yet, the last submitted
+            first (the recommended gains' views, the foot limits, the guideline areas)."""
+            nonlocal limits_job, views_job
+            if while_waiting is not None and not started:
+                started.append(True)
+                while_waiting(synthesized=synth_row, representatives=reps)
+            if not isinstance(views_job, _Done) and views_job.cancel():
+                views_job = _Done(_views_job(problem, synth_row, None, True, push))
+            if limits_job is not None and not isinstance(limits_job, _Done) \
+                    and limits_job.cancel():
+                limits_job = _Done(_limits_job(problem, synth_row))
+            for i in reversed(range(len(area_jobs))):
+                if not isinstance(area_jobs[i], _Done) and area_jobs[i].cancel():
+                    area_jobs[i] = _Done(_guideline_area_job(
+                        problem, GUIDELINE_AREAS[i], n_grid, REPORT_PUSH))
+
         period = None
         if problem.implementation is not None:
             design = result.continuous_design
             if design is None:
                 step("waiting for the continuous design at this period (a synthesis without "
                      "[implementation], run alongside)")
+                if design_job is not None and not design_job.done():
+                    idle()
                 design = design_job.result() if design_job is not None else \
                     _continuous_design_job(problem)
                 result = replace(result, continuous_design=design)  # the record carries it too
             step("decay rate against the control period")
             period = _period_view(problem, result, design)
         step("waiting for the guideline rows")
+        idle()
         done = [j.result() for j in area_jobs]
         guides = tuple(gl for gl, _ in done)
         rows = [synth_row, *(rv[0] for _, rv in done if rv is not None)]
-        views = [synth_views, *(rv[1] for _, rv in done if rv is not None)]
+        views = [views_job.result(), *(rv[1] for _, rv in done if rv is not None)]
         limits = None
         binding: list[PushRun] = []
         if limits_job is not None:
             step("largest push and tilt kept on the foot, and the binding push of every row")
-            limits = limits_job.result()
-            binding = _binding_pushes(problem, rows, limits)
+            limits, binding = limits_job.result()
+        if limits is not None and len(rows) > 1:
+            # the rows' binding pushes in the workers, the last one here
+            jobs = [_run(pool, _binding_pushes, problem, [r], limits) for r in rows[1:-1]]
+            last = _binding_pushes(problem, rows[-1:], limits)
+            for j in jobs:
+                binding += j.result()
+            binding += last
     finally:
         if pool is not None:
             pool.shutdown(cancel_futures=True)
     step("done")
     return ReportData(problem=problem, result=result, scope=scope, rows=tuple(rows),
-                      guidelines=guides, representatives=representative_points(problem.robot),
+                      guidelines=guides, representatives=reps,
                       poles=poles, outside=tuple(v.outside for v in views), decay_K=decay_K,
                       sweeps=tuple(v.sweep for v in views),
                       margins={r.label: v.margins for r, v in zip(rows, views, strict=True)},

@@ -52,11 +52,12 @@ import numpy as np
 from synth.model.loop import CompliantSole, Loop, LoopModel
 from synth.model.parameters import Gains, Robot, StiffnessInterval
 from synth.model.polynomials import closed_loop_coefficients, shift_coefficients, taylor_shift
-from synth.status import SolverStatus, from_ipopt
+from synth.status import CONVERGED, SolverStatus, from_ipopt
 
 __all__ = [
     "DECAY_SOLVER_OPTIONS",
     "ORDER_ACTIVE",
+    "ORDER_MIN_MARGIN",
     "SYMMETRIC_SPLIT",
     "DecayNLP",
     "NLPScaling",
@@ -66,6 +67,7 @@ __all__ = [
     "factor_product",
     "factor_residuals",
     "ipopt_options",
+    "order_safe",
     "polynomial_factors",
     "quadratic_factors",
     "range_bounds",
@@ -474,6 +476,36 @@ def _held(x: list[float], lam: np.ndarray, nf: int) -> bool:
                and abs(float(m)) >= 1e-6 for j, m in enumerate(lam))
 
 
+ORDER_MIN_MARGIN = 1.05
+"""The ordering rows are used only where every scenario has ``K >= ORDER_MIN_MARGIN Mgl``
+(:func:`order_safe`); nearer Mgl the unordered NLP is solved, as before the ordering."""
+
+
+def order_safe(points: np.ndarray) -> bool:
+    """Whether the quartic NLP at these scenarios is solved with the ordering rows: every
+    scenario's stiffness at least :data:`ORDER_MIN_MARGIN` times its Mgl.
+
+    Near Mgl the decay landscape has many local optima (the runaway ``k -> 0`` and the
+    ``c0 >= 0`` boundary), and any change of IPOPT's path moves some problems to another one:
+    on 150 robots with ``K_min`` within 0.1-2 % of Mgl the ordering moved 8 to a certified rate
+    lower by more than 1 % (c27 of ``bench_near_degenerate`` seed 7: 0.0063 -> 0.0009 1/s)
+    and 11 to a higher one. The benchmark robots (``K_min`` 1.05-5 Mgl) and the shipped
+    problems keep their certified rates to 1e-9 with it, in fewer iterations.
+
+    Parameters
+    ----------
+    points : numpy.ndarray
+        Shape (n, 4): rows ``(K, Mgl, J1, J2)``, N m/rad and kg m^2.
+
+    Returns
+    -------
+    bool
+        True where the ordering is used.
+    """
+    pts = np.asarray(points, dtype=float)
+    return bool(np.all(pts[:, 0] >= ORDER_MIN_MARGIN * pts[:, 1]))
+
+
 DECAY_SOLVER_OPTIONS: dict[str, Any] = {
     "ipopt.min_refinement_steps": 0,
     "calc_lam_p": False,
@@ -588,6 +620,21 @@ class DecayNLP:
         self._plain_nlp = ({"x": x, "p": p, "f": -alpha, "g": ca.vertcat(*g)}, name, opts)
         self._plain: Any = None
 
+    def _solve_plain(self, x0: list[float], par: list[float], lbx: list[float],
+                     ubx: list[float], lbg: list[float],
+                     ubg: list[float]) -> tuple[list[float], str, int]:
+        """The NLP without the ordering rows from ``x0``: end point, IPOPT status and
+        iterations (the solver is built on first use)."""
+        if self._plain is None:
+            import casadi as ca
+
+            nlp, name, opts = self._plain_nlp
+            self._plain = ca.nlpsol(name + "_plain", "ipopt", nlp, opts)
+        sol = self._plain(x0=x0, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        stats = self._plain.stats()
+        return ([float(v) for v in np.asarray(sol["x"]).ravel()],
+                str(stats.get("return_status", "unknown")), int(stats.get("iter_count", -1)))
+
     def _scenario(self, point: Any) -> tuple[list[float], dict[str, float]]:
         """Parameter entries of one scenario and its coordinates for the start's factors."""
         vals = [float(v) for v in point]
@@ -596,7 +643,8 @@ class DecayNLP:
             return [K, Mgl, J1, J1 + J2], {"K": K, "Mgl": Mgl, "J1": J1, "J": J1 + J2}
         return vals, dict(zip(self.coordinates, vals, strict=True))
 
-    def start_factors(self, point: Any, gains: Gains, a0: float, w0: float) -> list[float]:
+    def start_factors(self, point: Any, gains: Gains, a0: float, w0: float, *,
+                      ordered: bool = True) -> list[float]:
         """Factor variables of one scenario for starting gains and rate.
 
         Parameters
@@ -609,6 +657,9 @@ class DecayNLP:
             Starting rate, 1/s.
         w0 : float
             Frequency scale, 1/s.
+        ordered : bool, optional
+            For the quartic: label the quadratics so that ``b1 <= b2`` (default; the ordered
+            NLP's start), else in the order :func:`polynomial_factors` gives them.
 
         Returns
         -------
@@ -621,6 +672,8 @@ class DecayNLP:
         factors = polynomial_factors(tuple(float(v) for v in q))
         if self.model is not None:
             return factors
+        if not ordered:
+            return split_symmetric(factors)
         b1, e1, b2, e2 = factors
         return split_symmetric([b1, e1, b2, e2] if b1 <= b2 else [b2, e2, b1, e1])
 
@@ -667,35 +720,43 @@ class DecayNLP:
         kf1, kf2, k = start.k * start.f1, start.k * start.f2, start.k
         x0 = [kf1 / w0**2, kf2 / w0, k / k_scale, a0 / w0]
         par = [w0, k_scale, scaling.Mgl_ref]
+        ordered = self.ordered and order_safe(pts)
         for point in pts:
             entries, _ = self._scenario(point)
             par += entries
-            x0 += self.start_factors(point, start, a0, w0)
+            x0 += self.start_factors(point, start, a0, w0, ordered=ordered)
         nf = self._nf
         lbx, ubx = variable_bounds(nf * self.n, k_range, k_scale)
         lo, hi = range_bounds(f1_range, f2_range, scaling.Mgl_ref)
         eq = [0.0] * (nf * self.n)
         lbg = [*eq, *([0.0] * self.n), *lo]
         ubg = [*eq, *([math.inf] * self.n), *hi]
-        order = [0.0] * self.n if self.ordered else []
+        if not ordered:
+            x, rs, iterations = self._solve_plain(x0, par, lbx, ubx, lbg, ubg)
+            return self._solution(x, rs, iterations, w0, k_scale)
+        order = [0.0] * self.n
         sol = self._solver(x0=x0, p=par, lbx=lbx, ubx=ubx, lbg=[*lbg, *order],
                            ubg=[*ubg, *([math.inf] * len(order))])
         stats = self._solver.stats()
         x = [float(v) for v in np.asarray(sol["x"]).ravel()]
         rs = str(stats.get("return_status", "unknown"))
         iterations = int(stats.get("iter_count", -1))
-        if self.ordered and _held(x, np.asarray(sol["lam_g"]).ravel()[len(lbg):], nf):
+        if from_ipopt(rs) not in CONVERGED:
+            # the ordered path did not converge: the unordered solve from the same start (on
+            # near-degenerate robots an ordered exchange round can wander to its iteration
+            # limit where the unordered one converges; see ORDER_ACTIVE)
+            x, rs, its = self._solve_plain(x0, par, lbx, ubx, lbg, ubg)
+            iterations += its
+        elif _held(x, np.asarray(sol["lam_g"]).ravel()[len(lbg):], nf):
             # the ordering holds the solve at b1 = b2 somewhere: finish without it from there
-            if self._plain is None:
-                import casadi as ca
+            x, rs, its = self._solve_plain(x, par, lbx, ubx, lbg, ubg)
+            iterations += its
+        return self._solution(x, rs, iterations, w0, k_scale)
 
-                nlp, name, opts = self._plain_nlp
-                self._plain = ca.nlpsol(name + "_plain", "ipopt", nlp, opts)
-            sol = self._plain(x0=x, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-            stats = self._plain.stats()
-            x = [float(v) for v in np.asarray(sol["x"]).ravel()]
-            rs = str(stats.get("return_status", "unknown"))
-            iterations += int(stats.get("iter_count", -1))
+    @staticmethod
+    def _solution(x: list[float], rs: str, iterations: int, w0: float,
+                  k_scale: float) -> NLPSolution:
+        """The solution in physical units from the solver's end point."""
         kk = x[2] * k_scale
         f1, f2 = (x[0] * w0**2 / kk, x[1] * w0 / kk) if kk > 0.0 else (math.nan, math.nan)
         rate = x[3] * w0

@@ -197,12 +197,17 @@ class _IntervalExchange(StiffnessNodes):
         return Evaluation(rate, None, None)
 
     def settled(self, candidates: list[Candidate]) -> bool:
-        """Whether a converged, certified-stable candidate meets its NLP value."""
+        """Whether a converged, certified-stable candidate meets its NLP value and is the best
+        certified so far (an exchange round that ends at a poorer local optimum than an earlier
+        round's certificate settles nothing: on near-degenerate robots a round can fall from a
+        certified 9e-4 1/s to a converged 4e-7)."""
+        best = max((c.evaluation.rate for c in candidates if c.evaluation.payload is not None),
+                   default=-math.inf)
         for c in candidates:
             ev = c.evaluation
             if (c.solution.status in CONVERGED and ev.payload is not None and ev.rate > 0.0
                     and c.solution.decay_rate - ev.rate <= 1e-6 * self.upper + 1e-6 * abs(
-                        ev.rate)):
+                        ev.rate) and ev.rate >= best - 1e-6 * abs(best)):
                 return True
         return False
 

@@ -4,6 +4,12 @@ Run from the repository root::
 
     .venv/bin/python bench/bench_synthesis.py              # full run: paper case + 20 random
     .venv/bin/python bench/bench_synthesis.py --quick      # smoke run, small DE budget
+    .venv/bin/python bench/bench_synthesis.py --compare /tmp/base   # CPU against a checkout
+
+With ``--compare OTHER_CHECKOUT`` (``git worktree add --detach /tmp/base REV``) only synth is
+timed: alternating fresh processes of the other checkout and this one, CPU and wall medians per
+case, their ratio, IPOPT iterations and the certified rates (this one's must be at least the
+other's minus 1e-9 relative). On a shared machine the CPU ratio is the fair measure.
 
 For every case (the seed paper's robot on K in [1000, 10000] N m/rad, and random robots and
 intervals drawn with a fixed seed) the script
@@ -67,6 +73,7 @@ __all__ = [
     "build_cases",
     "certificate_holds",
     "check_targets",
+    "compare_checkouts",
     "format_table",
     "gain_box",
     "main",
@@ -850,7 +857,93 @@ def _parser() -> argparse.ArgumentParser:
                     help="processes for the baseline cases (default: up to 2)")
     ap.add_argument("--help-runs", type=int, default=7, help="timed runs of synth --help")
     ap.add_argument("--json", type=Path, default=None, help="write every number to this file")
+    ap.add_argument("--compare", type=Path, default=None, metavar="OTHER_CHECKOUT",
+                    help="only time synth here against another checkout (CPU, alternating "
+                         "fresh processes) and compare rates and IPOPT iterations")
+    ap.add_argument("--rounds", type=int, default=3,
+                    help="alternating rounds of --compare (default 3)")
     return ap
+
+
+_COMPARE_WORKER = """
+import json, statistics, sys, time
+sys.path.insert(0, sys.argv[1])
+sys.path.insert(0, sys.argv[2])
+from bench_synthesis import build_cases
+from synth.synthesis import synthesize
+out = {}
+for case in build_cases(int(sys.argv[3]), int(sys.argv[4])):
+    r = synthesize(case.problem)
+    cpu, wall = [], []
+    for _ in range(int(sys.argv[5])):
+        t0, c0 = time.perf_counter(), time.process_time()
+        r = synthesize(case.problem)
+        cpu.append(time.process_time() - c0)
+        wall.append(time.perf_counter() - t0)
+    out[case.name] = [statistics.median(cpu), statistics.median(wall),
+                      r.certified_decay_rate, r.stats.iterations]
+print(json.dumps(out))
+"""
+
+
+def compare_checkouts(other: Path, n_random: int, seed: int, repeats: int,
+                      rounds: int) -> int:
+    """Time synth in this checkout and in ``other`` in alternating fresh processes.
+
+    Each round runs one process per checkout (the other first), each timing every case
+    (one warm-up call, then the median of ``repeats`` calls, CPU and wall). The CPU ratio
+    (this / other, the median over rounds) is the fair comparison on a shared machine.
+
+    Parameters
+    ----------
+    other : pathlib.Path
+        Root of another synth checkout (e.g. ``git worktree add /tmp/base REV``).
+    n_random, seed : int
+        The cases (as :func:`build_cases`).
+    repeats : int
+        Timed calls per case and process.
+    rounds : int
+        Alternating rounds.
+
+    Returns
+    -------
+    int
+        0 if every case's rate here is at least the other's minus 1e-9 relative.
+    """
+    here = Path(__file__).resolve().parents[1]
+    bench = str(Path(__file__).resolve().parent)
+    runs: dict[str, list[dict]] = {"other": [], "here": []}
+    for _ in range(rounds):
+        for label, root in (("other", other), ("here", here)):
+            env = {**os.environ, "PYTHONPATH": str(root), "OPENBLAS_NUM_THREADS": "1"}
+            res = subprocess.run([sys.executable, "-c", _COMPARE_WORKER, str(root), bench,
+                                  str(n_random), str(seed), str(repeats)], env=env,
+                                 capture_output=True, text=True, check=True, cwd=root)
+            runs[label].append(json.loads(res.stdout.strip().splitlines()[-1]))
+    names = list(runs["here"][0])
+
+    def med(label: str, name: str, i: int) -> float:
+        return statistics.median(r[name][i] for r in runs[label])
+
+    print(f"synth {synth_revision()} vs {other}: {len(names)} cases, {rounds} alternating "
+          f"rounds of fresh processes, median of {repeats} calls each")
+    print(f"{'case':<7}{'cpu ms':>9}{'other':>9}{'ratio':>7}{'wall ms':>9}{'other':>9}"
+          f"{'iters':>7}{'other':>7}{'rate rel. diff':>16}")
+    ok = True
+    tot_h = tot_o = 0.0
+    for n in names:
+        ch, co = med("here", n, 0), med("other", n, 0)
+        tot_h, tot_o = tot_h + ch, tot_o + co
+        rh, ro = runs["here"][0][n][2], runs["other"][0][n][2]
+        rel = (rh - ro) / abs(ro)
+        ok = ok and rel >= -REFERENCE_RTOL
+        print(f"{n:<7}{1e3 * ch:9.2f}{1e3 * co:9.2f}{ch / co:7.3f}{1e3 * med('here', n, 1):9.2f}"
+              f"{1e3 * med('other', n, 1):9.2f}{runs['here'][0][n][3]:7d}"
+              f"{runs['other'][0][n][3]:7d}{rel:+16.1e}")
+    print(f"{'all':<7}{1e3 * tot_h:9.2f}{1e3 * tot_o:9.2f}{tot_h / tot_o:7.3f}")
+    print(f"rates here >= other - {REFERENCE_RTOL:g} relative on every case: "
+          f"{'PASS' if ok else 'FAIL'}")
+    return 0 if ok else 1
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -874,6 +967,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         maxiter=args.maxiter or (40 if args.quick else 1000),
         seed=args.de_seed,
     )
+    if args.compare is not None:
+        if not (args.compare / "synth" / "__init__.py").is_file():
+            raise SystemExit(f"--compare expects a synth checkout, got {str(args.compare)!r}.")
+        return compare_checkouts(args.compare.resolve(), n_random, args.seed, args.repeats,
+                                 args.rounds)
     cases = build_cases(n_random, args.seed)
     revision = synth_revision()
     print(f"synth {revision} vs differential_evolution: {len(cases)} cases (seed {args.seed}); "

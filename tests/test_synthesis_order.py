@@ -74,3 +74,10 @@ def test_an_ordered_solve_that_hits_its_limit_is_redone_unordered():
     assert nlp._plain is not None
     assert sol.iterations == 6
     assert sol.return_status == "Maximum_Iterations_Exceeded"
+
+
+def test_only_first_solves_of_the_quartic_are_ordered():
+    assert decay_nlp(2).ordered
+    assert not decay_nlp(3, warm=True).ordered
+    nlp = decay_nlp(3, warm=True)
+    assert nlp._plain is nlp._solver  # one unordered solver, no second build

@@ -457,15 +457,21 @@ def variable_bounds(
 ORDER_ACTIVE = 1e-6
 """The quartic NLP orders the two quadratic factors of every scenario, ``b1 <= b2`` (a
 constraint row), which keeps IPOPT off the swap-symmetric saddle the factorisation has (two
-equal quadratics; see :func:`split_symmetric`): on the paper's robot 31 -> 22 iterations and
-28.8 -> 19.7 million instructions a solve. Labels are arbitrary, so no solution is cut off,
-but a path that would cross ``b1 = b2`` is held there: when a solve ends with some
-``b2 - b1`` at most this and a multiplier of the row above 1e-6, it is finished without the
-ordering from its end point. Measured:
-the same certified rates to 1e-9 on the 81 benchmark robots, and on 150 robots with ``K_min``
-within 0.1-2 % of Mgl (a landscape with many local optima, where any change of IPOPT's path
-moves some problems to another one) geometric mean 1.019 of the certified rates before the
-ordering (13 lower by more than 1 %, 11 higher), 1.009 without it."""
+equal quadratics; see :func:`split_symmetric`): on the paper's robot 31 -> 22 iterations.
+Labels are arbitrary, so no solution is cut off, but a path that would cross ``b1 = b2`` is
+held there: when a solve ends with some ``b2 - b1`` at most this and a multiplier of the row
+above 1e-6, it is finished without the ordering from its end point; a solve that does not
+converge is redone without the ordering from its start.
+
+The ordering serves only the first solve of a start (the closed-form starts sit on the
+saddle), never an exchange round (``warm``: its start is the previous optimum, and the rows
+only lengthen its path: on the first 40 robots of ``fleet_monte_carlo`` ordering every solve
+took 1252 iterations, ordering the first solves only 936, the unordered NLP 1225), and only
+where :func:`order_safe` holds. Measured against the unordered NLP: the 21 cases of
+``bench/bench_synthesis.py`` 504 -> 410 iterations, certified rates the same to 3e-11; 60
+more random robots (``K_max/K_min`` up to 100) the same to 1e-9 but one (8e-8 lower: a
+double root whose rounding the polish recovers to 1.4e-7 of the NLP's value before, 2.2e-7
+now); the shipped problems' certified decay rates the same to 1e-13."""
 
 
 def _held(x: list[float], lam: np.ndarray, nf: int) -> bool:
@@ -572,7 +578,8 @@ class DecayNLP:
     tol : float, optional
         IPOPT tolerance (default 1e-10).
     warm : bool, optional
-        Options for re-solves from a nearly optimal point (see :func:`ipopt_options`).
+        Options for re-solves from a nearly optimal point (see :func:`ipopt_options`), and the
+        NLP without the ordering rows of :data:`ORDER_ACTIVE`.
     """
 
     def __init__(self, n: int, *, model: LoopModel | None = None, max_iter: int = 300,
@@ -611,14 +618,15 @@ class DecayNLP:
         name = name.replace("+", "_").replace("-", "_")
         opts = {**ipopt_options(self.max_iter, self.tol, warm=warm),
                 **(DECAY_SOLVER_OPTIONS if self.model is None else {})}
-        # the quartic orders the two quadratics of every scenario, b1 <= b2 (see ORDERED)
-        self.ordered = self.model is None
+        # the quartic's first solves order the two quadratics of every scenario, b1 <= b2
+        # (see ORDER_ACTIVE); an exchange round's NLP is the unordered one
+        self.ordered = self.model is None and not warm
         order = [x[_N_GAIN + nf * j + 2] - x[_N_GAIN + nf * j] for j in range(self.n)] \
             if self.ordered else []
         self._solver = ca.nlpsol(name, "ipopt", {"x": x, "p": p, "f": -alpha,
                                                  "g": ca.vertcat(*g, *order)}, opts)
         self._plain_nlp = ({"x": x, "p": p, "f": -alpha, "g": ca.vertcat(*g)}, name, opts)
-        self._plain: Any = None
+        self._plain: Any = None if self.ordered else self._solver
 
     def _solve_plain(self, x0: list[float], par: list[float], lbx: list[float],
                      ubx: list[float], lbg: list[float],
@@ -743,8 +751,8 @@ class DecayNLP:
         iterations = int(stats.get("iter_count", -1))
         if from_ipopt(rs) not in CONVERGED:
             # the ordered path did not converge: the unordered solve from the same start (on
-            # near-degenerate robots an ordered exchange round can wander to its iteration
-            # limit where the unordered one converges; see ORDER_ACTIVE)
+            # near-degenerate robots an ordered exchange round wandered to its iteration limit
+            # where the unordered one converged; see ORDER_ACTIVE)
             x, rs, its = self._solve_plain(x0, par, lbx, ubx, lbg, ubg)
             iterations += its
         elif _held(x, np.asarray(sol["lam_g"]).ravel()[len(lbg):], nf):

@@ -5,6 +5,8 @@ Run from the repository root::
     .venv/bin/python bench/bench_near_degenerate.py               # 2000 problems
     .venv/bin/python bench/bench_near_degenerate.py --cases 100   # a quick look
     .venv/bin/python bench/bench_near_degenerate.py --out r.jsonl # keep every row (resumable)
+    .venv/bin/python bench/bench_near_degenerate.py --cases 200 --compare /tmp/base
+                                                  # the same problems with another checkout
 
 Each problem is a random robot (``goal_cases.random_robot``: M 20-120 kg, l 0.5-1.3 m, the
 Earth, Mars or the Moon) with ``K_min`` within 0.1-2 % of Mgl (log-uniform) and ``K_max/K_min``
@@ -123,7 +125,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cases", type=int, default=2000, help="number of problems (2000)")
     ap.add_argument("--seed", type=int, default=16, help="seed of the set")
     ap.add_argument("--out", type=Path, default=None, help="JSON-lines file (resumable)")
+    ap.add_argument("--compare", type=Path, default=None, metavar="OTHER_CHECKOUT",
+                    help="also run the same problems with another checkout's synth (a "
+                         "subprocess) and compare the certified rates case by case")
     args = ap.parse_args(argv)
+    if args.compare is not None and not (args.compare / "synth" / "__init__.py").is_file():
+        raise SystemExit(f"--compare expects a synth checkout, got {str(args.compare)!r}.")
     done: dict[str, dict] = {}
     if args.out is not None and args.out.exists():
         for line in args.out.read_text().splitlines():
@@ -169,7 +176,53 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  baseline (closed-form nominal optimum at K_min) robustly stable on "
               f"{len(based)} of {len(ok)}; synth / baseline: min {min(ratios):.3f}, "
               f"median {statistics.median(ratios):.3f}")
+    if args.compare is not None:
+        compare(rows, args.compare.resolve(), args.cases, args.seed)
     return 0 if not bad and not false and not weak else 1
+
+
+def compare(rows: list[dict], other: Path, cases: int, seed: int) -> None:
+    """Run the same problems with another checkout's synth and print the rate ratios.
+
+    Parameters
+    ----------
+    rows : list of dict
+        This checkout's rows.
+    other : pathlib.Path
+        Root of the other checkout.
+    cases, seed : int
+        The set.
+    """
+    import os
+    import subprocess
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="near_degenerate_") as tmp:
+        out = Path(tmp) / "other.jsonl"
+        env = {**os.environ, "PYTHONPATH": str(other)}
+        subprocess.run([sys.executable, str(Path(__file__).resolve()), "--cases", str(cases),
+                        "--seed", str(seed), "--out", str(out)], env=env, cwd=other,
+                       check=False, capture_output=True)
+        theirs = {r["name"]: r for r in map(json.loads, out.read_text().splitlines())}
+    ratios = []
+    for r in rows:
+        o = theirs.get(r["name"])
+        if o is None or r["status"] != "certified" or o["status"] != "certified":
+            continue
+        ratios.append((r["rate"] / o["rate"], r["name"]))
+    if not ratios:
+        print(f"compare with {other}: no case certified by both")
+        return
+    geo = math.exp(statistics.fmean(math.log(q) for q, _ in ratios))
+    lower = [n for q, n in ratios if q < 0.99]
+    higher = [n for q, n in ratios if q > 1.01]
+    same = sum(1 for q, _ in ratios if abs(q - 1.0) <= 1e-9)
+    worst, best = min(ratios), max(ratios)
+    failed = sum(1 for o in theirs.values() if o["status"] in ("failed", "crashed"))
+    print(f"compare with {other} ({len(ratios)} cases certified by both, {failed} failures "
+          f"there): rate / other geometric mean {geo:.4f}; within 1e-9 on {same}; lower by "
+          f"> 1 % on {len(lower)} {lower[:8]}, higher by > 1 % on {len(higher)}; worst "
+          f"{worst[0]:.4f} ({worst[1]}), best {best[0]:.4f} ({best[1]})")
 
 
 if __name__ == "__main__":

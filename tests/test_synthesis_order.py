@@ -81,3 +81,26 @@ def test_only_first_solves_of_the_quartic_are_ordered():
     assert not decay_nlp(3, warm=True).ordered
     nlp = decay_nlp(3, warm=True)
     assert nlp._plain is nlp._solver  # one unordered solver, no second build
+
+
+def test_a_round_settles_only_at_the_best_certified_rate():
+    from synth.formulations.robust_nlp import NLPSolution
+    from synth.model.parameters import Gains
+    from synth.status import SolverStatus
+    from synth.synthesis.exchange import Candidate, Evaluation
+    from synth.synthesis.interval import _IntervalExchange
+
+    problem = Problem(PAPER, StiffnessInterval(1000.0, 10000.0))
+    ix = _IntervalExchange(problem)
+    g = Gains(f1=1458.0, f2=620.0, k=0.02)
+
+    def cand(nlp_rate: float, cert_rate: float) -> Candidate:
+        sol = NLPSolution(g, nlp_rate, SolverStatus.SOLVED, "Solve_Succeeded", 10)
+        return Candidate(sol, Evaluation(cert_rate, None, object()), ())
+
+    early = cand(3.0, 2.0)  # certified 2.0, short of its NLP value: not settled
+    poorer = cand(1.0, 1.0)  # meets its NLP value, but below the earlier certificate
+    assert not ix.settled([early])
+    assert ix.settled([poorer])
+    assert not ix.settled([early, poorer])
+    assert ix.settled([early, cand(2.5, 2.5)])

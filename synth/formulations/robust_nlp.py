@@ -52,10 +52,12 @@ import numpy as np
 from synth.model.loop import CompliantSole, Loop, LoopModel
 from synth.model.parameters import Gains, Robot, StiffnessInterval
 from synth.model.polynomials import closed_loop_coefficients, shift_coefficients, taylor_shift
-from synth.status import SolverStatus, from_ipopt
+from synth.status import CONVERGED, SolverStatus, from_ipopt
 
 __all__ = [
     "DECAY_SOLVER_OPTIONS",
+    "ORDER_ACTIVE",
+    "ORDER_MIN_MARGIN",
     "SYMMETRIC_SPLIT",
     "DecayNLP",
     "NLPScaling",
@@ -65,6 +67,7 @@ __all__ = [
     "factor_product",
     "factor_residuals",
     "ipopt_options",
+    "order_safe",
     "polynomial_factors",
     "quadratic_factors",
     "range_bounds",
@@ -451,6 +454,64 @@ def variable_bounds(
             [inf, inf, k_range[1] / k_scale, inf] + [inf] * n_factors)
 
 
+ORDER_ACTIVE = 1e-6
+"""The quartic NLP orders the two quadratic factors of every scenario, ``b1 <= b2`` (a
+constraint row), which keeps IPOPT off the swap-symmetric saddle the factorisation has (two
+equal quadratics; see :func:`split_symmetric`): on the paper's robot 31 -> 22 iterations.
+Labels are arbitrary, so no solution is cut off, but a path that would cross ``b1 = b2`` is
+held there: when a solve ends with some ``b2 - b1`` at most this and a multiplier of the row
+above 1e-6, it is finished without the ordering from its end point; a solve that does not
+converge is redone without the ordering from its start.
+
+The ordering serves only the first solve of a start (the closed-form starts sit on the
+saddle), never an exchange round (``warm``: its start is the previous optimum, and the rows
+only lengthen its path: on the first 40 robots of ``fleet_monte_carlo`` ordering every solve
+took 1252 iterations, ordering the first solves only 936, the unordered NLP 1225), and only
+where :func:`order_safe` holds. Measured against the unordered NLP: the 21 cases of
+``bench/bench_synthesis.py`` 504 -> 410 iterations, certified rates the same to 3e-11; 60
+more random robots (``K_max/K_min`` up to 100) the same to 1e-9 but one (8e-8 lower: a
+double root whose rounding the polish recovers to 1.4e-7 of the NLP's value before, 2.2e-7
+now); the shipped problems' certified decay rates the same to 1e-13."""
+
+
+def _held(x: list[float], lam: np.ndarray, nf: int) -> bool:
+    """Whether an ordering row is active at the end of a solve: ``b2 - b1`` at most
+    :data:`ORDER_ACTIVE` with a multiplier of at least 1e-6 (an inactive row's multiplier is
+    ``mu / (b2 - b1)``, about 1e-11 / (b2 - b1))."""
+    return any(x[_N_GAIN + nf * j + 2] - x[_N_GAIN + nf * j] <= ORDER_ACTIVE
+               and abs(float(m)) >= 1e-6 for j, m in enumerate(lam))
+
+
+ORDER_MIN_MARGIN = 1.05
+"""The ordering rows are used only where every scenario has ``K >= ORDER_MIN_MARGIN Mgl``
+(:func:`order_safe`); nearer Mgl the unordered NLP is solved, as before the ordering."""
+
+
+def order_safe(points: np.ndarray) -> bool:
+    """Whether the quartic NLP at these scenarios is solved with the ordering rows: every
+    scenario's stiffness at least :data:`ORDER_MIN_MARGIN` times its Mgl.
+
+    Near Mgl the decay landscape has many local optima (the runaway ``k -> 0`` and the
+    ``c0 >= 0`` boundary), and any change of IPOPT's path moves some problems to another one:
+    on 150 robots with ``K_min`` within 0.1-2 % of Mgl the ordering moved 8 to a certified rate
+    lower by more than 1 % (c27 of ``bench_near_degenerate`` seed 7: 0.0063 -> 0.0009 1/s)
+    and 11 to a higher one. The benchmark robots (``K_min`` 1.05-5 Mgl) and the shipped
+    problems keep their certified rates to 1e-9 with it, in fewer iterations.
+
+    Parameters
+    ----------
+    points : numpy.ndarray
+        Shape (n, 4): rows ``(K, Mgl, J1, J2)``, N m/rad and kg m^2.
+
+    Returns
+    -------
+    bool
+        True where the ordering is used.
+    """
+    pts = np.asarray(points, dtype=float)
+    return bool(np.all(pts[:, 0] >= ORDER_MIN_MARGIN * pts[:, 1]))
+
+
 DECAY_SOLVER_OPTIONS: dict[str, Any] = {
     "ipopt.min_refinement_steps": 0,
     "calc_lam_p": False,
@@ -517,7 +578,8 @@ class DecayNLP:
     tol : float, optional
         IPOPT tolerance (default 1e-10).
     warm : bool, optional
-        Options for re-solves from a nearly optimal point (see :func:`ipopt_options`).
+        Options for re-solves from a nearly optimal point (see :func:`ipopt_options`), and the
+        NLP without the ordering rows of :data:`ORDER_ACTIVE`.
     """
 
     def __init__(self, n: int, *, model: LoopModel | None = None, max_iter: int = 300,
@@ -553,10 +615,33 @@ class DecayNLP:
             c0s.append(c0)
         g += [*c0s, *range_constraints(kf1, kf2, k, Mref)]
         name = f"decay_{self.n}" if self.model is None else f"decay_{self.model.name}_{self.n}"
-        self._solver = ca.nlpsol(name.replace("+", "_").replace("-", "_"), "ipopt",
-                                 {"x": x, "p": p, "f": -alpha, "g": ca.vertcat(*g)},
-                                 {**ipopt_options(self.max_iter, self.tol, warm=warm),
-                                  **(DECAY_SOLVER_OPTIONS if self.model is None else {})})
+        name = name.replace("+", "_").replace("-", "_")
+        opts = {**ipopt_options(self.max_iter, self.tol, warm=warm),
+                **(DECAY_SOLVER_OPTIONS if self.model is None else {})}
+        # the quartic's first solves order the two quadratics of every scenario, b1 <= b2
+        # (see ORDER_ACTIVE); an exchange round's NLP is the unordered one
+        self.ordered = self.model is None and not warm
+        order = [x[_N_GAIN + nf * j + 2] - x[_N_GAIN + nf * j] for j in range(self.n)] \
+            if self.ordered else []
+        self._solver = ca.nlpsol(name, "ipopt", {"x": x, "p": p, "f": -alpha,
+                                                 "g": ca.vertcat(*g, *order)}, opts)
+        self._plain_nlp = ({"x": x, "p": p, "f": -alpha, "g": ca.vertcat(*g)}, name, opts)
+        self._plain: Any = None if self.ordered else self._solver
+
+    def _solve_plain(self, x0: list[float], par: list[float], lbx: list[float],
+                     ubx: list[float], lbg: list[float],
+                     ubg: list[float]) -> tuple[list[float], str, int]:
+        """The NLP without the ordering rows from ``x0``: end point, IPOPT status and
+        iterations (the solver is built on first use)."""
+        if self._plain is None:
+            import casadi as ca
+
+            nlp, name, opts = self._plain_nlp
+            self._plain = ca.nlpsol(name + "_plain", "ipopt", nlp, opts)
+        sol = self._plain(x0=x0, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        stats = self._plain.stats()
+        return ([float(v) for v in np.asarray(sol["x"]).ravel()],
+                str(stats.get("return_status", "unknown")), int(stats.get("iter_count", -1)))
 
     def _scenario(self, point: Any) -> tuple[list[float], dict[str, float]]:
         """Parameter entries of one scenario and its coordinates for the start's factors."""
@@ -566,7 +651,8 @@ class DecayNLP:
             return [K, Mgl, J1, J1 + J2], {"K": K, "Mgl": Mgl, "J1": J1, "J": J1 + J2}
         return vals, dict(zip(self.coordinates, vals, strict=True))
 
-    def start_factors(self, point: Any, gains: Gains, a0: float, w0: float) -> list[float]:
+    def start_factors(self, point: Any, gains: Gains, a0: float, w0: float, *,
+                      ordered: bool = True) -> list[float]:
         """Factor variables of one scenario for starting gains and rate.
 
         Parameters
@@ -579,6 +665,9 @@ class DecayNLP:
             Starting rate, 1/s.
         w0 : float
             Frequency scale, 1/s.
+        ordered : bool, optional
+            For the quartic: label the quadratics so that ``b1 <= b2`` (default; the ordered
+            NLP's start), else in the order :func:`polynomial_factors` gives them.
 
         Returns
         -------
@@ -589,7 +678,12 @@ class DecayNLP:
         kf1, kf2, k = gains.k * gains.f1, gains.k * gains.f2, gains.k
         q, _ = scaled_shifted(self.model, xs, kf1, kf2, k, a0, w0)
         factors = polynomial_factors(tuple(float(v) for v in q))
-        return split_symmetric(factors) if self.model is None else factors
+        if self.model is not None:
+            return factors
+        if not ordered:
+            return split_symmetric(factors)
+        b1, e1, b2, e2 = factors
+        return split_symmetric([b1, e1, b2, e2] if b1 <= b2 else [b2, e2, b1, e1])
 
     def solve(
         self,
@@ -634,21 +728,43 @@ class DecayNLP:
         kf1, kf2, k = start.k * start.f1, start.k * start.f2, start.k
         x0 = [kf1 / w0**2, kf2 / w0, k / k_scale, a0 / w0]
         par = [w0, k_scale, scaling.Mgl_ref]
+        ordered = self.ordered and order_safe(pts)
         for point in pts:
             entries, _ = self._scenario(point)
             par += entries
-            x0 += self.start_factors(point, start, a0, w0)
+            x0 += self.start_factors(point, start, a0, w0, ordered=ordered)
         nf = self._nf
         lbx, ubx = variable_bounds(nf * self.n, k_range, k_scale)
         lo, hi = range_bounds(f1_range, f2_range, scaling.Mgl_ref)
         eq = [0.0] * (nf * self.n)
         lbg = [*eq, *([0.0] * self.n), *lo]
         ubg = [*eq, *([math.inf] * self.n), *hi]
-        sol = self._solver(x0=x0, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        if not ordered:
+            x, rs, iterations = self._solve_plain(x0, par, lbx, ubx, lbg, ubg)
+            return self._solution(x, rs, iterations, w0, k_scale)
+        order = [0.0] * self.n
+        sol = self._solver(x0=x0, p=par, lbx=lbx, ubx=ubx, lbg=[*lbg, *order],
+                           ubg=[*ubg, *([math.inf] * len(order))])
         stats = self._solver.stats()
         x = [float(v) for v in np.asarray(sol["x"]).ravel()]
         rs = str(stats.get("return_status", "unknown"))
         iterations = int(stats.get("iter_count", -1))
+        if from_ipopt(rs) not in CONVERGED:
+            # the ordered path did not converge: the unordered solve from the same start (on
+            # near-degenerate robots an ordered exchange round wandered to its iteration limit
+            # where the unordered one converged; see ORDER_ACTIVE)
+            x, rs, its = self._solve_plain(x0, par, lbx, ubx, lbg, ubg)
+            iterations += its
+        elif _held(x, np.asarray(sol["lam_g"]).ravel()[len(lbg):], nf):
+            # the ordering holds the solve at b1 = b2 somewhere: finish without it from there
+            x, rs, its = self._solve_plain(x, par, lbx, ubx, lbg, ubg)
+            iterations += its
+        return self._solution(x, rs, iterations, w0, k_scale)
+
+    @staticmethod
+    def _solution(x: list[float], rs: str, iterations: int, w0: float,
+                  k_scale: float) -> NLPSolution:
+        """The solution in physical units from the solver's end point."""
         kk = x[2] * k_scale
         f1, f2 = (x[0] * w0**2 / kk, x[1] * w0 / kk) if kk > 0.0 else (math.nan, math.nan)
         rate = x[3] * w0

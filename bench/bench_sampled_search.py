@@ -5,6 +5,8 @@ Run from the repository root::
     .venv/bin/python bench/bench_sampled_search.py                  # 100 random problems
     .venv/bin/python bench/bench_sampled_search.py --quick          # 8 problems, small budgets
     .venv/bin/python bench/bench_sampled_search.py --out r.jsonl    # keep every row (resumable)
+    .venv/bin/python bench/bench_sampled_search.py --out new.jsonl --baseline-from r.jsonl
+                                            # synth again, the baseline rows of an earlier run
 
 Each problem is a random robot (``bench/goal_cases.py``), ``K_min/Mgl`` log-uniform in
 [1.05, 30], ``K_max/K_min`` log-uniform in [1, 100], a control period log-uniform in
@@ -385,11 +387,11 @@ def run_synth(case: SampledCase, *, n_K: int, interior: int) -> dict:
     return row
 
 
-def run_case(case: SampledCase, budget: dict) -> dict:
-    """synth, then the baseline, on one case (in a worker)."""
+def run_case(case: SampledCase, budget: dict, baseline: dict | None = None) -> dict:
+    """synth, then the baseline (unless given: an earlier run's row), on one case."""
     s = run_synth(case, n_K=budget["dense_K"], interior=budget["interior"])
-    b = run_baseline(case, popsize=budget["popsize"], maxiter=budget["maxiter"],
-                     n_K=budget["n_K"])
+    b = baseline if baseline is not None else run_baseline(
+        case, popsize=budget["popsize"], maxiter=budget["maxiter"], n_K=budget["n_K"])
     return {"case": case.name, "kind": case.kind, "describe": case.describe(), "synth": s,
             "baseline": b}
 
@@ -460,6 +462,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", default=None, help="comma-separated case names to run")
     ap.add_argument("--out", type=Path, default=None,
                     help="JSON-lines file: each finished case is appended; a rerun skips them")
+    ap.add_argument("--baseline-from", type=Path, default=None,
+                    help="JSON-lines log of an earlier run with the same seed and budget: its "
+                         "baseline rows are reused (the baseline does not depend on synth)")
     args = ap.parse_args(argv)
     n = args.cases if args.cases is not None else (8 if args.quick else 100)
     budget = ({"popsize": 5, "maxiter": 20, "n_K": 24, "dense_K": 65, "interior": 8}
@@ -477,6 +482,14 @@ def main(argv: list[str] | None = None) -> int:
                 r = json.loads(line)
                 done[r["case"]] = r
     todo = [c for c in cases if c.name not in done]
+    reuse: dict[str, dict] = {}
+    if args.baseline_from is not None and args.baseline_from.exists():
+        for line in args.baseline_from.read_text().splitlines():
+            if line.strip():
+                r = json.loads(line)
+                reuse[r["case"]] = r
+    reuse = {c.name: reuse[c.name]["baseline"] for c in cases
+             if c.name in reuse and reuse[c.name]["describe"] == c.describe()}
     print(f"sampled search benchmark: {len(cases)} problems (seed {args.seed}), "
           f"{len(cases) - len(todo)} read from {args.out}" + (" [QUICK]" if args.quick else ""),
           flush=True)
@@ -494,11 +507,11 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.workers <= 1:
         for c in todo:
-            record(run_case(c, budget))
+            record(run_case(c, budget, reuse.get(c.name)))
     else:
         ctx = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=args.workers, mp_context=ctx) as pool:
-            futs = [pool.submit(run_case, c, budget) for c in todo]
+            futs = [pool.submit(run_case, c, budget, reuse.get(c.name)) for c in todo]
             for fut in as_completed(futs):
                 record(fut.result())
     rows = [done[c.name] for c in cases]

@@ -319,12 +319,13 @@ class _SampledExchange(StiffnessNodes):
     def screen(self, points: tuple[Point, ...], gains: Gains, a: float) -> NLPSolution:
         return self.solve(points, gains, a, max_iter=_SCREEN_ITER)
 
-    def exchange(self) -> Exchange:
+    def exchange(self, *, screen: bool = True) -> Exchange:
         return Exchange(
             initial_points=self.initial_points,
             solve=self.solve, evaluate=self.evaluate, add_point=self.add_point,
             start_rate=self.start_rate, tolerance=_EXCHANGE_RTOL * self.upper,
-            rounds=self.problem.solver.exchange_rounds, screen=self.screen,
+            rounds=self.problem.solver.exchange_rounds,
+            screen=self.screen if screen else None,
         )
 
 
@@ -389,6 +390,17 @@ def _synthesize_plain(problem: Problem, *, strict: bool) -> SynthesisResult:
         return pool if not strict else [c for c in pool if c.solution.status in CONVERGED]
 
     usable = usable_of(run)
+
+    def merged(a: ExchangeRun, b: ExchangeRun) -> ExchangeRun:
+        return ExchangeRun(a.candidates + b.candidates, a.solves + b.solves,
+                           a.iterations + b.iterations, a.statuses + b.statuses)
+
+    if not usable and len(starts) > 1:
+        # nothing converged: the other starts' full exchanges (their screening solves may
+        # have stopped at the cap on the way to a converged design)
+        more = multi_start(sx.exchange(screen=False), starts[1:])
+        usable += usable_of(more)
+        run = merged(run, more)
     # the global phase: where it finds a markedly better basin than every start reached, the
     # exchange runs from its point too
     glob = _global_start(problem, problem.robot, SampledScope.from_problem(problem))
@@ -396,8 +408,7 @@ def _synthesize_plain(problem: Problem, *, strict: bool) -> SynthesisResult:
     if _better_basin(sx.evaluate(glob.gains).rate, found, sx.upper):
         more = multi_start(sx.exchange(), [glob.gains])
         usable += usable_of(more)
-        run = ExchangeRun(run.candidates + more.candidates, run.solves + more.solves,
-                          run.iterations + more.iterations, run.statuses + more.statuses)
+        run = merged(run, more)
     usable = sorted(usable, key=lambda c: c.evaluation.rate, reverse=True)
     # the continuous design itself is a candidate too: never return worse than it
     best: tuple[Candidate | None, SampledCertificate] | None = None

@@ -17,6 +17,7 @@ from synth.model import Gains, Robot, StiffnessInterval
 from synth.problem import GainBounds, Problem
 from synth.problem.goals import Goals
 from synth.problem.implementation import Implementation
+from synth.problem.lags import Lag
 from synth.synthesis.global_search import (
     SampledRootScreen,
     global_start,
@@ -105,3 +106,19 @@ def test_a_gain_box_design_reaches_the_baseline():
 def test_a_plain_design_reaches_the_baseline():
     result = synth.synthesize(S026)
     assert result.analysis.certificate.decay_rate >= 0.99 * 1.61362
+
+
+# case s010: T = delay = 7.2 ms with an 11 ms actuator lag; every screening solve of the later
+# starts stops at its cap, and the search must not give up before their full exchanges
+S010 = Problem(
+    Robot(M=40.9149297993477, g=9.81, l=0.9019536681981799, J1=33.02730417509855,
+          J2=0.028846859997137483),
+    StiffnessInterval(3167.882849933382, 68912.16790967806),
+    implementation=Implementation(0.007224774747874593, 0.007224774747874593),
+    actuator=Lag(0.010936787270768392), name="s010")
+
+
+@pytest.mark.slow
+def test_a_search_whose_screening_solves_all_stop_still_certifies():
+    result = synth.synthesize(S010)
+    assert result.analysis.certificate.decay_rate >= 0.99 * 0.230111

@@ -20,6 +20,7 @@ from synth.problem.implementation import Implementation
 from synth.problem.lags import Lag
 from synth.synthesis.global_search import (
     SampledRootScreen,
+    closed_forms,
     global_start,
     log_gain_box,
 )
@@ -68,21 +69,29 @@ def test_the_batched_screen_matches_the_per_point_roots(tolerance):
 
 
 def test_the_box_respects_the_gain_bounds():
-    iv = StiffnessInterval(1000.0, 10000.0)
-    free = log_gain_box(PAPER, iv, GainBounds())
+    starts = closed_forms(PAPER, StiffnessInterval(1000.0, 10000.0))
+    free = log_gain_box(starts)
     assert all(lo < hi for lo, hi in free)
-    tight = log_gain_box(PAPER, iv, GainBounds(f1_max=2000.0, k_min=0.01))
+    logs = np.log([g.as_tuple() for g in starts])
+    np.testing.assert_allclose([lo for lo, _ in free], logs.min(axis=0) - math.log(30.0),
+                               rtol=0, atol=1e-12)
+    tight = log_gain_box(starts, bounds=GainBounds(f1_max=2000.0, k_min=0.01))
     assert tight[0][1] == pytest.approx(math.log(2000.0), rel=0, abs=1e-12)
     assert tight[2][0] == pytest.approx(math.log(0.01), rel=0, abs=1e-12)
     assert tight[1] == free[1]
+    # bounds beside the envelope: the box is within them
+    below = log_gain_box(starts, bounds=GainBounds(f1_min=1.0, f1_max=2.0))
+    assert math.log(1.0) <= below[0][0] < below[0][1] == pytest.approx(math.log(2.0))
+    above = log_gain_box(starts, bounds=GainBounds(f1_min=1e9))
+    assert above[0] == pytest.approx((math.log(1e9), math.log(1e9) + 2 * math.log(30.0)))
 
 
 def test_the_global_point_of_the_paper_loop_is_near_the_certified_optimum():
     p = synth.load_problem("problems/paper_sampled_5ms.toml")
     scope = SampledScope.from_problem(p)
     w0 = p.robot.foot_mode(p.interval.K_min)
-    glob = global_start(SampledRootScreen(scope), log_gain_box(p.robot, p.interval, p.bounds),
-                        w0=w0)
+    box = log_gain_box(closed_forms(p.robot, p.interval), bounds=p.bounds)
+    glob = global_start(SampledRootScreen(scope), box, w0=w0)
     assert glob.shortfall == 0.0
     # the NLP's certified optimum is 2.7497 1/s; the screen (12 K points) is a little higher
     assert 0.95 * 2.7497 <= glob.rate <= 1.05 * 2.7497

@@ -50,6 +50,7 @@ from synth.synthesis.exchange import (
     multi_start,
     start_gains,
 )
+from synth.synthesis.global_search import log_gain_box
 from synth.synthesis.result import SynthesisResult
 
 __all__ = ["METHOD", "TABLES", "synthesize_box"]
@@ -154,10 +155,7 @@ def _global_start(bx: _BoxExchange, starts: list[Gains], seed: int) -> Gains | N
     Ks = np.geomspace(iv.K_min, iv.K_max, 16) if not iv.nominal else np.array([iv.K_min])
     full = np.repeat(pts, len(Ks), axis=0)
     full[:, 0] = np.tile(Ks, len(pts))
-    logs = np.log([g.as_tuple() for g in starts])
-    w = math.log(30.0)
-    bounds = [(float(lo - w), float(hi + w)) for lo, hi in zip(logs.min(axis=0),
-                                                               logs.max(axis=0), strict=True)]
+    bounds = log_gain_box(starts)
     b = bx.problem.bounds
 
     def f(x: np.ndarray) -> float:

@@ -27,20 +27,23 @@ screens about 1,600 gains (0.2-0.6 CPU s on the benchmark robots).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from synth.analysis.decay import nominal_optimum
-from synth.analysis.sampled_certificate import SampledScope
 from synth.errors import ParameterError
 from synth.model.loop import damping_ratios
 from synth.model.parameters import Gains, Robot
 from synth.model.sampled import delta_blocks, equivalent_roots, feedback_rows, sampled_order
 from synth.problem.problem import GainBounds
 
-__all__ = ["GlobalStart", "SampledRootScreen", "global_start", "log_gain_box"]
+if TYPE_CHECKING:  # the certificate module (python-flint) is imported where a screen is built
+    from synth.analysis.sampled_certificate import SampledScope
+
+__all__ = ["GlobalStart", "SampledRootScreen", "closed_forms", "global_start", "log_gain_box"]
 
 SPREAD = 30.0
 """Factor by which the search box extends the closed-form optima's envelope, each way."""
@@ -76,6 +79,8 @@ class SampledRootScreen:
 
     def __init__(self, scope: SampledScope, *, tolerance: float = 0.0,
                  points: int = K_POINTS) -> None:
+        from synth.analysis.sampled_certificate import SampledScope
+
         if not isinstance(scope, SampledScope):
             raise ParameterError(f"scope must be a SampledScope, got {type(scope).__name__}.")
         if isinstance(points, bool) or not isinstance(points, int) or points < 2:
@@ -137,42 +142,64 @@ class SampledRootScreen:
         return r.reshape(-1, c * self.size, m)
 
 
-def log_gain_box(robot: Robot, interval: Any, bounds: GainBounds, *,
-                 spread: float = SPREAD) -> list[tuple[float, float]]:
-    """Search box of the log-gains: the closed-form optima's envelope over the K interval,
-    widened by ``spread`` each way, within the gain bounds.
+def closed_forms(robot: Robot, interval: Any, count: int = 9) -> list[Gains]:
+    """The closed-form single-K optima at ``count`` geometric stiffnesses of the interval.
 
     Parameters
     ----------
     robot : Robot
-        Robot of the closed forms (for a box: its heaviest, largest-inertia robot).
+        Robot (for a box: its heaviest, largest-inertia robot).
     interval : StiffnessInterval
         Stiffness interval, N m/rad.
-    bounds : GainBounds
-        The problem's gain bounds.
+    count : int, optional
+        Number of stiffnesses (default 9; a nominal interval gives one).
+
+    Returns
+    -------
+    list of Gains
+        ``nominal_optimum(robot, K)`` for each K.
+    """
+    Ks = ([interval.K_min] if interval.K_max <= interval.K_min
+          else np.geomspace(interval.K_min, interval.K_max, count))
+    return [nominal_optimum(robot, float(K)) for K in Ks]
+
+
+def log_gain_box(starts: Sequence[Gains], *, spread: float = SPREAD,
+                 bounds: GainBounds | None = None) -> list[tuple[float, float]]:
+    """Search box of the log-gains: the envelope of ``starts``, widened by ``spread`` each way,
+    within the gain bounds. The one box of every global phase of synth.
+
+    Parameters
+    ----------
+    starts : sequence of Gains
+        Gains the box must hold (e.g. :func:`closed_forms`).
     spread : float, optional
         Widening factor (default :data:`SPREAD`).
+    bounds : GainBounds, optional
+        The problem's gain bounds (default: none).
 
     Returns
     -------
     list of (float, float)
         ``(lo, hi)`` of ``ln f1``, ``ln f2``, ``ln k``.
     """
-    Ks = (np.array([interval.K_min]) if interval.K_max <= interval.K_min
-          else np.geomspace(interval.K_min, interval.K_max, 9))
-    logs = np.log([nominal_optimum(robot, float(K)).as_tuple() for K in Ks])
+    logs = np.log([g.as_tuple() for g in starts])
     w = math.log(spread)
     out = []
     for j, name in enumerate(("f1", "f2", "k")):
         lo, hi = float(logs[:, j].min() - w), float(logs[:, j].max() + w)
-        b_lo, b_hi = getattr(bounds, f"{name}_min"), getattr(bounds, f"{name}_max")
-        if b_lo > 0.0:
-            lo = max(lo, math.log(b_lo))
-        if math.isfinite(b_hi):
-            hi = min(hi, math.log(b_hi))
-        if not lo < hi:  # the bounds leave (nearly) one value: search a sliver around it
-            mid = math.log(min(max(math.exp(lo), max(b_lo, 0.0)), b_hi)) if b_hi > 0 else lo
-            lo, hi = mid - 1e-9, mid
+        if bounds is not None:
+            b_lo, b_hi = getattr(bounds, f"{name}_min"), getattr(bounds, f"{name}_max")
+            lb = math.log(b_lo) if b_lo > 0.0 else -math.inf
+            ub = math.log(b_hi) if math.isfinite(b_hi) else math.inf
+            if ub <= lo:  # the bounds lie below the envelope: their top 2 spreads
+                lo, hi = max(lb, ub - 2.0 * w), ub
+            elif lb >= hi:  # above it: their bottom 2 spreads
+                lo, hi = lb, min(ub, lb + 2.0 * w)
+            else:
+                lo, hi = max(lo, lb), min(hi, ub)
+            if not lo < hi:  # one value left: a sliver below it
+                lo = hi - 1e-9
         out.append((lo, hi))
     return out
 

@@ -62,6 +62,7 @@ from synth.problem import Problem
 from synth.problem.goals import Goals
 from synth.problem.honour import refuse_unhonoured
 from synth.status import CONVERGED, USABLE, SolverStats, SolverStatus
+from synth.synthesis.global_search import log_gain_box
 from synth.synthesis.result import SynthesisResult
 
 __all__ = ["DEFAULT_TIME_LIMIT", "METHOD", "TABLES", "Achievable", "GoalCandidate", "GoalSearch",
@@ -670,10 +671,7 @@ def _global(spec: _Spec, starts: list[Gains], *, margin: float = 1e-3, seed: int
         return None
     objective = _penalised(spec, _grid(spec.problem, _GLOBAL_K), spec.goals.tolerance,
                            margin=margin)
-    logs = np.log([g.as_tuple() for g in starts])
-    w = math.log(30.0)
-    box = [(float(lo - w), float(hi + w)) for lo, hi in zip(logs.min(axis=0), logs.max(axis=0),
-                                                            strict=True)]
+    box = log_gain_box(starts)
     clock = spec.clock
     res = differential_evolution(objective, box, popsize=_GLOBAL_POP, maxiter=_GLOBAL_GEN,
                                  seed=seed, tol=1e-8, polish=False, init="sobol",

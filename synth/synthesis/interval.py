@@ -66,6 +66,7 @@ from synth.synthesis.exchange import (
     Point,
     multi_start,
 )
+from synth.synthesis.global_search import log_gain_box
 from synth.synthesis.nodes import StiffnessNodes
 from synth.synthesis.polish import polish_candidates
 from synth.synthesis.result import SynthesisResult
@@ -349,9 +350,7 @@ def global_start(problem: Problem, loops: list[Loop], starts: list[Gains], *,
 
     iv, b = problem.interval, problem.bounds
     Ks = np.geomspace(iv.K_min, iv.K_max, _GLOBAL_K) if not iv.nominal else np.array([iv.K_min])
-    logs = np.log([g.as_tuple() for g in starts])
-    box = [(float(lo - math.log(100.0)), float(hi + math.log(100.0)))
-           for lo, hi in zip(logs.min(axis=0), logs.max(axis=0), strict=True)]
+    box = log_gain_box(starts, spread=100.0)
 
     def objective(x: np.ndarray) -> float:
         g = np.exp(x)

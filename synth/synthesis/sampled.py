@@ -80,6 +80,7 @@ from synth.synthesis.exchange import (
 from synth.synthesis.global_search import (
     GlobalStart,
     SampledRootScreen,
+    closed_forms,
     global_start,
     log_gain_box,
 )
@@ -467,9 +468,8 @@ def _global_start(problem: Problem, robot: Robot, scope: SampledScope, *,
     the gain box of relative size ``tolerance``."""
     goals = problem.goals
     w0 = scope.loop.robot.foot_mode(problem.interval.K_min)
-    return global_start(SampledRootScreen(scope, tolerance=tolerance),
-                        log_gain_box(robot, problem.interval,
-                                                                problem.bounds), w0=w0,
+    box = log_gain_box(closed_forms(robot, problem.interval), bounds=problem.bounds)
+    return global_start(SampledRootScreen(scope, tolerance=tolerance), box, w0=w0,
                         zeta=None if goals is None else goals.min_damping,
                         omega=None if goals is None else goals.max_frequency,
                         min_decay=None if goals is None else goals.min_decay)

@@ -328,6 +328,24 @@ def _default_order(box: UncertaintyBox, interval: StiffnessInterval, gains: Gain
     return max(1, math.ceil(deg / 2))
 
 
+ESCALATE_GAP = 0.005
+"""Relative gap ``1 - decay_rate / sampled`` above which :func:`certify_box` searches again."""
+
+ESCALATION_STEPS = (0.002, 0.01, 0.03, 0.1, 0.3)
+"""Rates ``sampled * (1 - d)`` the escalation of :func:`certify_box` tries first, from the top."""
+
+ESCALATION_SOLVES = 12
+"""Most floating-point SOS solves of the escalation (probes and bisection)."""
+
+ESCALATION_RTOL = 1e-4
+"""Bisection tolerance of the escalation, relative to the sampled worst case it starts from."""
+
+ESCALATION_GRID = 5
+"""Points per coordinate of the grid whose worst decay rate starts the escalation."""
+
+_EXACT_TRIES = 3
+
+
 def _check(box: UncertaintyBox, interval: StiffnessInterval, gains: Gains, a: float,
            order: int, *, exact: bool) -> tuple[bool, str, float, float, int]:
     """(holds, reason, margin, residual, solves) for shift ``a``."""
@@ -350,6 +368,116 @@ def _check(box: UncertaintyBox, interval: StiffnessInterval, gains: Gains, a: fl
     return (True, "", bound, r1, 1)
 
 
+class _RateSearch:
+    """The shift tests of one certificate: every floating-point outcome, by rate, and the
+    solves spent (floating-point outcomes only guide the search; the exact test decides)."""
+
+    def __init__(self, box: UncertaintyBox, interval: StiffnessInterval, gains: Gains,
+                 order: int) -> None:
+        self.args = (box, interval, gains)
+        self.order = order
+        self.solves = 0
+        self.reasons: list[str] = []
+        self.passed: dict[float, tuple[float, float]] = {}  # float test passed: (margin, r1)
+        self.refused: set[float] = set()  # float test failed, or exact test failed
+
+    def float_test(self, a: float, *, note: bool = False) -> bool:
+        """Floating-point test of shift ``a`` (remembered; ``note``: keep a failure's reason)."""
+        if a in self.passed:
+            return True
+        if a in self.refused:
+            return False
+        ok, reason, margin, resid, ns = _check(*self.args, a, self.order, exact=False)
+        self.solves += ns
+        if ok:
+            self.passed[a] = (margin, resid)
+        else:
+            self.refused.add(a)
+            if note:
+                self.reasons.append(reason)
+        return ok
+
+    def exact_test(self, a: float) -> tuple[float, float] | None:
+        """Exact rational test of shift ``a``: (margin, residual) if it holds, else None."""
+        ok, reason, margin, resid, ns = _check(*self.args, a, self.order, exact=True)
+        self.solves += ns
+        if ok:
+            return (margin, resid)
+        self.reasons.append(f"exact re-check: {reason}")
+        self.passed.pop(a, None)
+        self.refused.add(a)
+        return None
+
+
+def _bisection(search: _RateSearch, top: float, w_bound: float, rtol: float,
+               max_solves: int) -> tuple[float | None, tuple[float, float]]:
+    """Downward steps from ``top``, bisection, exact re-check (the search of record before the
+    escalation; its answer is kept whenever the escalation proves nothing higher)."""
+    a_fail = top
+    span = max(0.05 * abs(a_fail), 1e-3 * w_bound)
+    a_ok = None
+    for _ in range(12):
+        a_try = a_fail - span
+        if search.float_test(a_try, note=True):
+            a_ok = a_try
+            break
+        a_fail = a_try
+        span *= 4.0
+    if a_ok is None:
+        return None, (math.nan, math.nan)
+    while a_fail - a_ok > rtol * w_bound and search.solves < max_solves:
+        mid = 0.5 * (a_ok + a_fail)
+        if search.float_test(mid):
+            a_ok = mid
+        else:
+            a_fail = mid
+    # The proof of record: exact rational re-check, stepping down if rounding bites.
+    step = max(a_fail - a_ok, rtol * w_bound)
+    for _ in range(6):
+        found = search.exact_test(a_ok)
+        if found is not None:
+            return a_ok, found
+        a_ok -= step
+        step *= 4.0
+    return None, (math.nan, math.nan)
+
+
+def _escalation(search: _RateSearch, top: float, floor: float, tol: float,
+                budget: int) -> tuple[float, tuple[float, float]] | None:
+    """A search for a proven rate above ``floor`` that does not assume monotone success.
+
+    Tries ``top * (1 - d)`` for :data:`ESCALATION_STEPS` from the top down to the first that
+    passes, bisects between the highest rate that passed anywhere and the lowest refused rate
+    above it, then re-checks the passed rates above ``floor`` in exact arithmetic, highest first
+    (at most ``_EXACT_TRIES``). Returns the highest exactly proven one, or None.
+    """
+    limit = search.solves + budget
+
+    def best_passed() -> float:
+        return max((a for a in search.passed if a > floor), default=-math.inf)
+
+    for d in ESCALATION_STEPS:
+        a = top * (1.0 - d)
+        if a <= max(best_passed(), floor) or search.solves >= limit:
+            break
+        if search.float_test(a):
+            break
+    lo = best_passed()
+    if math.isfinite(lo):
+        hi = min((a for a in search.refused if a > lo), default=top)
+        while hi - lo > tol and search.solves < limit:
+            mid = 0.5 * (lo + hi)
+            if search.float_test(mid):
+                lo = mid
+            else:
+                hi = mid
+    for a in sorted((a for a in search.passed if a > floor), reverse=True)[:_EXACT_TRIES]:
+        found = search.exact_test(a)
+        if found is not None:
+            return a, found
+    return None
+
+
 def certify_box(
     box: UncertaintyBox,
     gains: Gains,
@@ -358,13 +486,27 @@ def certify_box(
     order: int | None = None,
     rtol: float = 1e-6,
     max_solves: int = 80,
+    escalation_solves: int = ESCALATION_SOLVES,
 ) -> BoxCertificate:
     """Prove a lower bound on the decay rate of ``gains`` at every point of the box.
 
-    Bisection on the shift ``a``: each step proves (or fails to prove) that every closed-loop
-    root lies left of ``-a`` for all parameters in the box, by exact vertex tests of the shifted
-    coefficients and a re-verified SOS certificate of D3 (see the module docstring). The final
-    rate is re-proven in exact rational arithmetic.
+    Each step proves (or fails to prove) that every closed-loop root lies left of ``-a`` for
+    all parameters in the box, by exact vertex tests of the shifted coefficients and a
+    re-verified SOS certificate of D3 (see the module docstring). Any solution the conic solver
+    returns (``optimal``, ``optimal_inaccurate``, ...) is a candidate; only the re-check
+    decides, and the reported rate passed the re-check in exact rational arithmetic.
+
+    The search: (1) from the sampled worst case, downward steps to a rate that passes, then
+    bisection (this assumes success monotone in ``a``); (2) an escalation, only when (1) leaves
+    more than :data:`ESCALATE_GAP` of the sampled worst case unproven (the worst of the
+    vertices, the centre and a grid of :data:`ESCALATION_GRID` points per coordinate): rates
+    :data:`ESCALATION_STEPS` below that worst case from the top down, then bisection between
+    the highest rate that passed anywhere and the lowest refused rate above it, to
+    :data:`ESCALATION_RTOL` of that worst case (the solver's accuracy makes success
+    non-monotone in ``a``). The highest exactly proven rate of either
+    wins, so the escalation never lowers (1)'s answer. At most ``max_solves + 6`` conic solves
+    for (1) (12 downward steps at most before the cap applies) and ``escalation_solves + 3``
+    for (2).
 
     Parameters
     ----------
@@ -379,13 +521,16 @@ def certify_box(
     rtol : float, optional
         Bisection tolerance, relative to the foot-mode bound (default 1e-6).
     max_solves : int, optional
-        Cap on conic solves (default 80).
+        Cap on the conic solves of the bisection (default 80).
+    escalation_solves : int, optional
+        Cap on the floating-point solves of the escalation (default :data:`ESCALATION_SOLVES`;
+        0 turns the escalation off).
 
     Returns
     -------
     BoxCertificate
-        ``certified`` is False when no rate could be proven (solver status other than
-        ``optimal``, a failed re-check, or gains unstable somewhere in the box).
+        ``certified`` is False when no rate could be proven (no solution from the solver, a
+        failed re-check, or gains unstable somewhere in the box).
 
     Raises
     ------
@@ -399,59 +544,33 @@ def certify_box(
     order = int(order)
     sampled, _ = sampled_box_decay(box, interval, gains)
     coords = box.coordinates(interval)
-    solves = 0
-    reasons: list[str] = []
-    a_fail = min(sampled, w_bound)
-    span = max(0.05 * abs(a_fail), 1e-3 * w_bound)
-    a_ok = None
-    best: tuple[float, float] = (math.nan, math.nan)
-    for _ in range(12):
-        a_try = a_fail - span
-        ok, reason, margin, resid, ns = _check(box, interval, gains, a_try, order, exact=False)
-        solves += ns
-        if ok:
-            a_ok, best = a_try, (margin, resid)
-            break
-        reasons.append(reason)
-        a_fail = a_try
-        span *= 4.0
-    if a_ok is not None:
-        while a_fail - a_ok > rtol * w_bound and solves < max_solves:
-            mid = 0.5 * (a_ok + a_fail)
-            ok, reason, margin, resid, ns = _check(box, interval, gains, mid, order, exact=False)
-            solves += ns
-            if ok:
-                a_ok, best = mid, (margin, resid)
-            else:
-                a_fail = mid
-        # The proof of record: exact rational re-check, stepping down if rounding bites.
-        step = max(a_fail - a_ok, rtol * w_bound)
-        proven = None
-        for _ in range(6):
-            ok, reason, margin, resid, ns = _check(box, interval, gains, a_ok, order, exact=True)
-            solves += ns
-            if ok:
-                proven, best = a_ok, (margin, resid)
-                break
-            reasons.append(f"exact re-check: {reason}")
-            a_ok -= step
-            step *= 4.0
-        a_ok = proven
-    certified = a_ok is not None
+    search = _RateSearch(box, interval, gains, order)
+    proven, best = _bisection(search, min(sampled, w_bound), w_bound, rtol, max_solves)
+    if escalation_solves > 0 and coords:
+        grid, _ = sampled_box_decay(box, interval, gains, grid=ESCALATION_GRID)
+        top = min(sampled, grid, w_bound)
+        if top > 0 and (proven is None or proven < (1.0 - ESCALATE_GAP) * top):
+            floor = -math.inf if proven is None else proven
+            tol = max(rtol * w_bound, ESCALATION_RTOL * top)
+            found = _escalation(search, top, floor, tol, int(escalation_solves))
+            if found is not None:
+                proven, best = found
+    certified = proven is not None
     return BoxCertificate(
         box=box,
         interval=interval,
         gains=gains,
         certified=certified,
-        decay_rate=float(a_ok) if certified else math.nan,
+        decay_rate=float(proven) if certified else math.nan,
         sampled_decay_rate=sampled,
         upper_bound=w_bound,
         coordinates=coords,
         order=order,
         margin=best[0] if certified else math.nan,
         residual=best[1] if certified else math.nan,
-        solves=solves,
-        reason="" if certified else ("; ".join(dict.fromkeys(reasons)) or "no rate proven"),
+        solves=search.solves,
+        reason="" if certified else ("; ".join(dict.fromkeys(search.reasons))
+                                     or "no rate proven"),
         wall_time=time.perf_counter() - t0,
     )
 

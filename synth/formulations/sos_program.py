@@ -203,7 +203,7 @@ def _run_solver(problem: Any) -> str:
     import cvxpy as cp
 
     with warnings.catch_warnings():
-        # cvxpy warns on inaccurate solutions; the status is handled (never a certificate).
+        # cvxpy warns on inaccurate solutions; their values are only candidates, re-checked.
         warnings.filterwarnings("ignore", message="Solution may be inaccurate")
         problem.solve(solver=cp.CLARABEL, **_CLARABEL_OPTIONS)
     return str(problem.status)
@@ -249,7 +249,9 @@ def solve_sos(d3: Poly, order: int) -> tuple[str, SOSProof | None, str]:
     status : str
         The cvxpy status (or ``"degree"``, ``"zero"``, ``"error"``).
     proof : SOSProof or None
-        The candidate certificate when the status is ``optimal``.
+        The candidate certificate whenever the solver returned values, whatever its status
+        (``optimal``, ``optimal_inaccurate``, ``user_limit``): a candidate is never a proof, the
+        exact re-check of :mod:`synth.analysis.box_certificate` decides.
     reason : str
         Why there is no proof (empty otherwise).
     """
@@ -270,12 +272,15 @@ def solve_sos(d3: Poly, order: int) -> tuple[str, SOSProof | None, str]:
         return ("zero", None, "D3 vanishes identically")
     scale = 2.0 ** -math.ceil(math.log2(big))  # exact power of two
     prog.fpar.value = vec * scale
+    for var in prog.problem.variables():  # values only ever from this solve
+        var.value = None
     try:
         status = _run_solver(prog.problem)
     except (cp.error.SolverError, ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
         return ("error", None, f"solver error: {exc}")
-    if status != cp.OPTIMAL:
-        return (status, None, f"solver status {status!r} (only 'optimal' is a candidate)")
+    if prog.gamma.value is None or any(G.value is None for G in prog.grams) or (
+            prog.lam is not None and prog.lam.value is None):
+        return (status, None, f"solver status {status!r} with no solution")
     grams = tuple(0.5 * (G.value + G.value.T) for G in prog.grams)
     lam = np.asarray(prog.lam.value, dtype=float) if prog.lam is not None else np.zeros(0)
     gamma = float(prog.gamma.value)

@@ -30,7 +30,10 @@ left of ``-a``) iff ``q4, q3, q2, q1, q0 > 0`` and ``D3 = q3 q2 q1 - q4 q1^2 - q
   ``D3`` is a quadratic in ``t`` and this is Lukacs' theorem: the certificate is then exact, up
   to the bisection tolerance and margins.
 
-Bisection on the shift ``a`` gives the largest rate this method proves.
+A search on the shift ``a`` gives the largest rate this method proves: bisection from the
+sampled worst case, then, where that leaves more than :data:`ESCALATE_GAP` of the sampled worst
+case unproven, an escalation that does not assume success monotone in ``a`` (the conic solver's
+accuracy varies with ``a``; see :func:`certify_box`).
 
 Why this method and not vertex LMIs
     The closed-loop state matrix is not affine in p (``K Mgl / J`` and ``K J1 / J``), and a
@@ -41,8 +44,9 @@ Why this method and not vertex LMIs
     raised (``order``).
 
 Re-verification (what makes a certificate)
-    Only the ``optimal`` status of Clarabel is a candidate. The returned Gram matrices, scalar
-    multipliers and ``gamma`` are then checked in exact rational arithmetic on the exact binary
+    Any solution Clarabel returns (status ``optimal``, ``optimal_inaccurate``, ...) is a
+    candidate, never more. The returned Gram matrices, scalar multipliers and ``gamma`` are
+    checked in exact rational arithmetic on the exact binary
     values of the floats: the residual ``r = D3 - gamma - sum(...)`` of the polynomial identity is
     computed exactly; each Gram matrix ``G`` gets a proven eigenvalue lower bound ``mu`` (an exact
     LDL^T factorisation of ``G - mu I`` with positive pivots). On ``[0, 1]^n`` every monomial and

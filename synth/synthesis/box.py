@@ -15,9 +15,10 @@
    rounded to 12, 10 and 8 significant digits, which move the sampled worst case by about
    1e-8 relative) are certified as well, and the best proven rate wins
    (:func:`prove_best`). The SOS step of the box certificate succeeds or fails at the
-   level of the conic solver's accuracy, and its bisection assumes that success is monotone
-   in the rate, so gains equal to eight digits can be proven at rates 30 % apart (measured
-   on random boxes with four uncertain coordinates); the certificate stays the judge of each.
+   level of the conic solver's accuracy, so gains equal to eight digits can be proven at
+   different rates (the certificate's own escalation searches the rate without assuming
+   monotone success, but its probes are finitely many); the certificate stays the judge of
+   each.
 
 The result reports the sampled worst case (an upper bound on the true robust rate) and the
 certified bound (a proven lower bound) side by side.

@@ -230,6 +230,8 @@ def _box2() -> UncertaintyBox:
 @pytest.mark.parametrize("status", ["optimal_inaccurate", "infeasible", "unbounded",
                                     "infeasible_inaccurate", "user_limit"])
 def test_non_optimal_status_is_not_certified(monkeypatch, status):
+    # The fake runs no solve, so there are no values: whatever the status, no candidate (a
+    # status with values goes to the exact re-check: tests/test_box_certificate_search.py).
     def fake(problem):
         return status
 

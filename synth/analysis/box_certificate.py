@@ -508,9 +508,8 @@ def certify_box(
     the highest rate that passed anywhere and the lowest refused rate above it, to
     :data:`ESCALATION_RTOL` of that worst case (the solver's accuracy makes success
     non-monotone in ``a``). The highest exactly proven rate of either
-    wins, so the escalation never lowers (1)'s answer. At most ``max_solves + 6`` conic solves
-    for (1) (12 downward steps at most before the cap applies) and ``escalation_solves + 3``
-    for (2).
+    wins, so the escalation never lowers (1)'s answer. At most ``max(max_solves, 12) + 6``
+    conic solves for (1) and ``escalation_solves + 3`` for (2).
 
     Parameters
     ----------

@@ -13,6 +13,10 @@ the baseline's version, :func:`case_key`) and appends the rows it computes.
 an earlier run of this bench with the same seed and budget. ``bench/box_baseline_cache.jsonl``
 holds the rows b000-b039 of the full run with seed 161 (imported from its log; recomputing
 b005, b015 and b026 gave the same certified rates to all printed digits).
+Those rows were certified by the box certificate before its escalation (the search that does
+not assume monotone success, ``synth.analysis.box_certificate.certify_box``): it raises some
+baseline rates too (b005 0.588 -> 1.221, b015 7.829 -> 7.832 1/s), so ratios against cached
+rows of the cases it changes are too kind; run without the cache for the same judge.
 
 Each problem is a random robot (as in ``bench/goal_cases.py``) with some of M, l, J1 and J2
 uncertain (each with probability 1/2, half-width 2-20 %), on a stiffness interval whose

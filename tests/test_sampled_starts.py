@@ -64,3 +64,24 @@ def test_a_point_missing_the_damping_goal_skips_the_certificate():
     twin = Gains(SHORT.f1 * (1 + 1e-12), SHORT.f2, SHORT.k * (1 - 1e-12))
     assert cx.refused_before(twin)
     assert not cx.refused_before(Gains(SHORT.f1 * 1.001, SHORT.f2, SHORT.k))
+
+
+# bench/bench_sampled_search.py case s015: the goal NLP's first answer meets the damping goal
+# with a wide margin (sampled worst 0.39), but the value branch and bound ran out of pieces at
+# a bound of 0.0053 and the design was refused; synth then certified 0.00155 1/s
+S015 = Problem(
+    Robot(M=96.12157928187958, g=9.81, l=0.6628511701060681, J1=40.080181085737685,
+          J2=0.0462591872199991),
+    StiffnessInterval(886.9476092161505, 1275.0116377311945),
+    goals=Goals(gain_tolerance=0.0016044475668834017, min_damping=0.16154569629764204),
+    implementation=Implementation(0.0005640091538868461, 8.493409433148731e-05), name="s015")
+WIDE_MARGIN = Gains(2780.1044208632243, 1097.9616838120685, 0.010031156840167312)
+
+
+def test_a_goal_the_level_test_proves_holds():
+    from synth.analysis.sampled_certificate import sampled_goal_analysis
+
+    ga = sampled_goal_analysis(S015, WIDE_MARGIN)
+    assert ga.holds
+    assert ga.damping.value >= S015.goals.min_damping
+    assert ga.damping.value <= ga.damping.sampled + 1e-12

@@ -3228,6 +3228,37 @@ def _as_region(cert: SampledCertificate) -> RegionCertificate:
                              cert.tolerance, cert.pieces)
 
 
+_PROVEN_BUDGET = 300
+"""Pieces of the value branch and bound once the level test has proven the goal (the value is
+then only the number reported beside a goal already certified)."""
+
+
+def _goal_region(scope: SampledScope, gains: Gains, t: float, which: str,
+                 level: float | None, *, enc: _Encloser, tol: float,
+                 budget: int) -> _BranchResult:
+    """The damping or modulus branch and bound of a goal analysis. With a goal ``level``,
+    the level test runs first: it only has to lift every piece to the level, which it often
+    does in a fraction of the pieces the value search needs on its way to the worst sampled
+    value (bench case s015: damping >= 0.1615 proven in 200 pieces, where the value search
+    stopped at a bound of 0.0053 after 1500). Once the goal is proven, the value search gets
+    :data:`_PROVEN_BUDGET` pieces, and the bound reported is the better of the two proofs."""
+    if level is None:
+        return _region(scope, gains, t, which, tol=tol, budget=budget, enc=enc,
+                       time_limit=_CERT_TIME)
+    lv = _region(scope, gains, t, which, tol=0.0, budget=budget, level=level, enc=enc,
+                 time_limit=_CERT_TIME)
+    proven = lv.decided is True
+    res = _region(scope, gains, t, which, tol=tol,
+                  budget=min(budget, _PROVEN_BUDGET) if proven else budget, enc=enc,
+                  time_limit=_CERT_TIME)
+    if not proven:
+        return res
+    damping = which == "damping"
+    value = max(res.value, lv.value) if damping else min(res.value, lv.value)
+    sampled = min(res.sampled, lv.sampled) if damping else max(res.sampled, lv.sampled)
+    return _BranchResult(value, sampled, res.pieces + lv.pieces, None)
+
+
 def sampled_goal_analysis(problem: Any, gains: Gains, *, fragility: bool = False,
                           fragility_tolerances: Sequence[float] = FRAGILITY_TOLERANCES,
                           certificate: SampledCertificate | None = None,
@@ -3284,12 +3315,13 @@ def sampled_goal_analysis(problem: Any, gains: Gains, *, fragility: bool = False
     cert = certificate or _certify(scope, gains, t, rtol=1e-6, bisections=6, enc=enc)
     decay = _as_region(cert)
     need_w = goals is not None and goals.max_frequency is not None
-    damping = _damping_certificate(_region(scope, gains, t, "damping", tol=_REGION_TOL,
-                                           budget=budget, enc=enc, time_limit=_CERT_TIME), t)
-    freq = _frequency_certificate(_region(scope, gains, t, "frequency",
-                                          tol=_REGION_TOL if need_w else 1e-4,
-                                          budget=budget if need_w else 150,
-                                          enc=enc, time_limit=_CERT_TIME), t)
+    res_z = _goal_region(scope, gains, t, "damping", None if goals is None
+                         else goals.min_damping, enc=enc, tol=_REGION_TOL, budget=budget)
+    res_w = _goal_region(scope, gains, t, "frequency", goals.max_frequency if need_w else None,
+                         enc=enc, tol=_REGION_TOL if need_w else 1e-4,
+                         budget=budget if need_w else 150)
+    damping = _damping_certificate(res_z, t)
+    freq = _frequency_certificate(res_w, t)
     frag: tuple[RegionCertificate, ...] = ()
     if fragility:
         frag = tuple(decay if tf == t else _as_region(_certify(scope, gains, tf, rtol=1e-5,

@@ -287,7 +287,8 @@ def baseline_search(case: SampledCase, ref: Reference, objective: str, *, margin
     nm = minimize(f, res.x, method="Nelder-Mead",
                   options={"xatol": 1e-10, "fatol": 1e-12, "maxfev": 400})
     x = nm.x if nm.fun <= res.fun else res.x
-    return Gains(*(float(v) for v in np.exp(x)))
+    # within the gains synth accepts (a closed form near K = Mgl can be huge)
+    return Gains(*(float(v) for v in np.minimum(np.exp(x), [1e17, 1e17, 1e8])))
 
 
 def run_baseline(case: SampledCase, *, popsize: int, maxiter: int, n_K: int) -> dict:

@@ -36,7 +36,7 @@ import numpy as np
 from synth.analysis.decay import nominal_optimum
 from synth.errors import ParameterError
 from synth.model.loop import damping_ratios
-from synth.model.parameters import Gains, Robot
+from synth.model.parameters import GAIN_LIMIT, K_GAIN_LIMIT, Gains, Robot
 from synth.model.sampled import delta_blocks, equivalent_roots, feedback_rows, sampled_order
 from synth.problem.problem import GainBounds
 
@@ -53,6 +53,8 @@ GENERATIONS = 60
 """Generations of the differential evolution."""
 K_POINTS = 12
 """Geometric K grid of the screen."""
+_LOG_FLOOR = math.log(1e-200)
+"""Lowest log-gain searched (the exponential stays a normal float)."""
 POLISH = 150
 """Nelder-Mead evaluations that refine the best member."""
 
@@ -188,6 +190,11 @@ def log_gain_box(starts: Sequence[Gains], *, spread: float = SPREAD,
     out = []
     for j, name in enumerate(("f1", "f2", "k")):
         lo, hi = float(logs[:, j].min() - w), float(logs[:, j].max() + w)
+        # within the gains synth accepts (a closed form near K = Mgl can be huge)
+        top = math.log(0.1 * (K_GAIN_LIMIT if name == "k" else GAIN_LIMIT))
+        lo, hi = max(lo, _LOG_FLOOR), min(hi, top)
+        if not lo < hi:
+            lo = hi - 2.0 * w
         if bounds is not None:
             b_lo, b_hi = getattr(bounds, f"{name}_min"), getattr(bounds, f"{name}_max")
             lb = math.log(b_lo) if b_lo > 0.0 else -math.inf

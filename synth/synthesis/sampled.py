@@ -8,7 +8,13 @@ closed-form starts, solves the sampled-data NLP of order ``n + 1`` (:class:`~syn
 sampled_nlp.SampledDecayNLP`) at stiffness nodes ``K_min`` and ``K_max``, and runs the
 multi-start exchange loop (:mod:`synth.synthesis.exchange`): a floating-point screening over
 the interval names the worst stiffness, which joins the nodes while the NLP's value exceeds it.
-The best candidates are then certified with ball arithmetic.
+Every start after the first begins with a solve capped at 40 iterations at the first run's
+nodes (the full exchanges of the others run too where none converged). The global phase
+(:mod:`synth.synthesis.global_search`, a short differential evolution on a batched screen)
+then looks over the whole gain space the closed forms span; where its point screens more than
+1 % above the best the starts reached, the exchange runs from it as well. The best candidates
+are then certified with ball arithmetic, best screened first, skipping one that screens below
+the best certified rate or lies within 1e-6 of gains already certified.
 
 **Composed problems**: the goal NLP (:class:`~synth.formulations.sampled_nlp.SampledGoalNLP`)
 holds scenarios ``(K, point of the parameter and lag boxes, corner of the gain box)``: the 8
@@ -20,7 +26,9 @@ is first moved to one that meets them all (a short Nelder-Mead on the goal short
 :meth:`_Composed.feasible_start`): from far off the goals the NLP tends to run off to huge
 gains. Where no closed-form start is even sampled-stable (long periods, slow lags), or the
 search certifies nothing, the plain sampled-data NLP's design on the nominal loop is one more
-start (:func:`_plain_sampled_start`). Candidates are judged by the ball-arithmetic
+start (:func:`_plain_sampled_start`); with objective "decay" the global phase's point (over
+the gain box's corners) is one more where nothing was certified or where it screens more than
+1 % above the winner. Candidates are judged by the ball-arithmetic
 certificates (:mod:`synth.analysis.sampled_certificate`): the decay rate over the whole box,
 and each goal as a level test; goals carry a margin in the NLP (1e-6 relative, then 1e-4,
 then 1e-2) so that the certificate of the rounded solution meets them. Before the costly goal

@@ -51,6 +51,7 @@ from synth.analysis.sampled_certificate import (
     certify_sampled,
     certify_sampled_damping,
     certify_sampled_frequency,
+    lift_by_discs,
 )
 from synth.model.loop import Loop
 from synth.model.parameters import Gains, Robot, StiffnessInterval
@@ -284,7 +285,9 @@ def check_case(seed: int, nk: int = 48, interior: int = 48) -> dict:
     scope = scope_of(case)
     gains = Gains(*case.gains)
     t0 = time.perf_counter()
-    cert = certify_sampled(scope, gains, tolerance=case.tolerance)
+    # the decay claim analyze reports: the ball test, or the root-disc bound where it has none
+    cert = lift_by_discs(scope, gains, case.tolerance,
+                         certify_sampled(scope, gains, tolerance=case.tolerance))
     damp = certify_sampled_damping(scope, gains, tolerance=case.tolerance)
     freq = certify_sampled_frequency(scope, gains, tolerance=case.tolerance)
     elapsed = time.perf_counter() - t0

@@ -130,3 +130,20 @@ def test_the_report_says_when_the_budget_stopped_the_tightening(
     assert f"{cert.screened_rate!r} 1/s, not a proof" in text
     assert "not a proof" not in "\n".join(
         sampled_data.certificate_lines(sampled_data.certificate_keys(plain)))
+
+
+def test_a_certificate_without_a_claim_is_lifted_by_the_root_discs() -> None:
+    # one piece of budget: the ball test proves nothing on the paper's loop at 5 ms + 5 ms
+    first = sc.certify_sampled(Robot.paper(), PAPER_GAINS, IV, FIVE, budget=1)
+    assert first.decay_rate == -math.inf
+    scope = sc.SampledScope.of(Robot.paper(), IV, FIVE)
+    lifted = sc.lift_by_discs(scope, PAPER_GAINS, 0.0, first, budget=300)
+    dense = sc.sampled_regions_sample(Robot.paper(), PAPER_GAINS, IV, FIVE, points=257)[0]
+    full = sc.certify_sampled(Robot.paper(), PAPER_GAINS, IV, FIVE)
+    assert lifted.method == sc.METHOD_DISC_DECAY
+    # below the ball test's refuted rate and the dense worst case, within 0.1 % of them
+    assert 0.999 * full.decay_rate <= lifted.decay_rate <= min(full.refuted_rate, dense)
+    assert lifted.pieces_total > first.pieces_total
+    assert lifted.claim.startswith("certified decay rate >=")
+    # a certificate with a claim is returned as it is
+    assert sc.lift_by_discs(scope, PAPER_GAINS, 0.0, full) is full

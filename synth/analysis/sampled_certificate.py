@@ -124,6 +124,7 @@ __all__ = [
     "certify_sampled",
     "certify_sampled_damping",
     "certify_sampled_frequency",
+    "lift_by_discs",
     "max_stable_period",
     "sample_equivalent_roots",
     "sampled_goal_analysis",
@@ -141,6 +142,14 @@ METHOD_DAMPING = "arb-ball-expm+pellet-clusters+ball-log/sector"
 """Damping ratio of the equivalent roots: Pellet cluster discs of the ball characteristic
 polynomial, mapped through a ball logarithm, branch and bound over the box."""
 
+METHOD_DISC_DECAY = "arb-ball-expm+pellet-clusters+ball-log/real-part"
+"""Decay rate where the ball test's budget ran out: as :data:`METHOD_DAMPING`, bounding
+``Re s`` of every cluster disc's equivalent roots from above (branch and bound over the box)."""
+_DISC_BUDGET = 2000
+"""Pieces of that branch and bound (bench seed 156: a bound of 1.898 1/s after 1500 pieces,
+against a floating-point worst of 1.921, where the ball test proved nothing)."""
+_DISC_TIME = 45.0
+"""Its CPU-second limit."""
 METHOD_FREQUENCY = "arb-ball-expm+pellet-clusters+ball-log/modulus"
 """Largest modulus of the equivalent roots: as :data:`METHOD_DAMPING`, bounding ``|s|``."""
 
@@ -2677,7 +2686,22 @@ class _RegionBounds:
             return got
         cf, rows = self._prepare(piece)
         if rows is None:
-            out = (-1.0, math.inf, self._split(cf, None), self._split(cf, None))
+            out = (-1.0 if which != "decay" else -math.inf, math.inf, self._split(cf, None),
+                   self._split(cf, None))
+            self.cache[key] = out
+            return out
+        if which == "decay":
+            # every equivalent root in a disc has Re s <= sigma_hi: the decay rate is at least
+            # -sigma_hi over the piece (rounded down)
+            worst, wsplit = math.inf, None
+            for d, sh, _, _, _ in rows:
+                lb = -sh
+                v = float(lb.lower()) if lb.is_finite() else -math.inf
+                if math.isfinite(v) and not arb(v) <= lb:
+                    v = math.nextafter(v, -math.inf)
+                if v < worst:
+                    worst, wsplit = v, self._split(cf, d)
+            out = (worst, math.inf, wsplit, None)
             self.cache[key] = out
             return out
         zmin, zsplit, fmax, fsplit = math.inf, None, -math.inf, None
@@ -2799,6 +2823,8 @@ class _RegionBounds:
         >= level, or |s| <= level): the midpoint's roots lie in it (Pellet discs of its point
         coefficients) and no polynomial of the piece has a root on its boundary; the
         coefficient box is connected and the degree fixed, so no root can leave."""
+        if which not in ("damping", "frequency"):
+            return False  # the decay rate has its own certificate; here only the discs
         if which == "damping" and not 0.0 < level < 1.0:
             return False
         if which == "frequency" and not level > 0.0:
@@ -2831,6 +2857,12 @@ class _RegionBounds:
             s = sum(float(gj.abs_upper()) * r**j for j, gj in enumerate(g))
             score.append(s * float(d.rad()))
         return int(np.argmax(score))
+
+    def sampled_decay(self, piece: Piece) -> float:
+        """Floating-point decay rate at the piece's midpoint (an upper bound of the worst)."""
+        cf = self.enc.coefficients(piece)
+        s = equivalent_roots(_float_roots(cf.mid), self.Tf)
+        return float(-np.max(s.real))
 
     def sampled(self, piece: Piece) -> tuple[float, float]:
         """Floating-point damping and modulus at the piece's midpoint (an upper bound of the
@@ -2869,7 +2901,8 @@ def _branch(rb: _RegionBounds, which: str, *, tol: float, budget: int,
     point violates it. Past ``budget`` pieces or the process CPU time ``deadline`` it stops
     with the worst bound over its pieces (sound at every step: they cover the box)."""
     enc = rb.enc
-    sign = 1.0 if which == "damping" else -1.0  # heap on the bound to improve first
+    lower = which in ("damping", "decay")  # a worst-case minimum (else a maximum)
+    sign = 1.0 if lower else -1.0  # heap on the bound to improve first
     heap: list[tuple[float, int, Piece]] = []
     tried: set[Piece] = set()
     counter = itertools.count()
@@ -2878,6 +2911,10 @@ def _branch(rb: _RegionBounds, which: str, *, tol: float, budget: int,
     def push(piece: Piece) -> None:
         nonlocal U
         zb, fb, _, _ = rb.bounds(piece, which)
+        if which == "decay":
+            U = min(U, rb.sampled_decay(piece))
+            heapq.heappush(heap, (zb, next(counter), piece))
+            return
         zs, fs = rb.sampled(piece)
         if which == "damping":
             U = min(U, zs)
@@ -2893,12 +2930,11 @@ def _branch(rb: _RegionBounds, which: str, *, tol: float, budget: int,
         key, _, piece = heap[0]
         bound = sign * key
         if level is not None:
-            if (which == "damping" and bound >= level) or (which == "frequency"
-                                                           and bound <= level):
+            if (lower and bound >= level) or (not lower and bound <= level):
                 return _BranchResult(bound, U, n, True)
-            if (which == "damping" and U < level) or (which == "frequency" and U > level):
+            if (lower and U < level) or (not lower and U > level):
                 return _BranchResult(bound, U, n, False)
-        gap = (U - bound) if which == "damping" else (bound - U)
+        gap = (U - bound) if lower else (bound - U)
         if gap <= tol * (1.0 if which == "damping" else max(abs(U), 1.0)):
             return _BranchResult(bound, U, n, None)
         if n >= budget or time.process_time() > deadline:
@@ -2907,12 +2943,13 @@ def _branch(rb: _RegionBounds, which: str, *, tol: float, budget: int,
             # the disc bound is short of what is needed: prove the region directly
             tried.add(piece)
             target = level if level is not None else (
-                U - 0.5 * tol if which == "damping" else U + 0.5 * tol * max(abs(U), 1.0))
+                U - 0.5 * tol * (1.0 if which == "damping" else max(abs(U), 1.0)) if lower
+                else U + 0.5 * tol * max(abs(U), 1.0))
             if rb.inside(piece, which, target):
                 heapq.heapreplace(heap, (sign * target, next(counter), piece))
                 continue
         _, _, sd, sf = rb.bounds(piece, which)
-        i = sd if which == "damping" else sf
+        i = sd if lower else sf
         if i is None:
             return _BranchResult(bound, U, n, None)
         order = [i] + [j for j in range(len(piece)) if j != i]
@@ -2978,8 +3015,13 @@ def _region(scope: SampledScope, gains: Gains, tolerance: float, which: str, *,
     try:
         enc = enc or _Encloser(scope, gains, tolerance)
         s = _sample(scope, gains, tolerance, enc=enc).roots
-        sampled = _float_damping(s.ravel()) if which == "damping" else float(
-            np.max(np.abs(s)))
+        if which == "decay":
+            sampled = float(np.min(-np.max(s.real, axis=1)))
+            if not sampled > 0.0:  # not stable at a sampled point: no claim
+                return _BranchResult(-math.inf, sampled, 0, None)
+        else:
+            sampled = _float_damping(s.ravel()) if which == "damping" else float(
+                np.max(np.abs(s)))
         if which == "damping" and not sampled > 0.0:
             return _BranchResult(-1.0, sampled, 0, False if level is not None else None)
         if not np.all(np.max(s.real, axis=1) < 0.0):
@@ -3228,6 +3270,48 @@ def _as_region(cert: SampledCertificate) -> RegionCertificate:
                              cert.tolerance, cert.pieces)
 
 
+def lift_by_discs(scope: SampledScope, gains: Gains, tolerance: float,
+                  cert: SampledCertificate, *, budget: int = _DISC_BUDGET,
+                  time_limit: float = _DISC_TIME) -> SampledCertificate:
+    """The decay certificate, or where its ball test proved nothing within its budget (no
+    claim), a decay rate proven from the equivalent roots' cluster discs instead: the damping
+    certificate's machinery (Pellet discs of the ball characteristic polynomial, a ball
+    logarithm) bounds ``Re s`` of every root of every piece from above, refined by branch and
+    bound over the box. Only a positive bound is taken; the returned certificate says which
+    method proved it (:data:`METHOD_DISC_DECAY`) and counts the pieces of both.
+
+    Parameters
+    ----------
+    scope : SampledScope
+        The box.
+    gains : Gains
+        The gains of ``cert``.
+    tolerance : float
+        Relative gain error t of ``cert``.
+    cert : SampledCertificate
+        The ball test's certificate.
+    budget : int, optional
+        Most pieces of the disc branch and bound.
+    time_limit : float, optional
+        Its CPU-second limit.
+
+    Returns
+    -------
+    SampledCertificate
+        ``cert`` itself unless the disc bound gave a claim where it had none.
+    """
+    if math.isfinite(cert.decay_rate) or not cert.screened_rate > 0.0:
+        return cert
+    disc = _region(scope, gains, tolerance, "decay", tol=1e-6, budget=budget,
+                   time_limit=time_limit)
+    if not disc.value > 0.0:
+        return cert
+    return replace(cert, decay_rate=float(disc.value), method=METHOD_DISC_DECAY,
+                   undecided_rate=math.inf if cert.undecided_rate <= disc.value
+                   else cert.undecided_rate,
+                   pieces_total=cert.pieces_total + disc.pieces)
+
+
 _PROVEN_BUDGET = 300
 """Pieces of the value branch and bound once the level test has proven the goal (the value is
 then only the number reported beside a goal already certified)."""
@@ -3312,7 +3396,8 @@ def sampled_goal_analysis(problem: Any, gains: Gains, *, fragility: bool = False
         enc = _Encloser(scope, gains, t)
     finally:
         ctx.prec = old
-    cert = certificate or _certify(scope, gains, t, rtol=1e-6, bisections=6, enc=enc)
+    cert = certificate or lift_by_discs(
+        scope, gains, t, _certify(scope, gains, t, rtol=1e-6, bisections=6, enc=enc))
     decay = _as_region(cert)
     need_w = goals is not None and goals.max_frequency is not None
     res_z = _goal_region(scope, gains, t, "damping", None if goals is None
@@ -3575,7 +3660,8 @@ def analyze_sampled(problem: Any, gains: Gains, *,
     goals = problem.goals
     t = goals.tolerance if goals is not None and goals.objective == "decay" else 0.0
     if certificate is None:
-        certificate = _certify(scope, gains, t, rtol=1e-6, bisections=6)
+        certificate = lift_by_discs(scope, gains, t,
+                                    _certify(scope, gains, t, rtol=1e-6, bisections=6))
     elif not (certificate.gains == gains and certificate.interval == problem.interval
               and certificate.implementation == imp and certificate.tolerance == t
               and certificate.ranges == scope.ranges

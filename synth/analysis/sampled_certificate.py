@@ -3273,8 +3273,9 @@ def _as_region(cert: SampledCertificate) -> RegionCertificate:
 def lift_by_discs(scope: SampledScope, gains: Gains, tolerance: float,
                   cert: SampledCertificate, *, budget: int = _DISC_BUDGET,
                   time_limit: float = _DISC_TIME) -> SampledCertificate:
-    """The decay certificate, or where its ball test proved nothing within its budget (no
-    claim), a decay rate proven from the equivalent roots' cluster discs instead: the damping
+    """The decay certificate, or where its ball test proved no positive rate within its budget
+    (no claim, or stability alone), a positive decay rate proven from the equivalent roots'
+    cluster discs instead: the damping
     certificate's machinery (Pellet discs of the ball characteristic polynomial, a ball
     logarithm) bounds ``Re s`` of every root of every piece from above, refined by branch and
     bound over the box. Only a positive bound is taken; the returned certificate says which
@@ -3300,11 +3301,11 @@ def lift_by_discs(scope: SampledScope, gains: Gains, tolerance: float,
     SampledCertificate
         ``cert`` itself unless the disc bound gave a claim where it had none.
     """
-    if math.isfinite(cert.decay_rate) or not cert.screened_rate > 0.0:
+    if cert.decay_rate > 0.0 or not cert.screened_rate > 0.0:
         return cert
     disc = _region(scope, gains, tolerance, "decay", tol=1e-6, budget=budget,
                    time_limit=time_limit)
-    if not disc.value > 0.0:
+    if not disc.value > max(cert.decay_rate, 0.0):
         return cert
     return replace(cert, decay_rate=float(disc.value), method=METHOD_DISC_DECAY,
                    undecided_rate=math.inf if cert.undecided_rate <= disc.value

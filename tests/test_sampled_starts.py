@@ -3,6 +3,7 @@ no closed-form start is even sampled-stable (a long period with a slow actuator 
 
 from __future__ import annotations
 
+import math
 import time
 
 from synth.model import Gains, Robot, StiffnessInterval
@@ -85,3 +86,12 @@ def test_a_goal_the_level_test_proves_holds():
     assert ga.holds
     assert ga.damping.value >= S015.goals.min_damping
     assert ga.damping.value <= ga.damping.sampled + 1e-12
+
+
+def test_a_search_that_runs_off_to_huge_gains_scores_them_unstable():
+    # bench case s099: the feasible-start Nelder-Mead reached f2 = 3.8e21, beyond what Gains
+    # accepts, and the ParameterError escaped synthesize as a traceback
+    cx = _Composed(DAMPED)
+    assert _sampled_measures(cx.scope, (1e3, 3.8e21, 0.01), cx.t_box, 8) == (
+        -math.inf, -1.0, math.inf)
+    assert _sampled_measures(cx.scope, (1e3, 1e2, math.nan), cx.t_box, 8)[0] == -math.inf

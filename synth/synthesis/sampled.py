@@ -70,7 +70,7 @@ from synth.formulations.sampled_nlp import (
     sampled_decay_nlp,
     sampled_goal_nlp,
 )
-from synth.model.parameters import Gains, Robot
+from synth.model.parameters import GAIN_LIMIT, K_GAIN_LIMIT, Gains, Robot
 from synth.model.sampled import sampled_order
 from synth.problem import Problem
 from synth.problem.honour import refuse_unhonoured
@@ -793,8 +793,14 @@ class _Composed:
 def _sampled_measures(scope: SampledScope, gains: Any, tolerance: float,
                       points: int) -> tuple[float, float, float]:
     """Sampled (not certified) worst decay rate (1/s), damping ratio and largest |s| (rad/s)
-    of the equivalent roots over the scope's sample, for gains ``(f1, f2, k)``."""
-    g = Gains(*(float(v) for v in gains))
+    of the equivalent roots over the scope's sample, for gains ``(f1, f2, k)``; gains outside
+    what synth accepts (a derivative-free search in log-gains can run off there) score as
+    unstable."""
+    v = [float(x) for x in gains]
+    if not all(math.isfinite(x) for x in v) or max(abs(v[0]), abs(v[1])) > GAIN_LIMIT \
+            or abs(v[2]) > K_GAIN_LIMIT:
+        return -math.inf, -1.0, math.inf
+    g = Gains(*v)
     _, r = sample_equivalent_roots(scope, g, tolerance=tolerance, points=points)
     fin = np.isfinite(r.real)
     mod = np.abs(r)

@@ -131,3 +131,14 @@ S010 = Problem(
 def test_a_search_whose_screening_solves_all_stop_still_certifies():
     result = synth.synthesize(S010)
     assert result.analysis.certificate.decay_rate >= 0.99 * 0.230111
+
+
+def test_log_gains_beyond_the_accepted_range_are_capped():
+    from synth.model.parameters import GAIN_LIMIT, K_GAIN_LIMIT
+    from synth.synthesis.global_search import gains_from_log
+
+    g = gains_from_log([math.log(1500.0), 60.0, 1e4])
+    assert g.f1 == pytest.approx(1500.0, rel=1e-15)
+    assert g.f2 == 0.1 * GAIN_LIMIT and g.k == 0.1 * K_GAIN_LIMIT
+    x = np.log([1433.67, 605.64, 0.0207])
+    assert gains_from_log(x).as_tuple() == tuple(float(v) for v in np.exp(x))

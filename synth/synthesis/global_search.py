@@ -43,7 +43,8 @@ from synth.problem.problem import GainBounds
 if TYPE_CHECKING:  # the certificate module (python-flint) is imported where a screen is built
     from synth.analysis.sampled_certificate import SampledScope
 
-__all__ = ["GlobalStart", "SampledRootScreen", "closed_forms", "global_start", "log_gain_box"]
+__all__ = ["GlobalStart", "SampledRootScreen", "closed_forms", "gains_from_log", "global_start",
+           "log_gain_box"]
 
 SPREAD = 30.0
 """Factor by which the search box extends the closed-form optima's envelope, each way."""
@@ -209,6 +210,26 @@ def log_gain_box(starts: Sequence[Gains], *, spread: float = SPREAD,
                 lo = hi - 1e-9
         out.append((lo, hi))
     return out
+
+
+def gains_from_log(x: Any) -> Gains:
+    """Gains from log-gains ``(ln f1, ln f2, ln k)``, each within what synth accepts (a
+    derivative-free search in log-gains, unbounded, can run off beyond it).
+
+    Parameters
+    ----------
+    x : array_like
+        Three log-gains.
+
+    Returns
+    -------
+    Gains
+        ``exp(x)``, each capped at a tenth of :data:`~synth.model.parameters.GAIN_LIMIT`
+        (``f1``, ``f2``) or :data:`~synth.model.parameters.K_GAIN_LIMIT` (``k``).
+    """
+    caps = np.array([0.1 * GAIN_LIMIT, 0.1 * GAIN_LIMIT, 0.1 * K_GAIN_LIMIT])
+    g = np.minimum(np.exp(np.minimum(np.asarray(x, dtype=float), 700.0)), caps)
+    return Gains(*(float(v) for v in g))
 
 
 @dataclass(frozen=True, slots=True)

@@ -62,7 +62,7 @@ from synth.problem import Problem
 from synth.problem.goals import Goals
 from synth.problem.honour import refuse_unhonoured
 from synth.status import CONVERGED, USABLE, SolverStats, SolverStatus
-from synth.synthesis.global_search import log_gain_box
+from synth.synthesis.global_search import gains_from_log, log_gain_box
 from synth.synthesis.result import SynthesisResult
 
 __all__ = ["DEFAULT_TIME_LIMIT", "METHOD", "TABLES", "Achievable", "GoalCandidate", "GoalSearch",
@@ -658,7 +658,7 @@ def _polish(spec: _Spec, gains: Gains) -> Gains:
     res = minimize(objective, x0, method="Nelder-Mead", options={
         "initial_simplex": simplex, "maxfev": _POLISH_EVALUATIONS, "xatol": 1e-10,
         "fatol": 1e-12})
-    return spec.problem.bounds.clip(Gains(*(float(v) for v in np.exp(res.x))))
+    return spec.problem.bounds.clip(gains_from_log(res.x))
 
 
 def _global(spec: _Spec, starts: list[Gains], *, margin: float = 1e-3, seed: int = 0
@@ -679,7 +679,7 @@ def _global(spec: _Spec, starts: list[Gains], *, margin: float = 1e-3, seed: int
                                  callback=lambda intermediate_result: clock.out(_REPORT_SHARE))
     if not np.all(np.isfinite(res.x)):
         return None
-    return spec.problem.bounds.clip(Gains(*(float(v) for v in np.exp(res.x))))
+    return spec.problem.bounds.clip(gains_from_log(res.x))
 
 
 # --------------------------------------------------------------------------------------------

@@ -89,6 +89,7 @@ from synth.synthesis.global_search import (
     GlobalStart,
     SampledRootScreen,
     closed_forms,
+    gains_from_log,
     global_start,
     log_gain_box,
 )
@@ -1029,7 +1030,7 @@ def _achievable(cx: _Composed, seeds: list[Gains], goal: str) -> Gains:
                                 "fatol": 1e-10})
         if res.fun < best_f:
             best_x, best_f = res.x, res.fun
-    return cx.problem.bounds.clip(Gains(*(float(v) for v in np.exp(best_x))))
+    return cx.problem.bounds.clip(gains_from_log(best_x))
 
 
 def _composed_achievable(cx: _Composed, cands: list[Any], starts: list[Gains]

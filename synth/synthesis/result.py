@@ -36,7 +36,8 @@ class SynthesisResult:
         What the solvers did: status of the producing solve, solves, iterations, wall time.
     source : str, optional
         Where the gains came from within the method: ``"nlp"``; ``"nlp+polish"`` after a
-        derivative-free polish of the certified rate; ``"closed-form"`` for a nominal design's
+        derivative-free polish of the certified rate; ``"global"`` for the global phase's
+        point itself (sampled data); ``"closed-form"`` for a nominal design's
         declustered closed form; ``"lmi"`` or ``"start"`` for the inner approximation;
         ``"best-achievable"`` for a composed sampled-data design found by maximising a
         failing goal with the others held (a derivative-free search, certified like any).

@@ -968,8 +968,8 @@ def _synthesize_composed(problem: Problem, *, strict: bool) -> SynthesisResult:
     points = tuple((sc.K, *(v for _, v in sc.coordinates), *sc.e) for sc in scen)
     return SynthesisResult(problem=problem, gains=sol.gains, analysis=analysis, method=METHOD,
                            stats=stats,
-                           source="best-achievable" if sol.return_status == "best achievable"
-                           else "nlp",
+                           source={"best achievable": "best-achievable",
+                                   "global phase": "global"}.get(sol.return_status, "nlp"),
                            solver_decay_rate=sol.decay_rate, points=points,
                            sampled_decay_rate=srate, continuous_design=comparison)
 
@@ -977,15 +977,32 @@ def _synthesize_composed(problem: Problem, *, strict: bool) -> SynthesisResult:
 def _from_global(problem: Problem, cx: _Composed, winner: Any, t_start: float, *,
                  strict: bool) -> tuple[Any, list[Any], list[Gains]]:
     """The composed search once more, from the global phase's point, where nothing was
-    certified or where that point's screened decay rate leads the winner's by more than
-    :data:`_BETTER_BASIN` with every goal met on the screen; the better certified design
-    wins. Returns the winner, the new candidates that did not certify and the last starts."""
+    certified or where that point's screened decay rate leads the winner's certified rate by
+    more than :data:`_BETTER_BASIN` with every goal met on the screen (and the point itself
+    certified where the search from it ends lower than it screens); the better certified
+    design wins. Returns the winner, the new candidates that did not certify and the last
+    starts."""
     glob = _global_start(problem, _worst_robot(cx.scope), cx.scope, tolerance=cx.t_box)
     sc = cx.screen(glob.gains, t_start)
+    # against the winner's certified rate: where its certificate falls short of its screen
+    # (bench s093: 2.6926 certified, 2.7475 screened), a point that screens above it may prove
+    # more
     if winner is not None and not (cx.feasible(sc)
-                                   and _better_basin(sc.rate, winner[0][3], cx.w0)):
+                                   and _better_basin(sc.rate, winner[1].decay.value, cx.w0)):
         return winner, [], []
     found, more, last = _composed_search(problem, cx, [glob.gains], t_start, strict=strict)
+    if (cx.feasible(sc) and (found is None or _better_basin(sc.rate, found[1].decay.value,
+                                                            cx.w0))
+            and problem.bounds.contains(glob.gains) and not cx.refused_before(glob.gains)):
+        # the NLP from the global point ended lower than the point itself screens (bench
+        # s073: 0.124 1/s from a point that screens 0.182): the point is a candidate too
+        ga = cx.certify(glob.gains)
+        if ga.holds and (found is None or ga.decay.value > found[1].decay.value):
+            sol = SampledGoalSolution(glob.gains, ga.decay.value, cx.t_box, SolverStatus.SOLVED,
+                                      "global phase", 0)
+            found = ((ga.decay.value, sol, [], sc.rate), ga)
+        elif not ga.holds:
+            cx.refused.append(glob.gains)
     if found is not None and (winner is None or found[1].decay.value > winner[1].decay.value):
         return found, more, last
     return winner, more, last

@@ -1,13 +1,15 @@
-"""The global phase of the sampled-data searches: a short differential evolution over the
-log-gains on a batched floating-point screen, whose best point starts the NLP.
+"""Global phases of the searches: the one log-gain box every global phase searches
+(:func:`log_gain_box`, :func:`gains_from_log`), and the sampled-data global phase, a short
+differential evolution over the log-gains on a batched floating-point screen, whose best
+point starts the NLP.
 
 The NLP methods start from closed-form optima of the continuous-time loop. Sampling, a delay
 or a lag can move the sampled-data optimum far from them (on random robots the decay optimum
 often has a several times smaller f1): from those starts the NLP then converges to a poor
-local optimum or to nothing. The global phase looks at the whole gain space the closed forms
-span (their envelope over the K interval, widened by a factor of 30 each way in every gain,
-within the problem's gain bounds) with :func:`scipy.optimize.differential_evolution` on a
-cheap screen:
+local optimum or to nothing. The sampled-data global phase looks at the whole gain space the
+closed forms span (their envelope over the K interval, widened by a factor of 30 each way in
+every gain, within the problem's gain bounds and the gains synth accepts) with
+:func:`scipy.optimize.differential_evolution` on a cheap screen:
 
 - :class:`SampledRootScreen` holds the gain-free blocks of the delta form at a fixed sample of
   the scope (a geometric K grid times the parameter box's worst-guess corner and centre), so
@@ -15,10 +17,10 @@ cheap screen:
   eigenvalue call (the gains enter only the rank-one feedback);
 - the score is the goal shortfall (damping, |s|, min_decay, stability) first and the worst
   decay rate second, as the composed search ranks its starts;
-- the population scores the gains alone, the polish the corners of the gain box (with a gain
-  tolerance): the basin is where the gains are good, its top where the whole box is.
+- the population scores the gains alone, and a short Nelder-Mead from its best member the
+  corners of the gain box (with a gain tolerance): the population finds the basin, the polish
+  its top for the whole box.
 
-A short Nelder-Mead refines the best member (the population finds the basin, not its top).
 Its result is a start, never an answer: the NLP refines it and the ball-arithmetic
 certificates judge what the NLP returns. The phase is deterministic (a fixed seed) and
 screens about 1,600 gains (0.2-0.6 CPU s on the benchmark robots).

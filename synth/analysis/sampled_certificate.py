@@ -3275,11 +3275,11 @@ def lift_by_discs(scope: SampledScope, gains: Gains, tolerance: float,
                   time_limit: float = _DISC_TIME) -> SampledCertificate:
     """The decay certificate, or where its ball test proved no positive rate within its budget
     (no claim, or stability alone), a positive decay rate proven from the equivalent roots'
-    cluster discs instead: the damping
-    certificate's machinery (Pellet discs of the ball characteristic polynomial, a ball
-    logarithm) bounds ``Re s`` of every root of every piece from above, refined by branch and
-    bound over the box. Only a positive bound is taken; the returned certificate says which
-    method proved it (:data:`METHOD_DISC_DECAY`) and counts the pieces of both.
+    cluster discs instead: the damping certificate's machinery (Pellet discs of the ball
+    characteristic polynomial, a ball logarithm) bounds ``Re s`` of every root of every piece
+    from above, refined by branch and bound over the box. Only a positive bound is taken;
+    the returned certificate says which method proved it (:data:`METHOD_DISC_DECAY`) and
+    counts the pieces of both.
 
     Parameters
     ----------
@@ -3299,7 +3299,8 @@ def lift_by_discs(scope: SampledScope, gains: Gains, tolerance: float,
     Returns
     -------
     SampledCertificate
-        ``cert`` itself unless the disc bound gave a claim where it had none.
+        ``cert`` itself unless the disc bound proved a positive rate where ``cert`` proved
+        none (no claim, or stability alone).
     """
     if cert.decay_rate > 0.0 or not cert.screened_rate > 0.0:
         return cert

@@ -26,7 +26,9 @@ It prints one line per problem and the verdicts of issue 16:
   each failing goal, a best-achievable value >= 0.95 of the baseline's best for that goal;
 - no false claims: every certified decay rate, damping and |s| of synth's answers holds
   against dense float eigenvalues (the gain-box corners and 64 random interior points on 2049
-  stiffnesses, with a 1e-9 relative float margin);
+  stiffnesses, with a 1e-9 relative float margin); a point that misses a claim in floats is
+  recomputed from 50-digit roots (mpmath), and only a 50-digit miss is a false claim (float
+  roots of a nearly double root err by about sqrt(eps));
 - goal syntheses median <= 1 s and max <= 10 s (wall time in this process).
 """
 
@@ -77,17 +79,56 @@ def dense_check(case: GoalCase, gains: Gains, decay: float | None, damping: floa
         es += [tuple(v) for v in rng.uniform(-1, 1, size=(64, 3))]
     pts = [Gains(gains.f1 * (1 + e[0] * t), gains.f2 * (1 + e[1] * t), gains.k * (1 + e[2] * t))
            for e in es]
-    r = np.concatenate([roots_on_grid(rb, pts, K) for rb in mgl_robots(p.robot, mgl_range(p))])
+    robots = mgl_robots(p.robot, mgl_range(p))
+    r = np.concatenate([roots_on_grid(rb, pts, K) for rb in robots])
+    # row i: robot i // (len(pts) len(K)), gains (i // len(K)) % len(pts), K i % len(K)
+    where = [(rb, g, float(k)) for rb in robots for g in pts for k in K]
+    values = _values(r)
+    bad: set[int] = set()
+    for j, (claim, lower) in enumerate(((decay, True), (damping, True), (frequency, False))):
+        if claim is None:
+            continue
+        v = values[:, j]
+        miss = (v < claim * (1 - 1e-9) - 1e-12) if lower else (v > claim * (1 + 1e-9) + 1e-12)
+        bad |= set(np.flatnonzero(miss).tolist())
+    if len(bad) > RECHECK:
+        return False
+    # float roots of a nearly double root err by about sqrt(eps): the claims are judged on
+    # 50-digit roots there (g079: 1.10234634560 in floats, 1.10234636910 at 50 digits, against
+    # a claim of 1.10234636898)
+    for i in sorted(bad):
+        rb, g, k = where[i]
+        v = _values(np.array([_roots_50(rb, g, k)]))[0]
+        if (decay is not None and v[0] < decay) or (damping is not None and v[1] < damping) \
+                or (frequency is not None and v[2] > frequency):
+            return False
+    return True
+
+
+RECHECK = 40
+"""Most float violations of one answer recomputed at 50 digits (more: a false claim)."""
+
+
+def _values(r: np.ndarray) -> np.ndarray:
+    """Per row of roots: decay rate (1/s), damping ratio and largest |s| (rad/s)."""
     mod = np.abs(r)
-    ok = True
-    if decay is not None:
-        ok &= float(np.min(-r.real)) >= decay * (1 - 1e-9) - 1e-12
-    if damping is not None:
-        z = np.where(mod > 0, -r.real / np.where(mod > 0, mod, 1.0), 0.0)
-        ok &= float(np.min(z)) >= damping * (1 - 1e-9) - 1e-12
-    if frequency is not None:
-        ok &= float(np.max(mod)) <= frequency * (1 + 1e-9) + 1e-12
-    return bool(ok)
+    z = np.where(mod > 0, -r.real / np.where(mod > 0, mod, 1.0), 0.0)
+    return np.stack([np.min(-r.real, axis=1), np.min(z, axis=1), np.max(mod, axis=1)], axis=1)
+
+
+def _roots_50(robot, gains: Gains, K: float) -> list[complex]:
+    """Closed-loop roots at 50 digits (mpmath) from the exact rational coefficients."""
+    from fractions import Fraction
+
+    import mpmath as mp
+
+    from synth.model.loop import Loop
+
+    with mp.workdps(50):
+        num = Loop.compliant_sole(robot).numerators(
+            gains, K, convert=lambda v: mp.mpf(Fraction(v)))
+        roots = mp.polyroots([mp.mpf(c) for c in num], maxsteps=400, extraprec=200)
+        return [complex(x) for x in roots]
 
 
 def run_synth(case: GoalCase) -> dict:

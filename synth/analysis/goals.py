@@ -242,6 +242,33 @@ def _level_ok(problem: Problem, gains: Gains, t: float, *, exact: bool) -> bool:
                for q, v in checks)
 
 
+def _sampled_tolerance(problem: Problem, gains: Gains) -> float:
+    """Largest t (to 0.1 %) at which the goals hold on samples of the box (floating point, an
+    upper estimate of the certified t; 0.5 if they hold at 0.5, 0 if not at 0)."""
+    goals = problem.goals
+    loop, iv = problem.loop, problem.interval
+    extra = parameter_ranges(problem)
+
+    def ok(t: float) -> bool:
+        s = sample_regions(loop, gains, iv, tolerance=t, n_K=65, parameters=extra)
+        return (s.decay_rate >= goals.min_decay
+                and (goals.min_damping is None or s.min_damping >= goals.min_damping)
+                and (goals.max_frequency is None or s.max_frequency <= goals.max_frequency))
+
+    if not ok(0.0):
+        return 0.0
+    lo, hi = 0.0, 0.5
+    if ok(hi):
+        return hi
+    while hi - lo > _TOL_RTOL * max(lo, 1e-6):
+        mid = 0.5 * (lo + hi) if lo > 0 else hi / 8.0
+        if ok(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
 def largest_tolerance(problem: Problem, gains: Gains) -> float:
     """Largest certified gain tolerance t (to about 0.1 % of t) keeping every goal:
     decay >= ``min_decay`` and the damping and |s| goals, over the box ``g (1 +- t)`` (and the
@@ -262,7 +289,22 @@ def largest_tolerance(problem: Problem, gains: Gains) -> float:
     if not _level_ok(problem, gains, 0.0, exact=False):
         return 0.0
     lo, hi = 0.0, 0.5
-    if _level_ok(problem, gains, hi, exact=False):
+    est = _sampled_tolerance(problem, gains)
+    if 0.0 < est < 0.5:
+        # bracket the float box test around the sampled estimate (an upper bound of what the
+        # box test can prove: the samples miss the worst points): a few box tests where the
+        # descent from 0.5 needs a dozen
+        t = est
+        for _ in range(6):
+            if _level_ok(problem, gains, t, exact=False):
+                lo = t
+                break
+            hi, t = t, t * 0.96
+        if lo > 0.0 and _level_ok(problem, gains, min(0.5, lo * 1.004), exact=False):
+            lo, hi = min(0.5, lo * 1.004), 0.5
+        elif lo > 0.0:
+            hi = min(hi, lo * 1.004)
+    elif _level_ok(problem, gains, hi, exact=False):
         lo = hi
     while hi - lo > _TOL_RTOL * max(lo, 1e-6) and lo < 0.5:
         mid = 0.5 * (lo + hi) if lo > 0 else hi / 8.0

@@ -46,8 +46,8 @@ from synth.synthesis.exchange import (
     Candidate,
     Evaluation,
     Exchange,
-    ExchangeRun,
     Point,
+    merge_runs,
     multi_start,
     start_gains,
 )
@@ -136,11 +136,6 @@ def _pool(candidates: tuple[Candidate, ...], strict: bool) -> list[Candidate]:
     stable = [c for c in candidates if c.evaluation.rate > 0]
     converged = [c for c in stable if c.solution.status in CONVERGED]
     return converged if (strict or converged) else stable
-
-
-def _merge(a: ExchangeRun, b: ExchangeRun) -> ExchangeRun:
-    return ExchangeRun(a.candidates + b.candidates, a.solves + b.solves,
-                       a.iterations + b.iterations, a.statuses + b.statuses)
 
 
 def _global_start(bx: _BoxExchange, starts: list[Gains], seed: int) -> Gains | None:
@@ -304,13 +299,13 @@ def synthesize_box(problem: Problem, *, samples: int = 2000, seed: int = 0,
 
         cap = escalated_iterations(problem.solver)
         more = start_gains(heavy, problem.interval, 8)
-        run = _merge(run, multi_start(bx.exchange(max_iter=cap), more))
+        run = merge_runs(run, multi_start(bx.exchange(max_iter=cap), more))
         pool = _pool(run.candidates, strict)
     if not pool:
         escalated.append("a global phase")
         g = _global_start(bx, start_gains(heavy, problem.interval, 8), seed)
         if g is not None:
-            run = _merge(run, multi_start(bx.exchange(max_iter=escalated_iterations(
+            run = merge_runs(run, multi_start(bx.exchange(max_iter=escalated_iterations(
                 problem.solver)), [g]))
             pool = _pool(run.candidates, strict)
     if not pool:

@@ -37,6 +37,7 @@ __all__ = [
     "Exchange",
     "ExchangeRun",
     "Point",
+    "merge_runs",
     "multi_start",
     "start_gains",
 ]
@@ -186,6 +187,27 @@ class ExchangeRun:
     solves: int
     iterations: int
     statuses: tuple[str, ...]
+
+
+def merge_runs(a: ExchangeRun | None, b: ExchangeRun) -> ExchangeRun:
+    """Two runs of the loop as one: their candidates in order and their solver counts summed.
+
+    Parameters
+    ----------
+    a : ExchangeRun or None
+        The earlier run (None: none yet).
+    b : ExchangeRun
+        The later run.
+
+    Returns
+    -------
+    ExchangeRun
+        ``b`` itself when ``a`` is None.
+    """
+    if a is None:
+        return b
+    return ExchangeRun(a.candidates + b.candidates, a.solves + b.solves,
+                       a.iterations + b.iterations, a.statuses + b.statuses)
 
 
 def _exchange(ex: Exchange, start: Gains, points: tuple[Point, ...],

@@ -64,6 +64,7 @@ from synth.synthesis.exchange import (
     Exchange,
     ExchangeRun,
     Point,
+    merge_runs,
     multi_start,
 )
 from synth.synthesis.global_search import log_gain_box
@@ -410,13 +411,6 @@ class IntervalSearch:
         return _judged(self.candidate).rate
 
 
-def _merge(a: ExchangeRun | None, b: ExchangeRun) -> ExchangeRun:
-    if a is None:
-        return b
-    return ExchangeRun(a.candidates + b.candidates, a.solves + b.solves,
-                       a.iterations + b.iterations, a.statuses + b.statuses)
-
-
 class _LazyStarts(Sequence[Gains]):
     """The closed-form starts, each computed when first asked for: a first start whose exchange
     settles leaves the others unused."""
@@ -510,14 +504,14 @@ def interval_search(problem: Problem, *, strict: bool = True) -> IntervalSearch:
         # escalate on our own before any failure: every start, ten times the iterations
         escalated += ["starts"] + (["iterations"] if cap > opts.max_iter else [])
         more = closed_form_starts(problem, INTERVAL_START_FRACTIONS)
-        run = _merge(run, multi_start(ix.exchange(screen=False, max_iter=cap), more))
+        run = merge_runs(run, multi_start(ix.exchange(screen=False, max_iter=cap), more))
         chosen = _chosen(problem, ix, run, strict)
     if _weak(chosen, ix):
         escalated.append("global")
         g = global_start(problem, list(ix._loops.values()),
                          closed_form_starts(problem, INTERVAL_START_FRACTIONS))
         if g is not None:
-            run = _merge(run, multi_start(ix.exchange(screen=False, max_iter=cap), [g]))
+            run = merge_runs(run, multi_start(ix.exchange(screen=False, max_iter=cap), [g]))
             chosen = _chosen(problem, ix, run, strict)
             if not chosen and not strict:
                 judged = ix.judge(g)

@@ -82,6 +82,7 @@ from synth.synthesis.exchange import (
     Exchange,
     ExchangeRun,
     Point,
+    merge_runs,
     multi_start,
     start_gains,
 )
@@ -401,16 +402,12 @@ def _synthesize_plain(problem: Problem, *, strict: bool) -> SynthesisResult:
 
     usable = usable_of(run)
 
-    def merged(a: ExchangeRun, b: ExchangeRun) -> ExchangeRun:
-        return ExchangeRun(a.candidates + b.candidates, a.solves + b.solves,
-                           a.iterations + b.iterations, a.statuses + b.statuses)
-
     if not usable and len(starts) > 1:
         # nothing converged: the other starts' full exchanges (their screening solves may
         # have stopped at the cap on the way to a converged design)
         more = multi_start(sx.exchange(screen=False), starts[1:])
         usable += usable_of(more)
-        run = merged(run, more)
+        run = merge_runs(run, more)
     # the global phase: where it finds a markedly better basin than every start reached, the
     # exchange runs from its point too
     glob = _global_start(problem, problem.robot, SampledScope.from_problem(problem))
@@ -418,7 +415,7 @@ def _synthesize_plain(problem: Problem, *, strict: bool) -> SynthesisResult:
     if _better_basin(sx.evaluate(glob.gains).rate, found, sx.upper):
         more = multi_start(sx.exchange(), [glob.gains])
         usable += usable_of(more)
-        run = merged(run, more)
+        run = merge_runs(run, more)
     usable = sorted(usable, key=lambda c: c.evaluation.rate, reverse=True)
     # the continuous design itself is a candidate too: never return worse than it
     best: tuple[Candidate | None, SampledCertificate] | None = None

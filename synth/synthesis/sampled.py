@@ -410,7 +410,8 @@ def _synthesize_plain(problem: Problem, *, strict: bool) -> SynthesisResult:
         run = merge_runs(run, more)
     # the global phase: where it finds a markedly better basin than every start reached, the
     # exchange runs from its point too
-    glob = _global_start(problem, problem.robot, SampledScope.from_problem(problem))
+    scope = SampledScope.from_problem(problem)
+    glob = _global_start(problem, problem.robot, scope)
     found = max((c.evaluation.rate for c in usable), default=-math.inf)
     if _better_basin(sx.evaluate(glob.gains).rate, found, sx.upper):
         more = multi_start(sx.exchange(), [glob.gains])
@@ -419,7 +420,6 @@ def _synthesize_plain(problem: Problem, *, strict: bool) -> SynthesisResult:
     usable = sorted(usable, key=lambda c: c.evaluation.rate, reverse=True)
     # the continuous design itself is a candidate too: never return worse than it
     best: tuple[Candidate | None, SampledCertificate] | None = None
-    scope = SampledScope.from_problem(problem)
     imp = problem.implementation
     tried: list[Gains] = []
     for cand in usable[:_CERTIFIED]:

@@ -1706,7 +1706,12 @@ def _fminbound(f: Any, x1: float, x2: float, xatol: float, maxfun: int = 500
 
 
 def _screen(scope: SampledScope, gains: Gains, tolerance: float, *, points: int = _SCREEN,
-            enc: _Encloser | None = None) -> tuple[float, dict[str, float]]:
+            enc: _Encloser | None = None, clear: bool = False
+            ) -> tuple[float, dict[str, float]]:
+    """Floating-point worst decay rate over a grid of the box and where it is, refined in K.
+    ``clear`` (one loop, the gains alone): skip the refinement where the grid's worst rate is
+    positive by more than twice its differences to the neighbouring grid points (a stability
+    verdict: the search inside the cell cannot then make it negative on any smooth stretch)."""
     iv, imp, loop = scope.interval, scope.implementation, scope.loop
     lo, hi = iv.K_min, iv.K_max
     g = gains.as_tuple()
@@ -1720,6 +1725,11 @@ def _screen(scope: SampledScope, gains: Gains, tolerance: float, *, points: int 
         i = int(np.argmin(rates))
         best, K_best = float(rates[i]), float(Ks[i])
         a, b = float(Ks[max(i - 1, 0)]), float(Ks[min(i + 1, len(Ks) - 1)])
+        if clear:
+            near = max(abs(best - float(rates[j])) for j in (max(i - 1, 0),
+                                                             min(i + 1, len(Ks) - 1)))
+            if math.isfinite(best) and best > 2.0 * near:
+                return best, {"K": K_best, **base}
         if b > a:
             x, fx = _fminbound(lambda K: float(sampled_decay_rates(loop, gains, [K], imp)[0]),
                                a, b, 1e-9 * (b - a))
@@ -3453,26 +3463,6 @@ class PeriodBracket:
     method: str
 
 
-def _clearly_stable(scope: SampledScope, gains: Gains) -> tuple[float, dict[str, float]] | None:
-    """The screening grid's worst rate and point where it is positive by more than twice its
-    differences to the neighbouring grid points (the search inside the cell that
-    :func:`_screen` runs next cannot then make it negative on any smooth stretch; the bracket's
-    ends are proven in ball arithmetic either way); None otherwise: screen in full. One loop,
-    the gains alone."""
-    iv = scope.interval
-    if iv.K_min == iv.K_max:
-        return None
-    Ks = _grid(iv, 48)
-    rates = sampled_decay_rates(scope.loop, gains, Ks, scope.implementation)
-    i = int(np.argmin(rates))
-    r = float(rates[i])
-    near = max(abs(r - float(rates[j])) for j in (max(i - 1, 0), min(i + 1, len(Ks) - 1)))
-    if not (math.isfinite(r) and r > 2.0 * near):
-        return None
-    g = gains.as_tuple()
-    return r, {"K": float(Ks[i]), "f1": g[0], "f2": g[1], "k": g[2]}
-
-
 def _stable_at(scope: SampledScope, gains: Gains, ratio: float, T: float, *,
                rigorous: bool, tolerance: float = 0.0) -> tuple[bool, dict[str, float]]:
     sc = scope.at(Implementation(period=T, delay=min(ratio * T, T)))
@@ -3482,7 +3472,7 @@ def _stable_at(scope: SampledScope, gains: Gains, ratio: float, T: float, *,
         i = int(np.argmin(rates))
         rate, where = float(rates[i]), dict(sample.points[i])
     else:
-        rate, where = _clearly_stable(sc, gains) or _screen(sc, gains, tolerance, points=48)
+        rate, where = _screen(sc, gains, tolerance, points=48, clear=True)
     if not rigorous:
         return rate > 0.0, where
     enc = _Encloser(sc, gains, tolerance)

@@ -12,7 +12,7 @@ rate, damping ratio and largest |s| (:mod:`synth.analysis.pole_regions`), the de
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -257,10 +257,15 @@ def _sampled_tolerance(problem: Problem, gains: Gains) -> float:
 
     if not ok(0.0):
         return 0.0
-    lo, hi = 0.0, 0.5
-    if ok(hi):
-        return hi
-    while hi - lo > _TOL_RTOL * max(lo, 1e-6):
+    if ok(0.5):
+        return 0.5
+    return _bisect_tolerance(ok, 0.0, 0.5)
+
+
+def _bisect_tolerance(ok: Callable[[float], bool], lo: float, hi: float) -> float:
+    """The largest t in ``[lo, hi)`` found passing ``ok`` (``ok(lo)`` holds or lo = 0), to
+    :data:`_TOL_RTOL` of t: from lo = 0 down by 8x until a pass, then bisection."""
+    while hi - lo > _TOL_RTOL * max(lo, 1e-6) and lo < 0.5:
         mid = 0.5 * (lo + hi) if lo > 0 else hi / 8.0
         if ok(mid):
             lo = mid
@@ -306,12 +311,7 @@ def largest_tolerance(problem: Problem, gains: Gains) -> float:
             hi = min(hi, lo * 1.004)
     elif _level_ok(problem, gains, hi, exact=False):
         lo = hi
-    while hi - lo > _TOL_RTOL * max(lo, 1e-6) and lo < 0.5:
-        mid = 0.5 * (lo + hi) if lo > 0 else hi / 8.0
-        if _level_ok(problem, gains, mid, exact=False):
-            lo = mid
-        else:
-            hi = mid
+    lo = _bisect_tolerance(lambda t: _level_ok(problem, gains, t, exact=False), lo, hi)
     # exact confirmation; step down if rounding fooled the float search
     for _ in range(40):
         if lo <= 0.0:

@@ -442,6 +442,14 @@ def verdicts(rows: list[dict]) -> list[tuple[str, bool, str]]:
     return out
 
 
+def _rows(path: Path | None) -> dict[str, dict]:
+    """The rows of a JSON-lines log by case name (none if there is no log)."""
+    if path is None or not path.exists():
+        return {}
+    rows = (json.loads(line) for line in path.read_text().splitlines() if line.strip())
+    return {r["case"]: r for r in rows}
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark.
 
@@ -476,19 +484,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.only:
         keep = set(args.only.split(","))
         cases = [c for c in cases if c.name in keep]
-    done: dict[str, dict] = {}
-    if args.out is not None and args.out.exists():
-        for line in args.out.read_text().splitlines():
-            if line.strip():
-                r = json.loads(line)
-                done[r["case"]] = r
+    done = _rows(args.out)
     todo = [c for c in cases if c.name not in done]
-    reuse: dict[str, dict] = {}
-    if args.baseline_from is not None and args.baseline_from.exists():
-        for line in args.baseline_from.read_text().splitlines():
-            if line.strip():
-                r = json.loads(line)
-                reuse[r["case"]] = r
+    reuse = _rows(args.baseline_from)
     reuse = {c.name: reuse[c.name]["baseline"] for c in cases
              if c.name in reuse and reuse[c.name]["describe"] == c.describe()}
     print(f"sampled search benchmark: {len(cases)} problems (seed {args.seed}), "
